@@ -1,0 +1,52 @@
+"""The ``rockiso`` command line: a thin argparse layer over the API.
+
+Each command lives in its own module ``rockiso/cli_<name>.py`` exposing ``register(subparsers)``,
+which adds one sub-parser whose ``func(args) -> int`` does the work. Errors meant for the user are
+raised as :class:`rockiso.errors.RockisoError` and printed as one line with a non-zero exit.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .errors import RockisoError
+from .models.validation import ParameterError
+
+# Order is the order shown by --help.
+COMMAND_MODULES = (
+    "rockiso.cli_statics",
+    "rockiso.cli_simulate",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rockiso",
+        description="QZS rocking isolator: physics, FMUs, SSP scenarios and co-simulation.",
+    )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"rockiso {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (RockisoError, ParameterError) as exc:
+        print(f"rockiso {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"rockiso {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

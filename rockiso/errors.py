@@ -1,0 +1,6 @@
+"""Errors shown to users: one line that names the thing, the value and what is valid."""
+from __future__ import annotations
+
+
+class RockisoError(Exception):
+    """An error caused by the user's input (a file, an argument, a parameter)."""
