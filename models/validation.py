@@ -65,11 +65,11 @@ def spec(default: Any, unit: str, description: str, lo: float | None = None,
     return dataclasses.field(default=default, metadata=meta)
 
 
-def validate_dataclass(obj: Any) -> None:
-    """Check every field of a dataclass built from :func:`spec` fields."""
+def validate_dataclass(obj: Any, skip: Any = ()) -> None:
+    """Check every field of a dataclass built from :func:`spec` fields (except those in ``skip``)."""
     for f in dataclasses.fields(obj):
         m = f.metadata
-        if not m:
+        if not m or f.name in skip:
             continue
         value = getattr(obj, f.name)
         if m["kind"] == "boolean":

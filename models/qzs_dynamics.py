@@ -1,0 +1,256 @@
+"""Equations of motion of the isolator with the base motion theta(t) prescribed (physics.md 4.1).
+
+Full 1-DOF mechanism (exact Lagrangian of the 8 bodies)::
+
+    I_eff phi'' + C(psi) theta'' - C'(psi) theta'^2 + g S(h) sin(phi) + M_k(psi)
+        + Q_damping + Q_friction = 0,        psi = phi - theta
+
+    Q_damping = c (dl_s/dpsi)^2 psi'                      (a) damper along the spring [N s/m]
+              + c_t psi'                                  (b) torsional damping [N m s/rad]
+              + c_paper (l4^2 phi' + sqrt2 l4 d3 cos(psi) theta')  (c) Eq. (14)'s |d(M-N)/dt|^2
+    Q_friction = T_f tanh(psi'/friction_rate),  T_f = mu r_b joint_load
+
+Coulomb friction is regularised with tanh so that the right-hand side stays smooth for explicit
+integrators: below ``friction_rate`` the friction torque falls off linearly (a viscous band of
+slope T_f/friction_rate); far above it, it is the Coulomb value T_f sgn(psi'). All 10 joints turn by
++-psi, so the friction torque acts on psi'.
+
+Reduced model, the paper's Eq. (17) with its sign corrected (erratum 14), in the relative angle::
+
+    I_phi psi'' + (c_t + c (dl_s/dpsi)^2) psi' + M(psi) + Q_friction = -I_phi theta''
+    M(psi) = lambda1 psi^3 + lambda2 psi^5 + lambda3 psi^7   (or the exact spring torque M_k)
+
+It assumes h = h_c (no gravity term) and drops the inertial coupling C. Both models give the
+absolute platform acceleration phi'' from (phi, phi', theta, theta', theta''), in plain floats: the
+FMU calls them at every sub-step, where a numpy call would cost microseconds.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from . import qzs_mechanism as mech
+from .qzs_params import IsolatorParams
+from .validation import ParameterError
+
+Excitation = Callable[[float], "tuple[float, float, float]"]
+
+
+class FullMechanism:
+    """The exact 1-DOF equation of the reconstructed mechanism."""
+
+    name = "full"
+
+    def __init__(self, params: IsolatorParams | None = None):
+        p = params if params is not None else IsolatorParams()
+        self.params = p
+        self.I_eff = mech.effective_inertia(p)
+        self.Ca, self.Cb = mech.coupling_coefficients(p)
+        self.gS = p.g * mech.first_moment(p)
+        self._A = p.l4 ** 2 + 2.0 * p.d3 ** 2
+        self._B = 2.0 * math.sqrt(2.0) * p.l4 * p.d3
+        self._half_B = 0.5 * self._B  # sqrt(2) l4 d3
+        self._kK = p.k * self._half_B
+        self._l5 = p.l5
+        self._c, self._c_t, self._c_p = p.c, p.c_t, p.c_paper
+        self._c_p_l4sq = p.c_paper * p.l4 ** 2
+        self.T_f = p.mu * p.r_b * p.joint_load
+        self._inv_rate = 1.0 / p.friction_rate
+        self._inv_I = 1.0 / self.I_eff
+
+    def acceleration(self, phi: float, phi_dot: float, theta: float, theta_dot: float,
+                     theta_ddot: float) -> float:
+        """phi'' [rad/s^2] (absolute), all arguments plain floats."""
+        psi = phi - theta
+        psi_dot = phi_dot - theta_dot
+        s = math.sin(psi)
+        co = math.cos(psi)
+        ls = math.sqrt(self._A + self._B * co)
+        dl = -self._half_B * s / ls
+        Q = self._kK * s * (self._l5 - ls) / ls + self.gS * math.sin(phi)
+        Q += (self._c * dl * dl + self._c_t) * psi_dot
+        if self._c_p:
+            Q += self._c_p_l4sq * phi_dot + self._c_p * self._half_B * co * theta_dot
+        if self.T_f:
+            Q += self.T_f * math.tanh(psi_dot * self._inv_rate)
+        C = self.Ca * co + self.Cb * s
+        dC = -self.Ca * s + self.Cb * co
+        return (dC * theta_dot * theta_dot - C * theta_ddot - Q) * self._inv_I
+
+    def energy(self, phi: float, phi_dot: float, theta: float = 0.0, theta_dot: float = 0.0) -> float:
+        """Kinetic plus potential energy [J] (closed form; exact conservation only for a fixed base)."""
+        p = self.params
+        psi = phi - theta
+        C = self.Ca * math.cos(psi) + self.Cb * math.sin(psi)
+        T = 0.5 * self.I_eff * phi_dot ** 2 + C * theta_dot * phi_dot
+        ls = math.sqrt(self._A + self._B * math.cos(psi))
+        return T - self.gS * math.cos(phi) + 0.5 * p.k * (ls - self._l5) ** 2
+
+
+class ReducedModel:
+    """The paper's reduced model, Eq. (17) (sign corrected), in the relative angle psi."""
+
+    name = "reduced"
+
+    def __init__(self, params: IsolatorParams | None = None, torque: str = "polynomial"):
+        p = params if params is not None else IsolatorParams()
+        if torque not in ("polynomial", "exact"):
+            raise ParameterError("torque", torque, "'polynomial' or 'exact'")
+        self.params = p
+        self.torque_model = torque
+        self.I_phi = p.I_phi
+        self._inv_I = 1.0 / p.I_phi
+        self._l1, self._l2, self._l3 = p.lambda1, p.lambda2, p.lambda3
+        self._A = p.l4 ** 2 + 2.0 * p.d3 ** 2
+        self._B = 2.0 * math.sqrt(2.0) * p.l4 * p.d3
+        self._half_B = 0.5 * self._B
+        self._kK = p.k * self._half_B
+        self._l5 = p.l5
+        self._c, self._c_t = p.c, p.c_t
+        self.T_f = p.mu * p.r_b * p.joint_load
+        self._inv_rate = 1.0 / p.friction_rate
+        self._exact = torque == "exact"
+
+    def relative_torque(self, psi: float) -> float:
+        """M(psi) [N m]: the odd polynomial, or the exact spring torque."""
+        if self._exact:
+            ls = math.sqrt(self._A + self._B * math.cos(psi))
+            return self._kK * math.sin(psi) * (self._l5 - ls) / ls
+        p2 = psi * psi
+        return psi * p2 * (self._l1 + p2 * (self._l2 + p2 * self._l3))
+
+    def acceleration(self, phi: float, phi_dot: float, theta: float, theta_dot: float,
+                     theta_ddot: float) -> float:
+        """phi'' = theta'' + psi'' [rad/s^2]; theta'' cancels: phi'' = -(damping + M)/I_phi."""
+        psi = phi - theta
+        psi_dot = phi_dot - theta_dot
+        Q = self.relative_torque(psi) + self._c_t * psi_dot
+        if self._c:
+            s = math.sin(psi)
+            ls = math.sqrt(self._A + self._B * math.cos(psi))
+            dl = self._half_B * s / ls
+            Q += self._c * dl * dl * psi_dot
+        if self.T_f:
+            Q += self.T_f * math.tanh(psi_dot * self._inv_rate)
+        return -Q * self._inv_I
+
+    def energy(self, phi: float, phi_dot: float, theta: float = 0.0, theta_dot: float = 0.0) -> float:
+        """Relative kinetic plus potential energy [J] of Eq. (17) (conserved for a fixed base)."""
+        psi = phi - theta
+        if self._exact:
+            ls = math.sqrt(self._A + self._B * math.cos(psi))
+            V = 0.5 * self.params.k * (ls - self._l5) ** 2
+        else:
+            p2 = psi * psi
+            V = p2 * p2 * (self._l1 / 4 + p2 * (self._l2 / 6 + p2 * self._l3 / 8))
+        return 0.5 * self.I_phi * (phi_dot - theta_dot) ** 2 + V
+
+
+@dataclass(frozen=True)
+class Nondimensional:
+    """Eq. (18): v'' + 2 zeta v' + lb1 v^3 + lb2 v^5 + lb3 v^7 = -theta'' (' = d/dtau, tau = w0 t).
+
+    With theta = Theta cos(Omega tau) the right-hand side is Theta Omega^2 cos(Omega tau), as printed.
+    The paper's values: zeta free, lambda_bar = (2.2, -0.18, 0.08).
+    """
+
+    zeta: float
+    lambda_bar1: float = 2.2
+    lambda_bar2: float = -0.18
+    lambda_bar3: float = 0.08
+
+    @classmethod
+    def from_dimensional(cls, I_phi: float, c_t: float, lambdas: tuple, K_t: float) -> "Nondimensional":
+        """omega0 = sqrt(K_t/I_phi), zeta = c_t/(2 sqrt(K_t I_phi)), lambda_bar = lambda/K_t.
+
+        K_t is a reference stiffness the paper leaves undefined (K_t(0) = 0 at QZS)."""
+        if not K_t > 0:
+            raise ParameterError("K_t", K_t, "K_t > 0 N.m/rad (a reference stiffness)")
+        return cls(c_t / (2.0 * math.sqrt(K_t * I_phi)), *(lam / K_t for lam in lambdas))
+
+    def acceleration(self, v: float, v_dot: float, theta_ddot: float) -> float:
+        v2 = v * v
+        return (-2.0 * self.zeta * v_dot - v * v2 * (self.lambda_bar1 + v2 * (self.lambda_bar2
+                + v2 * self.lambda_bar3)) - theta_ddot)
+
+
+def make_model(kind: str, params: IsolatorParams | None = None):
+    """'full' -> FullMechanism, 'reduced' -> ReducedModel (polynomial torque)."""
+    if kind == "full":
+        return FullMechanism(params)
+    if kind == "reduced":
+        return ReducedModel(params)
+    raise ParameterError("model", kind, "'full' or 'reduced'")
+
+
+def make_rhs(model, excitation: Excitation):
+    """A right-hand side f(t, y) for scipy's solve_ivp with y = [phi, phi_dot]."""
+    acc = model.acceleration
+
+    def rhs(t, y):
+        th, thd, thdd = excitation(t)
+        return [y[1], acc(y[0], y[1], th, thd, thdd)]
+
+    return rhs
+
+
+@dataclass
+class SimulationResult:
+    """Time histories of a simulation [s, rad, rad/s, rad/s^2] and what produced them."""
+
+    t: np.ndarray
+    theta: np.ndarray
+    theta_dot: np.ndarray
+    theta_ddot: np.ndarray
+    phi: np.ndarray
+    phi_dot: np.ndarray
+    phi_ddot: np.ndarray
+    model: str = ""
+    info: dict = field(default_factory=dict)
+
+    @property
+    def psi(self) -> np.ndarray:
+        return self.phi - self.theta
+
+    def window(self, t_from: float) -> "SimulationResult":
+        """The part of the result with t >= t_from."""
+        sel = self.t >= t_from - 1e-12
+        return SimulationResult(*(getattr(self, n)[sel] for n in
+                                  ("t", "theta", "theta_dot", "theta_ddot", "phi", "phi_dot",
+                                   "phi_ddot")), self.model, dict(self.info))
+
+
+def half_peak_to_peak(x) -> float:
+    """Half the peak-to-peak range of a signal: the 'amplitude' of physics.md 4.2."""
+    x = np.asarray(x)
+    return 0.5 * float(x.max() - x.min())
+
+
+def simulate(model, excitation: Excitation, t_end: float, *, phi0: float = 0.0,
+             phi_dot0: float = 0.0, dt_out: float = 0.01, t_eval=None, method: str = "DOP853",
+             rtol: float = 1e-10, atol: float = 1e-12, max_step: float = np.inf) -> SimulationResult:
+    """Integrate ``model`` under ``excitation`` with scipy's solve_ivp (the monolithic reference).
+
+    Outputs at ``t_eval`` (default: every ``dt_out`` from 0 to t_end) through the solver's dense
+    output. Raises RuntimeError if the integration fails.
+    """
+    from scipy.integrate import solve_ivp
+
+    if not t_end > 0:
+        raise ParameterError("t_end", t_end, "t_end > 0 s", "s")
+    if t_eval is None:
+        n = int(round(t_end / dt_out))
+        t_eval = np.arange(n + 1) * dt_out
+    t_eval = np.asarray(t_eval, dtype=float)
+    sol = solve_ivp(make_rhs(model, excitation), (0.0, float(t_end)), [phi0, phi_dot0],
+                    method=method, t_eval=t_eval, rtol=rtol, atol=atol, max_step=max_step)
+    if not sol.success:
+        raise RuntimeError(f"solve_ivp failed: {sol.message}")
+    ex = np.array([excitation(t) for t in sol.t]).reshape(-1, 3)
+    acc = np.array([model.acceleration(a, b, *e) for a, b, e in zip(sol.y[0], sol.y[1], ex)])
+    return SimulationResult(sol.t, ex[:, 0], ex[:, 1], ex[:, 2], sol.y[0], sol.y[1], acc,
+                            getattr(model, "name", ""), {"nfev": int(sol.nfev), "method": method,
+                                                         "rtol": rtol, "atol": atol})

@@ -1,0 +1,141 @@
+"""Parameters of the dual-parallelogram QZS rocking isolator, in SI units.
+
+Defaults are Table 1 of Wang, Gao, Hu, Li (Appl. Sci. 2017), converted from mm to m, with the
+corrections of ``shared/notes/physics.md``:
+
+* ``d3`` (spring attachment offset along the T-stems) is the paper's ``l3/20`` = 12.125 mm.
+* ``l5`` (the spring's free length) is not a free parameter: the paper states the spring is
+  unstressed at the central position, so ``l5 = l4 + sqrt(2) d3`` (299.167 mm; Table 1 rounds it to
+  299.17 mm). An independent l5 would add a pre-load and a small linear stiffness.
+* ``h`` (load centre of mass below the platform's rotation centre o2; h > 0 means below) defaults to
+  the critical height h_c = -36.870 mm at which gravity's torque vanishes identically.
+
+Sign conventions: theta (base) and phi (platform) are absolute angles, counter-clockwise positive;
+psi = phi - theta is the relative angle through which every joint of the linkage turns.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from .validation import ParameterError, spec, validate_dataclass
+
+POSITIVE = dict(lo=0.0, lo_open=True)
+NONNEG = dict(lo=0.0)
+
+
+def _length(default_mm: float, what: str):
+    return spec(default_mm * 1e-3, "m", what, **POSITIVE)
+
+
+def _mass(default: float, what: str):
+    return spec(default, "kg", what, **POSITIVE)
+
+
+def _inertia(default: float, what: str):
+    return spec(default, "kg.m2", f"centroidal moment of inertia of {what}", **POSITIVE)
+
+
+@dataclass(frozen=True)
+class IsolatorParams:
+    """Every parameter of the isolator (full mechanism and reduced model), SI units.
+
+    ``h``, ``I_phi`` and ``lambda1..3`` given as ``None`` are derived: h from the masses (critical
+    height), I_phi from Eq. (17)'s I1 - I3 read "about the rotation point", lambda1..3 from the exact
+    Taylor series of the torque at theta = 0. Construct with keyword arguments; invalid values raise
+    :class:`~.validation.ParameterError` naming the field, the value and the valid range.
+    """
+
+    # geometry (Table 1)
+    l1: float = _length(200.0, "rocking rod length")
+    l2: float = _length(200.0, "parallelogram base link A1A4 length")
+    l3: float = _length(242.5, "T-frame stem length")
+    l4: float = _length(282.02, "platform length C1C2")
+    R: float = _length(362.0, "height of the platform rotation centre o2 above the base pivot O")
+    L: float = _length(200.0, "distance between the fixed pivots A4 and B4")
+    H: float = _length(110.0, "height of the fixed pivots A4, B4 above O")
+    d1: float = _length(141.01, "distance from o2 down to the platform (l4/2)")
+    d2: float = _length(159.7, "distance from o2 to the T-frame centre of mass along the stem")
+    d3: float = _length(12.125, "spring attachment offset from C1, C2 along the T-stems (l3/20)")
+    # masses (Table 1): 0 load, 1 3 5 7 rods, 2 6 T-frames, 4 platform
+    m0: float = _mass(30.0, "load mass")
+    m1: float = _mass(0.72, "rod A1A2 mass")
+    m2: float = _mass(2.45, "T-frame A2A3C1 mass")
+    m3: float = _mass(0.72, "rod A3A4 mass")
+    m4: float = _mass(1.50, "platform C1C2 mass")
+    m5: float = _mass(0.72, "rod B1B2 mass")
+    m6: float = _mass(2.45, "T-frame B2B3C2 mass")
+    m7: float = _mass(0.72, "rod B3B4 mass")
+    Iz0: float = _inertia(0.3215, "the load")
+    Iz1: float = _inertia(0.0038, "rod A1A2")
+    Iz2: float = _inertia(0.0196, "T-frame A2A3C1")
+    Iz3: float = _inertia(0.0038, "rod A3A4")
+    Iz4: float = _inertia(0.0097, "the platform")
+    Iz5: float = _inertia(0.0038, "rod B1B2")
+    Iz6: float = _inertia(0.0196, "T-frame B2B3C2")
+    Iz7: float = _inertia(0.0038, "rod B3B4")
+    # load placement, spring, damping, friction
+    h: float = spec(None, "m", "load centre of mass below o2 (h > 0: below; default: critical height)",
+                    lo=-0.5, hi=0.5)
+    k: float = spec(200.0, "N/m", "spring stiffness", **NONNEG)
+    c: float = spec(10.0, "N.s/m", "viscous damper along the spring axis", **NONNEG)
+    c_t: float = spec(0.0, "N.m.s/rad", "torsional viscous damping on the relative rate psi'", **NONNEG)
+    c_paper: float = spec(0.0, "N.s/m", "the paper's literal damper on |d(M - N)/dt|^2 (Eq. 14)",
+                          **NONNEG)
+    mu: float = spec(0.0, "1", "joint (bearing) friction coefficient (the paper: 8e-4)", lo=0.0, hi=1.0)
+    r_b: float = spec(0.005, "m", "bearing radius for joint friction (assumed; not in the paper)",
+                      **POSITIVE)
+    joint_load: float = spec(1533.0, "N", "sum of the static reaction magnitudes over the 10 joints",
+                             **NONNEG)
+    friction_rate: float = spec(1e-3, "rad/s", "regularisation rate of Coulomb friction "
+                                "(torque = T_f tanh(psi'/friction_rate))", **POSITIVE)
+    g: float = spec(9.81, "m/s2", "gravitational acceleration", **POSITIVE)
+    # reduced model, Eq. (17)
+    I_phi: float = spec(None, "kg.m2", "reduced-model inertia (default: I1 - I3 = 0.358)", **POSITIVE)
+    lambda1: float = spec(None, "N.m", "reduced-model torque coefficient of psi^3 (default: Taylor)")
+    lambda2: float = spec(None, "N.m", "reduced-model torque coefficient of psi^5 (default: Taylor)")
+    lambda3: float = spec(None, "N.m", "reduced-model torque coefficient of psi^7 (default: Taylor)")
+
+    # Which of DERIVED were given as None and filled in (so that replace() derives them again).
+    _derived: frozenset = dataclasses.field(default=frozenset(), init=False, repr=False,
+                                            compare=False)
+
+    def __post_init__(self) -> None:
+        derived = frozenset(n for n in DERIVED if getattr(self, n) is None)
+        validate_dataclass(self, skip=derived)
+        # Order matters: I_phi depends on h; the lambdas on the geometry and k only.
+        from . import qzs_mechanism as mech
+
+        if "h" in derived:
+            object.__setattr__(self, "h", mech.critical_height(self))
+        if "I_phi" in derived:
+            object.__setattr__(self, "I_phi", mech.reduced_inertia(self))
+        if derived & {"lambda1", "lambda2", "lambda3"}:
+            # The spring part only: Eq. (17)'s torque has no gravity term.
+            lam = mech.taylor_coefficients(self, gravity=False)
+            for name in ("lambda1", "lambda2", "lambda3"):
+                if name in derived:
+                    object.__setattr__(self, name, lam[name])
+        object.__setattr__(self, "_derived", derived)
+        validate_dataclass(self)
+
+    def replace(self, **changes) -> "IsolatorParams":
+        """A copy with some fields changed; derived fields not given are derived again."""
+        kw = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+              if f.init and f.name not in self._derived}
+        kw.update(changes)
+        return IsolatorParams(**kw)
+
+    def derived_fields(self) -> frozenset:
+        """The fields that were derived rather than given."""
+        return self._derived
+
+    @property
+    def l5(self) -> float:
+        """Spring free length [m]: the spring is unstressed at psi = 0."""
+        return self.l4 + math.sqrt(2.0) * self.d3
+
+
+#: Fields that may be given as None and are then derived from the others.
+DERIVED = ("h", "I_phi", "lambda1", "lambda2", "lambda3")
