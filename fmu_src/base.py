@@ -1,0 +1,334 @@
+"""The FMI-generic part of every rockiso FMU: one base slave, bundled into each FMU.
+
+A slave subclasses :class:`RockisoSlave`, declares its variables in ``__init__`` and implements
+:meth:`RockisoSlave.initialize` (after the parameters are validated) and :meth:`RockisoSlave.step`
+(one communication step, inputs already checked). This class adds, once for all FMUs:
+
+- variables declared from a dataclass's ``spec`` metadata (unit, description, range, kind), with the
+  range checked in the setter and again in ``exit_initialization_mode``;
+- a ``to_xml`` that writes ``<UnitDefinitions>``, ``unit``/``min``/``max``, ``<InitialUnknowns>``,
+  round-trip ``start`` values and a GUID derived from the build's content hash;
+- FMU state get/set/serialize of the whole instance ``__dict__`` with pickle (bit-identical restart);
+- error reporting that keeps the exception text: pythonfmu loses it if anything was logged earlier
+  in the same call, so every callback logs the message itself, then re-raises (-> fmi2Fatal);
+- ``do_step`` returning fmi2Discard (False) on a non-finite input or step, so no NaN reaches an output.
+
+Imports are relative: the builder bundles this file as ``rockiso_<hash>/fmu_src/base.py``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import pickle
+import sys
+import traceback
+import uuid
+from abc import abstractmethod
+from typing import Any, Iterable
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Integer, Real
+from pythonfmu.enums import Fmi2Initial, Fmi2Status, Fmi2Variability
+
+from ..models.validation import ParameterError, check_value, describe_range
+
+# Base SI units of FMI 2 <BaseUnit> and the derived ones our specs use, as exponent vectors
+# (kg, m, s, A, K, mol, cd, rad) and a factor.
+_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+_SYMBOLS: dict[str, tuple[tuple[int, ...], float]] = {
+    "kg": ((1, 0, 0, 0, 0, 0, 0, 0), 1.0),
+    "g": ((1, 0, 0, 0, 0, 0, 0, 0), 1e-3),
+    "m": ((0, 1, 0, 0, 0, 0, 0, 0), 1.0),
+    "mm": ((0, 1, 0, 0, 0, 0, 0, 0), 1e-3),
+    "s": ((0, 0, 1, 0, 0, 0, 0, 0), 1.0),
+    "A": ((0, 0, 0, 1, 0, 0, 0, 0), 1.0),
+    "K": ((0, 0, 0, 0, 1, 0, 0, 0), 1.0),
+    "rad": ((0, 0, 0, 0, 0, 0, 0, 1), 1.0),
+    "deg": ((0, 0, 0, 0, 0, 0, 0, 1), math.pi / 180.0),
+    "N": ((1, 1, -2, 0, 0, 0, 0, 0), 1.0),
+    "Pa": ((1, -1, -2, 0, 0, 0, 0, 0), 1.0),
+    "J": ((1, 2, -2, 0, 0, 0, 0, 0), 1.0),
+    "W": ((1, 2, -3, 0, 0, 0, 0, 0), 1.0),
+    "Hz": ((0, 0, -1, 0, 0, 0, 0, 0), 1.0),
+    "V": ((1, 2, -3, -1, 0, 0, 0, 0), 1.0),
+}
+DIMENSIONLESS = ("", "1", "-")
+
+
+def parse_unit(unit: str) -> tuple[tuple[int, ...], float]:
+    """Exponents over ``_BASE`` and factor of a unit like ``N.s/m``, ``kg.m2``, ``rad/s2``, ``m2/s^3``.
+
+    Products are written with ``.`` or ``*``, one ``/`` at most, exponents as trailing digits or ``^n``.
+    """
+    exps = [0] * len(_BASE)
+    factor = 1.0
+    num, _, den = unit.partition("/")
+    for part, sign in ((num, 1), (den, -1)):
+        for token in part.replace("*", ".").split("."):
+            if token in ("", "1"):
+                continue
+            sym = token.rstrip("0123456789^-")
+            power = token[len(sym):].lstrip("^") or "1"
+            if sym not in _SYMBOLS or not power.lstrip("-").isdigit():
+                raise ValueError(f"unit {unit!r}: unknown symbol {token!r} (known: {', '.join(_SYMBOLS)})")
+            base, f = _SYMBOLS[sym]
+            p = sign * int(power)
+            exps = [e + p * b for e, b in zip(exps, base)]
+            factor *= f ** p
+    return tuple(exps), factor
+
+
+def _build_hash() -> str | None:
+    """The content hash the builder wrote into the bundled package (None when run from source)."""
+    top = sys.modules.get(__name__.partition(".")[0])
+    return getattr(top, "BUILD_HASH", None)
+
+
+@dataclasses.dataclass
+class VarInfo:
+    """What the FMI machinery needs to know about one declared variable."""
+
+    name: str
+    kind: str  # "real", "integer", "boolean"
+    causality: str  # "parameter", "input", "output"
+    unit: str = ""
+    description: str = ""
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+
+    def check(self, value: Any) -> None:
+        if self.kind == "boolean":
+            if value not in (0, 1, True, False):
+                raise ParameterError(self.name, value, "true or false")
+            return
+        check_value(self.name, value, self.lo, self.hi, self.lo_open, self.hi_open, self.unit,
+                    integer=self.kind == "integer")
+
+
+_TYPES = {"real": Real, "integer": Integer, "boolean": Boolean}
+_CAST = {"real": float, "integer": int, "boolean": bool}
+# Instance attributes that are FMI plumbing, not simulation state.
+_NOT_STATE = frozenset({"vars", "log_queue", "instance_name", "resources", "visible", "info",
+                        "_inputs", "_input_names"})
+
+
+class RockisoSlave(Fmi2Slave):
+    """Base slave: subclasses declare variables, then implement ``initialize`` and ``step``."""
+
+    author = "rockiso contributors"
+    license = "MIT"
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.info: dict[str, VarInfo] = {}
+        self._inputs: list[VarInfo] = []
+        self.initialized = False
+
+    # ----------------------------------------------------------------- declaring variables
+    def declare(self, info: VarInfo, value: Any, tunable: bool = False) -> None:
+        """Register one variable; ``value`` is its start value (parameters, inputs) or initial value."""
+        name = info.name
+        if name in self.info:
+            raise ValueError(f"variable {name!r} declared twice")
+        cast = _CAST[info.kind]
+        setattr(self, name, cast(value))
+        self.info[name] = info
+        if info.causality == "parameter":
+            var = _TYPES[info.kind](
+                name, causality=Fmi2Causality.parameter, description=info.description or None,
+                variability=Fmi2Variability.tunable if tunable else Fmi2Variability.fixed,
+                setter=lambda v, i=info: self._set_parameter(i, v))
+        elif info.causality == "input":
+            var = _TYPES[info.kind](
+                name, causality=Fmi2Causality.input, description=info.description or None,
+                variability=(Fmi2Variability.continuous if info.kind == "real"
+                             else Fmi2Variability.discrete),
+                setter=lambda v, n=name, c=cast: setattr(self, n, c(v)))
+            self._inputs.append(info)
+        elif info.causality == "output":
+            var = _TYPES[info.kind](
+                name, causality=Fmi2Causality.output, description=info.description or None,
+                variability=(Fmi2Variability.continuous if info.kind == "real"
+                             else Fmi2Variability.discrete),
+                initial=Fmi2Initial.calculated)
+        else:
+            raise ValueError(f"variable {name!r}: unsupported causality {info.causality!r}")
+        self.register_variable(var, nested=False)
+        self._input_names = tuple(i.name for i in self._inputs if i.kind == "real")
+
+    def declare_parameters(self, params_type: type, exclude: Iterable[str] = (),
+                           tunable: Iterable[str] = (), defaults: dict[str, Any] | None = None) -> None:
+        """Declare one parameter per ``spec`` field of the dataclass ``params_type``."""
+        exclude, tunable, defaults = set(exclude), set(tunable), defaults or {}
+        for f in dataclasses.fields(params_type):
+            m = f.metadata
+            if not m or f.name in exclude:
+                continue
+            default = defaults.get(f.name, f.default)
+            if default is dataclasses.MISSING:
+                default = f.default_factory()  # type: ignore[misc]
+            self.declare(VarInfo(f.name, m["kind"], "parameter", m["unit"], m["description"],
+                                 m["lo"], m["hi"], m["lo_open"], m["hi_open"]),
+                         default, tunable=f.name in tunable)
+
+    def declare_parameter(self, name: str, default: Any, unit: str, description: str,
+                          lo: float | None = None, hi: float | None = None, lo_open: bool = False,
+                          hi_open: bool = False, kind: str = "real", tunable: bool = False) -> None:
+        self.declare(VarInfo(name, kind, "parameter", unit, description, lo, hi, lo_open, hi_open),
+                     default, tunable)
+
+    def declare_input(self, name: str, start: Any, unit: str, description: str,
+                      kind: str = "real") -> None:
+        self.declare(VarInfo(name, kind, "input", unit, description), start)
+
+    def declare_output(self, name: str, unit: str, description: str, kind: str = "real",
+                       value: Any = 0) -> None:
+        self.declare(VarInfo(name, kind, "output", unit, description), value)
+
+    def parameter_values(self, names: Iterable[str] | None = None) -> dict[str, Any]:
+        """Current values of the declared parameters (all, or the given names)."""
+        if names is None:
+            names = [n for n, i in self.info.items() if i.causality == "parameter"]
+        return {n: getattr(self, n) for n in names}
+
+    # ----------------------------------------------------------------- hooks for subclasses
+    def initialize(self) -> None:
+        """Called at the end of initialization mode, after every parameter passed its range check."""
+
+    def parameters_changed(self) -> None:
+        """Called when a tunable parameter is set after initialization."""
+
+    @abstractmethod
+    def step(self, current_time: float, step_size: float) -> bool:
+        """Advance from ``current_time`` by ``step_size``; inputs are finite. Return False to discard."""
+
+    # ----------------------------------------------------------------- errors
+    def report(self, exc: BaseException, status: Fmi2Status = Fmi2Status.error) -> None:
+        """Log an exception so its text reaches the importer (see the module docstring), once."""
+        if getattr(exc, "_rockiso_reported", False):
+            return
+        try:
+            exc._rockiso_reported = True  # type: ignore[attr-defined]
+        except AttributeError:
+            pass
+        text = f"{self.modelName} {self.instance_name!r}: {exc}"
+        if not isinstance(exc, ParameterError):
+            text += "\n" + "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+        self.log(text, status)
+
+    def _set_parameter(self, info: VarInfo, value: Any) -> None:
+        try:
+            info.check(value)
+        except ParameterError as exc:
+            self.report(exc)
+            raise
+        setattr(self, info.name, _CAST[info.kind](value))
+        if self.initialized:
+            self.parameters_changed()
+
+    def _guarded(self, fn, *args):
+        try:
+            return fn(*args)
+        except Exception as exc:
+            self.report(exc)
+            raise
+
+    def set_real(self, vrs, values):
+        return self._guarded(super().set_real, vrs, values)
+
+    def set_integer(self, vrs, values):
+        return self._guarded(super().set_integer, vrs, values)
+
+    def set_boolean(self, vrs, values):
+        return self._guarded(super().set_boolean, vrs, values)
+
+    def exit_initialization_mode(self) -> None:
+        def run():
+            for info in self.info.values():
+                if info.causality == "parameter":
+                    info.check(getattr(self, info.name))
+            self.initialize()
+            self.initialized = True
+        self._guarded(run)
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        for name in self._input_names:
+            if not math.isfinite(getattr(self, name)):
+                self.report(ParameterError(name, getattr(self, name), "a finite value",
+                                           self.info[name].unit), Fmi2Status.discard)
+                return False
+        if not (math.isfinite(current_time) and math.isfinite(step_size) and step_size > 0.0):
+            self.report(ParameterError("step_size", step_size, "0 < step_size < inf", "s"),
+                        Fmi2Status.discard)
+            return False
+        try:
+            return bool(self.step(current_time, step_size))
+        except Exception as exc:
+            self.report(exc)
+            raise
+
+    # ----------------------------------------------------------------- FMU state
+    def _get_fmu_state(self) -> bytes:
+        # A pickle is a deep copy that stays valid however often it is restored.
+        state = {k: v for k, v in self.__dict__.items() if k not in _NOT_STATE}
+        return self._guarded(pickle.dumps, state, pickle.HIGHEST_PROTOCOL)
+
+    def _set_fmu_state(self, state: bytes) -> None:
+        self.__dict__.update(self._guarded(pickle.loads, state))
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: bytes) -> bytes:
+        return state
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> bytes:
+        return bytes(state)
+
+    # ----------------------------------------------------------------- modelDescription
+    def to_xml(self, model_options: dict[str, str] = dict()):  # noqa: B006 (pythonfmu's signature)
+        """pythonfmu's modelDescription plus what it lacks (called only at build time)."""
+        from xml.etree.ElementTree import Element, SubElement
+
+        root = super().to_xml(model_options)
+        build = _build_hash() or f"source:{type(self).__module__}"
+        root.set("guid", "{%s}" % uuid.uuid5(uuid.NAMESPACE_URL, f"rockiso:{self.modelName}:{build}"))
+
+        units: dict[str, tuple[tuple[int, ...], float]] = {}
+        for sv in root.find("ModelVariables"):
+            info = self.info.get(sv.get("name"))
+            if info is None:
+                continue
+            typed = sv[0]
+            if info.kind == "real" and info.unit not in DIMENSIONLESS:
+                units[info.unit] = parse_unit(info.unit)
+                typed.set("unit", info.unit)
+            if info.kind != "boolean":
+                fmt = repr if info.kind == "real" else (lambda v: str(int(v)))
+                if info.lo is not None:
+                    typed.set("min", fmt(float(info.lo) if info.kind == "real" else info.lo))
+                if info.hi is not None:
+                    typed.set("max", fmt(float(info.hi) if info.kind == "real" else info.hi))
+            if info.causality == "output":
+                typed.attrib.pop("start", None)
+            elif info.kind == "real":  # pythonfmu writes %.16g, which does not round-trip a double
+                typed.set("start", repr(float(getattr(self, info.name))))
+
+        if units:
+            node = Element("UnitDefinitions")
+            for name in sorted(units):
+                exps, factor = units[name]
+                base = {b: str(e) for b, e in zip(_BASE, exps) if e}
+                if factor != 1.0:
+                    base["factor"] = repr(factor)
+                SubElement(SubElement(node, "Unit", name=name), "BaseUnit", base)
+            root.insert(list(root).index(root.find("CoSimulation")) + 1, node)
+
+        structure = root.find("ModelStructure")
+        outputs = [str(i + 1) for i, v in enumerate(self.vars.values())
+                   if v.causality == Fmi2Causality.output]
+        if outputs:
+            initial = SubElement(structure, "InitialUnknowns")
+            for index in outputs:
+                SubElement(initial, "Unknown", index=index)
+        return root

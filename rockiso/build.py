@@ -1,0 +1,269 @@
+"""Build the project's FMUs with pythonfmu, cached by the content of their sources.
+
+Every folder ``fmu_src/<ModelIdentifier>/`` holding one slave file ``rockiso_*.py`` becomes
+``<ModelIdentifier>.fmu``. pythonfmu runs all FMUs of a process in one interpreter with one shared
+``sys.modules``, so nothing bundled may carry a generic or version-blind name. The builder therefore
+stages, for a content hash ``H`` of everything that goes in (slave, base slave, the ``models/`` modules
+the slave needs, requirements, readme, pythonfmu version, this builder)::
+
+    resources/<slave>_<H12>.py          the slave, its rockiso.models / rockiso.fmu_src imports
+                                        rewritten to rockiso_<H12>.models / rockiso_<H12>.fmu_src
+    resources/rockiso_<H12>/            __init__.py (BUILD_HASH), models/..., fmu_src/base.py
+    resources/requirements.txt          for ``pythonfmu deploy``
+    documentation/readme.md
+
+Two FMUs, or two versions of one FMU, then never share a module unless their content is identical.
+The FMU is built in a child process (pythonfmu's builder imports the slave and edits ``sys.path``),
+stored in the cache (``$ROCKISO_CACHE``, default ``~/.cache/rockiso``) and copied atomically into
+the output folder. The GUID is derived from ``H``, so equal sources give equal modelDescriptions
+apart from ``generationDateAndTime``.
+"""
+from __future__ import annotations
+
+import ast
+import hashlib
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from importlib.metadata import version as _dist_version
+from pathlib import Path
+
+from .errors import RockisoError
+
+__all__ = ["build_all", "build_fmu", "fmu_names", "cache_dir", "BuildError"]
+
+BUILDER_VERSION = "1"
+SLAVE_PATTERN = "rockiso_*.py"
+DEFAULT_REQUIREMENTS = "numpy\nscipy\n"
+BUILD_OPTIONS = dict(canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+
+_PACKAGE_ROOT = Path(__file__).resolve().parent
+_IMPORT_RE = re.compile(r"\brockiso\.(models|fmu_src)\b")
+
+
+class BuildError(RockisoError):
+    """An FMU source folder that cannot be built."""
+
+
+def _fmu_src_dir() -> Path:
+    from . import fmu_src  # rockiso.fmu_src -> fmu_src/
+
+    return Path(fmu_src.__file__).resolve().parent
+
+
+def _models_dir() -> Path:
+    from . import models  # rockiso.models -> models/
+
+    return Path(models.__file__).resolve().parent
+
+
+def cache_dir() -> Path:
+    """Where built FMUs are kept: ``$ROCKISO_CACHE`` or ``~/.cache/rockiso``."""
+    root = os.environ.get("ROCKISO_CACHE") or Path.home() / ".cache" / "rockiso"
+    return Path(root) / "fmu"
+
+
+def fmu_names() -> list[str]:
+    """Model identifiers of all FMU folders under ``fmu_src/`` (sorted)."""
+    return sorted(p.name for p in _fmu_src_dir().iterdir()
+                  if p.is_dir() and any(p.glob(SLAVE_PATTERN)))
+
+
+def _slave_file(folder: Path) -> Path:
+    slaves = sorted(folder.glob(SLAVE_PATTERN))
+    if len(slaves) != 1:
+        raise BuildError(f"{folder}: expected exactly one slave file {SLAVE_PATTERN}, "
+                         f"found {[s.name for s in slaves]}")
+    return slaves[0]
+
+
+def _relative_imports(path: Path) -> set[str]:
+    """Sibling modules named by ``from .x import`` / ``from . import x`` / ``from ..models.x import``."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            module = node.module or ""
+            if node.level == 2 and module.startswith("models"):  # from fmu_src/: ..models.x
+                module = module[len("models"):].lstrip(".")
+            elif node.level != 1:
+                continue
+            if module:
+                found.add(module.split(".")[0])
+            else:
+                found.update(a.name for a in node.names)
+    return found
+
+
+def _slave_imports(path: Path) -> tuple[set[str], bool]:
+    """models/ modules the slave imports, and whether it uses the base slave. Rejects other rockiso imports."""
+    models, uses_base = set(), False
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        names = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        for name in names:
+            parts = name.split(".")
+            if parts[0] != "rockiso" or len(parts) == 1 and isinstance(node, ast.ImportFrom):
+                continue
+            if len(parts) < 2 or parts[1] not in ("models", "fmu_src"):
+                raise BuildError(f"{path}: imports {name!r}; an FMU may only import rockiso.models "
+                                 f"and rockiso.fmu_src (they are bundled), not the rest of rockiso")
+            if parts[1] == "fmu_src":
+                uses_base = True
+            elif len(parts) > 2:
+                models.add(parts[2])
+    return models, uses_base
+
+
+def _model_closure(names: set[str], models_dir: Path) -> list[str]:
+    """The given models/ modules plus everything they import relatively, ``__init__`` included."""
+    todo, done = set(names) | {"__init__"}, set()
+    while todo:
+        name = todo.pop()
+        path = models_dir / f"{name}.py"
+        if not path.is_file():
+            continue  # a name imported from a module, not a module
+        done.add(name)
+        todo |= _relative_imports(path) - done
+    return sorted(done)
+
+
+def _sources(model_identifier: str) -> tuple[Path, dict[str, bytes]]:
+    """The slave file and every staged file (relative path -> bytes, before renaming) of one FMU."""
+    folder = _fmu_src_dir() / model_identifier
+    if not folder.is_dir():
+        raise BuildError(f"unknown FMU {model_identifier!r}: no folder {folder} "
+                         f"(known: {', '.join(fmu_names()) or 'none'})")
+    slave = _slave_file(folder)
+    model_names, uses_base = _slave_imports(slave)
+    base = _fmu_src_dir() / "base.py"
+    if uses_base:
+        model_names |= _relative_imports(base)
+    files = {f"models/{n}.py": (_models_dir() / f"{n}.py").read_bytes()
+             for n in _model_closure(model_names, _models_dir())}
+    if uses_base:
+        files["fmu_src/__init__.py"] = (_fmu_src_dir() / "__init__.py").read_bytes()
+        files["fmu_src/base.py"] = base.read_bytes()
+    files["slave"] = slave.read_bytes()
+    req = folder / "requirements.txt"
+    files["requirements.txt"] = req.read_bytes() if req.is_file() else DEFAULT_REQUIREMENTS.encode()
+    readme = folder / "readme.md"
+    if readme.is_file():
+        files["readme.md"] = readme.read_bytes()
+    return slave, files
+
+
+def content_hash(model_identifier: str) -> str:
+    """sha256 over everything that determines the FMU (see the module docstring)."""
+    _, files = _sources(model_identifier)
+    h = hashlib.sha256()
+    for key in (f"builder {BUILDER_VERSION}", f"pythonfmu {_dist_version('pythonfmu')}",
+                f"model {model_identifier}"):
+        h.update(key.encode() + b"\0")
+    h.update(Path(__file__).read_bytes())
+    for name in sorted(files):
+        h.update(name.encode() + b"\0" + hashlib.sha256(files[name]).digest())
+    return h.hexdigest()
+
+
+def _stage(model_identifier: str, digest: str, stage: Path) -> tuple[Path, list[Path], Path]:
+    slave, files = _sources(model_identifier)
+    tag = digest[:12]
+    package = stage / f"rockiso_{tag}"
+    package.mkdir()
+    (package / "__init__.py").write_text(
+        f'"""rockiso bundle of FMU {model_identifier}, build {digest}."""\n'
+        f"BUILD_HASH = {digest!r}\nMODEL_IDENTIFIER = {model_identifier!r}\n")
+    for rel, data in files.items():
+        if rel.startswith(("models/", "fmu_src/")):
+            target = package / rel
+            target.parent.mkdir(exist_ok=True)
+            target.write_bytes(data)
+    source = _IMPORT_RE.sub(rf"rockiso_{tag}.\1", files["slave"].decode())
+    script = stage / f"{slave.stem}_{tag}.py"
+    script.write_text(source)
+    requirements = stage / "requirements.txt"
+    requirements.write_bytes(files["requirements.txt"])
+    doc = stage / "documentation"
+    doc.mkdir()
+    if "readme.md" in files:
+        (doc / "readme.md").write_bytes(files["readme.md"])
+    return script, [package, requirements], doc
+
+
+_CHILD = """
+import sys
+from pythonfmu.builder import FmuBuilder
+script, dest, doc, *project = sys.argv[1:]
+FmuBuilder.build_FMU(script, dest=dest, project_files=project, documentation_folder=doc, **{opts})
+"""
+
+
+def _build_uncached(model_identifier: str, digest: str, target: Path) -> None:
+    with tempfile.TemporaryDirectory(prefix=f"rockiso_build_{model_identifier}_") as tmp:
+        stage = Path(tmp) / "stage"
+        stage.mkdir()
+        script, project, doc = _stage(model_identifier, digest, stage)
+        out = Path(tmp) / f"{model_identifier}.fmu"
+        cmd = [sys.executable, "-c", _CHILD.format(opts=BUILD_OPTIONS), str(script), str(out),
+               str(doc), *map(str, project)]
+        env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+        proc = subprocess.run(cmd, cwd=stage, capture_output=True, text=True, env=env)
+        if proc.returncode != 0 or not out.is_file():
+            raise BuildError(f"pythonfmu failed to build {model_identifier}:\n{proc.stderr.strip()}")
+        _check_identifier(out, model_identifier)
+        _atomic_copy(out, target)
+
+
+def _check_identifier(fmu: Path, model_identifier: str) -> None:
+    import zipfile
+    from xml.etree import ElementTree
+
+    with zipfile.ZipFile(fmu) as z:
+        root = ElementTree.fromstring(z.read("modelDescription.xml"))
+    found = root.find("CoSimulation").get("modelIdentifier")
+    if found != model_identifier:
+        raise BuildError(f"fmu_src/{model_identifier}: the slave class is named {found!r}; "
+                         f"it must be named after its folder, {model_identifier!r}")
+
+
+def _atomic_copy(src: Path, dst: Path) -> None:
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{dst.name}.", suffix=".tmp", dir=dst.parent)
+    os.close(fd)
+    try:
+        shutil.copyfile(src, tmp)
+        os.replace(tmp, dst)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def build_fmu(model_identifier: str, out_dir: str | os.PathLike, force: bool = False) -> Path:
+    """Build ``fmu_src/<model_identifier>/`` into ``out_dir/<model_identifier>.fmu`` and return its path.
+
+    The build is reused from the cache when its content hash matches, unless ``force``.
+    """
+    digest = content_hash(model_identifier)
+    cached = cache_dir() / f"{model_identifier}-{digest[:16]}.fmu"
+    if force or not cached.is_file():
+        _build_uncached(model_identifier, digest, cached)
+    target = Path(out_dir) / f"{model_identifier}.fmu"
+    _atomic_copy(cached, target)
+    return target
+
+
+def build_all(out_dir: str | os.PathLike, force: bool = False) -> dict[str, Path]:
+    """Build every FMU of ``fmu_src/`` into ``out_dir``; returns ``{model_identifier: path}``."""
+    return {name: build_fmu(name, out_dir, force) for name in fmu_names()}
+
+
+def is_cached(model_identifier: str) -> bool:
+    """Whether the current sources of this FMU are already built in the cache."""
+    digest = content_hash(model_identifier)
+    return (cache_dir() / f"{model_identifier}-{digest[:16]}.fmu").is_file()

@@ -1,0 +1,34 @@
+"""``rockiso build --out DIR``: build every FMU of fmu_src/ (or the named ones) into DIR."""
+from __future__ import annotations
+
+import argparse
+
+from .errors import RockisoError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "build", help="build the FMUs (QzsIsolator.fmu, ...) into a folder",
+        description="Build every FMU folder fmu_src/<ModelIdentifier>/ into DIR/<ModelIdentifier>.fmu "
+                    "with pythonfmu. Builds are cached by the content of their sources "
+                    "($ROCKISO_CACHE, default ~/.cache/rockiso).")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    p.add_argument("--force", action="store_true", help="rebuild even if the cache holds the build")
+    p.add_argument("names", nargs="*", metavar="MODEL",
+                   help="model identifiers to build (default: all)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .build import build_fmu, fmu_names, is_cached
+
+    known = fmu_names()
+    names = args.names or known
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise RockisoError(f"unknown FMU {', '.join(unknown)}: known are {', '.join(known)}")
+    for name in names:
+        cached = not args.force and is_cached(name)
+        path = build_fmu(name, args.out, force=args.force)
+        print(f"{path}{'  (cached)' if cached else ''}")
+    return 0
