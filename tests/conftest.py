@@ -1,0 +1,16 @@
+"""Shared pytest fixtures.
+
+``built_fmus``: every FMU of ``fmu_src/`` built once per test session into a temporary folder, as
+``{model_identifier: Path}``. Builds come from the content-hashed cache (``$ROCKISO_CACHE``, default
+``~/.cache/rockiso``), so a session only rebuilds the FMUs whose sources changed.
+"""
+from __future__ import annotations
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def built_fmus(tmp_path_factory):
+    from rockiso.build import build_all
+
+    return build_all(tmp_path_factory.mktemp("fmus"))
