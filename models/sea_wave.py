@@ -152,7 +152,7 @@ class IrregularSea:
                             "with it)", 0.0, 100.0, lo_open=True)
     random_amplitudes: bool = spec(False, "1", "Rayleigh-distributed amplitudes (else fixed)",
                                    kind="boolean")
-    seed: int = spec(0, "1", "seed of numpy.random.default_rng", 0, 2147483647, kind="integer")
+    seed: int = spec(0, "1", "seed of numpy.random.default_rng", 0, None, kind="integer")
     offset: float = spec(0.0, "rad", "constant added to theta (not ramped)")
     ramp_time: float = spec(10.0, "s", "C2 start ramp duration, 0 = none", 0.0, None)
 

@@ -1,0 +1,278 @@
+"""MEMS inclinometer error model on the sensor's own sample grid t_k = k / sample_rate.
+
+measured[k] = saturate(quantize(LPF(indicated[k]) + bias + b_GM[k] + b_RW[k] + sigma_w n_w[k]))
+
+- indicated: the angle an accelerometer at height ``lever_arm`` h above the rotation axis reads,
+  atan2(g sin(phi) - h phi'', g cos(phi) - h phi'^2) ~ phi - h phi''/g (exactly phi when h = 0).
+- LPF: first-order low-pass 1/(1 + s/(2 pi bandwidth)), exact (ramp-invariant) discretisation for an
+  input linear between samples; started settled (y[k0] = x[k0]); off when bandwidth = 0.
+- white noise: sigma_w = noise_density sqrt(sample_rate / 2) (one-sided density, so the one-sided
+  PSD of the output is noise_density^2 up to Nyquist); added after the filter.
+- b_GM: first-order Gauss-Markov, exact for the sample interval dt:
+  b <- exp(-dt/tau) b + sigma_b sqrt(1 - exp(-2 dt/tau)) n, started from its stationary law.
+- b_RW: random walk b <- b + K sqrt(dt) n, starting at 0.
+- quantize: resolution * floor(x / resolution + 1/2) (off when resolution = 0); saturate to +-range.
+
+Random numbers: sample k uses row k % BLOCK of ``default_rng([seed, k // BLOCK]).standard_normal
+((BLOCK, 3))`` (columns: white, Gauss-Markov, random walk), a counter-based stream: the samples do
+not depend on how time is cut into communication steps. Between samples the output is held (ZOH).
+
+Two entry points share these formulas: :class:`TiltSensorStepper` (stateful, plain floats, for the
+FMU) and :func:`measure_samples` (vectorised, for statistics).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from .validation import spec, validate_dataclass
+
+G = 9.80665  # m/s^2, standard gravity
+BLOCK = 1024  # samples per random block (10 s at 100 Hz)
+
+__all__ = ["G", "BLOCK", "TiltSensorParameters", "TiltSensorState", "TiltSensorStepper",
+           "measure_samples", "noise_block"]
+
+
+@dataclass(frozen=True)
+class TiltSensorParameters:
+    """Inclinometer parameters, SI units (angles in rad). Defaults: a Murata SCL3300-D01-like part."""
+
+    sample_rate: float = spec(100.0, "Hz", "output data rate ODR (SCL3300 mode 1 output rate class)",
+                              0.0, 1.0e5, lo_open=True)
+    noise_density: float = spec(math.radians(0.001), "rad/sqrt(Hz)",
+                                "one-sided white-noise density (SCL3300: 0.001 deg/sqrt(Hz))", 0.0, None)
+    bandwidth: float = spec(10.0, "Hz", "first-order low-pass -3 dB frequency, 0 = off "
+                            "(SCL3300 mode 3/4: 10 Hz)", 0.0, None)
+    bias: float = spec(0.0, "rad", "constant offset (SCL3300: +-0.57 deg over temperature)")
+    bias_instability: float = spec(0.0, "rad", "Gauss-Markov bias sigma (no datasheet value)",
+                                   0.0, None)
+    bias_tau: float = spec(100.0, "s", "Gauss-Markov correlation time", 0.0, None, lo_open=True)
+    random_walk: float = spec(0.0, "rad/sqrt(s)", "bias random-walk coefficient K", 0.0, None)
+    resolution: float = spec(math.radians(0.0055), "rad", "quantisation step, 0 = off "
+                             "(SCL3300: 0.0055 deg/LSB)", 0.0, None)
+    range: float = spec(math.radians(90.0), "rad", "saturation limit +-range (SCL3300: +-90 deg)",
+                        0.0, None, lo_open=True)
+    lever_arm: float = spec(0.0, "m", "accelerometer height above the rotation axis, 0 = off",
+                            -100.0, 100.0)
+    seed: int = spec(0, "1", "key of the counter-based random stream", 0, None,
+                     kind="integer")
+
+    def __post_init__(self) -> None:
+        validate_dataclass(self)
+
+    @property
+    def sigma_white(self) -> float:
+        """Standard deviation of the white noise per sample, rad."""
+        return self.noise_density * math.sqrt(self.sample_rate / 2.0)
+
+
+class _Coefficients:
+    """Per-sample constants derived once from the parameters (plain floats)."""
+
+    def __init__(self, p: TiltSensorParameters):
+        dt = 1.0 / p.sample_rate
+        self.odr = float(p.sample_rate)
+        if p.bandwidth > 0.0:
+            wc_dt = 2.0 * math.pi * p.bandwidth * dt
+            a = math.exp(-wc_dt)
+            # Ramp-invariant (first-order hold) discretisation of 1/(1 + s/wc): exact for an input
+            # linear between samples; a + b0 + b1 = 1 (unit DC gain).
+            self.lp_a = a
+            self.lp_b0 = 1.0 - (1.0 - a) / wc_dt
+            self.lp_b1 = (1.0 - a) / wc_dt - a
+            self.lp_on = True
+        else:
+            self.lp_a, self.lp_b0, self.lp_b1, self.lp_on = 0.0, 1.0, 0.0, False
+        self.sigma_w = p.sigma_white
+        self.gm_phi = math.exp(-dt / p.bias_tau)
+        self.gm_q = p.bias_instability * math.sqrt(-math.expm1(-2.0 * dt / p.bias_tau))
+        self.gm_sigma = float(p.bias_instability)
+        self.rw_q = p.random_walk * math.sqrt(dt)
+        self.bias = float(p.bias)
+        self.res = float(p.resolution)
+        self.rng_max = float(p.range)
+        self.h = float(p.lever_arm)
+        self.seed = int(p.seed)
+
+
+def noise_block(seed: int, block: int) -> np.ndarray:
+    """Standard normals (BLOCK, 3) of block ``block``: columns white, Gauss-Markov, random walk."""
+    return np.random.default_rng([int(seed), int(block)]).standard_normal((BLOCK, 3))
+
+
+def _noise(seed: int, k0: int, n: int) -> np.ndarray:
+    """Rows k0 .. k0+n-1 of the counter-based normal stream, shape (n, 3)."""
+    if n <= 0:
+        return np.empty((0, 3))
+    b0, b1 = k0 // BLOCK, (k0 + n - 1) // BLOCK
+    z = np.concatenate([noise_block(seed, b) for b in range(b0, b1 + 1)])
+    r = k0 - b0 * BLOCK
+    return z[r:r + n]
+
+
+@dataclass
+class TiltSensorState:
+    """The whole state of a :class:`TiltSensorStepper` (plain numbers, picklable, a few bytes)."""
+
+    started: bool = False
+    time: float = 0.0  # time reached by the last call, s
+    k_next: int = 0  # index of the next sample to produce
+    lp_y: float = 0.0  # low-pass output at the last sample
+    lp_x: float = 0.0  # low-pass input at the last sample
+    b_gm: float = 0.0
+    b_rw: float = 0.0
+    output: float = 0.0  # last measured sample (held until the next one), rad
+
+
+def _last_sample_index(t: float, odr: float) -> int:
+    """Largest k with k/odr <= t, tolerant to round-off in t (1e-6 sample + 1e-9 relative)."""
+    x = t * odr
+    return math.floor(x + 1e-6 + 1e-9 * abs(x))
+
+
+class TiltSensorStepper:
+    """Stateful sensor for a co-simulation step loop, in plain floats.
+
+    ``start(t0, phi, phi_dot, phi_ddot)`` produces the sample at the last grid point k0/ODR <= t0;
+    ``advance_to(t, phi, phi_dot, phi_ddot)`` then produces every sample with k/ODR <= t, where the
+    inputs are the true angle and its rates at the time reached by the previous call (the start of the
+    communication step): a sample at t_k inside the step sees phi + phi_dot d + phi_ddot d^2/2,
+    phi_dot + phi_ddot d, phi_ddot, d = t_k - t_previous. It returns the held output.
+    """
+
+    def __init__(self, params: TiltSensorParameters):
+        self.params = params
+        self._c = _Coefficients(params)
+        self._block_index = -1
+        self._block: list[float] = []
+        self.set_state(TiltSensorState())
+
+    # --- state (for FMU get/set state) ---
+    def get_state(self) -> TiltSensorState:
+        return TiltSensorState(self._started, self._time, self._k, self._lp_y, self._lp_x,
+                               self._b_gm, self._b_rw, self._out)
+
+    def set_state(self, s: TiltSensorState) -> None:
+        self._started, self._time, self._k = bool(s.started), float(s.time), int(s.k_next)
+        self._lp_y, self._lp_x = float(s.lp_y), float(s.lp_x)
+        self._b_gm, self._b_rw, self._out = float(s.b_gm), float(s.b_rw), float(s.output)
+
+    @property
+    def output(self) -> float:
+        return self._out
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    # --- stepping ---
+    def start(self, t0: float, phi: float, phi_dot: float = 0.0, phi_ddot: float = 0.0) -> float:
+        k0 = _last_sample_index(t0, self._c.odr)
+        self._time = float(t0)
+        self._k = k0
+        self._started = False
+        d = k0 / self._c.odr - t0  # <= 0: the sample just before (or at) t0
+        self._sample(phi + phi_dot * d + 0.5 * phi_ddot * d * d, phi_dot + phi_ddot * d, phi_ddot)
+        return self._out
+
+    def advance_to(self, t: float, phi: float, phi_dot: float = 0.0, phi_ddot: float = 0.0) -> float:
+        if not self._started:
+            self.start(self._time, phi, phi_dot, phi_ddot)
+        c = self._c
+        k_last = _last_sample_index(t, c.odr)
+        t_prev = self._time
+        while self._k <= k_last:
+            d = self._k / c.odr - t_prev
+            self._sample(phi + phi_dot * d + 0.5 * phi_ddot * d * d, phi_dot + phi_ddot * d, phi_ddot)
+        self._time = float(t)
+        return self._out
+
+    def _normals(self, k: int) -> tuple[float, float, float]:
+        b, r = divmod(k, BLOCK)
+        if b != self._block_index:
+            # One numpy draw per BLOCK samples; tolist() so the per-sample path reads Python floats.
+            self._block = noise_block(self._c.seed, b).ravel().tolist()
+            self._block_index = b
+        z = self._block
+        i = 3 * r
+        return z[i], z[i + 1], z[i + 2]
+
+    def _sample(self, phi: float, phi_dot: float, phi_ddot: float) -> None:
+        """Produce sample self._k from the true motion at its instant, then advance k."""
+        c = self._c
+        n_w, n_gm, n_rw = self._normals(self._k)
+        if c.h != 0.0:
+            x = math.atan2(G * math.sin(phi) - c.h * phi_ddot, G * math.cos(phi) - c.h * phi_dot * phi_dot)
+        else:
+            x = phi
+        if not self._started:
+            y = x
+            b_gm = c.gm_sigma * n_gm
+            b_rw = 0.0
+            self._started = True
+        else:
+            # Same operation order as scipy.signal.lfilter's transposed direct form II.
+            y = c.lp_b0 * x + (c.lp_b1 * self._lp_x + c.lp_a * self._lp_y) if c.lp_on else x
+            b_gm = c.gm_q * n_gm + c.gm_phi * self._b_gm
+            b_rw = self._b_rw + c.rw_q * n_rw
+        self._lp_x, self._lp_y, self._b_gm, self._b_rw = x, y, b_gm, b_rw
+        v = y + c.bias + b_gm + b_rw + c.sigma_w * n_w
+        if c.res > 0.0:
+            v = c.res * math.floor(v / c.res + 0.5)
+        if v > c.rng_max:
+            v = c.rng_max
+        elif v < -c.rng_max:
+            v = -c.rng_max
+        self._out = v
+        self._k += 1
+
+
+def measure_samples(params: TiltSensorParameters, n_samples: int, phi: Any = 0.0,
+                    phi_dot: Any = 0.0, phi_ddot: Any = 0.0, first_sample: int = 0) -> np.ndarray:
+    """Vectorised sensor output for samples k = first_sample .. first_sample + n_samples - 1.
+
+    ``phi``, ``phi_dot``, ``phi_ddot`` are the true motion at the sample instants k/ODR (scalars or
+    arrays of length n_samples). The same samples as a :class:`TiltSensorStepper` started at
+    first_sample/ODR and fed the same motion (equal up to round-off in the lever-arm term).
+    """
+    from scipy.signal import lfilter
+
+    c = _Coefficients(params)
+    n = int(n_samples)
+    z = _noise(c.seed, int(first_sample), n)
+    phi = np.broadcast_to(np.asarray(phi, dtype=float), (n,))
+    if c.h != 0.0:
+        phi_dot = np.broadcast_to(np.asarray(phi_dot, dtype=float), (n,))
+        phi_ddot = np.broadcast_to(np.asarray(phi_ddot, dtype=float), (n,))
+        x = np.arctan2(G * np.sin(phi) - c.h * phi_ddot, G * np.cos(phi) - c.h * phi_dot * phi_dot)
+    else:
+        x = np.array(phi)
+    if c.lp_on and n > 1:
+        y = np.empty(n)
+        y[0] = x[0]
+        zi = [c.lp_b1 * x[0] + c.lp_a * x[0]]
+        y[1:], _ = lfilter([c.lp_b0, c.lp_b1], [1.0, -c.lp_a], x[1:], zi=zi)
+    else:
+        y = x
+    b_gm = np.empty(n)
+    if n:
+        b_gm[0] = c.gm_sigma * z[0, 1]
+    if n > 1:
+        b_gm[1:], _ = lfilter([c.gm_q], [1.0, -c.gm_phi], z[1:, 1], zi=[c.gm_phi * b_gm[0]])
+    b_rw = np.empty(n)
+    if n:
+        b_rw[0] = 0.0
+        np.cumsum(c.rw_q * z[1:, 2], out=b_rw[1:])
+    v = y + c.bias + b_gm + b_rw + c.sigma_w * z[:, 0]
+    if c.res > 0.0:
+        v = c.res * np.floor(v / c.res + 0.5)
+    return np.clip(v, -c.rng_max, c.rng_max)
+
+
+def state_dict(s: TiltSensorState) -> dict:
+    """The state as a plain dict (for logging or JSON)."""
+    return asdict(s)
