@@ -1,0 +1,189 @@
+"""Bind a scenario to FMUs: find each component's FMU, check the scenario against its modelDescription,
+apply ``--set`` overrides.
+
+FMUs are known only through their modelDescription here (the architecture flows physics -> FMU ->
+scenario -> engine, never back). A component's ``source="resources/<Model>.fmu"`` resolves to:
+
+1. the file inside the scenario, for an ``.ssp`` archive (self-contained by definition);
+2. else the freshly built FMU with modelIdentifier ``<Model>`` (``rockiso.build.build_all``, which
+   rebuilds only when the sources changed), in ``fmu_dir`` / ``$ROCKISO_FMU_DIR`` / the user cache;
+3. else a file ``resources/<Model>.fmu`` inside the scenario folder (third-party FMUs).
+"""
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fmpy.model_description import ModelDescription, ScalarVariable, read_model_description
+
+from .errors import RockisoError
+from .scenario import Component, Connector, Parameter, Scenario, parse_set, parse_value
+
+__all__ = ["BoundComponent", "BoundScenario", "bind", "resolve_fmus", "fmu_cache_dir", "built_fmus"]
+
+_KIND_CAUSALITY = {"input": ("input",), "output": ("output",), "parameter": ("parameter",),
+                   "calculatedParameter": ("calculatedParameter",), "inout": ("input", "output")}
+
+
+@dataclass
+class BoundComponent:
+    component: Component
+    fmu: Path
+    md: ModelDescription
+    variables: dict[str, ScalarVariable]
+
+    @property
+    def name(self) -> str:
+        return self.component.name
+
+    def outputs(self) -> list[ScalarVariable]:
+        return [v for v in self.md.modelVariables if v.causality == "output"]
+
+
+@dataclass
+class BoundScenario:
+    scenario: Scenario
+    components: list[BoundComponent] = field(default_factory=list)
+
+    def component(self, name: str) -> BoundComponent:
+        return next(c for c in self.components if c.name == name)
+
+
+def fmu_cache_dir() -> Path:
+    """Where ``rockiso run`` builds (or finds up to date) the FMUs: ``$ROCKISO_FMU_DIR``, else
+    ``scenario-fmus`` in the build cache's root (``$ROCKISO_CACHE`` or ``~/.cache/rockiso``)."""
+    env = os.environ.get("ROCKISO_FMU_DIR")
+    if env:
+        return Path(env)
+    root = os.environ.get("ROCKISO_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "rockiso")
+    return Path(root) / "scenario-fmus"
+
+
+def built_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
+    """modelIdentifier -> .fmu of the project's FMUs, built (or found up to date) in ``fmu_dir``."""
+    out = Path(fmu_dir) if fmu_dir else fmu_cache_dir()
+    try:
+        from .build import build_all
+    except ImportError as exc:  # pragma: no cover - only before rockiso.build exists
+        found = {p.stem: p for p in out.glob("*.fmu")}
+        if found:
+            return found
+        raise RockisoError(f"cannot build the FMUs ({exc}) and {out} holds none") from None
+    try:
+        return {k: Path(v) for k, v in build_all(out).items()}
+    except RockisoError:
+        raise
+    except Exception as exc:
+        raise RockisoError(f"building the FMUs into {out} failed: {type(exc).__name__}: {exc}") from exc
+
+
+def resolve_fmus(scn: Scenario, fmus: Mapping[str, os.PathLike] | None = None,
+                 fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
+    """component name -> FMU path (see the module docstring for the order)."""
+    archive = scn._tmp is not None
+    built: dict[str, Path] | None = {k: Path(v) for k, v in fmus.items()} if fmus is not None else None
+    result = {}
+    for comp in scn.components:
+        local = (scn.root / comp.source) if scn.root else None
+        if archive:
+            if local is None or not local.is_file():
+                raise RockisoError(f"{scn.origin}: component '{comp.name}': the archive has no "
+                                   f"{comp.source} (missing FMU)")
+            result[comp.name] = local
+            continue
+        if built is None:
+            built = built_fmus(fmu_dir)
+        if comp.model_identifier in built and Path(built[comp.model_identifier]).is_file():
+            result[comp.name] = Path(built[comp.model_identifier])
+        elif local is not None and local.is_file():
+            result[comp.name] = local
+        else:
+            have = ", ".join(sorted(built)) or "none"
+            raise RockisoError(f"{scn.ssd_path}: <ssd:Component name=\"{comp.name}\" source=\"{comp.source}\">: "
+                               f"missing FMU: no built FMU with modelIdentifier '{comp.model_identifier}' "
+                               f"(built: {have}) and no file {local}")
+    return result
+
+
+def _describe(v: ScalarVariable) -> str:
+    return f"{v.causality} {v.type}"
+
+
+def _names(md: ModelDescription, causality: str) -> str:
+    names = [v.name for v in md.modelVariables if v.causality == causality]
+    return ", ".join(names) if names else "none"
+
+
+def _check_component(scn: Scenario, comp: Component, fmu: Path) -> BoundComponent:
+    try:
+        md = read_model_description(str(fmu), validate=False)
+    except Exception as exc:
+        raise RockisoError(f"{fmu}: cannot read the modelDescription of component '{comp.name}': {exc}") from None
+    if md.fmiVersion != "2.0" or md.coSimulation is None:
+        raise RockisoError(f"{fmu}: component '{comp.name}' must be an FMI 2.0 co-simulation FMU "
+                           f"(fmiVersion {md.fmiVersion})")
+    variables = {v.name: v for v in md.modelVariables}
+    where = f"{scn.ssd_path}: <ssd:Component name=\"{comp.name}\">"
+    for con in comp.connectors:
+        v = variables.get(con.name)
+        if v is None:
+            raise RockisoError(f"{where}: <ssd:Connector name=\"{con.name}\">: {fmu.name} has no variable "
+                               f"'{con.name}'; its {con.kind}s are {_names(md, _KIND_CAUSALITY[con.kind][0])}")
+        if v.causality not in _KIND_CAUSALITY[con.kind]:
+            raise RockisoError(f"{where}: <ssd:Connector name=\"{con.name}\" kind=\"{con.kind}\">: in "
+                               f"{fmu.name} it is a {_describe(v)}")
+        if v.type != con.type:
+            raise RockisoError(f"{where}: <ssd:Connector name=\"{con.name}\">: declared {con.type}, "
+                               f"{fmu.name} has {v.type}")
+    ssv = (scn.root / comp.parameter_file) if comp.parameter_file and scn.root else f"component '{comp.name}'"
+    for p in comp.parameters.values():
+        v = variables.get(p.name)
+        if v is None or v.causality != "parameter":
+            raise RockisoError(f"{ssv}: <ssv:Parameter name=\"{p.name}\">: {fmu.name} (component "
+                               f"'{comp.name}') has no parameter '{p.name}'; its parameters are "
+                               f"{_names(md, 'parameter')}")
+        if v.type != p.type:
+            raise RockisoError(f"{ssv}: <ssv:Parameter name=\"{p.name}\">: given as {p.type}, {fmu.name} "
+                               f"has {v.type}")
+    return BoundComponent(comp, fmu, md, variables)
+
+
+def _apply_set(bound: BoundScenario, text: str) -> None:
+    cname, pname, vtext = parse_set(text)
+    names = [c.name for c in bound.components]
+    if cname not in names:
+        raise RockisoError(f"--set {text!r}: unknown component '{cname}'; the components are "
+                           f"{', '.join(names)}")
+    bc = bound.component(cname)
+    v = bc.variables.get(pname)
+    if v is None or v.causality != "parameter":
+        raise RockisoError(f"--set {text!r}: {bc.fmu.name} (component '{cname}') has no parameter "
+                           f"'{pname}'; its parameters are {_names(bc.md, 'parameter')}")
+    try:
+        value = parse_value(v.type, vtext)
+    except ValueError as exc:
+        raise RockisoError(f"--set {text!r}: {vtext!r} is {exc} ({cname}.{pname} is {v.type})") from None
+    comp = bc.component
+    comp.parameters[pname] = Parameter(pname, v.type, value)
+    if comp.connector(pname) is None:
+        comp.connectors.append(Connector(pname, "parameter", v.type))
+    if comp.parameter_file is None:
+        comp.parameter_file = f"resources/{comp.name}.ssv"
+
+
+def bind(scn: Scenario, sets: list[str] | tuple[str, ...] = (), fmus: Mapping[str, os.PathLike] | None = None,
+         fmu_dir: str | os.PathLike | None = None) -> BoundScenario:
+    """Resolve the FMUs, check the scenario against them and apply ``component.parameter=value`` sets.
+
+    The scenario is copied: the caller's object is not modified.
+    """
+    for text in sets:  # syntax first: no FMU needs to be built to reject a malformed --set
+        parse_set(text)
+    scn = scn.copy()
+    paths = resolve_fmus(scn, fmus, fmu_dir)
+    bound = BoundScenario(scn, [_check_component(scn, c, paths[c.name]) for c in scn.components])
+    for text in sets:
+        _apply_set(bound, text)
+    return bound

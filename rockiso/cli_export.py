@@ -1,0 +1,32 @@
+"""``rockiso export``: write a scenario as a self-contained .ssp (FMUs inside)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .errors import RockisoError
+
+
+def register(subparsers) -> None:
+    from .cli_run import add_scenario_options
+    p = subparsers.add_parser(
+        "export", help="export a scenario as a self-contained .ssp with the FMUs inside",
+        description="Write SCENARIO (with any --set/--stop-time/--step applied) as an SSP 1.0 archive "
+                    "that other SSP tools (libcosim, OMSimulator, Ecos) can open.")
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario name, folder or .ssp")
+    p.add_argument("--out", required=True, metavar="FILE.ssp", help="the .ssp file to write")
+    add_scenario_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from .cosim import prepare
+    from .export import write_ssp
+
+    out = Path(args.out)
+    if out.suffix != ".ssp":
+        raise RockisoError(f"--out {out}: the file name must end in .ssp")
+    bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,
+                    fmu_dir=args.fmu_dir)
+    write_ssp(bound, out)
+    print(f"wrote {out} ({bound.scenario.name}: {', '.join(c.name for c in bound.components)})")
+    return 0

@@ -1,0 +1,57 @@
+"""``rockiso run``: run a scenario and write results.csv, summary.json and plot.png."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import RockisoError
+
+
+def add_scenario_options(p: argparse.ArgumentParser) -> None:
+    """The options ``run`` and ``export`` share: experiment and parameter overrides."""
+    p.add_argument("--stop-time", type=float, metavar="S", help="stop time [s] (default: the scenario's)")
+    p.add_argument("--step", type=float, metavar="H", help="communication step [s] (default: the scenario's)")
+    p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
+                   help="override a parameter, e.g. --set isolator.k=150 (repeatable)")
+    p.add_argument("--fmu-dir", metavar="DIR",
+                   help="where the FMUs are built and cached (default: $ROCKISO_FMU_DIR or ~/.cache/rockiso/fmus)")
+
+
+def register(subparsers) -> None:
+    from .cosim import DEFAULT_SCENARIO, ENGINES
+    p = subparsers.add_parser(
+        "run", help="run a scenario (default: %s) and write results, summary and plot" % DEFAULT_SCENARIO,
+        description="Co-simulate a scenario: SCENARIO is a name from 'rockiso list', a scenario folder "
+                    "or an .ssp file. Writes DIR/results.csv, DIR/summary.json, DIR/plot.png.")
+    p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, metavar="SCENARIO",
+                   help=f"scenario name, folder or .ssp (default: {DEFAULT_SCENARIO})")
+    p.add_argument("--engine", choices=ENGINES, default="fmpy", help="co-simulation engine (default: fmpy)")
+    add_scenario_options(p)
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--jacobi", dest="algorithm", action="store_const", const="jacobi",
+                   help="all FMUs step in parallel from the same inputs (default, libcosim's)")
+    g.add_argument("--gauss-seidel", dest="algorithm", action="store_const", const="gauss-seidel",
+                   help="FMUs step one after the other in dependency order (fmpy engine)")
+    p.set_defaults(algorithm="jacobi")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: results/<scenario>)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from .cosim import prepare, run_bound
+    from .results import format_summary, write_outputs
+
+    bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,
+                    fmu_dir=args.fmu_dir)
+    if args.engine == "libcosim" and args.algorithm != "jacobi":
+        raise RockisoError("libcosim's fixed-step algorithm is Jacobi: --gauss-seidel needs --engine fmpy")
+    out = Path(args.out) if args.out else Path("results") / bound.scenario.name
+    if out.exists() and not out.is_dir():
+        raise RockisoError(f"--out {out}: exists and is not a folder")
+    results = run_bound(bound, engine=args.engine, algorithm=args.algorithm, progress=True)
+    paths = write_outputs(results, out)
+    print(format_summary(results.summary()))
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    sys.stdout.flush()
+    return 0

@@ -1,0 +1,107 @@
+"""Run a bound scenario in libcosim (libcosimpy), from its self-contained ``.ssp`` export.
+
+libcosim's fixed-step algorithm is Jacobi with N initialization propagation rounds, which is what
+:func:`rockiso.engine.run_fmpy` does by default, so both agree to rounding. ``numWorkerThreads="0"``
+(written by the export) keeps the pythonfmu FMUs on the calling thread: with worker threads each FMI
+call has to take the GIL from a foreign thread (about 8x slower).
+"""
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from .binding import BoundScenario
+from .errors import RockisoError
+
+__all__ = ["run_libcosim", "libcosim_available"]
+
+NS_PER_S = 1_000_000_000
+
+
+def libcosim_available() -> bool:
+    try:
+        import libcosimpy  # noqa: F401
+    except Exception:
+        return False
+    return True
+
+
+def run_libcosim(bound: BoundScenario, progress: Callable[[int], None] | None = None,
+                 stats: list | None = None) -> tuple[list[str], np.ndarray]:
+    """Same return as :func:`rockiso.engine.run_fmpy` (columns, 2-D array t_0..t_N)."""
+    try:
+        from libcosimpy.CosimEnums import CosimVariableType
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+        from libcosimpy.CosimObserver import CosimObserver
+    except Exception as exc:
+        raise RockisoError(f"the libcosim engine needs libcosimpy (pip install 'rockiso[cosim]'): {exc}") from None
+    from .export import write_ssp
+
+    scn = bound.scenario
+    n_steps = scn.n_steps
+    h_ns = round(scn.step_size * NS_PER_S)
+    if abs(h_ns / NS_PER_S - scn.step_size) > 1e-15 * max(1.0, scn.step_size) or h_ns <= 0:
+        raise RockisoError(f"step {scn.step_size!r} s is not a whole number of nanoseconds (libcosim's clock)")
+    if scn.start_time != 0.0:
+        raise RockisoError("the libcosim engine runs from t = 0 only")
+    log_output_level(CosimLogLevel.WARNING)
+    with tempfile.TemporaryDirectory(prefix="rockiso-libcosim-") as tmp:
+        ssp = write_ssp(bound, Path(tmp) / f"{scn.name}.ssp")
+        try:
+            execution = CosimExecution.from_ssp_file(str(ssp))  # step and numWorkerThreads="0" from the OSP annotation
+        except AssertionError as exc:
+            from libcosimpy.CosimError import get_last_error_message  # noqa: F401  (may not exist)
+            raise RockisoError(f"libcosim could not load {scn.name}: {exc}") from None
+        except Exception as exc:
+            raise RockisoError(f"libcosim could not load {scn.name}: {exc}") from None
+        observer = CosimObserver.create_time_series(buffer_size=n_steps + 16)
+        execution.add_observer(observer)
+        columns = ["time"]
+        series: list[tuple[int, int]] = []
+        for c in bound.components:
+            idx = execution.slave_index_from_instance_name(c.name)
+            if idx is None:
+                raise RockisoError(f"libcosim has no instance '{c.name}' in {scn.name}")
+            for v in c.outputs():
+                if v.type != "Real":
+                    continue
+                observer.start_time_series(idx, v.valueReference, CosimVariableType.REAL)
+                columns.append(f"{c.name}.{v.name}")
+                series.append((idx, v.valueReference))
+        chunk = max(1, n_steps // 100)
+        done = 0
+        start = time.perf_counter()
+        while done < n_steps:
+            k = min(chunk, n_steps - done)
+            if not execution.step(k):
+                raise RockisoError(f"libcosim: a step in ({done * scn.step_size:g} s, "
+                                   f"{(done + k) * scn.step_size:g} s] of {scn.name} failed "
+                                   f"(see the log above)")
+            done += k
+            if progress is not None:
+                progress(done)
+        wall = time.perf_counter() - start
+        if stats is not None:
+            from .engine import RunStats
+            stats.append(RunStats(n_steps, wall, 1e6 * wall / n_steps, "jacobi"))
+        data = np.empty((n_steps + 1, len(columns)))
+        data[:, 0] = np.arange(n_steps + 1) * h_ns / NS_PER_S
+        for j, (idx, vr) in enumerate(series, start=1):
+            # libcosimpy trims its sample buffers by counting step numbers equal to 0, so a query from
+            # step 0 loses its last sample: read step 0 (first of two) on its own, then steps 1..N.
+            t0, s0, v0 = observer.time_series_real_samples(idx, vr, from_step=0, sample_count=2)
+            v0 = v0[:1] if list(s0[:1]) == [0] else []
+            times, steps, values = observer.time_series_real_samples(idx, vr, from_step=1,
+                                                                     sample_count=n_steps)
+            if len(v0) != 1 or len(values) != n_steps or list(steps) != list(range(1, n_steps + 1)):
+                raise RockisoError(f"libcosim returned {len(v0) + len(values)} samples of "
+                                   f"{columns[j]} instead of {n_steps + 1}")
+            data[0, j] = v0[0]
+            data[1:, j] = values
+        del observer, execution
+    return columns, data

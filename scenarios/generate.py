@@ -1,0 +1,124 @@
+"""Generate the project's SSP scenarios (run from anywhere: ``python scenarios/generate.py``).
+
+The scenario folders are committed; this script is how they are kept consistent with each other, and
+``tests/test_ssp.py`` checks that the committed files equal its output. The choices are documented in
+``scenarios/README.md``.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+
+from rockiso.scenario import (Component, Connection, Connector, Parameter, Scenario,  # noqa: E402
+                              scenario_files)
+
+DEG = math.pi / 180.0
+STEP = 0.01
+
+# Ship for the irregular seas (one ship throughout, so that sea states compare): natural roll period
+# 8 s, damping ratio 0.1, full wave slope (slope_factor 1); see README.md.
+SHIP = dict(roll_period=8.0, roll_damping=0.1, slope_factor=1.0)
+
+# WMO sea state code: (Hs [m] mid-range, Tp [s] modal period of ocean statistics)
+SEA_STATES = {3: (0.875, 7.5), 4: (1.875, 8.8), 5: (3.25, 9.7), 6: (5.0, 12.4), 7: (7.5, 15.0)}
+
+
+def _params(**values) -> dict[str, Parameter]:
+    out = {}
+    for name, value in values.items():
+        if isinstance(value, bool):
+            type_ = "Boolean"
+        elif isinstance(value, int):
+            type_ = "Integer"
+        else:
+            type_ = "Real"
+            value = float(value)
+        out[name] = Parameter(name, type_, value)
+    return out
+
+
+def _component(name: str, model: str, ports: list[tuple[str, str]], params: dict[str, Parameter]) -> Component:
+    cons = [Connector(n, kind, "Real") for n, kind in ports]
+    cons += [Connector(p.name, "parameter", p.type) for p in params.values()]
+    return Component(name=name, source=f"resources/{model}.fmu", connectors=cons, parameters=params,
+                     parameter_file=f"resources/{name}.ssv" if params else None)
+
+
+RATES = ("theta", "theta_dot", "theta_ddot")
+PLATFORM = ("phi", "phi_dot", "phi_ddot")
+
+
+def scenario(name: str, description: str, wave: dict, isolator: dict, stop_time: float,
+             sensor: dict | None = None) -> Scenario:
+    sensor = dict(seed=1) if sensor is None else sensor
+    comps = [
+        _component("wave", "SeaWave", [(v, "output") for v in RATES], _params(**wave)),
+        _component("isolator", "QzsIsolator", [(v, "input") for v in RATES] + [(v, "output") for v in PLATFORM],
+                   _params(use_rate_inputs=True, **isolator)),
+        _component("sensor", "TiltSensor", [(v, "input") for v in PLATFORM] + [("phi_measured", "output")],
+                   _params(**sensor)),
+    ]
+    conns = [Connection("wave", v, "isolator", v) for v in RATES]
+    conns += [Connection("isolator", v, "sensor", v) for v in PLATFORM]
+    return Scenario(name=name, components=comps, connections=conns, start_time=0.0, stop_time=stop_time,
+                    step_size=STEP, description=description)
+
+
+def all_scenarios() -> list[Scenario]:
+    paper = dict(k=200.0, c=10.0)
+    out = []
+    for period in (12.0, 3.0):
+        for amp in (15, 3):
+            out.append(scenario(
+                f"paper-T{period:g}-A{amp}",
+                f"Wang et al. 2017 experiment: harmonic base rocking {amp} deg, period {period:g} s, "
+                f"smooth 3-period start ramp; k = 200 N/m, c = 10 N s/m",
+                wave=dict(mode=1, amplitude=amp * DEG, period=period, phase=0.0, ramp_time=3 * period),
+                isolator=paper, stop_time=156.0 if period == 12.0 else 60.0))
+    out.append(scenario(
+        "paper-fig12",
+        "Wang et al. 2017 Fig. 12: harmonic base rocking 8 deg, period 12 s, smooth 3-period ramp; "
+        "vary the spring with --set isolator.k=<N/m> (c = 10 N s/m)",
+        wave=dict(mode=1, amplitude=8 * DEG, period=12.0, phase=0.0, ramp_time=36.0),
+        isolator=paper, stop_time=156.0))
+    for code, (hs, tp) in SEA_STATES.items():
+        out.append(scenario(
+            f"sea-state-{code}",
+            f"Irregular sea, WMO sea state {code}: JONSWAP Hs = {hs:g} m, Tp = {tp:g} s, gamma 3.3; deck "
+            f"roll of a ship with roll period {SHIP['roll_period']:g} s, damping ratio "
+            f"{SHIP['roll_damping']:g}; 30 s start ramp",
+            wave=dict(mode=3, Hs=hs, Tp=tp, spectrum=2, gamma=3.3, seed=code, ramp_time=30.0, **SHIP),
+            isolator=paper, stop_time=600.0))
+    out.append(scenario(
+        "chirp",
+        "Linear chirp 3 deg from 0.02 Hz to 0.5 Hz over 400 s (periods 50 s to 2 s, through the "
+        "isolator's band and the paper's 3-12 s ship periods), 20 s start ramp",
+        wave=dict(mode=2, amplitude=3 * DEG, f_start=0.02, f_end=0.5, sweep_time=400.0, ramp_time=20.0),
+        isolator=paper, stop_time=400.0))
+    return out
+
+
+def generate(root: Path = HERE) -> dict[Path, bytes]:
+    """All files, path -> content."""
+    files = {}
+    for scn in all_scenarios():
+        for rel, data in scenario_files(scn).items():
+            files[root / scn.name / rel] = data
+    return files
+
+
+def main() -> int:
+    for path, data in generate().items():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if not path.exists() or path.read_bytes() != data:
+            path.write_bytes(data)
+            print(f"wrote {path.relative_to(HERE.parent)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
