@@ -18,6 +18,9 @@ COMMAND_MODULES = (
     "rockiso.cli_statics",
     "rockiso.cli_simulate",
     "rockiso.cli_build",
+    "rockiso.cli_run",
+    "rockiso.cli_export",
+    "rockiso.cli_list",
 )
 
 
