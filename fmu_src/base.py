@@ -52,6 +52,9 @@ _SYMBOLS: dict[str, tuple[tuple[int, ...], float]] = {
     "V": ((1, 2, -3, -1, 0, 0, 0, 0), 1.0),
 }
 DIMENSIONLESS = ("", "1", "-")
+# Units with half-integer exponents (noise densities), which FMI 2's integer <BaseUnit> exponents
+# cannot state: declared as a <Unit> without <BaseUnit>.
+NO_BASE_UNIT = ("rad/sqrt(Hz)", "rad/sqrt(s)")
 
 
 def parse_unit(unit: str) -> tuple[tuple[int, ...], float]:
@@ -301,7 +304,7 @@ class RockisoSlave(Fmi2Slave):
                 continue
             typed = sv[0]
             if info.kind == "real" and info.unit not in DIMENSIONLESS:
-                units[info.unit] = parse_unit(info.unit)
+                units[info.unit] = None if info.unit in NO_BASE_UNIT else parse_unit(info.unit)
                 typed.set("unit", info.unit)
             if info.kind != "boolean":
                 fmt = repr if info.kind == "real" else (lambda v: str(int(v)))
@@ -317,6 +320,9 @@ class RockisoSlave(Fmi2Slave):
         if units:
             node = Element("UnitDefinitions")
             for name in sorted(units):
+                if units[name] is None:
+                    SubElement(node, "Unit", name=name)
+                    continue
                 exps, factor = units[name]
                 base = {b: str(e) for b, e in zip(_BASE, exps) if e}
                 if factor != 1.0:
