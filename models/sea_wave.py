@@ -184,6 +184,10 @@ class IrregularSea:
         object.__setattr__(self, "_cos", np.empty(n))
         object.__setattr__(self, "_sin", np.empty(n))
 
+    def __reduce__(self):
+        # Pickle (FMU state) the parameters only: the arrays are rebuilt, bit-identically, from the seed.
+        return _rebuild, (type(self), {f.name: getattr(self, f.name) for f in fields(self) if f.init})
+
     @property
     def variance(self) -> float:
         """Variance of the synthesised theta (sum a_i^2 / 2), rad^2."""
@@ -230,6 +234,10 @@ class IrregularSea:
         thdd = ddw * f + 2.0 * dw * df + w * ddf
         shape = t.shape
         return (self.offset + th).reshape(shape), thd.reshape(shape), thdd.reshape(shape)
+
+
+def _rebuild(cls: type, params: dict) -> Any:
+    return cls(**params)
 
 
 def _check_omega_band(omega_min: float, omega_max: float) -> None:

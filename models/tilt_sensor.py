@@ -151,6 +151,14 @@ class TiltSensorStepper:
         self._block: list[float] = []
         self.set_state(TiltSensorState())
 
+    # --- pickling: the parameters and the state only (the random block is a cache, rebuilt lazily)
+    def __getstate__(self) -> dict:
+        return {"params": self.params, "state": self.get_state()}
+
+    def __setstate__(self, d: dict) -> None:
+        self.__init__(d["params"])
+        self.set_state(d["state"])
+
     # --- state (for FMU get/set state) ---
     def get_state(self) -> TiltSensorState:
         return TiltSensorState(self._started, self._time, self._k, self._lp_y, self._lp_x,
@@ -179,12 +187,15 @@ class TiltSensorStepper:
         self._sample(phi + phi_dot * d + 0.5 * phi_ddot * d * d, phi_dot + phi_ddot * d, phi_ddot)
         return self._out
 
-    def advance_to(self, t: float, phi: float, phi_dot: float = 0.0, phi_ddot: float = 0.0) -> float:
+    def advance_to(self, t: float, phi: float, phi_dot: float = 0.0, phi_ddot: float = 0.0,
+                   t_input: float | None = None) -> float:
+        """Produce the samples with k/ODR <= t; the inputs refer to ``t_input`` (default: the time
+        reached by the previous call). Returns the held output."""
         if not self._started:
-            self.start(self._time, phi, phi_dot, phi_ddot)
+            self.start(self._time if t_input is None else t_input, phi, phi_dot, phi_ddot)
         c = self._c
         k_last = _last_sample_index(t, c.odr)
-        t_prev = self._time
+        t_prev = self._time if t_input is None else t_input
         while self._k <= k_last:
             d = self._k / c.odr - t_prev
             self._sample(phi + phi_dot * d + 0.5 * phi_ddot * d * d, phi_dot + phi_ddot * d, phi_ddot)

@@ -1,0 +1,51 @@
+"""TiltSensor: a MEMS inclinometer on the platform as an FMI 2.0 co-simulation slave.
+
+The error model is rockiso.models.tilt_sensor (TiltSensorStepper): samples on the sensor's own grid
+k / sample_rate, noise from a counter-based stream keyed by ``seed``, output held between samples.
+The inputs (phi, phi_dot, phi_ddot) set before fmi2DoStep(t, H) refer to t; the samples inside
+(t, t + H] see their quadratic Taylor extrapolation. See readme.md.
+"""
+from __future__ import annotations
+
+from dataclasses import fields
+
+from pythonfmu.default_experiment import DefaultExperiment
+
+from rockiso.fmu_src.base import RockisoSlave
+from rockiso.models.tilt_sensor import TiltSensorParameters, TiltSensorStepper
+
+PARAMETER_NAMES = tuple(f.name for f in fields(TiltSensorParameters) if f.metadata)
+
+
+class TiltSensor(RockisoSlave):
+    """Measured platform angle from the true one: noise, low-pass, biases, quantisation, saturation."""
+
+    description = ("MEMS inclinometer (Murata SCL3300-like defaults): white noise, first-order "
+                   "low-pass, Gauss-Markov and random-walk bias, quantisation, saturation, lever arm, "
+                   "on its own sample grid independent of the communication step")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=60.0, step_size=0.01)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.declare_input("phi", 0.0, "rad", "true platform angle")
+        self.declare_input("phi_dot", 0.0, "rad/s",
+                           "true platform rate (places samples inside a step; lever-arm coupling)")
+        self.declare_input("phi_ddot", 0.0, "rad/s2",
+                           "true platform acceleration (places samples inside a step; lever-arm coupling)")
+        self.declare_output("phi_measured", "rad", "sensor output, held between samples")
+        self.declare_parameters(TiltSensorParameters)
+        self.start_time = 0.0
+        self.sensor = None
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        super().setup_experiment(start_time, stop_time, tolerance)
+        self.start_time = float(start_time)
+
+    def initialize(self) -> None:
+        self.sensor = TiltSensorStepper(TiltSensorParameters(**self.parameter_values(PARAMETER_NAMES)))
+        self.phi_measured = self.sensor.start(self.start_time, self.phi, self.phi_dot, self.phi_ddot)
+
+    def step(self, current_time: float, step_size: float) -> bool:
+        self.phi_measured = self.sensor.advance_to(current_time + step_size, self.phi, self.phi_dot,
+                                                   self.phi_ddot, current_time)
+        return True
