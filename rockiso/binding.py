@@ -126,6 +126,16 @@ def _check_component(scn: Scenario, comp: Component, fmu: Path) -> BoundComponen
                            f"(fmiVersion {md.fmiVersion})")
     variables = {v.name: v for v in md.modelVariables}
     where = f"{scn.ssd_path}: <ssd:Component name=\"{comp.name}\">"
+    ssv = (scn.root / comp.parameter_file) if comp.parameter_file and scn.root else f"component '{comp.name}'"
+    for p in comp.parameters.values():
+        v = variables.get(p.name)
+        if v is None or v.causality != "parameter":
+            raise RockisoError(f"{ssv}: <ssv:Parameter name=\"{p.name}\">: {fmu.name} (component "
+                               f"'{comp.name}') has no parameter '{p.name}'; its parameters are "
+                               f"{_names(md, 'parameter')}")
+        if v.type != p.type:
+            raise RockisoError(f"{ssv}: <ssv:Parameter name=\"{p.name}\">: given as {p.type}, {fmu.name} "
+                               f"has {v.type}")
     for con in comp.connectors:
         v = variables.get(con.name)
         if v is None:
@@ -137,16 +147,6 @@ def _check_component(scn: Scenario, comp: Component, fmu: Path) -> BoundComponen
         if v.type != con.type:
             raise RockisoError(f"{where}: <ssd:Connector name=\"{con.name}\">: declared {con.type}, "
                                f"{fmu.name} has {v.type}")
-    ssv = (scn.root / comp.parameter_file) if comp.parameter_file and scn.root else f"component '{comp.name}'"
-    for p in comp.parameters.values():
-        v = variables.get(p.name)
-        if v is None or v.causality != "parameter":
-            raise RockisoError(f"{ssv}: <ssv:Parameter name=\"{p.name}\">: {fmu.name} (component "
-                               f"'{comp.name}') has no parameter '{p.name}'; its parameters are "
-                               f"{_names(md, 'parameter')}")
-        if v.type != p.type:
-            raise RockisoError(f"{ssv}: <ssv:Parameter name=\"{p.name}\">: given as {p.type}, {fmu.name} "
-                               f"has {v.type}")
     return BoundComponent(comp, fmu, md, variables)
 
 

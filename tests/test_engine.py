@@ -1,0 +1,181 @@
+"""The co-simulation engines on the real FMUs: fmpy master vs libcosim, Jacobi vs Gauss-Seidel,
+the master vs a monolithic solve_ivp of the isolator, the time grid, cleanup and the result files."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+
+import rockiso.engine as engine
+from cosim_helpers import SCENARIOS, scenario_fmus  # noqa: F401
+from rockiso.cosim import prepare, run_bound, run_scenario
+from rockiso.errors import RockisoError
+from rockiso.results import Results, write_outputs
+
+SHORT = 3.0  # s: 300 macro steps per scenario and engine
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_fmpy_master_and_libcosim_agree(name, scenario_fmus):
+    bound = prepare(name, stop_time=SHORT, fmus=scenario_fmus)
+    a = run_bound(bound, engine="fmpy")
+    b = run_bound(bound, engine="libcosim")
+    assert a.columns == b.columns
+    assert len(a.array) == round(SHORT / 0.01) + 1
+    diff = np.max(np.abs(a.matrix() - b.matrix()))
+    print(f"{name}: max |fmpy - libcosim| = {diff:.3g}")
+    assert diff <= 1e-12
+    # not trivially equal: the isolator moved
+    assert np.max(np.abs(a["isolator.phi"])) > 1e-6
+
+
+def test_time_grid_is_n_times_h(scenario_fmus):
+    res = run_scenario("paper-T3-A3", stop_time=SHORT, fmus=scenario_fmus)
+    n = np.arange(len(res.time))
+    assert np.array_equal(res.time, n * 10_000_000 / 1e9)  # integer counter, never accumulated
+    assert res.time[-1] == SHORT
+
+
+def _sensor_without_rates(bound):
+    """Feed the sensor the angle only (its rate inputs stay 0) and switch its errors off: its sample
+    at t_{n+1} is then exactly the phi input it holds during the step t_n -> t_{n+1}."""
+    scn = bound.scenario
+    scn.connections = [c for c in scn.connections if not (c.end_element == "sensor" and c.end_connector != "phi")]
+    sensor = scn.component("sensor")
+    sensor.connectors = [c for c in sensor.connectors if c.name not in ("phi_dot", "phi_ddot")]
+    return bound
+
+
+ERRORS_OFF = ["sensor.noise_density=0", "sensor.bandwidth=0", "sensor.bias=0", "sensor.bias_instability=0",
+              "sensor.random_walk=0", "sensor.resolution=0", "sensor.lever_arm=0", "sensor.sample_rate=100"]
+
+
+def test_jacobi_delays_each_link_by_one_step_gauss_seidel_does_not(scenario_fmus):
+    bound = _sensor_without_rates(prepare("paper-T3-A15", stop_time=SHORT, sets=ERRORS_OFF, fmus=scenario_fmus))
+    jac = run_bound(bound, algorithm="jacobi")
+    gs = run_bound(bound, algorithm="gauss-seidel")
+    phi_j, meas_j = jac["isolator.phi"], jac["sensor.phi_measured"]
+    phi_g, meas_g = gs["isolator.phi"], gs["sensor.phi_measured"]
+    # the source does not care
+    for c in ("wave.theta", "wave.theta_dot", "wave.theta_ddot"):
+        assert np.array_equal(jac[c], gs[c])
+    # Jacobi: the sensor's sample at t_{n+1} is the isolator's phi at t_n (one macro step late)
+    assert np.array_equal(meas_j[1:], phi_j[:-1])
+    # Gauss-Seidel: the sensor steps after the isolator and sees its phi at t_{n+1}
+    assert np.array_equal(meas_g[1:], phi_g[1:])
+    # the isolator under Gauss-Seidel gets the base motion one step early: a change of the order of
+    # the base motion in one step, not more
+    d = np.max(np.abs(phi_g - phi_j))
+    one_step = np.max(np.abs(np.diff(jac["wave.theta"])))
+    print(f"max |phi_GS - phi_Jacobi| = {d:.3g} rad over {SHORT} s (theta moves {one_step:.3g} rad per step)")
+    assert 0 < d < 2 * one_step
+
+
+def test_gauss_seidel_order_follows_the_connections_not_the_file(scenario_fmus):
+    bound = prepare("paper-T3-A3", stop_time=1.0, fmus=scenario_fmus)
+    assert [bound.components[i].name for i in engine.dependency_order(bound)] == ["wave", "isolator", "sensor"]
+    ref = run_bound(bound, algorithm="gauss-seidel")
+    bound.components.reverse()
+    bound.scenario.components.reverse()
+    assert [bound.components[i].name for i in engine.dependency_order(bound)] == ["wave", "isolator", "sensor"]
+    rev = run_bound(bound, algorithm="gauss-seidel")
+    for c in ref.columns:
+        assert np.array_equal(ref[c], rev[c]), c
+
+
+@pytest.mark.parametrize("rates", [True, False])
+def test_master_matches_a_monolithic_solve_ivp_of_the_isolator(rates, scenario_fmus):
+    from rockiso.models.excitation import Harmonic
+    from rockiso.models.qzs_dynamics import make_model, simulate
+    from rockiso.models.qzs_params import IsolatorParams
+
+    res = run_scenario("paper-T12-A15", stop_time=120.0, sets=[f"isolator.use_rate_inputs={str(rates).lower()}"],
+                       fmus=scenario_fmus)
+    ex = Harmonic(math.radians(15.0), 12.0, ramp_time=36.0)
+    ref = simulate(make_model("full", IsolatorParams(k=200.0, c=10.0)), ex, 120.0, t_eval=res.time,
+                   rtol=1e-11, atol=1e-13)
+    theta_err = np.max(np.abs(res["wave.theta"] - ref.theta))
+    err = np.max(np.abs(res["isolator.phi"] - ref.phi))
+    print(f"use_rate_inputs={rates}: max |theta - exact| = {theta_err:.3g}, max |phi - solve_ivp| = {err:.3g} rad")
+    assert theta_err < 1e-14
+    assert err <= 1e-6
+    assert np.max(np.abs(ref.phi)) > 0.05  # the comparison is not between two zeros
+
+
+def test_every_fmu_is_freed_on_success_and_on_error(scenario_fmus, monkeypatch, tmp_path):
+    freed = []
+    original = engine._Slave.free
+
+    def counting_free(self):
+        freed.append(self.name)
+        original(self)
+
+    monkeypatch.setattr(engine._Slave, "free", counting_free)
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
+    run_scenario("paper-T3-A3", stop_time=0.1, fmus=scenario_fmus)
+    assert sorted(freed) == ["isolator", "sensor", "wave"]
+    freed.clear()
+    with pytest.raises(RockisoError) as exc:
+        run_scenario("paper-T3-A3", stop_time=0.1, sets=["isolator.k=-1"], fmus=scenario_fmus)
+    msg = str(exc.value)
+    assert "isolator" in msg and "k" in msg
+    assert sorted(freed) == ["isolator", "sensor", "wave"]
+    assert list(tmp_path.iterdir()) == []  # the unzipped FMUs are gone
+    # and the libraries really were released: the same FMUs run again in this process
+    res = run_scenario("paper-T3-A3", stop_time=0.1, fmus=scenario_fmus)
+    assert np.all(np.isfinite(res.matrix()))
+
+
+def test_summary_of_a_harmonic_run(scenario_fmus):
+    res = run_scenario("paper-T12-A15", fmus=scenario_fmus)
+    s = res.summary()
+    theta = s["outputs"]["wave.theta"]
+    assert s["reference"] == "wave.theta"
+    assert theta["unit"] == "rad"
+    assert theta["steady_amplitude"] == pytest.approx(math.radians(15.0), rel=1e-5)
+    assert theta["peak"] == pytest.approx(math.radians(15.0), rel=1e-5)
+    assert theta["rms"] < theta["steady_rms"]  # the ramp
+    phi = s["outputs"]["isolator.phi"]
+    assert phi["reduction"] == pytest.approx(1 - phi["steady_amplitude"] / theta["steady_amplitude"])
+    ss = res.steady_mask()
+    assert phi["steady_amplitude"] == pytest.approx(0.5 * np.ptp(res["isolator.phi"][ss]))
+    assert "reduction" in s["outputs"]["sensor.phi_measured"]
+    assert "reduction" not in s["outputs"]["isolator.psi"]
+
+
+def test_result_files_and_atomic_writes(scenario_fmus, tmp_path, monkeypatch):
+    res = run_scenario("paper-T3-A3", stop_time=6.0, fmus=scenario_fmus)
+    paths = write_outputs(res, tmp_path)
+    back = read_csv(paths["results.csv"])
+    assert list(back.dtype.names) == res.columns
+    for c in res.columns:
+        assert np.array_equal(back[c], res[c]), c  # %.17g round-trips exactly
+    assert json.loads(paths["summary.json"].read_text())["outputs"].keys() == set(res.columns[1:])
+    assert paths["plot.png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+
+    def broken_plot(self):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(Results, "plot_png", broken_plot)
+    other = run_scenario("paper-T3-A3", stop_time=3.0, fmus=scenario_fmus)
+    with pytest.raises(OSError):
+        write_outputs(other, tmp_path)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # untouched, no .part files
+    fresh = tmp_path / "fresh"
+    with pytest.raises(OSError):
+        write_outputs(other, fresh)
+    assert list(fresh.iterdir()) == []
+
+
+def test_step_failure_names_the_component_and_time(scenario_fmus, tmp_path):
+    # a torsional damper far too stiff for the sub-step makes the isolator's RK4 diverge: it discards
+    # the step (issue 3)
+    with pytest.raises(RockisoError) as exc:
+        run_scenario("paper-T3-A15", stop_time=5.0, sets=["isolator.c_t=1e4"], fmus=scenario_fmus)
+    msg = str(exc.value)
+    print(msg)
+    assert "component 'isolator'" in msg and "fmi2DoStep from t = " in msg

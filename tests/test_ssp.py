@@ -1,0 +1,208 @@
+"""The SSP scenarios: schema validity, consistency with their generator, structure, the .ssp export and
+located errors for malformed scenarios."""
+from __future__ import annotations
+
+import os
+import sys
+import zipfile
+from pathlib import Path
+
+import fmpy
+import pytest
+import xmlschema
+
+from cosim_helpers import SCENARIOS, copy_scenario, scenario_fmus  # noqa: F401
+from rockiso.binding import bind
+from rockiso.cosim import DEFAULT_SCENARIO, prepare
+from rockiso.errors import RockisoError
+from rockiso.export import write_ssp
+from rockiso.scenario import SSD_NAME, list_scenarios, read_scenario, scenarios_dir
+
+SCHEMA_DIR = Path(fmpy.__file__).parent / "ssp" / "schema"
+
+
+@pytest.fixture(scope="module")
+def schemas():
+    return (xmlschema.XMLSchema(str(SCHEMA_DIR / "SystemStructureDescription.xsd")),
+            xmlschema.XMLSchema(str(SCHEMA_DIR / "SystemStructureParameterValues.xsd")))
+
+
+def test_the_scenario_set_is_complete():
+    names = {p.name for p in list_scenarios()}
+    assert set(SCENARIOS) <= names
+    assert DEFAULT_SCENARIO in names
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_scenario_validates_against_the_ssp_1_0_schema(name, schemas):
+    ssd, ssv = schemas
+    folder = scenarios_dir() / name
+    ssd.validate(str(folder / SSD_NAME))
+    files = sorted((folder / "resources").glob("*.ssv"))
+    assert [f.stem for f in files] == ["isolator", "sensor", "wave"]
+    for f in files:
+        ssv.validate(str(f))
+
+
+def test_committed_scenarios_equal_the_generator_output():
+    sys.path.insert(0, str(scenarios_dir()))
+    try:
+        import generate
+    finally:
+        sys.path.pop(0)
+    expected = generate.generate(scenarios_dir())
+    for path, data in expected.items():
+        assert path.read_bytes() == data, f"{path} differs from scenarios/generate.py: re-run it"
+    on_disk = {p for p in scenarios_dir().glob("*/**/*") if p.is_file() and p.suffix in (".ssd", ".ssv")}
+    assert on_disk == set(expected), "stray scenario files not produced by generate.py"
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_scenario_structure(name):
+    scn = read_scenario(scenarios_dir() / name)
+    assert [c.name for c in scn.components] == ["wave", "isolator", "sensor"]
+    assert [c.source for c in scn.components] == ["resources/SeaWave.fmu", "resources/QzsIsolator.fmu",
+                                                  "resources/TiltSensor.fmu"]
+    links = {str(c) for c in scn.connections}
+    assert links == {f"wave.{v} -> isolator.{v}" for v in ("theta", "theta_dot", "theta_ddot")} | \
+                    {f"isolator.{v} -> sensor.{v}" for v in ("phi", "phi_dot", "phi_ddot")}
+    iso = scn.component("isolator").parameters
+    assert iso["use_rate_inputs"].value is True  # the rates are connected
+    assert scn.step_size == 0.01 and scn.start_time == 0.0
+    wave = scn.component("wave").parameters
+    if name.startswith("paper"):
+        assert iso["k"].value == 200.0 and iso["c"].value == 10.0
+        assert wave["mode"].value == 1
+        assert wave["ramp_time"].value == pytest.approx(3 * wave["period"].value)
+    if name.startswith("sea-state"):
+        assert wave["mode"].value == 3 and wave["ramp_time"].value > 0
+    if name == "chirp":
+        assert wave["mode"].value == 2
+
+
+def test_paper_scenarios_amplitude_and_period():
+    import math
+    for name, (period, amp) in {"paper-T12-A15": (12, 15), "paper-T12-A3": (12, 3), "paper-T3-A15": (3, 15),
+                                "paper-T3-A3": (3, 3), "paper-fig12": (12, 8)}.items():
+        wave = read_scenario(scenarios_dir() / name).component("wave").parameters
+        assert wave["period"].value == period
+        assert wave["amplitude"].value == pytest.approx(math.radians(amp), rel=1e-15)
+
+
+def test_sea_states_increase():
+    hs = [read_scenario(scenarios_dir() / f"sea-state-{k}").component("wave").parameters["Hs"].value
+          for k in range(3, 8)]
+    assert hs == sorted(hs) and len(set(hs)) == 5
+
+
+def test_export_is_self_contained_and_valid(tmp_path, scenario_fmus, schemas):
+    bound = prepare("paper-fig12", sets=["isolator.k=150"], stop_time=12.0, fmus=scenario_fmus)
+    out = write_ssp(bound, tmp_path / "fig12.ssp")
+    with zipfile.ZipFile(out) as z:
+        names = set(z.namelist())
+        assert {SSD_NAME, "resources/wave.ssv", "resources/isolator.ssv", "resources/sensor.ssv",
+                "resources/SeaWave.fmu", "resources/QzsIsolator.fmu", "resources/TiltSensor.fmu"} == names
+        z.extractall(tmp_path / "x")
+    ssd, ssv = schemas
+    ssd.validate(str(tmp_path / "x" / SSD_NAME))
+    for f in (tmp_path / "x" / "resources").glob("*.ssv"):
+        ssv.validate(str(f))
+    back = read_scenario(out)  # the archive reads back with the overrides and the experiment applied
+    assert back.stop_time == 12.0
+    assert back.component("isolator").parameters["k"].value == 150.0
+    rebound = bind(back)  # FMUs from inside the archive, no build needed
+    assert {c.fmu.parent for c in rebound.components} == {back.root / "resources"}
+
+
+# ------------------------------------------------------------------------------- malformed scenarios
+
+def _edit(path: Path, old: str, new: str) -> None:
+    text = path.read_text()
+    assert old in text, f"{old!r} not in {path}"
+    path.write_text(text.replace(old, new, 1))
+
+
+MALFORMED = {
+    # case: (file, old, new, expected fragments of the message)
+    "not-xml": (SSD_NAME, "</ssd:System>", "</ssd:Sys>", ["SystemStructure.ssd", "not well-formed"]),
+    "unknown-component": (SSD_NAME, 'startElement="wave" startConnector="theta"',
+                          'startElement="waves" startConnector="theta"',
+                          ["SystemStructure.ssd", "line", "<ssd:Connection", "unknown component 'waves'"]),
+    "undeclared-connector": (SSD_NAME, 'startConnector="theta_dot"', 'startConnector="theta_dotx"',
+                             ["SystemStructure.ssd", "<ssd:Connection", "no connector 'theta_dotx'"]),
+    "reversed-connection": (SSD_NAME, 'startElement="isolator" startConnector="phi" endElement="sensor" '
+                            'endConnector="phi"', 'startElement="sensor" startConnector="phi" '
+                            'endElement="isolator" endConnector="phi"',
+                            ["SystemStructure.ssd", "sensor.phi", "kind=\"input\""]),
+    "no-step": (SSD_NAME, 'baseStepSize="0.01"', 'baseStepSizeX="0.01"',
+                ["SystemStructure.ssd", "step is missing"]),
+    "bad-stop": (SSD_NAME, 'stopTime="156.0"', 'stopTime="soon"', ["SystemStructure.ssd", "stopTime", "soon"]),
+    "missing-ssv": (SSD_NAME, 'source="resources/sensor.ssv"', 'source="resources/sensr.ssv"',
+                    ["SystemStructure.ssd", "<ssd:ParameterBinding", "sensr.ssv does not exist"]),
+    "bad-ssv-value": ("resources/isolator.ssv", '<ssv:Real value="200.0"/>', '<ssv:Real value="stiff"/>',
+                      ["isolator.ssv", "<ssv:Parameter name=\"k\">", "stiff"]),
+    "ssv-without-connector": ("resources/isolator.ssv", '<ssv:Parameter name="k">', '<ssv:Parameter name="kk">',
+                              ["isolator.ssv", "'kk'", "kind=\"parameter\""]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(MALFORMED))
+def test_malformed_scenario_is_rejected_with_a_located_message(case, tmp_path):
+    rel, old, new, fragments = MALFORMED[case]
+    folder = copy_scenario("paper-fig12", tmp_path)
+    _edit(folder / rel, old, new)
+    with pytest.raises(RockisoError) as exc:
+        read_scenario(folder)
+    msg = str(exc.value)
+    assert "\n" not in msg
+    for f in fragments:
+        assert f in msg, f"{f!r} not in {msg!r}"
+
+
+BINDING = {
+    # the scenario is well-formed SSP but does not fit the FMUs
+    "unknown-variable": (SSD_NAME, '<ssd:Connector name="phi_measured" kind="output">',
+                         '<ssd:Connector name="phi_measure" kind="output">',
+                         ["SystemStructure.ssd", "<ssd:Component name=\"sensor\">", "'phi_measure'",
+                          "its outputs are phi_measured"]),
+    "unknown-parameter": (None, None, None, ["isolator.ssv", "no parameter 'stiffness'"]),
+    "missing-fmu": (SSD_NAME, 'source="resources/TiltSensor.fmu"', 'source="resources/TiltSensr.fmu"',
+                    ["SystemStructure.ssd", "<ssd:Component name=\"sensor\"", "missing FMU", "TiltSensr"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BINDING))
+def test_scenario_that_does_not_fit_the_fmus_is_rejected(case, tmp_path, scenario_fmus):
+    rel, old, new, fragments = BINDING[case]
+    folder = copy_scenario("paper-fig12", tmp_path)
+    if case == "unknown-parameter":
+        _edit(folder / "resources/isolator.ssv", '<ssv:Parameter name="k">', '<ssv:Parameter name="stiffness">')
+        _edit(folder / SSD_NAME, '<ssd:Connector name="k" kind="parameter">',
+              '<ssd:Connector name="stiffness" kind="parameter">')
+    else:
+        _edit(folder / rel, old, new)
+    with pytest.raises(RockisoError) as exc:
+        bind(read_scenario(folder), fmus=scenario_fmus)
+    msg = str(exc.value)
+    for f in fragments:
+        assert f in msg, f"{f!r} not in {msg!r}"
+
+
+def test_bad_ssp_archive(tmp_path):
+    bad = tmp_path / "x.ssp"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(RockisoError, match="not a valid .ssp"):
+        read_scenario(bad)
+    empty = tmp_path / "y.ssp"
+    with zipfile.ZipFile(empty, "w") as z:
+        z.writestr("readme.txt", "x")
+    with pytest.raises(RockisoError, match="no SystemStructure.ssd"):
+        read_scenario(empty)
+
+
+def test_scenarios_dir_override(tmp_path, monkeypatch):
+    monkeypatch.setenv("ROCKISO_SCENARIOS", str(tmp_path))
+    assert scenarios_dir() == tmp_path
+    monkeypatch.delenv("ROCKISO_SCENARIOS")
+    assert (scenarios_dir() / DEFAULT_SCENARIO / SSD_NAME).is_file()
+    assert os.path.isabs(scenarios_dir())
