@@ -111,6 +111,8 @@ class VarInfo:
 
 _TYPES = {"real": Real, "integer": Integer, "boolean": Boolean}
 _CAST = {"real": float, "integer": int, "boolean": bool}
+# See RockisoSlave._fatal.
+_FATAL_KEEPALIVE: list = []
 # Instance attributes that are FMI plumbing, not simulation state.
 _NOT_STATE = frozenset({"vars", "log_queue", "instance_name", "resources", "visible", "info",
                         "_inputs", "_input_names"})
@@ -230,12 +232,34 @@ class RockisoSlave(Fmi2Slave):
         if self.initialized:
             self.parameters_changed()
 
+    def _fatal(self, exc: BaseException) -> None:
+        """Report an exception about to leave an FMI callback (pythonfmu turns it into fmi2Fatal).
+
+        pythonfmu 0.7.0's wrapper then releases its references to the instance, its class and its
+        log queue (``handle_py_exception`` -> ``cleanPyObject``) and releases them once more in
+        fmi2FreeInstance; the second release frees live objects and the process crashes later, in
+        the garbage collector. One extra reference each, held for the life of the process, balances
+        that: a small leak per rejected call instead of a crash.
+        """
+        self.report(exc)
+        _FATAL_KEEPALIVE.append((self, type(self), self.log_queue))
+
     def _guarded(self, fn, *args):
         try:
             return fn(*args)
         except Exception as exc:
-            self.report(exc)
+            self._fatal(exc)
             raise
+
+    # Every callback pythonfmu makes goes through _guarded (see _fatal).
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        return self._guarded(super().setup_experiment, start_time, stop_time, tolerance)
+
+    def enter_initialization_mode(self):
+        return self._guarded(super().enter_initialization_mode)
+
+    def terminate(self):
+        return self._guarded(super().terminate)
 
     def set_real(self, vrs, values):
         return self._guarded(super().set_real, vrs, values)
@@ -245,6 +269,21 @@ class RockisoSlave(Fmi2Slave):
 
     def set_boolean(self, vrs, values):
         return self._guarded(super().set_boolean, vrs, values)
+
+    def set_string(self, vrs, values):
+        return self._guarded(super().set_string, vrs, values)
+
+    def get_real(self, vrs):
+        return self._guarded(super().get_real, vrs)
+
+    def get_integer(self, vrs):
+        return self._guarded(super().get_integer, vrs)
+
+    def get_boolean(self, vrs):
+        return self._guarded(super().get_boolean, vrs)
+
+    def get_string(self, vrs):
+        return self._guarded(super().get_string, vrs)
 
     def exit_initialization_mode(self) -> None:
         def run():
@@ -268,7 +307,7 @@ class RockisoSlave(Fmi2Slave):
         try:
             return bool(self.step(current_time, step_size))
         except Exception as exc:
-            self.report(exc)
+            self._fatal(exc)
             raise
 
     # ----------------------------------------------------------------- FMU state
