@@ -1,0 +1,90 @@
+"""A small fmpy driver for FMU tests: one instance, its log messages captured, values by name.
+
+Used by the FMU tests instead of a mock: it runs the real FMU binary through fmpy's FMI 2 API.
+"""
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+
+
+@lru_cache(maxsize=None)
+def _unpacked(path: str):
+    md = read_model_description(path)
+    return md, extract(path)
+
+
+class FmuInstance:
+    """One co-simulation instance of an FMU file, with its log in ``messages`` as (status, text)."""
+
+    def __init__(self, path, instance_name: str = "instance", logging: bool = True):
+        self.md, unzip_dir = _unpacked(str(path))
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.messages: list[tuple[int, str]] = []
+        # keep the callback objects alive as long as the instance
+        self._log_cb = fmi2CallbackLoggerTYPE(
+            lambda env, name, status, category, msg: self.messages.append((status, msg.decode())))
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = self._log_cb
+        self._callbacks.allocateMemory = defaultCallbacks.allocateMemory
+        self._callbacks.freeMemory = defaultCallbacks.freeMemory
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=unzip_dir,
+                               modelIdentifier=self.md.coSimulation.modelIdentifier,
+                               instanceName=instance_name)
+        self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging)
+        self.vr = {n: v.valueReference for n, v in self.vars.items()}
+
+    def set(self, **values) -> None:
+        for name, value in values.items():
+            v = self.vars[name]
+            if v.type == "Real":
+                self.slave.setReal([v.valueReference], [float(value)])
+            elif v.type == "Integer":
+                self.slave.setInteger([v.valueReference], [int(value)])
+            elif v.type == "Boolean":
+                self.slave.setBoolean([v.valueReference], [bool(value)])
+            else:
+                raise TypeError(f"{name}: type {v.type}")
+
+    def get(self, *names):
+        return self.slave.getReal([self.vr[n] for n in names])
+
+    def initialize(self, t0: float = 0.0, **params) -> "FmuInstance":
+        self.slave.setupExperiment(startTime=t0)
+        self.slave.enterInitializationMode()
+        self.set(**params)
+        self.slave.exitInitializationMode()
+        return self
+
+    def free(self) -> None:
+        self.slave.terminate()
+        self.slave.freeInstance()
+
+
+def run_isolator(fmu: FmuInstance, excitation, t_end: float, step: float, rate_inputs: bool,
+                 outputs=("phi",)) -> tuple[np.ndarray, np.ndarray]:
+    """Drive an initialized QzsIsolator with theta(t) (and its rates) sampled at t_n = n*step.
+
+    Returns t (n+1,) and the outputs (n+1, len(outputs)), row 0 at t = 0.
+    """
+    n = int(round(t_end / step))
+    th_vr = [fmu.vr["theta"], fmu.vr["theta_dot"], fmu.vr["theta_ddot"]] if rate_inputs \
+        else [fmu.vr["theta"]]
+    out_vr = [fmu.vr[o] for o in outputs]
+    res = np.empty((n + 1, len(outputs)))
+    res[0] = fmu.slave.getReal(out_vr)
+    for i in range(n):
+        t = i * step
+        e = excitation(t)
+        fmu.slave.setReal(th_vr, list(e) if rate_inputs else [e[0]])
+        fmu.slave.doStep(t, step)
+        res[i + 1] = fmu.slave.getReal(out_vr)
+    return np.arange(n + 1) * step, res
+
+
+def is_finite(values) -> bool:
+    return all(math.isfinite(v) for v in values)

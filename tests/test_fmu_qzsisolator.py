@@ -1,0 +1,376 @@
+"""QzsIsolator.fmu (issue 3): the real FMU, built by pythonfmu, run by fmpy and libcosim.
+
+Accuracy is measured against an independent monolithic reference: scipy's DOP853 on the same model
+with the exact base motion (rockiso.models.qzs_dynamics.simulate), at a tolerance far below the
+figures checked.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+
+from rockiso.models.excitation import Harmonic
+from rockiso.models.qzs_dynamics import FullMechanism, simulate
+from rockiso.models.qzs_params import IsolatorParams
+
+sys.path.insert(0, str(Path(__file__).parent))
+from fmu_harness import FmuInstance, is_finite, run_isolator  # noqa: E402
+
+FOLDER = Path(__file__).resolve().parents[1] / "fmu_src" / "QzsIsolator"
+REFERENCE_CSV = FOLDER / "QzsIsolator_ref.csv"
+# The accuracy case of issue 3: 15 deg, 12 s period, smooth 3-period ramp, 120 s, full mechanism.
+CASE = Harmonic(math.radians(15.0), 12.0, ramp_time=36.0)
+T_END = 120.0
+FMI_DISCARD, FMI_FATAL = 2, 4
+
+
+@pytest.fixture(scope="module")
+def fmu_path(built_fmus):
+    return built_fmus["QzsIsolator"]
+
+
+@pytest.fixture(scope="module")
+def reference():
+    """phi of the full mechanism at t = n * 10 ms, DOP853 at rtol 1e-13 (tighter than the 1e-11 asked)."""
+    t = np.arange(int(round(T_END / 0.01)) + 1) * 0.01
+    return simulate(FullMechanism(IsolatorParams()), CASE, T_END, t_eval=t, rtol=1e-13, atol=1e-15)
+
+
+def new(fmu_path, name="isolator", **params) -> FmuInstance:
+    fmu = FmuInstance(fmu_path, name)
+    return fmu.initialize(**params)
+
+
+def max_phi_error(fmu_path, reference, step, rate_inputs, **params) -> float:
+    fmu = new(fmu_path, use_rate_inputs=rate_inputs, **params)
+    try:
+        t, out = run_isolator(fmu, CASE, T_END, step, rate_inputs)
+    finally:
+        fmu.free()
+    k = int(round(step / 0.01))
+    ref = reference.phi[::k]
+    assert len(ref) == len(t)
+    return float(np.max(np.abs(out[:, 0] - ref)))
+
+
+# ----------------------------------------------------------------------------- modelDescription
+def test_fmpy_validate_reports_no_problems(fmu_path):
+    assert validate_fmu(str(fmu_path)) == []
+
+
+def test_interface_matches_the_contract(fmu_path):
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu_path))
+    v = {x.name: x for x in md.modelVariables}
+    expected = {
+        "theta": ("input", "rad"), "theta_dot": ("input", "rad/s"), "theta_ddot": ("input", "rad/s2"),
+        "phi": ("output", "rad"), "phi_dot": ("output", "rad/s"), "phi_ddot": ("output", "rad/s2"),
+        "psi": ("output", "rad"), "h": ("parameter", "m"), "k": ("parameter", "N/m"),
+        "c": ("parameter", "N.s/m"), "c_t": ("parameter", "N.m.s/rad"), "phi0": ("parameter", "rad"),
+        "phi_dot0": ("parameter", "rad/s"), "I_phi": ("parameter", "kg.m2"),
+        "lambda1": ("parameter", "N.m"), "lambda2": ("parameter", "N.m"),
+        "lambda3": ("parameter", "N.m"), "max_substep": ("parameter", "s"),
+    }
+    for name, (causality, unit) in expected.items():
+        assert v[name].causality == causality, name
+        assert v[name].unit == unit, name
+    assert v["mu"].causality == "parameter" and v["mu"].unit is None
+    assert (v["model"].type, v["model"].variability, v["model"].start) == ("Integer", "fixed", "1")
+    assert (v["model"].min, v["model"].max) == ("1", "2")
+    assert (v["use_rate_inputs"].type, v["use_rate_inputs"].start) == ("Boolean", "false")
+    assert v["use_rate_inputs"].variability == "fixed"
+    assert float(v["k"].start) == 200.0 and float(v["c"].start) == 10.0
+    assert float(v["c_t"].start) == 0.0 and float(v["mu"].start) == 0.0
+    assert float(v["h"].start) == IsolatorParams().h  # the critical height, round-tripped exactly
+    assert abs(float(v["h"].start) + 0.036870) < 1e-6
+    for out in ("phi", "phi_dot", "phi_ddot", "psi"):
+        assert v[out].start is None and v[out].initial == "calculated"
+    reals = [x for x in md.modelVariables if x.type == "Real" and x.name != "mu"]
+    assert all(x.unit for x in reals), [x.name for x in reals if not x.unit]
+    assert {u.name for u in md.unitDefinitions} >= {x.unit for x in reals}
+    assert float(v["k"].min) == 0.0 and float(v["max_substep"].max) == 1.0
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    assert [u.variable.name for u in md.initialUnknowns] == ["phi", "phi_dot", "phi_ddot", "psi"]
+
+
+# ----------------------------------------------------------------------------- accuracy
+def test_accuracy_with_rate_inputs(fmu_path, reference):
+    assert max_phi_error(fmu_path, reference, 0.01, True) <= 1e-7
+
+
+def test_accuracy_with_estimated_rates(fmu_path, reference):
+    assert max_phi_error(fmu_path, reference, 0.01, False) <= 1e-6
+
+
+@pytest.mark.parametrize("rate_inputs, steps", [(True, (0.16, 0.08, 0.04)),
+                                                (False, (0.08, 0.04, 0.02))])
+def test_error_shrinks_at_fourth_order(fmu_path, reference, rate_inputs, steps):
+    errors = [max_phi_error(fmu_path, reference, h, rate_inputs) for h in steps]
+    orders = [math.log2(a / b) for a, b in zip(errors, errors[1:])]
+    assert all(3.6 <= p <= 4.6 for p in orders), (errors, orders)
+
+
+def test_matches_checked_in_reference_result(fmu_path):
+    data = np.genfromtxt(REFERENCE_CSV, delimiter=",", names=True)
+    fmu = new(fmu_path)
+    try:
+        t, out = run_isolator(fmu, CASE, T_END, 0.01, False, outputs=("phi", "phi_dot", "psi"))
+    finally:
+        fmu.free()
+    idx = np.rint(data["time"] / 0.01).astype(int)
+    assert np.allclose(t[idx], data["time"], atol=1e-12)
+    assert np.allclose([CASE(x)[0] for x in data["time"]], data["theta"], rtol=0, atol=1e-15)
+    assert np.max(np.abs(out[idx, 0] - data["phi"])) <= 1e-6
+    assert np.max(np.abs(out[idx, 1] - data["phi_dot"])) <= 1e-5
+    assert np.max(np.abs(out[idx, 2] - data["psi"])) <= 1e-6
+    assert np.max(np.abs(data["phi"])) > 0.05  # the case is not trivially zero
+
+
+# ----------------------------------------------------------------------------- state
+def _steps(fmu, n_from, n, step=0.01):
+    vr_in, vr_out = [fmu.vr["theta"]], [fmu.vr[x] for x in ("phi", "phi_dot", "phi_ddot", "psi")]
+    rows = []
+    for i in range(n_from, n_from + n):
+        fmu.slave.setReal(vr_in, [CASE(i * step)[0]])
+        fmu.slave.doStep(i * step, step)
+        rows.append(fmu.slave.getReal(vr_out))
+    return rows
+
+
+def test_state_round_trip_is_bit_identical(fmu_path):
+    a = new(fmu_path, "a")
+    b = new(fmu_path, "b")
+    try:
+        _steps(a, 0, 1500)
+        state = a.slave.getFMUstate()
+        blob = a.slave.serializeFMUstate(state)
+        first = _steps(a, 1500, 300)
+        a.slave.setFMUstate(state)
+        assert _steps(a, 1500, 300) == first
+        a.slave.setFMUstate(state)  # a state can be restored more than once
+        assert _steps(a, 1500, 300) == first
+        # serialized: restored into another instance that never ran
+        b.slave.setFMUstate(b.slave.deSerializeFMUstate(blob))
+        assert _steps(b, 1500, 300) == first
+        a.slave.freeFMUstate(state)
+    finally:
+        a.free()
+        b.free()
+
+
+# ----------------------------------------------------------------------------- rejections
+@pytest.mark.parametrize("name, value, text", [
+    ("k", -1.0, "k = -1.0 N/m is out of range: valid is k >= 0 N/m"),
+    ("h", float("nan"), "h = nan m is out of range: valid is -0.5 m <= h <= 0.5 m"),
+    ("max_substep", 0.0, "max_substep = 0.0 s is out of range: valid is 0 s < max_substep <= 1 s"),
+    ("model", 3, "model = 3 is out of range: valid is 1 <= model <= 2"),
+])
+def test_bad_parameter_is_rejected_with_its_range(fmu_path, name, value, text):
+    fmu = FmuInstance(fmu_path, "bad")
+    fmu.slave.setupExperiment(startTime=0.0)
+    fmu.slave.enterInitializationMode()
+    with pytest.raises(FMICallException) as err:
+        fmu.set(**{name: value})
+    assert err.value.status == FMI_FATAL
+    assert any(text in m for _, m in fmu.messages), fmu.messages
+    fmu.slave.freeInstance()
+    # the process goes on: a fresh instance runs
+    ok = new(fmu_path, "good")
+    assert is_finite(_steps(ok, 0, 10)[-1])
+    ok.free()
+
+
+@pytest.mark.parametrize("rate_inputs, name", [(False, "theta"), (True, "theta_ddot")])
+@pytest.mark.parametrize("bad", [float("nan"), float("inf")])
+def test_non_finite_input_is_discarded_and_outputs_stay_finite(fmu_path, rate_inputs, name, bad):
+    fmu = new(fmu_path, "nan", use_rate_inputs=rate_inputs)
+    try:
+        before = _steps(fmu, 0, 200)[-1]
+        fmu.set(**{name: bad})
+        with pytest.raises(FMICallException) as err:
+            fmu.slave.doStep(2.0, 0.01)
+        assert err.value.status == FMI_DISCARD
+        assert any(f"{name} = {bad!r}" in m and "valid is a finite value" in m
+                   for _, m in fmu.messages), fmu.messages
+        after = fmu.get("phi", "phi_dot", "phi_ddot", "psi")
+        assert after == before and is_finite(after)
+        # a valid input lets the run go on, as if the bad step had never been tried
+        fmu.set(**{name: 0.0})  # _steps sets theta; the rate inputs were 0 before
+        resumed = _steps(fmu, 200, 50)
+        assert is_finite(resumed[-1])
+    finally:
+        fmu.free()
+    clean = new(fmu_path, "clean", use_rate_inputs=rate_inputs)
+    try:
+        assert _steps(clean, 0, 250)[-50:] == resumed
+    finally:
+        clean.free()
+
+
+# ----------------------------------------------------------------------------- instances
+def test_two_instances_with_different_k_keep_their_own_results(fmu_path):
+    # Detuned h (positive stiffness) makes k visible; each instance must match its own solo run.
+    params = dict(h=-0.030)
+    solo = {}
+    for k in (200.0, 20000.0):
+        f = new(fmu_path, f"solo{k}", k=k, **params)
+        solo[k] = _steps(f, 0, 1000)
+        f.free()
+    a = new(fmu_path, "a", k=200.0, **params)
+    b = new(fmu_path, "b", k=20000.0, **params)
+    rows = {200.0: [], 20000.0: []}
+    try:
+        for i in range(1000):  # interleaved, one step each
+            rows[200.0] += _steps(a, i, 1)
+            rows[20000.0] += _steps(b, i, 1)
+    finally:
+        a.free()
+        b.free()
+    assert rows == solo
+    phi_a = np.array(solo[200.0])[:, 0]
+    phi_b = np.array(solo[20000.0])[:, 0]
+    assert np.max(np.abs(phi_a - phi_b)) > 1e-5  # >> the 1e-8 each matches its own k
+    # and each is the physics of its own k
+    t = np.arange(1, 1001) * 0.01
+    for k, phi in ((200.0, phi_a), (20000.0, phi_b)):
+        ref = simulate(FullMechanism(IsolatorParams(k=k, **params)), CASE, 10.0, t_eval=t,
+                       rtol=1e-12, atol=1e-14)
+        assert np.max(np.abs(phi - ref.phi)) < 1e-8
+
+
+FOREIGN_SLAVE = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+from models.qzs_dynamics import FullMechanism   # a foreign project's bare "models" package
+
+
+class ForeignGain(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.u = 0.0
+        self.y = 0.0
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def do_step(self, t, h):
+        self.y = FullMechanism().acceleration(self.u)
+        return True
+'''
+FOREIGN_MODELS = '''
+class FullMechanism:
+    def acceleration(self, *args):
+        return 3.0 * args[0]
+'''
+
+
+@pytest.fixture(scope="module")
+def foreign_fmu(tmp_path_factory):
+    """Another project's pythonfmu FMU bundling a package named ``models`` with a FullMechanism."""
+    import subprocess
+
+    src = tmp_path_factory.mktemp("foreign")
+    (src / "models").mkdir()
+    (src / "models" / "__init__.py").write_text("")
+    (src / "models" / "qzs_dynamics.py").write_text(FOREIGN_MODELS)
+    (src / "foreign_gain_slave.py").write_text(FOREIGN_SLAVE)
+    out = src / "out"
+    code = ("from pythonfmu.builder import FmuBuilder; FmuBuilder.build_FMU("
+            f"{str(src / 'foreign_gain_slave.py')!r}, dest={str(out)!r}, "
+            f"project_files=[{str(src / 'models')!r}])")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=src, capture_output=True)
+    return out / "ForeignGain.fmu"
+
+
+def test_beside_another_pythonfmu_fmu_in_one_process(fmu_path, foreign_fmu):
+    foreign = FmuInstance(foreign_fmu, "foreign").initialize()  # its "models" loads first
+    iso = new(fmu_path, "iso")
+    solo_rows = None
+    try:
+        rows = []
+        for i in range(500):
+            foreign.slave.setReal([foreign.vr["u"]], [float(i)])
+            foreign.slave.doStep(i * 0.01, 0.01)
+            assert foreign.get("y") == [3.0 * i]
+            rows += _steps(iso, i, 1)
+    finally:
+        foreign.free()
+        iso.free()
+    solo = new(fmu_path, "solo")
+    solo_rows = _steps(solo, 0, 500)
+    solo.free()
+    assert rows == solo_rows
+    ref = simulate(FullMechanism(IsolatorParams()), CASE, 5.0,
+                   t_eval=np.arange(1, 501) * 0.01, rtol=1e-12, atol=1e-14)
+    assert np.max(np.abs(np.array(rows)[:, 0] - ref.phi)) < 1e-8
+
+
+# ----------------------------------------------------------------------------- other hosts
+def test_fmpy_simulate_fmu_with_an_input_signal(fmu_path, reference):
+    from fmpy import simulate_fmu
+
+    t = np.arange(3001) * 0.01
+    signal = np.array([(x, CASE(x)[0]) for x in t], dtype=[("time", float), ("theta", float)])
+    res = simulate_fmu(str(fmu_path), start_time=0.0, stop_time=30.0, output_interval=0.01,
+                       input=signal, output=["phi", "psi"])
+    assert len(res) == 3001
+    assert np.allclose(res["time"], t, rtol=0, atol=1e-9)
+    assert np.max(np.abs(res["phi"] - reference.phi[:3001])) <= 1e-6
+    assert np.max(np.abs(res["psi"] - reference.psi[:3001])) <= 1e-6
+
+
+def test_libcosim_agrees_with_fmpy(fmu_path):
+    libcosimpy = pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    n, step = 1000, 0.01
+    ex = CosimExecution.from_step_size(step_size=int(step * 1e9))
+    idx = ex.add_local_slave(CosimLocalSlave(fmu_path=str(fmu_path), instance_name="iso"))
+    slave_vars = {v.name.decode(): v.reference for v in ex.slave_variables(idx)}
+    override = CosimManipulator.create_override()
+    ex.add_manipulator(override)
+    observer = CosimObserver.create_last_value()
+    ex.add_observer(observer)
+    out_vr = [slave_vars[x] for x in ("phi", "phi_dot", "psi")]
+    cosim = []
+    for i in range(n):
+        override.slave_real_values(idx, [slave_vars["theta"]], [CASE(i * step)[0]])
+        assert ex.step()
+        cosim.append(observer.last_real_values(idx, out_vr))
+    del ex
+
+    fmu = new(fmu_path, "fmpy")
+    try:
+        _, out = run_isolator(fmu, CASE, n * step, step, False, outputs=("phi", "phi_dot", "psi"))
+    finally:
+        fmu.free()
+    assert np.max(np.abs(np.array(cosim) - out[1:])) <= 1e-12
+    assert CosimVariableType.REAL  # the enum used by time-series observers exists
+
+
+# ----------------------------------------------------------------------------- reference file
+def write_reference(path: Path = REFERENCE_CSV) -> None:
+    t = np.arange(241) * 0.5
+    ref = simulate(FullMechanism(IsolatorParams()), CASE, T_END, t_eval=t, rtol=1e-11, atol=1e-13)
+    rows = np.column_stack([ref.t, ref.theta, ref.phi, ref.phi_dot, ref.psi])
+    header = "time,theta,phi,phi_dot,psi"
+    np.savetxt(path, rows, delimiter=",", header=header, comments="", fmt="%.17g")
+
+
+if __name__ == "__main__":
+    if "--write-reference" in sys.argv:
+        write_reference()
+        print(f"wrote {REFERENCE_CSV}")
