@@ -199,7 +199,7 @@ class IrregularSea:
                              self.roll_damping, self.slope_factor)
 
     def __call__(self, t: Any):
-        if isinstance(t, (float, int)) and not isinstance(t, bool):
+        if isinstance(t, float) or np.ndim(t) == 0:  # float first: the FMU's path, no numpy call
             return self._scalar(float(t))
         return self._array(np.asarray(t, dtype=float))
 

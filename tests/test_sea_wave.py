@@ -216,3 +216,21 @@ def test_bad_parameters_are_rejected_with_name_value_and_range(kwargs, text):
     with pytest.raises(ParameterError) as err:
         SeaWaveParameters(**kwargs)
     assert text in str(err.value)
+
+
+def test_pickles_as_parameters_and_rebuilds_identically():
+    import pickle
+
+    sea = IrregularSea(seed=13, random_amplitudes=True, n_components=300)
+    blob = pickle.dumps(sea)
+    assert len(blob) < 1000  # the parameters, not the 300-component arrays
+    again = pickle.loads(blob)
+    assert again == sea and again(123.4) == sea(123.4)
+    assert np.array_equal(again.omega, sea.omega) and np.array_equal(again.amplitude, sea.amplitude)
+
+
+def test_scalar_types():
+    sea = IrregularSea(seed=2)
+    ref = sea(5.0)
+    assert sea(5) == ref and sea(np.float64(5.0)) == ref and sea(np.int64(5)) == ref
+    assert all(isinstance(x, float) for x in ref)
