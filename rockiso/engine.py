@@ -91,13 +91,14 @@ class _Logger:
         del self.messages[:-50]
 
     def last_for(self, name: str) -> str:
-        for inst, status, text in reversed(self.messages):
-            if inst == name and status >= 2 and text.strip():
-                return text.strip().splitlines()[-1]
-        for inst, status, text in reversed(self.messages):
-            if inst == name and text.strip():
-                return text.strip().splitlines()[-1]
-        return ""
+        """The most telling recent message of an instance: the FMU's own error text rather than
+        pythonfmu's generic "Fatal py exception ... unknown error" that follows it."""
+        generic = ("unknown error", "Fatal py exception")
+        mine = [(st, text.strip()) for inst, st, text in self.messages if inst == name and text.strip()]
+        for st, text in reversed(mine):
+            if st >= 2 and not any(g in text for g in generic):
+                return text.splitlines()[-1]
+        return mine[-1][1].splitlines()[-1] if mine else ""
 
 
 def _callbacks(logger: _Logger) -> fmi2CallbackFunctions:
@@ -343,7 +344,7 @@ def run_fmpy(bound: BoundScenario, algorithm: str = "jacobi",
                 for j in all_idx:
                     write_inputs(row, j)
             else:
-                data[row] = data[row - 1]  # outputs not yet stepped in this macro step: latest values
+                data[row, 1:] = data[row - 1, 1:]  # outputs not yet stepped in this macro step: latest
                 for i in order:
                     write_inputs(row, i)
                     fn, addr = do_steps[i]

@@ -156,6 +156,7 @@ class Results:
         ax1.legend(loc="upper right", fontsize="small")
         ss = self.steady_mask()
         n = int(ss.sum())
+        top = 0.0
         if n >= 8:
             dt = float(np.mean(np.diff(t[ss])))
             w = np.hanning(n)
@@ -165,8 +166,12 @@ class Results:
                 x = x - x.mean()
                 amp = 2.0 * np.abs(np.fft.rfft(x * w)) / w.sum()
                 deg = self.units.get(c, "rad") == "rad"
-                ax2.semilogy(f[1:], (np.degrees(amp) if deg else amp)[1:], lw=0.8, label=c)
+                a = (np.degrees(amp) if deg else amp)[1:]
+                top = max(top, float(a.max()))
+                ax2.semilogy(f[1:], a, lw=0.8, label=c)
             ax2.set_xlim(0, min(f[-1], 2.0))
+            if top > 0:
+                ax2.set_ylim(top * 1e-8, top * 3)  # eight decades: rounding-level tails hide nothing
         ax2.set_xlabel("frequency [Hz]")
         ax2.set_ylabel("amplitude [deg] (steady state, Hann)")
         ax2.grid(True, which="both", alpha=0.3)

@@ -187,7 +187,10 @@ def _float_attr(path: Path, el, name: str, default: float | None = None) -> floa
 def parse_value(type_: str, text: str) -> float | int | bool | str:
     """Parse an XML/CLI literal for an SSP/FMI type; raises ValueError with a reason."""
     if type_ == "Real":
-        v = float(text)
+        try:
+            v = float(text)
+        except ValueError:
+            raise ValueError("not a finite number") from None
         if not math.isfinite(v):
             raise ValueError("not a finite number")
         return v

@@ -57,6 +57,7 @@ def test_jacobi_delays_each_link_by_one_step_gauss_seidel_does_not(scenario_fmus
     bound = _sensor_without_rates(prepare("paper-T3-A15", stop_time=SHORT, sets=ERRORS_OFF, fmus=scenario_fmus))
     jac = run_bound(bound, algorithm="jacobi")
     gs = run_bound(bound, algorithm="gauss-seidel")
+    assert np.array_equal(jac.time, gs.time)
     phi_j, meas_j = jac["isolator.phi"], jac["sensor.phi_measured"]
     phi_g, meas_g = gs["isolator.phi"], gs["sensor.phi_measured"]
     # the source does not care

@@ -1,0 +1,153 @@
+"""``rockiso run``, ``export`` and ``list`` as a user meets them: files written, the printed summary,
+one-line errors with no partial results, and the README's main command on a fresh clone."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+
+from cosim_helpers import SCENARIOS, copy_scenario, fmu_env, scenario_fmus  # noqa: F401
+from rockiso.cli import main
+from rockiso.scenario import SSD_NAME, scenarios_dir
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def run_cli(capsys, *argv) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_run_writes_results_summary_and_plot(tmp_path, capsys, fmu_env):
+    out = tmp_path / "res"
+    code, stdout, _ = run_cli(capsys, "run", "paper-fig12", "--stop-time", "24", "--set", "isolator.k=150",
+                              "--out", str(out))
+    assert code == 0
+    assert sorted(p.name for p in out.iterdir()) == ["plot.png", "results.csv", "summary.json"]
+    res = read_csv(out / "results.csv")
+    assert res.dtype.names[0] == "time" and "isolator.phi" in res.dtype.names
+    assert res["time"][-1] == 24.0 and len(res) == 2401
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["scenario"] == "paper-fig12" and summary["engine"] == "fmpy"
+    assert "scenario paper-fig12" in stdout and "isolator.phi" in stdout and "reduction" in stdout
+    # the --set took effect: k = 150 differs from the scenario's k = 200
+    out200 = tmp_path / "res200"
+    assert run_cli(capsys, "run", "paper-fig12", "--stop-time", "24", "--out", str(out200))[0] == 0
+    assert not np.array_equal(read_csv(out200 / "results.csv")["isolator.phi"], res["isolator.phi"])
+
+
+def test_run_with_libcosim_and_gauss_seidel_and_step(tmp_path, capsys, fmu_env):
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    assert run_cli(capsys, "run", "paper-T3-A3", "--stop-time", "2", "--engine", "libcosim", "--out", str(a))[0] == 0
+    assert run_cli(capsys, "run", "paper-T3-A3", "--stop-time", "2", "--jacobi", "--out", str(b))[0] == 0
+    ra, rb = read_csv(a / "results.csv"), read_csv(b / "results.csv")
+    for name in ra.dtype.names:
+        assert np.max(np.abs(ra[name] - rb[name])) <= 1e-12
+    assert run_cli(capsys, "run", "paper-T3-A3", "--stop-time", "2", "--step", "0.005", "--gauss-seidel",
+                   "--out", str(c))[0] == 0
+    rc = read_csv(c / "results.csv")
+    assert len(rc) == 401
+    assert json.loads((c / "summary.json").read_text())["algorithm"] == "gauss-seidel"
+
+
+def test_export_then_run_the_ssp_anywhere(tmp_path, capsys, fmu_env, monkeypatch):
+    ssp = tmp_path / "fig12.ssp"
+    code, stdout, _ = run_cli(capsys, "export", "paper-fig12", "--set", "isolator.k=120", "--stop-time", "6",
+                              "--out", str(ssp))
+    assert code == 0 and ssp.is_file() and "wrote" in stdout
+    # the archive is self-contained: no FMU folder needed to run it
+    monkeypatch.setenv("ROCKISO_FMU_DIR", str(tmp_path / "nothing-here"))
+    out = tmp_path / "r"
+    assert run_cli(capsys, "run", str(ssp), "--engine", "libcosim", "--out", str(out))[0] == 0
+    res = read_csv(out / "results.csv")
+    assert res["time"][-1] == 6.0
+    assert not (tmp_path / "nothing-here").exists()
+
+
+def test_list_prints_one_line_per_scenario(capsys):
+    code, stdout, _ = run_cli(capsys, "list")
+    assert code == 0
+    lines = stdout.strip().splitlines()
+    assert len(lines) == len(list(scenarios_dir().glob(f"*/{SSD_NAME}")))
+    for name in SCENARIOS:
+        assert sum(line.split()[0] == name for line in lines) == 1
+    assert any("(default)" in line and line.startswith("sea-state-5") for line in lines)
+
+
+ERRORS = {
+    # case: (arguments, fragments expected in the one-line message)
+    "unknown-scenario": (["run", "no-such-scenario"], ["unknown scenario 'no-such-scenario'", "sea-state-5"]),
+    "bad-set-syntax": (["run", "paper-T3-A3", "--set", "isolator.k"], ["--set 'isolator.k'", "component.parameter=value"]),
+    "unknown-component": (["run", "paper-T3-A3", "--set", "isolater.k=1"], ["unknown component 'isolater'", "wave, isolator, sensor"]),
+    "unknown-parameter": (["run", "paper-T3-A3", "--set", "isolator.spring=1"], ["no parameter 'spring'", "QzsIsolator.fmu"]),
+    "bad-value": (["run", "paper-T3-A3", "--set", "isolator.k=soft"], ["'soft' is not a finite number", "Real"]),
+    "bad-integer": (["run", "paper-T3-A3", "--set", "wave.mode=1.5"], ["'1.5' is not an integer"]),
+    "rejected-by-fmu": (["run", "paper-T3-A3", "--set", "isolator.k=-5"], ["component 'isolator'", "k = -5"]),
+    "off-grid-stop": (["run", "paper-T3-A3", "--stop-time", "1.234567"], ["not start time 0 s plus a whole number"]),
+    "bad-step": (["run", "paper-T3-A3", "--step", "-1"], ["--step -1.0"]),
+    "gauss-seidel-in-libcosim": (["run", "paper-T3-A3", "--engine", "libcosim", "--gauss-seidel"], ["Jacobi"]),
+    "export-suffix": (["export", "paper-T3-A3", "--out", "x.zip"], ["must end in .ssp"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(ERRORS))
+def test_errors_are_one_line_with_no_partial_results(case, tmp_path, capsys, fmu_env):
+    argv, fragments = ERRORS[case]
+    out = tmp_path / "out"
+    if argv[0] == "run":
+        argv = argv + ["--stop-time", "1"] if "--stop-time" not in argv else argv
+        argv = argv + ["--out", str(out)]
+    code, stdout, stderr = run_cli(capsys, *argv)
+    assert code == 2
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"rockiso {argv[0]}: error: ")
+    for f in fragments:
+        assert f in lines[0], f"{f!r} not in {lines[0]!r}"
+    assert not out.exists() or list(out.iterdir()) == []
+
+
+def test_malformed_and_missing_fmu_scenarios_on_the_command_line(tmp_path, capsys, fmu_env):
+    bad = copy_scenario("paper-T3-A3", tmp_path)
+    ssd = bad / SSD_NAME
+    ssd.write_text(ssd.read_text().replace('source="resources/SeaWave.fmu"', 'source="resources/SeaWav.fmu"'))
+    out = tmp_path / "out"
+    code, _, stderr = run_cli(capsys, "run", str(bad), "--out", str(out))
+    assert code == 2
+    assert str(ssd) in stderr and "<ssd:Component name=\"wave\"" in stderr and "missing FMU" in stderr
+    ssd.write_text(ssd.read_text().replace("<ssd:Connections>", "<ssd:Connections><oops>"))
+    code, _, stderr = run_cli(capsys, "run", str(bad), "--out", str(out))
+    assert code == 2 and str(ssd) in stderr and "not well-formed" in stderr
+    assert not out.exists()
+
+
+def test_readme_main_command_on_a_fresh_clone(tmp_path):
+    """``rockiso run`` with nothing prepared: the scenarios from a clean clone of the committed tree, an
+    empty FMU cache (the FMUs are built on the way), a new working folder."""
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "-q", str(REPO), str(clone)], check=True)
+    assert (clone / "scenarios" / "sea-state-5" / SSD_NAME).is_file()
+    assert not list(clone.glob("scenarios/**/*.fmu"))
+    work = tmp_path / "work"
+    work.mkdir()
+    env = dict(os.environ, ROCKISO_SCENARIOS=str(clone / "scenarios"), ROCKISO_FMU_DIR=str(tmp_path / "fmus"),
+               ROCKISO_CACHE=str(tmp_path / "cache"))  # a cold build cache too
+    proc = subprocess.run([sys.executable, "-m", "rockiso", "run"], cwd=work, env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "scenario sea-state-5" in proc.stdout and "isolator.phi" in proc.stdout
+    assert "[" not in proc.stderr  # no progress bar when stderr is not a terminal
+    out = work / "results" / "sea-state-5"
+    assert sorted(p.name for p in out.iterdir()) == ["plot.png", "results.csv", "summary.json"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stop_time"] == 600.0
+    assert 0.3 < summary["outputs"]["isolator.phi"]["rms_reduction"] < 1.0
+    assert sorted(p.name for p in (tmp_path / "fmus").glob("*.fmu")) == ["QzsIsolator.fmu", "SeaWave.fmu",
+                                                                        "TiltSensor.fmu"]
+    print(proc.stdout)
