@@ -23,7 +23,7 @@ FMU) and :func:`measure_samples` (vectorised, for statistics).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -282,8 +282,3 @@ def measure_samples(params: TiltSensorParameters, n_samples: int, phi: Any = 0.0
     if c.res > 0.0:
         v = c.res * np.floor(v / c.res + 0.5)
     return np.clip(v, -c.rng_max, c.rng_max)
-
-
-def state_dict(s: TiltSensorState) -> dict:
-    """The state as a plain dict (for logging or JSON)."""
-    return asdict(s)

@@ -234,3 +234,13 @@ def test_scalar_types():
     ref = sea(5.0)
     assert sea(5) == ref and sea(np.float64(5.0)) == ref and sea(np.int64(5)) == ref
     assert all(isinstance(x, float) for x in ref)
+
+
+def test_spectral_moment_helper():
+    from rockiso.models.sea_wave import spectral_moment
+
+    s = lambda w: roll_spectrum(w, **SEA_STATE_5)
+    for n in (0, 2):
+        ref = quad(lambda w: w ** n * s(w), 0.2, 3.0, points=[2 * np.pi / 9.7, 2 * np.pi / 8.0],
+                   limit=500)[0]
+        assert spectral_moment(s, n, 0.2, 3.0) == pytest.approx(ref, rel=1e-6)
