@@ -1,0 +1,169 @@
+"""rockiso.build and ``rockiso build``: layout, unique bundle names, determinism, cache, CLI."""
+from __future__ import annotations
+
+import ast
+import re
+import shutil
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rockiso import build
+from rockiso.build import BuildError, build_fmu, content_hash, fmu_names, is_cached
+
+sys.path.insert(0, str(Path(__file__).parent))
+from fmu_harness import FmuInstance  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def model_description(fmu: Path) -> str:
+    with zipfile.ZipFile(fmu) as z:
+        return z.read("modelDescription.xml").decode()
+
+
+def without_date(xml: str) -> str:
+    return re.sub(r'generationDateAndTime="[^"]*"', "", xml)
+
+
+def test_build_all_builds_every_fmu_folder(built_fmus):
+    assert "QzsIsolator" in built_fmus
+    assert sorted(built_fmus) == fmu_names()
+    for name, path in built_fmus.items():
+        assert path.name == f"{name}.fmu" and path.is_file()
+        assert f'modelIdentifier="{name}"' in model_description(path)
+
+
+def test_bundle_names_are_unique_to_the_build(built_fmus):
+    tag = content_hash("QzsIsolator")[:12]
+    with zipfile.ZipFile(built_fmus["QzsIsolator"]) as z:
+        names = z.namelist()
+        top = {n.split("/")[1] for n in names if n.startswith("resources/")}
+        assert top == {"pythonfmu", "requirements.txt", "slavemodule.txt", f"rockiso_{tag}",
+                       f"rockiso_qzs_isolator_{tag}.py"}
+        assert z.read("resources/slavemodule.txt").decode().strip() == f"rockiso_qzs_isolator_{tag}"
+        assert set(z.read("resources/requirements.txt").decode().split()) >= {"numpy", "scipy"}
+        assert "documentation/readme.md" in names
+        assert "binaries/linux64/QzsIsolator.so" in names
+        bundled = {n.split("/", 2)[2] for n in names if n.startswith(f"resources/rockiso_{tag}/")}
+        assert {"__init__.py", "fmu_src/base.py", "models/qzs_dynamics.py",
+                "models/validation.py"} <= bundled
+        assert "models/sea_wave.py" not in bundled  # only what the slave needs
+        assert content_hash("QzsIsolator") in z.read(f"resources/rockiso_{tag}/__init__.py").decode()
+        slave = z.read(f"resources/rockiso_qzs_isolator_{tag}.py").decode()
+    imported = set()
+    for node in ast.walk(ast.parse(slave)):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            imported.add(node.module.split(".")[0])
+        elif isinstance(node, ast.Import):
+            imported.update(a.name.split(".")[0] for a in node.names)
+    assert "rockiso" not in imported and f"rockiso_{tag}" in imported
+
+
+def test_same_sources_give_the_same_model_description_and_the_cache_is_hit(
+        built_fmus, tmp_path, monkeypatch):
+    monkeypatch.setenv("ROCKISO_CACHE", str(tmp_path / "cache"))
+    assert not is_cached("QzsIsolator")
+    a = build_fmu("QzsIsolator", tmp_path / "a")
+    cached = next((tmp_path / "cache").rglob("QzsIsolator-*.fmu"))
+    inode = cached.stat().st_ino
+    b = build_fmu("QzsIsolator", tmp_path / "b", force=True)
+    assert cached.stat().st_ino != inode  # force rebuilt it
+    md_a, md_b = model_description(a), model_description(b)
+    assert without_date(md_a) == without_date(md_b)
+    assert without_date(md_a) == without_date(model_description(built_fmus["QzsIsolator"]))
+    assert re.search(r'guid="\{[0-9a-f-]{36}\}"', md_a)
+    # cache hit: no rebuild (same file in the cache), identical bytes copied out
+    assert is_cached("QzsIsolator")
+    inode = cached.stat().st_ino
+    c = build_fmu("QzsIsolator", tmp_path / "c")
+    assert cached.stat().st_ino == inode
+    assert c.read_bytes() == cached.read_bytes()
+    assert not list((tmp_path / "c").glob(".*.tmp"))  # the atomic copy left nothing behind
+
+
+@pytest.fixture
+def source_copy(tmp_path, monkeypatch):
+    """A private copy of fmu_src/ and models/ that the builder uses instead of the real ones."""
+    src, models = tmp_path / "fmu_src", tmp_path / "models"
+    src.mkdir()
+    shutil.copy2(ROOT / "fmu_src" / "__init__.py", src)
+    shutil.copy2(ROOT / "fmu_src" / "base.py", src)
+    shutil.copytree(ROOT / "fmu_src" / "QzsIsolator", src / "QzsIsolator")
+    shutil.copytree(ROOT / "models", models, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(build, "_fmu_src_dir", lambda: src)
+    monkeypatch.setattr(build, "_models_dir", lambda: models)
+    monkeypatch.setenv("ROCKISO_CACHE", str(tmp_path / "cache"))
+    return src, models
+
+
+def test_two_versions_of_the_fmu_in_one_process_do_not_share_modules(built_fmus, source_copy,
+                                                                     tmp_path):
+    from rockiso.models.excitation import Harmonic
+
+    _, models = source_copy
+    original_hash = content_hash("QzsIsolator")
+    dyn = models / "qzs_dynamics.py"
+    text = dyn.read_text()
+    assert "self._inv_I = 1.0 / self.I_eff" in text
+    dyn.write_text(text.replace("self._inv_I = 1.0 / self.I_eff", "self._inv_I = 0.5 / self.I_eff"))
+    assert content_hash("QzsIsolator") != original_hash
+    variant = build_fmu("QzsIsolator", tmp_path / "variant")
+
+    ex = Harmonic(0.2, 6.0, ramp_time=6.0)
+
+    def run(*paths):
+        fmus = [FmuInstance(p, f"v{i}").initialize() for i, p in enumerate(paths)]
+        rows = [[] for _ in paths]
+        for n in range(600):
+            for f, r in zip(fmus, rows):
+                f.set(theta=ex(n * 0.01)[0])
+                f.slave.doStep(n * 0.01, 0.01)
+                r.append(f.get("phi")[0])
+        for f in fmus:
+            f.free()
+        return [np.array(r) for r in rows]
+
+    variant_first = run(variant, built_fmus["QzsIsolator"])
+    original_first = run(built_fmus["QzsIsolator"], variant)
+    solo_original, = run(built_fmus["QzsIsolator"])
+    solo_variant, = run(variant)
+    assert np.array_equal(variant_first[1], solo_original)
+    assert np.array_equal(original_first[0], solo_original)
+    assert np.array_equal(variant_first[0], solo_variant)
+    assert np.array_equal(original_first[1], solo_variant)
+    assert np.max(np.abs(solo_variant - solo_original)) > 1e-3  # the variant really is different
+    loaded = {m for m in sys.modules if m.endswith(".models.qzs_dynamics") and m.startswith("rockiso_")}
+    assert {f"rockiso_{original_hash[:12]}.models.qzs_dynamics",
+            f"rockiso_{content_hash('QzsIsolator')[:12]}.models.qzs_dynamics"} <= loaded
+
+
+def test_slave_importing_the_rest_of_rockiso_is_rejected(source_copy):
+    src, _ = source_copy
+    slave = src / "QzsIsolator" / "rockiso_qzs_isolator.py"
+    slave.write_text("from rockiso.engine import run\n" + slave.read_text())
+    with pytest.raises(BuildError, match="imports 'rockiso.engine'"):
+        content_hash("QzsIsolator")
+
+
+def test_slave_class_must_be_named_after_its_folder(source_copy, tmp_path):
+    src, _ = source_copy
+    (src / "QzsIsolator").rename(src / "Isolator2")
+    with pytest.raises(BuildError, match="must be named after its folder, 'Isolator2'"):
+        build_fmu("Isolator2", tmp_path / "out")
+    with pytest.raises(BuildError, match="unknown FMU 'Nope'"):
+        build_fmu("Nope", tmp_path / "out")
+
+
+def test_cli_build(built_fmus, tmp_path, capsys):
+    from rockiso.cli import main
+
+    assert main(["build", "--out", str(tmp_path), "QzsIsolator"]) == 0
+    out = capsys.readouterr().out
+    assert str(tmp_path / "QzsIsolator.fmu") in out and "(cached)" in out
+    assert (tmp_path / "QzsIsolator.fmu").read_bytes() == built_fmus["QzsIsolator"].read_bytes()
+    assert main(["build", "--out", str(tmp_path), "Nope"]) == 2
+    assert "unknown FMU Nope" in capsys.readouterr().err

@@ -1,0 +1,61 @@
+"""The shared base slave (fmu_src/base.py): unit parsing and what its to_xml writes."""
+from __future__ import annotations
+
+import math
+import zipfile
+from xml.etree import ElementTree
+
+import pytest
+
+from rockiso.fmu_src.base import NO_BASE_UNIT, parse_unit
+
+E = dict(kg=0, m=1, s=2, A=3, K=4, mol=5, cd=6, rad=7)
+
+
+def exps(**kw):
+    e = [0] * 8
+    for k, v in kw.items():
+        e[E[k]] = v
+    return tuple(e)
+
+
+@pytest.mark.parametrize("unit, expected, factor", [
+    ("N.s/m", exps(kg=1, s=-1), 1.0),
+    ("N.m.s/rad", exps(kg=1, m=2, s=-1, rad=-1), 1.0),
+    ("kg.m2", exps(kg=1, m=2), 1.0),
+    ("rad/s2", exps(s=-2, rad=1), 1.0),
+    ("m2/s^3", exps(m=2, s=-3), 1.0),
+    ("deg/s", exps(s=-1, rad=1), math.pi / 180),
+    ("mm", exps(m=1), 1e-3),
+    ("Hz", exps(s=-1), 1.0),
+    ("1/s", exps(s=-1), 1.0),
+])
+def test_parse_unit(unit, expected, factor):
+    got, f = parse_unit(unit)
+    assert got == expected and f == pytest.approx(factor, rel=1e-15)
+
+
+def test_unknown_unit_symbol_is_an_error():
+    with pytest.raises(ValueError, match="unknown symbol 'furlong'"):
+        parse_unit("furlong/s")
+
+
+def test_unit_definitions_match_the_units_used(built_fmus):
+    """Every FMU: each Real's unit is defined once, with the base-unit exponents parse_unit gives."""
+    names = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+    for path in built_fmus.values():
+        with zipfile.ZipFile(path) as z:
+            root = ElementTree.fromstring(z.read("modelDescription.xml"))
+        defined = {}
+        for unit in root.find("UnitDefinitions") or []:
+            base = unit.find("BaseUnit")
+            if base is None:  # half-integer exponents, which FMI 2 cannot state
+                assert unit.get("name") in NO_BASE_UNIT
+                continue
+            defined[unit.get("name")] = (tuple(int(base.get(n, 0)) for n in names),
+                                         float(base.get("factor", 1.0)))
+        used = {r.get("unit") for r in root.iter("Real") if r.get("unit")}
+        assert used == set(defined) | (used & set(NO_BASE_UNIT)), path.name
+        for name, (e, f) in defined.items():
+            pe, pf = parse_unit(name)
+            assert e == pe and f == pytest.approx(pf), (path.name, name)
