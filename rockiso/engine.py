@@ -280,8 +280,9 @@ def run_fmpy(bound: BoundScenario, algorithm: str = "jacobi",
             s.call("fmi2EnterInitializationMode", s.fmu.enterInitializationMode)
             s.initialized = True
 
-        # pre-built arrays: outputs are read straight into the current result row; inputs gathered
-        # from that row into one buffer per component.
+        # pre-built arrays: outputs are read straight into the current result row; an FMU's inputs
+        # are passed as a pointer into that row when their sources are adjacent columns in order
+        # (wave.theta, theta_dot, theta_ddot -> isolator), else gathered into one buffer.
         nouts = [len(v) for v in out_vrs]
         first_col = []
         col = 1
@@ -291,25 +292,41 @@ def run_fmpy(bound: BoundScenario, algorithm: str = "jacobi",
         out_vr_arr = [(ctypes.c_uint * max(k, 1))(*vrs) for k, vrs in zip(nouts, out_vrs)]
         in_vr_arr = [(ctypes.c_uint * max(len(v), 1))(*v) for v in in_vrs]
         in_buf = [np.zeros(max(len(v), 1)) for v in in_vrs]
-        in_idx = [np.array(v, dtype=np.intp) for v in in_src]
         base = data.ctypes.data
+        getters = []
+        for i, s in enumerate(slaves):
+            getters.append((s.raw_get_real, s.addr, ctypes.addressof(out_vr_arr[i]), nouts[i],
+                            first_col[i] * 8) if nouts[i] else None)
+        setters = []
+        for j, s in enumerate(slaves):
+            src = in_src[j]
+            if not src:
+                setters.append(None)
+                continue
+            adjacent = src == list(range(src[0], src[0] + len(src)))
+            setters.append((s.raw_set_real, s.addr, ctypes.addressof(in_vr_arr[j]), len(src),
+                            src[0] * 8 if adjacent else None, np.array(src, dtype=np.intp), in_buf[j],
+                            in_buf[j].ctypes.data))
 
         def read_outputs(row: int, i: int) -> None:
-            s = slaves[i]
-            if nouts[i]:
-                st = s.raw_get_real(s.addr, ctypes.addressof(out_vr_arr[i]), nouts[i],
-                                    base + row * row_bytes + first_col[i] * 8)
-                if st > 1:
-                    s.call("fmi2GetReal", s.fmu.getReal, out_vrs[i])
+            g = getters[i]
+            if g is not None:
+                fn, addr, vrs, n, off = g
+                if fn(addr, vrs, n, base + row * row_bytes + off) > 1:
+                    slaves[i].call("fmi2GetReal", slaves[i].fmu.getReal, out_vrs[i])
 
         def write_inputs(row: int, j: int) -> None:
-            if in_vrs[j]:
-                s = slaves[j]
-                np.take(data[row], in_idx[j], out=in_buf[j])
-                st = s.raw_set_real(s.addr, ctypes.addressof(in_vr_arr[j]), len(in_vrs[j]),
-                                    in_buf[j].ctypes.data)
-                if st > 1:
-                    s.call("fmi2SetReal", s.fmu.setReal, in_vrs[j], list(in_buf[j]))
+            p = setters[j]
+            if p is not None:
+                fn, addr, vrs, n, off, idx, buf, buf_addr = p
+                if off is not None:
+                    ptr = base + row * row_bytes + off
+                else:
+                    np.take(data[row], idx, out=buf)
+                    ptr = buf_addr
+                if fn(addr, vrs, n, ptr) > 1:
+                    vals = list(data[row, idx]) if off is None else list(data[row, off // 8:off // 8 + n])
+                    slaves[j].call("fmi2SetReal", slaves[j].fmu.setReal, in_vrs[j], vals)
 
         all_idx = range(len(slaves))
         for _ in range(len(slaves)):
