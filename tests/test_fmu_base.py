@@ -59,3 +59,32 @@ def test_unit_definitions_match_the_units_used(built_fmus):
         for name, (e, f) in defined.items():
             pe, pf = parse_unit(name)
             assert e == pe and f == pytest.approx(pf), (path.name, name)
+
+
+def _slave_class():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "fmu_src" / "QzsIsolator" / "rockiso_qzs_isolator.py"
+    spec = importlib.util.spec_from_file_location("rockiso_qzs_isolator_from_source", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.QzsIsolator
+
+
+def test_exit_initialization_checks_every_parameter_again():
+    """A value that bypassed the setter is still caught, with a message naming it and its range."""
+    from rockiso.models.validation import ParameterError
+
+    slave = _slave_class()(instance_name="inproc")
+    slave.c = -3.0  # not through fmi2SetReal
+    with pytest.raises(ParameterError, match=r"c = -3.0 N.s/m is out of range: valid is c >= 0"):
+        slave.exit_initialization_mode()
+    assert any("c = -3.0 N.s/m" in m.msg and m.status == 3 for m in slave.log_queue)
+
+
+def test_guid_is_deterministic_from_source():
+    cls = _slave_class()
+    a = cls(instance_name="a").to_xml().get("guid")
+    b = cls(instance_name="b").to_xml().get("guid")
+    assert a == b and len(a) == 38

@@ -18,7 +18,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from rockiso.models.excitation import Harmonic
-from rockiso.models.qzs_dynamics import FullMechanism, simulate
+from rockiso.models.qzs_dynamics import FullMechanism, ReducedModel, simulate
 from rockiso.models.qzs_params import IsolatorParams
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -133,6 +133,55 @@ def test_matches_checked_in_reference_result(fmu_path):
     assert np.max(np.abs(out[idx, 1] - data["phi_dot"])) <= 1e-5
     assert np.max(np.abs(out[idx, 2] - data["psi"])) <= 1e-6
     assert np.max(np.abs(data["phi"])) > 0.05  # the case is not trivially zero
+
+
+def test_reduced_model_with_derived_coefficients_and_initial_state(fmu_path):
+    # k changed and lambda1..3 not set: the FMU derives them for k = 1000, as IsolatorParams does.
+    fmu = new(fmu_path, "reduced", model=2, k=1000.0, phi0=0.05, phi_dot0=-0.02)
+    try:
+        derived = dict(zip(("lambda1", "lambda2", "lambda3", "I_phi"),
+                           fmu.get("lambda1", "lambda2", "lambda3", "I_phi")))
+        t, out = run_isolator(fmu, CASE, 30.0, 0.01, False)
+    finally:
+        fmu.free()
+    params = IsolatorParams(k=1000.0)
+    for name, value in derived.items():
+        assert value == getattr(params, name), name
+    assert derived["lambda1"] == pytest.approx(5 * IsolatorParams().lambda1, rel=1e-12)
+    ref = simulate(ReducedModel(params), CASE, 30.0, t_eval=t, phi0=0.05, phi_dot0=-0.02,
+                   rtol=1e-12, atol=1e-14)
+    assert np.max(np.abs(out[:, 0] - ref.phi)) < 1e-9
+    assert out[0, 0] == 0.05
+
+
+def test_a_parameter_that_is_set_is_not_derived(fmu_path):
+    fmu = new(fmu_path, "given", model=2, k=1000.0, lambda1=0.5)
+    try:
+        assert fmu.get("lambda1")[0] == 0.5
+        t, out = run_isolator(fmu, CASE, 20.0, 0.01, False)
+    finally:
+        fmu.free()
+    params = IsolatorParams(k=1000.0, lambda1=0.5)
+    ref = simulate(ReducedModel(params), CASE, 20.0, t_eval=t, rtol=1e-12, atol=1e-14)
+    assert np.max(np.abs(out[:, 0] - ref.phi)) < 1e-9
+
+
+@pytest.mark.parametrize("rate_inputs", [True, False])
+def test_variable_communication_steps(fmu_path, rate_inputs):
+    steps = np.tile([0.01, 0.02, 0.005, 0.015, 0.0125], 400)  # 30 s
+    t = np.concatenate([[0.0], np.cumsum(steps)])
+    fmu = new(fmu_path, "variable", use_rate_inputs=rate_inputs)
+    vr_in = [fmu.vr[x] for x in ("theta", "theta_dot", "theta_ddot")]
+    phi = [fmu.get("phi")[0]]
+    try:
+        for t0, h in zip(t, steps):
+            fmu.slave.setReal(vr_in, list(CASE(t0)))
+            fmu.slave.doStep(t0, h)
+            phi.append(fmu.get("phi")[0])
+    finally:
+        fmu.free()
+    ref = simulate(FullMechanism(IsolatorParams()), CASE, t[-1], t_eval=t, rtol=1e-13, atol=1e-15)
+    assert np.max(np.abs(np.array(phi) - ref.phi)) < (1e-10 if rate_inputs else 1e-8)
 
 
 # ----------------------------------------------------------------------------- state

@@ -104,10 +104,14 @@ class QzsIsolator(RockisoSlave):
                 self._n -= 1  # the same communication point again: replace its sample
                 for buf in (ht, hth, hthd, hthdd):
                     buf.append(buf.pop(0))
-        for buf, value in ((ht, t), (hth, self.theta), (hthd, self.theta_dot),
-                           (hthdd, self.theta_ddot)):
-            buf.pop()
-            buf.insert(0, value)
+        ht.pop()
+        ht.insert(0, t)
+        hth.pop()
+        hth.insert(0, self.theta)
+        hthd.pop()
+        hthd.insert(0, self.theta_dot)
+        hthdd.pop()
+        hthdd.insert(0, self.theta_ddot)
         if self._n < N_SAMPLES:
             self._n += 1
 
