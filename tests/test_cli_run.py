@@ -151,3 +151,32 @@ def test_readme_main_command_on_a_fresh_clone(tmp_path):
     assert sorted(p.name for p in (tmp_path / "fmus").glob("*.fmu")) == ["QzsIsolator.fmu", "SeaWave.fmu",
                                                                         "TiltSensor.fmu"]
     print(proc.stdout)
+
+
+def test_progress_bar_only_on_a_terminal(tmp_path, fmu_env):
+    import pty
+
+    master, slave = pty.openpty()
+    try:
+        proc = subprocess.run([sys.executable, "-m", "rockiso", "run", "paper-T3-A3", "--stop-time", "2",
+                               "--out", str(tmp_path / "tty")], stdout=subprocess.PIPE, stderr=slave,
+                              env=dict(os.environ), timeout=120)
+        os.close(slave)
+        slave = None
+        chunks = []
+        while True:
+            try:
+                data = os.read(master, 65536)
+            except OSError:
+                break
+            if not data:
+                break
+            chunks.append(data)
+    finally:
+        if slave is not None:
+            os.close(slave)
+        os.close(master)
+    assert proc.returncode == 0
+    shown = b"".join(chunks).decode()
+    assert "\r[" in shown and "100.0% (200/200 steps)" in shown
+    assert "%" not in proc.stdout.decode().split("\n")[0]  # the bar goes to stderr, not stdout

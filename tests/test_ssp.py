@@ -3,6 +3,7 @@ located errors for malformed scenarios."""
 from __future__ import annotations
 
 import os
+import shutil
 import sys
 import zipfile
 from pathlib import Path
@@ -206,3 +207,46 @@ def test_scenarios_dir_override(tmp_path, monkeypatch):
     monkeypatch.delenv("ROCKISO_SCENARIOS")
     assert (scenarios_dir() / DEFAULT_SCENARIO / SSD_NAME).is_file()
     assert os.path.isabs(scenarios_dir())
+
+
+def test_scenarios_ship_with_a_non_editable_install(tmp_path):
+    """setuptools' build_py (what a wheel holds) puts the scenarios inside the package, and
+    scenarios_dir() finds them there when there is no repository checkout around."""
+    import subprocess
+    import warnings
+
+    from setuptools.config.pyprojecttoml import apply_configuration
+    from setuptools.dist import Distribution
+
+    repo = Path(__file__).resolve().parent.parent
+    src = tmp_path / "src"
+    src.mkdir()
+    shutil.copy(repo / "pyproject.toml", src)
+    (src / "README.md").write_text("x")
+    for d in ("rockiso", "models", "fmu_src", "scenarios"):
+        shutil.copytree(repo / d, src / d, ignore=shutil.ignore_patterns("__pycache__"))
+    lib = tmp_path / "lib"
+    cwd = os.getcwd()
+    try:
+        os.chdir(src)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            dist = Distribution()
+            apply_configuration(dist, "pyproject.toml")
+            dist.script_name = "setup.py"
+            cmd = dist.get_command_obj("build_py")
+            cmd.build_lib = str(lib)
+            dist.run_command("build_py")
+    finally:
+        os.chdir(cwd)
+    assert (lib / "rockiso" / "scenarios" / DEFAULT_SCENARIO / "resources" / "wave.ssv").is_file()
+    code = ("import rockiso, rockiso.scenario as s; print(rockiso.__file__); "
+            "print(s.scenarios_dir()); print(len(s.list_scenarios()))")
+    env = {k: v for k, v in os.environ.items() if k != "ROCKISO_SCENARIOS"}
+    env["PYTHONPATH"] = str(lib)
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          check=True)
+    where, folder, count = proc.stdout.split()
+    assert where.startswith(str(lib))
+    assert Path(folder) == lib / "rockiso" / "scenarios"
+    assert int(count) == len(list_scenarios())
