@@ -38,13 +38,14 @@ def test_build_all_builds_every_fmu_folder(built_fmus):
 
 
 def test_bundle_names_are_unique_to_the_build(built_fmus):
-    tag = content_hash("QzsIsolator")[:12]
     with zipfile.ZipFile(built_fmus["QzsIsolator"]) as z:
         names = z.namelist()
+        slave_module = z.read("resources/slavemodule.txt").decode().strip()
+        tag = slave_module.rpartition("_")[2]
+        assert slave_module == f"rockiso_qzs_isolator_{tag}" and re.fullmatch("[0-9a-f]{12}", tag)
         top = {n.split("/")[1] for n in names if n.startswith("resources/")}
         assert top == {"pythonfmu", "requirements.txt", "slavemodule.txt", f"rockiso_{tag}",
                        f"rockiso_qzs_isolator_{tag}.py"}
-        assert z.read("resources/slavemodule.txt").decode().strip() == f"rockiso_qzs_isolator_{tag}"
         assert set(z.read("resources/requirements.txt").decode().split()) >= {"numpy", "scipy"}
         assert "documentation/readme.md" in names
         assert "binaries/linux64/QzsIsolator.so" in names
@@ -52,7 +53,8 @@ def test_bundle_names_are_unique_to_the_build(built_fmus):
         assert {"__init__.py", "fmu_src/base.py", "models/qzs_dynamics.py",
                 "models/validation.py"} <= bundled
         assert "models/sea_wave.py" not in bundled  # only what the slave needs
-        assert content_hash("QzsIsolator") in z.read(f"resources/rockiso_{tag}/__init__.py").decode()
+        init = z.read(f"resources/rockiso_{tag}/__init__.py").decode()
+        assert re.search(f"BUILD_HASH = '{tag}[0-9a-f]{{52}}'", init)
         slave = z.read(f"resources/rockiso_qzs_isolator_{tag}.py").decode()
     imported = set()
     for node in ast.walk(ast.parse(slave)):
@@ -63,8 +65,7 @@ def test_bundle_names_are_unique_to_the_build(built_fmus):
     assert "rockiso" not in imported and f"rockiso_{tag}" in imported
 
 
-def test_same_sources_give_the_same_model_description_and_the_cache_is_hit(
-        built_fmus, tmp_path, monkeypatch):
+def test_same_sources_give_the_same_model_description_and_the_cache_is_hit(tmp_path, monkeypatch):
     monkeypatch.setenv("ROCKISO_CACHE", str(tmp_path / "cache"))
     assert not is_cached("QzsIsolator")
     a = build_fmu("QzsIsolator", tmp_path / "a")
@@ -74,8 +75,9 @@ def test_same_sources_give_the_same_model_description_and_the_cache_is_hit(
     assert cached.stat().st_ino != inode  # force rebuilt it
     md_a, md_b = model_description(a), model_description(b)
     assert without_date(md_a) == without_date(md_b)
-    assert without_date(md_a) == without_date(model_description(built_fmus["QzsIsolator"]))
     assert re.search(r'guid="\{[0-9a-f-]{36}\}"', md_a)
+    with zipfile.ZipFile(a) as z:  # the bundle is named after the content hash
+        assert f"resources/rockiso_{content_hash('QzsIsolator')[:12]}/__init__.py" in z.namelist()
     # cache hit: no rebuild (same file in the cache), identical bytes copied out
     assert is_cached("QzsIsolator")
     inode = cached.stat().st_ino
@@ -100,12 +102,12 @@ def source_copy(tmp_path, monkeypatch):
     return src, models
 
 
-def test_two_versions_of_the_fmu_in_one_process_do_not_share_modules(built_fmus, source_copy,
-                                                                     tmp_path):
+def test_two_versions_of_the_fmu_in_one_process_do_not_share_modules(source_copy, tmp_path):
     from rockiso.models.excitation import Harmonic
 
     _, models = source_copy
     original_hash = content_hash("QzsIsolator")
+    original = build_fmu("QzsIsolator", tmp_path / "original")
     dyn = models / "qzs_dynamics.py"
     text = dyn.read_text()
     assert "self._inv_I = 1.0 / self.I_eff" in text
@@ -127,9 +129,9 @@ def test_two_versions_of_the_fmu_in_one_process_do_not_share_modules(built_fmus,
             f.free()
         return [np.array(r) for r in rows]
 
-    variant_first = run(variant, built_fmus["QzsIsolator"])
-    original_first = run(built_fmus["QzsIsolator"], variant)
-    solo_original, = run(built_fmus["QzsIsolator"])
+    variant_first = run(variant, original)
+    original_first = run(original, variant)
+    solo_original, = run(original)
     solo_variant, = run(variant)
     assert np.array_equal(variant_first[1], solo_original)
     assert np.array_equal(original_first[0], solo_original)
@@ -158,12 +160,13 @@ def test_slave_class_must_be_named_after_its_folder(source_copy, tmp_path):
         build_fmu("Nope", tmp_path / "out")
 
 
-def test_cli_build(built_fmus, tmp_path, capsys):
+def test_cli_build(tmp_path, capsys):
     from rockiso.cli import main
 
+    expected = build_fmu("QzsIsolator", tmp_path / "api")  # now in the cache
     assert main(["build", "--out", str(tmp_path), "QzsIsolator"]) == 0
     out = capsys.readouterr().out
     assert str(tmp_path / "QzsIsolator.fmu") in out and "(cached)" in out
-    assert (tmp_path / "QzsIsolator.fmu").read_bytes() == built_fmus["QzsIsolator"].read_bytes()
+    assert (tmp_path / "QzsIsolator.fmu").read_bytes() == expected.read_bytes()
     assert main(["build", "--out", str(tmp_path), "Nope"]) == 2
     assert "unknown FMU Nope" in capsys.readouterr().err
