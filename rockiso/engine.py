@@ -20,7 +20,6 @@ Every FMU is terminated and freed on success and on error; the unzipped FMUs are
 from __future__ import annotations
 
 import ctypes
-import math
 import shutil
 import sys
 import tempfile
@@ -158,18 +157,12 @@ class _Slave:
         self.raw_set_real = _PROTO_RW(("fmi2SetReal", f.dll))
 
     def set_parameters(self) -> None:
-        comp = self.bc.component
-        groups: dict[str, tuple[list[int], list]] = {}
-        for p in comp.parameters.values():
-            v = self.bc.variables[p.name]
-            vrs, vals = groups.setdefault(p.type, ([], []))
-            vrs.append(v.valueReference)
-            vals.append(p.value)
+        """The .ssv values, one call per parameter so that a rejected one is named exactly."""
         setters = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger,
                    "Boolean": self.fmu.setBoolean, "String": self.fmu.setString}
-        for type_, (vrs, vals) in groups.items():
-            names = [n for n, p in comp.parameters.items() if p.type == type_]
-            self.call(f"setting parameter(s) {', '.join(names)}", setters[type_], vrs, vals)
+        for p in self.bc.component.parameters.values():
+            vr = self.bc.variables[p.name].valueReference
+            self.call(f"setting parameter {p.name} = {p.value!r}", setters[p.type], [vr], [p.value])
 
     def free(self) -> None:
         f = self.fmu

@@ -54,11 +54,8 @@ def run_libcosim(bound: BoundScenario, progress: Callable[[int], None] | None = 
         ssp = write_ssp(bound, Path(tmp) / f"{scn.name}.ssp")
         try:
             execution = CosimExecution.from_ssp_file(str(ssp))  # step and numWorkerThreads="0" from the OSP annotation
-        except AssertionError as exc:
-            from libcosimpy.CosimError import get_last_error_message  # noqa: F401  (may not exist)
-            raise RockisoError(f"libcosim could not load {scn.name}: {exc}") from None
         except Exception as exc:
-            raise RockisoError(f"libcosim could not load {scn.name}: {exc}") from None
+            raise RockisoError(f"libcosim could not load {scn.name}: {_last_error() or exc}") from None
         observer = CosimObserver.create_time_series(buffer_size=n_steps + 16)
         execution.add_observer(observer)
         columns = ["time"]
@@ -80,8 +77,8 @@ def run_libcosim(bound: BoundScenario, progress: Callable[[int], None] | None = 
             k = min(chunk, n_steps - done)
             if not execution.step(k):
                 raise RockisoError(f"libcosim: a step in ({done * scn.step_size:g} s, "
-                                   f"{(done + k) * scn.step_size:g} s] of {scn.name} failed "
-                                   f"(see the log above)")
+                                   f"{(done + k) * scn.step_size:g} s] of {scn.name} failed: "
+                                   f"{_last_error() or 'see the log above'}")
             done += k
             if progress is not None:
                 progress(done)
@@ -105,3 +102,13 @@ def run_libcosim(bound: BoundScenario, progress: Callable[[int], None] | None = 
             data[1:, j] = values
         del observer, execution
     return columns, data
+
+
+def _last_error() -> str:
+    try:
+        from libcosimpy._internal import get_last_error_message
+        msg = get_last_error_message()
+    except Exception:
+        return ""
+    msg = msg.decode(errors="replace") if isinstance(msg, bytes) else str(msg or "")
+    return " ".join(msg.split())

@@ -182,25 +182,25 @@ class Results:
 
 
 def format_summary(summary: dict) -> str:
-    """The summary as the few lines ``rockiso run`` prints."""
+    """The summary as the few lines ``rockiso run`` prints (angles in degrees)."""
     s = summary
     speed = f", {s['us_per_step']:.0f} us/step" if s.get("us_per_step") else ""
     lines = [f"scenario {s['scenario']}: engine {s['engine']}, {s['algorithm']}, "
              f"t = {s['start_time']:g}..{s['stop_time']:g} s, h = {s['step_size']:g} s "
              f"({s['n_steps']} steps{speed}); steady state from t = {s['steady_state_from']:g} s",
-             f"{'output':24s} {'rms':>12s} {'peak':>12s} {'steady amp':>12s} {'reduction':>10s} "
-             f"{'rms red.':>9s}"]
+             f"{'output':22s} {'rms':>10s} {'':6s} {'peak':>10s} {'':6s} {'steady amp.':>10s} {'':6s} "
+             f"{'reduction':>10s} {'rms red.':>9s}"]
 
     def fmt(v, unit):
         if unit == "rad":
-            return f"{math.degrees(v):8.4f} deg"
-        return f"{v:9.4g} {unit or '-':>2s}"
+            return f"{math.degrees(v):10.4f} {'deg':6s}"
+        return f"{v:10.4g} {unit or '':6s}"
 
     for name, o in s["outputs"].items():
-        red = "" if o.get("reduction") is None else f"{100 * o['reduction']:9.1f}%"
-        rred = "" if o.get("rms_reduction") is None else f"{100 * o['rms_reduction']:8.1f}%"
-        lines.append(f"{name:24s} {fmt(o['rms'], o['unit']):>12s} {fmt(o['peak'], o['unit']):>12s} "
-                     f"{fmt(o['steady_amplitude'], o['unit']):>12s} {red:>10s} {rred:>9s}")
+        red = "" if o.get("reduction") is None else f"{100 * o['reduction']:.1f} %"
+        rred = "" if o.get("rms_reduction") is None else f"{100 * o['rms_reduction']:.1f} %"
+        lines.append(f"{name:22s} {fmt(o['rms'], o['unit'])} {fmt(o['peak'], o['unit'])} "
+                     f"{fmt(o['steady_amplitude'], o['unit'])} {red:>10s} {rred:>9s}".rstrip())
     return "\n".join(lines)
 
 
