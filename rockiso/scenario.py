@@ -493,12 +493,11 @@ def scenario_files(scn: Scenario) -> dict[str, bytes]:
 
 def write_scenario(scn: Scenario, folder: str | os.PathLike) -> Path:
     """Write the scenario as a folder (no FMUs): SystemStructure.ssd and resources/<component>.ssv."""
+    from .results import atomic_write_bytes
+
     folder = Path(folder)
     for rel, data in scenario_files(scn).items():
-        target = folder / rel
-        target.parent.mkdir(parents=True, exist_ok=True)
-        from .results import atomic_write_bytes
-        atomic_write_bytes(target, data)
+        atomic_write_bytes(folder / rel, data)
     return folder
 
 

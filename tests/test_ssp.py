@@ -81,6 +81,17 @@ def test_scenario_structure(name):
         assert wave["mode"].value == 2
 
 
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_read_then_write_reproduces_the_files(name, tmp_path):
+    from rockiso.scenario import write_scenario
+    folder = scenarios_dir() / name
+    write_scenario(read_scenario(folder), tmp_path)
+    written = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file())
+    assert written == sorted(p.relative_to(folder) for p in folder.rglob("*") if p.is_file())
+    for rel in written:
+        assert (tmp_path / rel).read_bytes() == (folder / rel).read_bytes(), rel
+
+
 def test_paper_scenarios_amplitude_and_period():
     import math
     for name, (period, amp) in {"paper-T12-A15": (12, 15), "paper-T12-A3": (12, 3), "paper-T3-A15": (3, 15),
@@ -108,6 +119,13 @@ def test_export_is_self_contained_and_valid(tmp_path, scenario_fmus, schemas):
     ssd.validate(str(tmp_path / "x" / SSD_NAME))
     for f in (tmp_path / "x" / "resources").glob("*.ssv"):
         ssv.validate(str(f))
+    # another SSP reader (fmpy's) opens it too
+    from fmpy.ssp.ssd import read_ssd
+    other = read_ssd(str(out))
+    assert [(c.name, c.source) for c in other.system.elements] == [
+        ("wave", "resources/SeaWave.fmu"), ("isolator", "resources/QzsIsolator.fmu"),
+        ("sensor", "resources/TiltSensor.fmu")]
+    assert len(other.system.connections) == 6
     back = read_scenario(out)  # the archive reads back with the overrides and the experiment applied
     assert back.stop_time == 12.0
     assert back.component("isolator").parameters["k"].value == 150.0
