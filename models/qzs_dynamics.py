@@ -5,6 +5,8 @@ Full 1-DOF mechanism (exact Lagrangian of the 8 bodies)::
     I_eff phi'' + C(psi) theta'' - C'(psi) theta'^2 + g S(h) sin(phi) + M_k(psi)
         + Q_damping + Q_friction = 0,        psi = phi - theta
 
+(plus g Sx cos(phi) when the masses are not mirror-symmetric; Sx = 0 for Table 1)
+
     Q_damping = c (dl_s/dpsi)^2 psi'                      (a) damper along the spring [N s/m]
               + c_t psi'                                  (b) torsional damping [N m s/rad]
               + c_paper (l4^2 phi' + sqrt2 l4 d3 cos(psi) theta')  (c) Eq. (14)'s |d(M-N)/dt|^2
@@ -50,6 +52,7 @@ class FullMechanism:
         self.I_eff = mech.effective_inertia(p)
         self.Ca, self.Cb = mech.coupling_coefficients(p)
         self.gS = p.g * mech.first_moment(p)
+        self.gSx = p.g * mech.lateral_moment(p)  # 0 unless the masses are asymmetric
         self._A = p.l4 ** 2 + 2.0 * p.d3 ** 2
         self._B = 2.0 * math.sqrt(2.0) * p.l4 * p.d3
         self._half_B = 0.5 * self._B  # sqrt(2) l4 d3
@@ -71,6 +74,8 @@ class FullMechanism:
         ls = math.sqrt(self._A + self._B * co)
         dl = -self._half_B * s / ls
         Q = self._kK * s * (self._l5 - ls) / ls + self.gS * math.sin(phi)
+        if self.gSx:
+            Q += self.gSx * math.cos(phi)
         Q += (self._c * dl * dl + self._c_t) * psi_dot
         if self._c_p:
             Q += self._c_p_l4sq * phi_dot + self._c_p * self._half_B * co * theta_dot
@@ -87,7 +92,8 @@ class FullMechanism:
         C = self.Ca * math.cos(psi) + self.Cb * math.sin(psi)
         T = 0.5 * self.I_eff * phi_dot ** 2 + C * theta_dot * phi_dot
         ls = math.sqrt(self._A + self._B * math.cos(psi))
-        return T - self.gS * math.cos(phi) + 0.5 * p.k * (ls - self._l5) ** 2
+        V = -self.gS * math.cos(phi) + self.gSx * math.sin(phi)
+        return T + V + 0.5 * p.k * (ls - self._l5) ** 2
 
 
 class ReducedModel:

@@ -95,6 +95,13 @@ def first_moment(p, h: float | None = None) -> float:
     return float(-(b.m * b.c[:, 1]).sum())
 
 
+def lateral_moment(p) -> float:
+    """Sx = sum m_i c_ix [kg m]: zero for the symmetric mechanism; with asymmetric masses gravity adds
+    a torque g Sx cos(phi) (the platform then does not balance at phi = 0)."""
+    b = body_table(p)
+    return float((b.m * b.c[:, 0]).sum())
+
+
 def critical_height(p) -> float:
     """h_c [m] at which S = 0: gravity's torque vanishes identically (-36.870 mm for Table 1)."""
     return -first_moment(p, 0.0) / p.m0
@@ -129,13 +136,16 @@ def spring_stiffness(p, psi):
 
 
 def torque(p, phi):
-    """Total static torque M_t(phi) = dV/dphi = g S(h) sin(phi) + M_k(phi) [N m] at theta = 0."""
-    return p.g * first_moment(p) * np.sin(phi) + spring_torque(p, phi)
+    """Total static torque M_t(phi) = dV/dphi = g S(h) sin(phi) + M_k(phi) [N m] at theta = 0
+    (plus g Sx cos(phi) for an asymmetric mass distribution)."""
+    return (p.g * first_moment(p) * np.sin(phi) + p.g * lateral_moment(p) * np.cos(phi)
+            + spring_torque(p, phi))
 
 
 def stiffness(p, phi):
     """K_t(phi) = dM_t/dphi [N m/rad] at theta = 0 (K_t(0) = g m0 (h - h_c))."""
-    return p.g * first_moment(p) * np.cos(phi) + spring_stiffness(p, phi)
+    return (p.g * first_moment(p) * np.cos(phi) - p.g * lateral_moment(p) * np.sin(phi)
+            + spring_stiffness(p, phi))
 
 
 def potential_energy(p, theta: float, phi: float) -> float:

@@ -26,7 +26,8 @@ NONNEG = dict(lo=0.0)
 
 
 def _length(default_mm: float, what: str):
-    return spec(default_mm * 1e-3, "m", what, **POSITIVE)
+    # via the decimal string, so that 159.7 mm is the double nearest 0.1597 m
+    return spec(float(f"{default_mm!r}e-3"), "m", what, **POSITIVE)
 
 
 def _mass(default: float, what: str):
