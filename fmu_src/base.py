@@ -238,11 +238,13 @@ class RockisoSlave(Fmi2Slave):
         pythonfmu 0.7.0's wrapper then releases its references to the instance, its class and its
         log queue (``handle_py_exception`` -> ``cleanPyObject``) and releases them once more in
         fmi2FreeInstance; the second release frees live objects and the process crashes later, in
-        the garbage collector. One extra reference each, held for the life of the process, balances
-        that: a small leak per rejected call instead of a crash.
+        the garbage collector (fmi2Reset releases the instance and queue once more). Two extra
+        references each, held for the life of the process, cover both: a small leak per rejected
+        call instead of a crash.
         """
         self.report(exc)
-        _FATAL_KEEPALIVE.append((self, type(self), self.log_queue))
+        for _ in range(2):  # two distinct tuples: two references to each object
+            _FATAL_KEEPALIVE.append((self, type(self), self.log_queue))
 
     def _guarded(self, fn, *args):
         try:

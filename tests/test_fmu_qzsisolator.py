@@ -6,6 +6,7 @@ figures checked.
 """
 from __future__ import annotations
 
+import gc
 import math
 import sys
 import zipfile
@@ -231,11 +232,14 @@ def test_bad_parameter_is_rejected_with_its_range(fmu_path, name, value, text):
         fmu.set(**{name: value})
     assert err.value.status == FMI_FATAL
     assert any(text in m for _, m in fmu.messages), fmu.messages
+    fmu.slave.reset()  # pythonfmu releases the instance on the exception, on reset and on free
     fmu.slave.freeInstance()
+    gc.collect()  # an over-released object would crash here (see base.RockisoSlave._fatal)
     # the process goes on: a fresh instance runs
     ok = new(fmu_path, "good")
     assert is_finite(_steps(ok, 0, 10)[-1])
     ok.free()
+    gc.collect()
 
 
 @pytest.mark.parametrize("rate_inputs, name", [(False, "theta"), (True, "theta_ddot")])
@@ -406,6 +410,7 @@ def test_libcosim_agrees_with_fmpy(fmu_path):
         _, out = run_isolator(fmu, CASE, n * step, step, False, outputs=("phi", "phi_dot", "psi"))
     finally:
         fmu.free()
+    # not bit-identical: libcosim passes times as integer nanoseconds converted to double
     assert np.max(np.abs(np.array(cosim) - out[1:])) <= 1e-12
     assert CosimVariableType.REAL  # the enum used by time-series observers exists
 
