@@ -8,7 +8,10 @@ is a polynomial in s = t' - t extrapolated from the inputs seen so far (see read
   the previous communication point;
 * use_rate_inputs = false: the quintic through theta at t and the five previous points.
 
-Either way theta'' is wrong by O(H^4) inside the step, and phi is accurate to O(H^4).
+Either way theta'' is wrong by O(H^4) inside the step. Each step first re-integrates the previous
+step from its settled state with the new polynomial, which interpolates there (correct), then
+integrates the new step with it extrapolated (predict): the extrapolation error reaches the outputs
+of one step only and never accumulates in the neutrally stable mechanism. phi is accurate to O(H^4).
 """
 from __future__ import annotations
 
