@@ -252,3 +252,65 @@ def kinetic_energy(p, theta, phi, theta_dot, phi_dot) -> float:
     v = theta_dot * (b.P @ (rot(theta) @ J).T) + phi_dot * (b.c @ (rot(phi) @ J).T)
     omega = np.where(b.turns_with_phi, phi_dot, theta_dot)
     return float(0.5 * (b.m * (v ** 2).sum(1)).sum() + 0.5 * (b.Iz * omega ** 2).sum())
+
+
+# ---------------------------------------------------------------------------------------------
+# Joint reactions (for Coulomb friction)
+
+JOINTS = ("A1", "A2", "A3", "A4", "C1", "B1", "B2", "B3", "B4", "C2")
+
+
+def static_joint_loads(p) -> np.ndarray:
+    """Magnitudes of the 10 joint reactions [N] in the central position (theta = phi = 0), in the
+    order of :data:`JOINTS`.
+
+    Planar statics of the 7 moving bodies (4 rods, 2 T-frames, the platform with the load): 3
+    equations each, 21 unknowns (10 joint forces and the torque holding the platform, which is zero at
+    h = h_c). The spring is unstressed there. The system is square and regular (the mechanism has one
+    degree of freedom); it is solved directly, with a residual check.
+    """
+    u_a = np.array([-S2, -S2])  # rods of the A side point down-left from their fixed pivots
+    o2 = np.array([0.0, p.R])
+    pts, cog, mass = {}, {}, {}
+    for side, sign, u, (mr1, mT, mr3) in (("A", 1.0, u_a, (p.m1, p.m2, p.m3)),
+                                          ("B", -1.0, u_a * [-1, 1], (p.m5, p.m6, p.m7))):
+        J1 = np.array([sign * (-p.L / 2 - p.l2 * S2), p.H + p.l2 * S2])
+        J4 = np.array([sign * -p.L / 2, p.H])
+        C = o2 + np.array([sign * -p.l4 / 2, -p.d1])
+        pts.update({side + "1": J1, side + "2": J1 + p.l1 * u, side + "3": J4 + p.l1 * u,
+                    side + "4": J4, "C1" if side == "A" else "C2": C})
+        cog.update({f"rod{side}1": J1 + 0.5 * p.l1 * u, f"rod{side}3": J4 + 0.5 * p.l1 * u,
+                    f"T{side}": C + p.d2 * u})
+        mass.update({f"rod{side}1": mr1, f"rod{side}3": mr3, f"T{side}": mT})
+    m_pl = p.m0 + p.m4
+    cog["plat"] = (p.m0 * (o2 + [0.0, -p.h]) + p.m4 * (o2 + [0.0, -p.d1])) / m_pl
+    mass["plat"] = m_pl
+    bodies = list(cog)
+    # (body the joint force acts on, body it reacts on (None: ground), joint)
+    links = [("rodA1", None, "A1"), ("TA", "rodA1", "A2"), ("rodA3", "TA", "A3"), ("rodA3", None, "A4"),
+             ("plat", "TA", "C1"), ("rodB1", None, "B1"), ("TB", "rodB1", "B2"), ("rodB3", "TB", "B3"),
+             ("rodB3", None, "B4"), ("plat", "TB", "C2")]
+    n = 3 * len(bodies)
+    A = np.zeros((n, n))
+    b = np.zeros(n)
+    for j, (on, react, name) in enumerate(links):
+        r = pts[name]
+        for body, sgn in ((on, 1.0), (react, -1.0)):
+            if body is None:
+                continue
+            i = 3 * bodies.index(body)
+            A[i, 2 * j] += sgn
+            A[i + 1, 2 * j + 1] += sgn
+            A[i + 2, 2 * j] -= sgn * r[1]  # moment about O of (Fx, Fy) at r
+            A[i + 2, 2 * j + 1] += sgn * r[0]
+    for body in bodies:
+        i = 3 * bodies.index(body)
+        w = mass[body] * p.g
+        b[i + 1] = w  # sum of forces + weight (0, -w) = 0
+        b[i + 2] = w * cog[body][0]
+    A[3 * bodies.index("plat") + 2, n - 1] = 1.0  # the holding torque
+    x = np.linalg.solve(A, b)
+    if not np.allclose(A @ x, b, rtol=0, atol=1e-9 * max(1.0, np.abs(b).max())):
+        raise ArithmeticError("joint statics: singular configuration")
+    F = x[:20].reshape(10, 2)
+    return np.hypot(F[:, 0], F[:, 1])

@@ -42,8 +42,8 @@ def _inertia(default: float, what: str):
 class IsolatorParams:
     """Every parameter of the isolator (full mechanism and reduced model), SI units.
 
-    ``h``, ``I_phi`` and ``lambda1..3`` given as ``None`` are derived: h from the masses (critical
-    height), I_phi from Eq. (17)'s I1 - I3 read "about the rotation point", lambda1..3 from the exact
+    ``h``, ``joint_load``, ``I_phi`` and ``lambda1..3`` given as ``None`` are derived: h from the
+    masses (critical height), joint_load from the statics of the linkage, I_phi from Eq. (17)'s I1 - I3 read "about the rotation point", lambda1..3 from the exact
     Taylor series of the torque at theta = 0. Construct with keyword arguments; invalid values raise
     :class:`~.validation.ParameterError` naming the field, the value and the valid range.
     """
@@ -87,8 +87,8 @@ class IsolatorParams:
     mu: float = spec(0.0, "1", "joint (bearing) friction coefficient (the paper: 8e-4)", lo=0.0, hi=1.0)
     r_b: float = spec(0.005, "m", "bearing radius for joint friction (assumed; not in the paper)",
                       **POSITIVE)
-    joint_load: float = spec(1533.0, "N", "sum of the static reaction magnitudes over the 10 joints",
-                             **NONNEG)
+    joint_load: float = spec(None, "N", "sum of the static reaction magnitudes over the 10 joints "
+                             "(default: from the statics of the linkage, 1533 N)", **NONNEG)
     friction_rate: float = spec(1e-3, "rad/s", "regularisation rate of Coulomb friction "
                                 "(torque = T_f tanh(psi'/friction_rate))", **POSITIVE)
     g: float = spec(9.81, "m/s2", "gravitational acceleration", **POSITIVE)
@@ -110,6 +110,8 @@ class IsolatorParams:
 
         if "h" in derived:
             object.__setattr__(self, "h", mech.critical_height(self))
+        if "joint_load" in derived:
+            object.__setattr__(self, "joint_load", float(mech.static_joint_loads(self).sum()))
         if "I_phi" in derived:
             object.__setattr__(self, "I_phi", mech.reduced_inertia(self))
         if derived & {"lambda1", "lambda2", "lambda3"}:
@@ -139,4 +141,4 @@ class IsolatorParams:
 
 
 #: Fields that may be given as None and are then derived from the others.
-DERIVED = ("h", "I_phi", "lambda1", "lambda2", "lambda3")
+DERIVED = ("h", "joint_load", "I_phi", "lambda1", "lambda2", "lambda3")

@@ -147,3 +147,17 @@ def test_kinetic_energy_form():
     T_both = mech.kinetic_energy(P0, th, ph, 1.0, 1.0)
     T_th = mech.kinetic_energy(P0, th, ph, 1.0, 0.0)
     assert T_both - T_phi - T_th == pytest.approx(float(mech.coupling(P0, ph - th)), rel=1e-12)
+
+
+def test_static_joint_loads():
+    loads = mech.static_joint_loads(P0)
+    # physics.md 4.1: sum |F_N| = 1533 N over the 10 joints, hence T_f = 6.1e-3 N m for mu = 8e-4, r_b = 5 mm
+    assert loads.sum() == pytest.approx(1533.0, abs=1.0)
+    assert P0.joint_load == pytest.approx(loads.sum(), rel=1e-12)
+    assert 8e-4 * 0.005 * P0.joint_load == pytest.approx(6.1e-3, rel=0.01)
+    assert loads[:5] == pytest.approx(loads[5:], rel=1e-12)  # mirror symmetry
+    # statics is linear in the masses: doubling every weight doubles every reaction
+    heavy = P0.replace(**{f"m{i}": 2 * getattr(P0, f"m{i}") for i in range(8)})
+    assert mech.static_joint_loads(heavy) == pytest.approx(2 * loads, rel=1e-12)
+    # the platform joints C1, C2 carry half the platform and load weight at least
+    assert loads[4] >= 0.5 * (P0.m0 + P0.m4) * P0.g
