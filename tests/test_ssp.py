@@ -117,6 +117,8 @@ def test_export_is_self_contained_and_valid(tmp_path, scenario_fmus, schemas):
         z.extractall(tmp_path / "x")
     ssd, ssv = schemas
     ssd.validate(str(tmp_path / "x" / SSD_NAME))
+    # libcosim runs pythonfmu FMUs on the calling thread only with this (8x faster than worker threads)
+    assert 'numWorkerThreads="0"' in (tmp_path / "x" / SSD_NAME).read_text()
     for f in (tmp_path / "x" / "resources").glob("*.ssv"):
         ssv.validate(str(f))
     # another SSP reader (fmpy's) opens it too
