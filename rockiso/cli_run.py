@@ -15,7 +15,8 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a parameter, e.g. --set isolator.k=150 (repeatable)")
     p.add_argument("--fmu-dir", metavar="DIR",
-                   help="where the FMUs are built and cached (default: $ROCKISO_FMU_DIR or ~/.cache/rockiso/fmus)")
+                   help="folder the FMUs are built into, from the build cache (default: $ROCKISO_FMU_DIR, else "
+                        "$ROCKISO_CACHE/scenario-fmus or ~/.cache/rockiso/scenario-fmus)")
 
 
 def register(subparsers) -> None:
