@@ -338,20 +338,29 @@ def run_fmpy(bound: BoundScenario, algorithm: str = "jacobi",
         data[:, 0] = tn
         order = dependency_order(bound) if algorithm == "gauss-seidel" else list(all_idx)
         do_steps = [(s.raw_do_step, s.addr) for s in slaves]
+        # the Jacobi loop, flattened: tuples of (raw function, instance, vr array, count, row offset)
+        jacobi = algorithm == "jacobi"
+        fast_get = [g for g in getters if g is not None]
+        fast_set = [p[:5] for p in setters if p is not None and p[4] is not None]
+        gathered = [j for j, p in enumerate(setters) if p is not None and p[4] is None]
         every = max(1, n_steps // 200)
         start = time.perf_counter()
         for n in range(n_steps):
             t = tn[n]
             h = tn[n + 1] - t  # so that t + h lands on t_{n+1} exactly, as in libcosim
             row = n + 1
-            if algorithm == "jacobi":
-                for i in all_idx:
-                    fn, addr = do_steps[i]
+            if jacobi:
+                for fn, addr in do_steps:
                     if fn(addr, t, h, 1) != 0:
-                        _step_failed(slaves[i], t, h)
-                for i in all_idx:
-                    read_outputs(row, i)
-                for j in all_idx:
+                        _step_failed(next(s for s in slaves if s.addr == addr), t, h)
+                rowp = base + row * row_bytes
+                for fn, addr, vrs, k, off in fast_get:
+                    if fn(addr, vrs, k, rowp + off) > 1:
+                        _io_failed(slaves, addr, "fmi2GetReal", t)
+                for fn, addr, vrs, k, off in fast_set:
+                    if fn(addr, vrs, k, rowp + off) > 1:
+                        _io_failed(slaves, addr, "fmi2SetReal", t)
+                for j in gathered:
                     write_inputs(row, j)
             else:
                 data[row, 1:] = data[row - 1, 1:]  # outputs not yet stepped in this macro step: latest
@@ -384,6 +393,13 @@ def _time_grid(t0: float, h: float, n_steps: int) -> list[float]:
     if h_ns > 0 and h_ns == h * 1e9 and t0_ns == t0 * 1e9 and abs(h_ns / 1e9 - h) <= 0.0:
         return [(t0_ns + n * h_ns) / 1e9 for n in range(n_steps + 1)]
     return [t0 + n * h for n in range(n_steps + 1)]
+
+
+def _io_failed(slaves: list[_Slave], addr: int, what: str, t: float) -> None:
+    slave = next(s for s in slaves if s.addr == addr)
+    msg = slave.logger.last_for(slave.name)
+    raise RockisoError(f"component '{slave.name}' ({slave.bc.fmu.name}): {what} at t = {t:.6g} s failed"
+                       f"{': ' + msg if msg else ''}")
 
 
 def _step_failed(slave: _Slave, t: float, h: float) -> None:
