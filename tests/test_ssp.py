@@ -46,11 +46,10 @@ def test_scenario_validates_against_the_ssp_1_0_schema(name, schemas):
 
 
 def test_committed_scenarios_equal_the_generator_output():
-    sys.path.insert(0, str(scenarios_dir()))
-    try:
-        import generate
-    finally:
-        sys.path.pop(0)
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("rockiso_scenarios_generate", scenarios_dir() / "generate.py")
+    generate = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(generate)
     expected = generate.generate(scenarios_dir())
     for path, data in expected.items():
         assert path.read_bytes() == data, f"{path} differs from scenarios/generate.py: re-run it"
