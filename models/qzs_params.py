@@ -4,9 +4,10 @@ Defaults are Table 1 of Wang, Gao, Hu, Li (Appl. Sci. 2017), converted from mm t
 corrections of ``shared/notes/physics.md``:
 
 * ``d3`` (spring attachment offset along the T-stems) is the paper's ``l3/20`` = 12.125 mm.
-* ``l5`` (the spring's free length) is not a free parameter: the paper states the spring is
-  unstressed at the central position, so ``l5 = l4 + sqrt(2) d3`` (299.167 mm; Table 1 rounds it to
-  299.17 mm). An independent l5 would add a pre-load and a small linear stiffness.
+* ``l5`` (the spring's free length) is derived by default: the paper states the spring is unstressed
+  at the central position, so ``l5 = l4 + sqrt(2) d3`` (299.167 mm; Table 1 rounds it to 299.17 mm).
+  Given explicitly, another l5 pre-loads the spring and adds a linear torsional stiffness
+  k sqrt(2) l4 d3 (l5 - l_s(0))/l_s(0).
 * ``h`` (load centre of mass below the platform's rotation centre o2; h > 0 means below) defaults to
   the critical height h_c = -36.870 mm at which gravity's torque vanishes identically.
 
@@ -42,8 +43,8 @@ def _inertia(default: float, what: str):
 class IsolatorParams:
     """Every parameter of the isolator (full mechanism and reduced model), SI units.
 
-    ``h``, ``joint_load``, ``I_phi`` and ``lambda1..3`` given as ``None`` are derived: h from the
-    masses (critical height), joint_load from the statics of the linkage, I_phi from Eq. (17)'s I1 - I3 read "about the rotation point", lambda1..3 from the exact
+    ``l5``, ``h``, ``joint_load``, ``I_phi`` and ``lambda1..3`` given as ``None`` are derived: l5 from
+    l4 and d3 (unstressed spring), h from the masses (critical height), joint_load from the statics of the linkage, I_phi from Eq. (17)'s I1 - I3 read "about the rotation point", lambda1..3 from the exact
     Taylor series of the torque at theta = 0. Construct with keyword arguments; invalid values raise
     :class:`~.validation.ParameterError` naming the field, the value and the valid range.
     """
@@ -59,6 +60,8 @@ class IsolatorParams:
     d1: float = _length(141.01, "distance from o2 down to the platform (l4/2)")
     d2: float = _length(159.7, "distance from o2 to the T-frame centre of mass along the stem")
     d3: float = _length(12.125, "spring attachment offset from C1, C2 along the T-stems (l3/20)")
+    l5: float = spec(None, "m", "spring free length (default: l4 + sqrt(2) d3, unstressed at psi = 0)",
+                     **POSITIVE)
     # masses (Table 1): 0 load, 1 3 5 7 rods, 2 6 T-frames, 4 platform
     m0: float = _mass(30.0, "load mass")
     m1: float = _mass(0.72, "rod A1A2 mass")
@@ -110,6 +113,8 @@ class IsolatorParams:
 
         if "h" in derived:
             object.__setattr__(self, "h", mech.critical_height(self))
+        if "l5" in derived:
+            object.__setattr__(self, "l5", self.spring_free_length_unstressed())
         if "joint_load" in derived:
             object.__setattr__(self, "joint_load", float(mech.static_joint_loads(self).sum()))
         if "I_phi" in derived:
@@ -134,11 +139,10 @@ class IsolatorParams:
         """The fields that were derived rather than given."""
         return self._derived
 
-    @property
-    def l5(self) -> float:
-        """Spring free length [m]: the spring is unstressed at psi = 0."""
+    def spring_free_length_unstressed(self) -> float:
+        """l4 + sqrt(2) d3 [m]: the free length at which the spring is unstressed at psi = 0."""
         return self.l4 + math.sqrt(2.0) * self.d3
 
 
 #: Fields that may be given as None and are then derived from the others.
-DERIVED = ("h", "joint_load", "I_phi", "lambda1", "lambda2", "lambda3")
+DERIVED = ("l5", "h", "joint_load", "I_phi", "lambda1", "lambda2", "lambda3")

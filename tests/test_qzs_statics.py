@@ -149,6 +149,18 @@ def test_kinetic_energy_form():
     assert T_both - T_phi - T_th == pytest.approx(float(mech.coupling(P0, ph - th)), rel=1e-12)
 
 
+def test_preloaded_spring_adds_linear_stiffness():
+    # Table 1's rounded l5 = 299.17 mm instead of the unstressed 299.167 mm: a pre-load, and a linear
+    # spring stiffness k sqrt2 l4 d3 (l5 - l_s(0))/l_s(0) (tiny: 1e-5 N m/rad)
+    p = P0.replace(l5=0.29917)
+    ls0 = P0.l4 + math.sqrt(2) * P0.d3
+    K_lin = p.k * math.sqrt(2) * p.l4 * p.d3 * (p.l5 - ls0) / ls0
+    assert float(mech.stiffness(p, 0.0)) == pytest.approx(K_lin, rel=1e-6)
+    assert mech.taylor_coefficients(p)["lambda0"] == pytest.approx(K_lin, rel=1e-6)
+    assert 0 < K_lin < 2e-5
+    assert P0.replace(d3=0.02).l5 == pytest.approx(P0.l4 + math.sqrt(2) * 0.02, rel=1e-15)
+
+
 def test_static_joint_loads():
     loads = mech.static_joint_loads(P0)
     # physics.md 4.1: sum |F_N| = 1533 N over the 10 joints, hence T_f = 6.1e-3 N m for mu = 8e-4, r_b = 5 mm
