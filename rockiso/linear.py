@@ -1,0 +1,60 @@
+"""Linear references for the QZS isolator, as python-control systems (physics.md section 6).
+
+* :func:`linear_isolator` -- the linear isolator with the same inertia and damping, M_QZS replaced by
+  a linear stiffness: phi'' + 2 zeta w0 (phi' - theta') + w0^2 (phi - theta) = 0, so
+  G(s) = phi/theta = (2 zeta w0 s + w0^2)/(s^2 + 2 zeta w0 s + w0^2); as a transfer function or in the
+  observable state-space form x1 = phi, x2 = phi' + 2 zeta w0 (phi - theta), whose only input is theta.
+* :func:`equivalent_linear` -- the describing-function model of the QZS reduced model at amplitude rho:
+  k_eq = Delta(rho)/rho, G_eq(s) = (2 zeta s + k_eq)/(s^2 + 2 zeta s + k_eq) (nondimensional). At
+  s = j Omega, with rho from Eq. (23), |G_eq| is the averaged transmissibility: one LTI model per
+  (Omega, Theta), not one transfer function.
+* :func:`linearised_full_mechanism` -- the full mechanism linearised about psi = 0:
+  G(s) = (-C s^2 + c_t s + K_s)/(I_eff s^2 + c_t s + g S + K_s). Gravity acts on the absolute angle,
+  so g S is not in the numerator (physics.md prints it there). The high-frequency limit is the
+  inertial floor -C/I_eff.
+
+This is analysis (python-control), not physics: the models themselves stay numpy/scipy in
+``rockiso.models`` and the FMUs never import this.
+"""
+from __future__ import annotations
+
+import control
+
+from .models import qzs_mechanism as mech
+from .models.qzs_frequency import PAPER_LAMBDA_BAR, equivalent_stiffness
+from .models.qzs_params import IsolatorParams
+from .models.validation import check_value
+
+
+def linear_isolator(zeta: float, w0: float = 1.0, form: str = "tf"):
+    """The linear reference isolator theta -> phi ('tf' or 'ss')."""
+    check_value("zeta", zeta, 0.0, None)
+    check_value("w0", w0, 0.0, None, lo_open=True, unit="rad/s")
+    if form == "tf":
+        return control.tf([2 * zeta * w0, w0 ** 2], [1.0, 2 * zeta * w0, w0 ** 2],
+                          inputs="theta", outputs="phi")
+    if form == "ss":
+        A = [[-2 * zeta * w0, 1.0], [-w0 ** 2, 0.0]]
+        B = [[2 * zeta * w0], [w0 ** 2]]
+        return control.ss(A, B, [[1.0, 0.0]], [[0.0]], inputs="theta", outputs="phi",
+                          states=["phi", "phi_dot_plus"])
+    raise ValueError(f"form = {form!r}: valid is 'tf' or 'ss'")
+
+
+def equivalent_linear(rho: float, zeta: float, lb=PAPER_LAMBDA_BAR):
+    """Describing-function LTI model of Eq. (18) at relative amplitude rho (nondimensional time)."""
+    k = equivalent_stiffness(rho, lb)
+    return control.tf([2 * zeta, k], [1.0, 2 * zeta, k], inputs="theta", outputs="phi")
+
+
+def linearised_full_mechanism(params: IsolatorParams | None = None, spring_stiffness: float = 0.0):
+    """The full mechanism linearised about the central position, theta -> phi (SI units).
+
+    ``spring_stiffness`` K_s [N m/rad] is a linear torsional stiffness on psi (zero for this spring,
+    whose torque starts at psi^3; a pre-loaded spring gives mech.stiffness(p, 0) - g S)."""
+    p = params if params is not None else IsolatorParams()
+    I = mech.effective_inertia(p)
+    C = float(mech.coupling(p, 0.0))
+    gS = p.g * mech.first_moment(p)
+    return control.tf([-C, p.c_t, spring_stiffness], [I, p.c_t, gS + spring_stiffness],
+                      inputs="theta", outputs="phi")
