@@ -19,6 +19,7 @@ COMMAND_MODULES = (
     "rockiso.cli_simulate",
     "rockiso.cli_build",
     "rockiso.cli_run",
+    "rockiso.cli_sweep",
     "rockiso.cli_export",
     "rockiso.cli_list",
 )

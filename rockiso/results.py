@@ -207,13 +207,19 @@ def format_summary(summary: dict) -> str:
 def write_outputs(results: Results, out_dir: str | os.PathLike) -> dict[str, Path]:
     """Write results.csv, summary.json and plot.png into ``out_dir``: all three are first written to
     temporary files, and replace the final names only when all three succeeded."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     payload = {
         "results.csv": results.csv_bytes(),
         "summary.json": (json.dumps(results.summary(), indent=2) + "\n").encode(),
         "plot.png": results.plot_png(),
     }
+    return atomic_write_files(out_dir, payload)
+
+
+def atomic_write_files(out_dir: str | os.PathLike, payload: dict[str, bytes]) -> dict[str, Path]:
+    """Write several files into ``out_dir`` so that either all of them take their final names or none
+    does: each goes to a temporary file beside its target first."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
     temps: dict[str, Path] = {}
     try:
         for name, data in payload.items():

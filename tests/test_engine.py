@@ -169,7 +169,7 @@ def test_result_files_and_atomic_writes(scenario_fmus, tmp_path, monkeypatch):
     fresh = tmp_path / "fresh"
     with pytest.raises(OSError):
         write_outputs(other, fresh)
-    assert list(fresh.iterdir()) == []
+    assert not fresh.exists()  # the files are made before the folder: a failure leaves nothing
 
 
 def test_step_failure_names_the_component_and_time(scenario_fmus, tmp_path):

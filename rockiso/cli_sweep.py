@@ -1,0 +1,83 @@
+"""``rockiso sweep``: one scenario over a grid of parameter values, in parallel."""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from .cli_run import add_scenario_options
+from .errors import RockisoError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sweep", help="run a scenario over a grid of parameter values (process pool or Dask)",
+        description="Run SCENARIO once per case: every combination of the --param values (or, with "
+                    "--zip, the i-th value of each together). Writes DIR/sweep.csv (one row per case: "
+                    "the swept values and each output's steady amplitude, rms, peak and reduction), "
+                    "DIR/sweep.json and DIR/sweep.png (--metric against the first --param).")
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario name, folder or .ssp")
+    p.add_argument("--param", action="append", default=[], required=True,
+                   metavar="COMPONENT.PARAMETER=V1,V2,...|START:STOP:COUNT",
+                   help="a swept parameter, e.g. --param isolator.k=100,200,300,400 (repeatable)")
+    p.add_argument("--zip", action="store_true", help="pair the axes' values instead of the full grid")
+    add_scenario_options(p)
+    p.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="local process pool (default) or a Dask cluster")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 (default: a local cluster)")
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
+    p.add_argument("--metric", metavar="OUTPUT:FIGURE",
+                   help="what sweep.png shows, e.g. isolator.phi:steady_amplitude "
+                        "(default: isolator.phi:reduction)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: results/sweep-<scenario>)")
+    p.set_defaults(func=run)
+
+
+def _progress(done: int, total: int) -> None:
+    width = 30
+    n = int(width * done / total)
+    sys.stderr.write(f"\r[{'#' * n}{'.' * (width - n)}] {done}/{total} cases")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def run(args) -> int:
+    from .sweep import parse_axis, run_sweep
+
+    axes = [parse_axis(t) for t in args.param]
+    if args.executor != "dask" and args.scheduler:
+        raise RockisoError("--scheduler needs --executor dask")
+    res = run_sweep(args.scenario, axes, mode="zip" if args.zip else "grid", sets=args.set,
+                    stop_time=args.stop_time, step=args.step, executor=args.executor,
+                    workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
+                    progress=_progress if sys.stderr.isatty() else None)
+    if args.metric and not any(args.metric in r for r in res.rows):
+        known = sorted({c for c in res.columns if ":" in c})
+        raise RockisoError(f"--metric {args.metric!r}: not a sweep figure; valid are {', '.join(known)}")
+    out = Path(args.out) if args.out else Path("results") / f"sweep-{res.scenario}"
+    paths = res.write(out, args.metric)
+    metric = args.metric or res.default_metric()
+    names = [a.name for a in axes]
+    print(f"sweep of {res.scenario}: {len(res.rows)} cases, {res.executor} executor")
+    print("  ".join(f"{n:>16s}" for n in names) + f"  {metric:>30s}")
+    for r in res.rows:
+        v = r.get(metric)
+        if r["error"]:
+            shown = "failed: " + r["error"]
+        elif v is None:
+            shown = "-"
+        elif "reduction" in metric:
+            shown = f"{100 * v:.2f} %"
+        elif metric.split(":")[0].rsplit(".", 1)[-1] in ("phi", "phi_measured", "theta", "psi"):
+            shown = f"{math.degrees(v):.4f} deg"
+        else:
+            shown = f"{v:.6g}"
+        print("  ".join(f"{r[n]:>16s}" for n in names) + f"  {shown:>30s}")
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    if res.failed:
+        print(f"rockiso sweep: error: {len(res.failed)} of {len(res.rows)} cases failed (see the "
+              f"error column of {paths['sweep.csv']})", file=sys.stderr)
+        return 1
+    return 0
