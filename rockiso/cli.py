@@ -17,6 +17,7 @@ from .models.validation import ParameterError
 COMMAND_MODULES = (
     "rockiso.cli_statics",
     "rockiso.cli_simulate",
+    "rockiso.cli_paper",
     "rockiso.cli_build",
     "rockiso.cli_run",
     "rockiso.cli_sweep",

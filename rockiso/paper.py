@@ -1,0 +1,249 @@
+"""Reproduce the paper's results with the corrected physics: ``rockiso paper --out DIR``.
+
+Writes, together (atomically):
+
+* ``statics.png`` -- the paper's Fig. 3: torque and stiffness against the platform angle for several
+  load heights h (with the sign convention of the matrices: h > h_c is positive stiffness);
+* ``frequency_response.png`` -- Figs. 5-8: the averaged transmissibility of Eq. (18) for
+  Theta = 0.26, 0.13, 0.05 (isolation and resonant branches, jumps marked) against the linear isolator
+  with the same damping;
+* ``damping.png`` -- T_R at Omega = sqrt 2 against zeta on the isolation branch;
+* ``experiments.png`` -- the four experiments (15 and 3 deg at 12 and 3 s) and the Fig. 12 k sweep:
+  the paper's theory and measurements against the reconstructed mechanism and the reduced model;
+* ``report.md`` and ``report.json`` -- every figure, the paper's value beside ours.
+
+Everything is computed here from ``rockiso.models``; nothing is fitted to the paper's numbers.
+"""
+from __future__ import annotations
+
+import io
+import json
+import math
+
+import numpy as np
+
+from .models import qzs_mechanism as mech
+from .models.excitation import Harmonic
+from .models.qzs_dynamics import half_peak_to_peak, make_model, simulate
+from .models.qzs_frequency import fixed_points, frequency_response, linear_transmissibility
+from .models.qzs_params import IsolatorParams
+
+# The paper's reported figures (section 4-5, Table 2 and the abstract): reduction or amplitude [deg]
+PAPER_EXPERIMENTS = {
+    # (T, A): (theory amplitude deg, experiment amplitude deg)
+    (12.0, 15.0): (5.1, 7.0),
+    (12.0, 3.0): (0.26, 0.62),
+    (3.0, 15.0): (1.8, 2.7),
+    (3.0, 3.0): (0.27, 0.43),
+}
+MODELS = {
+    "C2: full mechanism, spring-axis damper c = 10 N s/m": ("full", {}),
+    "D: full mechanism, paper's damper on (d(M-N)/dt)^2, c = 10": ("full", {"c": 0.0, "c_paper": 10.0}),
+    "A: Eq. 17 literally, c_t = 10 N m s/rad": ("reduced", {"c": 0.0, "c_t": 10.0}),
+}
+HEIGHTS_MM = (-20.0, -30.0, -36.0, None, -37.0, -40.0)
+
+
+def _png(fig) -> bytes:
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def statics_figure(p: IsolatorParams) -> tuple[bytes, dict]:
+    import matplotlib.pyplot as plt
+
+    phi = np.linspace(-math.pi / 12, math.pi / 12, 401)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    data = {}
+    for h_mm in HEIGHTS_MM:
+        q = p if h_mm is None else p.replace(h=h_mm / 1000.0)
+        label = f"h = {1000 * q.h:.2f} mm" + (" (h_c)" if h_mm is None else "")
+        a1.plot(np.degrees(phi), mech.torque(q, phi), label=label)
+        a2.plot(np.degrees(phi), mech.stiffness(q, phi), label=label)
+        data[label] = {"K_t(0)": float(mech.stiffness(q, 0.0)),
+                       "M_t(pi/12)": float(mech.torque(q, math.pi / 12))}
+    a1.set(xlabel="platform angle phi [deg]", ylabel="torque M_t [N m]", title="Fig. 3a: torque")
+    a2.set(xlabel="platform angle phi [deg]", ylabel="stiffness K_t [N m/rad]",
+           title="Fig. 3b: stiffness (h > h_c: positive)")
+    for a in (a1, a2):
+        a.grid(True, alpha=0.4)
+    a2.legend(fontsize=8)
+    return _png(fig), data
+
+
+def frequency_figure(zeta: float) -> tuple[bytes, dict]:
+    import matplotlib.pyplot as plt
+
+    W = np.linspace(0.1, 3.0, 300)
+    fig, ax = plt.subplots(figsize=(8, 5))
+    data = {}
+    for Theta in (0.26, 0.13, 0.05):
+        fr = frequency_response(W, Theta, zeta)
+        line, = ax.plot(W, 20 * np.log10(fr.T_low), label=f"QZS, Theta = {Theta} (isolation branch)")
+        if fr.multivalued.any():
+            m = fr.multivalued
+            ax.plot(W[m], 20 * np.log10(fr.T_high[m]), "--", color=line.get_color(),
+                    label=f"QZS, Theta = {Theta} (resonant branch)")
+        for w in (fr.up_jump, fr.down_jump):
+            if w is not None:
+                ax.axvline(w, color=line.get_color(), lw=0.8, ls=":")
+        iso = [b for b in fixed_points(math.sqrt(2), Theta, zeta, rho_max=1.5) if b.stable]
+        data[f"Theta={Theta}"] = {"up_jump": fr.up_jump, "down_jump": fr.down_jump,
+                                  "T_R_sqrt2_dB": iso[0].transmissibility_db,
+                                  "T_R_sqrt2_resonant_dB": iso[-1].transmissibility_db if len(iso) > 1 else None}
+    ax.plot(W, 20 * np.log10(linear_transmissibility(W, zeta)), "k-", lw=1, label="linear isolator")
+    ax.axhline(0, color="grey", lw=0.6)
+    ax.set(xlabel="Omega = omega/omega0", ylabel="transmissibility |phi|/Theta [dB]",
+           title=f"Eq. (18) by averaging, zeta = {zeta} (corrected Eq. 26)", ylim=(-40, 30))
+    ax.grid(True, alpha=0.4)
+    ax.legend(fontsize=8)
+    data["linear_sqrt2_dB"] = 20 * math.log10(float(linear_transmissibility(math.sqrt(2), zeta)))
+    return _png(fig), data
+
+
+def damping_figure() -> tuple[bytes, dict]:
+    import matplotlib.pyplot as plt
+
+    zetas = np.linspace(0.02, 0.4, 39)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    data = {}
+    for Theta in (0.26, 0.13, 0.05):
+        T = [[b for b in fixed_points(math.sqrt(2), Theta, z, rho_max=1.5) if b.stable][0].transmissibility
+             for z in zetas]
+        ax.plot(zetas, 20 * np.log10(T), label=f"QZS, Theta = {Theta}")
+        data[f"Theta={Theta}"] = dict(zip(map(float, zetas.round(3)), map(float, T)))
+    ax.plot(zetas, 20 * np.log10(linear_transmissibility(math.sqrt(2), zetas)), "k-", lw=1,
+            label="linear isolator")
+    ax.set(xlabel="damping ratio zeta", ylabel="T_R at Omega = sqrt 2 [dB]",
+           title="Fig. 7: transmissibility against damping (isolation branch)")
+    ax.grid(True, alpha=0.4)
+    ax.legend(fontsize=8)
+    return _png(fig), data
+
+
+def experiments(p: IsolatorParams, periods: int = 40) -> dict:
+    """Steady amplitudes [deg] of the four experiments for each model (last 5 of ``periods``)."""
+    out = {}
+    for name, (kind, kw) in MODELS.items():
+        row = {}
+        for (T, A) in PAPER_EXPERIMENTS:
+            m = make_model(kind, p.replace(**kw))
+            r = simulate(m, Harmonic(math.radians(A), T, ramp_time=3 * T), periods * T, dt_out=T / 200,
+                         rtol=1e-8, atol=1e-11)
+            row[f"T={T:g}s A={A:g}deg"] = math.degrees(half_peak_to_peak(r.window((periods - 5) * T).phi))
+        out[name] = row
+    return out
+
+
+def fig12(p: IsolatorParams, periods: int = 40) -> dict:
+    out = {}
+    for k in (100.0, 200.0, 300.0, 400.0):
+        r = simulate(make_model("full", p.replace(k=k)), Harmonic(math.radians(8), 12.0, ramp_time=36.0),
+                     periods * 12.0, dt_out=0.06, rtol=1e-8, atol=1e-11)
+        out[f"k={k:g}"] = math.degrees(half_peak_to_peak(r.window((periods - 5) * 12.0).phi))
+    return out
+
+
+def experiments_figure(exp: dict, k_sweep: dict) -> bytes:
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.8), gridspec_kw={"width_ratios": [2, 1]})
+    cases = [f"T={T:g}s A={A:g}deg" for (T, A) in PAPER_EXPERIMENTS]
+    x = np.arange(len(cases))
+    series = {"paper, theory": [v[0] for v in PAPER_EXPERIMENTS.values()],
+              "paper, experiment": [v[1] for v in PAPER_EXPERIMENTS.values()]}
+    series.update({name.split(":")[0]: [exp[name][c] for c in cases] for name in exp})
+    w = 0.8 / len(series)
+    for i, (name, vals) in enumerate(series.items()):
+        a1.bar(x + (i - len(series) / 2 + 0.5) * w, vals, w, label=name)
+    a1.set_xticks(x, cases, fontsize=8)
+    a1.set(ylabel="platform amplitude |phi| [deg]", yscale="log",
+           title="the four experiments: paper vs reconstructed models")
+    a1.legend(fontsize=7)
+    a1.grid(True, axis="y", alpha=0.4)
+    ks = [float(k.split("=")[1]) for k in k_sweep]
+    a2.plot(ks, list(k_sweep.values()), "o-", label="C2: full mechanism")
+    a2.set(xlabel="spring stiffness k [N/m]", ylabel="|phi| [deg]",
+           title="Fig. 12: T = 12 s, 8 deg, k sweep")
+    a2.grid(True, alpha=0.4)
+    a2.legend(fontsize=8)
+    return _png(fig)
+
+
+def _fmt(v, nd=3):
+    return "-" if v is None else f"{v:.{nd}f}"
+
+
+def report_markdown(r: dict) -> str:
+    s = r["statics"]
+    lines = ["# The paper's results, reproduced with the corrected physics", "",
+             "Computed by `rockiso paper` from `rockiso.models`; nothing is fitted to the paper. See "
+             "`docs/physics.md` for the derivation and the errata.", "",
+             "## Statics", "",
+             f"- critical height h_c = {1000 * s['h_c']:.3f} mm (paper: -36.87 mm); at h_c the gravity "
+             f"torque vanishes identically and K_t(0) = 0",
+             f"- Taylor coefficients at h_c, k = {s['k']:g} N/m: {s['lambda1']:.5g}, {s['lambda2']:.5g}, "
+             f"{s['lambda3']:.5g} N m",
+             f"- odd-polynomial fit over +-15 deg at h_c: 1 - R^2 = {max(1 - s['fit_r2'], 0.0):.1e}, max stiffness "
+             f"error {100 * s['fit_stiffness_error']:.1e} % (paper: R^2 = 0.9984, 5 %: not reproducible)",
+             f"- I_eff = {s['I_eff']:.4f} kg m^2, C(0) = {s['C0']:.4f} kg m^2: inertial floor "
+             f"C/I_eff = {s['C0'] / s['I_eff']:.3f} (the paper drops C)", "",
+             "## Frequency response (Eq. 18, averaging, corrected Eq. 26)", "",
+             f"zeta = {r['zeta']}", "",
+             "| Theta | up-jump Omega_u | down-jump Omega_d | T_R(sqrt 2), isolation [dB] | resonant [dB] |",
+             "|---|---|---|---|---|"]
+    for key, v in r["frequency_response"].items():
+        if key.startswith("Theta="):
+            lines.append(f"| {key[6:]} | {_fmt(v['up_jump'])} | {_fmt(v['down_jump'])} | "
+                         f"{_fmt(v['T_R_sqrt2_dB'], 1)} | {_fmt(v['T_R_sqrt2_resonant_dB'], 1)} |")
+    lines += ["", f"Linear isolator with the same zeta at sqrt 2: "
+                  f"{abs(r['frequency_response']['linear_sqrt2_dB']):.1f} dB (0 dB for any zeta).", "",
+              "## The four experiments: platform amplitude [deg]", "",
+              "| model | " + " | ".join(f"T={T:g} s, {A:g} deg" for (T, A) in PAPER_EXPERIMENTS) + " |",
+              "|---|" + "---|" * len(PAPER_EXPERIMENTS)]
+    lines.append("| paper, theory | " + " | ".join(f"{v[0]:g}" for v in PAPER_EXPERIMENTS.values()) + " |")
+    lines.append("| paper, experiment | " + " | ".join(f"{v[1]:g}" for v in PAPER_EXPERIMENTS.values()) + " |")
+    for name, row in r["experiments"].items():
+        lines.append(f"| {name} | " + " | ".join(f"{v:.3f}" for v in row.values()) + " |")
+    lines += ["", "## Fig. 12: T = 12 s, 8 deg, full mechanism", "",
+              "| k [N/m] | " + " | ".join(k[2:] for k in r["fig12"]) + " |",
+              "|---|" + "---|" * len(r["fig12"]),
+              "| |phi| [deg] | " + " | ".join(f"{v:.3f}" for v in r["fig12"].values()) + " |", "",
+              "The spring acts through d3 = 12 mm: changing k from 100 to 400 N/m changes the output by "
+              f"{max(r['fig12'].values()) - min(r['fig12'].values()):.3f} deg, not the strong effect the "
+              "paper's Fig. 12 discussion describes.", ""]
+    return "\n".join(lines)
+
+
+def reproduce(params: IsolatorParams | None = None, zeta: float = 0.17, periods: int = 40) -> tuple[dict, dict]:
+    """(report dict, {file name: bytes})."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    p = params if params is not None else IsolatorParams()
+    fit = mech.fit_polynomial(p)
+    lam = mech.taylor_coefficients(p)
+    statics_png, statics_curves = statics_figure(p)
+    freq_png, freq = frequency_figure(zeta)
+    damp_png, damp = damping_figure()
+    exp = experiments(p, periods)
+    k_sweep = fig12(p, periods)
+    report = {
+        "statics": {"h_c": mech.critical_height(p), "k": p.k, "lambda1": lam["lambda1"],
+                    "lambda2": lam["lambda2"], "lambda3": lam["lambda3"], "fit_r2": fit.r_squared,
+                    "fit_stiffness_error": fit.max_stiffness_error, "I_eff": mech.effective_inertia(p),
+                    "C0": float(mech.coupling(p, 0.0)), "curves": statics_curves},
+        "zeta": zeta, "frequency_response": freq, "damping": damp, "experiments": exp, "fig12": k_sweep,
+        "paper_experiments": {f"T={T:g}s A={A:g}deg": {"theory": v[0], "experiment": v[1]}
+                              for (T, A), v in PAPER_EXPERIMENTS.items()},
+    }
+    files = {"statics.png": statics_png, "frequency_response.png": freq_png, "damping.png": damp_png,
+             "experiments.png": experiments_figure(exp, k_sweep),
+             "report.md": report_markdown(report).encode(),
+             "report.json": (json.dumps(report, indent=2) + "\n").encode()}
+    return report, files
