@@ -15,14 +15,17 @@ Semantics (the same as libcosim's fixed-step algorithm, so that both agree to ro
    - Gauss-Seidel: the FMUs step one after the other in dependency order (sources first); an FMU's
      inputs are set from its upstream FMUs' outputs at t_{n+1} just before it steps from t_n.
 
-Every FMU is terminated and freed on success and on error; the unzipped FMUs are deleted.
+Every FMU is terminated and freed on success and on error; the unzipped FMUs are deleted. Ctrl-C
+(SIGINT) is deferred to the next macro step while a run is on (see :class:`DeferredInterrupt`).
 """
 from __future__ import annotations
 
 import ctypes
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -37,7 +40,7 @@ from fmpy.fmi1 import FMICallException
 from .binding import BoundComponent, BoundScenario
 from .errors import RockisoError
 
-__all__ = ["run_fmpy", "dependency_order", "ALGORITHMS", "RunStats"]
+__all__ = ["run_fmpy", "dependency_order", "ALGORITHMS", "RunStats", "DeferredInterrupt"]
 
 ALGORITHMS = ("jacobi", "gauss-seidel")
 _STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
@@ -72,6 +75,47 @@ def dependency_order(bound: BoundScenario) -> list[int]:
             break
         order.append(ready[0])
     return [names.index(n) for n in order]
+
+
+class DeferredInterrupt:
+    """Ctrl-C during a run, made safe. pythonfmu runs the FMUs' Python code in this interpreter; a
+    KeyboardInterrupt raised inside it takes pythonfmu's error path, and the process then crashes in
+    the garbage collector (SIGSEGV at exit). Between :meth:`start` and :meth:`stop` the first SIGINT
+    only sets ``flag[0]``; the master checks it between macro steps, frees every FMU and raises
+    KeyboardInterrupt (:meth:`check`). A second Ctrl-C interrupts at once. Only in the main thread
+    and only over Python's default handler (a custom handler is left alone)."""
+
+    def __init__(self) -> None:
+        self.flag = [False]
+        self._prev = None
+
+    def start(self) -> "DeferredInterrupt":
+        if threading.current_thread() is threading.main_thread() and \
+                signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._prev = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def _handler(self, signum, frame) -> None:
+        self.flag[0] = True
+        signal.signal(signal.SIGINT, self._prev)
+
+    def stop(self) -> None:
+        if self._prev is not None:
+            signal.signal(signal.SIGINT, self._prev)
+            self._prev = None
+
+    def check(self) -> None:
+        if self.flag[0]:
+            raise KeyboardInterrupt
+
+    def __enter__(self) -> "DeferredInterrupt":
+        return self.start()
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        self.stop()
+        if exc_type is None:
+            self.check()
+        return False
 
 
 class _Logger:
@@ -259,6 +303,8 @@ def run_fmpy(bound: BoundScenario, algorithm: str = "jacobi",
     logger = _Logger()
     callbacks = _callbacks(logger)
     slaves: list[_Slave] = []
+    interrupt = DeferredInterrupt().start()
+    interrupted = interrupt.flag
     try:
         for i, c in enumerate(comps):
             unzip = Path(extract(str(c.fmu), unzipdir=str(tmp / f"{i}_{c.name}")))
@@ -272,6 +318,7 @@ def run_fmpy(bound: BoundScenario, algorithm: str = "jacobi",
         for s in slaves:
             s.call("fmi2EnterInitializationMode", s.fmu.enterInitializationMode)
             s.initialized = True
+        interrupt.check()
 
         # pre-built arrays: outputs are read straight into the current result row; an FMU's inputs
         # are passed as a pointer into that row when their sources are adjacent columns in order
@@ -370,6 +417,8 @@ def run_fmpy(bound: BoundScenario, algorithm: str = "jacobi",
                     if fn(addr, t, h, 1) != 0:
                         _step_failed(slaves[i], t, h)
                     read_outputs(row, i)
+            if interrupted[0]:
+                raise KeyboardInterrupt
             if progress is not None and (n % every == 0 or n == n_steps - 1):
                 progress(n + 1)
         wall = time.perf_counter() - start
@@ -379,6 +428,8 @@ def run_fmpy(bound: BoundScenario, algorithm: str = "jacobi",
         for s in slaves:
             s.free()
         shutil.rmtree(tmp, ignore_errors=True)
+        interrupt.stop()
+    interrupt.check()  # a Ctrl-C after the last step
     return columns, data
 
 

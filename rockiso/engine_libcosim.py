@@ -40,6 +40,7 @@ def run_libcosim(bound: BoundScenario, progress: Callable[[int], None] | None = 
         from libcosimpy.CosimObserver import CosimObserver
     except Exception as exc:
         raise RockisoError(f"the libcosim engine needs libcosimpy (pip install 'rockiso[cosim]'): {exc}") from None
+    from .engine import DeferredInterrupt
     from .export import write_ssp
 
     scn = bound.scenario
@@ -50,7 +51,8 @@ def run_libcosim(bound: BoundScenario, progress: Callable[[int], None] | None = 
     if scn.start_time != 0.0:
         raise RockisoError("the libcosim engine runs from t = 0 only")
     log_output_level(CosimLogLevel.WARNING)
-    with tempfile.TemporaryDirectory(prefix="rockiso-libcosim-") as tmp:
+    # a Ctrl-C inside the FMUs' Python code crashes the process later: defer it (see DeferredInterrupt)
+    with DeferredInterrupt() as interrupt, tempfile.TemporaryDirectory(prefix="rockiso-libcosim-") as tmp:
         ssp = write_ssp(bound, Path(tmp) / f"{scn.name}.ssp")
         try:
             execution = CosimExecution.from_ssp_file(str(ssp))  # step and numWorkerThreads="0" from the OSP annotation
@@ -80,6 +82,7 @@ def run_libcosim(bound: BoundScenario, progress: Callable[[int], None] | None = 
                                    f"{(done + k) * scn.step_size:g} s] of {scn.name} failed: "
                                    f"{_last_error() or 'see the log above'}")
             done += k
+            interrupt.check()
             if progress is not None:
                 progress(done)
         wall = time.perf_counter() - start

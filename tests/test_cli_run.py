@@ -180,3 +180,33 @@ def test_progress_bar_only_on_a_terminal(tmp_path, fmu_env):
     shown = b"".join(chunks).decode()
     assert "\r[" in shown and "100.0% (200/200 steps)" in shown
     assert "%" not in proc.stdout.decode().split("\n")[0]  # the bar goes to stderr, not stdout
+
+
+_INTERRUPT_CHILD = """
+import os, signal, sys, threading
+import rockiso.engine as engine
+from rockiso.cli import main
+
+def printer(total):
+    started = []
+    def show(n):
+        if not started:  # stepping has begun: Ctrl-C 0.2 s later, most likely inside an FMU's Python code
+            started.append(threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)))
+            started[0].start()
+    return show
+
+engine._progress_printer = printer
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("engine", ["fmpy", "libcosim"])
+def test_ctrl_c_during_a_run_exits_cleanly(engine, tmp_path, fmu_env):
+    """Ctrl-C in a run: 'interrupted', exit code 130, no result files, and no crash (a KeyboardInterrupt
+    raised inside pythonfmu's Python code used to end in a segmentation fault at exit)."""
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-c", _INTERRUPT_CHILD, "run", "sea-state-5", "--engine", engine,
+                           "--out", str(out)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip() == "rockiso run: interrupted"
+    assert not out.exists()
