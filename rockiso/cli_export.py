@@ -19,14 +19,21 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from .cli_run import check_writable_folder
     from .cosim import prepare
     from .export import write_ssp
 
     out = Path(args.out)
     if out.suffix != ".ssp":
         raise RockisoError(f"--out {out}: the file name must end in .ssp")
+    if out.is_dir():
+        raise RockisoError(f"--out {out}: is a folder")
+    check_writable_folder(out.parent, f"--out {out}")
     bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,
                     fmu_dir=args.fmu_dir)
-    write_ssp(bound, out)
+    try:
+        write_ssp(bound, out)
+    except OSError as exc:
+        raise RockisoError(f"--out {out}: cannot write the archive: {exc.strerror or exc}") from None
     print(f"wrote {out} ({bound.scenario.name}: {', '.join(c.name for c in bound.components)})")
     return 0

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -17,6 +18,18 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fmu-dir", metavar="DIR",
                    help="folder the FMUs are built into, from the build cache (default: $ROCKISO_FMU_DIR, else "
                         "$ROCKISO_CACHE/scenario-fmus or ~/.cache/rockiso/scenario-fmus)")
+
+
+def check_writable_folder(folder: Path, option: str) -> None:
+    """Fail before a run (not after it) if the folder ``option`` names, or holds, cannot be created or
+    written: its nearest existing ancestor must be a writable folder."""
+    p = folder
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    if not p.is_dir():
+        raise RockisoError(f"{option}: {p} exists and is not a folder")
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise RockisoError(f"{option}: {p} is not writable")
 
 
 def register(subparsers) -> None:
@@ -50,8 +63,12 @@ def run(args) -> int:
     out = Path(args.out) if args.out else Path("results") / bound.scenario.name
     if out.exists() and not out.is_dir():
         raise RockisoError(f"--out {out}: exists and is not a folder")
+    check_writable_folder(out, f"--out {out}")
     results = run_bound(bound, engine=args.engine, algorithm=args.algorithm, progress=True)
-    paths = write_outputs(results, out)
+    try:
+        paths = write_outputs(results, out)
+    except OSError as exc:
+        raise RockisoError(f"--out {out}: cannot write the results: {exc.strerror or exc}") from None
     print(format_summary(results.summary()))
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     sys.stdout.flush()

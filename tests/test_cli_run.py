@@ -210,3 +210,14 @@ def test_ctrl_c_during_a_run_exits_cleanly(engine, tmp_path, fmu_env):
     assert proc.returncode == 130, proc.stderr
     assert proc.stderr.strip() == "rockiso run: interrupted"
     assert not out.exists()
+
+
+def test_an_unwritable_out_fails_before_the_run_in_one_line(tmp_path, capsys, fmu_env):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    for argv in (["run", "paper-T3-A3", "--stop-time", "1", "--out", str(blocker / "sub")],
+                 ["export", "paper-T3-A3", "--out", str(blocker / "x.ssp")]):
+        code, stdout, stderr = run_cli(capsys, *argv)
+        assert code == 2 and stdout == ""
+        lines = stderr.strip().splitlines()
+        assert len(lines) == 1 and f"--out {blocker}" in lines[0] and "is not a folder" in lines[0], lines
