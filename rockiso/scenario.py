@@ -134,7 +134,12 @@ class Scenario:
                 raise RockisoError(f"--stop-time {stop_time!r}: must be a number of seconds after the "
                                    f"start time {new.start_time:g} s")
             new.stop_time = float(stop_time)
-        steps_for(new.start_time, new.stop_time, new.step_size)  # checks the grid
+        try:
+            steps_for(new.start_time, new.stop_time, new.step_size)  # checks the grid
+        except RockisoError as exc:
+            given = " ".join(f"{opt} {v!r}" for opt, v in (("--stop-time", stop_time), ("--step", step_size))
+                             if v is not None)
+            raise RockisoError(f"{given}: {exc}") from None
         return new
 
 
@@ -309,7 +314,10 @@ def _read_ssd(root_dir: Path, name_hint: str) -> Scenario:
                    start_time=start, stop_time=stop, step_size=step,
                    description=system.get("description", "") or root.get("description", ""),
                    root=root_dir)
-    steps_for(start, stop, step)
+    try:
+        steps_for(start, stop, step)
+    except RockisoError as exc:
+        raise RockisoError(f"{_where(path, exp)}: {exc}") from None
     return scn
 
 
@@ -390,7 +398,8 @@ def _read_connection(path: Path, el, comps: dict[str, Component]) -> Connection:
     sc = comps[a["startElement"]].connector(a["startConnector"])
     ec = comps[a["endElement"]].connector(a["endConnector"])
     if sc.type != ec.type:
-        raise RockisoError(f"{_where(path, el)}: connects a {sc.type} to a {ec.type}")
+        raise RockisoError(f"{_where(path, el)}: connects {sc.type} {a['startElement']}.{a['startConnector']} to "
+                           f"{ec.type} {a['endElement']}.{a['endConnector']}: the types must match")
     return Connection(a["startElement"], a["startConnector"], a["endElement"], a["endConnector"])
 
 

@@ -163,6 +163,16 @@ MALFORMED = {
                       ["isolator.ssv", "<ssv:Parameter name=\"k\">", "stiff"]),
     "ssv-without-connector": ("resources/isolator.ssv", '<ssv:Parameter name="k">', '<ssv:Parameter name="kk">',
                               ["isolator.ssv", "'kk'", "kind=\"parameter\""]),
+    "off-grid-stop": (SSD_NAME, 'stopTime="156.0"', 'stopTime="156.005"',
+                      ["SystemStructure.ssd", "<ssd:DefaultExperiment>", "156.005", "whole number of steps"]),
+    # fmpy.ssp crashes on an unconnected input connector
+    "unconnected-input": (SSD_NAME, '<ssd:Connection startElement="wave" startConnector="theta_ddot" '
+                          'endElement="isolator" endConnector="theta_ddot"/>', '',
+                          ["SystemStructure.ssd", "component 'isolator'", "'theta_ddot' is not connected"]),
+    "connection-type-mismatch": (SSD_NAME, '<ssd:Connector name="phi" kind="input">\n            <ssc:Real/>',
+                                 '<ssd:Connector name="phi" kind="input">\n            <ssc:Integer/>',
+                                 ["SystemStructure.ssd", "<ssd:Connection", "endConnector=\"phi\"",
+                                  "connects Real isolator.phi to Integer sensor.phi"]),
 }
 
 
