@@ -159,8 +159,9 @@ def _apply_set(bound: BoundScenario, text: str) -> None:
     bc = bound.component(cname)
     v = bc.variables.get(pname)
     if v is None or v.causality != "parameter":
-        raise RockisoError(f"--set {text!r}: {bc.fmu.name} (component '{cname}') has no parameter "
-                           f"'{pname}'; its parameters are {_names(bc.md, 'parameter')}")
+        what = f"has no parameter '{pname}'" if v is None else f"has '{pname}' as an {v.causality}, not a parameter"
+        raise RockisoError(f"--set {text!r}: {bc.fmu.name} (component '{cname}') {what}; its parameters are "
+                           f"{_names(bc.md, 'parameter')}")
     try:
         value = parse_value(v.type, vtext)
     except ValueError as exc:
