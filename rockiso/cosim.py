@@ -45,10 +45,27 @@ def _reference(bound: BoundScenario) -> str | None:
     return None
 
 
+def check_memory(bound: BoundScenario, engine: str = "fmpy") -> None:
+    """Refuse a run whose results cannot fit in this machine's memory (a --stop-time with a few zeros
+    too many), before it starts rather than after hours or in a traceback."""
+    n = bound.scenario.n_steps + 1
+    ncol = 1 + sum(1 for c in bound.components for v in c.outputs() if v.type == "Real")
+    need = n * ncol * 8 * (3 if engine == "libcosim" else 1)  # libcosim keeps its own samples as well
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not on Linux/macOS
+        return
+    if need > total:
+        raise RockisoError(f"{n - 1} steps of {bound.scenario.step_size:g} s x {ncol} columns need "
+                           f"{need / 2**30:.1f} GiB for the results, more than this machine's "
+                           f"{total / 2**30:.1f} GiB: shorten --stop-time or lengthen --step")
+
+
 def run_bound(bound: BoundScenario, engine: str = "fmpy", algorithm: str = "jacobi",
               progress=None) -> Results:
     if engine not in ENGINES:
         raise RockisoError(f"unknown engine {engine!r}: choose {' or '.join(ENGINES)}")
+    check_memory(bound, engine)
     stats: list = []
     if engine == "fmpy":
         from .engine import run_fmpy

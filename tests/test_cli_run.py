@@ -94,6 +94,7 @@ ERRORS = {
     "bad-integer": (["run", "paper-T3-A3", "--set", "wave.mode=1.5"], ["'1.5' is not an integer"]),
     "rejected-by-fmu": (["run", "paper-T3-A3", "--set", "isolator.k=-5"], ["component 'isolator'", "k = -5"]),
     "off-grid-stop": (["run", "paper-T3-A3", "--stop-time", "1.234567"], ["not start time 0 s plus a whole number"]),
+    "results-too-large": (["run", "paper-T3-A3", "--stop-time", "1e9"], ["GiB for the results", "--stop-time"]),
     "bad-step": (["run", "paper-T3-A3", "--step", "-1"], ["--step -1.0"]),
     "gauss-seidel-in-libcosim": (["run", "paper-T3-A3", "--engine", "libcosim", "--gauss-seidel"], ["Jacobi"]),
     "export-suffix": (["export", "paper-T3-A3", "--out", "x.zip"], ["must end in .ssp"]),
