@@ -106,6 +106,46 @@ def test_master_matches_a_monolithic_solve_ivp_of_the_isolator(rates, scenario_f
     assert np.max(np.abs(ref.phi)) > 0.05  # the comparison is not between two zeros
 
 
+def test_parameters_are_set_before_setup_experiment(scenario_fmus, monkeypatch):
+    """Each FMU gets every .ssv parameter (with the --set overrides) after fmi2Instantiate and before
+    fmi2SetupExperiment, then enters and leaves initialization mode."""
+    calls = []
+    real = engine.FMU2Slave
+
+    def recording(**kw):
+        fmu = real(**kw)
+        name = kw["instanceName"]
+
+        def wrap(method, what):
+            original = getattr(fmu, method)
+
+            def call(*args, **kwargs):
+                calls.append((name, what) + (tuple(zip(*args[:2])) if what == "set" else ()))
+                return original(*args, **kwargs)
+            setattr(fmu, method, call)  # on the instance: fmpy binds its C functions by class
+
+        for method in ("setReal", "setInteger", "setBoolean", "setString"):
+            wrap(method, "set")
+        wrap("setupExperiment", "setupExperiment")
+        wrap("enterInitializationMode", "enter")
+        wrap("exitInitializationMode", "exit")
+        return fmu
+
+    monkeypatch.setattr(engine, "FMU2Slave", recording)
+    bound = prepare("paper-fig12", stop_time=0.1, sets=["isolator.k=150", "sensor.seed=7"], fmus=scenario_fmus)
+    run_bound(bound)
+    for bc in bound.components:
+        mine = [c[1:] for c in calls if c[0] == bc.name]
+        kinds = [c[0] for c in mine]
+        assert kinds[-3:] == ["setupExperiment", "enter", "exit"], (bc.name, kinds)
+        assert set(kinds[:-3]) == {"set"}, (bc.name, kinds)
+        given = {pair for c in mine[:-3] for pair in c[1:]}
+        expected = {(bc.variables[p.name].valueReference, p.value) for p in bc.component.parameters.values()}
+        assert given == expected, bc.name
+    iso = bound.component("isolator")
+    assert (iso.variables["k"].valueReference, 150.0) in {pair for c in calls if c[0] == "isolator" for pair in c[2:]}
+
+
 def test_every_fmu_is_freed_on_success_and_on_error(scenario_fmus, monkeypatch, tmp_path):
     freed = []
     original = engine._Slave.free
