@@ -25,10 +25,28 @@ __all__ = ["Results", "atomic_write_bytes", "write_outputs", "format_summary", "
 ANGLE_OUTPUTS = ("phi", "phi_measured")
 
 
+def _umask() -> int:
+    """The process umask, read without changing it where possible (os.umask sets it, for all threads)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def _temp_beside(path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
+    try:
+        # mkstemp makes the file private (0600); the final file gets the usual mode, as open() would
+        os.fchmod(fd, 0o666 & ~_umask())
+    finally:
+        os.close(fd)
     return Path(tmp)
 
 

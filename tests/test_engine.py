@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -196,6 +197,10 @@ def test_result_files_and_atomic_writes(scenario_fmus, tmp_path, monkeypatch):
         assert np.array_equal(back[c], res[c]), c  # %.17g round-trips exactly
     assert json.loads(paths["summary.json"].read_text())["outputs"].keys() == set(res.columns[1:])
     assert paths["plot.png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    mask = os.umask(0)
+    os.umask(mask)
+    for p in paths.values():  # the mode open() would give, not mkstemp's private 0600
+        assert p.stat().st_mode & 0o777 == 0o666 & ~mask, p
     before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
 
     def broken_plot(self):
