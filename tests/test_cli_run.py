@@ -132,16 +132,26 @@ def test_malformed_and_missing_fmu_scenarios_on_the_command_line(tmp_path, capsy
 
 
 def test_readme_main_command_on_a_fresh_clone(tmp_path):
-    """``rockiso run`` with nothing prepared: the scenarios from a clean clone of the committed tree, an
-    empty FMU cache (the FMUs are built on the way), a new working folder."""
+    """``rockiso run`` with nothing prepared: a clean clone of the committed tree, installed from the
+    clone (its own code, FMU sources and scenarios, not this working tree's), an empty FMU cache (the
+    FMUs are built on the way), a new working folder."""
     clone = tmp_path / "clone"
     subprocess.run(["git", "clone", "-q", str(REPO), str(clone)], check=True)
     assert (clone / "scenarios" / "sea-state-5" / SSD_NAME).is_file()
     assert not list(clone.glob("scenarios/**/*.fmu"))
+    lib = tmp_path / "lib"  # what a (non-editable) pip install of the clone puts in site-packages
+    subprocess.run([sys.executable, "-c", "import sys, setuptools; sys.argv = ['setup.py', '-q', 'build_py', "
+                    f"'--build-lib', {str(lib)!r}]; setuptools.setup()"], cwd=clone, check=True,
+                   capture_output=True)
     work = tmp_path / "work"
     work.mkdir()
-    env = dict(os.environ, ROCKISO_SCENARIOS=str(clone / "scenarios"), ROCKISO_FMU_DIR=str(tmp_path / "fmus"),
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROCKISO_")}
+    env.update(PYTHONPATH=str(lib), ROCKISO_FMU_DIR=str(tmp_path / "fmus"),
                ROCKISO_CACHE=str(tmp_path / "cache"))  # a cold build cache too
+    where = subprocess.run([sys.executable, "-c", "import rockiso.fmu_src as f, rockiso.scenario as s; "
+                            "print(f.__file__); print(s.scenarios_dir())"], cwd=work, env=env,
+                           capture_output=True, text=True, check=True).stdout.split()
+    assert all(Path(w).is_relative_to(lib) for w in where), where  # the clone's code, not this tree's
     proc = subprocess.run([sys.executable, "-m", "rockiso", "run"], cwd=work, env=env, capture_output=True,
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
