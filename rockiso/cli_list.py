@@ -9,13 +9,25 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    import sys
+
     from .cosim import DEFAULT_SCENARIO
-    from .scenario import list_scenarios, read_scenario
+    from .errors import RockisoError
+    from .scenario import list_scenarios, read_scenario, scenarios_dir
 
     folders = list_scenarios()
+    if not folders:
+        raise RockisoError(f"no scenarios in {scenarios_dir()} (no */SystemStructure.ssd)")
     width = max(len(f.name) for f in folders)
+    broken = 0
     for folder in folders:
-        scn = read_scenario(folder)
+        try:
+            scn = read_scenario(folder)
+        except RockisoError as exc:  # one bad scenario does not hide the others
+            print(f"{folder.name:{width}s}  {'?':>6s}    (unreadable: the error is on stderr)")
+            print(f"rockiso list: error: {exc}", file=sys.stderr)
+            broken += 1
+            continue
         mark = " (default)" if folder.name == DEFAULT_SCENARIO else ""
         print(f"{folder.name:{width}s}  {scn.stop_time:6g} s  {scn.description}{mark}")
-    return 0
+    return 2 if broken else 0

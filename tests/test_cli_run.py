@@ -235,3 +235,21 @@ def test_an_unwritable_out_fails_before_the_run_in_one_line(tmp_path, capsys, fm
         assert code == 2 and stdout == ""
         lines = stderr.strip().splitlines()
         assert len(lines) == 1 and f"--out {blocker}" in lines[0] and "is not a folder" in lines[0], lines
+
+
+def test_list_shows_a_broken_scenario_among_the_others(tmp_path, capsys, monkeypatch):
+    copy_scenario("paper-T3-A3", tmp_path)
+    bad = copy_scenario("chirp", tmp_path)
+    (bad / SSD_NAME).write_text("<oops")
+    monkeypatch.setenv("ROCKISO_SCENARIOS", str(tmp_path))
+    code, stdout, stderr = run_cli(capsys, "list")
+    assert code == 2
+    assert [line.split()[0] for line in stdout.splitlines()] == ["chirp", "paper-T3-A3"]
+    assert "unreadable" in stdout.splitlines()[0]
+    assert len(stderr.splitlines()) == 1 and "chirp" in stderr and "not well-formed" in stderr
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    monkeypatch.setenv("ROCKISO_SCENARIOS", str(empty))
+    code, stdout, stderr = run_cli(capsys, "list")
+    assert code == 2 and stdout == "" and stderr.strip() == f"rockiso list: error: no scenarios in {empty} " \
+                                                            f"(no */SystemStructure.ssd)"
