@@ -19,7 +19,7 @@ from pathlib import Path
 from fmpy.model_description import ModelDescription, ScalarVariable, read_model_description
 
 from .errors import RockisoError
-from .scenario import Component, Connector, Parameter, Scenario, parse_set, parse_value
+from .scenario import Component, Connector, Parameter, Scenario, in_archive, parse_set, parse_value
 
 __all__ = ["BoundComponent", "BoundScenario", "bind", "resolve_fmus", "fmu_cache_dir", "built_fmus"]
 
@@ -183,8 +183,13 @@ def bind(scn: Scenario, sets: list[str] | tuple[str, ...] = (), fmus: Mapping[st
     for text in sets:  # syntax first: no FMU needs to be built to reject a malformed --set
         parse_set(text)
     scn = scn.copy()
-    paths = resolve_fmus(scn, fmus, fmu_dir)
-    bound = BoundScenario(scn, [_check_component(scn, c, paths[c.name]) for c in scn.components])
-    for text in sets:
-        _apply_set(bound, text)
+    try:
+        paths = resolve_fmus(scn, fmus, fmu_dir)
+        bound = BoundScenario(scn, [_check_component(scn, c, paths[c.name]) for c in scn.components])
+        for text in sets:
+            _apply_set(bound, text)
+    except RockisoError as exc:
+        if scn._tmp is None or scn.origin is None:
+            raise
+        raise RockisoError(in_archive(str(exc), scn._tmp.name, scn.origin)) from None
     return bound

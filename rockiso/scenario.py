@@ -403,6 +403,12 @@ def _read_connection(path: Path, el, comps: dict[str, Component]) -> Connection:
     return Connection(a["startElement"], a["startConnector"], a["endElement"], a["endConnector"])
 
 
+def in_archive(message: str, unpacked: str, archive: os.PathLike) -> str:
+    """A message about a file of an unpacked .ssp names it inside the archive (``x.ssp/resources/a.ssv``)
+    rather than in the temporary folder the archive was unpacked into."""
+    return message.replace(unpacked.rstrip(os.sep) + os.sep, f"{archive}{os.sep}").replace(unpacked, str(archive))
+
+
 def read_scenario(path: str | os.PathLike) -> Scenario:
     """Read a scenario folder (with SystemStructure.ssd), an .ssd file, or an .ssp archive."""
     path = Path(path)
@@ -421,7 +427,11 @@ def read_scenario(path: str | os.PathLike) -> Scenario:
         if not (Path(tmp.name) / SSD_NAME).is_file():
             tmp.cleanup()
             raise RockisoError(f"{path}: the archive has no {SSD_NAME} at its root")
-        scn = _read_ssd(Path(tmp.name), path.stem)
+        try:
+            scn = _read_ssd(Path(tmp.name), path.stem)
+        except RockisoError as exc:
+            tmp.cleanup()
+            raise RockisoError(in_archive(str(exc), tmp.name, path)) from None
         scn._tmp = tmp
     elif path.is_file() and path.suffix == ".ssd":
         scn = _read_ssd(path.parent, path.parent.name)

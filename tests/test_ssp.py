@@ -279,3 +279,32 @@ def test_scenarios_ship_with_a_non_editable_install(tmp_path):
     assert where.startswith(str(lib))
     assert Path(folder) == lib / "rockiso" / "scenarios"
     assert int(count) == len(list_scenarios())
+
+
+def test_errors_in_an_ssp_name_the_archive_not_its_unpacked_copy(tmp_path, scenario_fmus):
+    import tempfile
+
+    folder = copy_scenario("paper-fig12", tmp_path)
+    _edit(folder / SSD_NAME, "</ssd:System>", "</ssd:Sys>")
+    broken = tmp_path / "broken.ssp"
+    with zipfile.ZipFile(broken, "w") as z:
+        for p in folder.rglob("*"):
+            z.write(p, p.relative_to(folder))
+    with pytest.raises(RockisoError) as exc:
+        read_scenario(broken)
+    assert str(exc.value).startswith(f"{broken}{os.sep}{SSD_NAME}: not well-formed")
+    # a binding error (after unpacking) too
+    ssp = write_ssp(prepare("paper-fig12", stop_time=1.0, fmus=scenario_fmus), tmp_path / "good.ssp")
+    with pytest.raises(RockisoError) as exc:
+        bind(read_scenario(ssp), ["isolator.theta=1"])
+    assert tempfile.gettempdir() not in str(exc.value).replace(str(tmp_path), "")
+    ssp2 = tmp_path / "unknown-variable.ssp"
+    with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(ssp2, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == SSD_NAME:
+                data = data.replace(b'name="phi_measured"', b'name="phi_measure"')
+            dst.writestr(info, data)
+    with pytest.raises(RockisoError) as exc:
+        bind(read_scenario(ssp2))
+    assert str(exc.value).startswith(f"{ssp2}{os.sep}{SSD_NAME}: <ssd:Component name=\"sensor\">"), str(exc.value)
