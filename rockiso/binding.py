@@ -167,7 +167,7 @@ def _apply_set(bound: BoundScenario, text: str) -> None:
     except ValueError as exc:
         raise RockisoError(f"--set {text!r}: {vtext!r} is {exc} ({cname}.{pname} is {v.type})") from None
     comp = bc.component
-    comp.parameters[pname] = Parameter(pname, v.type, value)
+    comp.parameters[pname] = Parameter(pname, v.type, value, origin=f"--set {text}")
     if comp.connector(pname) is None:
         comp.connectors.append(Connector(pname, "parameter", v.type))
     if comp.parameter_file is None:

@@ -206,7 +206,8 @@ class _Slave:
                    "Boolean": self.fmu.setBoolean, "String": self.fmu.setString}
         for p in self.bc.component.parameters.values():
             vr = self.bc.variables[p.name].valueReference
-            self.call(f"setting parameter {p.name} = {p.value!r}", setters[p.type], [vr], [p.value])
+            self.call(f"setting parameter {p.name} = {p.value!r}{' (' + p.origin + ')' if p.origin else ''}",
+                      setters[p.type], [vr], [p.value])
 
     def free(self) -> None:
         f = self.fmu

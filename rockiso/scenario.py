@@ -53,6 +53,7 @@ class Parameter:
     type: str
     value: float | int | bool | str
     description: str = ""
+    origin: str = field(default="", compare=False)  # where the value came from, for messages
 
 
 @dataclass(frozen=True)
@@ -359,7 +360,8 @@ def _read_component(path: Path, root_dir: Path, el) -> Component:
         ssv_path = root_dir / src
         if not ssv_path.is_file():
             raise RockisoError(f"{_where(path, b)}: parameter file {src} does not exist ({ssv_path})")
-        comp.parameters = read_parameter_set(ssv_path)
+        comp.parameters = {n: replace(p, origin=f"<ssv:Parameter name=\"{n}\"> of {src}")
+                           for n, p in read_parameter_set(ssv_path).items()}
         comp.parameter_file = src
         for p in comp.parameters.values():
             con = comp.connector(p.name)
