@@ -21,6 +21,7 @@ Every FMU is terminated and freed on success and on error; the unzipped FMUs are
 from __future__ import annotations
 
 import ctypes
+import re
 import shutil
 import signal
 import sys
@@ -185,6 +186,9 @@ class _Slave:
         resources = Path(self._unzip, "resources").resolve()
         uri = "file://" + resources.as_posix() if resources.as_posix().startswith("/") \
             else "file:///" + resources.as_posix()
+        if re.search("%[0-9A-Fa-f]{2}", uri):  # pythonfmu would decode it and crash on the missing folder
+            raise RockisoError(f"component '{self.name}': the FMU was unpacked into {resources}, whose name "
+                               f"holds a %-escape; set TMPDIR to a folder without one")
         f = self.fmu
         f.callbacks = self._callbacks
         f.component = f.fmi2Instantiate(self.name.encode(), 1, f.guid.encode(), uri.encode(),

@@ -7,6 +7,7 @@ call has to take the GIL from a foreign thread (about 8x slower).
 """
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 from collections.abc import Callable
@@ -50,6 +51,7 @@ def run_libcosim(bound: BoundScenario, progress: Callable[[int], None] | None = 
         raise RockisoError(f"step {scn.step_size!r} s is not a whole number of nanoseconds (libcosim's clock)")
     if scn.start_time != 0.0:
         raise RockisoError("the libcosim engine runs from t = 0 only")
+    _check_temp_folder()
     log_output_level(CosimLogLevel.WARNING)
     # a Ctrl-C inside the FMUs' Python code crashes the process later: defer it (see DeferredInterrupt)
     with DeferredInterrupt() as interrupt, tempfile.TemporaryDirectory(prefix="rockiso-libcosim-") as tmp:
@@ -105,6 +107,18 @@ def run_libcosim(bound: BoundScenario, progress: Callable[[int], None] | None = 
             data[1:, j] = values
         del observer, execution
     return columns, data
+
+
+def _check_temp_folder() -> None:
+    """libcosim unpacks the FMUs into the temporary folder (boost's: $TMPDIR, $TMP, $TEMP, $TEMPDIR,
+    else /tmp) and percent-escapes every character but letters, digits, / . _ ~ - and space in their
+    resource URI; pythonfmu FMUs then crash the process (segmentation fault). Refuse such a folder."""
+    root = next((os.environ[v] for v in ("TMPDIR", "TMP", "TEMP", "TEMPDIR") if os.environ.get(v)), "/tmp")
+    bad = "".join(sorted({c for c in root if not (c.isascii() and (c.isalnum() or c in "/._~- "))}))
+    if bad:
+        raise RockisoError(f"the libcosim engine cannot use the temporary folder {root!r}: it unpacks the FMUs "
+                           f"there, and {bad!r} in their resource URI crashes pythonfmu FMUs; set TMPDIR to a "
+                           f"folder named with letters, digits, spaces and / . _ ~ - only, or use --engine fmpy")
 
 
 def _last_error() -> str:

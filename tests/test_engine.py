@@ -225,3 +225,20 @@ def test_step_failure_names_the_component_and_time(scenario_fmus, tmp_path):
     msg = str(exc.value)
     print(msg)
     assert "component 'isolator'" in msg and "fmi2DoStep from t = " in msg
+
+
+def test_a_temporary_folder_that_would_crash_the_fmus_is_refused(scenario_fmus, tmp_path, monkeypatch):
+    """libcosim unpacks the FMUs into $TMPDIR and percent-escapes the resource URI (pythonfmu crashes on
+    it); our master passes a plain path, which pythonfmu percent-decodes. Both refuse what would crash."""
+    bound = prepare("paper-T3-A3", stop_time=0.1, fmus=scenario_fmus)
+    weird = tmp_path / "run#1"
+    weird.mkdir()
+    monkeypatch.setenv("TMPDIR", str(weird))
+    with pytest.raises(RockisoError, match="cannot use the temporary folder .*'#'"):
+        run_bound(bound, engine="libcosim")
+    escaped = tmp_path / "a%20b"
+    escaped.mkdir()
+    monkeypatch.setattr("tempfile.tempdir", str(escaped))
+    with pytest.raises(RockisoError, match="holds a %-escape"):
+        run_bound(bound)
+    assert list(escaped.iterdir()) == []  # cleaned up
