@@ -190,10 +190,13 @@ class Results:
             ax2.set_xlim(0, min(f[-1], 2.0))
             if top > 0:
                 ax2.set_ylim(top * 1e-8, top * 3)  # eight decades: rounding-level tails hide nothing
+            ax2.legend(loc="upper right", fontsize="small")
+        else:  # no spectrum (and no matplotlib warning about an empty legend)
+            ax2.text(0.5, 0.5, f"run too short for a spectrum ({n} steady-state samples)",
+                     ha="center", va="center", transform=ax2.transAxes)
         ax2.set_xlabel("frequency [Hz]")
         ax2.set_ylabel("amplitude [deg] (steady state, Hann)")
         ax2.grid(True, which="both", alpha=0.3)
-        ax2.legend(loc="upper right", fontsize="small")
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=100)
         return buf.getvalue()

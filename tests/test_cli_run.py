@@ -43,6 +43,12 @@ def test_run_writes_results_summary_and_plot(tmp_path, capsys, fmu_env):
     assert not np.array_equal(read_csv(out200 / "results.csv")["isolator.phi"], res["isolator.phi"])
 
 
+def test_a_very_short_run_plots_without_warnings(tmp_path, capsys, fmu_env, recwarn):
+    assert run_cli(capsys, "run", "paper-T3-A3", "--stop-time", "0.05", "--out", str(tmp_path))[0] == 0
+    assert (tmp_path / "plot.png").stat().st_size > 0
+    assert [str(w.message) for w in recwarn] == []
+
+
 def test_run_with_libcosim_and_gauss_seidel_and_step(tmp_path, capsys, fmu_env):
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     assert run_cli(capsys, "run", "paper-T3-A3", "--stop-time", "2", "--engine", "libcosim", "--out", str(a))[0] == 0
