@@ -433,6 +433,9 @@ def run_fmpy(bound: BoundScenario, algorithm: str = "jacobi",
         for s in slaves:
             s.free()
         shutil.rmtree(tmp, ignore_errors=True)
+        # pythonfmu puts each instance's resources folder on sys.path and never takes it off: without
+        # this, a sweep worker's sys.path grows by three dead entries per run
+        sys.path[:] = [p for p in sys.path if not p.startswith(str(tmp))]
         interrupt.stop()
     interrupt.check()  # a Ctrl-C after the last step
     return columns, data

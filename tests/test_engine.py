@@ -242,3 +242,14 @@ def test_a_temporary_folder_that_would_crash_the_fmus_is_refused(scenario_fmus, 
     with pytest.raises(RockisoError, match="holds a %-escape"):
         run_bound(bound)
     assert list(escaped.iterdir()) == []  # cleaned up
+
+
+def test_runs_leave_sys_path_as_they_found_it(scenario_fmus):
+    # pythonfmu adds each instance's resources folder to sys.path; a sweep worker runs many cases
+    import sys
+
+    run_scenario("paper-T3-A3", stop_time=0.1, fmus=scenario_fmus)
+    before = list(sys.path)
+    for _ in range(3):
+        run_scenario("paper-T3-A3", stop_time=0.1, fmus=scenario_fmus)
+    assert sys.path == before
