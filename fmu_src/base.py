@@ -12,6 +12,8 @@ A slave subclasses :class:`RockisoSlave`, declares its variables in ``__init__``
 - error reporting that keeps the exception text: pythonfmu loses it if anything was logged earlier
   in the same call, so every callback logs the message itself, then re-raises (-> fmi2Fatal);
 - ``do_step`` returning fmi2Discard (False) on a non-finite input or step, so no NaN reaches an output.
+- FMI usage checks: a fixed parameter set after initialization, an output set at all, or fmi2DoStep
+  before initialization is rejected (fmi2Fatal) with a message naming the variable and the value.
 
 Imports are relative: the builder bundles this file as ``rockiso_<hash>/fmu_src/base.py``.
 """
@@ -109,13 +111,17 @@ class VarInfo:
                     integer=self.kind == "integer")
 
 
+class UsageError(RuntimeError):
+    """An FMI call the FMU does not allow in its current state (reported without a traceback)."""
+
+
 _TYPES = {"real": Real, "integer": Integer, "boolean": Boolean}
 _CAST = {"real": float, "integer": int, "boolean": bool}
 # See RockisoSlave._fatal.
 _FATAL_KEEPALIVE: list = []
 # Instance attributes that are FMI plumbing, not simulation state.
 _NOT_STATE = frozenset({"vars", "log_queue", "instance_name", "resources", "visible", "info",
-                        "_inputs", "_input_names"})
+                        "_inputs", "_input_names", "_tunable"})
 
 
 class RockisoSlave(Fmi2Slave):
@@ -128,6 +134,7 @@ class RockisoSlave(Fmi2Slave):
         super().__init__(**kwargs)
         self.info: dict[str, VarInfo] = {}
         self._inputs: list[VarInfo] = []
+        self._tunable: set[str] = set()
         self.initialized = False
 
     # ----------------------------------------------------------------- declaring variables
@@ -140,6 +147,8 @@ class RockisoSlave(Fmi2Slave):
         setattr(self, name, cast(value))
         self.info[name] = info
         if info.causality == "parameter":
+            if tunable:
+                self._tunable.add(name)
             var = _TYPES[info.kind](
                 name, causality=Fmi2Causality.parameter, description=info.description or None,
                 variability=Fmi2Variability.tunable if tunable else Fmi2Variability.fixed,
@@ -156,7 +165,9 @@ class RockisoSlave(Fmi2Slave):
                 name, causality=Fmi2Causality.output, description=info.description or None,
                 variability=(Fmi2Variability.continuous if info.kind == "real"
                              else Fmi2Variability.discrete),
-                initial=Fmi2Initial.calculated)
+                initial=Fmi2Initial.calculated,
+                # without a setter pythonfmu would let fmi2SetReal overwrite the output
+                setter=lambda v, i=info: self._reject_set(i, v, "it is an output"))
         else:
             raise ValueError(f"variable {name!r}: unsupported causality {info.causality!r}")
         self.register_variable(var, nested=False)
@@ -218,11 +229,20 @@ class RockisoSlave(Fmi2Slave):
         except AttributeError:
             pass
         text = f"{self.modelName} {self.instance_name!r}: {exc}"
-        if not isinstance(exc, ParameterError):
+        if not isinstance(exc, (ParameterError, UsageError)):
             text += "\n" + "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
         self.log(text, status)
 
+    def _reject_set(self, info: VarInfo, value: Any, why: str) -> None:
+        u = f" {info.unit}" if info.unit not in DIMENSIONLESS else ""
+        exc = UsageError(f"{info.name} cannot be set to {value!r}{u}: {why}")
+        self.report(exc)
+        raise exc
+
     def _set_parameter(self, info: VarInfo, value: Any) -> None:
+        if self.initialized and info.name not in self._tunable:
+            self._reject_set(info, value, "it is a fixed parameter, settable only before "
+                                          "fmi2ExitInitializationMode (or after fmi2Reset)")
         try:
             info.check(value)
         except ParameterError as exc:
@@ -297,12 +317,20 @@ class RockisoSlave(Fmi2Slave):
         self._guarded(run)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        if not self.initialized:
+            exc = UsageError("fmi2DoStep called before fmi2ExitInitializationMode")
+            self._fatal(exc)
+            raise exc
         for name in self._input_names:
             if not math.isfinite(getattr(self, name)):
                 self.report(ParameterError(name, getattr(self, name), "a finite value",
                                            self.info[name].unit), Fmi2Status.discard)
                 return False
-        if not (math.isfinite(current_time) and math.isfinite(step_size) and step_size > 0.0):
+        if not math.isfinite(current_time):
+            self.report(ParameterError("currentCommunicationPoint", current_time, "a finite value",
+                                       "s"), Fmi2Status.discard)
+            return False
+        if not (math.isfinite(step_size) and step_size > 0.0):
             self.report(ParameterError("step_size", step_size, "0 < step_size < inf", "s"),
                         Fmi2Status.discard)
             return False

@@ -88,3 +88,49 @@ def test_guid_is_deterministic_from_source():
     a = cls(instance_name="a").to_xml().get("guid")
     b = cls(instance_name="b").to_xml().get("guid")
     assert a == b and len(a) == 38
+
+
+FMI_FATAL = 4
+# (FMU, a fixed Real parameter, an output)
+USAGE_CASES = [("QzsIsolator", "k", "phi"), ("SeaWave", "period", "theta"),
+               ("TiltSensor", "sample_rate", "phi_measured")]
+
+
+def _usage_error(fmu, call, text):
+    """``call`` fails with fmi2Fatal and the log names the variable; the process goes on."""
+    import gc
+
+    from fmpy.fmi1 import FMICallException
+
+    with pytest.raises(FMICallException) as err:
+        call()
+    assert err.value.status == FMI_FATAL
+    assert any(text in m for _, m in fmu.messages), fmu.messages
+    fmu.slave.reset()
+    fmu.slave.freeInstance()
+    gc.collect()
+
+
+@pytest.mark.parametrize("name, param, output", USAGE_CASES)
+def test_fixed_parameter_and_output_cannot_be_set_after_initialization(built_fmus, name, param,
+                                                                       output):
+    """Otherwise fmi2GetReal would report a value the model does not use (or a forged output)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from fmu_harness import FmuInstance
+
+    fmu = FmuInstance(built_fmus[name], "fixed").initialize()
+    unit = {"k": " N/m", "period": " s", "sample_rate": " Hz"}[param]
+    _usage_error(fmu, lambda: fmu.set(**{param: 7.0}),
+                 f"{param} cannot be set to 7.0{unit}: it is a fixed parameter")
+    fmu = FmuInstance(built_fmus[name], "output")
+    _usage_error(fmu, lambda: fmu.set(**{output: 5.0}), f"{output} cannot be set to 5.0")
+    fmu = FmuInstance(built_fmus[name], "early")
+    _usage_error(fmu, lambda: fmu.slave.doStep(0.0, 0.01),
+                 "fmi2DoStep called before fmi2ExitInitializationMode")
+    # a fresh instance of the same FMU runs
+    ok = FmuInstance(built_fmus[name], "after").initialize()
+    ok.slave.doStep(0.0, 0.01)
+    ok.free()
