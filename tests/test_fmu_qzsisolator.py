@@ -99,6 +99,7 @@ def test_interface_matches_the_contract(fmu_path):
     assert all(x.unit for x in reals), [x.name for x in reals if not x.unit]
     assert {u.name for u in md.unitDefinitions} >= {x.unit for x in reals}
     assert float(v["k"].min) == 0.0 and float(v["max_substep"].max) == 1.0
+    assert float(v["max_substep"].min) == 1e-6
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     assert [u.variable.name for u in md.initialUnknowns] == ["phi", "phi_dot", "phi_ddot", "psi"]
 
@@ -221,7 +222,10 @@ def test_state_round_trip_is_bit_identical(fmu_path):
 @pytest.mark.parametrize("name, value, text", [
     ("k", -1.0, "k = -1.0 N/m is out of range: valid is k >= 0 N/m"),
     ("h", float("nan"), "h = nan m is out of range: valid is -0.5 m <= h <= 0.5 m"),
-    ("max_substep", 0.0, "max_substep = 0.0 s is out of range: valid is 0 s < max_substep <= 1 s"),
+    ("max_substep", 0.0, "max_substep = 0.0 s is out of range: valid is 1e-06 s <= max_substep <= 1 s"),
+    # a tiny positive value would make fmi2DoStep run ~1e298 sub-steps: the host would hang
+    ("max_substep", 1e-300,
+     "max_substep = 1e-300 s is out of range: valid is 1e-06 s <= max_substep <= 1 s"),
     ("model", 3, "model = 3 is out of range: valid is 1 <= model <= 2"),
 ])
 def test_bad_parameter_is_rejected_with_its_range(fmu_path, name, value, text):

@@ -26,6 +26,7 @@ from rockiso.models.qzs_dynamics import FullMechanism, ReducedModel
 from rockiso.models.qzs_params import DERIVED, IsolatorParams
 
 N_SAMPLES = 6  # past theta samples kept: a quintic through them when the rates are estimated
+MIN_SUBSTEP = 1e-6  # s, smallest max_substep accepted
 
 
 class QzsIsolator(RockisoSlave):
@@ -54,8 +55,10 @@ class QzsIsolator(RockisoSlave):
         self.declare_parameters(IsolatorParams, defaults={n: getattr(defaults, n) for n in DERIVED})
         self.declare_parameter("phi0", 0.0, "rad", "initial platform angle")
         self.declare_parameter("phi_dot0", 0.0, "rad/s", "initial platform rate")
+        # The floor keeps a step's cost bounded: 1e-6 s is 1e4 RK4 sub-steps (~50 ms) per 10 ms
+        # step; a value near 0 (1e-300 passed the old "> 0") made fmi2DoStep never return.
         self.declare_parameter("max_substep", 0.01, "s", "largest internal RK4 step",
-                               0.0, 1.0, lo_open=True)
+                               MIN_SUBSTEP, 1.0)
         self.given: set[str] = set()
         self.phi_ddot = 0.0
         self._reset_history()
