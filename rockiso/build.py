@@ -237,6 +237,11 @@ def _atomic_copy(src: Path, dst: Path) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{dst.name}.", suffix=".tmp", dir=dst.parent)
     os.close(fd)
     try:
+        # mkstemp creates the file 0600: give it the mode a plain open() would (0666 & ~umask), so
+        # that the FMU can be read by the other users and containers it is built for
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         shutil.copyfile(src, tmp)
         os.replace(tmp, dst)
     except BaseException:

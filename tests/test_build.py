@@ -170,3 +170,14 @@ def test_cli_build(tmp_path, capsys):
     assert (tmp_path / "QzsIsolator.fmu").read_bytes() == expected.read_bytes()
     assert main(["build", "--out", str(tmp_path), "Nope"]) == 2
     assert "unknown FMU Nope" in capsys.readouterr().err
+
+
+def test_built_fmu_has_the_usual_file_mode(built_fmus):
+    """Readable by others as any file created under the umask (mkstemp alone gives 0600)."""
+    import os
+    import stat
+
+    umask = os.umask(0)
+    os.umask(umask)
+    for path in built_fmus.values():
+        assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask, path
