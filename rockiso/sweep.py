@@ -52,13 +52,12 @@ class SweepAxis:
 
 
 def _number(axis: str, text: str) -> float:
+    from .scenario import parse_value
+
     try:
-        v = float(text)
-    except ValueError:
-        raise RockisoError(f"--param {axis}: {text!r} is not a number") from None
-    if not math.isfinite(v):
-        raise RockisoError(f"--param {axis}: {text!r} is not a finite number")
-    return v
+        return parse_value("Real", text)
+    except ValueError as exc:
+        raise RockisoError(f"--param {axis}: {text!r} is {exc}") from None
 
 
 def parse_axis(text: str) -> SweepAxis:

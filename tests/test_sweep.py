@@ -92,7 +92,8 @@ def test_axes_and_cases():
     ("isolator.k=", "no values"),
     ("isolator.k=1:2", "a range is start:stop:count"),
     ("isolator.k=1:2:0", "count = '0' is invalid: valid is a whole number >= 1"),
-    ("isolator.k=a:2:3", "'a' is not a number"),
+    ("isolator.k=a:2:3", "'a' is not a finite number"),
+    ("isolator.k=nan:2:3", "'nan' is not a finite number"),
 ])
 def test_bad_axes(text, message):
     with pytest.raises(RockisoError, match=message.replace("(", r"\(").replace(".", r"\.")):
