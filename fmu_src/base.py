@@ -136,6 +136,8 @@ class RockisoSlave(Fmi2Slave):
         self._inputs: list[VarInfo] = []
         self._tunable: set[str] = set()
         self.initialized = False
+        self.in_initialization = False  # between fmi2EnterInitializationMode and ...Exit...
+        self.start_time = 0.0  # fmi2SetupExperiment's startTime
 
     # ----------------------------------------------------------------- declaring variables
     def declare(self, info: VarInfo, value: Any, tunable: bool = False) -> None:
@@ -210,7 +212,12 @@ class RockisoSlave(Fmi2Slave):
 
     # ----------------------------------------------------------------- hooks for subclasses
     def initialize(self) -> None:
-        """Called at the end of initialization mode, after every parameter passed its range check."""
+        """Set the outputs at the start time from the parameters and the current inputs.
+
+        Called at the end of initialization mode, after every parameter passed its range check, and
+        also whenever an importer reads an output during initialization mode (so that its
+        initialization propagation sees outputs consistent with the inputs it has just set): it must
+        be idempotent."""
 
     def parameters_changed(self) -> None:
         """Called when a tunable parameter is set after initialization."""
@@ -269,16 +276,21 @@ class RockisoSlave(Fmi2Slave):
     def _guarded(self, fn, *args):
         try:
             return fn(*args)
-        except Exception as exc:
+        except BaseException as exc:  # KeyboardInterrupt too: pythonfmu's release bug hits any exception
             self._fatal(exc)
             raise
 
     # Every callback pythonfmu makes goes through _guarded (see _fatal).
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        return self._guarded(super().setup_experiment, start_time, stop_time, tolerance)
+        def run():
+            check_value("startTime", start_time, unit="s")
+            self.start_time = float(start_time)
+        return self._guarded(run)
 
     def enter_initialization_mode(self):
-        return self._guarded(super().enter_initialization_mode)
+        def run():
+            self.in_initialization = True
+        return self._guarded(run)
 
     def terminate(self):
         return self._guarded(super().terminate)
@@ -296,7 +308,19 @@ class RockisoSlave(Fmi2Slave):
         return self._guarded(super().set_string, vrs, values)
 
     def get_real(self, vrs):
+        if self.in_initialization:
+            self._refresh_initial_outputs()
         return self._guarded(super().get_real, vrs)
+
+    def _refresh_initial_outputs(self) -> None:
+        # FMI 2 lets an importer read outputs in initialization mode after setting inputs (that is
+        # how masters propagate initial values): recompute them. An incomplete or inconsistent set of
+        # parameters (a cross-field check half-way through setting them) keeps the last outputs; the
+        # error is reported at fmi2ExitInitializationMode, where it belongs.
+        try:
+            self.initialize()
+        except Exception:
+            pass
 
     def get_integer(self, vrs):
         return self._guarded(super().get_integer, vrs)
@@ -314,6 +338,7 @@ class RockisoSlave(Fmi2Slave):
                     info.check(getattr(self, info.name))
             self.initialize()
             self.initialized = True
+            self.in_initialization = False
         self._guarded(run)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
@@ -336,7 +361,7 @@ class RockisoSlave(Fmi2Slave):
             return False
         try:
             return bool(self.step(current_time, step_size))
-        except Exception as exc:
+        except BaseException as exc:  # see _guarded
             self._fatal(exc)
             raise
 

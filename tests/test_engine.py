@@ -253,3 +253,17 @@ def test_runs_leave_sys_path_as_they_found_it(scenario_fmus):
     for _ in range(3):
         run_scenario("paper-T3-A3", stop_time=0.1, fmus=scenario_fmus)
     assert sys.path == before
+
+
+@pytest.mark.parametrize("engine_name", ["fmpy", "libcosim"])
+def test_initialization_propagates_outputs_that_depend_on_inputs(scenario_fmus, engine_name):
+    # The FMUs recompute their outputs when read in initialization mode, so the engines' propagation
+    # makes row 0 consistent: psi(0) = phi0 - theta(0) and the sensor reads phi0, not 0.
+    sets = ["wave.ramp_time=0", "wave.phase=0.5", "isolator.phi0=0.02", "sensor.noise_density=0",
+            "sensor.resolution=0", "sensor.bias=0"]
+    res = run_scenario("paper-T12-A15", stop_time=0.05, sets=sets, fmus=scenario_fmus, engine=engine_name)
+    theta0 = math.radians(15) * math.sin(0.5)
+    assert res["wave.theta"][0] == pytest.approx(theta0, rel=1e-12)
+    assert res["isolator.phi"][0] == 0.02
+    assert res["isolator.psi"][0] == pytest.approx(0.02 - theta0, rel=1e-12)
+    assert res["sensor.phi_measured"][0] == pytest.approx(0.02, rel=1e-9)

@@ -29,12 +29,7 @@ class SeaWave(RockisoSlave):
         self.declare_output("theta_dot", "rad/s", "deck angular rate")
         self.declare_output("theta_ddot", "rad/s2", "deck angular acceleration")
         self.declare_parameters(SeaWaveParameters)
-        self.start_time = 0.0
         self.excitation = None
-
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        super().setup_experiment(start_time, stop_time, tolerance)
-        self.start_time = float(start_time)
 
     def initialize(self) -> None:
         # The dataclass repeats the range checks and adds the cross-field ones (omega_min < omega_max).

@@ -34,12 +34,7 @@ class TiltSensor(RockisoSlave):
                            "true platform acceleration (places samples inside a step; lever-arm coupling)")
         self.declare_output("phi_measured", "rad", "sensor output, held between samples")
         self.declare_parameters(TiltSensorParameters)
-        self.start_time = 0.0
         self.sensor = None
-
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        super().setup_experiment(start_time, stop_time, tolerance)
-        self.start_time = float(start_time)
 
     def initialize(self) -> None:
         self.sensor = TiltSensorStepper(TiltSensorParameters(**self.parameter_values(PARAMETER_NAMES)))
