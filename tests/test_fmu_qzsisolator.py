@@ -168,6 +168,23 @@ def test_a_parameter_that_is_set_is_not_derived(fmu_path):
     assert np.max(np.abs(out[:, 0] - ref.phi)) < 1e-9
 
 
+def test_writing_back_the_start_values_keeps_the_defaults_derived(fmu_path):
+    # an importer that writes every start value: h, lambda1 and joint_load at their declared starts,
+    # with m0 = 40 and k = 1000 changed, are derived for the new masses and spring
+    from fmpy import read_model_description
+
+    starts = {v.name: float(v.start) for v in read_model_description(str(fmu_path)).modelVariables
+              if v.name in ("h", "lambda1", "joint_load", "l5", "I_phi")}
+    fmu = new(fmu_path, "writes-starts", m0=40.0, k=1000.0, **starts)
+    try:
+        h, lam1, load = fmu.get("h", "lambda1", "joint_load")
+    finally:
+        fmu.free()
+    params = IsolatorParams(m0=40.0, k=1000.0)
+    assert (h, lam1, load) == (params.h, params.lambda1, params.joint_load)
+    assert h != starts["h"] and lam1 != starts["lambda1"]
+
+
 @pytest.mark.parametrize("rate_inputs", [True, False])
 def test_variable_communication_steps(fmu_path, rate_inputs):
     steps = np.tile([0.01, 0.02, 0.005, 0.015, 0.0125], 400)  # 30 s

@@ -60,12 +60,18 @@ class QzsIsolator(RockisoSlave):
         self.declare_parameter("max_substep", 0.01, "s", "largest internal RK4 step",
                                MIN_SUBSTEP, 1.0)
         self.given: set[str] = set()
+        # Importers that write every parameter's start value (some do) would freeze the derived
+        # defaults: a derived parameter set to its declared start value counts as not given.
+        self._derived_start = {n: getattr(defaults, n) for n in DERIVED}
         self.phi_ddot = 0.0
         self._reset_history()
 
     def _set_parameter(self, info, value):
         super()._set_parameter(info, value)
-        self.given.add(info.name)
+        if info.name in self._derived_start and value == self._derived_start[info.name]:
+            self.given.discard(info.name)
+        else:
+            self.given.add(info.name)
 
     def _reset_history(self) -> None:
         self._n = 0  # samples held; index 0 is the newest
