@@ -126,7 +126,14 @@ class IsolatorParams:
                 if name in derived:
                     object.__setattr__(self, name, lam[name])
         object.__setattr__(self, "_derived", derived)
-        validate_dataclass(self)
+        try:
+            validate_dataclass(self)
+        except ParameterError as exc:
+            if exc.name not in derived:
+                raise
+            raise ParameterError(exc.name, exc.value, f"{exc.valid}; {exc.name} was derived from "
+                                 f"{DERIVED_FROM[exc.name]}: give {exc.name} explicitly or change "
+                                 f"those", exc.unit) from None
 
     def replace(self, **changes) -> "IsolatorParams":
         """A copy with some fields changed; derived fields not given are derived again."""
@@ -146,3 +153,7 @@ class IsolatorParams:
 
 #: Fields that may be given as None and are then derived from the others.
 DERIVED = ("l5", "h", "joint_load", "I_phi", "lambda1", "lambda2", "lambda3")
+DERIVED_FROM = {"l5": "l4 and d3", "h": "the masses m0..m7 and the geometry (critical height)",
+                "joint_load": "the masses and the geometry (statics)",
+                "I_phi": "the inertias, masses and h (Eq. 17's I1 - I3)",
+                **{f"lambda{i}": "k and the geometry (Taylor series)" for i in (1, 2, 3)}}

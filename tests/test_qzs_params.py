@@ -51,6 +51,15 @@ def test_non_physical_values_are_rejected(field, value, fragment):
     assert info.value.name == field
 
 
+def test_a_derived_value_out_of_range_says_where_it_came_from():
+    with pytest.raises(ParameterError) as info:
+        IsolatorParams(m0=0.03)  # h_c = -36.87 m: far outside the platform
+    msg = str(info.value)
+    assert msg.startswith("h = ") and "valid is -0.5 m <= h <= 0.5 m" in msg
+    assert "h was derived from the masses m0..m7" in msg and "give h explicitly" in msg
+    IsolatorParams(m0=0.03, h=0.0)  # given explicitly: fine
+
+
 def test_every_field_has_unit_and_description():
     for f in dataclasses.fields(IsolatorParams):
         if f.init:
