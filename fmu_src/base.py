@@ -13,7 +13,7 @@ A slave subclasses :class:`RockisoSlave`, declares its variables in ``__init__``
   in the same call, so every callback logs the message itself, then re-raises (-> fmi2Fatal);
 - ``do_step`` returning fmi2Discard (False) on a non-finite input or step, so no NaN reaches an output.
 - FMI usage checks: a fixed parameter set after initialization, an output set at all, or fmi2DoStep
-  before initialization is rejected (fmi2Fatal) with a message naming the variable and the value.
+  before initialization or after fmi2Terminate is rejected (fmi2Fatal) with a message naming the variable and the value.
 
 Imports are relative: the builder bundles this file as ``rockiso_<hash>/fmu_src/base.py``.
 """
@@ -137,6 +137,7 @@ class RockisoSlave(Fmi2Slave):
         self._tunable: set[str] = set()
         self.initialized = False
         self.in_initialization = False  # between fmi2EnterInitializationMode and ...Exit...
+        self.terminated = False
         self.start_time = 0.0  # fmi2SetupExperiment's startTime
 
     # ----------------------------------------------------------------- declaring variables
@@ -293,7 +294,9 @@ class RockisoSlave(Fmi2Slave):
         return self._guarded(run)
 
     def terminate(self):
-        return self._guarded(super().terminate)
+        def run():
+            self.terminated = True
+        return self._guarded(run)
 
     def set_real(self, vrs, values):
         return self._guarded(super().set_real, vrs, values)
@@ -342,8 +345,9 @@ class RockisoSlave(Fmi2Slave):
         self._guarded(run)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        if not self.initialized:
-            exc = UsageError("fmi2DoStep called before fmi2ExitInitializationMode")
+        if not self.initialized or self.terminated:
+            exc = UsageError("fmi2DoStep called before fmi2ExitInitializationMode" if not self.initialized
+                             else "fmi2DoStep called after fmi2Terminate (fmi2Reset first)")
             self._fatal(exc)
             raise exc
         for name in self._input_names:

@@ -130,6 +130,21 @@ def test_fixed_parameter_and_output_cannot_be_set_after_initialization(built_fmu
     fmu = FmuInstance(built_fmus[name], "early")
     _usage_error(fmu, lambda: fmu.slave.doStep(0.0, 0.01),
                  "fmi2DoStep called before fmi2ExitInitializationMode")
+    fmu = FmuInstance(built_fmus[name], "late").initialize()
+    fmu.slave.doStep(0.0, 0.01)
+    fmu.slave.terminate()
+    _usage_error(fmu, lambda: fmu.slave.doStep(0.01, 0.01),
+                 "fmi2DoStep called after fmi2Terminate (fmi2Reset first)")
+    # fmi2Reset makes a terminated instance usable again
+    again = FmuInstance(built_fmus[name], "reset").initialize()
+    again.slave.doStep(0.0, 0.01)
+    again.slave.terminate()
+    again.slave.reset()
+    again.slave.setupExperiment(startTime=0.0)
+    again.slave.enterInitializationMode()
+    again.slave.exitInitializationMode()
+    assert again.slave.doStep(0.0, 0.01) is None  # fmpy raises on a non-OK status
+    again.free()
     # a fresh instance of the same FMU runs
     ok = FmuInstance(built_fmus[name], "after").initialize()
     ok.slave.doStep(0.0, 0.01)
