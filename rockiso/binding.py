@@ -116,6 +116,25 @@ def _names(md: ModelDescription, causality: str) -> str:
     return ", ".join(names) if names else "none"
 
 
+def _out_of_range(v: ScalarVariable, value) -> str | None:
+    """Why ``value`` is outside the variable's declared min/max, or None (before any FMU runs, so
+    that both engines, and an export, reject it in the same words)."""
+    if v.type not in ("Real", "Integer") or isinstance(value, bool):
+        return None
+    lo = None if v.min is None else float(v.min)
+    hi = None if v.max is None else float(v.max)
+    if (lo is None or value >= lo) and (hi is None or value <= hi):
+        return None
+    unit = f" {v.unit}" if getattr(v, "unit", None) else ""
+    if lo is not None and hi is not None:
+        valid = f"{lo:g}{unit} <= {v.name} <= {hi:g}{unit}"
+    elif lo is not None:
+        valid = f"{v.name} >= {lo:g}{unit}"
+    else:
+        valid = f"{v.name} <= {hi:g}{unit}"
+    return f"{v.name} = {value!r}{unit} is out of range: valid is {valid}"
+
+
 def _check_component(scn: Scenario, comp: Component, fmu: Path) -> BoundComponent:
     try:
         md = read_model_description(str(fmu), validate=False)
@@ -136,6 +155,9 @@ def _check_component(scn: Scenario, comp: Component, fmu: Path) -> BoundComponen
         if v.type != p.type:
             raise RockisoError(f"{ssv}: <ssv:Parameter name=\"{p.name}\">: given as {p.type}, {fmu.name} "
                                f"has {v.type}")
+        why = _out_of_range(v, p.value)
+        if why:
+            raise RockisoError(f"{ssv}: <ssv:Parameter name=\"{p.name}\">: {why} ({fmu.name})")
     for con in comp.connectors:
         v = variables.get(con.name)
         if v is None:
@@ -166,6 +188,9 @@ def _apply_set(bound: BoundScenario, text: str) -> None:
         value = parse_value(v.type, vtext)
     except ValueError as exc:
         raise RockisoError(f"--set {text!r}: {vtext!r} is {exc} ({cname}.{pname} is {v.type})") from None
+    why = _out_of_range(v, value)
+    if why:
+        raise RockisoError(f"--set {text!r}: {why} ({bc.fmu.name}, component '{cname}')")
     comp = bc.component
     comp.parameters[pname] = Parameter(pname, v.type, value, origin=f"--set {text}")
     if comp.connector(pname) is None:

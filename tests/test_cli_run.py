@@ -98,8 +98,12 @@ ERRORS = {
     "set-an-output": (["run", "paper-T3-A3", "--set", "sensor.phi_measured=0"], ["'phi_measured' as an output"]),
     "bad-value": (["run", "paper-T3-A3", "--set", "isolator.k=soft"], ["'soft' is not a finite number", "Real"]),
     "bad-integer": (["run", "paper-T3-A3", "--set", "wave.mode=1.5"], ["'1.5' is not an integer"]),
-    "rejected-by-fmu": (["run", "paper-T3-A3", "--set", "isolator.k=-5"],
-                        ["component 'isolator'", "k = -5.0 (--set isolator.k=-5)", "out of range"]),
+    "out-of-range": (["run", "paper-T3-A3", "--set", "isolator.k=-5"],
+                     ["--set 'isolator.k=-5': k = -5.0 N/m is out of range: valid is k >= 0 N/m",
+                      "QzsIsolator.fmu, component 'isolator'"]),
+    # l1 = 0 passes the modelDescription's min = 0; the FMU's own check (l1 > 0) rejects it
+    "rejected-by-fmu": (["run", "paper-T3-A3", "--set", "isolator.l1=0"],
+                        ["component 'isolator'", "l1 = 0.0 (--set isolator.l1=0)", "out of range"]),
     "off-grid-stop": (["run", "paper-T3-A3", "--stop-time", "1.234567"], ["not start time 0 s plus a whole number"]),
     "results-too-large": (["run", "paper-T3-A3", "--stop-time", "1e9"], ["GiB for the results", "--stop-time"]),
     "bad-step": (["run", "paper-T3-A3", "--step", "-1"], ["--step -1.0"]),
@@ -136,7 +140,7 @@ def test_malformed_and_missing_fmu_scenarios_on_the_command_line(tmp_path, capsy
     ssv.write_text(ssv.read_text().replace('<ssv:Real value="200.0"/>', '<ssv:Real value="-200.0"/>'))
     ssd.write_text(ssd.read_text().replace('source="resources/SeaWav.fmu"', 'source="resources/SeaWave.fmu"'))
     code, _, stderr = run_cli(capsys, "run", str(bad), "--out", str(out))
-    assert code == 2 and '(<ssv:Parameter name="k"> of resources/isolator.ssv)' in stderr and "k >= 0" in stderr
+    assert code == 2 and str(ssv) in stderr and '<ssv:Parameter name="k">' in stderr and "k >= 0" in stderr
     ssd.write_text(ssd.read_text().replace("<ssd:Connections>", "<ssd:Connections><oops>"))
     code, _, stderr = run_cli(capsys, "run", str(bad), "--out", str(out))
     assert code == 2 and str(ssd) in stderr and "not well-formed" in stderr

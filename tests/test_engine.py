@@ -161,9 +161,10 @@ def test_every_fmu_is_freed_on_success_and_on_error(scenario_fmus, monkeypatch, 
     assert sorted(freed) == ["isolator", "sensor", "wave"]
     freed.clear()
     with pytest.raises(RockisoError) as exc:
-        run_scenario("paper-T3-A3", stop_time=0.1, sets=["isolator.k=-1"], fmus=scenario_fmus)
+        # l1 = 0 passes the modelDescription's min (0) but not the FMU's l1 > 0: rejected in the FMU
+        run_scenario("paper-T3-A3", stop_time=0.1, sets=["isolator.l1=0"], fmus=scenario_fmus)
     msg = str(exc.value)
-    assert "isolator" in msg and "k" in msg
+    assert "isolator" in msg and "l1 = 0.0" in msg
     assert sorted(freed) == ["isolator", "sensor", "wave"]
     assert list(tmp_path.iterdir()) == []  # the unzipped FMUs are gone
     # and the libraries really were released: the same FMUs run again in this process
