@@ -8,10 +8,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from .errors import RockisoError
 from .models.validation import ParameterError
+
+INTERRUPTED = 130  # the exit code after Ctrl-C (128 + SIGINT)
 
 # Order is the order shown by --help.
 COMMAND_MODULES = (
@@ -58,14 +61,28 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         print(f"rockiso {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return INTERRUPTED
     except BrokenPipeError:
         # the reader went away (rockiso list | head): not an error of ours; silence the final flush
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
 
 
+def console() -> None:
+    """The ``rockiso`` console command: :func:`main`, then exit with its code.
+
+    After Ctrl-C it leaves without the interpreter's finalization: once a libcosim run was cut short,
+    tearing down libcosim's and pythonfmu's objects at exit corrupted the heap now and then
+    ("corrupted double-linked list", 2 runs in 16). Everything the command owned is released by then
+    (the engines free their FMUs and remove their temporary folders on the way out).
+    """
+    code = main()
+    if code == INTERRUPTED:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    console()

@@ -215,7 +215,7 @@ def test_progress_bar_only_on_a_terminal(tmp_path, fmu_env):
 _INTERRUPT_CHILD = """
 import os, signal, sys, threading
 import rockiso.engine as engine
-from rockiso.cli import main
+from rockiso.cli import console
 
 def printer(total):
     started = []
@@ -226,7 +226,7 @@ def printer(total):
     return show
 
 engine._progress_printer = printer
-sys.exit(main(sys.argv[1:]))
+console()  # the console command's entry point, as `rockiso run` runs
 """
 
 
