@@ -265,7 +265,7 @@ def _iterate_dask(jobs, workers, scheduler):
         # a local cluster on loopback; one thread per worker: pythonfmu FMUs share their process's
         # interpreter, so two tasks must not run in one worker process at once
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None)
+                               host="127.0.0.1", dashboard_address=":0")
         client = Client(cluster)
     try:
         futures = client.map(run_case, jobs, pure=False)

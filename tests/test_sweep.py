@@ -60,7 +60,7 @@ def test_dask_scheduler_address(local_sweep, fmu_dir):
     from distributed import LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster:
+                      dashboard_address=":0") as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         res = run_sweep("paper-fig12", [parse_axis("isolator.k=" + ",".join(KS))], stop_time=STOP,
                         executor="dask", scheduler=cluster.scheduler_address, fmu_dir=fmu_dir)
