@@ -432,6 +432,14 @@ class RockisoSlave(Fmi2Slave):
         outputs = [str(i + 1) for i, v in enumerate(self.vars.values())
                    if v.causality == Fmi2Causality.output]
         if outputs:
+            # A communication step's outputs come from the state and the inputs of earlier
+            # communication points, never from the inputs set at the same point: no direct
+            # feedthrough, so an importer must not see an algebraic loop through a rockiso FMU
+            # (dependencies="" says so; absent, it means "depends on every input").
+            for unknown in structure.find("Outputs").iter("Unknown"):
+                unknown.set("dependencies", "")
+            # In initialization mode the outputs do follow the inputs (initialize() recomputes them):
+            # InitialUnknowns keep the default, "depends on everything".
             initial = SubElement(structure, "InitialUnknowns")
             for index in outputs:
                 SubElement(initial, "Unknown", index=index)

@@ -149,3 +149,13 @@ def test_fixed_parameter_and_output_cannot_be_set_after_initialization(built_fmu
     ok = FmuInstance(built_fmus[name], "after").initialize()
     ok.slave.doStep(0.0, 0.01)
     ok.free()
+
+
+@pytest.mark.parametrize("name", ["QzsIsolator", "SeaWave", "TiltSensor"])
+def test_outputs_declare_no_direct_feedthrough(built_fmus, name):
+    from fmpy import read_model_description
+
+    md = read_model_description(str(built_fmus[name]))
+    assert md.outputs and all(u.dependencies == [] for u in md.outputs)
+    # initialization mode: outputs follow the inputs, so InitialUnknowns keep "depends on all"
+    assert {u.variable.name for u in md.initialUnknowns} == {u.variable.name for u in md.outputs}
