@@ -64,6 +64,23 @@ class FmuInstance:
         self.slave.terminate()
         self.slave.freeInstance()
 
+    def run_grid(self, outputs, step: float, t_end: float, t0: float = 0.0, inputs=(),
+                 motion=None) -> np.ndarray:
+        """Step an initialised instance on t_k = t0 + k step up to t_end, setting ``inputs`` to
+        ``motion(t_k)`` before each step; rows (t, *outputs), the first one at t0."""
+        out_vr = [self.vr[n] for n in outputs]
+        in_vr = [self.vr[n] for n in inputs]
+        n = int(round((t_end - t0) / step))
+        rows = np.empty((n + 1, 1 + len(outputs)))
+        rows[0] = [t0, *self.slave.getReal(out_vr)]
+        for i in range(n):
+            t = t0 + i * step
+            if in_vr:
+                self.slave.setReal(in_vr, list(motion(t)))
+            self.slave.doStep(t, step)
+            rows[i + 1] = [t + step, *self.slave.getReal(out_vr)]
+        return rows
+
 
 def run_isolator(fmu: FmuInstance, excitation, t_end: float, step: float, rate_inputs: bool,
                  outputs=("phi",)) -> tuple[np.ndarray, np.ndarray]:

@@ -30,16 +30,10 @@ def fmu(built_fmus):
 def run(path, step, t_end, t0=0.0, **params):
     """Initialise SeaWave with ``params``, step to t_end; rows (t, theta, theta_dot, theta_ddot)."""
     f = FmuInstance(path).initialize(t0, **params)
-    vr = [f.vr[n] for n in OUTPUTS]
-    n = int(round((t_end - t0) / step))
-    out = np.empty((n + 1, 4))
-    out[0] = [t0, *f.slave.getReal(vr)]
-    for i in range(n):
-        t = t0 + i * step
-        f.slave.doStep(t, step)
-        out[i + 1] = [t + step, *f.slave.getReal(vr)]
-    f.free()
-    return out
+    try:
+        return f.run_grid(OUTPUTS, step, t_end, t0)
+    finally:
+        f.free()
 
 
 def test_fmpy_validate_is_clean(fmu):

@@ -36,24 +36,12 @@ def reference_motion(t: float) -> tuple[float, float, float]:
 
 def run(path, step, t_end, motion=lambda t: (0.0, 0.0, 0.0), **params):
     """Drive TiltSensor with the motion at t_k = k step; returns (t, phi_measured) rows."""
-    f = FmuInstance(path)
-    f.slave.setupExperiment(startTime=0.0)
-    f.slave.enterInitializationMode()
-    f.set(**params)
-    in_vr = [f.vr[n] for n in INPUTS]
-    f.slave.setReal(in_vr, list(motion(0.0)))
-    f.slave.exitInitializationMode()
-    out_vr = [f.vr["phi_measured"]]
-    n = int(round(t_end / step))
-    out = np.empty((n + 1, 2))
-    out[0] = [0.0, f.slave.getReal(out_vr)[0]]
-    for i in range(n):
-        t = i * step
-        f.slave.setReal(in_vr, list(motion(t)))
-        f.slave.doStep(t, step)
-        out[i + 1] = [t + step, f.slave.getReal(out_vr)[0]]
-    f.free()
-    return out
+    # the inputs at t = 0 are set in initialization mode, with the parameters
+    f = FmuInstance(path).initialize(0.0, **params, **dict(zip(INPUTS, motion(0.0))))
+    try:
+        return f.run_grid(["phi_measured"], step, t_end, inputs=INPUTS, motion=motion)
+    finally:
+        f.free()
 
 
 def test_fmpy_validate_is_clean(fmu):
