@@ -65,11 +65,22 @@ def spec(default: Any, unit: str, description: str, lo: float | None = None,
     return dataclasses.field(default=default, metadata=meta)
 
 
+def parameter_fields(cls_or_obj: Any) -> tuple[dataclasses.Field, ...]:
+    """The fields of a dataclass that are parameters: those made with :func:`spec` (and passed to
+    ``__init__``). The one rule for which fields become FMU parameters, CLI options and docs rows."""
+    return tuple(f for f in dataclasses.fields(cls_or_obj) if f.metadata and f.init)
+
+
+def parameter_names(cls_or_obj: Any) -> tuple[str, ...]:
+    """The names of :func:`parameter_fields`, in declaration order."""
+    return tuple(f.name for f in parameter_fields(cls_or_obj))
+
+
 def validate_dataclass(obj: Any, skip: Any = ()) -> None:
     """Check every field of a dataclass built from :func:`spec` fields (except those in ``skip``)."""
-    for f in dataclasses.fields(obj):
+    for f in parameter_fields(obj):
         m = f.metadata
-        if not m or f.name in skip:
+        if f.name in skip:
             continue
         value = getattr(obj, f.name)
         if m["kind"] == "boolean":

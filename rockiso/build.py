@@ -8,7 +8,7 @@ the slave needs, requirements, readme, pythonfmu version, this builder)::
 
     resources/<slave>_<H12>.py          the slave, its rockiso.models / rockiso.fmu_src imports
                                         rewritten to rockiso_<H12>.models / rockiso_<H12>.fmu_src
-    resources/rockiso_<H12>/            __init__.py (BUILD_HASH), models/..., fmu_src/base.py
+    resources/rockiso_<H12>/            __init__.py (BUILD_HASH), models/..., fmu_src/*.py (the base)
     resources/requirements.txt          for ``pythonfmu deploy``
     documentation/readme.md
 
@@ -80,21 +80,46 @@ def _slave_file(folder: Path) -> Path:
     return slaves[0]
 
 
-def _relative_imports(path: Path) -> set[str]:
-    """Sibling modules named by ``from .x import`` / ``from . import x`` / ``from ..models.x import``."""
-    found = set()
+def _relative_imports(path: Path) -> tuple[set[str], set[str]]:
+    """Modules a file of ``models/`` or ``fmu_src/`` imports relatively: (siblings, models).
+
+    Siblings are named by ``from .x import`` / ``from . import x``; models/ modules by
+    ``from ..models.x import`` (from fmu_src/) or ``from .x import`` (inside models/ itself, where
+    they are siblings).
+    """
+    siblings, models = set(), set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.ImportFrom) and node.level:
-            module = node.module or ""
-            if node.level == 2 and module.startswith("models"):  # from fmu_src/: ..models.x
-                module = module[len("models"):].lstrip(".")
-            elif node.level != 1:
-                continue
+        if not (isinstance(node, ast.ImportFrom) and node.level):
+            continue
+        module = node.module or ""
+        if node.level == 1:
             if module:
-                found.add(module.split(".")[0])
+                siblings.add(module.split(".")[0])
             else:
-                found.update(a.name for a in node.names)
-    return found
+                siblings.update(a.name for a in node.names)
+        elif node.level == 2 and module.split(".")[0] == "models":
+            rest = module[len("models"):].lstrip(".")
+            if rest:
+                models.add(rest.split(".")[0])
+            else:
+                models.update(a.name for a in node.names)
+    return siblings, models
+
+
+def _closure(names: set[str], folder: Path) -> tuple[list[str], set[str]]:
+    """The given modules of ``folder`` plus everything they import relatively, ``__init__``
+    included; and the models/ modules they import from outside (for fmu_src/)."""
+    todo, done, models = set(names) | {"__init__"}, set(), set()
+    while todo:
+        name = todo.pop()
+        path = folder / f"{name}.py"
+        if not path.is_file():
+            continue  # a name imported from a module, not a module
+        done.add(name)
+        siblings, from_models = _relative_imports(path)
+        todo |= siblings - done
+        models |= from_models
+    return sorted(done), models
 
 
 def _slave_imports(path: Path) -> tuple[set[str], bool]:
@@ -120,19 +145,6 @@ def _slave_imports(path: Path) -> tuple[set[str], bool]:
     return models, uses_base
 
 
-def _model_closure(names: set[str], models_dir: Path) -> list[str]:
-    """The given models/ modules plus everything they import relatively, ``__init__`` included."""
-    todo, done = set(names) | {"__init__"}, set()
-    while todo:
-        name = todo.pop()
-        path = models_dir / f"{name}.py"
-        if not path.is_file():
-            continue  # a name imported from a module, not a module
-        done.add(name)
-        todo |= _relative_imports(path) - done
-    return sorted(done)
-
-
 def _sources(model_identifier: str) -> tuple[Path, dict[str, bytes]]:
     """The slave file and every staged file (relative path -> bytes, before renaming) of one FMU."""
     folder = _fmu_src_dir() / model_identifier
@@ -141,14 +153,14 @@ def _sources(model_identifier: str) -> tuple[Path, dict[str, bytes]]:
                          f"(known: {', '.join(fmu_names()) or 'none'})")
     slave = _slave_file(folder)
     model_names, uses_base = _slave_imports(slave)
-    base = _fmu_src_dir() / "base.py"
+    files = {}
     if uses_base:
-        model_names |= _relative_imports(base)
-    files = {f"models/{n}.py": (_models_dir() / f"{n}.py").read_bytes()
-             for n in _model_closure(model_names, _models_dir())}
-    if uses_base:
-        files["fmu_src/__init__.py"] = (_fmu_src_dir() / "__init__.py").read_bytes()
-        files["fmu_src/base.py"] = base.read_bytes()
+        fmu_src_modules, from_models = _closure({"base"}, _fmu_src_dir())
+        model_names |= from_models
+        files.update({f"fmu_src/{n}.py": (_fmu_src_dir() / f"{n}.py").read_bytes()
+                      for n in fmu_src_modules})
+    files.update({f"models/{n}.py": (_models_dir() / f"{n}.py").read_bytes()
+                  for n in _closure(model_names, _models_dir())[0]})
     files["slave"] = slave.read_bytes()
     req = folder / "requirements.txt"
     files["requirements.txt"] = req.read_bytes() if req.is_file() else DEFAULT_REQUIREMENTS.encode()

@@ -92,8 +92,8 @@ def source_copy(tmp_path, monkeypatch):
     """A private copy of fmu_src/ and models/ that the builder uses instead of the real ones."""
     src, models = tmp_path / "fmu_src", tmp_path / "models"
     src.mkdir()
-    shutil.copy2(ROOT / "fmu_src" / "__init__.py", src)
-    shutil.copy2(ROOT / "fmu_src" / "base.py", src)
+    for module in (ROOT / "fmu_src").glob("*.py"):  # the FMI-generic base and its parts
+        shutil.copy2(module, src)
     shutil.copytree(ROOT / "fmu_src" / "QzsIsolator", src / "QzsIsolator")
     shutil.copytree(ROOT / "models", models, ignore=shutil.ignore_patterns("__pycache__"))
     monkeypatch.setattr(build, "_fmu_src_dir", lambda: src)

@@ -1,4 +1,5 @@
-"""The shared base slave (fmu_src/base.py): unit parsing and what its to_xml writes."""
+"""The FMI-generic base slave (fmu_src/base.py and its parts): units, the state machine, what to_xml
+writes, usage errors."""
 from __future__ import annotations
 
 import math
@@ -7,7 +8,7 @@ from xml.etree import ElementTree
 
 import pytest
 
-from rockiso.fmu_src.base import NO_BASE_UNIT, parse_unit
+from rockiso.fmu_src.units import NO_BASE_UNIT, parse_unit
 
 E = dict(kg=0, m=1, s=2, A=3, K=4, mol=5, cd=6, rad=7)
 
@@ -77,10 +78,38 @@ def test_exit_initialization_checks_every_parameter_again():
     from rockiso.models.validation import ParameterError
 
     slave = _slave_class()(instance_name="inproc")
+    slave.enter_initialization_mode()
     slave.c = -3.0  # not through fmi2SetReal
     with pytest.raises(ParameterError, match=r"c = -3.0 N.s/m is out of range: valid is c >= 0"):
         slave.exit_initialization_mode()
     assert any("c = -3.0 N.s/m" in m.msg and m.status == 3 for m in slave.log_queue)
+
+
+@pytest.mark.parametrize("calls, refused, text", [
+    ((), "exit_initialization_mode",
+     "fmi2ExitInitializationMode is not allowed in state instantiated (allowed in: initialization mode)"),
+    (("enter_initialization_mode",), "enter_initialization_mode",
+     "fmi2EnterInitializationMode is not allowed in state initialization mode (allowed in: instantiated)"),
+    (("enter_initialization_mode",), "setup_experiment",
+     "fmi2SetupExperiment is not allowed in state initialization mode (allowed in: instantiated)"),
+    ((), "terminate", "fmi2Terminate is not allowed in state instantiated (allowed in: stepComplete)"),
+    (("enter_initialization_mode", "exit_initialization_mode", "terminate"), "terminate",
+     "fmi2Terminate is not allowed in state terminated (allowed in: stepComplete)"),
+])
+def test_state_machine_refuses_calls_out_of_order(calls, refused, text):
+    """The table of allowed calls (fmu_src/fmi_states.py), in process: each refusal names the call,
+    the state and where the call is allowed, and leaves the state as it was."""
+    from rockiso.fmu_src.fmi_states import UsageError
+
+    slave = _slave_class()(instance_name="order")
+    for call in calls:
+        getattr(slave, call)(*((0.0,) if call == "setup_experiment" else ()))
+    state = slave._fmi.state
+    with pytest.raises(UsageError) as err:
+        getattr(slave, refused)(*((0.0,) if refused == "setup_experiment" else ()))
+    assert str(err.value) == text
+    assert any(text in m.msg for m in slave.log_queue)
+    assert slave._fmi.state is state
 
 
 def test_guid_is_deterministic_from_source():

@@ -15,7 +15,6 @@ of one step only and never accumulates in the neutrally stable mechanism. phi is
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 
 from pythonfmu.default_experiment import DefaultExperiment
@@ -24,6 +23,7 @@ from pythonfmu.enums import Fmi2Status
 from rockiso.fmu_src.base import RockisoSlave
 from rockiso.models.qzs_dynamics import FullMechanism, ReducedModel
 from rockiso.models.qzs_params import DERIVED, IsolatorParams
+from rockiso.models.validation import parameter_names
 
 N_SAMPLES = 6  # past theta samples kept: a quintic through them when the rates are estimated
 MIN_SUBSTEP = 1e-6  # s, smallest max_substep accepted
@@ -87,8 +87,7 @@ class QzsIsolator(RockisoSlave):
 
     # ------------------------------------------------------------------ initialization
     def initialize(self) -> None:
-        names = [f.name for f in dataclasses.fields(IsolatorParams) if f.init and f.metadata]
-        values = {n: getattr(self, n) for n in names}
+        values = self.parameter_values(parameter_names(IsolatorParams))
         for name in DERIVED:
             if name not in self.given:
                 values[name] = None

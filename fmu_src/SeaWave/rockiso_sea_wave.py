@@ -6,14 +6,13 @@ so it is the same on any step grid. The FMU has no inputs and no dynamic state; 
 """
 from __future__ import annotations
 
-from dataclasses import fields
-
 from pythonfmu.default_experiment import DefaultExperiment
 
 from rockiso.fmu_src.base import RockisoSlave
+from rockiso.models.validation import parameter_names
 from rockiso.models.sea_wave import SeaWaveParameters
 
-PARAMETER_NAMES = tuple(f.name for f in fields(SeaWaveParameters) if f.metadata)
+PARAMETER_NAMES = parameter_names(SeaWaveParameters)
 
 
 class SeaWave(RockisoSlave):

@@ -7,14 +7,13 @@ The inputs (phi, phi_dot, phi_ddot) set before fmi2DoStep(t, H) refer to t; the 
 """
 from __future__ import annotations
 
-from dataclasses import fields
-
 from pythonfmu.default_experiment import DefaultExperiment
 
 from rockiso.fmu_src.base import RockisoSlave
+from rockiso.models.validation import parameter_names
 from rockiso.models.tilt_sensor import TiltSensorParameters, TiltSensorStepper
 
-PARAMETER_NAMES = tuple(f.name for f in fields(TiltSensorParameters) if f.metadata)
+PARAMETER_NAMES = parameter_names(TiltSensorParameters)
 
 
 class TiltSensor(RockisoSlave):
