@@ -86,7 +86,7 @@ def make_fmu_step(fmu: Path):
 
 def scenario_step_us(engine: str, fmu_dir: Path, n: int, repeat: int) -> float:
     """Median of the engine's own step-loop timing (instantiation and initialisation excluded)."""
-    from rockiso.cosim import prepare, run_bound
+    from rockiso.run import prepare, run_bound
 
     samples = []
     for _ in range(repeat):

@@ -19,9 +19,10 @@ from pathlib import Path
 from fmpy.model_description import ModelDescription, ScalarVariable, read_model_description
 
 from .errors import RockisoError
-from .scenario import Component, Connector, Parameter, Scenario, in_archive, parse_set, parse_value
+from .paths import scenario_fmu_dir
+from .scenario import Component, Connector, Parameter, Scenario, parse_set, parse_value
 
-__all__ = ["BoundComponent", "BoundScenario", "bind", "resolve_fmus", "fmu_cache_dir", "built_fmus"]
+__all__ = ["BoundComponent", "BoundScenario", "BASE_ANGLE_INPUT", "bind", "resolve_fmus", "built_fmus"]
 
 _KIND_CAUSALITY = {"input": ("input",), "output": ("output",), "parameter": ("parameter",),
                    "calculatedParameter": ("calculatedParameter",), "inout": ("input", "output")}
@@ -42,6 +43,11 @@ class BoundComponent:
         return [v for v in self.md.modelVariables if v.causality == "output"]
 
 
+#: The isolator's input for the base (deck) angle: the output connected to it is the reference
+#: against which the platform's reduction is measured.
+BASE_ANGLE_INPUT = "theta"
+
+
 @dataclass
 class BoundScenario:
     scenario: Scenario
@@ -50,27 +56,30 @@ class BoundScenario:
     def component(self, name: str) -> BoundComponent:
         return next(c for c in self.components if c.name == name)
 
+    def output_units(self) -> dict[str, str]:
+        """``component.output`` -> unit, for every output that declares one."""
+        units = {}
+        for c in self.components:
+            for v in c.outputs():
+                unit = getattr(v, "unit", None) or (getattr(v.declaredType, "unit", None)
+                                                    if v.declaredType else None)
+                if unit:
+                    units[f"{c.name}.{v.name}"] = unit
+        return units
 
-def fmu_cache_dir() -> Path:
-    """Where ``rockiso run`` builds (or finds up to date) the FMUs: ``$ROCKISO_FMU_DIR``, else
-    ``scenario-fmus`` in the build cache's root (``$ROCKISO_CACHE`` or ``~/.cache/rockiso``)."""
-    env = os.environ.get("ROCKISO_FMU_DIR")
-    if env:
-        return Path(env)
-    root = os.environ.get("ROCKISO_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "rockiso")
-    return Path(root) / "scenario-fmus"
+    def base_angle_output(self) -> str | None:
+        """The ``component.output`` connected to an input named :data:`BASE_ANGLE_INPUT`, if any."""
+        for c in self.scenario.connections:
+            if c.end_connector == BASE_ANGLE_INPUT:
+                return f"{c.start_element}.{c.start_connector}"
+        return None
 
 
 def built_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
     """modelIdentifier -> .fmu of the project's FMUs, built (or found up to date) in ``fmu_dir``."""
-    out = Path(fmu_dir) if fmu_dir else fmu_cache_dir()
-    try:
-        from .build import build_all
-    except ImportError as exc:  # pragma: no cover - only before rockiso.build exists
-        found = {p.stem: p for p in out.glob("*.fmu")}
-        if found:
-            return found
-        raise RockisoError(f"cannot build the FMUs ({exc}) and {out} holds none") from None
+    from .build import build_all
+
+    out = Path(fmu_dir) if fmu_dir else scenario_fmu_dir()
     try:
         return {k: Path(v) for k, v in build_all(out).items()}
     except RockisoError:
@@ -82,7 +91,7 @@ def built_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
 def resolve_fmus(scn: Scenario, fmus: Mapping[str, os.PathLike] | None = None,
                  fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
     """component name -> FMU path (see the module docstring for the order)."""
-    archive = scn._tmp is not None
+    archive = scn.is_archive
     built: dict[str, Path] | None = {k: Path(v) for k, v in fmus.items()} if fmus is not None else None
     result = {}
     for comp in scn.components:
@@ -196,7 +205,7 @@ def _apply_set(bound: BoundScenario, text: str) -> None:
     if comp.connector(pname) is None:
         comp.connectors.append(Connector(pname, "parameter", v.type))
     if comp.parameter_file is None:
-        comp.parameter_file = f"resources/{comp.name}.ssv"
+        comp.parameter_file = comp.ssv_path
 
 
 def bind(scn: Scenario, sets: list[str] | tuple[str, ...] = (), fmus: Mapping[str, os.PathLike] | None = None,
@@ -214,7 +223,7 @@ def bind(scn: Scenario, sets: list[str] | tuple[str, ...] = (), fmus: Mapping[st
         for text in sets:
             _apply_set(bound, text)
     except RockisoError as exc:
-        if scn._tmp is None or scn.origin is None:
+        if not scn.is_archive:
             raise
-        raise RockisoError(in_archive(str(exc), scn._tmp.name, scn.origin)) from None
+        raise RockisoError(scn.in_origin(str(exc))) from None
     return bound

@@ -14,7 +14,7 @@ the slave needs, requirements, readme, pythonfmu version, this builder)::
 
 Two FMUs, or two versions of one FMU, then never share a module unless their content is identical.
 The FMU is built in a child process (pythonfmu's builder imports the slave and edits ``sys.path``),
-stored in the cache (``$ROCKISO_CACHE``, default ``~/.cache/rockiso``) and copied atomically into
+stored in the cache (``fmu/`` in ``$ROCKISO_CACHE``, see rockiso.paths) and copied atomically into
 the output folder. The GUID is derived from ``H``, so equal sources give equal modelDescriptions
 apart from ``generationDateAndTime``.
 """
@@ -24,7 +24,6 @@ import ast
 import hashlib
 import os
 import re
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -32,8 +31,10 @@ from importlib.metadata import version as _dist_version
 from pathlib import Path
 
 from .errors import RockisoError
+from .files import atomic_copy
+from .paths import fmu_build_cache
 
-__all__ = ["build_all", "build_fmu", "fmu_names", "cache_dir", "BuildError"]
+__all__ = ["build_all", "build_fmu", "fmu_names", "is_cached", "BuildError"]
 
 BUILDER_VERSION = "1"
 SLAVE_PATTERN = "rockiso_*.py"
@@ -58,12 +59,6 @@ def _models_dir() -> Path:
     from . import models  # rockiso.models -> models/
 
     return Path(models.__file__).resolve().parent
-
-
-def cache_dir() -> Path:
-    """Where built FMUs are kept: ``$ROCKISO_CACHE`` or ``~/.cache/rockiso``."""
-    root = os.environ.get("ROCKISO_CACHE") or Path.home() / ".cache" / "rockiso"
-    return Path(root) / "fmu"
 
 
 def fmu_names() -> list[str]:
@@ -229,7 +224,7 @@ def _build_uncached(model_identifier: str, digest: str, target: Path) -> None:
         if proc.returncode != 0 or not out.is_file():
             raise BuildError(f"pythonfmu failed to build {model_identifier}:\n{proc.stderr.strip()}")
         _check_identifier(out, model_identifier)
-        _atomic_copy(out, target)
+        atomic_copy(out, target)
 
 
 def _check_identifier(fmu: Path, model_identifier: str) -> None:
@@ -244,34 +239,17 @@ def _check_identifier(fmu: Path, model_identifier: str) -> None:
                          f"it must be named after its folder, {model_identifier!r}")
 
 
-def _atomic_copy(src: Path, dst: Path) -> None:
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{dst.name}.", suffix=".tmp", dir=dst.parent)
-    os.close(fd)
-    try:
-        # mkstemp creates the file 0600: give it the mode a plain open() would (0666 & ~umask), so
-        # that the FMU can be read by the other users and containers it is built for
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        shutil.copyfile(src, tmp)
-        os.replace(tmp, dst)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def build_fmu(model_identifier: str, out_dir: str | os.PathLike, force: bool = False) -> Path:
     """Build ``fmu_src/<model_identifier>/`` into ``out_dir/<model_identifier>.fmu`` and return its path.
 
     The build is reused from the cache when its content hash matches, unless ``force``.
     """
     digest = content_hash(model_identifier)
-    cached = cache_dir() / f"{model_identifier}-{digest[:16]}.fmu"
+    cached = fmu_build_cache() / f"{model_identifier}-{digest[:16]}.fmu"
     if force or not cached.is_file():
         _build_uncached(model_identifier, digest, cached)
     target = Path(out_dir) / f"{model_identifier}.fmu"
-    _atomic_copy(cached, target)
+    atomic_copy(cached, target)
     return target
 
 
@@ -283,4 +261,4 @@ def build_all(out_dir: str | os.PathLike, force: bool = False) -> dict[str, Path
 def is_cached(model_identifier: str) -> bool:
     """Whether the current sources of this FMU are already built in the cache."""
     digest = content_hash(model_identifier)
-    return (cache_dir() / f"{model_identifier}-{digest[:16]}.fmu").is_file()
+    return (fmu_build_cache() / f"{model_identifier}-{digest[:16]}.fmu").is_file()

@@ -20,7 +20,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from .cli_run import check_writable_folder
-    from .cosim import prepare
+    from .run import prepare
     from .export import write_ssp
 
     out = Path(args.out)

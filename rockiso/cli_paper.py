@@ -24,7 +24,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from .paper import report_markdown, reproduce
-    from .results import atomic_write_files
+    from .files import atomic_write_files
 
     if not args.zeta > 0:
         raise RockisoError(f"--zeta = {args.zeta} is out of range: valid is zeta > 0")

@@ -33,14 +33,17 @@ def check_writable_folder(folder: Path, option: str) -> None:
 
 
 def register(subparsers) -> None:
-    from .cosim import DEFAULT_SCENARIO, ENGINES
+    from .engines import DEFAULT_ENGINE, ENGINES
+    from .scenario import DEFAULT_SCENARIO
     p = subparsers.add_parser(
         "run", help="run a scenario (default: %s) and write results, summary and plot" % DEFAULT_SCENARIO,
         description="Co-simulate a scenario: SCENARIO is a name from 'rockiso list', a scenario folder "
                     "or an .ssp file. Writes DIR/results.csv, DIR/summary.json, DIR/plot.png.")
     p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, metavar="SCENARIO",
                    help=f"scenario name, folder or .ssp (default: {DEFAULT_SCENARIO})")
-    p.add_argument("--engine", choices=ENGINES, default="fmpy", help="co-simulation engine (default: fmpy)")
+    p.add_argument("--engine", choices=list(ENGINES), default=DEFAULT_ENGINE,
+                   help="co-simulation engine: " + "; ".join(f"{e.name}: {e.description}" for e in ENGINES.values())
+                        + f" (default: {DEFAULT_ENGINE})")
     add_scenario_options(p)
     g = p.add_mutually_exclusive_group()
     g.add_argument("--jacobi", dest="algorithm", action="store_const", const="jacobi",
@@ -53,13 +56,13 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from .cosim import prepare, run_bound
+    from .engines import get_engine
     from .results import format_summary, write_outputs
+    from .run import prepare, run_bound
 
+    get_engine(args.engine).check(args.algorithm)
     bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,
                     fmu_dir=args.fmu_dir)
-    if args.engine == "libcosim" and args.algorithm != "jacobi":
-        raise RockisoError("libcosim's fixed-step algorithm is Jacobi: --gauss-seidel needs --engine fmpy")
     out = Path(args.out) if args.out else Path("results") / bound.scenario.name
     if out.exists() and not out.is_dir():
         raise RockisoError(f"--out {out}: exists and is not a folder")

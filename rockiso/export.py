@@ -9,7 +9,7 @@ import zipfile
 from pathlib import Path
 
 from .binding import BoundScenario
-from .results import atomic_write_bytes
+from .files import atomic_write_bytes
 from .scenario import scenario_files
 
 __all__ = ["write_ssp", "ssp_bytes"]

@@ -14,52 +14,16 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Results", "atomic_write_bytes", "write_outputs", "format_summary", "ANGLE_OUTPUTS"]
+from .files import atomic_write_bytes, atomic_write_files
+
+__all__ = ["Results", "write_outputs", "format_summary", "ANGLE_OUTPUTS"]
 
 ANGLE_OUTPUTS = ("phi", "phi_measured")
-
-
-def _umask() -> int:
-    """The process umask, read without changing it where possible (os.umask sets it, for all threads)."""
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def _temp_beside(path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    try:
-        # mkstemp makes the file private (0600); the final file gets the usual mode, as open() would
-        os.fchmod(fd, 0o666 & ~_umask())
-    finally:
-        os.close(fd)
-    return Path(tmp)
-
-
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    path = Path(path)
-    tmp = _temp_beside(path)
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
 
 
 @dataclass
@@ -234,22 +198,3 @@ def write_outputs(results: Results, out_dir: str | os.PathLike) -> dict[str, Pat
         "plot.png": results.plot_png(),
     }
     return atomic_write_files(out_dir, payload)
-
-
-def atomic_write_files(out_dir: str | os.PathLike, payload: dict[str, bytes]) -> dict[str, Path]:
-    """Write several files into ``out_dir`` so that either all of them take their final names or none
-    does: each goes to a temporary file beside its target first."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    temps: dict[str, Path] = {}
-    try:
-        for name, data in payload.items():
-            tmp = _temp_beside(out_dir / name)
-            temps[name] = tmp
-            tmp.write_bytes(data)
-        for name, tmp in temps.items():
-            os.replace(tmp, out_dir / name)
-    finally:
-        for tmp in temps.values():
-            tmp.unlink(missing_ok=True)
-    return {name: out_dir / name for name in payload}

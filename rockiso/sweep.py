@@ -115,7 +115,7 @@ def _sets(case: dict[str, str], base_sets) -> list[str]:
 
 def run_case(job: dict) -> dict:
     """Run one case (in a worker process): its summary figures, or the error it raised."""
-    from .cosim import run_scenario
+    from .run import run_scenario
 
     row = {"case": job["index"], **job["case"], "error": ""}
     try:
@@ -223,7 +223,7 @@ class SweepResult:
 
     def write(self, out_dir, metric: str | None = None) -> dict[str, Path]:
         """sweep.csv, sweep.json and sweep.png, written atomically together."""
-        from .results import atomic_write_files
+        from .files import atomic_write_files
 
         payload = {"sweep.csv": self.csv_bytes(),
                    "sweep.json": (json.dumps(self.summary(), indent=2) + "\n").encode()}
@@ -234,7 +234,7 @@ class SweepResult:
 
 def _check_cases(scenario, cases, base_sets, stop_time, step, fmus) -> None:
     """Bind every case in this process: all scenario and --param errors before any run."""
-    from .cosim import load
+    from .run import load
     from .binding import bind
 
     scn = load(scenario).with_experiment(stop_time, step)
@@ -296,7 +296,7 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
     ============ =====================================================================================
     """
     from .binding import built_fmus
-    from .cosim import load
+    from .run import load
 
     if executor not in ("local", "dask"):
         raise RockisoError(f"executor {executor!r}: valid is 'local' or 'dask'")

@@ -44,8 +44,7 @@ def _params(**values) -> dict[str, Parameter]:
 def _component(name: str, model: str, ports: list[tuple[str, str]], params: dict[str, Parameter]) -> Component:
     cons = [Connector(n, kind, "Real") for n, kind in ports]
     cons += [Connector(p.name, "parameter", p.type) for p in params.values()]
-    return Component(name=name, source=f"resources/{model}.fmu", connectors=cons, parameters=params,
-                     parameter_file=f"resources/{name}.ssv" if params else None)
+    return Component(name=name, source=f"resources/{model}.fmu", connectors=cons, parameters=params)
 
 
 RATES = ("theta", "theta_dot", "theta_ddot")

@@ -146,8 +146,8 @@ def test_two_versions_of_the_fmu_in_one_process_do_not_share_modules(source_copy
 def test_slave_importing_the_rest_of_rockiso_is_rejected(source_copy):
     src, _ = source_copy
     slave = src / "QzsIsolator" / "rockiso_qzs_isolator.py"
-    slave.write_text("from rockiso.engine import run\n" + slave.read_text())
-    with pytest.raises(BuildError, match="imports 'rockiso.engine'"):
+    slave.write_text("from rockiso.engines import ENGINES\n" + slave.read_text())
+    with pytest.raises(BuildError, match="imports 'rockiso.engines'"):
         content_hash("QzsIsolator")
 
 

@@ -214,10 +214,10 @@ def test_progress_bar_only_on_a_terminal(tmp_path, fmu_env):
 
 _INTERRUPT_CHILD = """
 import os, signal, sys, threading
-import rockiso.engine as engine
+import rockiso.progress
 from rockiso.cli import console
 
-def printer(total):
+def printer(total, unit='steps'):
     started = []
     def show(n):
         if not started:  # stepping has begun: Ctrl-C 0.2 s later, most likely inside an FMU's Python code
@@ -225,7 +225,7 @@ def printer(total):
             started[0].start()
     return show
 
-engine._progress_printer = printer
+rockiso.progress.progress_bar = printer
 console()  # the console command's entry point, as `rockiso run` runs
 """
 

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 
-import rockiso.engine as engine
+import rockiso.engines.fmpy_instance as fmpy_instance
+from rockiso.engines.fmpy_master import dependency_order
 from cosim_helpers import SCENARIOS, scenario_fmus  # noqa: F401
-from rockiso.cosim import prepare, run_bound, run_scenario
+from rockiso.run import prepare, run_bound, run_scenario
 from rockiso.errors import RockisoError
 from rockiso.results import Results, write_outputs
 
@@ -78,11 +79,11 @@ def test_jacobi_delays_each_link_by_one_step_gauss_seidel_does_not(scenario_fmus
 
 def test_gauss_seidel_order_follows_the_connections_not_the_file(scenario_fmus):
     bound = prepare("paper-T3-A3", stop_time=1.0, fmus=scenario_fmus)
-    assert [bound.components[i].name for i in engine.dependency_order(bound)] == ["wave", "isolator", "sensor"]
+    assert [bound.components[i].name for i in dependency_order(bound)] == ["wave", "isolator", "sensor"]
     ref = run_bound(bound, algorithm="gauss-seidel")
     bound.components.reverse()
     bound.scenario.components.reverse()
-    assert [bound.components[i].name for i in engine.dependency_order(bound)] == ["wave", "isolator", "sensor"]
+    assert [bound.components[i].name for i in dependency_order(bound)] == ["wave", "isolator", "sensor"]
     rev = run_bound(bound, algorithm="gauss-seidel")
     for c in ref.columns:
         assert np.array_equal(ref[c], rev[c]), c
@@ -111,7 +112,7 @@ def test_parameters_are_set_before_setup_experiment(scenario_fmus, monkeypatch):
     """Each FMU gets every .ssv parameter (with the --set overrides) after fmi2Instantiate and before
     fmi2SetupExperiment, then enters and leaves initialization mode."""
     calls = []
-    real = engine.FMU2Slave
+    real = fmpy_instance.FMU2Slave
 
     def recording(**kw):
         fmu = real(**kw)
@@ -132,7 +133,7 @@ def test_parameters_are_set_before_setup_experiment(scenario_fmus, monkeypatch):
         wrap("exitInitializationMode", "exit")
         return fmu
 
-    monkeypatch.setattr(engine, "FMU2Slave", recording)
+    monkeypatch.setattr(fmpy_instance, "FMU2Slave", recording)
     bound = prepare("paper-fig12", stop_time=0.1, sets=["isolator.k=150", "sensor.seed=7"], fmus=scenario_fmus)
     run_bound(bound)
     for bc in bound.components:
@@ -149,13 +150,13 @@ def test_parameters_are_set_before_setup_experiment(scenario_fmus, monkeypatch):
 
 def test_every_fmu_is_freed_on_success_and_on_error(scenario_fmus, monkeypatch, tmp_path):
     freed = []
-    original = engine._Slave.free
+    original = fmpy_instance.FmpyInstance.free
 
     def counting_free(self):
         freed.append(self.name)
         original(self)
 
-    monkeypatch.setattr(engine._Slave, "free", counting_free)
+    monkeypatch.setattr(fmpy_instance.FmpyInstance, "free", counting_free)
     monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
     run_scenario("paper-T3-A3", stop_time=0.1, fmus=scenario_fmus)
     assert sorted(freed) == ["isolator", "sensor", "wave"]

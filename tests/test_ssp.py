@@ -14,7 +14,7 @@ import xmlschema
 
 from cosim_helpers import SCENARIOS, copy_scenario, scenario_fmus  # noqa: F401
 from rockiso.binding import bind
-from rockiso.cosim import DEFAULT_SCENARIO, prepare
+from rockiso.run import DEFAULT_SCENARIO, prepare
 from rockiso.errors import RockisoError
 from rockiso.export import write_ssp
 from rockiso.scenario import SSD_NAME, list_scenarios, read_scenario, scenarios_dir

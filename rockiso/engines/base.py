@@ -1,0 +1,63 @@
+"""The interface every co-simulation engine implements."""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Callable
+
+from ..binding import BoundScenario
+from ..errors import RockisoError
+from .common import RunOutput
+
+__all__ = ["Engine", "ALGORITHM_NAMES"]
+
+#: The master algorithms, as ``--jacobi``/``--gauss-seidel`` name them -> as people write them.
+ALGORITHM_NAMES = {"jacobi": "Jacobi", "gauss-seidel": "Gauss-Seidel"}
+
+
+class Engine(ABC):
+    """A co-simulation engine: runs a bound scenario on the scenario's fixed time grid.
+
+    ``name`` is what ``--engine`` takes, ``algorithms`` the master algorithms it implements (the
+    first is its default), ``result_copies`` how many copies of the result table it holds at its
+    peak (for the memory check before a run).
+    """
+
+    name: str = ""
+    description: str = ""
+    algorithms: tuple[str, ...] = ("jacobi",)
+    result_copies: float = 1.0
+
+    def available(self) -> str | None:
+        """None when the engine can run here, else why not (a missing package, with the fix)."""
+        return None
+
+    def check(self, algorithm: str) -> None:
+        """Raise RockisoError unless this engine runs ``algorithm`` here."""
+        why = self.available()
+        if why:
+            raise RockisoError(f"the {self.name} engine cannot run: {why}")
+        if algorithm not in self.algorithms:
+            mine = " and ".join(ALGORITHM_NAMES.get(a, a) for a in self.algorithms)
+            others = [e.name for e in _engines_with(algorithm)]
+            if not others:
+                raise RockisoError(f"unknown algorithm {algorithm!r}: choose "
+                                   f"{' or '.join(ALGORITHM_NAMES)}")
+            raise RockisoError(f"the {self.name} engine's fixed-step algorithm is {mine} only: "
+                               f"--{algorithm} needs --engine {' or '.join(others)}")
+
+    def memory_bytes(self, bound: BoundScenario) -> int:
+        """Bytes the results of ``bound`` take in memory while this engine runs it."""
+        n_rows = bound.scenario.n_steps + 1
+        n_cols = 1 + sum(1 for c in bound.components for v in c.outputs() if v.type == "Real")
+        return int(n_rows * n_cols * 8 * self.result_copies)
+
+    @abstractmethod
+    def run(self, bound: BoundScenario, algorithm: str,
+            progress: Callable[[int], None] | None = None) -> RunOutput:
+        """Run ``bound`` (already checked with :meth:`check`); ``progress(steps_done)`` if given."""
+
+
+def _engines_with(algorithm: str) -> list[Engine]:
+    from . import ENGINES
+
+    return [e for e in ENGINES.values() if algorithm in e.algorithms]

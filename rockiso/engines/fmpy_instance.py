@@ -1,0 +1,154 @@
+"""One FMU instance driven through fmpy's low-level FMI 2.0 API, for the fmpy master.
+
+It adds to ``fmpy.fmi2.FMU2Slave``: a log that errors can quote, ``file:///`` resource URIs with a
+plain path (rockiso.fmu_src.pythonfmu_compat, 6), parameters set one call each (so that a rejected
+one is named exactly), raw entry points for the step loop, and a ``free`` that never raises.
+"""
+from __future__ import annotations
+
+import ctypes
+import re
+from pathlib import Path
+
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+from ..binding import BoundComponent
+from ..errors import RockisoError
+
+__all__ = ["FmuLog", "FmpyInstance", "make_callbacks", "STATUS_NAMES"]
+
+STATUS_NAMES = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
+
+# Raw prototypes taking plain addresses: the step loop passes pointers into pre-built arrays without
+# fmpy's per-call wrapper, argument conversion and status check (about 8 us a call less).
+PROTO_DOSTEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                                ctypes.c_int)
+PROTO_GETSET = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
+                                ctypes.c_void_p)
+
+
+class FmuLog:
+    """Collects the FMUs' log messages so that an error can quote them (the last 50)."""
+
+    def __init__(self) -> None:
+        self.messages: list[tuple[str, int, str]] = []
+
+    def __call__(self, component, instance_name, status, category, message) -> None:
+        try:
+            text = message.decode("utf-8", "replace") if message else ""
+            name = instance_name.decode("utf-8", "replace") if instance_name else "?"
+        except Exception:  # pragma: no cover - never raise into C
+            return
+        self.messages.append((name, int(status), text))
+        del self.messages[:-50]
+
+    def last_for(self, name: str) -> str:
+        """The most telling recent message of an instance: the FMU's own error text rather than
+        pythonfmu's generic "Fatal py exception ... unknown error" that follows it."""
+        generic = ("unknown error", "Fatal py exception")
+        mine = [(st, text.strip()) for inst, st, text in self.messages if inst == name and text.strip()]
+        for st, text in reversed(mine):
+            if st >= 2 and not any(g in text for g in generic):
+                return text.splitlines()[-1]
+        return mine[-1][1].splitlines()[-1] if mine else ""
+
+
+def make_callbacks(log: FmuLog) -> fmi2CallbackFunctions:
+    """FMI callbacks logging into ``log`` (keep the returned object alive while FMUs use it)."""
+    from fmpy.fmi2 import calloc, free
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(log)
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    try:
+        from fmpy.logging import addLoggerProxy  # formats the variadic message in C
+        addLoggerProxy(ctypes.byref(cb))
+    except Exception:  # pragma: no cover
+        pass
+    return cb
+
+
+class FmpyInstance:
+    """One instantiated FMU of a bound scenario, unpacked in ``unzip_dir``."""
+
+    def __init__(self, bc: BoundComponent, unzip_dir: Path, callbacks, log: FmuLog):
+        self.bc, self.name, self.log = bc, bc.name, log
+        self.fmu = FMU2Slave(guid=bc.md.guid, unzipDirectory=str(unzip_dir),
+                             modelIdentifier=bc.md.coSimulation.modelIdentifier, instanceName=bc.name)
+        self.instantiated = False
+        self.initialized = False
+        self._callbacks = callbacks
+        self._unzip = unzip_dir
+        self.addr = 0
+
+    def fail(self, what: str, status: int | None = None) -> RockisoError:
+        """The error for a call that failed: the component, the call, its status, the FMU's message."""
+        msg = self.log.last_for(self.name)
+        st = "" if status is None else \
+            f" with status {STATUS_NAMES[status] if 0 <= status < 6 else status}"
+        return RockisoError(f"component '{self.name}' ({self.bc.fmu.name}): {what} failed{st}"
+                            f"{': ' + msg if msg else ''}")
+
+    def call(self, what: str, fn, *args):
+        """``fn(*args)`` through fmpy's wrapper; a non-OK status becomes :meth:`fail`'s error."""
+        try:
+            return fn(*args)
+        except FMICallException as exc:
+            raise self.fail(what, exc.status) from None
+
+    def instantiate(self) -> None:
+        # fmpy builds the URI with Path.as_uri(), which percent-escapes; pythonfmu segfaults on any
+        # escape but %20, so pass file:///<plain path> ourselves.
+        resources = Path(self._unzip, "resources").resolve()
+        uri = "file://" + resources.as_posix() if resources.as_posix().startswith("/") \
+            else "file:///" + resources.as_posix()
+        if re.search("%[0-9A-Fa-f]{2}", uri):  # pythonfmu would decode it and crash on the missing folder
+            raise RockisoError(f"component '{self.name}': the FMU was unpacked into {resources}, whose name "
+                               f"holds a %-escape; set TMPDIR to a folder without one")
+        f = self.fmu
+        f.callbacks = self._callbacks
+        f.component = f.fmi2Instantiate(self.name.encode(), 1, f.guid.encode(), uri.encode(),
+                                        ctypes.byref(self._callbacks), 0, 1)
+        if not f.component:
+            raise self.fail("fmi2Instantiate")
+        self.instantiated = True
+        self.addr = f.component if isinstance(f.component, int) else \
+            ctypes.cast(f.component, ctypes.c_void_p).value
+        self.raw_do_step = PROTO_DOSTEP(("fmi2DoStep", f.dll))
+        self.raw_get_real = PROTO_GETSET(("fmi2GetReal", f.dll))
+        self.raw_set_real = PROTO_GETSET(("fmi2SetReal", f.dll))
+
+    def set_parameters(self) -> None:
+        """The scenario's values, one call per parameter so that a rejected one is named exactly."""
+        setters = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger,
+                   "Boolean": self.fmu.setBoolean, "String": self.fmu.setString}
+        for p in self.bc.component.parameters.values():
+            vr = self.bc.variables[p.name].valueReference
+            self.call(f"setting parameter {p.name} = {p.value!r}{' (' + p.origin + ')' if p.origin else ''}",
+                      setters[p.type], [vr], [p.value])
+
+    def setup(self, start_time: float, stop_time: float) -> None:
+        self.call("fmi2SetupExperiment", self.fmu.setupExperiment, None, start_time, stop_time)
+        self.call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
+        self.initialized = True
+
+    def free(self) -> None:
+        """Terminate (if initialized), free the instance and unload the library; never raises."""
+        f = self.fmu
+        if self.instantiated:
+            try:
+                if self.initialized:
+                    f.fmi2Terminate(f.component)
+            except Exception:
+                pass
+            try:
+                f.fmi2FreeInstance(f.component)
+            except Exception:
+                pass
+            self.instantiated = False
+        try:
+            f.freeLibrary()
+        except Exception:
+            pass

@@ -1,0 +1,131 @@
+"""libcosim (Open Simulation Platform, through libcosimpy) as a second engine, from the scenario's
+self-contained ``.ssp`` export.
+
+libcosim's fixed-step algorithm is Jacobi with N initialization propagation rounds, which is what
+the fmpy master does by default, so both agree to rounding. ``numWorkerThreads="0"`` (written by the
+export) keeps the pythonfmu FMUs on the calling thread: with worker threads each FMI call has to take
+the GIL from a foreign thread (about 8x slower).
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..binding import BoundScenario
+from ..errors import RockisoError
+from .base import Engine
+from .common import NS_PER_S, DeferredInterrupt, RunOutput, RunStats
+
+__all__ = ["LibcosimEngine"]
+
+
+class LibcosimEngine(Engine):
+    name = "libcosim"
+    description = "libcosim (libcosimpy), from the scenario's .ssp export (Jacobi)"
+    algorithms = ("jacobi",)
+    result_copies = 3.0  # our array, libcosim's time-series buffers, and the copies read out of them
+
+    def available(self) -> str | None:
+        try:
+            import libcosimpy  # noqa: F401
+        except Exception as exc:
+            return f"it needs libcosimpy (pip install 'rockiso[cosim]'): {exc}"
+        return None
+
+    def run(self, bound: BoundScenario, algorithm: str = "jacobi",
+            progress: Callable[[int], None] | None = None) -> RunOutput:
+        from libcosimpy.CosimEnums import CosimVariableType
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+        from libcosimpy.CosimObserver import CosimObserver
+
+        from ..export import write_ssp
+
+        scn = bound.scenario
+        n_steps = scn.n_steps
+        h_ns = round(scn.step_size * NS_PER_S)
+        if abs(h_ns / NS_PER_S - scn.step_size) > 1e-15 * max(1.0, scn.step_size) or h_ns <= 0:
+            raise RockisoError(f"step {scn.step_size!r} s is not a whole number of nanoseconds "
+                               f"(libcosim's clock)")
+        if scn.start_time != 0.0:
+            raise RockisoError("the libcosim engine runs from t = 0 only")
+        _check_temp_folder()
+        log_output_level(CosimLogLevel.WARNING)
+        with DeferredInterrupt() as interrupt, tempfile.TemporaryDirectory(prefix="rockiso-libcosim-") as tmp:
+            ssp = write_ssp(bound, Path(tmp) / f"{scn.name}.ssp")
+            try:
+                # the step and numWorkerThreads="0" come from the OSP annotation
+                execution = CosimExecution.from_ssp_file(str(ssp))
+            except Exception as exc:
+                raise RockisoError(f"libcosim could not load {scn.name}: {_last_error() or exc}") from None
+            observer = CosimObserver.create_time_series(buffer_size=n_steps + 16)
+            execution.add_observer(observer)
+            columns = ["time"]
+            series: list[tuple[int, int]] = []
+            for c in bound.components:
+                idx = execution.slave_index_from_instance_name(c.name)
+                if idx is None:
+                    raise RockisoError(f"libcosim has no instance '{c.name}' in {scn.name}")
+                for v in c.outputs():
+                    if v.type != "Real":
+                        continue
+                    observer.start_time_series(idx, v.valueReference, CosimVariableType.REAL)
+                    columns.append(f"{c.name}.{v.name}")
+                    series.append((idx, v.valueReference))
+            chunk = max(1, n_steps // 100)
+            done = 0
+            start = time.perf_counter()
+            while done < n_steps:
+                k = min(chunk, n_steps - done)
+                if not execution.step(k):
+                    raise RockisoError(f"libcosim: a step in ({done * scn.step_size:g} s, "
+                                       f"{(done + k) * scn.step_size:g} s] of {scn.name} failed: "
+                                       f"{_last_error() or 'see the log above'}")
+                done += k
+                interrupt.check()
+                if progress is not None:
+                    progress(done)
+            wall = time.perf_counter() - start
+            data = np.empty((n_steps + 1, len(columns)))
+            data[:, 0] = np.arange(n_steps + 1) * h_ns / NS_PER_S
+            for j, (idx, vr) in enumerate(series, start=1):
+                # libcosimpy trims its sample buffers by counting step numbers equal to 0, so a query
+                # from step 0 loses its last sample: read step 0 (first of two) on its own, then 1..N.
+                t0, s0, v0 = observer.time_series_real_samples(idx, vr, from_step=0, sample_count=2)
+                v0 = v0[:1] if list(s0[:1]) == [0] else []
+                times, steps, values = observer.time_series_real_samples(idx, vr, from_step=1,
+                                                                         sample_count=n_steps)
+                if len(v0) != 1 or len(values) != n_steps or list(steps) != list(range(1, n_steps + 1)):
+                    raise RockisoError(f"libcosim returned {len(v0) + len(values)} samples of "
+                                       f"{columns[j]} instead of {n_steps + 1}")
+                data[0, j] = v0[0]
+                data[1:, j] = values
+            del observer, execution
+        return RunOutput(columns, data, RunStats(n_steps, wall, "jacobi"))
+
+
+def _check_temp_folder() -> None:
+    """libcosim unpacks the FMUs into the temporary folder (boost's: $TMPDIR, $TMP, $TEMP, $TEMPDIR,
+    else /tmp) and percent-escapes every character but letters, digits, / . _ ~ - and space in their
+    resource URI; pythonfmu FMUs then crash the process (segmentation fault). Refuse such a folder."""
+    root = next((os.environ[v] for v in ("TMPDIR", "TMP", "TEMP", "TEMPDIR") if os.environ.get(v)), "/tmp")
+    bad = "".join(sorted({c for c in root if not (c.isascii() and (c.isalnum() or c in "/._~- "))}))
+    if bad:
+        raise RockisoError(f"the libcosim engine cannot use the temporary folder {root!r}: it unpacks the FMUs "
+                           f"there, and {bad!r} in their resource URI crashes pythonfmu FMUs; set TMPDIR to a "
+                           f"folder named with letters, digits, spaces and / . _ ~ - only, or use --engine fmpy")
+
+
+def _last_error() -> str:
+    try:
+        from libcosimpy._internal import get_last_error_message
+        msg = get_last_error_message()
+    except Exception:
+        return ""
+    msg = msg.decode(errors="replace") if isinstance(msg, bytes) else str(msg or "")
+    return " ".join(msg.split())

@@ -1,0 +1,32 @@
+"""Where rockiso keeps things between runs: the one cache-root rule of the project.
+
+``$ROCKISO_CACHE`` (default ``~/.cache/rockiso``) holds
+
+- ``fmu/``: every built FMU, named by its model identifier and source content hash (rockiso.build);
+- ``scenario-fmus/``: the current build of each FMU that ``rockiso run`` uses (overridden by
+  ``$ROCKISO_FMU_DIR`` or ``--fmu-dir``).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+__all__ = ["cache_root", "fmu_build_cache", "scenario_fmu_dir"]
+
+
+def cache_root() -> Path:
+    """``$ROCKISO_CACHE``, else ``~/.cache/rockiso``."""
+    env = os.environ.get("ROCKISO_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "rockiso"
+
+
+def fmu_build_cache() -> Path:
+    """The content-addressed store of built FMUs."""
+    return cache_root() / "fmu"
+
+
+def scenario_fmu_dir() -> Path:
+    """Where ``rockiso run`` builds (or finds up to date) the FMUs: ``$ROCKISO_FMU_DIR``, else
+    ``scenario-fmus`` in the cache root."""
+    env = os.environ.get("ROCKISO_FMU_DIR")
+    return Path(env) if env else cache_root() / "scenario-fmus"

@@ -1,0 +1,147 @@
+"""The data model of a scenario: components with connectors and parameters, connections, and the
+experiment (start, stop, fixed step). It knows no file format (see reader and writer) and nothing
+of the FMUs' contents (see rockiso.binding)."""
+from __future__ import annotations
+
+import copy
+import math
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from ..errors import RockisoError
+from .ssp_format import SSD_NAME
+
+__all__ = ["Parameter", "Connector", "Component", "Connection", "Scenario", "steps_for", "in_archive"]
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One value of a ``.ssv`` parameter set; ``value`` is float, int, bool or str by ``type``."""
+
+    name: str
+    type: str
+    value: float | int | bool | str
+    description: str = ""
+    origin: str = field(default="", compare=False)  # where the value came from, for messages
+
+
+@dataclass(frozen=True)
+class Connector:
+    name: str
+    kind: str
+    type: str
+
+
+@dataclass
+class Component:
+    name: str
+    source: str                       # as written in the SSD, e.g. "resources/SeaWave.fmu"
+    connectors: list[Connector] = field(default_factory=list)
+    parameters: dict[str, Parameter] = field(default_factory=dict)
+    parameter_file: str | None = None  # as written, e.g. "resources/wave.ssv"
+    description: str = ""
+
+    @property
+    def ssv_path(self) -> str:
+        """The parameter file as written, or where a new one goes: ``resources/<component>.ssv``."""
+        return self.parameter_file or f"resources/{self.name}.ssv"
+
+    @property
+    def model_identifier(self) -> str:
+        """The FMU's name without directory and ``.fmu``: the key into the built FMUs."""
+        return Path(self.source).stem
+
+    def connector(self, name: str) -> Connector | None:
+        return next((c for c in self.connectors if c.name == name), None)
+
+
+@dataclass(frozen=True)
+class Connection:
+    start_element: str
+    start_connector: str
+    end_element: str
+    end_connector: str
+
+    def __str__(self) -> str:
+        return f"{self.start_element}.{self.start_connector} -> {self.end_element}.{self.end_connector}"
+
+
+@dataclass
+class Scenario:
+    """A parsed scenario. ``root`` is the folder that holds SystemStructure.ssd (for an .ssp, the
+    temporary folder it was unpacked into); ``origin`` is what the user named; ``unpacked`` keeps
+    that temporary folder alive as long as the scenario (or a copy of it) lives."""
+
+    name: str
+    components: list[Component]
+    connections: list[Connection]
+    start_time: float = 0.0
+    stop_time: float = 10.0
+    step_size: float = 0.01
+    description: str = ""
+    root: Path | None = None
+    origin: Path | None = None
+    unpacked: object = field(default=None, repr=False, compare=False)  # a TemporaryDirectory
+
+    def component(self, name: str) -> Component | None:
+        return next((c for c in self.components if c.name == name), None)
+
+    @property
+    def ssd_path(self) -> Path:
+        return (self.root or Path(".")) / SSD_NAME
+
+    @property
+    def is_archive(self) -> bool:
+        """Read from an .ssp (self-contained: its FMUs come from inside the archive)."""
+        return self.unpacked is not None
+
+    def in_origin(self, message: str) -> str:
+        """A message about a file of an unpacked .ssp names it inside the archive
+        (``x.ssp/resources/a.ssv``) rather than in the temporary folder it was unpacked into."""
+        if not self.is_archive or self.origin is None:
+            return message
+        return in_archive(message, str(self.root), self.origin)
+
+    def copy(self) -> "Scenario":
+        new = copy.deepcopy(replace(self, unpacked=None))
+        new.unpacked = self.unpacked  # keep an unpacked .ssp alive as long as any copy lives
+        return new
+
+    @property
+    def n_steps(self) -> int:
+        return steps_for(self.start_time, self.stop_time, self.step_size)
+
+    def with_experiment(self, stop_time: float | None = None, step_size: float | None = None) -> "Scenario":
+        new = self.copy()
+        if step_size is not None:
+            if not (math.isfinite(step_size) and step_size > 0):
+                raise RockisoError(f"--step {step_size!r}: the step must be a positive number of seconds")
+            new.step_size = float(step_size)
+        if stop_time is not None:
+            if not (math.isfinite(stop_time) and stop_time > new.start_time):
+                raise RockisoError(f"--stop-time {stop_time!r}: must be a number of seconds after the "
+                                   f"start time {new.start_time:g} s")
+            new.stop_time = float(stop_time)
+        try:
+            steps_for(new.start_time, new.stop_time, new.step_size)  # checks the grid
+        except RockisoError as exc:
+            given = " ".join(f"{opt} {v!r}" for opt, v in (("--stop-time", stop_time), ("--step", step_size))
+                             if v is not None)
+            raise RockisoError(f"{given}: {exc}") from None
+        return new
+
+
+def steps_for(start: float, stop: float, step: float) -> int:
+    """Number of macro steps; the stop time must sit on the grid start + n*step (to 1e-9 relative)."""
+    n = round((stop - start) / step)
+    if n < 1 or abs(start + n * step - stop) > 1e-9 * max(1.0, abs(stop)):
+        raise RockisoError(f"stop time {stop:g} s is not start time {start:g} s plus a whole number of "
+                           f"steps of {step:g} s")
+    return int(n)
+
+
+def in_archive(message: str, unpacked: str, archive: os.PathLike) -> str:
+    """A message about a file of an unpacked .ssp names it inside the archive (``x.ssp/resources/a.ssv``)
+    rather than in the temporary folder the archive was unpacked into."""
+    return message.replace(unpacked.rstrip(os.sep) + os.sep, f"{archive}{os.sep}").replace(unpacked, str(archive))

@@ -1,0 +1,89 @@
+"""Write scenarios as SSP 1.0 files: ``SystemStructure.ssd`` and ``resources/<component>.ssv``."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from lxml import etree
+
+from ..files import atomic_write_bytes
+from .model import Component, Scenario
+from .ssp_format import FMU_TYPE, NS, OSP_ANNOTATION, PARAMETER_SET_NAME, SSD_NAME
+from .values import format_value
+
+__all__ = ["scenario_files", "write_scenario"]
+
+
+def _q(prefix: str, tag: str) -> str:
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def _ssd_tree(scn: Scenario) -> etree._Element:
+    E = etree.Element
+    root = E(_q("ssd", "SystemStructureDescription"), nsmap={k: NS[k] for k in ("ssd", "ssc", "osp")},
+             version="1.0", name=scn.name)
+    system = etree.SubElement(root, _q("ssd", "System"), name=scn.name)
+    if scn.description:
+        system.set("description", scn.description)
+    elements = etree.SubElement(system, _q("ssd", "Elements"))
+    for comp in scn.components:
+        cel = etree.SubElement(elements, _q("ssd", "Component"), name=comp.name, type=FMU_TYPE,
+                               source=comp.source)
+        if comp.description:
+            cel.set("description", comp.description)
+        if comp.connectors:
+            cons = etree.SubElement(cel, _q("ssd", "Connectors"))
+            for con in comp.connectors:
+                x = etree.SubElement(cons, _q("ssd", "Connector"), name=con.name, kind=con.kind)
+                etree.SubElement(x, _q("ssc", con.type))
+        if comp.parameters:
+            pb = etree.SubElement(cel, _q("ssd", "ParameterBindings"))
+            etree.SubElement(pb, _q("ssd", "ParameterBinding"),
+                             source=comp.ssv_path)
+    if scn.connections:
+        conns = etree.SubElement(system, _q("ssd", "Connections"))
+        for c in scn.connections:
+            etree.SubElement(conns, _q("ssd", "Connection"), startElement=c.start_element,
+                             startConnector=c.start_connector, endElement=c.end_element,
+                             endConnector=c.end_connector)
+    exp = etree.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(float(scn.start_time)),
+                           stopTime=repr(float(scn.stop_time)))
+    ann = etree.SubElement(etree.SubElement(exp, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
+                           type=OSP_ANNOTATION)
+    algo = etree.SubElement(ann, _q("osp", "Algorithm"))
+    etree.SubElement(algo, _q("osp", "FixedStepAlgorithm"), baseStepSize=repr(float(scn.step_size)),
+                     numWorkerThreads="0")
+    return root
+
+
+def _ssv_tree(comp: Component) -> etree._Element:
+    root = etree.Element(_q("ssv", "ParameterSet"), nsmap={k: NS[k] for k in ("ssv", "ssc")},
+                         version="1.0", name=PARAMETER_SET_NAME)
+    params = etree.SubElement(root, _q("ssv", "Parameters"))
+    for p in comp.parameters.values():
+        pel = etree.SubElement(params, _q("ssv", "Parameter"), name=p.name)
+        if p.description:
+            pel.set("description", p.description)
+        etree.SubElement(pel, _q("ssv", p.type), value=format_value(p.type, p.value))
+    return root
+
+
+def _xml_bytes(root) -> bytes:
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def scenario_files(scn: Scenario) -> dict[str, bytes]:
+    """The scenario's files (relative path -> bytes): SystemStructure.ssd and resources/*.ssv."""
+    files = {SSD_NAME: _xml_bytes(_ssd_tree(scn))}
+    for comp in scn.components:
+        if comp.parameters:
+            files[comp.ssv_path] = _xml_bytes(_ssv_tree(comp))
+    return files
+
+
+def write_scenario(scn: Scenario, folder: str | os.PathLike) -> Path:
+    """Write the scenario as a folder (no FMUs): SystemStructure.ssd and resources/<component>.ssv."""
+    folder = Path(folder)
+    for rel, data in scenario_files(scn).items():
+        atomic_write_bytes(folder / rel, data)
+    return folder
