@@ -35,10 +35,19 @@ from typing import Callable
 import numpy as np
 
 from . import qzs_mechanism as mech
-from .qzs_params import IsolatorParams
+from .qzs_params import IsolatorParameters
 from .validation import ParameterError
 
 Excitation = Callable[[float], "tuple[float, float, float]"]
+
+
+def spring_constants(p: IsolatorParameters) -> tuple[float, float, float, float]:
+    """The spring in plain floats, for the per-step acceleration:
+    l_s(psi)^2 = len2_const + len2_cos cos(psi) (len2_const = l4^2 + 2 d3^2, len2_cos = 2 sqrt2 l4 d3),
+    dl_s/dpsi = -arm sin(psi) / l_s (arm = sqrt2 l4 d3), and the spring torque on psi is
+    k_arm sin(psi) (l5 - l_s) / l_s (k_arm = k arm)."""
+    arm = math.sqrt(2.0) * p.l4 * p.d3
+    return p.l4 ** 2 + 2.0 * p.d3 ** 2, 2.0 * arm, arm, p.k * arm
 
 
 class FullMechanism:
@@ -46,17 +55,14 @@ class FullMechanism:
 
     name = "full"
 
-    def __init__(self, params: IsolatorParams | None = None):
-        p = params if params is not None else IsolatorParams()
+    def __init__(self, params: IsolatorParameters | None = None):
+        p = params if params is not None else IsolatorParameters()
         self.params = p
         self.I_eff = mech.effective_inertia(p)
         self.Ca, self.Cb = mech.coupling_coefficients(p)
         self.gS = p.g * mech.first_moment(p)
         self.gSx = p.g * mech.lateral_moment(p)  # 0 unless the masses are asymmetric
-        self._A = p.l4 ** 2 + 2.0 * p.d3 ** 2
-        self._B = 2.0 * math.sqrt(2.0) * p.l4 * p.d3
-        self._half_B = 0.5 * self._B  # sqrt(2) l4 d3
-        self._kK = p.k * self._half_B
+        self._len2_const, self._len2_cos, self._arm, self._k_arm = spring_constants(p)
         self._l5 = p.l5
         self._c, self._c_t, self._c_p = p.c, p.c_t, p.c_paper
         self._c_p_l4sq = p.c_paper * p.l4 ** 2
@@ -71,14 +77,14 @@ class FullMechanism:
         psi_dot = phi_dot - theta_dot
         s = math.sin(psi)
         co = math.cos(psi)
-        ls = math.sqrt(self._A + self._B * co)
-        dl = -self._half_B * s / ls
-        Q = self._kK * s * (self._l5 - ls) / ls + self.gS * math.sin(phi)
+        ls = math.sqrt(self._len2_const + self._len2_cos * co)
+        dl = -self._arm * s / ls
+        Q = self._k_arm * s * (self._l5 - ls) / ls + self.gS * math.sin(phi)
         if self.gSx:
             Q += self.gSx * math.cos(phi)
         Q += (self._c * dl * dl + self._c_t) * psi_dot
         if self._c_p:
-            Q += self._c_p_l4sq * phi_dot + self._c_p * self._half_B * co * theta_dot
+            Q += self._c_p_l4sq * phi_dot + self._c_p * self._arm * co * theta_dot
         if self.T_f:
             Q += self.T_f * math.tanh(psi_dot * self._inv_rate)
         C = self.Ca * co + self.Cb * s
@@ -91,7 +97,7 @@ class FullMechanism:
         psi = phi - theta
         C = self.Ca * math.cos(psi) + self.Cb * math.sin(psi)
         T = 0.5 * self.I_eff * phi_dot ** 2 + C * theta_dot * phi_dot
-        ls = math.sqrt(self._A + self._B * math.cos(psi))
+        ls = math.sqrt(self._len2_const + self._len2_cos * math.cos(psi))
         V = -self.gS * math.cos(phi) + self.gSx * math.sin(phi)
         return T + V + 0.5 * p.k * (ls - self._l5) ** 2
 
@@ -101,8 +107,8 @@ class ReducedModel:
 
     name = "reduced"
 
-    def __init__(self, params: IsolatorParams | None = None, torque: str = "polynomial"):
-        p = params if params is not None else IsolatorParams()
+    def __init__(self, params: IsolatorParameters | None = None, torque: str = "polynomial"):
+        p = params if params is not None else IsolatorParameters()
         if torque not in ("polynomial", "exact"):
             raise ParameterError("torque", torque, "'polynomial' or 'exact'")
         self.params = p
@@ -110,10 +116,7 @@ class ReducedModel:
         self.I_phi = p.I_phi
         self._inv_I = 1.0 / p.I_phi
         self._l1, self._l2, self._l3 = p.lambda1, p.lambda2, p.lambda3
-        self._A = p.l4 ** 2 + 2.0 * p.d3 ** 2
-        self._B = 2.0 * math.sqrt(2.0) * p.l4 * p.d3
-        self._half_B = 0.5 * self._B
-        self._kK = p.k * self._half_B
+        self._len2_const, self._len2_cos, self._arm, self._k_arm = spring_constants(p)
         self._l5 = p.l5
         self._c, self._c_t = p.c, p.c_t
         self.T_f = p.mu * p.r_b * p.joint_load
@@ -123,8 +126,8 @@ class ReducedModel:
     def relative_torque(self, psi: float) -> float:
         """M(psi) [N m]: the odd polynomial, or the exact spring torque."""
         if self._exact:
-            ls = math.sqrt(self._A + self._B * math.cos(psi))
-            return self._kK * math.sin(psi) * (self._l5 - ls) / ls
+            ls = math.sqrt(self._len2_const + self._len2_cos * math.cos(psi))
+            return self._k_arm * math.sin(psi) * (self._l5 - ls) / ls
         p2 = psi * psi
         return psi * p2 * (self._l1 + p2 * (self._l2 + p2 * self._l3))
 
@@ -136,8 +139,8 @@ class ReducedModel:
         Q = self.relative_torque(psi) + self._c_t * psi_dot
         if self._c:
             s = math.sin(psi)
-            ls = math.sqrt(self._A + self._B * math.cos(psi))
-            dl = self._half_B * s / ls
+            ls = math.sqrt(self._len2_const + self._len2_cos * math.cos(psi))
+            dl = self._arm * s / ls
             Q += self._c * dl * dl * psi_dot
         if self.T_f:
             Q += self.T_f * math.tanh(psi_dot * self._inv_rate)
@@ -147,7 +150,7 @@ class ReducedModel:
         """Relative kinetic plus potential energy [J] of Eq. (17) (conserved for a fixed base)."""
         psi = phi - theta
         if self._exact:
-            ls = math.sqrt(self._A + self._B * math.cos(psi))
+            ls = math.sqrt(self._len2_const + self._len2_cos * math.cos(psi))
             V = 0.5 * self.params.k * (ls - self._l5) ** 2
         else:
             p2 = psi * psi
@@ -183,7 +186,7 @@ class Nondimensional:
                 + v2 * self.lambda_bar3)) - theta_ddot)
 
 
-def make_model(kind: str, params: IsolatorParams | None = None):
+def make_model(kind: str, params: IsolatorParameters | None = None):
     """'full' -> FullMechanism, 'reduced' -> ReducedModel (polynomial torque)."""
     if kind == "full":
         return FullMechanism(params)

@@ -6,7 +6,7 @@ platform about o2 = (0, R)). Bodies: 0 load, 1 rod A1A2, 2 T-frame A2A3C1, 3 rod
 5 rod B1B2, 6 T-frame B2B3C2, 7 rod B3B4. Rods, load and platform turn with phi; the T-frames only
 translate relative to the base (they turn with theta).
 
-Functions take an :class:`~.qzs_params.IsolatorParams` and angles in rad; statics are at theta = 0.
+Functions take an :class:`~.qzs_params.IsolatorParameters` and angles in rad; statics are at theta = 0.
 """
 from __future__ import annotations
 
@@ -108,8 +108,8 @@ def critical_height(p) -> float:
 
 
 class _WithH:
-    """A view of the parameters with another h (cheaper than building new IsolatorParams, and
-    usable inside IsolatorParams.__post_init__ while h is still being derived)."""
+    """A view of the parameters with another h (cheaper than building new IsolatorParameters, and
+    usable inside IsolatorParameters.__post_init__ while h is still being derived)."""
 
     def __init__(self, p, h):
         self._p, self.h = p, h

@@ -40,7 +40,7 @@ def _inertia(default: float, what: str):
 
 
 @dataclass(frozen=True)
-class IsolatorParams:
+class IsolatorParameters:
     """Every parameter of the isolator (full mechanism and reduced model), SI units.
 
     ``l5``, ``h``, ``joint_load``, ``I_phi`` and ``lambda1..3`` given as ``None`` are derived: l5 from
@@ -135,12 +135,12 @@ class IsolatorParams:
                                  f"{DERIVED_FROM[exc.name]}: give {exc.name} explicitly or change "
                                  f"those", exc.unit) from None
 
-    def replace(self, **changes) -> "IsolatorParams":
+    def replace(self, **changes) -> "IsolatorParameters":
         """A copy with some fields changed; derived fields not given are derived again."""
         kw = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
               if f.init and f.name not in self._derived}
         kw.update(changes)
-        return IsolatorParams(**kw)
+        return IsolatorParameters(**kw)
 
     def derived_fields(self) -> frozenset:
         """The fields that were derived rather than given."""
@@ -150,6 +150,9 @@ class IsolatorParams:
         """l4 + sqrt(2) d3 [m]: the free length at which the spring is unstressed at psi = 0."""
         return self.l4 + math.sqrt(2.0) * self.d3
 
+
+#: The former name, kept so that scripts written against rockiso 0.1 keep working.
+IsolatorParams = IsolatorParameters
 
 #: Fields that may be given as None and are then derived from the others.
 DERIVED = ("l5", "h", "joint_load", "I_phi", "lambda1", "lambda2", "lambda3")

@@ -5,7 +5,7 @@ import argparse
 import math
 
 from .errors import RockisoError
-from .models.qzs_params import IsolatorParams
+from .models.qzs_params import IsolatorParameters
 from .models.validation import ParameterError
 
 
@@ -36,10 +36,10 @@ def add_isolator_arguments(parser: argparse.ArgumentParser, damping: bool = True
                        help="joint friction coefficient (default 0; the paper: 8e-4)")
 
 
-def isolator_params(args: argparse.Namespace) -> IsolatorParams:
+def isolator_params(args: argparse.Namespace) -> IsolatorParameters:
     names = ("h", "k", "c", "c_t", "c_paper", "mu")
     kw = {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
     try:
-        return IsolatorParams(**kw)
+        return IsolatorParameters(**kw)
     except ParameterError as exc:
         raise RockisoError(f"--{exc.name.replace('_', '-')}: {exc}") from None

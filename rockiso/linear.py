@@ -22,7 +22,7 @@ import control
 
 from .models import qzs_mechanism as mech
 from .models.qzs_frequency import PAPER_LAMBDA_BAR, equivalent_stiffness
-from .models.qzs_params import IsolatorParams
+from .models.qzs_params import IsolatorParameters
 from .models.validation import check_value
 
 
@@ -47,12 +47,12 @@ def equivalent_linear(rho: float, zeta: float, lb=PAPER_LAMBDA_BAR):
     return control.tf([2 * zeta, k], [1.0, 2 * zeta, k], inputs="theta", outputs="phi")
 
 
-def linearised_full_mechanism(params: IsolatorParams | None = None, spring_stiffness: float = 0.0):
+def linearised_full_mechanism(params: IsolatorParameters | None = None, spring_stiffness: float = 0.0):
     """The full mechanism linearised about the central position, theta -> phi (SI units).
 
     ``spring_stiffness`` K_s [N m/rad] is a linear torsional stiffness on psi (zero for this spring,
     whose torque starts at psi^3; a pre-loaded spring gives mech.stiffness(p, 0) - g S)."""
-    p = params if params is not None else IsolatorParams()
+    p = params if params is not None else IsolatorParameters()
     I = mech.effective_inertia(p)
     C = float(mech.coupling(p, 0.0))
     gS = p.g * mech.first_moment(p)

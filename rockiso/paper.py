@@ -26,7 +26,7 @@ from .models import qzs_mechanism as mech
 from .models.excitation import Harmonic
 from .models.qzs_dynamics import half_peak_to_peak, make_model, simulate
 from .models.qzs_frequency import fixed_points, frequency_response, linear_transmissibility
-from .models.qzs_params import IsolatorParams
+from .models.qzs_params import IsolatorParameters
 
 # The paper's reported figures (section 4-5, Table 2 and the abstract): reduction or amplitude [deg]
 PAPER_EXPERIMENTS = {
@@ -54,7 +54,7 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def statics_figure(p: IsolatorParams) -> tuple[bytes, dict]:
+def statics_figure(p: IsolatorParameters) -> tuple[bytes, dict]:
     import matplotlib.pyplot as plt
 
     phi = np.linspace(-math.pi / 12, math.pi / 12, 401)
@@ -126,7 +126,7 @@ def damping_figure() -> tuple[bytes, dict]:
     return _png(fig), data
 
 
-def experiments(p: IsolatorParams, periods: int = 40) -> dict:
+def experiments(p: IsolatorParameters, periods: int = 40) -> dict:
     """Steady amplitudes [deg] of the four experiments for each model (last 5 of ``periods``)."""
     out = {}
     for name, (kind, kw) in MODELS.items():
@@ -140,7 +140,7 @@ def experiments(p: IsolatorParams, periods: int = 40) -> dict:
     return out
 
 
-def fig12(p: IsolatorParams, periods: int = 40) -> dict:
+def fig12(p: IsolatorParameters, periods: int = 40) -> dict:
     out = {}
     for k in (100.0, 200.0, 300.0, 400.0):
         r = simulate(make_model("full", p.replace(k=k)), Harmonic(math.radians(8), 12.0, ramp_time=36.0),
@@ -220,12 +220,12 @@ def report_markdown(r: dict) -> str:
     return "\n".join(lines)
 
 
-def reproduce(params: IsolatorParams | None = None, zeta: float = 0.17, periods: int = 40) -> tuple[dict, dict]:
+def reproduce(params: IsolatorParameters | None = None, zeta: float = 0.17, periods: int = 40) -> tuple[dict, dict]:
     """(report dict, {file name: bytes})."""
     import matplotlib
 
     matplotlib.use("Agg")
-    p = params if params is not None else IsolatorParams()
+    p = params if params is not None else IsolatorParameters()
     fit = mech.fit_polynomial(p)
     lam = mech.taylor_coefficients(p)
     statics_png, statics_curves = statics_figure(p)

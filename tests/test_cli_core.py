@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from rockiso.models import qzs_mechanism as mech
-from rockiso.models.qzs_params import IsolatorParams
+from rockiso.models.qzs_params import IsolatorParameters
 
 
 def rockiso(*args):

@@ -93,12 +93,12 @@ def test_gauss_seidel_order_follows_the_connections_not_the_file(scenario_fmus):
 def test_master_matches_a_monolithic_solve_ivp_of_the_isolator(rates, scenario_fmus):
     from rockiso.models.excitation import Harmonic
     from rockiso.models.qzs_dynamics import make_model, simulate
-    from rockiso.models.qzs_params import IsolatorParams
+    from rockiso.models.qzs_params import IsolatorParameters
 
     res = run_scenario("paper-T12-A15", stop_time=120.0, sets=[f"isolator.use_rate_inputs={str(rates).lower()}"],
                        fmus=scenario_fmus)
     ex = Harmonic(math.radians(15.0), 12.0, ramp_time=36.0)
-    ref = simulate(make_model("full", IsolatorParams(k=200.0, c=10.0)), ex, 120.0, t_eval=res.time,
+    ref = simulate(make_model("full", IsolatorParameters(k=200.0, c=10.0)), ex, 120.0, t_eval=res.time,
                    rtol=1e-11, atol=1e-13)
     theta_err = np.max(np.abs(res["wave.theta"] - ref.theta))
     err = np.max(np.abs(res["isolator.phi"] - ref.phi))

@@ -20,13 +20,13 @@ from fmpy.validation import validate_fmu
 
 from rockiso.models.excitation import Harmonic
 from rockiso.models.qzs_dynamics import FullMechanism, ReducedModel, simulate
-from rockiso.models.qzs_params import IsolatorParams
+from rockiso.models.qzs_params import IsolatorParameters
 
 sys.path.insert(0, str(Path(__file__).parent))
 from fmu_harness import FmuInstance, is_finite, run_isolator  # noqa: E402
 
 FOLDER = Path(__file__).resolve().parents[1] / "fmu_src" / "QzsIsolator"
-REFERENCE_CSV = FOLDER / "QzsIsolator_ref.csv"
+REFERENCE_CSV = FOLDER / "QzsIsolator_out.csv"
 # The accuracy case of issue 3: 15 deg, 12 s period, smooth 3-period ramp, 120 s, full mechanism.
 CASE = Harmonic(math.radians(15.0), 12.0, ramp_time=36.0)
 T_END = 120.0
@@ -42,7 +42,7 @@ def fmu_path(built_fmus):
 def reference():
     """phi of the full mechanism at t = n * 10 ms, DOP853 at rtol 1e-13 (tighter than the 1e-11 asked)."""
     t = np.arange(int(round(T_END / 0.01)) + 1) * 0.01
-    return simulate(FullMechanism(IsolatorParams()), CASE, T_END, t_eval=t, rtol=1e-13, atol=1e-15)
+    return simulate(FullMechanism(IsolatorParameters()), CASE, T_END, t_eval=t, rtol=1e-13, atol=1e-15)
 
 
 def new(fmu_path, name="isolator", **params) -> FmuInstance:
@@ -91,7 +91,7 @@ def test_interface_matches_the_contract(fmu_path):
     assert v["use_rate_inputs"].variability == "fixed"
     assert float(v["k"].start) == 200.0 and float(v["c"].start) == 10.0
     assert float(v["c_t"].start) == 0.0 and float(v["mu"].start) == 0.0
-    assert float(v["h"].start) == IsolatorParams().h  # the critical height, round-tripped exactly
+    assert float(v["h"].start) == IsolatorParameters().h  # the critical height, round-tripped exactly
     assert abs(float(v["h"].start) + 0.036870) < 1e-6
     for out in ("phi", "phi_dot", "phi_ddot", "psi"):
         assert v[out].start is None and v[out].initial == "calculated"
@@ -138,7 +138,7 @@ def test_matches_checked_in_reference_result(fmu_path):
 
 
 def test_reduced_model_with_derived_coefficients_and_initial_state(fmu_path):
-    # k changed and lambda1..3 not set: the FMU derives them for k = 1000, as IsolatorParams does.
+    # k changed and lambda1..3 not set: the FMU derives them for k = 1000, as IsolatorParameters does.
     fmu = new(fmu_path, "reduced", model=2, k=1000.0, phi0=0.05, phi_dot0=-0.02)
     try:
         derived = dict(zip(("lambda1", "lambda2", "lambda3", "I_phi"),
@@ -146,10 +146,10 @@ def test_reduced_model_with_derived_coefficients_and_initial_state(fmu_path):
         t, out = run_isolator(fmu, CASE, 30.0, 0.01, False)
     finally:
         fmu.free()
-    params = IsolatorParams(k=1000.0)
+    params = IsolatorParameters(k=1000.0)
     for name, value in derived.items():
         assert value == getattr(params, name), name
-    assert derived["lambda1"] == pytest.approx(5 * IsolatorParams().lambda1, rel=1e-12)
+    assert derived["lambda1"] == pytest.approx(5 * IsolatorParameters().lambda1, rel=1e-12)
     ref = simulate(ReducedModel(params), CASE, 30.0, t_eval=t, phi0=0.05, phi_dot0=-0.02,
                    rtol=1e-12, atol=1e-14)
     assert np.max(np.abs(out[:, 0] - ref.phi)) < 1e-9
@@ -163,7 +163,7 @@ def test_a_parameter_that_is_set_is_not_derived(fmu_path):
         t, out = run_isolator(fmu, CASE, 20.0, 0.01, False)
     finally:
         fmu.free()
-    params = IsolatorParams(k=1000.0, lambda1=0.5)
+    params = IsolatorParameters(k=1000.0, lambda1=0.5)
     ref = simulate(ReducedModel(params), CASE, 20.0, t_eval=t, rtol=1e-12, atol=1e-14)
     assert np.max(np.abs(out[:, 0] - ref.phi)) < 1e-9
 
@@ -180,7 +180,7 @@ def test_writing_back_the_start_values_keeps_the_defaults_derived(fmu_path):
         h, lam1, load = fmu.get("h", "lambda1", "joint_load")
     finally:
         fmu.free()
-    params = IsolatorParams(m0=40.0, k=1000.0)
+    params = IsolatorParameters(m0=40.0, k=1000.0)
     assert (h, lam1, load) == (params.h, params.lambda1, params.joint_load)
     assert h != starts["h"] and lam1 != starts["lambda1"]
 
@@ -199,7 +199,7 @@ def test_variable_communication_steps(fmu_path, rate_inputs):
             phi.append(fmu.get("phi")[0])
     finally:
         fmu.free()
-    ref = simulate(FullMechanism(IsolatorParams()), CASE, t[-1], t_eval=t, rtol=1e-13, atol=1e-15)
+    ref = simulate(FullMechanism(IsolatorParameters()), CASE, t[-1], t_eval=t, rtol=1e-13, atol=1e-15)
     assert np.max(np.abs(np.array(phi) - ref.phi)) < (1e-10 if rate_inputs else 1e-8)
 
 
@@ -316,7 +316,7 @@ def test_two_instances_with_different_k_keep_their_own_results(fmu_path):
     # and each is the physics of its own k
     t = np.arange(1, 1001) * 0.01
     for k, phi in ((200.0, phi_a), (20000.0, phi_b)):
-        ref = simulate(FullMechanism(IsolatorParams(k=k, **params)), CASE, 10.0, t_eval=t,
+        ref = simulate(FullMechanism(IsolatorParameters(k=k, **params)), CASE, 10.0, t_eval=t,
                        rtol=1e-12, atol=1e-14)
         assert np.max(np.abs(phi - ref.phi)) < 1e-8
 
@@ -381,7 +381,7 @@ def test_beside_another_pythonfmu_fmu_in_one_process(fmu_path, foreign_fmu):
     solo_rows = _steps(solo, 0, 500)
     solo.free()
     assert rows == solo_rows
-    ref = simulate(FullMechanism(IsolatorParams()), CASE, 5.0,
+    ref = simulate(FullMechanism(IsolatorParameters()), CASE, 5.0,
                    t_eval=np.arange(1, 501) * 0.01, rtol=1e-12, atol=1e-14)
     assert np.max(np.abs(np.array(rows)[:, 0] - ref.phi)) < 1e-8
 
@@ -439,7 +439,7 @@ def test_libcosim_agrees_with_fmpy(fmu_path):
 # ----------------------------------------------------------------------------- reference file
 def write_reference(path: Path = REFERENCE_CSV) -> None:
     t = np.arange(241) * 0.5
-    ref = simulate(FullMechanism(IsolatorParams()), CASE, T_END, t_eval=t, rtol=1e-11, atol=1e-13)
+    ref = simulate(FullMechanism(IsolatorParameters()), CASE, T_END, t_eval=t, rtol=1e-11, atol=1e-13)
     rows = np.column_stack([ref.t, ref.theta, ref.phi, ref.phi_dot, ref.psi])
     header = "time,theta,phi,phi_dot,psi"
     np.savetxt(path, rows, delimiter=",", header=header, comments="", fmt="%.17g")

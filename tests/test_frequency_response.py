@@ -142,5 +142,5 @@ def test_linearised_full_mechanism_limits():
     # a double pole at s = 0 (g S(h_c) is zero to round-off)
     assert min(abs(p) for p in control.poles(G)) < 1e-6
     # off-critical (h above h_c): the gain at low frequency is ~0 (gravity levels the platform)
-    from rockiso.models.qzs_params import IsolatorParams
-    assert abs(complex(linearised_full_mechanism(IsolatorParams(h=0.0, c_t=0.1))(1e-4j))) < 1e-6
+    from rockiso.models.qzs_params import IsolatorParameters
+    assert abs(complex(linearised_full_mechanism(IsolatorParameters(h=0.0, c_t=0.1))(1e-4j))) < 1e-6

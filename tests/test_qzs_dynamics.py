@@ -8,7 +8,7 @@ from rockiso.models.excitation import Harmonic
 from rockiso.models.integrators import integrate_fixed
 from rockiso.models.qzs_dynamics import (FullMechanism, Nondimensional, ReducedModel,
                                          half_peak_to_peak, make_model, simulate)
-from rockiso.models.qzs_params import IsolatorParams
+from rockiso.models.qzs_params import IsolatorParameters
 
 FIXED = lambda t: (0.0, 0.0, 0.0)  # noqa: E731
 
@@ -16,7 +16,7 @@ FIXED = lambda t: (0.0, 0.0, 0.0)  # noqa: E731
 @pytest.mark.parametrize("h", [None, -0.030])
 def test_full_model_conserves_energy_with_fixed_base(h):
     # no damping, no friction; h_c (spring-only QZS oscillation) and h above critical (pendulum-like)
-    p = IsolatorParams(h=h, c=0.0, k=1000.0)
+    p = IsolatorParameters(h=h, c=0.0, k=1000.0)
     m = FullMechanism(p)
     phi0 = 0.25
     r = simulate(m, FIXED, 100.0, phi0=phi0, dt_out=0.02, rtol=1e-12, atol=1e-14)
@@ -29,21 +29,21 @@ def test_full_model_conserves_energy_with_fixed_base(h):
 
 
 def test_reduced_model_conserves_energy_with_fixed_base():
-    m = ReducedModel(IsolatorParams(c=0.0, c_t=0.0))
+    m = ReducedModel(IsolatorParameters(c=0.0, c_t=0.0))
     r = simulate(m, FIXED, 100.0, phi0=0.2, dt_out=0.5, rtol=1e-12, atol=1e-14)
     E = np.array([m.energy(a, b) for a, b in zip(r.phi, r.phi_dot)])
     assert np.max(np.abs(E - E[0])) / E[0] < 1e-8
 
 
 def test_damping_dissipates():
-    m = FullMechanism(IsolatorParams(h=-0.030, c=0.0, c_t=0.05))
+    m = FullMechanism(IsolatorParameters(h=-0.030, c=0.0, c_t=0.05))
     r = simulate(m, FIXED, 30.0, phi0=0.2, dt_out=0.1)
     E = np.array([m.energy(a, b) for a, b in zip(r.phi, r.phi_dot)])
     assert np.all(np.diff(E) <= 1e-15) and E[-1] < 0.5 * E[0] + 0.5 * m.energy(0.0, 0.0)
 
 
 def test_rk4_converges_at_fourth_order():
-    p = IsolatorParams()
+    p = IsolatorParameters()
     m = FullMechanism(p)
     ex = Harmonic(math.radians(15), 3.0, ramp_time=3.0)
     ref = simulate(m, ex, 12.0, t_eval=[12.0], rtol=1e-13, atol=1e-15).phi[-1]
@@ -62,7 +62,7 @@ def test_small_amplitude_matches_linearised_transfer_function():
     # be 1 instead of ~0). Built and evaluated with python-control, an independent frequency response.
     import control
 
-    p = IsolatorParams(h=-0.030, c=0.0, c_t=0.2)
+    p = IsolatorParameters(h=-0.030, c=0.0, c_t=0.2)
     m = FullMechanism(p)
     G = control.tf([-m.Ca, p.c_t, 0.0], [m.I_eff, p.c_t, m.gS])
     for T in (12.0, 3.0):
@@ -76,9 +76,9 @@ def test_small_amplitude_matches_linearised_transfer_function():
 
 def test_inertial_coupling_floor():
     # well above resonance (h slightly above critical) |phi/theta| -> C/I_eff = 0.356 (physics.md 4.1)
-    m0 = FullMechanism(IsolatorParams())
+    m0 = FullMechanism(IsolatorParameters())
     assert m0.Ca / m0.I_eff == pytest.approx(0.356, abs=1e-3)
-    p = IsolatorParams(h=IsolatorParams().h + 1e-4, c=0.0, c_t=0.0)
+    p = IsolatorParameters(h=IsolatorParameters().h + 1e-4, c=0.0, c_t=0.0)
     m = FullMechanism(p)
     A, T = 1e-3, 1.0
     r = simulate(m, Harmonic(A, T, ramp_time=3 * T), 20 * T, dt_out=0.005).window(10 * T)
@@ -103,7 +103,7 @@ EXPERIMENTS = [
 
 @pytest.mark.parametrize("kind, kw, T, A, reduction, amp_deg", EXPERIMENTS)
 def test_physics_note_experiment_table(kind, kw, T, A, reduction, amp_deg):
-    m = make_model(kind, IsolatorParams(**kw))
+    m = make_model(kind, IsolatorParameters(**kw))
     r = simulate(m, Harmonic(math.radians(A), T, ramp_time=3 * T), 40 * T, dt_out=T / 200,
                  rtol=1e-8, atol=1e-11)
     amp = half_peak_to_peak(r.window(35 * T).phi)
@@ -117,7 +117,7 @@ def test_nondimensional_model_scaling():
     # Eq. (18) from Eq. (17): tau = w0 t; a run of the dimensional reduced model equals the
     # nondimensional one on the scaled time axis.
     K_t = 0.0119
-    p = IsolatorParams(c=0.0, c_t=0.01, lambda1=0.026, lambda2=-0.0055, lambda3=0.00035)
+    p = IsolatorParameters(c=0.0, c_t=0.01, lambda1=0.026, lambda2=-0.0055, lambda3=0.00035)
     nd = Nondimensional.from_dimensional(p.I_phi, p.c_t, (p.lambda1, p.lambda2, p.lambda3), K_t)
     w0 = math.sqrt(K_t / p.I_phi)
     red = ReducedModel(p)

@@ -12,7 +12,7 @@ import pytest
 import sympy as sp
 
 from rockiso.models.qzs_dynamics import FullMechanism, ReducedModel
-from rockiso.models.qzs_params import IsolatorParams
+from rockiso.models.qzs_params import IsolatorParameters
 
 
 def _symbolic_acceleration():
@@ -92,11 +92,11 @@ def test_full_mechanism_matches_sympy_lagrangian(symbolic, seed, case):
         kw = {"c": 0.0, **CASES[case], "h": rng.uniform(-0.05, 0.0), "k": rng.uniform(50, 2000),
               "L": 0.2 * rng.uniform(0.9, 1.1), "d2": 0.1597 * rng.uniform(0.9, 1.1),
               "d3": 0.012125 * rng.uniform(0.5, 2.0)}
-        base = IsolatorParams()
+        base = IsolatorParameters()
         for i in range(8):
             kw[f"m{i}"] = getattr(base, f"m{i}") * rng.uniform(0.7, 1.3)
             kw[f"Iz{i}"] = getattr(base, f"Iz{i}") * rng.uniform(0.7, 1.3)
-        p = IsolatorParams(**kw)
+        p = IsolatorParameters(**kw)
         th, ph, thd, phd, thdd = rng.uniform(-0.4, 0.4, 5)
         vals = {n.name: getattr(p, n.name.replace("c_p", "c_paper")) for n in names}
         expected = f(th, ph, thd, phd, thdd, *(vals[n.name] for n in names))
@@ -106,7 +106,7 @@ def test_full_mechanism_matches_sympy_lagrangian(symbolic, seed, case):
 
 def test_reduced_model_is_eq17():
     # I_phi psi'' + c_t psi' + lambda1 psi^3 + lambda2 psi^5 + lambda3 psi^7 = -I_phi theta''
-    p = IsolatorParams(c=0.0, c_t=0.07, lambda1=0.3, lambda2=-0.1, lambda3=0.02)
+    p = IsolatorParameters(c=0.0, c_t=0.07, lambda1=0.3, lambda2=-0.1, lambda3=0.02)
     m = ReducedModel(p)
     th, ph, thd, phd, thdd = 0.1, -0.2, 0.3, 0.05, 1.1
     psi, psid = ph - th, phd - thd
@@ -121,7 +121,7 @@ def test_reduced_model_is_eq17():
 
 def test_friction_torque_closed_form():
     # T_f = mu r_b sum|F_N|: 6.1e-3 N m for the paper's mu = 8e-4 and r_b = 5 mm
-    p = IsolatorParams(mu=8e-4, c=0.0)
+    p = IsolatorParameters(mu=8e-4, c=0.0)
     full = FullMechanism(p)
     assert full.T_f == pytest.approx(6.1e-3, rel=0.01)
     # far above the regularisation rate it is Coulomb: a constant torque opposing psi'

@@ -4,12 +4,12 @@ import math
 
 import pytest
 
-from rockiso.models.qzs_params import IsolatorParams
+from rockiso.models.qzs_params import IsolatorParameters
 from rockiso.models.validation import ParameterError
 
 
 def test_table1_defaults_in_si():
-    p = IsolatorParams()
+    p = IsolatorParameters()
     assert (p.l1, p.l4, p.R, p.H, p.d1, p.d2) == (0.2, 0.28202, 0.362, 0.11, 0.14101, 0.1597)
     assert (p.m0, p.m2, p.m4, p.Iz0) == (30.0, 2.45, 1.5, 0.3215)
     assert p.d3 == pytest.approx(p.l3 / 20, rel=1e-12)
@@ -17,11 +17,11 @@ def test_table1_defaults_in_si():
 
 
 def test_derived_fields_follow_replace():
-    p = IsolatorParams()
+    p = IsolatorParameters()
     q = p.replace(k=1000.0)
     assert q.lambda1 == pytest.approx(5 * p.lambda1, rel=1e-12)
     # an explicitly given value is kept
-    r = IsolatorParams(lambda1=0.5).replace(k=1000.0)
+    r = IsolatorParameters(lambda1=0.5).replace(k=1000.0)
     assert r.lambda1 == 0.5 and r.lambda2 == pytest.approx(q.lambda2, rel=1e-12)
     # h follows the masses
     assert p.replace(m0=40.0).h == pytest.approx(p.h * 30 / 40, rel=1e-12)
@@ -46,21 +46,21 @@ def test_derived_fields_follow_replace():
 ])
 def test_non_physical_values_are_rejected(field, value, fragment):
     with pytest.raises(ParameterError) as info:
-        IsolatorParams(**{field: value})
+        IsolatorParameters(**{field: value})
     assert fragment in str(info.value)
     assert info.value.name == field
 
 
 def test_a_derived_value_out_of_range_says_where_it_came_from():
     with pytest.raises(ParameterError) as info:
-        IsolatorParams(m0=0.03)  # h_c = -36.87 m: far outside the platform
+        IsolatorParameters(m0=0.03)  # h_c = -36.87 m: far outside the platform
     msg = str(info.value)
     assert msg.startswith("h = ") and "valid is -0.5 m <= h <= 0.5 m" in msg
     assert "h was derived from the masses m0..m7" in msg and "give h explicitly" in msg
-    IsolatorParams(m0=0.03, h=0.0)  # given explicitly: fine
+    IsolatorParameters(m0=0.03, h=0.0)  # given explicitly: fine
 
 
 def test_every_field_has_unit_and_description():
-    for f in dataclasses.fields(IsolatorParams):
+    for f in dataclasses.fields(IsolatorParameters):
         if f.init:
             assert f.metadata["unit"] and f.metadata["description"], f.name

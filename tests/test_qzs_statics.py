@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from rockiso.models import qzs_mechanism as mech
-from rockiso.models.qzs_params import IsolatorParams
+from rockiso.models.qzs_params import IsolatorParameters
 
-P0 = IsolatorParams()
+P0 = IsolatorParameters()
 
 
 def test_critical_height_and_inertia():

@@ -11,7 +11,7 @@ import pytest
 from rockiso.errors import RockisoError
 from rockiso.models.excitation import Harmonic
 from rockiso.models.qzs_dynamics import FullMechanism, half_peak_to_peak, simulate
-from rockiso.models.qzs_params import IsolatorParams
+from rockiso.models.qzs_params import IsolatorParameters
 from rockiso.sweep import make_cases, parse_axis, run_sweep
 
 STOP = 72.0  # 3 ramp periods + 3 periods of the paper-fig12 scenario (T = 12 s, 8 deg)
@@ -37,7 +37,7 @@ def test_sweep_matches_the_monolithic_reference(local_sweep):
     assert [r["isolator.k"] for r in local_sweep.rows] == list(KS)
     assert not local_sweep.failed
     for r in local_sweep.rows:
-        ref = simulate(FullMechanism(IsolatorParams(k=float(r["isolator.k"]))),
+        ref = simulate(FullMechanism(IsolatorParameters(k=float(r["isolator.k"]))),
                        Harmonic(math.radians(8), 12.0, ramp_time=36.0), STOP, dt_out=0.01,
                        rtol=1e-11, atol=1e-13)
         amp = half_peak_to_peak(ref.window(STOP / 2).phi)  # the summary's steady window: 2nd half

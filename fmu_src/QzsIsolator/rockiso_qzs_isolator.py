@@ -22,7 +22,7 @@ from pythonfmu.enums import Fmi2Status
 
 from rockiso.fmu_src.base import RockisoSlave
 from rockiso.models.qzs_dynamics import FullMechanism, ReducedModel
-from rockiso.models.qzs_params import DERIVED, IsolatorParams
+from rockiso.models.qzs_params import DERIVED, IsolatorParameters
 from rockiso.models.validation import parameter_names
 
 N_SAMPLES = 6  # past theta samples kept: a quintic through them when the rates are estimated
@@ -38,7 +38,7 @@ class QzsIsolator(RockisoSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        defaults = IsolatorParams()  # derives h, I_phi, lambda1..3
+        defaults = IsolatorParameters()  # derives h, I_phi, lambda1..3
         self.declare_input("theta", 0.0, "rad", "base (deck) rocking angle, absolute")
         self.declare_input("theta_dot", 0.0, "rad/s", "base angular rate (used when use_rate_inputs)")
         self.declare_input("theta_ddot", 0.0, "rad/s2",
@@ -52,7 +52,7 @@ class QzsIsolator(RockisoSlave):
         self.declare_parameter("use_rate_inputs", False, "",
                                "false: estimate theta' and theta'' from the theta samples; "
                                "true: use the inputs theta_dot and theta_ddot", kind="boolean")
-        self.declare_parameters(IsolatorParams, defaults={n: getattr(defaults, n) for n in DERIVED})
+        self.declare_parameters(IsolatorParameters, defaults={n: getattr(defaults, n) for n in DERIVED})
         self.declare_parameter("phi0", 0.0, "rad", "initial platform angle")
         self.declare_parameter("phi_dot0", 0.0, "rad/s", "initial platform rate")
         # The floor keeps a step's cost bounded: 1e-6 s is 1e4 RK4 sub-steps (~50 ms) per 10 ms
@@ -87,11 +87,11 @@ class QzsIsolator(RockisoSlave):
 
     # ------------------------------------------------------------------ initialization
     def initialize(self) -> None:
-        values = self.parameter_values(parameter_names(IsolatorParams))
+        values = self.parameter_values(parameter_names(IsolatorParameters))
         for name in DERIVED:
             if name not in self.given:
                 values[name] = None
-        params = IsolatorParams(**values)
+        params = IsolatorParameters(**values)
         for name in DERIVED:  # report what was derived
             setattr(self, name, getattr(params, name))
         self.model_obj = FullMechanism(params) if self.model == 1 else ReducedModel(params)
