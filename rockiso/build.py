@@ -34,7 +34,7 @@ from .errors import RockisoError
 from .files import atomic_copy
 from .paths import fmu_build_cache
 
-__all__ = ["build_all", "build_fmu", "fmu_names", "is_cached", "BuildError"]
+__all__ = ["build_all", "build_fmu", "fmu_names", "is_cached", "content_hash", "fmu_src_dir", "models_dir", "slave_file", "BuildError"]
 
 BUILDER_VERSION = "1"
 SLAVE_PATTERN = "rockiso_*.py"
@@ -49,13 +49,13 @@ class BuildError(RockisoError):
     """An FMU source folder that cannot be built."""
 
 
-def _fmu_src_dir() -> Path:
+def fmu_src_dir() -> Path:
     from . import fmu_src  # rockiso.fmu_src -> fmu_src/
 
     return Path(fmu_src.__file__).resolve().parent
 
 
-def _models_dir() -> Path:
+def models_dir() -> Path:
     from . import models  # rockiso.models -> models/
 
     return Path(models.__file__).resolve().parent
@@ -63,11 +63,11 @@ def _models_dir() -> Path:
 
 def fmu_names() -> list[str]:
     """Model identifiers of all FMU folders under ``fmu_src/`` (sorted)."""
-    return sorted(p.name for p in _fmu_src_dir().iterdir()
+    return sorted(p.name for p in fmu_src_dir().iterdir()
                   if p.is_dir() and any(p.glob(SLAVE_PATTERN)))
 
 
-def _slave_file(folder: Path) -> Path:
+def slave_file(folder: Path) -> Path:
     slaves = sorted(folder.glob(SLAVE_PATTERN))
     if len(slaves) != 1:
         raise BuildError(f"{folder}: expected exactly one slave file {SLAVE_PATTERN}, "
@@ -142,20 +142,20 @@ def _slave_imports(path: Path) -> tuple[set[str], bool]:
 
 def _sources(model_identifier: str) -> tuple[Path, dict[str, bytes]]:
     """The slave file and every staged file (relative path -> bytes, before renaming) of one FMU."""
-    folder = _fmu_src_dir() / model_identifier
+    folder = fmu_src_dir() / model_identifier
     if not folder.is_dir():
         raise BuildError(f"unknown FMU {model_identifier!r}: no folder {folder} "
                          f"(known: {', '.join(fmu_names()) or 'none'})")
-    slave = _slave_file(folder)
+    slave = slave_file(folder)
     model_names, uses_base = _slave_imports(slave)
     files = {}
     if uses_base:
-        fmu_src_modules, from_models = _closure({"base"}, _fmu_src_dir())
+        fmu_src_modules, from_models = _closure({"base"}, fmu_src_dir())
         model_names |= from_models
-        files.update({f"fmu_src/{n}.py": (_fmu_src_dir() / f"{n}.py").read_bytes()
+        files.update({f"fmu_src/{n}.py": (fmu_src_dir() / f"{n}.py").read_bytes()
                       for n in fmu_src_modules})
-    files.update({f"models/{n}.py": (_models_dir() / f"{n}.py").read_bytes()
-                  for n in _closure(model_names, _models_dir())[0]})
+    files.update({f"models/{n}.py": (models_dir() / f"{n}.py").read_bytes()
+                  for n in _closure(model_names, models_dir())[0]})
     files["slave"] = slave.read_bytes()
     req = folder / "requirements.txt"
     files["requirements.txt"] = req.read_bytes() if req.is_file() else DEFAULT_REQUIREMENTS.encode()

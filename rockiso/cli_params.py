@@ -1,12 +1,17 @@
-"""Shared argparse helpers: isolator parameters from the command line."""
+"""Shared argparse helpers: isolator parameters from the command line, described by their specs."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 
 from .errors import RockisoError
-from .models.qzs_params import IsolatorParameters
+from .models.qzs_params import DERIVED, IsolatorParameters
 from .models.validation import ParameterError
+
+#: The parameters the physics commands (statics, simulate) take as options.
+STATIC_OPTIONS = ("h", "k")
+DAMPING_OPTIONS = ("c", "c_t", "c_paper", "mu")
 
 
 def finite_float(text: str) -> float:
@@ -19,25 +24,28 @@ def finite_float(text: str) -> float:
     return v
 
 
+def parameter_help(name: str) -> str:
+    """``description [unit] (default ...)`` from the field's spec, so the help never restates a
+    default that the dataclass could change."""
+    field = next(f for f in dataclasses.fields(IsolatorParameters) if f.name == name)
+    m = field.metadata
+    unit = f" [{m['unit'].replace('.', ' ')}]" if m["unit"] not in ("", "1") else ""
+    if name in DERIVED:
+        default = f"derived: {getattr(IsolatorParameters(), name):.6g}"
+    else:
+        default = f"{field.default:g}"
+    return f"{m['description']}{unit} (default {default})"
+
+
 def add_isolator_arguments(parser: argparse.ArgumentParser, damping: bool = True) -> None:
     g = parser.add_argument_group("isolator parameters (SI units)")
-    g.add_argument("--h", type=finite_float, default=None, metavar="H",
-                   help="load centre of mass below o2 [m], h > 0 below (default: critical, -0.03687)")
-    g.add_argument("--k", type=finite_float, default=None, metavar="K",
-                   help="spring stiffness [N/m] (default 200)")
-    if damping:
-        g.add_argument("--c", type=finite_float, default=None, metavar="C",
-                       help="damper along the spring [N s/m] (default 10)")
-        g.add_argument("--c-t", type=finite_float, default=None, metavar="CT", dest="c_t",
-                       help="torsional damping on psi' [N m s/rad] (default 0)")
-        g.add_argument("--c-paper", type=finite_float, default=None, metavar="CP", dest="c_paper",
-                       help="the paper's |d(M-N)/dt|^2 damper [N s/m] (default 0)")
-        g.add_argument("--mu", type=finite_float, default=None, metavar="MU",
-                       help="joint friction coefficient (default 0; the paper: 8e-4)")
+    for name in STATIC_OPTIONS + (DAMPING_OPTIONS if damping else ()):
+        g.add_argument(f"--{name.replace('_', '-')}", type=finite_float, default=None,
+                       metavar=name.upper().replace("_", ""), dest=name, help=parameter_help(name))
 
 
 def isolator_params(args: argparse.Namespace) -> IsolatorParameters:
-    names = ("h", "k", "c", "c_t", "c_paper", "mu")
+    names = STATIC_OPTIONS + DAMPING_OPTIONS
     kw = {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
     try:
         return IsolatorParameters(**kw)

@@ -6,8 +6,8 @@ import math
 
 from .cli_params import add_isolator_arguments, finite_float, isolator_params
 from .errors import RockisoError
-from .models.excitation import Harmonic
-from .models.qzs_dynamics import half_peak_to_peak, make_model, simulate
+from .models.harmonic_experiment import DEFAULT_PERIODS, RAMP_PERIODS, harmonic_response
+from .models.qzs_dynamics import make_model
 
 
 def register(sub) -> None:
@@ -22,7 +22,7 @@ def register(sub) -> None:
                    help="base amplitude [deg]")
     add_isolator_arguments(p)
     p.add_argument("--stop-time", type=finite_float, default=None, metavar="S",
-                   help="simulated time [s] (default 40 periods)")
+                   help=f"simulated time [s] (default {DEFAULT_PERIODS} periods)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -33,19 +33,15 @@ def run_harmonic(params, model: str, period: float, amplitude_deg: float,
         raise RockisoError(f"--period = {period} s is out of range: valid is period > 0 s")
     if not amplitude_deg > 0:
         raise RockisoError(f"--amplitude = {amplitude_deg} deg is out of range: valid is amplitude > 0 deg")
-    stop = 40 * period if stop_time is None else stop_time
-    if not stop > 3 * period:
-        raise RockisoError(f"--stop-time = {stop} s is out of range: valid is more than the 3-period "
-                           f"ramp, > {3 * period:g} s")
-    A = math.radians(amplitude_deg)
-    ex = Harmonic(A, period, ramp_time=3 * period)
-    res = simulate(make_model(model, params), ex, stop, dt_out=period / 200, rtol=1e-9, atol=1e-12)
-    # Steady state: the last 5 periods, or what is left after the ramp if the run is shorter.
-    t_from = max(stop - 5 * period, 3 * period)
-    amp = half_peak_to_peak(res.window(t_from).phi)
-    return {"model": model, "period": period, "amplitude_in": A, "amplitude": amp,
-            "amplitude_deg": math.degrees(amp), "reduction": 1.0 - amp / A, "stop_time": stop,
-            "window": [t_from, stop]}
+    stop = DEFAULT_PERIODS * period if stop_time is None else stop_time
+    if not stop > RAMP_PERIODS * period:
+        raise RockisoError(f"--stop-time = {stop} s is out of range: valid is more than the "
+                           f"{RAMP_PERIODS}-period ramp, > {RAMP_PERIODS * period:g} s")
+    r = harmonic_response(make_model(model, params), math.radians(amplitude_deg), period,
+                          stop_time=stop)
+    return {"model": model, "period": period, "amplitude_in": r.amplitude_in, "amplitude": r.amplitude,
+            "amplitude_deg": math.degrees(r.amplitude), "reduction": r.reduction, "stop_time": stop,
+            "window": list(r.window)}
 
 
 def run(args) -> int:

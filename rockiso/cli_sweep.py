@@ -1,12 +1,13 @@
 """``rockiso sweep``: one scenario over a grid of parameter values, in parallel."""
 from __future__ import annotations
 
-import math
 import sys
 from pathlib import Path
 
 from .cli_run import add_scenario_options
 from .errors import RockisoError
+from .progress import progress_bar
+from .quantities import display, is_angle
 
 
 def register(subparsers) -> None:
@@ -34,13 +35,16 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _progress(done: int, total: int) -> None:
-    width = 30
-    n = int(width * done / total)
-    sys.stderr.write(f"\r[{'#' * n}{'.' * (width - n)}] {done}/{total} cases")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
+def _case_progress():
+    """progress(done, total) for run_sweep, drawing rockiso's progress bar (on a terminal only)."""
+    bar = {}
+
+    def show(done: int, total: int) -> None:
+        if "f" not in bar:
+            bar["f"] = progress_bar(total, "cases")
+        if bar["f"] is not None:
+            bar["f"](done)
+    return show
 
 
 def run(args) -> int:
@@ -52,7 +56,7 @@ def run(args) -> int:
     res = run_sweep(args.scenario, axes, mode="zip" if args.zip else "grid", sets=args.set,
                     stop_time=args.stop_time, step=args.step, executor=args.executor,
                     workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
-                    progress=_progress if sys.stderr.isatty() else None)
+                    progress=_case_progress())
     if args.metric and not any(args.metric in r for r in res.rows):
         known = sorted({c for c in res.columns if ":" in c})
         raise RockisoError(f"--metric {args.metric!r}: not a sweep figure; valid are {', '.join(known)}")
@@ -70,10 +74,9 @@ def run(args) -> int:
             shown = "-"
         elif "reduction" in metric:
             shown = f"{100 * v:.2f} %"
-        elif metric.split(":")[0].rsplit(".", 1)[-1] in ("phi", "phi_measured", "theta", "psi"):
-            shown = f"{math.degrees(v):.4f} deg"
         else:
-            shown = f"{v:.6g}"
+            value, unit = display(v, res.metric_unit(metric))
+            shown = f"{value:.4f} {unit}" if is_angle(res.metric_unit(metric)) else f"{value:.6g} {unit}".rstrip()
         print("  ".join(f"{r[n]:>16s}" for n in names) + f"  {shown:>30s}")
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     if res.failed:

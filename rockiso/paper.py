@@ -16,15 +16,14 @@ Everything is computed here from ``rockiso.models``; nothing is fitted to the pa
 """
 from __future__ import annotations
 
-import io
 import json
 import math
 
 import numpy as np
 
 from .models import qzs_mechanism as mech
-from .models.excitation import Harmonic
-from .models.qzs_dynamics import half_peak_to_peak, make_model, simulate
+from .models.harmonic_experiment import harmonic_response
+from .models.qzs_dynamics import make_model
 from .models.qzs_frequency import fixed_points, frequency_response, linear_transmissibility
 from .models.qzs_params import IsolatorParameters
 
@@ -44,86 +43,44 @@ MODELS = {
 HEIGHTS_MM = (-20.0, -30.0, -36.0, None, -37.0, -40.0)
 
 
-def _png(fig) -> bytes:
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    fig.tight_layout()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    return buf.getvalue()
-
-
-def statics_figure(p: IsolatorParameters) -> tuple[bytes, dict]:
-    import matplotlib.pyplot as plt
-
+def statics_curves(p: IsolatorParameters) -> tuple[np.ndarray, dict, dict]:
+    """Fig. 3's data: phi, {label: {torque, stiffness}}, and K_t(0), M_t(pi/12) per height."""
     phi = np.linspace(-math.pi / 12, math.pi / 12, 401)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
-    data = {}
+    curves, data = {}, {}
     for h_mm in HEIGHTS_MM:
         q = p if h_mm is None else p.replace(h=h_mm / 1000.0)
         label = f"h = {1000 * q.h:.2f} mm" + (" (h_c)" if h_mm is None else "")
-        a1.plot(np.degrees(phi), mech.torque(q, phi), label=label)
-        a2.plot(np.degrees(phi), mech.stiffness(q, phi), label=label)
+        curves[label] = {"torque": mech.torque(q, phi), "stiffness": mech.stiffness(q, phi)}
         data[label] = {"K_t(0)": float(mech.stiffness(q, 0.0)),
                        "M_t(pi/12)": float(mech.torque(q, math.pi / 12))}
-    a1.set(xlabel="platform angle phi [deg]", ylabel="torque M_t [N m]", title="Fig. 3a: torque")
-    a2.set(xlabel="platform angle phi [deg]", ylabel="stiffness K_t [N m/rad]",
-           title="Fig. 3b: stiffness (h > h_c: positive)")
-    for a in (a1, a2):
-        a.grid(True, alpha=0.4)
-    a2.legend(fontsize=8)
-    return _png(fig), data
+    return phi, curves, data
 
 
-def frequency_figure(zeta: float) -> tuple[bytes, dict]:
-    import matplotlib.pyplot as plt
-
+def frequency_responses(zeta: float) -> tuple[np.ndarray, dict, np.ndarray, dict]:
+    """Figs. 5-8's data: Omega, {Theta: FrequencyResponse}, the linear isolator's T, and the table."""
     W = np.linspace(0.1, 3.0, 300)
-    fig, ax = plt.subplots(figsize=(8, 5))
-    data = {}
+    responses, data = {}, {}
     for Theta in (0.26, 0.13, 0.05):
         fr = frequency_response(W, Theta, zeta)
-        line, = ax.plot(W, 20 * np.log10(fr.T_low), label=f"QZS, Theta = {Theta} (isolation branch)")
-        if fr.multivalued.any():
-            m = fr.multivalued
-            ax.plot(W[m], 20 * np.log10(fr.T_high[m]), "--", color=line.get_color(),
-                    label=f"QZS, Theta = {Theta} (resonant branch)")
-        for w in (fr.up_jump, fr.down_jump):
-            if w is not None:
-                ax.axvline(w, color=line.get_color(), lw=0.8, ls=":")
+        responses[Theta] = fr
         iso = [b for b in fixed_points(math.sqrt(2), Theta, zeta, rho_max=1.5) if b.stable]
         data[f"Theta={Theta}"] = {"up_jump": fr.up_jump, "down_jump": fr.down_jump,
                                   "T_R_sqrt2_dB": iso[0].transmissibility_db,
                                   "T_R_sqrt2_resonant_dB": iso[-1].transmissibility_db if len(iso) > 1 else None}
-    ax.plot(W, 20 * np.log10(linear_transmissibility(W, zeta)), "k-", lw=1, label="linear isolator")
-    ax.axhline(0, color="grey", lw=0.6)
-    ax.set(xlabel="Omega = omega/omega0", ylabel="transmissibility |phi|/Theta [dB]",
-           title=f"Eq. (18) by averaging, zeta = {zeta} (corrected Eq. 26)", ylim=(-40, 30))
-    ax.grid(True, alpha=0.4)
-    ax.legend(fontsize=8)
     data["linear_sqrt2_dB"] = 20 * math.log10(float(linear_transmissibility(math.sqrt(2), zeta)))
-    return _png(fig), data
+    return W, responses, linear_transmissibility(W, zeta), data
 
 
-def damping_figure() -> tuple[bytes, dict]:
-    import matplotlib.pyplot as plt
-
+def damping_curves() -> tuple[np.ndarray, dict, np.ndarray, dict]:
+    """Fig. 7's data: zeta, {Theta: T_R at sqrt 2 on the isolation branch}, the linear T, the table."""
     zetas = np.linspace(0.02, 0.4, 39)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    data = {}
+    curves, data = {}, {}
     for Theta in (0.26, 0.13, 0.05):
-        T = [[b for b in fixed_points(math.sqrt(2), Theta, z, rho_max=1.5) if b.stable][0].transmissibility
-             for z in zetas]
-        ax.plot(zetas, 20 * np.log10(T), label=f"QZS, Theta = {Theta}")
+        T = np.array([[b for b in fixed_points(math.sqrt(2), Theta, z, rho_max=1.5) if b.stable][0]
+                      .transmissibility for z in zetas])
+        curves[Theta] = T
         data[f"Theta={Theta}"] = dict(zip(map(float, zetas.round(3)), map(float, T)))
-    ax.plot(zetas, 20 * np.log10(linear_transmissibility(math.sqrt(2), zetas)), "k-", lw=1,
-            label="linear isolator")
-    ax.set(xlabel="damping ratio zeta", ylabel="T_R at Omega = sqrt 2 [dB]",
-           title="Fig. 7: transmissibility against damping (isolation branch)")
-    ax.grid(True, alpha=0.4)
-    ax.legend(fontsize=8)
-    return _png(fig), data
+    return zetas, curves, linear_transmissibility(math.sqrt(2), zetas), data
 
 
 def experiments(p: IsolatorParameters, periods: int = 40) -> dict:
@@ -132,10 +89,9 @@ def experiments(p: IsolatorParameters, periods: int = 40) -> dict:
     for name, (kind, kw) in MODELS.items():
         row = {}
         for (T, A) in PAPER_EXPERIMENTS:
-            m = make_model(kind, p.replace(**kw))
-            r = simulate(m, Harmonic(math.radians(A), T, ramp_time=3 * T), periods * T, dt_out=T / 200,
-                         rtol=1e-8, atol=1e-11)
-            row[f"T={T:g}s A={A:g}deg"] = math.degrees(half_peak_to_peak(r.window((periods - 5) * T).phi))
+            r = harmonic_response(make_model(kind, p.replace(**kw)), math.radians(A), T, periods=periods,
+                                  rtol=1e-8, atol=1e-11)
+            row[f"T={T:g}s A={A:g}deg"] = math.degrees(r.amplitude)
         out[name] = row
     return out
 
@@ -143,36 +99,19 @@ def experiments(p: IsolatorParameters, periods: int = 40) -> dict:
 def fig12(p: IsolatorParameters, periods: int = 40) -> dict:
     out = {}
     for k in (100.0, 200.0, 300.0, 400.0):
-        r = simulate(make_model("full", p.replace(k=k)), Harmonic(math.radians(8), 12.0, ramp_time=36.0),
-                     periods * 12.0, dt_out=0.06, rtol=1e-8, atol=1e-11)
-        out[f"k={k:g}"] = math.degrees(half_peak_to_peak(r.window((periods - 5) * 12.0).phi))
+        r = harmonic_response(make_model("full", p.replace(k=k)), math.radians(8), 12.0, periods=periods,
+                              rtol=1e-8, atol=1e-11)
+        out[f"k={k:g}"] = math.degrees(r.amplitude)
     return out
 
 
-def experiments_figure(exp: dict, k_sweep: dict) -> bytes:
-    import matplotlib.pyplot as plt
-
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.8), gridspec_kw={"width_ratios": [2, 1]})
+def experiments_series(exp: dict) -> tuple[list[str], dict[str, list[float]]]:
+    """The bars of the experiments figure: the paper's theory and measurements, then each model."""
     cases = [f"T={T:g}s A={A:g}deg" for (T, A) in PAPER_EXPERIMENTS]
-    x = np.arange(len(cases))
     series = {"paper, theory": [v[0] for v in PAPER_EXPERIMENTS.values()],
               "paper, experiment": [v[1] for v in PAPER_EXPERIMENTS.values()]}
     series.update({name.split(":")[0]: [exp[name][c] for c in cases] for name in exp})
-    w = 0.8 / len(series)
-    for i, (name, vals) in enumerate(series.items()):
-        a1.bar(x + (i - len(series) / 2 + 0.5) * w, vals, w, label=name)
-    a1.set_xticks(x, cases, fontsize=8)
-    a1.set(ylabel="platform amplitude |phi| [deg]", yscale="log",
-           title="the four experiments: paper vs reconstructed models")
-    a1.legend(fontsize=7)
-    a1.grid(True, axis="y", alpha=0.4)
-    ks = [float(k.split("=")[1]) for k in k_sweep]
-    a2.plot(ks, list(k_sweep.values()), "o-", label="C2: full mechanism")
-    a2.set(xlabel="spring stiffness k [N/m]", ylabel="|phi| [deg]",
-           title="Fig. 12: T = 12 s, 8 deg, k sweep")
-    a2.grid(True, alpha=0.4)
-    a2.legend(fontsize=8)
-    return _png(fig)
+    return cases, series
 
 
 def _fmt(v, nd=3):
@@ -222,28 +161,31 @@ def report_markdown(r: dict) -> str:
 
 def reproduce(params: IsolatorParameters | None = None, zeta: float = 0.17, periods: int = 40) -> tuple[dict, dict]:
     """(report dict, {file name: bytes})."""
-    import matplotlib
+    from . import plots
 
-    matplotlib.use("Agg")
     p = params if params is not None else IsolatorParameters()
     fit = mech.fit_polynomial(p)
     lam = mech.taylor_coefficients(p)
-    statics_png, statics_curves = statics_figure(p)
-    freq_png, freq = frequency_figure(zeta)
-    damp_png, damp = damping_figure()
+    phi, curves, statics_table = statics_curves(p)
+    W, responses, linear_T, freq = frequency_responses(zeta)
+    zetas, damp_T, damp_linear, damp = damping_curves()
     exp = experiments(p, periods)
     k_sweep = fig12(p, periods)
     report = {
         "statics": {"h_c": mech.critical_height(p), "k": p.k, "lambda1": lam["lambda1"],
                     "lambda2": lam["lambda2"], "lambda3": lam["lambda3"], "fit_r2": fit.r_squared,
                     "fit_stiffness_error": fit.max_stiffness_error, "I_eff": mech.effective_inertia(p),
-                    "C0": float(mech.coupling(p, 0.0)), "curves": statics_curves},
+                    "C0": float(mech.coupling(p, 0.0)), "curves": statics_table},
         "zeta": zeta, "frequency_response": freq, "damping": damp, "experiments": exp, "fig12": k_sweep,
         "paper_experiments": {f"T={T:g}s A={A:g}deg": {"theory": v[0], "experiment": v[1]}
                               for (T, A), v in PAPER_EXPERIMENTS.items()},
     }
-    files = {"statics.png": statics_png, "frequency_response.png": freq_png, "damping.png": damp_png,
-             "experiments.png": experiments_figure(exp, k_sweep),
+    cases, series = experiments_series(exp)
+    files = {"statics.png": plots.png(plots.statics_figure(phi, curves)),
+             "frequency_response.png": plots.png(plots.frequency_response_figure(W, responses, linear_T, zeta)),
+             "damping.png": plots.png(plots.damping_figure(zetas, damp_T, damp_linear)),
+             "experiments.png": plots.png(plots.experiments_figure(
+                 cases, series, {float(k.split("=")[1]): v for k, v in k_sweep.items()})),
              "report.md": report_markdown(report).encode(),
              "report.json": (json.dumps(report, indent=2) + "\n").encode()}
     return report, files

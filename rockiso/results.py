@@ -12,7 +12,6 @@ figure for an irregular sea).
 from __future__ import annotations
 
 import json
-import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,10 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from .files import atomic_write_bytes, atomic_write_files
+from .quantities import display, is_angle, is_platform_angle
 
-__all__ = ["Results", "write_outputs", "format_summary", "ANGLE_OUTPUTS"]
-
-ANGLE_OUTPUTS = ("phi", "phi_measured")
+__all__ = ["Results", "write_outputs", "format_summary"]
 
 
 @dataclass
@@ -94,7 +92,7 @@ class Results:
         if ref:
             a_ref, r_ref = outputs[ref]["steady_amplitude"], outputs[ref]["steady_rms"]
             for name, o in outputs.items():
-                if name.rsplit(".", 1)[-1] in ANGLE_OUTPUTS:
+                if is_platform_angle(name):
                     o["reduction"] = float(1.0 - o["steady_amplitude"] / a_ref) if a_ref > 0 else None
                     o["rms_reduction"] = float(1.0 - o["steady_rms"] / r_ref) if r_ref > 0 else None
         return {
@@ -113,57 +111,21 @@ class Results:
 
     # ---------------------------------------------------------------------------------- plot
     def plot_columns(self) -> list[str]:
+        """What the plot shows: the base angle (the reference), then the platform angles."""
         cols = [self.reference] if self.reference in self.columns else []
-        cols += [c for c in self.columns[1:] if c.rsplit(".", 1)[-1] in ANGLE_OUTPUTS and c not in cols]
+        cols += [c for c in self.columns[1:] if is_platform_angle(c) and c not in cols]
         return cols or self.columns[1:4]
 
-    def plot_png(self) -> bytes:
-        import io
-        import matplotlib
-        matplotlib.use("Agg")
-        from matplotlib.figure import Figure
+    def plot(self, ax=None):
+        """A matplotlib Figure of the run (time series and spectra; into ``ax`` if given: time series)."""
+        from .plots import run_figure
 
-        cols = self.plot_columns()
-        t = self.time
-        fig = Figure(figsize=(10, 7), layout="constrained")
-        ax1, ax2 = fig.subplots(2, 1)
-        for c in cols:
-            x = self.array[c]
-            deg = self.units.get(c, "rad") == "rad"
-            ax1.plot(t, np.degrees(x) if deg else x, lw=0.8, label=c)
-        ax1.set_xlabel("time [s]")
-        ax1.set_ylabel("angle [deg]")
-        ax1.set_title(f"{self.scenario}: {self.engine}, {self.algorithm}, h = {self.step_size:g} s")
-        ax1.grid(True, alpha=0.3)
-        ax1.legend(loc="upper right", fontsize="small")
-        ss = self.steady_mask()
-        n = int(ss.sum())
-        top = 0.0
-        if n >= 8:
-            dt = float(np.mean(np.diff(t[ss])))
-            w = np.hanning(n)
-            f = np.fft.rfftfreq(n, dt)
-            for c in cols:
-                x = self.array[c][ss]
-                x = x - x.mean()
-                amp = 2.0 * np.abs(np.fft.rfft(x * w)) / w.sum()
-                deg = self.units.get(c, "rad") == "rad"
-                a = (np.degrees(amp) if deg else amp)[1:]
-                top = max(top, float(a.max()))
-                ax2.semilogy(f[1:], a, lw=0.8, label=c)
-            ax2.set_xlim(0, min(f[-1], 2.0))
-            if top > 0:
-                ax2.set_ylim(top * 1e-8, top * 3)  # eight decades: rounding-level tails hide nothing
-            ax2.legend(loc="upper right", fontsize="small")
-        else:  # no spectrum (and no matplotlib warning about an empty legend)
-            ax2.text(0.5, 0.5, f"run too short for a spectrum ({n} steady-state samples)",
-                     ha="center", va="center", transform=ax2.transAxes)
-        ax2.set_xlabel("frequency [Hz]")
-        ax2.set_ylabel("amplitude [deg] (steady state, Hann)")
-        ax2.grid(True, which="both", alpha=0.3)
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=100)
-        return buf.getvalue()
+        return run_figure(self, ax)
+
+    def plot_png(self) -> bytes:
+        from .plots import png
+
+        return png(self.plot())
 
 
 def format_summary(summary: dict) -> str:
@@ -177,9 +139,8 @@ def format_summary(summary: dict) -> str:
              f"{'reduction':>10s} {'rms red.':>9s}"]
 
     def fmt(v, unit):
-        if unit == "rad":
-            return f"{math.degrees(v):10.4f} {'deg':6s}"
-        return f"{v:10.4g} {unit or '':6s}"
+        shown, shown_unit = display(v, unit)
+        return f"{shown:10.4f} {shown_unit:6s}" if is_angle(unit) else f"{shown:10.4g} {shown_unit:6s}"
 
     for name, o in s["outputs"].items():
         red = "" if o.get("reduction") is None else f"{100 * o['reduction']:.1f} %"

@@ -117,12 +117,13 @@ def run_case(job: dict) -> dict:
     """Run one case (in a worker process): its summary figures, or the error it raised."""
     from .run import run_scenario
 
-    row = {"case": job["index"], **job["case"], "error": ""}
+    row = {"case": job["index"], **job["case"], "error": "", "units": {}}
     try:
         res = run_scenario(job["scenario"], stop_time=job["stop_time"], step=job["step"],
                            sets=job["sets"], fmus={k: Path(v) for k, v in job["fmus"].items()})
         summary = res.summary()
         for out, figures in summary["outputs"].items():
+            row["units"][out] = figures["unit"]
             for m in METRICS:
                 if figures.get(m) is not None:
                     row[f"{out}:{m}"] = figures[m]
@@ -141,6 +142,7 @@ class SweepResult:
     rows: list[dict]
     executor: str
     info: dict = field(default_factory=dict)
+    units: dict[str, str] = field(default_factory=dict)  # component.output -> unit
 
     @property
     def columns(self) -> list[str]:
@@ -185,41 +187,21 @@ class SweepResult:
             raise RockisoError("no case produced results: nothing to plot")
         return cols[0]
 
+    def metric_unit(self, metric: str) -> str:
+        """The unit of a metric ``component.output:figure`` (reductions are fractions: "1")."""
+        output, _, figure = metric.partition(":")
+        return "1" if "reduction" in figure else self.units.get(output, "")
+
+    def plot(self, metric: str | None = None, ax=None):
+        """A matplotlib Figure: the metric against the first axis (into ``ax`` if given)."""
+        from .plots import sweep_figure
+
+        return sweep_figure(self, metric or self.default_metric(), ax)
+
     def plot_png(self, metric: str | None = None) -> bytes:
-        """The metric against the first axis, one line per combination of the other axes."""
-        import matplotlib
+        from .plots import png
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        metric = metric or self.default_metric()
-        x_axis, others = self.axes[0], self.axes[1:]
-        fig, ax = plt.subplots(figsize=(8, 5))
-        groups: dict[tuple, list[dict]] = {}
-        for r in self.rows:
-            groups.setdefault(tuple(r[a.name] for a in others), []).append(r)
-        for key, rows in groups.items():
-            rows = [r for r in rows if metric in r]
-            x = [float(r[x_axis.name]) for r in rows]
-            y = [r[metric] for r in rows]
-            order = np.argsort(x)
-            scale, unit = (100.0, "%") if "reduction" in metric else (1.0, "")
-            if not unit and metric.split(":")[0].rsplit(".", 1)[-1] in ("phi", "phi_measured", "theta",
-                                                                         "psi"):
-                scale, unit = 180.0 / math.pi, "deg"
-            label = ", ".join(f"{a.name} = {v}" for a, v in zip(others, key)) or None
-            ax.plot(np.array(x)[order], np.array(y)[order] * scale, "o-", label=label)
-        ax.set_xlabel(x_axis.name)
-        ax.set_ylabel(f"{metric} [{unit}]" if unit else metric)
-        ax.set_title(f"sweep of {self.scenario} ({len(self.rows)} cases, {self.executor})")
-        ax.grid(True, alpha=0.4)
-        if others:
-            ax.legend(fontsize=8)
-        buf = io.BytesIO()
-        fig.tight_layout()
-        fig.savefig(buf, format="png", dpi=100)
-        plt.close(fig)
-        return buf.getvalue()
+        return png(self.plot(metric))
 
     def write(self, out_dir, metric: str | None = None) -> dict[str, Path]:
         """sweep.csv, sweep.json and sweep.png, written atomically together."""
@@ -310,12 +292,13 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
     jobs = [{"index": i, "case": c, "scenario": str(scn.origin), "sets": _sets(c, sets),
              "stop_time": stop_time, "step": step, "fmus": fmus} for i, c in enumerate(cases)]
     it = _iterate_local(jobs, workers) if executor == "local" else _iterate_dask(jobs, workers, scheduler)
-    rows = []
+    rows, units = [], {}
     for row in it:
+        units.update(row.pop("units"))
         rows.append(row)
         if progress:
             progress(len(rows), len(jobs))
     rows.sort(key=lambda r: r["case"])
     return SweepResult(scn.name, list(axes), rows, executor,
                        {"mode": mode, "sets": list(sets), "stop_time": stop_time, "step": step,
-                        "workers": workers})
+                        "workers": workers}, units)

@@ -13,6 +13,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
+from rockiso.models.qzs_params import IsolatorParameters  # noqa: E402
 from rockiso.scenario import (Component, Connection, Connector, Parameter, Scenario,  # noqa: E402
                               scenario_files)
 
@@ -67,21 +68,28 @@ def scenario(name: str, description: str, wave: dict, isolator: dict, stop_time:
                     step_size=STEP, description=description)
 
 
+# The paper's spring and damper: the defaults of the isolator's parameters (Table 1 and the paper's
+# c), written into each scenario so that a scenario states its setup whatever the defaults become.
+_DEFAULTS = IsolatorParameters()
+PAPER = dict(k=_DEFAULTS.k, c=_DEFAULTS.c)
+PAPER_TEXT = f"k = {PAPER['k']:g} N/m, c = {PAPER['c']:g} N s/m"
+
+
 def all_scenarios() -> list[Scenario]:
-    paper = dict(k=200.0, c=10.0)
+    paper = PAPER
     out = []
     for period in (12.0, 3.0):
         for amp in (15, 3):
             out.append(scenario(
                 f"paper-T{period:g}-A{amp}",
                 f"Wang et al. 2017 experiment: harmonic base rocking {amp} deg, period {period:g} s, "
-                f"smooth 3-period start ramp; k = 200 N/m, c = 10 N s/m",
+                f"smooth 3-period start ramp; {PAPER_TEXT}",
                 wave=dict(mode=1, amplitude=amp * DEG, period=period, phase=0.0, ramp_time=3 * period),
                 isolator=paper, stop_time=156.0 if period == 12.0 else 60.0))
     out.append(scenario(
         "paper-fig12",
         "Wang et al. 2017 Fig. 12: harmonic base rocking 8 deg, period 12 s, smooth 3-period ramp; "
-        "vary the spring with --set isolator.k=<N/m> (c = 10 N s/m)",
+        f"vary the spring with --set isolator.k=<N/m> (c = {PAPER['c']:g} N s/m)",
         wave=dict(mode=1, amplitude=8 * DEG, period=12.0, phase=0.0, ramp_time=36.0),
         isolator=paper, stop_time=156.0))
     for code, (hs, tp) in SEA_STATES.items():

@@ -64,43 +64,37 @@ class FmuInstance:
         self.slave.terminate()
         self.slave.freeInstance()
 
-    def run_grid(self, outputs, step: float, t_end: float, t0: float = 0.0, inputs=(),
-                 motion=None) -> np.ndarray:
-        """Step an initialised instance on t_k = t0 + k step up to t_end, setting ``inputs`` to
-        ``motion(t_k)`` before each step; rows (t, *outputs), the first one at t0."""
+    def run_times(self, outputs, times, inputs=(), motion=None) -> np.ndarray:
+        """Step an initialised instance through the communication points ``times`` (any spacing),
+        setting ``inputs`` to ``motion(t_k)`` before each step from t_k; rows (t, *outputs), the first
+        one at times[0]. The one stepping loop of the FMU tests."""
         out_vr = [self.vr[n] for n in outputs]
         in_vr = [self.vr[n] for n in inputs]
-        n = int(round((t_end - t0) / step))
-        rows = np.empty((n + 1, 1 + len(outputs)))
-        rows[0] = [t0, *self.slave.getReal(out_vr)]
-        for i in range(n):
-            t = t0 + i * step
+        rows = np.empty((len(times), 1 + len(outputs)))
+        rows[0] = [times[0], *self.slave.getReal(out_vr)]
+        for i in range(len(times) - 1):
+            t = float(times[i])
             if in_vr:
                 self.slave.setReal(in_vr, list(motion(t)))
-            self.slave.doStep(t, step)
-            rows[i + 1] = [t + step, *self.slave.getReal(out_vr)]
+            self.slave.doStep(t, float(times[i + 1]) - t)
+            rows[i + 1] = [times[i + 1], *self.slave.getReal(out_vr)]
         return rows
+
+    def run_grid(self, outputs, step: float, t_end: float, t0: float = 0.0, inputs=(),
+                 motion=None) -> np.ndarray:
+        """:meth:`run_times` on the fixed grid t_k = t0 + k step up to t_end."""
+        n = int(round((t_end - t0) / step))
+        return self.run_times(outputs, [t0 + k * step for k in range(n + 1)], inputs, motion)
 
 
 def run_isolator(fmu: FmuInstance, excitation, t_end: float, step: float, rate_inputs: bool,
                  outputs=("phi",)) -> tuple[np.ndarray, np.ndarray]:
-    """Drive an initialized QzsIsolator with theta(t) (and its rates) sampled at t_n = n*step.
-
-    Returns t (n+1,) and the outputs (n+1, len(outputs)), row 0 at t = 0.
-    """
-    n = int(round(t_end / step))
-    th_vr = [fmu.vr["theta"], fmu.vr["theta_dot"], fmu.vr["theta_ddot"]] if rate_inputs \
-        else [fmu.vr["theta"]]
-    out_vr = [fmu.vr[o] for o in outputs]
-    res = np.empty((n + 1, len(outputs)))
-    res[0] = fmu.slave.getReal(out_vr)
-    for i in range(n):
-        t = i * step
-        e = excitation(t)
-        fmu.slave.setReal(th_vr, list(e) if rate_inputs else [e[0]])
-        fmu.slave.doStep(t, step)
-        res[i + 1] = fmu.slave.getReal(out_vr)
-    return np.arange(n + 1) * step, res
+    """Drive an initialized QzsIsolator with theta(t) (and its rates if ``rate_inputs``) on
+    t_n = n*step; returns t (n+1,) and the outputs (n+1, len(outputs)), row 0 at t = 0."""
+    inputs = ("theta", "theta_dot", "theta_ddot") if rate_inputs else ("theta",)
+    rows = fmu.run_grid(outputs, step, t_end, inputs=inputs,
+                        motion=excitation if rate_inputs else (lambda t: excitation(t)[:1]))
+    return rows[:, 0], rows[:, 1:]
 
 
 def is_finite(values) -> bool:

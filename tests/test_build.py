@@ -96,8 +96,8 @@ def source_copy(tmp_path, monkeypatch):
         shutil.copy2(module, src)
     shutil.copytree(ROOT / "fmu_src" / "QzsIsolator", src / "QzsIsolator")
     shutil.copytree(ROOT / "models", models, ignore=shutil.ignore_patterns("__pycache__"))
-    monkeypatch.setattr(build, "_fmu_src_dir", lambda: src)
-    monkeypatch.setattr(build, "_models_dir", lambda: models)
+    monkeypatch.setattr(build, "fmu_src_dir", lambda: src)
+    monkeypatch.setattr(build, "models_dir", lambda: models)
     monkeypatch.setenv("ROCKISO_CACHE", str(tmp_path / "cache"))
     return src, models
 

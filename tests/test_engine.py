@@ -269,3 +269,51 @@ def test_initialization_propagates_outputs_that_depend_on_inputs(scenario_fmus, 
     assert res["isolator.phi"][0] == 0.02
     assert res["isolator.psi"][0] == pytest.approx(0.02 - theta0, rel=1e-12)
     assert res["sensor.phi_measured"][0] == pytest.approx(0.02, rel=1e-9)
+
+
+def test_a_third_engine_is_one_registry_entry(scenario_fmus, monkeypatch):
+    """The engine interface: a new engine registered by name runs through run_bound, and the
+    algorithm check and the memory budget come from the interface, not from if/else in run_bound."""
+    from rockiso import engines
+    from rockiso.engines.fmpy_master import FmpyEngine
+
+    class ReversedJacobi(FmpyEngine):
+        """The fmpy master with its components listed in reverse: Jacobi does not care."""
+        name = "reversed"
+        algorithms = ("jacobi",)
+
+        def run(self, bound, algorithm="jacobi", progress=None):
+            bound.components.reverse()
+            try:
+                out = super().run(bound, algorithm, progress)
+            finally:
+                bound.components.reverse()
+            return out
+
+    monkeypatch.setitem(engines.ENGINES, "reversed", ReversedJacobi())
+    bound = prepare("paper-T3-A15", stop_time=1.0, fmus=scenario_fmus)
+    ref = run_bound(bound, engine="fmpy")
+    other = run_bound(bound, engine="reversed")
+    assert other.engine == "reversed"
+    for c in ref.columns:
+        assert np.array_equal(ref[c], other[c]), c
+    with pytest.raises(RockisoError, match="the reversed engine's fixed-step algorithm is Jacobi only: "
+                                           "--gauss-seidel needs --engine fmpy"):
+        run_bound(bound, engine="reversed", algorithm="gauss-seidel")
+    with pytest.raises(RockisoError, match="unknown engine 'nope': choose fmpy or libcosim or reversed"):
+        run_bound(bound, engine="nope")
+
+
+def test_results_plot_returns_a_figure_and_draws_into_a_given_axes(scenario_fmus):
+    from matplotlib.figure import Figure
+
+    res = run_scenario("paper-T3-A3", stop_time=2.0, fmus=scenario_fmus)
+    fig = res.plot()
+    assert isinstance(fig, Figure) and len(fig.axes) == 2
+    host = Figure()
+    ax = host.subplots()
+    assert res.plot(ax=ax) is host
+    assert [line.get_label() for line in ax.lines] == ["wave.theta", "isolator.phi", "sensor.phi_measured"]
+    # angles are drawn in degrees: the base amplitude is the scenario's 3 deg (after the ramp)
+    assert max(abs(y) for y in ax.lines[0].get_ydata()) <= 3.0 + 1e-9
+    assert res.plot_png().startswith(b"\x89PNG")

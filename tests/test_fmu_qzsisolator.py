@@ -67,41 +67,63 @@ def test_fmpy_validate_reports_no_problems(fmu_path):
     assert validate_fmu(str(fmu_path)) == []
 
 
-def test_interface_matches_the_contract(fmu_path):
+# The contract (issue 3): name -> (causality, unit). Units as written in the modelDescription.
+CONTRACT = {
+    "theta": ("input", "rad"), "theta_dot": ("input", "rad/s"), "theta_ddot": ("input", "rad/s2"),
+    "phi": ("output", "rad"), "phi_dot": ("output", "rad/s"), "phi_ddot": ("output", "rad/s2"),
+    "psi": ("output", "rad"), "h": ("parameter", "m"), "k": ("parameter", "N/m"),
+    "c": ("parameter", "N.s/m"), "c_t": ("parameter", "N.m.s/rad"), "phi0": ("parameter", "rad"),
+    "phi_dot0": ("parameter", "rad/s"), "I_phi": ("parameter", "kg.m2"),
+    "lambda1": ("parameter", "N.m"), "lambda2": ("parameter", "N.m"),
+    "lambda3": ("parameter", "N.m"), "max_substep": ("parameter", "s"), "mu": ("parameter", None),
+}
+
+
+@pytest.fixture(scope="module")
+def variables(fmu_path):
     from fmpy import read_model_description
 
     md = read_model_description(str(fmu_path))
-    v = {x.name: x for x in md.modelVariables}
-    expected = {
-        "theta": ("input", "rad"), "theta_dot": ("input", "rad/s"), "theta_ddot": ("input", "rad/s2"),
-        "phi": ("output", "rad"), "phi_dot": ("output", "rad/s"), "phi_ddot": ("output", "rad/s2"),
-        "psi": ("output", "rad"), "h": ("parameter", "m"), "k": ("parameter", "N/m"),
-        "c": ("parameter", "N.s/m"), "c_t": ("parameter", "N.m.s/rad"), "phi0": ("parameter", "rad"),
-        "phi_dot0": ("parameter", "rad/s"), "I_phi": ("parameter", "kg.m2"),
-        "lambda1": ("parameter", "N.m"), "lambda2": ("parameter", "N.m"),
-        "lambda3": ("parameter", "N.m"), "max_substep": ("parameter", "s"),
-    }
-    for name, (causality, unit) in expected.items():
-        assert v[name].causality == causality, name
-        assert v[name].unit == unit, name
-    assert v["mu"].causality == "parameter" and v["mu"].unit is None
+    return md, {x.name: x for x in md.modelVariables}
+
+
+@pytest.mark.parametrize("name", CONTRACT)
+def test_contract_variable_has_its_causality_and_unit(variables, name):
+    _, v = variables
+    assert (v[name].causality, v[name].unit) == CONTRACT[name]
+
+
+def test_model_and_rate_switches_are_fixed_integer_and_boolean(variables):
+    _, v = variables
     assert (v["model"].type, v["model"].variability, v["model"].start) == ("Integer", "fixed", "1")
     assert (v["model"].min, v["model"].max) == ("1", "2")
-    assert (v["use_rate_inputs"].type, v["use_rate_inputs"].start) == ("Boolean", "false")
-    assert v["use_rate_inputs"].variability == "fixed"
-    assert float(v["k"].start) == 200.0 and float(v["c"].start) == 10.0
-    assert float(v["c_t"].start) == 0.0 and float(v["mu"].start) == 0.0
+    assert (v["use_rate_inputs"].type, v["use_rate_inputs"].variability,
+            v["use_rate_inputs"].start) == ("Boolean", "fixed", "false")
+
+
+def test_defaults_and_ranges(variables):
+    _, v = variables
+    starts = {n: float(v[n].start) for n in ("k", "c", "c_t", "mu")}
+    assert starts == {"k": 200.0, "c": 10.0, "c_t": 0.0, "mu": 0.0}
     assert float(v["h"].start) == IsolatorParameters().h  # the critical height, round-tripped exactly
     assert abs(float(v["h"].start) + 0.036870) < 1e-6
+    assert float(v["k"].min) == 0.0
+    assert (float(v["max_substep"].min), float(v["max_substep"].max)) == (1e-6, 1.0)
+
+
+def test_outputs_are_calculated_and_every_real_has_a_defined_unit(variables):
+    md, v = variables
     for out in ("phi", "phi_dot", "phi_ddot", "psi"):
         assert v[out].start is None and v[out].initial == "calculated"
+    assert [u.variable.name for u in md.initialUnknowns] == ["phi", "phi_dot", "phi_ddot", "psi"]
     reals = [x for x in md.modelVariables if x.type == "Real" and x.name != "mu"]
     assert all(x.unit for x in reals), [x.name for x in reals if not x.unit]
     assert {u.name for u in md.unitDefinitions} >= {x.unit for x in reals}
-    assert float(v["k"].min) == 0.0 and float(v["max_substep"].max) == 1.0
-    assert float(v["max_substep"].min) == 1e-6
+
+
+def test_state_capabilities_are_declared(variables):
+    md, _ = variables
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
-    assert [u.variable.name for u in md.initialUnknowns] == ["phi", "phi_dot", "phi_ddot", "psi"]
 
 
 # ----------------------------------------------------------------------------- accuracy
@@ -190,13 +212,8 @@ def test_variable_communication_steps(fmu_path, rate_inputs):
     steps = np.tile([0.01, 0.02, 0.005, 0.015, 0.0125], 400)  # 30 s
     t = np.concatenate([[0.0], np.cumsum(steps)])
     fmu = new(fmu_path, "variable", use_rate_inputs=rate_inputs)
-    vr_in = [fmu.vr[x] for x in ("theta", "theta_dot", "theta_ddot")]
-    phi = [fmu.get("phi")[0]]
     try:
-        for t0, h in zip(t, steps):
-            fmu.slave.setReal(vr_in, list(CASE(t0)))
-            fmu.slave.doStep(t0, h)
-            phi.append(fmu.get("phi")[0])
+        phi = fmu.run_times(["phi"], t, ("theta", "theta_dot", "theta_ddot"), CASE)[:, 1]
     finally:
         fmu.free()
     ref = simulate(FullMechanism(IsolatorParameters()), CASE, t[-1], t_eval=t, rtol=1e-13, atol=1e-15)
@@ -205,13 +222,10 @@ def test_variable_communication_steps(fmu_path, rate_inputs):
 
 # ----------------------------------------------------------------------------- state
 def _steps(fmu, n_from, n, step=0.01):
-    vr_in, vr_out = [fmu.vr["theta"]], [fmu.vr[x] for x in ("phi", "phi_dot", "phi_ddot", "psi")]
-    rows = []
-    for i in range(n_from, n_from + n):
-        fmu.slave.setReal(vr_in, [CASE(i * step)[0]])
-        fmu.slave.doStep(i * step, step)
-        rows.append(fmu.slave.getReal(vr_out))
-    return rows
+    """Outputs after each of n steps from t = n_from*step, theta only: a list of rows to compare."""
+    rows = fmu.run_times(("phi", "phi_dot", "phi_ddot", "psi"), [k * step for k in range(n_from, n_from + n + 1)],
+                         ("theta",), lambda t: CASE(t)[:1])
+    return rows[1:, 1:].tolist()
 
 
 def test_state_round_trip_is_bit_identical(fmu_path):
