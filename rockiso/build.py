@@ -11,6 +11,9 @@ the slave needs, requirements, readme, pythonfmu version, this builder)::
     resources/rockiso_<H12>/            __init__.py (BUILD_HASH), models/..., fmu_src/*.py (the base)
     resources/requirements.txt          for ``pythonfmu deploy``
     documentation/readme.md
+    binaries/linux64/<model>.so         rockiso's native loader, with pythonfmu's binary beside it
+                                        (:mod:`rockiso.native_loader`; without a C compiler,
+                                        pythonfmu's binary as it is)
 
 Two FMUs, or two versions of one FMU, then never share a module unless their content is identical.
 The FMU is built in a child process (pythonfmu's builder imports the slave and edits ``sys.path``),
@@ -30,6 +33,7 @@ import tempfile
 from importlib.metadata import version as _dist_version
 from pathlib import Path
 
+from . import native_loader
 from .errors import RockisoError
 from .files import atomic_copy
 from .paths import fmu_build_cache
@@ -172,7 +176,8 @@ def content_hash(model_identifier: str) -> str:
     for key in (f"builder {BUILDER_VERSION}", f"pythonfmu {_dist_version('pythonfmu')}",
                 f"model {model_identifier}"):
         h.update(key.encode() + b"\0")
-    h.update(Path(__file__).read_bytes())
+    for part in (Path(__file__), Path(native_loader.__file__), native_loader.source()):
+        h.update(part.read_bytes())
     for name in sorted(files):
         h.update(name.encode() + b"\0" + hashlib.sha256(files[name]).digest())
     return h.hexdigest()
@@ -224,6 +229,7 @@ def _build_uncached(model_identifier: str, digest: str, target: Path) -> None:
         if proc.returncode != 0 or not out.is_file():
             raise BuildError(f"pythonfmu failed to build {model_identifier}:\n{proc.stderr.strip()}")
         _check_identifier(out, model_identifier)
+        native_loader.install(out, model_identifier)
         atomic_copy(out, target)
 
 
@@ -245,7 +251,7 @@ def build_fmu(model_identifier: str, out_dir: str | os.PathLike, force: bool = F
     The build is reused from the cache when its content hash matches, unless ``force``.
     """
     digest = content_hash(model_identifier)
-    cached = fmu_build_cache() / f"{model_identifier}-{digest[:16]}.fmu"
+    cached = _cached_path(model_identifier, digest)
     if force or not cached.is_file():
         _build_uncached(model_identifier, digest, cached)
     target = Path(out_dir) / f"{model_identifier}.fmu"
@@ -260,5 +266,10 @@ def build_all(out_dir: str | os.PathLike, force: bool = False) -> dict[str, Path
 
 def is_cached(model_identifier: str) -> bool:
     """Whether the current sources of this FMU are already built in the cache."""
-    digest = content_hash(model_identifier)
-    return (fmu_build_cache() / f"{model_identifier}-{digest[:16]}.fmu").is_file()
+    return _cached_path(model_identifier, content_hash(model_identifier)).is_file()
+
+
+def _cached_path(model_identifier: str, digest: str) -> Path:
+    # the binaries also depend on the machine (a C compiler or not, the recorded interpreter)
+    machine = hashlib.sha256(native_loader.variant().encode()).hexdigest()[:8]
+    return fmu_build_cache() / f"{model_identifier}-{digest[:16]}-{machine}.fmu"

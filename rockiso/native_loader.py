@@ -1,0 +1,113 @@
+"""The native loading layer of the Linux FMUs: compile ``fmu_src/native_loader.c`` into an FMU.
+
+pythonfmu's linux64 binary needs libpython already in the host's global scope, which only Python
+hosts provide (see the C file's comment for everything the layer does). :func:`install` turns a
+freshly built pythonfmu FMU into one that any FMI host can load::
+
+    binaries/linux64/<model>.so            the loader, compiled here with the system C compiler
+    binaries/linux64/<model>.pythonfmu.so  pythonfmu's binary, renamed
+    binaries/linux64/<model>.python        the interpreter that built the FMU (``sys.executable``),
+                                           the loader's second choice after ``$ROCKISO_PYTHON``
+
+Without a C compiler the FMU keeps pythonfmu's plain binary (Python hosts only) and
+:func:`install` says so. The Windows binary is never touched: its DLL imports python3.dll, which
+Windows' loader resolves by itself.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import warnings
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree
+
+PLATFORM = "binaries/linux64"
+COMPILERS = ("cc", "gcc", "clang")
+
+
+class NoCompilerWarning(UserWarning):
+    """No C compiler: an FMU was built with pythonfmu's plain binary (Python hosts only)."""
+
+
+def source() -> Path:
+    """The loader's C source (part of the FMU's content hash)."""
+    from . import fmu_src
+
+    return Path(fmu_src.__file__).resolve().parent / "native_loader.c"
+
+
+def find_compiler() -> str | None:
+    """``$CC`` if set (and found), else the first of cc, gcc, clang on PATH."""
+    names = [os.environ["CC"]] if os.environ.get("CC") else list(COMPILERS)
+    for name in names:
+        found = shutil.which(name)
+        if found:
+            return found
+    return None
+
+
+def variant() -> str:
+    """What besides the sources decides the FMU's binaries: a loader or not, and the recorded
+    interpreter (part of the cache key, not of the GUID)."""
+    if sys.platform != "linux" or find_compiler() is None:
+        return "plain"
+    return f"loader python={sys.executable}"
+
+
+def _include_dir() -> Path:
+    import fmpy  # its FMI 2.0 headers: the loader is compiled against the standard's prototypes
+
+    return Path(fmpy.__file__).resolve().parent / "c-code"
+
+
+def compile_loader(model_identifier: str, guid: str, out: Path, compiler: str) -> None:
+    """Compile the loader for one FMU into ``out`` (a shared library)."""
+    from .build import BuildError
+
+    cmd = [compiler, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra",
+           "-Wno-unused-parameter", "-Wno-format-truncation", f"-I{_include_dir()}",
+           f'-DROCKISO_MODEL_IDENTIFIER="{model_identifier}"', f'-DROCKISO_GUID="{guid}"',
+           "-o", str(out), str(source()), "-ldl", "-lpthread"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"compiling the native loader of {model_identifier} failed "
+                         f"({' '.join(cmd[:1])}):\n{proc.stderr.strip()}")
+
+
+def install(fmu: Path, model_identifier: str) -> bool:
+    """Put the loader into the pythonfmu FMU ``fmu`` (rewritten in place); False, with a
+    :class:`NoCompilerWarning`, when no C compiler is found."""
+    compiler = find_compiler()
+    if compiler is None:
+        warnings.warn(f"rockiso build: no C compiler found ({'$CC' if os.environ.get('CC') else ', '.join(COMPILERS)}): "
+                      f"{model_identifier}.fmu keeps pythonfmu's plain linux64 binary, which only Python "
+                      f"hosts (fmpy, libcosimpy) can load; install gcc and rebuild with --force",
+                      NoCompilerWarning, stacklevel=2)
+        return False
+    binary = f"{PLATFORM}/{model_identifier}.so"
+    with zipfile.ZipFile(fmu) as z:
+        root = ElementTree.fromstring(z.read("modelDescription.xml"))
+        entries = [(info, z.read(info)) for info in z.infolist()]
+    with tempfile.TemporaryDirectory(prefix="rockiso_loader_") as tmp:
+        loader = Path(tmp) / f"{model_identifier}.so"
+        compile_loader(model_identifier, root.get("guid"), loader, compiler)
+        rewritten = Path(tmp) / "out.fmu"
+        with zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as out:
+            for info, data in entries:
+                if info.filename == binary:
+                    for name, content in ((binary, loader.read_bytes()),
+                                          (f"{PLATFORM}/{model_identifier}.pythonfmu.so", data)):
+                        copy = zipfile.ZipInfo(name, info.date_time)
+                        copy.external_attr, copy.compress_type = info.external_attr, info.compress_type
+                        out.writestr(copy, content)
+                    copy = zipfile.ZipInfo(f"{PLATFORM}/{model_identifier}.python", info.date_time)
+                    copy.compress_type = info.compress_type
+                    out.writestr(copy, sys.executable + "\n")
+                else:
+                    out.writestr(info, data)
+        shutil.copyfile(rewritten, fmu)
+    return True
