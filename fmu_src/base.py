@@ -12,33 +12,47 @@ specs of ``rockiso.models``: :meth:`RockisoSlave.declare_parameters`) and implem
   fmi2DoStep before initialization or after fmi2Terminate);
 - :mod:`.model_description` -- units, ranges, InitialUnknowns and a content GUID in the
   modelDescription;
-- :mod:`.pythonfmu_compat` -- the workarounds of pythonfmu's behaviour (exception texts, its double
-  release after an exception, plumbing attributes);
-- here: FMU state get/set/serialize and the step's input checks (a non-finite input or step is
-  discarded with fmi2Discard, so no NaN reaches an output).
+- :mod:`.pythonfmu_compat` -- the workarounds of pythonfmu's behaviour (statuses, exception texts,
+  its double release after an exception, plumbing attributes);
+- :mod:`.fmu_state` -- the byte format of an FMU state (no pickle);
+- here: the FMI callbacks, their statuses, and the step's checks (a non-finite input or step is
+  discarded with fmi2Discard, so no NaN reaches an output; a communication point that does not
+  follow the previous step is refused).
+
+Statuses. A rejected call (:data:`REFUSALS`: a value out of range or of the wrong type, an unknown
+value reference, a call in the wrong state, state bytes that are not this FMU's) is logged with
+fmi2Error. Under rockiso's native loader (Linux) the callback then returns normally and the loader
+returns fmi2Error: the instance stays usable, as FMI 2.0 says. Without it (the win64 binary, or a
+build without a C compiler) pythonfmu knows no fmi2Error, and the rejection is raised (fmi2Fatal).
+Anything else raised is a bug: logged with its traceback, fmi2Fatal.
 
 Imports are relative: the builder bundles this package as ``rockiso_<hash>/fmu_src/``.
 """
 from __future__ import annotations
 
 import math
-import pickle
 import sys
 from abc import abstractmethod
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable, Mapping
 
-from pythonfmu import Fmi2Slave
+from pythonfmu import Boolean, Fmi2Slave, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
 from ..models.validation import ParameterError, check_value
-from . import model_description
-from .fmi_states import FmiStateMachine, UsageError
-from .pythonfmu_compat import PLUMBING, keep_alive_after_exception, report
+from . import fmu_state, model_description
+from .fmi_states import FmiState, FmiStateMachine, UsageError
+from .fmu_state import StateFormatError, StateValue
+from .pythonfmu_compat import keep_alive_after_exception, native_loader_present, report
 from .units import DIMENSIONLESS
 from .variables import CAST, VarInfo, fmi_variable, spec_variables
 
-# Instance attributes that are FMI plumbing, not simulation state.
-_NOT_STATE = PLUMBING | {"info", "_inputs", "_input_names"}
+#: Exceptions that reject one call (fmi2Error; see the module docstring), reported without traceback.
+REFUSALS = (ParameterError, UsageError, StateFormatError)
+_STATES = list(FmiState)
+# the value a refused getter reports, by FMI type
+_MISSING = {Real: math.nan, Integer: 0, Boolean: False, String: ""}
+# two communication points closer than this (relative to max(1 s, |t|)) are the same point
+_TIME_TOLERANCE = 1e-9
 
 
 def _build_hash() -> str | None:
@@ -60,6 +74,8 @@ class RockisoSlave(Fmi2Slave):
         self._input_names: tuple[str, ...] = ()
         self._fmi = FmiStateMachine()
         self.start_time = 0.0  # fmi2SetupExperiment's startTime
+        self.next_time = math.nan  # where the next fmi2DoStep must start (after initialization)
+        self._loader = native_loader_present(self)
 
     @property
     def initialized(self) -> bool:
@@ -124,37 +140,54 @@ class RockisoSlave(Fmi2Slave):
 
     @abstractmethod
     def step(self, current_time: float, step_size: float) -> bool:
-        """Advance from ``current_time`` by ``step_size``; inputs are finite. Return False to discard."""
+        """Advance from ``current_time`` by ``step_size``; inputs are finite, ``current_time`` is
+        where the last step ended (to within round-off). Return False to discard (:meth:`discard`
+        logs why)."""
+
+    def dynamic_state(self) -> dict[str, StateValue]:
+        """The slave's state beyond its declared variables, as plain numbers (floats, ints, bools,
+        tuples of floats) by name: what an FMU state must hold to continue bit-identically."""
+        return {}
+
+    def restore_dynamic_state(self, values: Mapping[str, StateValue]) -> None:
+        """Restore what :meth:`dynamic_state` returned. The declared variables (parameters
+        included) and ``initialized`` are restored already: rebuild the objects derived from the
+        parameters here, then set their dynamic numbers."""
+
+    def discard(self, text: str) -> bool:
+        """Log why a step is discarded (fmi2Discard) and return False, for ``return self.discard(...)``."""
+        self.log(f"{self.modelName} {self.instance_name!r}: {text}", Fmi2Status.discard)
+        return False
 
     # ----------------------------------------------------------------- errors
     def report(self, exc: BaseException, status: Fmi2Status = Fmi2Status.error) -> None:
         """Log an exception so its text reaches the importer, once."""
-        report(self, exc, status, quiet=(ParameterError, UsageError))
+        report(self, exc, status, quiet=REFUSALS)
 
-    def _fail(self, exc: BaseException) -> None:
-        """Report an exception about to leave an FMI callback (pythonfmu turns it into fmi2Fatal)."""
-        self.report(exc)
-        keep_alive_after_exception(self)
-
-    def _guarded(self, fn, *args):
+    def _guarded(self, fn: Callable, *args, refused: Any = None):
+        """Run ``fn(*args)`` for an FMI callback: a refusal is logged and, under the native loader,
+        answered with ``refused`` (the call returns fmi2Error), else raised (fmi2Fatal); anything
+        else is logged with its traceback and raised (see the module docstring)."""
         try:
             return fn(*args)
+        except REFUSALS as exc:
+            self.report(exc)
+            if self._loader:
+                return refused
+            keep_alive_after_exception(self)
+            raise
         except BaseException as exc:  # KeyboardInterrupt too: pythonfmu's release bug hits any exception
-            self._fail(exc)
+            self.report(exc)
+            keep_alive_after_exception(self)
             raise
 
     def _require(self, call: str) -> None:
-        """Refuse ``call`` (UsageError, reported) unless the state machine allows it now."""
-        if not self._fmi.allows(call):
-            exc = UsageError(self._fmi.why_not(call))
-            self.report(exc)
-            raise exc
+        """Refuse ``call`` (UsageError) unless the state machine allows it now."""
+        self._fmi.require(call)
 
     def _reject_set(self, info: VarInfo, value: Any, why: str) -> None:
         u = f" {info.unit}" if info.unit not in DIMENSIONLESS else ""
-        exc = UsageError(f"{info.name} cannot be set to {value!r}{u}: {why}")
-        self.report(exc)
-        raise exc
+        raise UsageError(f"{info.name} cannot be set to {value!r}{u}: {why}")
 
     # ----------------------------------------------------------------- setters
     def _set_parameter(self, info: VarInfo, value: Any) -> None:
@@ -163,11 +196,7 @@ class RockisoSlave(Fmi2Slave):
             self._reject_set(info, value, "it is a fixed parameter, settable only before "
                                           "fmi2ExitInitializationMode (or after fmi2Reset)"
                              if not info.tunable else self._fmi.why_not(call))
-        try:
-            info.check(value)
-        except ParameterError as exc:
-            self.report(exc)
-            raise
+        info.check(value)
         setattr(self, info.name, CAST[info.kind](value))
         if self.initialized:
             self.parameters_changed()
@@ -199,6 +228,7 @@ class RockisoSlave(Fmi2Slave):
                 if info.causality == "parameter":
                     info.check(getattr(self, info.name))
             self.initialize()
+            self.next_time = self.start_time
             self._fmi.done("fmi2ExitInitializationMode")
         self._guarded(run)
 
@@ -208,31 +238,53 @@ class RockisoSlave(Fmi2Slave):
             self._fmi.done("fmi2Terminate")
         return self._guarded(run)
 
+    # pythonfmu's own set_xxx/get_xxx stop at the first bad value reference with an exception (a
+    # KeyError for an unknown one): here each one is checked and refused on its own.
+    def _variable(self, call: str, fmi_type: type, vr: int, value: Any = None):
+        var = self.vars.get(vr)
+        if var is None:
+            raise UsageError(f"{call}: no variable has value reference {vr} (valid: 0 to "
+                             f"{len(self.vars) - 1})")
+        if not isinstance(var, fmi_type):
+            what = f" = {value!r}" if value is not None else ""
+            kind = type(var).__name__
+            raise UsageError(f"{call} on {var.name}{what}: {var.name} is {'an' if kind[0] in 'AEIOU' else 'a'} "
+                             f"{kind} variable (fmi2Set{kind} and fmi2Get{kind} are its calls)")
+        return var
+
+    def _set(self, call: str, fmi_type: type, vrs, values) -> None:
+        for vr, value in zip(vrs, values):
+            self._guarded(lambda: self._variable(call, fmi_type, vr, value).setter(value))
+
+    def _get(self, call: str, fmi_type: type, cast: Callable, vrs) -> list:
+        return [self._guarded(lambda: cast(self._variable(call, fmi_type, vr).getter()),
+                              refused=_MISSING[fmi_type]) for vr in vrs]
+
     def set_real(self, vrs, values):
-        return self._guarded(super().set_real, vrs, values)
+        self._set("fmi2SetReal", Real, vrs, values)
 
     def set_integer(self, vrs, values):
-        return self._guarded(super().set_integer, vrs, values)
+        self._set("fmi2SetInteger", Integer, vrs, values)
 
     def set_boolean(self, vrs, values):
-        return self._guarded(super().set_boolean, vrs, values)
+        self._set("fmi2SetBoolean", Boolean, vrs, values)
 
     def set_string(self, vrs, values):
-        return self._guarded(super().set_string, vrs, values)
+        self._set("fmi2SetString", String, vrs, values)
 
     def get_real(self, vrs):
         if self._fmi.in_initialization:
             self._refresh_initial_outputs()
-        return self._guarded(super().get_real, vrs)
+        return self._get("fmi2GetReal", Real, float, vrs)
 
     def get_integer(self, vrs):
-        return self._guarded(super().get_integer, vrs)
+        return self._get("fmi2GetInteger", Integer, int, vrs)
 
     def get_boolean(self, vrs):
-        return self._guarded(super().get_boolean, vrs)
+        return self._get("fmi2GetBoolean", Boolean, bool, vrs)
 
     def get_string(self, vrs):
-        return self._guarded(super().get_string, vrs)
+        return self._get("fmi2GetString", String, str, vrs)
 
     def _refresh_initial_outputs(self) -> None:
         # FMI 2 lets an importer read outputs in initialization mode after setting inputs (that is
@@ -245,7 +297,10 @@ class RockisoSlave(Fmi2Slave):
             pass
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        self._guarded(self._require, "fmi2DoStep")
+        return bool(self._guarded(self._do_step, current_time, step_size, refused=False))
+
+    def _do_step(self, current_time: float, step_size: float) -> bool:
+        self._require("fmi2DoStep")
         for name in self._input_names:
             if not math.isfinite(getattr(self, name)):
                 self.report(ParameterError(name, getattr(self, name), "a finite value",
@@ -255,20 +310,56 @@ class RockisoSlave(Fmi2Slave):
             self.report(ParameterError("currentCommunicationPoint", current_time, "a finite value",
                                        "s"), Fmi2Status.discard)
             return False
-        if not (math.isfinite(step_size) and step_size > 0.0):
+        if not (math.isfinite(step_size) and step_size > 0.0 and
+                math.isfinite(current_time + step_size)):
             self.report(ParameterError("step_size", step_size, "0 < step_size < inf", "s"),
                         Fmi2Status.discard)
             return False
-        return bool(self._guarded(self.step, current_time, step_size))
+        expected = self.next_time
+        if abs(current_time - expected) > _TIME_TOLERANCE * max(1.0, abs(expected)):
+            # A master may only go on from where the last step ended; going back (or repeating a
+            # step) needs fmi2SetFMUstate or fmi2Reset. Skipping time would leave the state behind.
+            raise UsageError(
+                f"fmi2DoStep from currentCommunicationPoint = {current_time!r} s: the last step "
+                f"ended at {expected!r} s, and a step must start there (to go back, restore a state "
+                f"with fmi2SetFMUstate or call fmi2Reset)")
+        if not self.step(current_time, step_size):
+            return False
+        self.next_time = current_time + step_size
+        return True
 
     # ----------------------------------------------------------------- FMU state
+    def _guid(self) -> str:
+        return model_description.guid(self.modelName, _build_hash() or f"source:{type(self).__module__}")
+
+    def _state_values(self) -> dict[str, StateValue]:
+        values: dict[str, StateValue] = {f"var.{n}": CAST[i.kind](getattr(self, n))
+                                         for n, i in self.info.items()}
+        values["fmi.state"] = _STATES.index(self._fmi.state)
+        values["fmi.start_time"] = float(self.start_time)
+        values["fmi.next_time"] = float(self.next_time)
+        for name, value in self.dynamic_state().items():
+            values[f"slave.{name}"] = tuple(value) if isinstance(value, list) else value
+        return values
+
     def _get_fmu_state(self) -> bytes:
-        # A pickle is a deep copy that stays valid however often it is restored.
-        state = {k: v for k, v in self.__dict__.items() if k not in _NOT_STATE}
-        return self._guarded(pickle.dumps, state, pickle.HIGHEST_PROTOCOL)
+        # the state is its own serialization: bytes, immutable, restorable any number of times
+        return self._guarded(lambda: fmu_state.encode(self.modelName, self._guid(), self._state_values()))
 
     def _set_fmu_state(self, state: bytes) -> None:
-        self.__dict__.update(self._guarded(pickle.loads, state))
+        self._guarded(self._restore, state)
+
+    def _restore(self, state: bytes) -> None:
+        values = fmu_state.decode(state, self.modelName, self._guid(), like=self._state_values())
+        index = values["fmi.state"]
+        if not 0 <= index < len(_STATES):
+            raise StateFormatError(f"the state's FMI state {index} is not one of 0 to {len(_STATES) - 1}")
+        for name, info in self.info.items():
+            setattr(self, name, CAST[info.kind](values[f"var.{name}"]))
+        self._fmi.state = _STATES[index]
+        self.start_time = values["fmi.start_time"]
+        self.next_time = values["fmi.next_time"]
+        self.restore_dynamic_state({k[6:]: v for k, v in values.items() if k.startswith("slave.")})
 
     @staticmethod
     def _fmu_state_to_bytes(state: bytes) -> bytes:
@@ -276,6 +367,8 @@ class RockisoSlave(Fmi2Slave):
 
     @staticmethod
     def _fmu_state_from_bytes(state: bytes) -> bytes:
+        # checked when set (_restore), in the instance that can report it; the native loader has
+        # checked the envelope already
         return bytes(state)
 
     # ----------------------------------------------------------------- modelDescription

@@ -23,6 +23,7 @@ FMU) and :func:`measure_samples` (vectorised, for statistics).
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 from typing import Any
 
@@ -172,6 +173,13 @@ class TiltSensorStepper:
     @property
     def output(self) -> float:
         return self._out
+
+    def samples_until(self, t: float) -> int:
+        """How many samples :meth:`advance_to` ``(t)`` would produce (a bound for a step's cost)."""
+        x = t * self._c.odr
+        if not math.isfinite(x):
+            return sys.maxsize
+        return max(0, _last_sample_index(t, self._c.odr) - self._k + 1)
 
     @property
     def time(self) -> float:

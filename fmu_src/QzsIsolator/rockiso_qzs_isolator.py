@@ -21,12 +21,17 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from rockiso.fmu_src.base import RockisoSlave
+from rockiso.fmu_src.fmu_state import StateFormatError
 from rockiso.models.qzs_dynamics import FullMechanism, ReducedModel
 from rockiso.models.qzs_params import DERIVED, IsolatorParameters
 from rockiso.models.validation import parameter_names
 
 N_SAMPLES = 6  # past theta samples kept: a quintic through them when the rates are estimated
 MIN_SUBSTEP = 1e-6  # s, smallest max_substep accepted
+# RK4 sub-steps one communication step may take (~50 ms); a step re-integrates at most the
+# N_SAMPLES - 1 steps before it, so no fmi2DoStep takes more than N_SAMPLES times this many.
+MAX_SUBSTEPS_PER_STEP = 10_000
+_HISTORY = ("_ht", "_hth", "_hthd", "_hthdd")
 
 
 class QzsIsolator(RockisoSlave):
@@ -86,16 +91,20 @@ class QzsIsolator(RockisoSlave):
         self._ts, self._phis, self._phids = 0.0, 0.0, 0.0
 
     # ------------------------------------------------------------------ initialization
-    def initialize(self) -> None:
+    def _build_model(self) -> IsolatorParameters:
         values = self.parameter_values(parameter_names(IsolatorParameters))
         for name in DERIVED:
             if name not in self.given:
                 values[name] = None
         params = IsolatorParameters(**values)
-        for name in DERIVED:  # report what was derived
-            setattr(self, name, getattr(params, name))
         self.model_obj = FullMechanism(params) if self.model == 1 else ReducedModel(params)
         self._acc = self.model_obj.acceleration
+        return params
+
+    def initialize(self) -> None:
+        params = self._build_model()
+        for name in DERIVED:  # report what was derived
+            setattr(self, name, getattr(params, name))
         self.phi, self.phi_dot = self.phi0, self.phi_dot0
         self._reset_history()
         thd, thdd = (self.theta_dot, self.theta_ddot) if self.use_rate_inputs else (0.0, 0.0)
@@ -198,7 +207,32 @@ class QzsIsolator(RockisoSlave):
             b0, b1, b2 = e0, e1, e2
         return phi, phi_dot, b0, b1, b2
 
+    # ------------------------------------------------------------------ FMU state
+    def dynamic_state(self):
+        state = {name[1:]: tuple(getattr(self, name)) for name in _HISTORY}
+        state.update(n=self._n, ts=self._ts, phis=self._phis, phids=self._phids)
+        state.update({f"given.{name}": name in self.given for name in DERIVED})
+        return state
+
+    def restore_dynamic_state(self, values) -> None:
+        if not 0 <= values["n"] <= N_SAMPLES:  # it indexes the history
+            raise StateFormatError(f"the state's sample count {values['n']} is not 0 to {N_SAMPLES}")
+        self.given = {name for name in DERIVED if values[f"given.{name}"]}
+        for name in _HISTORY:
+            setattr(self, name, list(values[name[1:]]))
+        self._n, self._ts, self._phis, self._phids = (values["n"], values["ts"], values["phis"],
+                                                      values["phids"])
+        if self.initialized:
+            self._build_model()  # from the restored parameters, derived ones as initialize did
+
+    # ------------------------------------------------------------------ stepping
     def step(self, current_time: float, step_size: float) -> bool:
+        n_sub = math.ceil(step_size / self.max_substep - 1e-9)
+        if n_sub > MAX_SUBSTEPS_PER_STEP:  # keeps every fmi2DoStep short: no step can hang the host
+            return self.discard(
+                f"a step of {step_size!r} s needs {n_sub} RK4 sub-steps of max_substep = "
+                f"{self.max_substep!r} s; at most {MAX_SUBSTEPS_PER_STEP} per fmi2DoStep: use "
+                f"communication steps <= {MAX_SUBSTEPS_PER_STEP * self.max_substep:g} s")
         self._push_sample(current_time)
         if self._n == 1:  # first sample, or the host went back in time: restart from here
             self._ts, self._phis, self._phids = current_time, self.phi, self.phi_dot

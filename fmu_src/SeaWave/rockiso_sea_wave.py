@@ -30,11 +30,17 @@ class SeaWave(RockisoSlave):
         self.declare_parameters(SeaWaveParameters)
         self.excitation = None
 
-    def initialize(self) -> None:
+    def _excitation(self):
         # The dataclass repeats the range checks and adds the cross-field ones (omega_min < omega_max).
-        params = SeaWaveParameters(**self.parameter_values(PARAMETER_NAMES))
-        self.excitation = params.excitation()
+        return SeaWaveParameters(**self.parameter_values(PARAMETER_NAMES)).excitation()
+
+    def initialize(self) -> None:
+        self.excitation = self._excitation()
         self.theta, self.theta_dot, self.theta_ddot = self.excitation(self.start_time)
+
+    def restore_dynamic_state(self, values) -> None:
+        # no dynamic state: the signal is a closed form of t and the parameters (seed included)
+        self.excitation = self._excitation() if self.initialized else None
 
     def step(self, current_time: float, step_size: float) -> bool:
         self.theta, self.theta_dot, self.theta_ddot = self.excitation(current_time + step_size)

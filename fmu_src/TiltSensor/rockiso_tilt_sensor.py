@@ -7,13 +7,16 @@ The inputs (phi, phi_dot, phi_ddot) set before fmi2DoStep(t, H) refer to t; the 
 """
 from __future__ import annotations
 
+import dataclasses
+
 from pythonfmu.default_experiment import DefaultExperiment
 
 from rockiso.fmu_src.base import RockisoSlave
 from rockiso.models.validation import parameter_names
-from rockiso.models.tilt_sensor import TiltSensorParameters, TiltSensorStepper
+from rockiso.models.tilt_sensor import TiltSensorParameters, TiltSensorState, TiltSensorStepper
 
 PARAMETER_NAMES = parameter_names(TiltSensorParameters)
+MAX_SAMPLES_PER_STEP = 100_000  # ~0.2 s of sampling per fmi2DoStep
 
 
 class TiltSensor(RockisoSlave):
@@ -35,11 +38,29 @@ class TiltSensor(RockisoSlave):
         self.declare_parameters(TiltSensorParameters)
         self.sensor = None
 
+    def _stepper(self) -> TiltSensorStepper:
+        return TiltSensorStepper(TiltSensorParameters(**self.parameter_values(PARAMETER_NAMES)))
+
     def initialize(self) -> None:
-        self.sensor = TiltSensorStepper(TiltSensorParameters(**self.parameter_values(PARAMETER_NAMES)))
+        self.sensor = self._stepper()
         self.phi_measured = self.sensor.start(self.start_time, self.phi, self.phi_dot, self.phi_ddot)
 
     def step(self, current_time: float, step_size: float) -> bool:
+        n = self.sensor.samples_until(current_time + step_size)
+        if n > MAX_SAMPLES_PER_STEP:  # keeps every fmi2DoStep short: no step can hang the host
+            return self.discard(
+                f"a step of {step_size!r} s holds {n} samples at {self.sample_rate!r} Hz; at most "
+                f"{MAX_SAMPLES_PER_STEP} per fmi2DoStep: use communication steps <= "
+                f"{MAX_SAMPLES_PER_STEP / self.sample_rate:g} s")
         self.phi_measured = self.sensor.advance_to(current_time + step_size, self.phi, self.phi_dot,
                                                    self.phi_ddot, current_time)
         return True
+
+    def dynamic_state(self):
+        state = self.sensor.get_state() if self.sensor is not None else TiltSensorState()
+        return {f"sensor.{f.name}": getattr(state, f.name) for f in dataclasses.fields(state)}
+
+    def restore_dynamic_state(self, values) -> None:
+        self.sensor = self._stepper() if self.initialized else None
+        if self.sensor is not None:
+            self.sensor.set_state(TiltSensorState(**{k[7:]: v for k, v in values.items()}))
