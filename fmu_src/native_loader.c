@@ -512,6 +512,16 @@ static int ensure_python(const char *self_dir, Buffer *err) {
     return -1;
 }
 
+/* At exit pythonfmu's static shared_ptr<PyState> is destroyed by the exit handlers, and then its
+ * destructor function resets it again: a use after free that corrupts the heap of a host that exits
+ * with the library loaded (valgrind: "Invalid read ... in finalizePythonInterpreter"; glibc then
+ * aborts in another library's destructor). Resetting it first, while it is alive, makes both later
+ * steps no-ops. */
+static void release_pythonfmu(void) {
+    void (*finalize)(void) = inner_lib ? (void (*)(void))dlsym(inner_lib, "finalizePythonInterpreter") : NULL;
+    if (finalize) finalize();
+}
+
 static int load_inner(const char *self_dir, const char *resources, Buffer *err) {
     if (inner_lib) return 0;
     char path[PATH_MAX];
@@ -529,6 +539,7 @@ static int load_inner(const char *self_dir, const char *resources, Buffer *err) 
     INNER_FUNCTIONS(RESOLVE)
 #undef RESOLVE
     inner_lib = lib;
+    atexit(release_pythonfmu); /* registered after pythonfmu's static constructors: runs first */
     return 0;
 }
 
@@ -663,7 +674,10 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
 
 __attribute__((destructor)) static void unload(void) {
     /* never unload pythonfmu's code while an instance of it lives */
-    if (inner_lib && live_instances == 0) dlclose(inner_lib);
+    if (inner_lib && live_instances == 0) {
+        dlclose(inner_lib);
+        inner_lib = NULL;
+    }
 }
 
 /* -------------------------------------------------------------------------- FMI: the rest */

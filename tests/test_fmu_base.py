@@ -6,6 +6,7 @@ import math
 import zipfile
 from xml.etree import ElementTree
 
+import numpy as np
 import pytest
 
 from rockiso.fmu_src.units import NO_BASE_UNIT, parse_unit
@@ -119,65 +120,104 @@ def test_guid_is_deterministic_from_source():
     assert a == b and len(a) == 38
 
 
-FMI_FATAL = 4
+FMI_DISCARD, FMI_ERROR = 2, 3
 # (FMU, a fixed Real parameter, an output)
 USAGE_CASES = [("QzsIsolator", "k", "phi"), ("SeaWave", "period", "theta"),
                ("TiltSensor", "sample_rate", "phi_measured")]
 
 
-def _usage_error(fmu, call, text):
-    """``call`` fails with fmi2Fatal and the log names the variable; the process goes on."""
-    import gc
-
-    from fmpy.fmi1 import FMICallException
-
-    with pytest.raises(FMICallException) as err:
-        call()
-    assert err.value.status == FMI_FATAL
-    assert any(text in m for _, m in fmu.messages), fmu.messages
-    fmu.slave.reset()
-    fmu.slave.freeInstance()
-    gc.collect()
-
-
-@pytest.mark.parametrize("name, param, output", USAGE_CASES)
-def test_fixed_parameter_and_output_cannot_be_set_after_initialization(built_fmus, name, param,
-                                                                       output):
-    """Otherwise fmi2GetReal would report a value the model does not use (or a forged output)."""
+def _harness():
     import sys
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).parent))
     from fmu_harness import FmuInstance
 
+    return FmuInstance
+
+
+def _refused(fmu, call, text, status=FMI_ERROR):
+    """``call`` returns ``status`` (fmi2Error: FMI 2.0's "the instance can go on") and the log names
+    what was wrong."""
+    from fmpy.fmi1 import FMICallException
+
+    before = len(fmu.messages)
+    with pytest.raises(FMICallException) as err:
+        call()
+    assert err.value.status == status
+    assert any(text in m for _, m in fmu.messages[before:]), fmu.messages[before:]
+
+
+@pytest.mark.parametrize("name, param, output", USAGE_CASES)
+def test_fixed_parameter_and_output_cannot_be_set_after_initialization(built_fmus, name, param,
+                                                                       output):
+    """Otherwise fmi2GetReal would report a value the model does not use (or a forged output); each
+    refusal is fmi2Error and the same instance goes on."""
+    FmuInstance = _harness()
     fmu = FmuInstance(built_fmus[name], "fixed").initialize()
     unit = {"k": " N/m", "period": " s", "sample_rate": " Hz"}[param]
-    _usage_error(fmu, lambda: fmu.set(**{param: 7.0}),
-                 f"{param} cannot be set to 7.0{unit}: it is a fixed parameter")
-    fmu = FmuInstance(built_fmus[name], "output")
-    _usage_error(fmu, lambda: fmu.set(**{output: 5.0}), f"{output} cannot be set to 5.0")
-    fmu = FmuInstance(built_fmus[name], "early")
-    _usage_error(fmu, lambda: fmu.slave.doStep(0.0, 0.01),
-                 "fmi2DoStep called before fmi2ExitInitializationMode")
-    fmu = FmuInstance(built_fmus[name], "late").initialize()
-    fmu.slave.doStep(0.0, 0.01)
+    _refused(fmu, lambda: fmu.set(**{param: 7.0}),
+             f"{param} cannot be set to 7.0{unit}: it is a fixed parameter")
+    _refused(fmu, lambda: fmu.set(**{output: 5.0}), f"{output} cannot be set to 5.0")
+    fmu.slave.doStep(0.0, 0.01)  # raises unless OK
+    assert fmu.get(output)[0] != 5.0
     fmu.slave.terminate()
-    _usage_error(fmu, lambda: fmu.slave.doStep(0.01, 0.01),
-                 "fmi2DoStep called after fmi2Terminate (fmi2Reset first)")
+    _refused(fmu, lambda: fmu.slave.doStep(0.01, 0.01),
+             "fmi2DoStep called after fmi2Terminate (fmi2Reset first)")
     # fmi2Reset makes a terminated instance usable again
-    again = FmuInstance(built_fmus[name], "reset").initialize()
-    again.slave.doStep(0.0, 0.01)
-    again.slave.terminate()
-    again.slave.reset()
-    again.slave.setupExperiment(startTime=0.0)
-    again.slave.enterInitializationMode()
-    again.slave.exitInitializationMode()
-    assert again.slave.doStep(0.0, 0.01) is None  # fmpy raises on a non-OK status
-    again.free()
-    # a fresh instance of the same FMU runs
-    ok = FmuInstance(built_fmus[name], "after").initialize()
-    ok.slave.doStep(0.0, 0.01)
-    ok.free()
+    fmu.slave.reset()
+    fmu.slave.setupExperiment(startTime=0.0)
+    fmu.slave.enterInitializationMode()
+    fmu.slave.exitInitializationMode()
+    assert fmu.slave.doStep(0.0, 0.01) is None  # fmpy raises on a non-OK status
+    fmu.free()
+    early = FmuInstance(built_fmus[name], "early")
+    _refused(early, lambda: early.slave.doStep(0.0, 0.01),
+             "fmi2DoStep called before fmi2ExitInitializationMode")
+    early.initialize()
+    early.slave.doStep(0.0, 0.01)
+    early.free()
+
+
+# What issue 9 asks: with debug logging off, each rejection is fmi2Error with its message in the
+# host's log, and the same instance then initializes and steps.
+REJECTIONS = [
+    ("QzsIsolator", "k", -5.0, "k = -5.0 N/m is out of range: valid is k >= 0 N/m"),
+    ("SeaWave", "mode", 3.0, "fmi2SetReal on mode = 3.0: mode is an Integer variable"),
+    ("TiltSensor", "phi_measured", 0.5, "phi_measured cannot be set to 0.5 rad: it is an output"),
+    ("QzsIsolator", "use_rate_inputs", 1.0,
+     "fmi2SetReal on use_rate_inputs = 1.0: use_rate_inputs is a Boolean variable"),
+    ("SeaWave", "theta", 0.1, "theta cannot be set to 0.1 rad: it is an output"),
+]
+
+
+@pytest.mark.parametrize("name, var, value, text", REJECTIONS)
+def test_rejection_is_an_error_logged_without_debug_logging(built_fmus, name, var, value, text):
+    FmuInstance = _harness()
+    fmu = FmuInstance(built_fmus[name], "reject", logging=False)
+    fmu.slave.setupExperiment(startTime=0.0)
+    fmu.slave.enterInitializationMode()
+    vr = fmu.vr[var]
+    _refused(fmu, lambda: fmu.slave.setReal([vr], [value]), text)
+    assert [s for s, _ in fmu.messages] == [FMI_ERROR]  # only the error: debug logging is off
+    fmu.slave.exitInitializationMode()
+    rows = fmu.run_grid([u.variable.name for u in fmu.md.outputs], 0.01, 0.05)
+    assert np.isfinite(rows).all() and rows[-1, 0] == pytest.approx(0.05)
+    fmu.free()
+
+
+@pytest.mark.parametrize("name", ["QzsIsolator", "SeaWave", "TiltSensor"])
+def test_unknown_value_references_are_errors(built_fmus, name):
+    """pythonfmu raised a KeyError (fmi2Fatal) for them."""
+    FmuInstance = _harness()
+    fmu = FmuInstance(built_fmus[name], "vr", logging=False).initialize()
+    n = len(fmu.md.modelVariables)
+    _refused(fmu, lambda: fmu.slave.setReal([n + 7], [1.0]),
+             f"fmi2SetReal: no variable has value reference {n + 7} (valid: 0 to {n - 1})")
+    _refused(fmu, lambda: fmu.slave.getReal([n]), f"fmi2GetReal: no variable has value reference {n}")
+    _refused(fmu, lambda: fmu.slave.setInteger([n], [1]), "fmi2SetInteger: no variable")
+    fmu.slave.doStep(0.0, 0.01)
+    fmu.free()
 
 
 @pytest.mark.parametrize("name", ["QzsIsolator", "SeaWave", "TiltSensor"])

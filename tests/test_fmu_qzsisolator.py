@@ -30,7 +30,7 @@ REFERENCE_CSV = FOLDER / "QzsIsolator_out.csv"
 # The accuracy case of issue 3: 15 deg, 12 s period, smooth 3-period ramp, 120 s, full mechanism.
 CASE = Harmonic(math.radians(15.0), 12.0, ramp_time=36.0)
 T_END = 120.0
-FMI_DISCARD, FMI_FATAL = 2, 4
+FMI_DISCARD, FMI_ERROR = 2, 3
 
 
 @pytest.fixture(scope="module")
@@ -265,15 +265,11 @@ def test_bad_parameter_is_rejected_with_its_range(fmu_path, name, value, text):
     fmu.slave.enterInitializationMode()
     with pytest.raises(FMICallException) as err:
         fmu.set(**{name: value})
-    assert err.value.status == FMI_FATAL
+    assert err.value.status == FMI_ERROR  # the instance goes on, with the value it had
     assert any(text in m for _, m in fmu.messages), fmu.messages
-    fmu.slave.reset()  # pythonfmu releases the instance on the exception, on reset and on free
-    fmu.slave.freeInstance()
-    gc.collect()  # an over-released object would crash here (see base.RockisoSlave._fatal)
-    # the process goes on: a fresh instance runs
-    ok = new(fmu_path, "good")
-    assert is_finite(_steps(ok, 0, 10)[-1])
-    ok.free()
+    fmu.slave.exitInitializationMode()
+    assert is_finite(_steps(fmu, 0, 10)[-1])
+    fmu.free()
     gc.collect()
 
 

@@ -1,8 +1,11 @@
-"""QzsIsolator.fmu imported by a native (C) FMI 2.0 host, as a system tool would, against fmpy.
+"""Every FMU imported by a native (C) FMI 2.0 host, as a system tool would, against fmpy.
 
-pythonfmu's binary is not linked to libpython: a native host must load it globally first (README,
-"Using the FMUs in other tools"). The host here is ``native_host/fmi2_host.c``, compiled with the
-machine's C compiler against the FMI 2 headers that fmpy ships.
+The host is ``native_host/fmi2_host.c``, compiled here against the FMI 2 headers that fmpy ships:
+plain ``dlopen(RTLD_NOW | RTLD_LOCAL)``, nothing preloaded, and PATH and LD_LIBRARY_PATH that hold
+no Python, so the FMU's native loader (fmu_src/native_loader.c) must find the interpreter recorded
+at build time by itself. The FMUs are unpacked into a folder whose name has a space, ``+``, ``#``,
+``%`` (``%41%20`` literally) and a non-ASCII letter, and the resource location is an RFC 3986
+``file:`` URI with those percent-encoded, in each of its three forms.
 """
 from __future__ import annotations
 
@@ -10,26 +13,34 @@ import math
 import os
 import shutil
 import subprocess
-import sys
-import sysconfig
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 HERE = Path(__file__).resolve().parent
-STEPS, H, A, T = 500, 0.01, math.radians(10), 3.0
+STEPS, H, A, T = 300, 0.01, math.radians(10), 3.0
+AWKWARD = "unpack dir+#é %41%20 Données"
+FMI_ERROR = 3
+
+# name -> (inputs, outputs, {name: value} set in initialization mode)
+PROTOCOL = {
+    "QzsIsolator": (("theta", "theta_dot", "theta_ddot"), ("phi", "phi_dot", "psi"),
+                    {"use_rate_inputs": True, "k": 250.0}),
+    "SeaWave": ((), ("theta", "theta_dot", "theta_ddot"), {"mode": 3, "seed": 7}),
+    "TiltSensor": (("phi", "phi_dot", "phi_ddot"), ("phi_measured",), {"sample_rate": 200.0}),
+}
 
 
-def _libpython() -> Path | None:
-    name = sysconfig.get_config_var("LDLIBRARY") or ""
-    libdir = sysconfig.get_config_var("LIBDIR") or ""
-    for candidate in (Path(libdir) / (name + ".1.0"), Path(libdir) / name):
-        if candidate.suffix != ".a" and candidate.is_file():
-            return candidate
-    return None
+def uri_forms(path: Path) -> list[str]:
+    """RFC 3986 / 8089 file URIs of an absolute path, percent-encoded: file:///, file://localhost/,
+    file:/ (pathlib's as_uri escapes everything but unreserved characters and '/')."""
+    uri = path.as_uri()
+    assert uri.startswith("file:///") and "%23" in uri and "%25" in uri and "%C3%A9" in uri
+    return [uri, "file://localhost/" + uri[len("file:///"):], "file:/" + uri[len("file:///"):]]
 
 
 @pytest.fixture(scope="module")
@@ -41,70 +52,171 @@ def host(tmp_path_factory):
 
     include = Path(fmpy.__file__).parent / "c-code"
     exe = tmp_path_factory.mktemp("host") / "fmi2_host"
-    subprocess.run([cc, "-O2", "-o", str(exe), str(HERE / "native_host" / "fmi2_host.c"), f"-I{include}",
-                    "-ldl", "-lm"], check=True, capture_output=True, text=True)
+    subprocess.run([cc, "-O2", "-Wall", "-o", str(exe), str(HERE / "native_host" / "fmi2_host.c"),
+                    f"-I{include}", "-ldl", "-lm"], check=True, capture_output=True, text=True)
     return exe
 
 
-def _vrs(md):
-    return {v.name: v.valueReference for v in md.modelVariables}
+@pytest.fixture(scope="module")
+def unpacked(built_fmus, tmp_path_factory):
+    """{name: folder}: every FMU unpacked under a folder with an awkward name."""
+    root = tmp_path_factory.mktemp("native") / AWKWARD
+    out = {}
+    for name, fmu in built_fmus.items():
+        folder = root / name
+        with zipfile.ZipFile(fmu) as z:
+            z.extractall(folder)
+        for so in (folder / "binaries" / "linux64").glob("*.so"):
+            so.chmod(0o755)
+        out[name] = folder
+    return out
 
 
-def _run_native(host, fmu: Path, tmp_path: Path, *extra: str):
-    lib = _libpython()
-    if lib is None:
-        pytest.skip("this Python has no shared libpython to preload")
-    md = read_model_description(str(fmu))
-    vr = _vrs(md)
-    unzip = Path(extract(str(fmu), unzipdir=str(tmp_path / "unzipped"))).resolve()
-    env = dict(os.environ, LD_PRELOAD=str(lib),
-               PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
-    env.pop("PYTHONHOME", None)
-    args = [str(host), str(unzip), "QzsIsolator", md.guid, str(STEPS), repr(H), repr(A), repr(T),
-            *(str(vr[n]) for n in ("theta", "theta_dot", "theta_ddot", "phi", "use_rate_inputs")), *extra]
-    return subprocess.run(args, capture_output=True, text=True, env=env, timeout=300), vr
+def no_python_env(tmp_path: Path, **extra) -> dict:
+    """An environment as a native tool may have it: no Python on PATH, no LD_LIBRARY_PATH, no
+    PYTHON* variables."""
+    empty = tmp_path / "empty-bin"
+    empty.mkdir(exist_ok=True)
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(("PYTHON", "LD_", "VIRTUAL_ENV", "CONDA"))}
+    env["PATH"] = str(empty)
+    env.update(extra)
+    return env
 
 
-def _run_fmpy(fmu: Path) -> np.ndarray:
-    md = read_model_description(str(fmu))
-    vr = _vrs(md)
-    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier="QzsIsolator",
-                  instanceName="ref")
+def host_args(folder: Path, name: str, uri: str, steps: int = STEPS):
+    md = read_model_description(str(folder))
+    vr = {v.name: v for v in md.modelVariables}
+    inputs, outputs, params = PROTOCOL[name]
+    args = [str(folder / "binaries" / "linux64" / f"{name}.so"), name, md.guid, uri, str(steps),
+            repr(H), repr(A), repr(T), "out=" + ",".join(str(vr[o].valueReference) for o in outputs)]
+    if inputs:
+        args.append("in=" + ",".join(str(vr[i].valueReference) for i in inputs))
+    for p, value in params.items():
+        key = {"Real": "real", "Integer": "int", "Boolean": "bool"}[vr[p].type]
+        args.append(f"{key}={vr[p].valueReference}:{float(value)!r}")
+    return args
+
+
+def run_host(host, args, env, timeout=300):
+    return subprocess.run([str(host), *args], capture_output=True, text=True, env=env,
+                          timeout=timeout)
+
+
+def run_fmpy(folder: Path, name: str) -> np.ndarray:
+    """The same protocol in fmpy (whose instantiate passes Path.as_uri() of the same folder)."""
+    md = read_model_description(str(folder))
+    vr = {v.name: v for v in md.modelVariables}
+    inputs, outputs, params = PROTOCOL[name]
+    s = FMU2Slave(guid=md.guid, unzipDirectory=str(folder), modelIdentifier=name, instanceName="ref")
     s.instantiate()
-    s.setBoolean([vr["use_rate_inputs"]], [True])
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
+    for p, value in params.items():
+        setter = {"Real": s.setReal, "Integer": s.setInteger, "Boolean": s.setBoolean}[vr[p].type]
+        setter([vr[p].valueReference], [value])
     s.exitInitializationMode()
-    w, out = 2 * math.pi / T, []
+    w, rows = 2 * math.pi / T, []
     for n in range(STEPS):
         t = n * H
-        s.setReal([vr["theta"], vr["theta_dot"], vr["theta_ddot"]],
-                  [A * math.sin(w * t), A * w * math.cos(w * t), -A * w * w * math.sin(w * t)])
+        if inputs:
+            s.setReal([vr[i].valueReference for i in inputs],
+                      [A * math.sin(w * t), A * w * math.cos(w * t), -A * w * w * math.sin(w * t)])
         s.doStep(t, H)
-        out.append(s.getReal([vr["phi"]])[0])
+        rows.append([t + H, *s.getReal([vr[o].valueReference for o in outputs])])
     s.terminate()
     s.freeInstance()
-    return np.array(out)
+    return np.array(rows)
 
 
-def test_native_host_runs_the_fmu_like_fmpy(host, built_fmus, tmp_path):
-    fmu = built_fmus["QzsIsolator"]
-    proc, _ = _run_native(host, fmu, tmp_path)
+def outputs(proc) -> np.ndarray:
+    return np.loadtxt([ln for ln in proc.stdout.splitlines() if ln[:1].isdigit()], ndmin=2)
+
+
+@pytest.mark.parametrize("name", ["QzsIsolator", "SeaWave", "TiltSensor"])
+def test_native_host_runs_every_fmu_like_fmpy(host, unpacked, tmp_path, name):
+    folder = unpacked[name]
+    ref = run_fmpy(folder, name)  # fmpy from the awkward folder too: its URI is percent-encoded
+    assert np.ptp(ref[:, 1]) > 1e-4  # and it moved
+    for i, uri in enumerate(uri_forms(folder / "resources")):
+        proc = run_host(host, host_args(folder, name, uri, STEPS if i == 0 else 20),
+                        no_python_env(tmp_path))
+        assert proc.returncode == 0, proc.stderr
+        got = outputs(proc)
+        assert got.shape == (STEPS if i == 0 else 20, ref.shape[1])
+        np.testing.assert_allclose(got, ref[:len(got)], rtol=0, atol=1e-12)
+
+
+def test_native_host_gets_a_clear_rejection_with_logging_off(host, unpacked, tmp_path):
+    """fmi2SetReal of k = -5 is fmi2Error, its message reaches the host with debug logging off,
+    and the same instance initializes and runs."""
+    folder = unpacked["QzsIsolator"]
+    md = read_model_description(str(folder))
+    k = next(v.valueReference for v in md.modelVariables if v.name == "k")
+    args = host_args(folder, "QzsIsolator", uri_forms(folder / "resources")[0], 20)
+    proc = run_host(host, [*args, f"reject={k}:-5", "logging=0"], no_python_env(tmp_path))
     assert proc.returncode == 0, proc.stderr
-    data = np.loadtxt(proc.stdout.splitlines())
-    assert data.shape == (STEPS, 2)
-    assert data[-1, 0] == pytest.approx(STEPS * H)
-    ref = _run_fmpy(fmu)
-    assert np.max(np.abs(data[:, 1] - ref)) == 0.0  # the same code on the same inputs: bit-identical
-    assert np.max(np.abs(ref)) > 1e-3  # and it moved
-
-
-def test_native_host_gets_a_clear_rejection(host, built_fmus, tmp_path):
-    fmu = built_fmus["QzsIsolator"]
-    md = read_model_description(str(fmu))
-    proc, vr = _run_native(host, fmu, tmp_path, str(_vrs(md)["k"]), "-5")
-    # fmi2SetReal of k = -5 is refused with a non-OK status and a message; the host goes on
-    first = proc.stdout.splitlines()[0]
-    assert first.startswith("rejected ") and int(first.split()[1]) >= 3  # fmi2Error or fmi2Fatal
+    assert "rejected 3" in proc.stdout.splitlines()
     assert "k = -5.0 N/m is out of range: valid is k >= 0 N/m" in proc.stderr
-    assert proc.returncode >= 0, proc.stderr  # ended by itself, not by a signal: the host never crashes
+    assert len(outputs(proc)) == 20
+
+
+def test_native_host_abuse_is_refused_not_crashed(host, unpacked, tmp_path):
+    """NULL, foreign and freed pointers, unknown value references, wrong buffers, a wrong GUID:
+    each refused with a status (or NULL), the run afterwards as usual."""
+    folder = unpacked["TiltSensor"]
+    args = host_args(folder, "TiltSensor", uri_forms(folder / "resources")[0], 10)
+    proc = run_host(host, [*args, "abuse=1"], no_python_env(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    got = {ln.split()[1]: int(ln.split()[2]) for ln in proc.stdout.splitlines() if ln.startswith("abuse ")}
+    expected = {
+        "instantiate-wrong-guid": 0, "instantiate-model-exchange": 0, "instantiate-null-uri": 0,
+        "instantiate-http-uri": 0, "instantiate-missing-folder": 0,
+        "instantiate-null-name-and-callbacks": 1,
+        "getReal-null-array": FMI_ERROR, "getReal-null-values": FMI_ERROR,
+        "getReal-unknown-vr": FMI_ERROR, "setReal-unknown-vr": FMI_ERROR,
+        "setReal-huge-nvr": FMI_ERROR, "setReal-null-instance": FMI_ERROR,
+        "setReal-foreign-instance": FMI_ERROR, "setString-null-string": FMI_ERROR,
+        "doStep-before-init": FMI_ERROR, "getFMUstate-null": FMI_ERROR,
+        "setFMUstate-foreign": FMI_ERROR, "freeFMUstate-foreign": FMI_ERROR, "getFMUstate": 0,
+        "serializedSize": 0, "serialize-too-big-buffer": FMI_ERROR,
+        "serialize-null-buffer": FMI_ERROR, "serialize": 0, "deserialize-truncated": FMI_ERROR,
+        "deserialize-junk": FMI_ERROR, "deserialize-null-bytes": FMI_ERROR, "deserialize": 0,
+        "setFMUstate": 0, "freeFMUstate": 0, "freeFMUstate-own": 0,
+        "freeFMUstate-twice": FMI_ERROR, "setDebugLogging-unknown-category": 1,
+        "setDebugLogging-null-categories": FMI_ERROR, "setDebugLogging-off": 0,
+        "lastSuccessfulTime": 0, "terminated": 0, "doStep-jump-1e300": FMI_ERROR,
+        "doStep-1e6": 2,
+    }
+    assert got == expected
+    assert f"lastSuccessfulTime {9 * H + H:.17g}" in proc.stdout and "terminated 0" in proc.stdout
+    for text in ("GUID {wrong} does not match", "is a co-simulation FMU only",
+                 "the resource location NULL", "http://example.org/r is not a file: URI",
+                 "no variable has value reference 999999", "not a live instance of this FMU",
+                 "is not a live FMU state of this instance", "this state needs exactly",
+                 "the header announces", "format version 0", "unknown log category nonsense",
+                 "fmi2DoStep from currentCommunicationPoint = 1e+300 s"):
+        assert text in proc.stderr, text
+    assert len(outputs(proc)) == 10
+
+
+def test_no_usable_python_is_a_message_not_a_crash(host, unpacked, tmp_path):
+    folder = tmp_path / AWKWARD
+    shutil.copytree(unpacked["SeaWave"], folder)
+    recorded = folder / "binaries" / "linux64" / "SeaWave.python"
+    good = recorded.read_text().strip()
+    recorded.write_text("/nonexistent/python3\n")
+    args = host_args(folder, "SeaWave", uri_forms(folder / "resources")[0], 5)
+    proc = run_host(host, args, no_python_env(tmp_path))
+    assert proc.returncode == 4, proc.stderr  # fmi2Instantiate returned NULL
+    for text in ("no usable Python for SeaWave", "ROCKISO_PYTHON: not set",
+                 "recorded at build time: /nonexistent/python3: No such file or directory",
+                 "python3 on PATH: none", "set ROCKISO_PYTHON to its executable"):
+        assert text in proc.stderr, proc.stderr
+    # an explicit choice that does not work is reported, never passed over
+    proc = run_host(host, args, no_python_env(tmp_path, ROCKISO_PYTHON="/nonexistent/python3"))
+    assert proc.returncode == 4 and "ROCKISO_PYTHON=/nonexistent/python3: cannot run it" in proc.stderr
+    # ... and one that works is used
+    proc = run_host(host, args, no_python_env(tmp_path, ROCKISO_PYTHON=good))
+    assert proc.returncode == 0, proc.stderr
+    assert len(outputs(proc)) == 5

@@ -230,7 +230,7 @@ class QzsIsolator(RockisoSlave):
         n_sub = math.ceil(step_size / self.max_substep - 1e-9)
         if n_sub > MAX_SUBSTEPS_PER_STEP:  # keeps every fmi2DoStep short: no step can hang the host
             return self.discard(
-                f"a step of {step_size!r} s needs {n_sub} RK4 sub-steps of max_substep = "
+                f"a step of {step_size!r} s needs {float(n_sub):.6g} RK4 sub-steps of max_substep = "
                 f"{self.max_substep!r} s; at most {MAX_SUBSTEPS_PER_STEP} per fmi2DoStep: use "
                 f"communication steps <= {MAX_SUBSTEPS_PER_STEP * self.max_substep:g} s")
         self._push_sample(current_time)

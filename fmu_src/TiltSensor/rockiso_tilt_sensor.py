@@ -49,7 +49,7 @@ class TiltSensor(RockisoSlave):
         n = self.sensor.samples_until(current_time + step_size)
         if n > MAX_SAMPLES_PER_STEP:  # keeps every fmi2DoStep short: no step can hang the host
             return self.discard(
-                f"a step of {step_size!r} s holds {n} samples at {self.sample_rate!r} Hz; at most "
+                f"a step of {step_size!r} s holds {float(n):.6g} samples at {self.sample_rate!r} Hz; at most "
                 f"{MAX_SAMPLES_PER_STEP} per fmi2DoStep: use communication steps <= "
                 f"{MAX_SAMPLES_PER_STEP / self.sample_rate:g} s")
         self.phi_measured = self.sensor.advance_to(current_time + step_size, self.phi, self.phi_dot,
