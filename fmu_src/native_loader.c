@@ -248,7 +248,7 @@ static int hexval(int ch) {
 
 /* The plain path of a file URI (RFC 8089: file:///p, file://localhost/p, file:/p) with every
  * percent-escape decoded; a bare absolute path is taken as it is. 0 on success, else *why. */
-static int uri_to_path(const char *uri, char *out, size_t size, const char **why) {
+static int uri_to_path(const char *uri, char *out, size_t size, const char **why, int decode) {
     const char *p;
     if (strncmp(uri, "file://localhost/", 17) == 0) p = uri + 16;
     else if (strncmp(uri, "file:///", 8) == 0) p = uri + 7;
@@ -261,7 +261,7 @@ static int uri_to_path(const char *uri, char *out, size_t size, const char **why
      * do not escape their paths at all then still work */
     for (; *p; p++) {
         int ch = (unsigned char)*p;
-        if (ch == '%' && hexval(p[1]) >= 0 && hexval(p[2]) >= 0) {
+        if (decode && ch == '%' && hexval(p[1]) >= 0 && hexval(p[2]) >= 0) {
             ch = hexval(p[1]) * 16 + hexval(p[2]);
             p += 2;
             if (ch == 0) { *why = "contains %00"; return -1; }
@@ -606,14 +606,18 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
         free_shell(in);
         return NULL;
     }
-    char resources[PATH_MAX], given[PATH_MAX], dir[PATH_MAX];
+    char resources[PATH_MAX], literal[PATH_MAX], given[PATH_MAX], dir[PATH_MAX];
     const char *why = NULL;
-    if (!fmuResourceLocation || uri_to_path(fmuResourceLocation, resources, sizeof resources, &why) != 0) {
+    if (!fmuResourceLocation || uri_to_path(fmuResourceLocation, resources, sizeof resources, &why, 1) != 0) {
         say(in, fmi2Error, "fmi2Instantiate: the resource location %s %s", fmuResourceLocation ? fmuResourceLocation : "NULL",
             why ? why : "is missing");
         free_shell(in);
         return NULL;
     }
+    /* Some hosts put a plain path after file:// without escaping it (fmu-manipulation-toolbox's
+     * container does): a literal "%41" in such a path is not an escape. */
+    if (!is_dir(resources) && uri_to_path(fmuResourceLocation, literal, sizeof literal, &why, 0) == 0 && is_dir(literal))
+        snprintf(resources, sizeof resources, "%s", literal);
     if (!is_dir(resources)) {
         say(in, fmi2Error, "fmi2Instantiate: the resource location %s is not a folder (decoded: %s)", fmuResourceLocation, resources);
         free_shell(in);
