@@ -229,21 +229,22 @@ def test_step_failure_names_the_component_and_time(scenario_fmus, tmp_path):
     assert "component 'isolator'" in msg and "fmi2DoStep from t = " in msg
 
 
-def test_a_temporary_folder_that_would_crash_the_fmus_is_refused(scenario_fmus, tmp_path, monkeypatch):
-    """libcosim unpacks the FMUs into $TMPDIR and percent-escapes the resource URI (pythonfmu crashes on
-    it); our master passes a plain path, which pythonfmu percent-decodes. Both refuse what would crash."""
-    bound = prepare("paper-T3-A3", stop_time=0.1, fmus=scenario_fmus)
-    weird = tmp_path / "run#1"
+@pytest.mark.parametrize("engine_name", ["fmpy", "libcosim"])
+def test_runs_from_a_temporary_folder_with_any_characters(scenario_fmus, tmp_path, monkeypatch,
+                                                         engine_name):
+    """Both engines unpack the FMUs into the temporary folder and pass its name in the resource URI,
+    percent-encoded (libcosim escapes all but letters, digits, / . _ ~ - and space; our master uses
+    Path.as_uri()). pythonfmu crashed on any escape but %20; the FMUs' native loader decodes them,
+    so a run from such a folder gives the same results as from a plain one."""
+    bound = prepare("paper-T3-A3", stop_time=0.2, fmus=scenario_fmus)
+    plain = run_bound(bound, engine=engine_name)
+    weird = tmp_path / "run#1 + ü %41%20"
     weird.mkdir()
     monkeypatch.setenv("TMPDIR", str(weird))
-    with pytest.raises(RockisoError, match="cannot use the temporary folder .*'#'"):
-        run_bound(bound, engine="libcosim")
-    escaped = tmp_path / "a%20b"
-    escaped.mkdir()
-    monkeypatch.setattr("tempfile.tempdir", str(escaped))
-    with pytest.raises(RockisoError, match="holds a %-escape"):
-        run_bound(bound)
-    assert list(escaped.iterdir()) == []  # cleaned up
+    monkeypatch.setattr("tempfile.tempdir", None)  # re-read TMPDIR
+    again = run_bound(bound, engine=engine_name)
+    np.testing.assert_array_equal(again.matrix(), plain.matrix())
+    assert list(weird.iterdir()) == []  # cleaned up
 
 
 def test_runs_leave_sys_path_as_they_found_it(scenario_fmus):

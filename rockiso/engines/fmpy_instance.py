@@ -1,7 +1,7 @@
 """One FMU instance driven through fmpy's low-level FMI 2.0 API, for the fmpy master.
 
-It adds to ``fmpy.fmi2.FMU2Slave``: a log that errors can quote, ``file:///`` resource URIs with a
-plain path (rockiso.fmu_src.pythonfmu_compat, 6), parameters set one call each (so that a rejected
+It adds to ``fmpy.fmi2.FMU2Slave``: a log that errors can quote, RFC 3986 resource URIs (a plain
+path for an FMU built without the native loader: rockiso.fmu_src.pythonfmu_compat, 9), parameters set one call each (so that a rejected
 one is named exactly), raw entry points for the step loop, and a ``free`` that never raises.
 """
 from __future__ import annotations
@@ -16,6 +16,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 
 from ..binding import BoundComponent
 from ..errors import RockisoError
+from .common import has_native_loader
 
 __all__ = ["FmuLog", "FmpyInstance", "make_callbacks", "STATUS_NAMES"]
 
@@ -99,14 +100,17 @@ class FmpyInstance:
             raise self.fail(what, exc.status) from None
 
     def instantiate(self) -> None:
-        # fmpy builds the URI with Path.as_uri(), which percent-escapes; pythonfmu segfaults on any
-        # escape but %20, so pass file:///<plain path> ourselves.
         resources = Path(self._unzip, "resources").resolve()
-        uri = "file://" + resources.as_posix() if resources.as_posix().startswith("/") \
-            else "file:///" + resources.as_posix()
-        if re.search("%[0-9A-Fa-f]{2}", uri):  # pythonfmu would decode it and crash on the missing folder
-            raise RockisoError(f"component '{self.name}': the FMU was unpacked into {resources}, whose name "
-                               f"holds a %-escape; set TMPDIR to a folder without one")
+        if has_native_loader(self._unzip):
+            uri = resources.as_uri()  # RFC 3986, percent-encoded: the loader decodes any of it
+        else:
+            # pythonfmu's own binary decodes only %20 and crashes on other escapes: a plain path
+            uri = "file://" + resources.as_posix() if resources.as_posix().startswith("/") \
+                else "file:///" + resources.as_posix()
+            if re.search("%[0-9A-Fa-f]{2}", uri):  # it would decode it and miss the folder
+                raise RockisoError(f"component '{self.name}': the FMU was unpacked into {resources}, "
+                                   f"whose name holds a %-escape, and it was built without rockiso's "
+                                   f"native loader (no C compiler); set TMPDIR to a folder without one")
         f = self.fmu
         f.callbacks = self._callbacks
         f.component = f.fmi2Instantiate(self.name.encode(), 1, f.guid.encode(), uri.encode(),

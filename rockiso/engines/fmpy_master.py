@@ -2,7 +2,7 @@
 
 Semantics (the same as libcosim's fixed-step algorithm, so that both agree to rounding):
 
-1. every FMU is instantiated (``file:///`` resource URI with a plain path), its scenario parameters
+1. every FMU is instantiated (an RFC 3986 ``file:`` resource URI), its scenario parameters
    are set, then ``setupExperiment`` and ``enterInitializationMode``;
 2. initialization propagation: N rounds (N = number of components) of "set the inputs, read the
    outputs, copy each connection's output to its input"; then ``exitInitializationMode``, read the

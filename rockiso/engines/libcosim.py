@@ -19,7 +19,7 @@ import numpy as np
 from ..binding import BoundScenario
 from ..errors import RockisoError
 from .base import Engine
-from .common import NS_PER_S, DeferredInterrupt, RunOutput, RunStats
+from .common import NS_PER_S, DeferredInterrupt, RunOutput, RunStats, has_native_loader
 
 __all__ = ["LibcosimEngine"]
 
@@ -54,7 +54,7 @@ class LibcosimEngine(Engine):
                                f"(libcosim's clock)")
         if scn.start_time != 0.0:
             raise RockisoError("the libcosim engine runs from t = 0 only")
-        _check_temp_folder()
+        _check_temp_folder(bound)
         log_output_level(CosimLogLevel.WARNING)
         with DeferredInterrupt() as interrupt, tempfile.TemporaryDirectory(prefix="rockiso-libcosim-") as tmp:
             ssp = write_ssp(bound, Path(tmp) / f"{scn.name}.ssp")
@@ -109,10 +109,13 @@ class LibcosimEngine(Engine):
         return RunOutput(columns, data, RunStats(n_steps, wall, "jacobi"))
 
 
-def _check_temp_folder() -> None:
+def _check_temp_folder(bound) -> None:
     """libcosim unpacks the FMUs into the temporary folder (boost's: $TMPDIR, $TMP, $TEMP, $TEMPDIR,
     else /tmp) and percent-escapes every character but letters, digits, / . _ ~ - and space in their
-    resource URI; pythonfmu FMUs then crash the process (segmentation fault). Refuse such a folder."""
+    resource URI. rockiso's native loader decodes any such URI; an FMU built without it (no C
+    compiler) would crash the process (segmentation fault), so then such a folder is refused."""
+    if all(has_native_loader(c.fmu) for c in bound.components):
+        return
     root = next((os.environ[v] for v in ("TMPDIR", "TMP", "TEMP", "TEMPDIR") if os.environ.get(v)), "/tmp")
     bad = "".join(sorted({c for c in root if not (c.isascii() and (c.isalnum() or c in "/._~- "))}))
     if bad:
