@@ -1,4 +1,5 @@
-"""Equations of motion of the isolator with the base motion theta(t) prescribed (physics.md 4.1).
+"""Equations of motion of the isolator with the base motion theta(t) prescribed (docs/derivation.md
+section 4).
 
 Full 1-DOF mechanism (exact Lagrangian of the 8 bodies)::
 
@@ -233,7 +234,7 @@ class SimulationResult:
 
 
 def half_peak_to_peak(x) -> float:
-    """Half the peak-to-peak range of a signal: the 'amplitude' of physics.md 4.2."""
+    """Half the peak-to-peak range of a signal: the 'amplitude' of docs/derivation.md section 5."""
     x = np.asarray(x)
     return 0.5 * float(x.max() - x.min())
 

@@ -1,5 +1,5 @@
 """Frequency response of the nondimensional reduced model, Eq. (18), by first-order averaging
-(physics.md section 5), and the linear reference isolator (section 6).
+(docs/derivation.md section 6), and the linear reference isolator (section 7).
 
 Eq. (18): v'' + 2 zeta v' + lb1 v^3 + lb2 v^5 + lb3 v^7 = Theta Omega^2 cos(Omega tau), the relative
 angle v = phi - theta under theta = Theta cos(Omega tau). With v = rho cos(Omega tau + alpha) the
@@ -113,9 +113,10 @@ def frequency_response(Omegas, Theta: float, zeta: float, lb=PAPER_LAMBDA_BAR,
 
     Only fixed points with rho <= rho_max count (the polynomial torque is fitted for |psi| <= 0.26 rad;
     far outside it Eq. 23 has further, unphysical branches). The resonant branch is unbounded in
-    first-order averaging when zeta < 0.642 Theta (physics.md 5): where it leaves the window through
-    rho_max instead of folding back, there is no down-jump (``down_jump = None``). Folds are located to
-    the grid's resolution, then refined by bisection on the number of stable fixed points."""
+    first-order averaging when zeta < 0.642 Theta (docs/derivation.md section 6): where it leaves the
+    window through rho_max instead of folding back, there is no down-jump (``down_jump = None``).
+    Folds are located to the grid's resolution, then refined by bisection on the number of stable
+    fixed points."""
     Omegas = np.asarray(Omegas, dtype=float)
     lo, hi, Tl, Th, multi = [], [], [], [], []
     for W in Omegas:
@@ -166,6 +167,7 @@ def equivalent_stiffness(rho: float, lb=PAPER_LAMBDA_BAR) -> float:
 
 
 def linear_transmissibility(Omega, zeta):
-    """|phi/theta| of the linear reference isolator v'' + 2 zeta v' + v = -theta'' (physics.md 6)."""
+    """|phi/theta| of the linear reference isolator v'' + 2 zeta v' + v = -theta'' (docs/derivation.md
+    section 7)."""
     Omega = np.asarray(Omega, dtype=float)
     return np.sqrt(1 + 4 * zeta ** 2 * Omega ** 2) / np.sqrt((1 - Omega ** 2) ** 2 + 4 * zeta ** 2 * Omega ** 2)

@@ -1,4 +1,5 @@
-"""Kinematics, statics and inertia of the dual-parallelogram mechanism (physics.md sections 1-4.1).
+"""Kinematics, statics and inertia of the dual-parallelogram mechanism (docs/derivation.md sections
+1-4).
 
 Every body's centre of mass is ``r_i = Rot(theta) P_i + Rot(phi) c_i`` with P_i fixed in the base
 frame and c_i keeping the platform's orientation (the remote-centre-of-motion linkage turns the
@@ -33,7 +34,8 @@ class BodyTable:
 
 
 def body_table(p) -> BodyTable:
-    """The mechanism's bodies (physics.md 1.1, with the corrected A row 2 sign and B rows 2, 3)."""
+    """The mechanism's bodies (docs/derivation.md section 1.1, with the corrected A row 2 sign and B
+    rows 2, 3 of section 1.2)."""
     o2 = (0.0, p.R)
     rod_a = (-0.5 * p.l1 * S2, -0.5 * p.l1 * S2)
     rod_b = (0.5 * p.l1 * S2, -0.5 * p.l1 * S2)

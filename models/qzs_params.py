@@ -1,7 +1,7 @@
 """Parameters of the dual-parallelogram QZS rocking isolator, in SI units.
 
-Defaults are Table 1 of Wang, Gao, Hu, Li (Appl. Sci. 2017), converted from mm to m, with the
-corrections of ``shared/notes/physics.md``:
+Defaults are Table 1 of Wang, Gao, Hu, Li (Appl. Sci. 2017, 7(4), 367), converted from mm to m, with
+the corrections of ``docs/derivation.md`` (sections 1.3 and 2):
 
 * ``d3`` (spring attachment offset along the T-stems) is the paper's ``l3/20`` = 12.125 mm.
 * ``l5`` (the spring's free length) is derived by default: the paper states the spring is unstressed

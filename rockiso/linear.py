@@ -1,4 +1,4 @@
-"""Linear references for the QZS isolator, as python-control systems (physics.md section 6).
+"""Linear references for the QZS isolator, as python-control systems (docs/derivation.md section 7).
 
 * :func:`linear_isolator` -- the linear isolator with the same inertia and damping, M_QZS replaced by
   a linear stiffness: phi'' + 2 zeta w0 (phi' - theta') + w0^2 (phi - theta) = 0, so
@@ -10,8 +10,8 @@
   (Omega, Theta), not one transfer function.
 * :func:`linearised_full_mechanism` -- the full mechanism linearised about psi = 0:
   G(s) = (-C s^2 + c_t s + K_s)/(I_eff s^2 + c_t s + g S + K_s). Gravity acts on the absolute angle,
-  so g S is not in the numerator (physics.md prints it there). The high-frequency limit is the
-  inertial floor -C/I_eff.
+  so g S is not in the numerator (an early version of the derivation put it there too; see
+  docs/physics.md). The high-frequency limit is the inertial floor -C/I_eff.
 
 This is analysis (python-control), not physics: the models themselves stay numpy/scipy in
 ``rockiso.models`` and the FMUs never import this.

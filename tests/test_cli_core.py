@@ -40,7 +40,7 @@ def test_simulate_json_matches_the_model():
                 "--c-t", "0.0669", "--json")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    # physics.md 4.2 model B: 0.267 deg at T = 3 s, 3 deg
+    # docs/derivation.md section 5, model B: 0.267 deg at T = 3 s, 3 deg
     assert math.degrees(out["amplitude"]) == pytest.approx(0.267, abs=0.003)
     assert out["reduction"] == pytest.approx(1 - out["amplitude"] / math.radians(3), rel=1e-12)
 

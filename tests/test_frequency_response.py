@@ -1,4 +1,5 @@
-"""Averaged frequency response of Eq. (18) and the linear references, against physics.md 5-6,
+"""Averaged frequency response of Eq. (18) and the linear references, against docs/derivation.md
+sections 6-7,
 direct integration and python-control."""
 import math
 
@@ -18,7 +19,7 @@ def _db(x):
     return 20 * math.log10(x)
 
 
-# physics.md 5: Theta, zeta -> up-jump, down-jump, T_R(sqrt 2) isolation [dB], resonant [dB]
+# docs/derivation.md section 6: Theta, zeta -> up-jump, down-jump, T_R(sqrt 2) isolation [dB], resonant [dB]
 TABLE = [
     (0.26, 0.05, 0.850, None, -19.9, 15.1),
     (0.26, 0.10, 0.807, None, -15.8, 14.7),
@@ -53,7 +54,8 @@ def test_averaging_table(Theta, zeta, up, down, iso_db, res_db):
 
 
 def test_finite_down_jump_window():
-    # physics.md 5: Theta = 0.26 has a finite down-jump only for zeta in [0.165, 0.177]; 0.942 at 0.1675
+    # docs/derivation.md section 6: Theta = 0.26 has a finite down-jump only for zeta in [0.165, 0.177];
+    # 0.942 at 0.1675
     assert frequency_response(GRID, 0.26, 0.1675).down_jump == pytest.approx(0.942, abs=2e-3)
     assert frequency_response(GRID, 0.26, 0.15).down_jump is None
     assert frequency_response(GRID, 0.13, 0.085).down_jump is not None
@@ -67,7 +69,8 @@ def test_fixed_points_solve_eq23_and_transmissibility_identity():
 
 
 def _integrate_eq18(Theta, zeta, Omega, lb=(2.2, -0.18, 0.08), periods=(60, 10), n=400, v0=0.0):
-    # RK4, 400 steps per period, as physics.md's check; returns the first-harmonic amplitudes of the
+    # RK4, 400 steps per period, as the check of docs/derivation.md section 6; returns the first-harmonic
+    # amplitudes of the
     # relative angle v and of the absolute angle phi/Theta (averaging predicts the first harmonic)
     T = 2 * math.pi / Omega
     h = T / n
@@ -97,7 +100,8 @@ def _integrate_eq18(Theta, zeta, Omega, lb=(2.2, -0.18, 0.08), periods=(60, 10),
 
 @pytest.mark.parametrize("Theta, zeta, Omega", [(0.26, 0.2, 0.5), (0.26, 0.2, SQRT2), (0.13, 0.1, 2.0)])
 def test_averaging_against_direct_integration(Theta, zeta, Omega):
-    # single-valued cases: physics.md finds |d rho|/rho <= 0.8 %, |d T_R|/T_R <= 2 % (first harmonic)
+    # single-valued cases: docs/derivation.md section 6 gives |d rho|/rho <= 0.8 %, |d T_R|/T_R <= 2 %
+    # (first harmonic)
     (b,) = [x for x in fixed_points(Omega, Theta, zeta, rho_max=1.5) if x.stable]
     rho, TR = _integrate_eq18(Theta, zeta, Omega)
     assert rho == pytest.approx(b.rho, rel=0.01)
@@ -111,7 +115,7 @@ def test_linear_reference_tf_ss_formula_and_forced_response():
         assert abs(complex(G(1j * W))) == pytest.approx(expected, rel=1e-3)
         assert abs(complex(S(1j * W)[0, 0] if np.ndim(S(1j * W)) else S(1j * W))) == pytest.approx(expected, rel=1e-3)
         assert float(linear_transmissibility(W, z)) == pytest.approx(expected, rel=1e-3)
-    # time domain: forced_response of the ss form at Omega = 2 reaches 0.3558 (physics.md 6)
+    # time domain: forced_response of the ss form at Omega = 2 reaches 0.3558 (docs/derivation.md section 7)
     t = np.linspace(0, 200, 40001)
     r = control.forced_response(S, t, np.sin(2 * t))
     y = np.asarray(r.outputs).ravel()[t > 150]
@@ -119,7 +123,7 @@ def test_linear_reference_tf_ss_formula_and_forced_response():
 
 
 def test_describing_function_reproduces_averaging():
-    # physics.md 6: Theta 0.26, zeta 0.2, Omega sqrt 2 -> k_eq 0.1146, |G_eq| 0.2932 = T_R
+    # docs/derivation.md section 7: Theta 0.26, zeta 0.2, Omega sqrt 2 -> k_eq 0.1146, |G_eq| 0.2932 = T_R
     (b,) = [x for x in fixed_points(SQRT2, 0.26, 0.2) if x.stable]
     G = equivalent_linear(b.rho, 0.2)
     assert G.den[0][0][-1] == pytest.approx(0.1146, abs=1e-4)
@@ -128,7 +132,8 @@ def test_describing_function_reproduces_averaging():
 
 
 def test_qzs_beats_linear_on_isolation_branch():
-    # physics.md 5 claim 3: at zeta 0.2, Omega 3 the linear isolator gives -14.3 dB, the QZS -17.4 dB
+    # docs/derivation.md section 6, claim 3: at zeta 0.2, Omega 3 the linear isolator gives -14.3 dB,
+    # the QZS -17.4 dB
     assert _db(float(linear_transmissibility(3.0, 0.2))) == pytest.approx(-14.3, abs=0.05)
     (b,) = [x for x in fixed_points(3.0, 0.26, 0.2) if x.stable]
     assert b.transmissibility_db == pytest.approx(-17.4, abs=0.05)

@@ -1,5 +1,5 @@
-"""rockiso paper: the reproduction report, checked against physics.md's figures (computed independently
-of this module: the physics note's own implementation)."""
+"""rockiso paper: the reproduction report, checked against the reference figures of docs/derivation.md
+(computed independently of this module, by the implementation those figures come from)."""
 import json
 import subprocess
 import sys
@@ -37,7 +37,8 @@ def test_figures_match_physics_note(report):
     c2 = next(v for k, v in exp.items() if k.startswith("C2"))
     d = next(v for k, v in exp.items() if k.startswith("D"))
     a = next(v for k, v in exp.items() if k.startswith("A"))
-    # physics.md 4.2: C2 5.5 deg, 1.07 deg, -, 1.07 deg; D 84.9 % (2.26 deg) and 0.45 deg; A 15.0 and 3.00 deg
+    # docs/derivation.md section 5: C2 5.5 deg, 1.07 deg, -, 1.07 deg; D 84.9 % (2.26 deg) and 0.45 deg;
+    # A 15.0 and 3.00 deg
     assert c2["T=12s A=15deg"] == pytest.approx(5.5, abs=0.03)
     assert c2["T=12s A=3deg"] == pytest.approx(1.07, abs=0.01)
     assert c2["T=3s A=3deg"] == pytest.approx(1.07, abs=0.01)

@@ -1,4 +1,5 @@
-"""Dynamics of the pure models: conservation, convergence, linear limits and physics.md 4.2."""
+"""Dynamics of the pure models: conservation, convergence, linear limits and the experiments of
+docs/derivation.md section 5."""
 import math
 
 import numpy as np
@@ -58,8 +59,9 @@ def test_rk4_converges_at_fourth_order():
 def test_small_amplitude_matches_linearised_transfer_function():
     # Linearised full model: I_eff phi'' + C theta'' + g S phi + c_t (phi' - theta') = 0, so
     # G(s) = (-C s^2 + c_t s)/(I_eff s^2 + c_t s + g S). Gravity acts on the absolute angle phi, so
-    # g S is not in the numerator (physics.md 6 prints K_t there: with it the low-frequency gain would
-    # be 1 instead of ~0). Built and evaluated with python-control, an independent frequency response.
+    # g S is not in the numerator (docs/derivation.md section 7; an early version of that derivation put
+    # K_t there: with it the low-frequency gain would be 1 instead of ~0). Built and evaluated with
+    # python-control, an independent frequency response.
     import control
 
     p = IsolatorParameters(h=-0.030, c=0.0, c_t=0.2)
@@ -75,7 +77,8 @@ def test_small_amplitude_matches_linearised_transfer_function():
 
 
 def test_inertial_coupling_floor():
-    # well above resonance (h slightly above critical) |phi/theta| -> C/I_eff = 0.356 (physics.md 4.1)
+    # well above resonance (h slightly above critical) |phi/theta| -> C/I_eff = 0.356 (docs/derivation.md
+    # section 4.1)
     m0 = FullMechanism(IsolatorParameters())
     assert m0.Ca / m0.I_eff == pytest.approx(0.356, abs=1e-3)
     p = IsolatorParameters(h=IsolatorParameters().h + 1e-4, c=0.0, c_t=0.0)
@@ -86,7 +89,8 @@ def test_inertial_coupling_floor():
     assert half_peak_to_peak(r.phi) / A == pytest.approx(m.Ca / m.I_eff, rel=0.02)
 
 
-# physics.md 4.2, models B (reduced, c_t = 0.0669) and C2 (full, axial damper c = 10, ramped start)
+# docs/derivation.md section 5, models B (reduced, c_t = 0.0669) and C2 (full, axial damper c = 10,
+# ramped start)
 EXPERIMENTS = [
     ("reduced", dict(c=0.0, c_t=0.0669), 12, 15, 0.660, None),
     ("reduced", dict(c=0.0, c_t=0.0669), 12, 3, None, 1.01),

@@ -1,6 +1,7 @@
 """The equation of motion against a Lagrangian built independently, body by body, with sympy.
 
-The kinematics are written out here from physics.md 1.1 (not taken from rockiso's body table), the
+The kinematics are written out here from docs/derivation.md section 1.1 (not taken from rockiso's
+body table), the
 spring end points from the corrected Eq. (3), and the three dampers as Rayleigh dissipation
 functions. Lagrange's equation for phi with theta(t) prescribed is solved for phi'' and compared
 with FullMechanism.acceleration at random states and base motions.

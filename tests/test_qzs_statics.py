@@ -1,4 +1,5 @@
-"""Statics, kinematics and inertia of the mechanism against physics.md and independent references."""
+"""Statics, kinematics and inertia of the mechanism against docs/derivation.md and independent
+references."""
 import math
 
 import numpy as np
@@ -22,7 +23,7 @@ def test_critical_height_and_inertia():
 
 
 def test_critical_height_closed_form():
-    # h_c = -(m4 d1 + 2 m2 d1 + sqrt2 m1 l1)/m0 (physics.md section 2), written out independently
+    # h_c = -(m4 d1 + 2 m2 d1 + sqrt2 m1 l1)/m0 (docs/derivation.md section 2), written out independently
     p = P0
     hc = -(p.m4 * p.d1 + 2 * p.m2 * p.d1 + math.sqrt(2) * p.m1 * p.l1) / p.m0
     assert mech.critical_height(p) == pytest.approx(hc, rel=1e-12)
@@ -30,7 +31,8 @@ def test_critical_height_closed_form():
     assert float(mech.stiffness(p.replace(h=hc + 1e-3), 0.0)) == pytest.approx(0.2943, abs=1e-4)
 
 
-# physics.md section 2: h [mm] -> K_t(0), K_t(0.1), K_t(pi/12), M_t(pi/12) at k=200; K_t, M_t(pi/12) at k=1000
+# docs/derivation.md section 2: h [mm] -> K_t(0), K_t(0.1), K_t(pi/12), M_t(pi/12) at k=200;
+# K_t, M_t(pi/12) at k=1000
 TABLE = [
     (-20, 4.965, 4.941, 4.801, 1.2855, 4.822, 1.2873),
     (-23.29, 3.997, 3.978, 3.866, 1.0349, 3.887, 1.0367),
@@ -100,7 +102,7 @@ def test_polynomial_fit_statistics():
     assert (f.lambda1, f.lambda2, f.lambda3) == pytest.approx((2.6129e-2, -5.4734e-3, 3.476e-4), rel=5e-4)
     assert 1 - f.r_squared < 1e-15
     assert f.max_stiffness_error < 1e-7
-    # the rounded h = -36.87 mm (physics.md section 3): R^2 0.99984, 10.1 % / 2.0 % stiffness error
+    # the rounded h = -36.87 mm (docs/derivation.md section 3): R^2 0.99984, 10.1 % / 2.0 % stiffness error
     g = mech.fit_polynomial(P0.replace(h=-0.03687))
     assert g.r_squared == pytest.approx(0.99984, abs=2e-5)
     assert g.max_stiffness_error == pytest.approx(0.101, abs=2e-3)
@@ -125,7 +127,8 @@ def test_spring_length_depends_on_psi_only():
 
 
 def test_printed_eq3_breaks_rigid_rotation_invariance():
-    # physics.md 1.3: with the printed sin in y_N, phi = theta = 0.2 gives 298.509 mm instead of 299.167
+    # docs/derivation.md section 1.3: with the printed sin in y_N, phi = theta = 0.2 gives 298.509 mm
+    # instead of 299.167
     p, th, ph = P0, 0.2, 0.2
     d = p.l3 / 20
     xM = -p.R * math.sin(th) + p.d1 * math.sin(ph) - p.l4 / 2 * math.cos(ph) - d * math.cos(math.pi / 4 + th)
@@ -163,7 +166,8 @@ def test_preloaded_spring_adds_linear_stiffness():
 
 def test_static_joint_loads():
     loads = mech.static_joint_loads(P0)
-    # physics.md 4.1: sum |F_N| = 1533 N over the 10 joints, hence T_f = 6.1e-3 N m for mu = 8e-4, r_b = 5 mm
+    # docs/derivation.md sections 2 and 4.2: sum |F_N| = 1533 N over the 10 joints, hence T_f = 6.1e-3 N m
+    # for mu = 8e-4, r_b = 5 mm
     assert loads.sum() == pytest.approx(1533.0, abs=1.0)
     assert P0.joint_load == pytest.approx(loads.sum(), rel=1e-12)
     assert 8e-4 * 0.005 * P0.joint_load == pytest.approx(6.1e-3, rel=0.01)

@@ -2,7 +2,7 @@
 
 References are independent of the model code: the spectra are re-written here in frequency (Hz) form
 (as in DNV-RP-C205 and mhkit's ``jonswap_spectrum``), integrals use scipy.integrate.quad, and the
-sea-state-5 figure (sigma_roll = 7.85 deg) comes from ../shared/notes/excitation-and-sensor.md.
+sea-state-5 figure (sigma_roll = 7.85 deg) is the reference figure of docs/sea-and-sensor.md section 3.
 """
 import math
 

@@ -43,7 +43,7 @@ def test_sweep_matches_the_monolithic_reference(local_sweep):
         amp = half_peak_to_peak(ref.window(STOP / 2).phi)  # the summary's steady window: 2nd half
         assert r["isolator.phi:steady_amplitude"] == pytest.approx(amp, abs=1e-6)
         assert r["wave.theta:steady_amplitude"] == pytest.approx(math.radians(8), rel=1e-9)
-    # k changes the output (slightly: physics.md 4.2 finds < 0.1 deg over k = 100..400)
+    # k changes the output (slightly: docs/derivation.md section 5 finds < 0.1 deg over k = 100..400)
     a = [r["isolator.phi:steady_amplitude"] for r in local_sweep.rows]
     assert 0 < abs(a[1] - a[0]) < math.radians(0.1)
 
