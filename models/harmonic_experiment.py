@@ -1,4 +1,4 @@
-"""The harmonic experiment of the paper's section 4 as one protocol (physics.md 4.2).
+"""The harmonic experiment of the paper's section 4 as one protocol (docs/derivation.md section 5).
 
 The base rocks as theta = A sin(2 pi t / T), started by a C2-smooth ramp over the first
 ``RAMP_PERIODS`` periods; the run lasts ``periods`` periods (or ``stop_time``) and the platform's
