@@ -215,3 +215,29 @@ def test_the_link_checker_finds_broken_links(tmp_path):
         "6-frequency-response-of-eq-18-by-averaging"
     lines = list(_prose_lines("see `[x](nowhere.md)`\n```\n[y](nowhere.md)\n```\n[z](here.md)\n"))
     assert [m.group(1) for _, line in lines for m in INLINE_LINK.finditer(line)] == ["here.md"]
+
+
+TEST_REFERENCE = re.compile(r"`(?:tests/)?(?:(test_\w+)\.py::)?(test_\w+)`")
+
+
+def test_tests_named_in_the_docs_exist():
+    """docs/ names the test that checks each figure; a renamed or removed test must not leave the
+    page pointing at nothing."""
+    defined: dict[str, set[str]] = {}
+    for path in sorted((ROOT / "tests").glob("test_*.py")):
+        for m in re.finditer(r"^def (test_\w+)", path.read_text(encoding="utf-8"), re.M):
+            defined.setdefault(m.group(1), set()).add(path.stem)
+    problems, n_named = [], 0
+    for md in sorted((ROOT / "docs").glob("*.md")):
+        for n, line in enumerate(md.read_text(encoding="utf-8").splitlines(), 1):
+            for m in TEST_REFERENCE.finditer(line):
+                module, name = m.groups()
+                n_named += 1
+                if name in defined and (module is None or module in defined[name]):
+                    continue
+                if module is None and (ROOT / "tests" / f"{name}.py").is_file():
+                    continue  # a test module named on its own
+                where = f"tests/{module}.py" if module else "tests/"
+                problems.append(f"{_rel(md)}:{n}: names {m.group(0)}, which is not a test in {where}")
+    assert not problems, "\n" + "\n".join(problems)
+    assert n_named > 20
