@@ -122,7 +122,8 @@ def report_markdown(r: dict) -> str:
     s = r["statics"]
     lines = ["# The paper's results, reproduced with the corrected physics", "",
              "Computed by `rockiso paper` from `rockiso.models`; nothing is fitted to the paper. See "
-             "`docs/physics.md` for the derivation and the errata.", "",
+             "`docs/derivation.md` for the derivation and the errata, `docs/physics.md` for what was "
+             "reproduced.", "",
              "## Statics", "",
              f"- critical height h_c = {1000 * s['h_c']:.3f} mm (paper: -36.87 mm); at h_c the gravity "
              f"torque vanishes identically and K_t(0) = 0",

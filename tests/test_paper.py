@@ -27,7 +27,7 @@ def test_files(report):
     assert "| paper, experiment | 7 | 0.62 | 2.7 | 0.43 |" in md
 
 
-def test_figures_match_physics_note(report):
+def test_figures_match_the_derivation(report):
     _, r = report
     assert r["statics"]["h_c"] * 1e3 == pytest.approx(-36.870, abs=1e-3)
     fr = r["frequency_response"]["Theta=0.26"]  # zeta = 0.17

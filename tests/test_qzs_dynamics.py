@@ -106,7 +106,7 @@ EXPERIMENTS = [
 
 
 @pytest.mark.parametrize("kind, kw, T, A, reduction, amp_deg", EXPERIMENTS)
-def test_physics_note_experiment_table(kind, kw, T, A, reduction, amp_deg):
+def test_experiment_table_of_the_derivation(kind, kw, T, A, reduction, amp_deg):
     m = make_model(kind, IsolatorParameters(**kw))
     r = simulate(m, Harmonic(math.radians(A), T, ramp_time=3 * T), 40 * T, dt_out=T / 200,
                  rtol=1e-8, atol=1e-11)

@@ -76,7 +76,7 @@ def test_roll_rao_limits():
     assert np.angle(h[1]) == pytest.approx(-np.pi / 2)
 
 
-def test_sea_state_5_roll_figure_from_the_note():
+def test_sea_state_5_roll_figure_matches_the_derivation():
     s = lambda w: roll_spectrum(w, **SEA_STATE_5)
     wp, wn = 2 * np.pi / 9.7, 2 * np.pi / 8.0
     mom0 = quad(s, 1e-3, 20, points=[wp, wn], limit=500)[0]

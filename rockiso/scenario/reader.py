@@ -96,7 +96,8 @@ def _read_ssd(root_dir: Path, name_hint: str) -> Scenario:
         raise RockisoError(f"{path}: the root element is <{etree.QName(root).localname}>, expected "
                            f"<ssd:SystemStructureDescription> in namespace {NS['ssd']}")
     if root.get("version") not in ("1.0", "2.0"):
-        raise RockisoError(f"{_where(path, root)}: version=\"{root.get('version')}\": expected \"1.0\"")
+        raise RockisoError(f"{_where(path, root)}: version=\"{root.get('version')}\": expected \"1.0\" "
+                           f"(or \"2.0\", which keeps 1.0's namespaces)")
     systems = root.findall("ssd:System", NS)
     if len(systems) != 1:
         raise RockisoError(f"{_where(path, root)}: expected one <ssd:System>, found {len(systems)}")
