@@ -41,3 +41,73 @@ def copy_scenario(name: str, dest: Path) -> Path:
     shutil.copytree(scenarios_dir() / name, target)
     assert (target / SSD_NAME).is_file()
     return target
+
+
+# ------------------------------------------------------------------ exported scenarios (SSP)
+SSD_NS = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
+SSV_NS = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
+OSP_STEP = ".//{http://opensimulationplatform.com/SSP/OSPAnnotations}FixedStepAlgorithm"
+SSV_VALUE = {"Real": float, "Integer": int, "Boolean": lambda v: v == "true"}
+
+
+def export_scenario(name: str, dest: Path) -> tuple[Path, Path]:
+    """``rockiso export NAME`` (the FMUs of ``fmu_env``) into ``dest``: (the .ssp, its unpacked
+    folder)."""
+    import zipfile
+
+    from rockiso.cli import main
+
+    archive = dest / f"{name}.ssp"
+    assert main(["export", name, "--out", str(archive)]) == 0
+    folder = dest / f"{name}-ssp"
+    with zipfile.ZipFile(archive) as z:
+        z.extractall(folder)
+    return archive, folder
+
+
+def read_exported(folder: Path) -> dict:
+    """What another tool takes from an unpacked SSP, read with nothing but the standard:
+
+    ``components``  {name: FMU path}, in the SSD's order (the dependency order of the scenarios)
+    ``parameters``  {name: [(parameter, SSP type "Real"|"Integer"|"Boolean", value)]}, from the .ssv
+    ``connections`` [(start element, start connector, end element, end connector)]
+    ``outputs``     ["component.output"], every output connector
+    ``step``        the OSP fixed-step annotation's base step [s]
+    """
+    from xml.etree import ElementTree
+
+    root = ElementTree.parse(folder / "SystemStructure.ssd").getroot()
+    system = root.find(f"{SSD_NS}System")
+    out = {"components": {}, "parameters": {}, "outputs": [],
+           "step": float(root.find(OSP_STEP).get("baseStepSize"))}
+    for comp in system.find(f"{SSD_NS}Elements"):
+        name = comp.get("name")
+        out["components"][name] = folder / comp.get("source")
+        params = out["parameters"][name] = []
+        for binding in comp.iter(f"{SSD_NS}ParameterBinding"):
+            ssv = ElementTree.parse(folder / binding.get("source")).getroot()
+            for p in ssv.iter(f"{SSV_NS}Parameter"):
+                kind = p[0].tag.split("}")[1]
+                params.append((p.get("name"), kind, SSV_VALUE[kind](p[0].get("value"))))
+        out["outputs"] += [f"{name}.{c.get('name')}" for c in comp.iter(f"{SSD_NS}Connector")
+                           if c.get("kind") == "output"]
+    out["connections"] = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"),
+                           c.get("endConnector")) for c in system.find(f"{SSD_NS}Connections")]
+    return out
+
+
+def rockiso_run(scenario: str, out: Path, algorithm: str, stop: float,
+                overrides: dict | None = None) -> tuple[list[str], "np.ndarray"]:
+    """``rockiso run`` (the FMUs of ``fmu_env``): the results' column names and rows."""
+    import csv
+
+    import numpy as np
+
+    from rockiso.cli import main
+
+    sets = [a for k, v in (overrides or {}).items() for a in ("--set", f"{k}={v}")]
+    assert main(["run", scenario, "--stop-time", repr(stop), f"--{algorithm}", "--out", str(out),
+                 *sets]) == 0
+    with open(out / "results.csv", newline="") as f:
+        names = next(csv.reader(f))
+    return names, np.loadtxt(out / "results.csv", delimiter=",", skiprows=1, ndmin=2)
