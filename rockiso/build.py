@@ -256,6 +256,7 @@ def build_fmu(model_identifier: str, out_dir: str | os.PathLike, force: bool = F
         _build_uncached(model_identifier, digest, cached)
     target = Path(out_dir) / f"{model_identifier}.fmu"
     atomic_copy(cached, target)
+    native_loader.warn_if_plain(target, model_identifier)  # built or cached: the user must know
     return target
 
 

@@ -10,8 +10,9 @@ import argparse
 import importlib
 import os
 import sys
+import warnings
 
-from .errors import RockisoError
+from .errors import RockisoError, RockisoWarning
 from .models.validation import ParameterError
 
 INTERRUPTED = 130  # the exit code after Ctrl-C (128 + SIGINT)
@@ -55,7 +56,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line_warnings(args.command, warnings.showwarning)
+            return int(args.func(args) or 0)
     except (RockisoError, ParameterError) as exc:
         print(f"rockiso {args.command}: error: {exc}", file=sys.stderr)
         return 2
@@ -66,6 +69,17 @@ def main(argv: list[str] | None = None) -> int:
         # the reader went away (rockiso list | head): not an error of ours; silence the final flush
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+
+
+def _one_line_warnings(command: str, show):
+    """warnings.showwarning that prints rockiso's own warnings as one line on stderr (no file name,
+    no source line); other libraries' warnings go to ``show`` as usual."""
+    def showwarning(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, RockisoWarning):
+            print(f"rockiso {command}: warning: {message}", file=sys.stderr)
+        else:
+            show(message, category, filename, lineno, file, line)
+    return showwarning
 
 
 def console() -> None:

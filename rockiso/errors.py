@@ -4,3 +4,8 @@ from __future__ import annotations
 
 class RockisoError(Exception):
     """An error caused by the user's input (a file, an argument, a parameter)."""
+
+
+class RockisoWarning(UserWarning):
+    """Something the user should know about a result that is still usable; the CLI shows it as
+    one line (``rockiso COMMAND: warning: ...``)."""

@@ -9,13 +9,16 @@ freshly built pythonfmu FMU into one that any FMI host can load::
     binaries/linux64/<model>.python        the interpreter that built the FMU (``sys.executable``),
                                            the loader's second choice after ``$ROCKISO_PYTHON``
 
-Without a C compiler the FMU keeps pythonfmu's plain binary (Python hosts only) and
-:func:`install` says so. The Windows binary is never touched: its DLL imports python3.dll, which
-Windows' loader resolves by itself.
+Without a C compiler the FMU keeps pythonfmu's plain binary (Python hosts only): :func:`install`
+then returns False and :func:`warn_if_plain` (called by rockiso.build for every FMU it hands out,
+built or cached) says so. Such a build is cached under its own key (:func:`variant`), so it is
+replaced by a loader build as soon as a compiler is found. The Windows binary is never touched: its
+DLL imports python3.dll, which Windows' loader resolves by itself.
 """
 from __future__ import annotations
 
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -25,11 +28,13 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree
 
+from .errors import RockisoWarning
+
 PLATFORM = "binaries/linux64"
 COMPILERS = ("cc", "gcc", "clang")
 
 
-class NoCompilerWarning(UserWarning):
+class NoCompilerWarning(RockisoWarning):
     """No C compiler: an FMU was built with pythonfmu's plain binary (Python hosts only)."""
 
 
@@ -40,14 +45,34 @@ def source() -> Path:
     return Path(fmu_src.__file__).resolve().parent / "native_loader.c"
 
 
-def find_compiler() -> str | None:
-    """``$CC`` if set (and found), else the first of cc, gcc, clang on PATH."""
-    names = [os.environ["CC"]] if os.environ.get("CC") else list(COMPILERS)
-    for name in names:
+def find_compiler() -> list[str] | None:
+    """The C compiler command: ``$CC`` if set (split like a shell word list, so ``ccache gcc`` and
+    ``gcc -m64`` work) and its program is found, else the first of cc, gcc, clang on PATH; None
+    if there is none (a ``$CC`` that is not found is not passed over for another compiler)."""
+    cc = os.environ.get("CC", "").strip()
+    if cc:
+        words = _words(cc)
+        found = shutil.which(words[0])
+        return [found, *words[1:]] if found else None
+    for name in COMPILERS:
         found = shutil.which(name)
         if found:
-            return found
+            return [found]
     return None
+
+
+def _words(cc: str) -> list[str]:
+    try:
+        return shlex.split(cc) or [cc]
+    except ValueError:  # an unbalanced quote: take it as one name
+        return [cc]
+
+
+def _why_no_compiler() -> str:
+    cc = os.environ.get("CC", "").strip()
+    if cc:
+        return f"CC={cc}: {_words(cc)[0]} is not an executable file or on PATH"
+    return f"none of {', '.join(COMPILERS)} on PATH"
 
 
 def variant() -> str:
@@ -64,11 +89,12 @@ def _include_dir() -> Path:
     return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
-def compile_loader(model_identifier: str, guid: str, out: Path, compiler: str) -> None:
-    """Compile the loader for one FMU into ``out`` (a shared library)."""
+def compile_loader(model_identifier: str, guid: str, out: Path, compiler: list[str]) -> None:
+    """Compile the loader for one FMU into ``out`` (a shared library) with the command
+    ``compiler`` (:func:`find_compiler`)."""
     from .build import BuildError
 
-    cmd = [compiler, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra",
+    cmd = [*compiler, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra",
            "-Wno-unused-parameter", "-Wno-format-truncation", f"-I{_include_dir()}",
            f'-DROCKISO_MODEL_IDENTIFIER="{model_identifier}"', f'-DROCKISO_GUID="{guid}"',
            "-o", str(out), str(source()), "-ldl", "-lpthread"]
@@ -79,14 +105,10 @@ def compile_loader(model_identifier: str, guid: str, out: Path, compiler: str) -
 
 
 def install(fmu: Path, model_identifier: str) -> bool:
-    """Put the loader into the pythonfmu FMU ``fmu`` (rewritten in place); False, with a
-    :class:`NoCompilerWarning`, when no C compiler is found."""
+    """Put the loader into the pythonfmu FMU ``fmu`` (rewritten in place); False, leaving the FMU
+    as it is, when no C compiler is found."""
     compiler = find_compiler()
     if compiler is None:
-        warnings.warn(f"rockiso build: no C compiler found ({'$CC' if os.environ.get('CC') else ', '.join(COMPILERS)}): "
-                      f"{model_identifier}.fmu keeps pythonfmu's plain linux64 binary, which only Python "
-                      f"hosts (fmpy, libcosimpy) can load; install gcc and rebuild with --force",
-                      NoCompilerWarning, stacklevel=2)
         return False
     binary = f"{PLATFORM}/{model_identifier}.so"
     with zipfile.ZipFile(fmu) as z:
@@ -111,3 +133,18 @@ def install(fmu: Path, model_identifier: str) -> bool:
                     out.writestr(info, data)
         shutil.copyfile(rewritten, fmu)
     return True
+
+
+def has_loader(fmu: Path) -> bool:
+    """Whether the FMU file carries the loader (``binaries/linux64/<model>.pythonfmu.so``)."""
+    with zipfile.ZipFile(fmu) as z:
+        return any(n.startswith(f"{PLATFORM}/") and n.endswith(".pythonfmu.so") for n in z.namelist())
+
+
+def warn_if_plain(fmu: Path, model_identifier: str) -> None:
+    """On Linux, a :class:`NoCompilerWarning` when ``fmu`` has pythonfmu's plain binary."""
+    if sys.platform == "linux" and not has_loader(fmu):
+        warnings.warn(f"no C compiler found ({_why_no_compiler()}): {model_identifier}.fmu has "
+                      f"pythonfmu's plain linux64 binary, which only Python hosts (fmpy, libcosimpy) "
+                      f"can load; install gcc (or fix CC) and build again to get the native loader",
+                      NoCompilerWarning, stacklevel=3)
