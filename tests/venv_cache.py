@@ -42,6 +42,7 @@ def cached_venv(name: str, installs: list[list[str]], timeout: float = 1200) -> 
         if _complete(target, spec):
             return target / "bin" / "python"
         tmp = Path(tempfile.mkdtemp(prefix=f".{name}-", suffix=".part", dir=root))
+        tmp.chmod(0o755)  # mkdtemp makes it private; a venv is not
         try:
             subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(tmp)], check=True,
                            capture_output=True, text=True, timeout=300)
