@@ -84,7 +84,9 @@ static struct {
 #undef DECLARE
 } inner;
 static void *inner_lib;
-static pthread_mutex_t global_lock = PTHREAD_MUTEX_INITIALIZER;
+static pthread_mutex_t global_lock = PTHREAD_MUTEX_INITIALIZER; /* this copy's statics */
+/* pythonfmu's fmi2Instantiate sets up static state of its binary on its first call, unguarded */
+static pthread_mutex_t instantiate_lock = PTHREAD_MUTEX_INITIALIZER;
 static int live_instances;
 
 /* ------------------------------------------------------------------------------- instances */
@@ -353,7 +355,8 @@ static int probe(const char *python, Python *py, char *why, size_t why_size) {
     memset(py, 0, sizeof *py);
     int usable = 0;
     why[0] = 0;
-    for (char *line = strtok(out, "\n"); line; line = strtok(NULL, "\n")) {
+    char *save = NULL;
+    for (char *line = strtok_r(out, "\n", &save); line; line = strtok_r(NULL, "\n", &save)) {
         if (strncmp(line, "executable ", 11) == 0) snprintf(py->executable, sizeof py->executable, "%s", line + 11);
         else if (strncmp(line, "libpython ", 10) == 0) snprintf(py->libpython, sizeof py->libpython, "%s", line + 10);
         else if (strncmp(line, "version ", 8) == 0) sscanf(line + 8, "%d %d", &py->major, &py->minor);
@@ -566,6 +569,28 @@ static int pythonfmu_path(const char *resources, char *out, size_t size, Buffer 
     return 0;
 }
 
+/* The process-wide lock under which Python is started (native_start_lock.c): loaded from
+ * <model>.startlock.so beside this library (or in the unpacked FMU, like pythonfmu's binary) into
+ * the global scope, then found by name, so that every rockiso FMU of the process finds the same one.
+ * Without it (a host that copied <model>.so alone) this copy's own lock is used: FMUs instantiated
+ * at the same moment from several threads could then race to start Python. */
+#define START_LOCK_SYMBOL "rockiso_python_start_lock_v1"
+static pthread_mutex_t *start_lock(const char *self_dir, const char *resources) {
+    static pthread_mutex_t *lock; /* guarded by global_lock */
+    pthread_mutex_lock(&global_lock);
+    if (!lock) lock = (pthread_mutex_t *)dlsym(RTLD_DEFAULT, START_LOCK_SYMBOL);
+    if (!lock) {
+        char path[PATH_MAX];
+        snprintf(path, sizeof path, "%s/%s.startlock.so", self_dir, MODEL);
+        if (!is_file(path)) snprintf(path, sizeof path, "%s/../binaries/linux64/%s.startlock.so", resources, MODEL);
+        if (dlopen(path, RTLD_NOW | RTLD_GLOBAL | RTLD_NODELETE))
+            lock = (pthread_mutex_t *)dlsym(RTLD_DEFAULT, START_LOCK_SYMBOL);
+    }
+    pthread_mutex_t *found = lock;
+    pthread_mutex_unlock(&global_lock);
+    return found;
+}
+
 /* ------------------------------------------------------------------------ FMI: instantiation */
 EXPORT const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 EXPORT const char *fmi2GetVersion(void) { return fmi2Version; }
@@ -625,17 +650,22 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     }
     self_dir(dir, sizeof dir);
     Buffer err = {{0}, 0};
+    pthread_mutex_t *start = start_lock(dir, resources); /* lock order: start, then global_lock */
+    if (start) pthread_mutex_lock(start);
     pthread_mutex_lock(&global_lock);
     int ready = ensure_python(dir, &err) == 0 && load_inner(dir, resources, &err) == 0 &&
                 pythonfmu_path(resources, given, sizeof given, &err) == 0;
     pthread_mutex_unlock(&global_lock);
+    if (start) pthread_mutex_unlock(start);
     if (!ready) {
         say(in, fmi2Error, "fmi2Instantiate: %s", err.text);
         free_shell(in);
         return NULL;
     }
     /* logging on: pythonfmu forwards a message only when it is, and this layer filters */
+    pthread_mutex_lock(&instantiate_lock);
     in->inner = inner.Instantiate(in->name, fmuType, fmuGUID, given, &in->relay, visible, fmi2True);
+    pthread_mutex_unlock(&instantiate_lock);
     if (!in->inner) {
         say(in, fmi2Error, "fmi2Instantiate: pythonfmu could not create the instance (see the messages before)");
         free_shell(in);

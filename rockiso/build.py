@@ -11,9 +11,9 @@ the slave needs, requirements, readme, pythonfmu version, this builder)::
     resources/rockiso_<H12>/            __init__.py (BUILD_HASH), models/..., fmu_src/*.py (the base)
     resources/requirements.txt          for ``pythonfmu deploy``
     documentation/readme.md
-    binaries/linux64/<model>.so         rockiso's native loader, with pythonfmu's binary beside it
-                                        (:mod:`rockiso.native_loader`; without a C compiler,
-                                        pythonfmu's binary as it is)
+    binaries/linux64/<model>.so         rockiso's native loader, with pythonfmu's binary and the
+                                        start lock beside it (:mod:`rockiso.native_loader`; without
+                                        a C compiler, pythonfmu's binary as it is)
 
 Two FMUs, or two versions of one FMU, then never share a module unless their content is identical.
 The FMU is built in a child process (pythonfmu's builder imports the slave and edits ``sys.path``),
@@ -176,7 +176,8 @@ def content_hash(model_identifier: str) -> str:
     for key in (f"builder {BUILDER_VERSION}", f"pythonfmu {_dist_version('pythonfmu')}",
                 f"model {model_identifier}"):
         h.update(key.encode() + b"\0")
-    for part in (Path(__file__), Path(native_loader.__file__), native_loader.source()):
+    for part in (Path(__file__), Path(native_loader.__file__), native_loader.source(),
+                 native_loader.lock_source()):
         h.update(part.read_bytes())
     for name in sorted(files):
         h.update(name.encode() + b"\0" + hashlib.sha256(files[name]).digest())

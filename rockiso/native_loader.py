@@ -6,6 +6,8 @@ freshly built pythonfmu FMU into one that any FMI host can load::
 
     binaries/linux64/<model>.so            the loader, compiled here with the system C compiler
     binaries/linux64/<model>.pythonfmu.so  pythonfmu's binary, renamed
+    binaries/linux64/<model>.startlock.so  the lock that all rockiso FMUs of a process share while
+                                           one of them starts Python (``native_start_lock.c``)
     binaries/linux64/<model>.python        the interpreter that built the FMU (``sys.executable``),
                                            the loader's second choice after ``$ROCKISO_PYTHON``
 
@@ -43,6 +45,11 @@ def source() -> Path:
     from . import fmu_src
 
     return Path(fmu_src.__file__).resolve().parent / "native_loader.c"
+
+
+def lock_source() -> Path:
+    """The start lock's C source (part of the FMU's content hash)."""
+    return source().with_name("native_start_lock.c")
 
 
 def find_compiler() -> list[str] | None:
@@ -94,14 +101,20 @@ def compile_loader(model_identifier: str, guid: str, out: Path, compiler: list[s
     ``compiler`` (:func:`find_compiler`)."""
     from .build import BuildError
 
-    cmd = [*compiler, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra",
-           "-Wno-unused-parameter", "-Wno-format-truncation", f"-I{_include_dir()}",
-           f'-DROCKISO_MODEL_IDENTIFIER="{model_identifier}"', f'-DROCKISO_GUID="{guid}"',
-           "-o", str(out), str(source()), "-ldl", "-lpthread"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise BuildError(f"compiling the native loader of {model_identifier} failed "
-                         f"({' '.join(cmd[:1])}):\n{proc.stderr.strip()}")
+    common = [*compiler, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra"]
+    for cmd in ([*common, "-Wno-unused-parameter", "-Wno-format-truncation", f"-I{_include_dir()}",
+                 f'-DROCKISO_MODEL_IDENTIFIER="{model_identifier}"', f'-DROCKISO_GUID="{guid}"',
+                 "-o", str(out), str(source()), "-ldl", "-lpthread"],
+                [*common, "-o", str(lock_path(out)), str(lock_source()), "-lpthread"]):
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise BuildError(f"compiling the native loader of {model_identifier} failed "
+                             f"({' '.join(compiler)}):\n{proc.stderr.strip()}")
+
+
+def lock_path(loader: Path) -> Path:
+    """Where :func:`compile_loader` puts the start lock beside the loader ``<model>.so``."""
+    return loader.with_name(f"{loader.stem}.startlock.so")
 
 
 def install(fmu: Path, model_identifier: str) -> bool:
@@ -122,6 +135,8 @@ def install(fmu: Path, model_identifier: str) -> bool:
             for info, data in entries:
                 if info.filename == binary:
                     for name, content in ((binary, loader.read_bytes()),
+                                          (f"{PLATFORM}/{model_identifier}.startlock.so",
+                                           lock_path(loader).read_bytes()),
                                           (f"{PLATFORM}/{model_identifier}.pythonfmu.so", data)):
                         copy = zipfile.ZipInfo(name, info.date_time)
                         copy.external_attr, copy.compress_type = info.external_attr, info.compress_type

@@ -58,7 +58,7 @@ def test_build_without_a_compiler_warns_falls_back_and_keeps_its_own_cache_entry
     proc = build(tmp_path / "loader", base)
     assert "warning" not in proc.stderr
     loader = linux_binaries(tmp_path / "loader" / f"{MODEL}.fmu")
-    assert set(loader) == {f"{MODEL}.so", f"{MODEL}.pythonfmu.so", f"{MODEL}.python"}
+    assert set(loader) == {f"{MODEL}.so", f"{MODEL}.pythonfmu.so", f"{MODEL}.startlock.so", f"{MODEL}.python"}
 
     # no compiler on PATH: one line, and pythonfmu's own binary as <model>.so; the loader build in
     # the cache is not handed out
@@ -69,7 +69,7 @@ def test_build_without_a_compiler_warns_falls_back_and_keeps_its_own_cache_entry
     assert plain == {f"{MODEL}.so": loader[f"{MODEL}.pythonfmu.so"]}
     entries = sorted((cache / "fmu").glob(f"{MODEL}-*.fmu"))
     assert len(entries) == 2  # same sources, two keys
-    assert sorted(len(linux_binaries(e)) for e in entries) == [1, 3]
+    assert sorted(len(linux_binaries(e)) for e in entries) == [1, 4]
 
     # CC naming a missing file: the plain build again, from the cache, and still said
     proc = build(tmp_path / "plain-cc", missing_cc)

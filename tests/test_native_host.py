@@ -220,3 +220,59 @@ def test_no_usable_python_is_a_message_not_a_crash(host, unpacked, tmp_path):
     proc = run_host(host, args, no_python_env(tmp_path, ROCKISO_PYTHON=good))
     assert proc.returncode == 0, proc.stderr
     assert len(outputs(proc)) == 5
+
+
+# ------------------------------------------------------------------------ threads (Python's start)
+THREAD_OUTPUTS = {"SeaWave": ("theta", "theta_dot"), "QzsIsolator": ("phi", "psi"),
+                  "TiltSensor": ("phi_measured",)}
+
+
+@pytest.fixture(scope="module")
+def threads_host(host):
+    """native_host/fmi2_threads.c: instantiates its FMUs from threads, all at the same moment."""
+    import fmpy
+
+    exe = host.with_name("fmi2_threads")
+    subprocess.run([shutil.which("cc") or shutil.which("gcc"), "-O2", "-Wall", "-o", str(exe),
+                    str(HERE / "native_host" / "fmi2_threads.c"),
+                    f"-I{Path(fmpy.__file__).parent / 'c-code'}", "-ldl", "-lpthread"],
+                   check=True, capture_output=True, text=True)
+    return exe
+
+
+def run_threads(exe, unpacked, names, env, steps=20):
+    args = [str(steps), repr(H)]
+    for name in names:
+        folder = unpacked[name]
+        md = read_model_description(str(folder))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        args += [str(folder / "binaries" / "linux64" / f"{name}.so"), name, md.guid,
+                 uri_forms(folder / "resources")[0], ",".join(str(vr[o]) for o in THREAD_OUTPUTS[name])]
+    proc = subprocess.run([str(exe), *args], capture_output=True, text=True, env=env, timeout=300)
+    rows = {i: [] for i in range(len(names))}
+    for line in proc.stdout.splitlines():
+        if line.startswith("fmu "):
+            i, *values = line.split()[1:]
+            rows[int(i)].append([float(v) for v in values])
+    return proc, [np.array(rows[i]) for i in range(len(names))]
+
+
+def test_fmus_instantiated_at_once_from_threads_start_python_once(threads_host, unpacked, tmp_path):
+    """Every FMU carries its own copy of the loader (its own statics): the first fmi2Instantiate
+    calls of a process, made from several threads at once, must still start Python once (before
+    the process-wide start lock: a segfault, or "pyinit_core_reconfigure: failed to read thread
+    state", in 6 runs of 6). Two instances of one FMU are among them. Each run is a new process,
+    and each FMU's outputs are those it gives alone in a process."""
+    env = no_python_env(tmp_path)
+    alone = {}
+    for name in THREAD_OUTPUTS:
+        proc, (rows,) = run_threads(threads_host, unpacked, [name], env)
+        assert proc.returncode == 0, proc.stderr
+        alone[name] = rows
+        assert rows.shape == (20, 1 + len(THREAD_OUTPUTS[name]))
+    names = ["SeaWave", "QzsIsolator", "TiltSensor", "SeaWave"]
+    for attempt in range(3):
+        proc, rows = run_threads(threads_host, unpacked, names, env)
+        assert proc.returncode == 0, f"attempt {attempt}: rc {proc.returncode}\n{proc.stdout[-500:]}\n{proc.stderr[-3000:]}"
+        for name, got in zip(names, rows):
+            np.testing.assert_array_equal(got, alone[name])
