@@ -10,66 +10,43 @@ connections as links, the ``.ssv`` values as start values, every output exposed 
 """
 from __future__ import annotations
 
-import csv
 import json
 import shutil
 import subprocess
 import sys
 import zipfile
 from pathlib import Path
-from xml.etree import ElementTree
 
 import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from cosim_helpers import fmu_env, scenario_fmus  # noqa: F401
+from cosim_helpers import export_scenario, fmu_env, read_exported, scenario_fmus  # noqa: F401
+from cosim_helpers import rockiso_run as run_scenario
 from test_native_host import AWKWARD, host, no_python_env, outputs, run_host, uri_forms  # noqa: F401
 
 SCENARIO, STOP = "paper-T3-A15", 3.0
-SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
-SSV = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
 TOL_EXTRAPOLATED = 5e-10
-JSON_VALUE = {"Real": float, "Integer": int, "Boolean": lambda v: v == "true"}
 
 
 def _exported(tmp_path: Path) -> Path:
-    from rockiso.cli import main
-
-    assert main(["export", SCENARIO, "--out", str(tmp_path / "x.ssp")]) == 0
-    folder = tmp_path / "ssp"
-    with zipfile.ZipFile(tmp_path / "x.ssp") as z:
-        z.extractall(folder)
-    return folder
+    return export_scenario(SCENARIO, tmp_path)[1]
 
 
 def container_spec(ssp: Path, sequential: bool) -> tuple[dict, float, list[str]]:
     """The toolbox's JSON for the exported scenario, its step size and the exposed outputs."""
-    root = ElementTree.parse(ssp / "SystemStructure.ssd").getroot()
-    system = root.find(f"{SSD}System")
-    step = float(root.find(f".//{{http://opensimulationplatform.com/SSP/OSPAnnotations}}"
-                           f"FixedStepAlgorithm").get("baseStepSize"))
-    fmu_of, starts, exposed = {}, [], []
-    for comp in system.find(f"{SSD}Elements"):
-        name, source = comp.get("name"), Path(comp.get("source")).name
-        fmu_of[name] = source
-        for binding in comp.iter(f"{SSD}ParameterBinding"):
-            ssv = ElementTree.parse(ssp / binding.get("source")).getroot()
-            for p in ssv.iter(f"{SSV}Parameter"):
-                typed = p[0]
-                kind = typed.tag.split("}")[1]
-                starts.append([source, p.get("name"), JSON_VALUE[kind](typed.get("value"))])
-        for conn in comp.iter(f"{SSD}Connector"):
-            if conn.get("kind") == "output":
-                exposed.append(f"{name}.{conn.get('name')}")
-    links = [[fmu_of[c.get("startElement")], c.get("startConnector"), fmu_of[c.get("endElement")],
-              c.get("endConnector")] for c in system.find(f"{SSD}Connections")]
-    spec = {"name": "rockiso_container.fmu", "step_size": step, "sequential": sequential,
+    system = read_exported(ssp)
+    fmu_of = {name: path.name for name, path in system["components"].items()}
+    starts = [[fmu_of[name], p, value] for name, params in system["parameters"].items()
+              for p, _, value in params]
+    exposed = system["outputs"]
+    links = [[fmu_of[se], sc, fmu_of[ee], ec] for se, sc, ee, ec in system["connections"]]
+    spec = {"name": "rockiso_container.fmu", "step_size": system["step"], "sequential": sequential,
             "auto_link": False, "auto_input": False, "auto_output": False,
             "fmu": list(fmu_of.values()),  # the SSD's order: wave, isolator, sensor (dependencies)
             "link": links, "start": starts,
             "output": [[fmu_of[e.split(".")[0]], e.split(".")[1], e] for e in exposed]}
-    return spec, step, exposed
+    return spec, system["step"], exposed
 
 
 def build_container(ssp: Path, work: Path, sequential: bool):
@@ -87,13 +64,7 @@ def build_container(ssp: Path, work: Path, sequential: bool):
 
 
 def rockiso_run(tmp_path: Path, algorithm: str) -> np.ndarray:
-    from rockiso.cli import main
-
-    out = tmp_path / f"run-{algorithm}"
-    assert main(["run", SCENARIO, "--stop-time", repr(STOP), f"--{algorithm}", "--out", str(out)]) == 0
-    with open(out / "results.csv", newline="") as f:
-        names = next(csv.reader(f))
-    return names, np.loadtxt(out / "results.csv", delimiter=",", skiprows=1, ndmin=2)
+    return run_scenario(SCENARIO, tmp_path / f"run-{algorithm}", algorithm, STOP)
 
 
 def fmpy_run(fmu: Path, step: float, exposed: list[str], out: Path) -> np.ndarray:
