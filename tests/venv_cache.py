@@ -41,6 +41,8 @@ def cached_venv(name: str, installs: list[list[str]], timeout: float = 1200) -> 
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
         if _complete(target, spec):
             return target / "bin" / "python"
+        for stale in root.glob(f".{name}-*.part"):  # left by a killed build (we hold the lock)
+            shutil.rmtree(stale, ignore_errors=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{name}-", suffix=".part", dir=root))
         tmp.chmod(0o755)  # mkdtemp makes it private; a venv is not
         try:
