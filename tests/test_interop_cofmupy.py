@@ -23,6 +23,7 @@ user would write it (cofmupy reads no SSP). What the tests show, against ``rocki
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 from pathlib import Path
 
@@ -81,9 +82,11 @@ def config(system: dict, types=("Real", "Integer", "Boolean")) -> dict:
 def run_cofmupy(python: Path, cfg: dict, step: float, work: Path, *flags: str):
     work.mkdir(exist_ok=True)
     (work / "config.json").write_text(json.dumps(cfg, indent=1))
+    # cofmupy unpacks each FMU into a temporary folder it never removes: keep them in ``work``
+    env = dict(os.environ, TMPDIR=str(work))
     proc = subprocess.run([str(python), str(DRIVER), str(work / "config.json"), repr(step), repr(STOP),
                            str(work / "out.json"), *flags], capture_output=True, text=True,
-                          timeout=600, cwd=work)
+                          timeout=600, cwd=work, env=env)
     return proc, (json.loads((work / "out.json").read_text()) if proc.returncode == 0 else None)
 
 

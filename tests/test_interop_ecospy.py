@@ -42,7 +42,7 @@ def test_ecospy_runs_an_exported_scenario_like_rockiso_jacobi(fmu_env, tmp_path)
     system = read_exported(folder)
     step, n = system["step"], int(round(STOP / system["step"]))
     names = [e.replace(".", "::") for e in system["outputs"]]
-    env = dict(os.environ, LD_LIBRARY_PATH=os.pathsep.join(
+    env = dict(os.environ, TMPDIR=str(tmp_path), LD_LIBRARY_PATH=os.pathsep.join(
         p for p in (str(tbb_folder()), os.environ.get("LD_LIBRARY_PATH")) if p))
     proc = subprocess.run([sys.executable, str(DRIVER), str(archive), repr(step), repr(STOP),
                            str(tmp_path / "ecos.json"), *names], capture_output=True, text=True,
