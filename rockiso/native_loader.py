@@ -151,8 +151,14 @@ def install(fmu: Path, model_identifier: str) -> bool:
 
 
 def has_loader(fmu: Path) -> bool:
-    """Whether the FMU file carries the loader (``binaries/linux64/<model>.pythonfmu.so``)."""
-    with zipfile.ZipFile(fmu) as z:
+    """Whether an FMU file (or unpacked folder) carries the loader on Linux
+    (``binaries/linux64/<model>.pythonfmu.so`` beside ``<model>.so``). Only then may its resource
+    URI hold any percent-escape: pythonfmu's own binary decodes ``%20`` alone and crashes on the
+    rest (rockiso.fmu_src.pythonfmu_compat). Built without a C compiler, an FMU lacks it."""
+    path = Path(fmu)
+    if path.is_dir():
+        return any((path / PLATFORM).glob("*.pythonfmu.so"))
+    with zipfile.ZipFile(path) as z:
         return any(n.startswith(f"{PLATFORM}/") and n.endswith(".pythonfmu.so") for n in z.namelist())
 
 

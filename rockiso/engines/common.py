@@ -88,18 +88,3 @@ class DeferredInterrupt:
         if exc_type is None:
             self.check()
         return False
-
-
-def has_native_loader(fmu) -> bool:
-    """Whether an FMU file (or unpacked folder) carries rockiso's native loader on Linux
-    (``binaries/linux64/<model>.pythonfmu.so`` beside ``<model>.so``). Only then may its resource
-    URI hold any percent-escape: pythonfmu's own binary decodes ``%20`` alone and crashes on the
-    rest (rockiso.fmu_src.pythonfmu_compat, 9). Built without a C compiler, an FMU lacks it."""
-    import zipfile
-    from pathlib import Path
-
-    path = Path(fmu)
-    if path.is_dir():
-        return any((path / "binaries" / "linux64").glob("*.pythonfmu.so"))
-    with zipfile.ZipFile(path) as z:
-        return any(n.startswith("binaries/linux64/") and n.endswith(".pythonfmu.so") for n in z.namelist())

@@ -16,7 +16,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 
 from ..binding import BoundComponent
 from ..errors import RockisoError
-from .common import has_native_loader
+from ..native_loader import has_loader
 
 __all__ = ["FmuLog", "FmpyInstance", "make_callbacks", "STATUS_NAMES"]
 
@@ -101,7 +101,7 @@ class FmpyInstance:
 
     def instantiate(self) -> None:
         resources = Path(self._unzip, "resources").resolve()
-        if has_native_loader(self._unzip):
+        if has_loader(self._unzip):
             uri = resources.as_uri()  # RFC 3986, percent-encoded: the loader decodes any of it
         else:
             # pythonfmu's own binary decodes only %20 and crashes on other escapes: a plain path

@@ -19,7 +19,8 @@ import numpy as np
 from ..binding import BoundScenario
 from ..errors import RockisoError
 from .base import Engine
-from .common import NS_PER_S, DeferredInterrupt, RunOutput, RunStats, has_native_loader
+from ..native_loader import has_loader
+from .common import NS_PER_S, DeferredInterrupt, RunOutput, RunStats
 
 __all__ = ["LibcosimEngine"]
 
@@ -114,7 +115,7 @@ def _check_temp_folder(bound) -> None:
     else /tmp) and percent-escapes every character but letters, digits, / . _ ~ - and space in their
     resource URI. rockiso's native loader decodes any such URI; an FMU built without it (no C
     compiler) would crash the process (segmentation fault), so then such a folder is refused."""
-    if all(has_native_loader(c.fmu) for c in bound.components):
+    if all(has_loader(c.fmu) for c in bound.components):
         return
     root = next((os.environ[v] for v in ("TMPDIR", "TMP", "TEMP", "TEMPDIR") if os.environ.get(v)), "/tmp")
     bad = "".join(sorted({c for c in root if not (c.isascii() and (c.isalnum() or c in "/._~- "))}))
