@@ -9,14 +9,18 @@
   s = j Omega, with rho from Eq. (23), |G_eq| is the averaged transmissibility: one LTI model per
   (Omega, Theta), not one transfer function.
 * :func:`linearised_full_mechanism` -- the full mechanism linearised about psi = 0:
-  G(s) = (-C s^2 + c_t s + K_s)/(I_eff s^2 + c_t s + g S + K_s). Gravity acts on the absolute angle,
-  so g S is not in the numerator (an early version of the derivation put it there too; see
-  docs/physics.md). The high-frequency limit is the inertial floor -C/I_eff.
+  G(s) = (-C s^2 + c s + K_s)/(I_eff s^2 + c s + g S + K_s) (plus the paper's damper's terms when
+  c_paper > 0). Gravity acts on the absolute angle, so g S is not in the numerator (an early version
+  of the derivation put it there too; see docs/physics.md). The high-frequency limit is the inertial
+  floor -C/I_eff.
+* :func:`linearised_reduced_model` -- Eq. (17) linearised: (c s + K)/(I_phi s^2 + c s + K).
 
 This is analysis (python-control), not physics: the models themselves stay numpy/scipy in
 ``rockiso.models`` and the FMUs never import this.
 """
 from __future__ import annotations
+
+import math
 
 import control
 
@@ -47,14 +51,44 @@ def equivalent_linear(rho: float, zeta: float, lb=PAPER_LAMBDA_BAR):
     return control.tf([2 * zeta, k], [1.0, 2 * zeta, k], inputs="theta", outputs="phi")
 
 
-def linearised_full_mechanism(params: IsolatorParameters | None = None, spring_stiffness: float = 0.0):
-    """The full mechanism linearised about the central position, theta -> phi (SI units).
+def linearised_full_mechanism(params: IsolatorParameters | None = None,
+                              spring_stiffness: float | None = None, damping: float | None = None):
+    """The full mechanism linearised about the central position, theta -> phi (SI units)::
 
-    ``spring_stiffness`` K_s [N m/rad] is a linear torsional stiffness on psi (zero for this spring,
-    whose torque starts at psi^3; a pre-loaded spring gives mech.stiffness(p, 0) - g S)."""
+        (I_eff s^2 + (c_psi + c_paper l4^2) s + g S + K_s) phi
+            = (-C(0) s^2 + (c_psi - c_paper sqrt2 l4 d3) s + K_s) theta
+
+    ``spring_stiffness`` K_s [N m/rad] is the spring's torsional stiffness on psi (default: its
+    tangent at psi = 0, zero for the unstressed spring, whose torque starts at psi^3; a pre-loaded
+    l5 gives a non-zero one). ``damping`` c_psi [N m s/rad] is every damping torque on psi' (default:
+    the tangent, c_t plus the friction's regularised slope mu r_b joint_load/friction_rate; the
+    spring-axis damper has none at psi = 0). The describing-function models pass amplitude-dependent
+    values of both (:mod:`rockiso.linear_compare`)."""
     p = params if params is not None else IsolatorParameters()
     I = mech.effective_inertia(p)
     C = float(mech.coupling(p, 0.0))
     gS = p.g * mech.first_moment(p)
-    return control.tf([-C, p.c_t, spring_stiffness], [I, p.c_t, gS + spring_stiffness],
-                      inputs="theta", outputs="phi")
+    K = float(mech.spring_stiffness(p, 0.0)) if spring_stiffness is None else spring_stiffness
+    c = linear_damping(p) if damping is None else damping
+    cp_phi = p.c_paper * p.l4 ** 2
+    cp_theta = p.c_paper * math.sqrt(2.0) * p.l4 * p.d3
+    return control.tf([-C, c - cp_theta, K], [I, c + cp_phi, gS + K], inputs="theta", outputs="phi")
+
+
+def linearised_reduced_model(params: IsolatorParameters | None = None,
+                             spring_stiffness: float | None = None, damping: float | None = None):
+    """The reduced model Eq. (17) linearised about psi = 0, theta -> phi (SI units)::
+
+        I_phi psi'' + c_psi psi' + K psi = -I_phi theta''  =>  phi/theta = (c_psi s + K)/(I_phi s^2 + c_psi s + K)
+
+    K defaults to 0 (the polynomial torque starts at psi^3), c_psi to :func:`linear_damping`."""
+    p = params if params is not None else IsolatorParameters()
+    K = 0.0 if spring_stiffness is None else spring_stiffness
+    c = linear_damping(p) if damping is None else damping
+    return control.tf([c, K], [p.I_phi, c, K], inputs="theta", outputs="phi")
+
+
+def linear_damping(p: IsolatorParameters) -> float:
+    """The damping torques' tangent on psi' at rest [N m s/rad]: c_t + mu r_b joint_load/friction_rate
+    (the spring-axis damper c (dl_s/dpsi)^2 has none at psi = 0)."""
+    return p.c_t + p.mu * p.r_b * p.joint_load / p.friction_rate

@@ -1,0 +1,125 @@
+"""``rockiso frf``: stepped-sine frequency response of the co-simulated isolator FMU."""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from .cli_params import finite_float
+from .errors import RockisoError
+
+
+def _positive_int(text: str) -> int:
+    import argparse
+
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: valid is a whole number >= 1")
+    return v
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "frf", help="frequency response of the isolator FMU: stepped-sine sweeps up and down",
+        description="Sweep the QzsIsolator FMU, driven by SeaWave, through frequency with stepped "
+        "sines, upward and downward in parallel (two processes): each frequency is held until the "
+        "first harmonic of phi settles, then measured over whole periods; the state carries on "
+        "through a phase-continuous change. Prints the first-harmonic transmissibility "
+        "|phi_1|/|theta_1| [dB] and phase [deg] of both directions, the linearised model's Bode and "
+        "the jump frequencies; --json prints one JSON object instead; --out DIR writes frf.json, "
+        "frf.csv and frf.png (both sweeps, the python-control Bode of the linearised model and, for "
+        "the reduced model, the averaging branches of Eq. 18).")
+    p.add_argument("--model", choices=("full", "reduced"), default="full",
+                   help="full mechanism (default) or the reduced Eq. (17)")
+    p.add_argument("--amplitude", type=finite_float, required=True, metavar="DEG",
+                   help="base (theta) amplitude [deg]")
+    p.add_argument("--f-min", type=finite_float, default=0.05, metavar="HZ",
+                   help="lowest frequency [Hz] (default 0.05)")
+    p.add_argument("--f-max", type=finite_float, default=0.5, metavar="HZ",
+                   help="highest frequency [Hz] (default 0.5)")
+    p.add_argument("--points", type=_positive_int, default=20, metavar="N",
+                   help="number of frequencies, both ends included (default 20)")
+    p.add_argument("--spacing", choices=("log", "linear"), default="log",
+                   help="frequency spacing (default log: a constant ratio per step)")
+    p.add_argument("--set", action="append", default=[], metavar="isolator.PARAM=VALUE",
+                   help="an isolator parameter, e.g. --set isolator.c_t=0.3 (repeatable)")
+    g = p.add_argument_group("protocol")
+    g.add_argument("--steps-per-period", type=_positive_int, default=100, metavar="N",
+                   help="communication steps per period (default 100)")
+    g.add_argument("--max-periods", type=_positive_int, default=300, metavar="N",
+                   help="periods held at most before a frequency is flagged as not settled "
+                        "(default 300)")
+    g.add_argument("--tolerance", type=finite_float, default=1e-4, metavar="REL",
+                   help="steady state: relative change of the first harmonic per period "
+                        "(default 1e-4)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", metavar="DIR", help="write frf.json, frf.csv and frf.png into DIR")
+    p.add_argument("--fmu-dir", metavar="DIR", help="folder the FMUs are built into (as for 'rockiso run')")
+    p.set_defaults(func=run)
+
+
+class _Progress:
+    """One status line on a terminal: where each sweep is."""
+
+    def __init__(self) -> None:
+        self.state: dict[str, str] = {}
+        self.on = sys.stderr.isatty()
+
+    def __call__(self, direction, done, total, f, periods, settled) -> None:
+        if not self.on:
+            return
+        self.state[direction] = f"{direction} {done}/{total} ({f:.4g} Hz, {periods} periods" \
+                                f"{'' if settled else ', NOT settled'})"
+        sys.stderr.write("\r" + "   ".join(self.state[d] for d in ("up", "down") if d in self.state)
+                         + " " * 8)
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.on and self.state:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def run(args) -> int:
+    from .cli_run import check_writable_folder
+    from .frf import run_frf
+    from .models.stepped_sine import SweepProtocol
+    from .models.validation import ParameterError
+
+    if not args.amplitude > 0:
+        raise RockisoError(f"--amplitude = {args.amplitude:g} deg is out of range: valid is amplitude > 0 deg")
+    if args.steps_per_period < 8:
+        raise RockisoError(f"--steps-per-period = {args.steps_per_period}: valid is a whole number >= 8")
+    try:
+        proto = SweepProtocol(steps_per_period=args.steps_per_period, max_periods=args.max_periods,
+                              tolerance=args.tolerance)
+    except ParameterError as exc:
+        raise RockisoError(f"--{exc.name.replace('_', '-')}: {exc}") from None
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        if out.exists() and not out.is_dir():
+            raise RockisoError(f"--out {out}: exists and is not a folder")
+        check_writable_folder(out, f"--out {out}")
+    progress = _Progress()
+    try:
+        res = run_frf(math.radians(args.amplitude), model=args.model, f_min=args.f_min, f_max=args.f_max,
+                      points=args.points, spacing=args.spacing, sets=args.set, protocol=proto,
+                      fmu_dir=args.fmu_dir, progress=progress)
+    finally:
+        progress.close()
+    if out is not None:
+        try:
+            paths = res.write(out)
+        except OSError as exc:
+            raise RockisoError(f"--out {out}: cannot write the results: {exc.strerror or exc}") from None
+    if args.json:
+        sys.stdout.write(res.json_bytes().decode())
+    else:
+        print(res.text())
+        if out is not None:
+            print("wrote " + ", ".join(str(p) for p in paths.values()))
+    sys.stdout.flush()
+    return 0

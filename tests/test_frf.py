@@ -1,0 +1,113 @@
+"""``rockiso frf``: stepped-sine sweeps of the real QzsIsolator and SeaWave FMUs, against direct
+integration of the same model without FMU, python-control's Bode of the linearised mechanism, and
+physics.md's direct-integration jump frequencies."""
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rockiso.cli import main
+from rockiso.frf import eq18_sets, run_frf
+from rockiso.models.qzs_dynamics import ReducedModel
+from rockiso.models.stepped_sine import DirectPlant, find_jumps, stepped_sine
+
+sys.path.insert(0, str(Path(__file__).parent))
+from cosim_helpers import fmu_env, scenario_fmus  # noqa: E402,F401
+from test_stepped_sine import eq18_params  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def fmus(built_fmus):
+    return {k: str(built_fmus[k]) for k in ("QzsIsolator", "SeaWave")}
+
+
+def _strict_json(text):
+    def bad(name):
+        raise AssertionError(f"JSON holds {name}")
+    return json.loads(text, parse_constant=bad)
+
+
+def test_reduced_model_frf_matches_direct_integration_and_physics_md(fmus):
+    # Eq. (18) at Theta 0.26, zeta 0.17 on w0 = 2 pi rad/s (f [Hz] = Omega): the hysteresis band
+    f = np.round(np.arange(0.60, 0.9001, 0.025), 6)
+    r = run_frf(0.26, model="reduced", f_min=0.6, f_max=0.9, points=len(f), spacing="linear",
+                sets=eq18_sets(0.17), fmus=fmus)
+    np.testing.assert_allclose(r.frequency_hz, f, rtol=1e-12)
+    ref_p = eq18_params(0.17)
+    for name in ("I_phi", "c", "c_t", "lambda1", "lambda2", "lambda3"):
+        assert getattr(r.params, name) == pytest.approx(getattr(ref_p, name), rel=1e-12)
+    # the project's own direct integration of Eq. (17), no FMU, same protocol and grid
+    up = stepped_sine(DirectPlant(ReducedModel(ref_p)), f, 0.26).sorted()
+    down = stepped_sine(DirectPlant(ReducedModel(ref_p)), f[::-1], 0.26).sorted()
+    ref_up, ref_down, _ = find_jumps(f, up.response, down.response)
+    # physics.md 5 (RK4 sweeps, step 0.025): up-jump 0.66-0.67, down-jump 0.85-0.86, i.e. the
+    # up sweep is back on the isolation branch at 0.875, the down sweep on the resonant one at 0.65
+    assert (ref_up, ref_down) == (pytest.approx(0.875), pytest.approx(0.65))
+    step = 0.025
+    assert r.up_sweep_jump_hz == pytest.approx(ref_up, abs=step + 1e-9)
+    assert r.down_sweep_jump_hz == pytest.approx(ref_down, abs=step + 1e-9)
+    # off the jumps (not the grid points on either side of a jump), every point within 1 %
+    near = np.zeros(f.size, dtype=bool)
+    for j in (ref_up, ref_down, r.up_sweep_jump_hz, r.down_sweep_jump_hz):
+        near |= np.abs(f - j) <= step + 1e-9
+    assert (~near).sum() >= 6
+    for fmu, direct in ((r.up, up), (r.down, down)):
+        assert fmu.settled.all() and direct.settled.all()
+        np.testing.assert_allclose(fmu.transmissibility[~near], direct.transmissibility[~near], rtol=0.01)
+        np.testing.assert_allclose(fmu.phase_deg[~near], direct.phase_deg[~near], atol=0.6)
+    assert r.parallel  # the two directions ran in two processes
+    # the averaging's folds (physics.md: 0.649, 0.776) sit below the time-domain ones
+    av = r.averaging_summary()
+    assert av["down_sweep_jump_hz"] == pytest.approx(0.649, abs=2e-3)
+    assert av["up_sweep_jump_hz"] == pytest.approx(0.776, abs=2e-3)
+
+
+def test_full_mechanism_at_small_amplitude_is_the_linearised_bode(fmus):
+    # a pendulum-like platform (h above h_c: natural frequency 0.37 Hz) with torsional damping, at
+    # 0.2 deg: the nonlinear terms are 1e-4 of the linear ones
+    r = run_frf(math.radians(0.2), model="full", f_min=0.1, f_max=1.0, points=6,
+                sets=["isolator.h=-0.025", "isolator.c_t=0.3"], fmus=fmus, directions=("up",))
+    G = r.linearised_response(r.frequency_hz)
+    assert np.abs(G).max() > 1.1 and np.abs(G).min() < 0.1  # the resonance and the roll-off are in
+    np.testing.assert_allclose(r.up.transmissibility, np.abs(G), rtol=0.01)
+    np.testing.assert_allclose(r.up.phase_deg, np.degrees(np.angle(G)), atol=0.5)
+    assert r.up_sweep_jump_hz is None and r.down_sweep_jump_hz is None
+
+
+def test_cli_frf_json_contract_and_files(fmu_env, tmp_path, capsys):
+    out = tmp_path / "frf"
+    code = main(["frf", "--model", "reduced", "--amplitude", "5", "--f-min", "0.3", "--f-max", "1.2",
+                 "--points", "4", "--json", "--out", str(out)] + sum((["--set", s] for s in eq18_sets(0.3)), []))
+    assert code == 0
+    data = _strict_json(capsys.readouterr().out)
+    n = len(data["frequency_hz"])
+    assert n == 4 and data["frequency_hz"][0] == pytest.approx(0.3)
+    for d in ("up", "down"):
+        assert len(data[d]["transmissibility"]) == n and len(data[d]["phase_deg"]) == n
+        assert all(isinstance(x, float) for x in data[d]["transmissibility"])
+    assert data["up_sweep_jump_hz"] is None and data["down_sweep_jump_hz"] is None
+    assert {p.name for p in out.iterdir()} == {"frf.json", "frf.csv", "frf.png"}
+    assert _strict_json((out / "frf.json").read_text())["frequency_hz"] == data["frequency_hz"]
+    assert (out / "frf.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # strongly damped and single-valued: both directions agree
+    np.testing.assert_allclose(data["up"]["transmissibility"], data["down"]["transmissibility"], rtol=1e-4)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--amplitude", "0"], "--amplitude = 0 deg is out of range: valid is amplitude > 0 deg"),
+    (["--amplitude", "5", "--f-min", "-1"], "--f-min = -1.0 Hz is out of range"),
+    (["--amplitude", "5", "--f-min", "1", "--f-max", "0.5"], "--f-max = 0.5 Hz is out of range: valid is f_max > f_min"),
+    (["--amplitude", "5", "--points", "1"], "--points = 1 is out of range"),
+    (["--amplitude", "5", "--set", "wave.period=3"], "only the isolator's parameters"),
+    (["--amplitude", "5", "--set", "isolator.model=2"], "--model full|reduced"),
+    (["--amplitude", "5", "--set", "isolator.k=-1"], "k = -1.0 N/m is out of range"),
+    (["--amplitude", "5", "--tolerance", "0"], "--tolerance: tolerance = 0.0 is out of range"),
+])
+def test_cli_frf_errors_are_one_line(fmu_env, tmp_path, capsys, args, message):
+    assert main(["frf", "--out", str(tmp_path / "x")] + args) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "x").exists()
