@@ -21,8 +21,10 @@ Each is compared with the co-simulated phi(t) over the steady state (the second 
 in ``rockiso run``'s summary): rms, reduction (1 - A_phi/A_theta with the steady half peak-to-peak
 amplitudes), rms reduction, and the rms error against phi(t); and the empirical transfer estimate
 |Phi(f)|/|Theta(f)| = |P_theta,phi|/P_theta,theta (Welch cross-spectra, Hann, 50 % overlap), kept
-where theta has power (above 1e-3 of its peak density) and the coherence is >= 0.9, against each
-Bode magnitude: the bands where a model is within 10 % of the estimate make the verdict.
+where theta has power (above 1e-3 of its peak density) and the coherence is >= 0.9, plotted against
+each Bode magnitude. The verdict -- the bands where a model is within 10 % of the co-simulation --
+compares the co-simulation's estimate with each model's forced response through the same estimator,
+so that a harmonic run, whose one line leaks into the neighbouring bins, is judged fairly.
 
 Angles in rad in the API and JSON, degrees in the printed text and the plots; frequencies in Hz.
 """
@@ -33,6 +35,7 @@ import io
 import json
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -128,3 +131,311 @@ def linear_models(p: IsolatorParams, model: str = "full", rho: float | None = No
                                                     inputs="theta", outputs="phi"),
         {"stiffness": K_s, "damping": c_eq, "inertia": inertia})
     return out
+
+
+# --------------------------------------------------------------------------------- comparison
+
+def _steady(t: np.ndarray) -> np.ndarray:
+    # the second half of the run, as Results.summary's steady state
+    return t >= t[0] + 0.5 * (t[-1] - t[0])
+
+
+def _amplitude(x: np.ndarray) -> float:
+    return 0.5 * float(x.max() - x.min())
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x * x)))
+
+
+def _bands(f: np.ndarray, inside: np.ndarray, valid: np.ndarray) -> list[list[float]]:
+    """Contiguous runs (over the valid bins) where ``inside`` holds, as [f_lo, f_hi] [Hz]."""
+    out: list[list[float]] = []
+    run: list[float] | None = None
+    for fi, ok in zip(f[valid], inside[valid]):
+        if ok:
+            run = [float(fi), float(fi)] if run is None else [run[0], float(fi)]
+        elif run is not None:
+            out.append(run)
+            run = None
+    if run is not None:
+        out.append(run)
+    return out
+
+
+@dataclass
+class LinearComparison:
+    """A co-simulated run against the linear references (see the module docstring)."""
+
+    scenario: str
+    model: str  # "full" or "reduced"
+    params: IsolatorParams
+    sets: list[str]
+    t: np.ndarray
+    theta: np.ndarray
+    phi: np.ndarray
+    references: dict[str, LinearModel]
+    outputs: dict[str, np.ndarray]
+    rho: float
+    rate_amplitude: float
+    welch: dict  # f, H (complex), coherence, valid
+    theta_name: str = "theta"
+    phi_name: str = "phi"
+
+    def statistics(self, y: np.ndarray) -> dict:
+        ss = _steady(self.t)
+        a_th, r_th = _amplitude(self.theta[ss]), _rms(self.theta[ss])
+        return {"rms": _rms(y[ss]), "amplitude": _amplitude(y[ss]),
+                "reduction": 1.0 - _amplitude(y[ss]) / a_th if a_th > 0 else None,
+                "rms_reduction": 1.0 - _rms(y[ss]) / r_th if r_th > 0 else None}
+
+    def within(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(the model's |H| at the Welch frequencies, mask where it is within VERDICT_TOLERANCE of the
+        co-simulation's). The model's |H| is its own forced response through the same estimator, so
+        that both carry the same window leakage (a pure tone spreads over neighbouring bins, where a
+        Bode magnitude read at the bin's frequency would not be the tone's)."""
+        w = self.welch
+        G = np.abs(w["models"][name])
+        H = np.abs(w["H"])
+        return G, w["valid"] & (np.abs(G - H) <= VERDICT_TOLERANCE * H)
+
+    def excited_band(self) -> list[float] | None:
+        f = self.welch["f"][self.welch["valid"]]
+        return [float(f.min()), float(f.max())] if f.size else None
+
+    def to_json(self) -> dict:
+        ss = _steady(self.t)
+        cos = self.statistics(self.phi)
+        lin = {}
+        for name, ref in self.references.items():
+            st = self.statistics(self.outputs[name])
+            st["rms_error"] = _rms(self.outputs[name][ss] - self.phi[ss])
+            st["within_10_percent_hz"] = _bands(self.welch["f"], self.within(name)[1], self.welch["valid"])
+            st["description"] = ref.description
+            st.update({k: float(v) for k, v in ref.info.items()})
+            lin[name] = st
+        return {"scenario": self.scenario, "model": self.model, "sets": list(self.sets),
+                "cosim": cos, "linear": lin,
+                "relative_amplitude_deg": math.degrees(self.rho),
+                "relative_rate_amplitude_deg_s": math.degrees(self.rate_amplitude),
+                "steady_state_from_s": float(self.t[ss][0]), "stop_time_s": float(self.t[-1]),
+                "excited_band_hz": self.excited_band(),
+                "units": {"rms": "rad", "amplitude": "rad", "rms_error": "rad", "reduction": "1",
+                          "stiffness": "N.m/rad", "damping": "N.m.s/rad", "inertia": "kg.m2",
+                          "rho": "rad"}}
+
+    def verdict(self) -> str:
+        band = self.excited_band()
+        lines = [f"# Linear references against the co-simulation: {self.scenario}", ""]
+        if band is None:
+            lines.append("theta has no power where the transfer estimate is coherent: no verdict.")
+            return "\n".join(lines) + "\n"
+        lines.append(f"Transfer estimate |Phi(f)|/|Theta(f)| (Welch) usable over {band[0]:.3g}-{band[1]:.3g} Hz; "
+                     f"a model is *within* where its own estimate (its forced response through the same "
+                     f"Welch estimator) is within {100 * VERDICT_TOLERANCE:.0f} % of the co-simulation's. "
+                     f"Steady state from t = {self.t[_steady(self.t)][0]:g} s.")
+        lines.append("")
+        j = self.to_json()
+        c = j["cosim"]
+        lines.append(f"- co-simulation: reduction {100 * c['reduction']:.1f} %, rms {math.degrees(c['rms']):.4g} deg")
+        for name, st in j["linear"].items():
+            bands = st["within_10_percent_hz"]
+            where = ("within 10 % over " + ", ".join(f"{a:.3g}-{b:.3g} Hz" if b > a else f"{a:.3g} Hz"
+                                                     for a, b in bands)) if bands else \
+                "not within 10 % anywhere in that band"
+            lines.append(f"- {name} ({st['description']}): {where}; reduction "
+                         f"{100 * st['reduction']:.1f} % (co-simulation {100 * c['reduction']:.1f} %), rms error "
+                         f"{math.degrees(st['rms_error']):.3g} deg")
+        return "\n".join(lines) + "\n"
+
+    def text(self) -> str:
+        j = self.to_json()
+        c = j["cosim"]
+        head = (f"rockiso linear: {self.scenario} (QzsIsolator model {self.model}), steady state "
+                f"t = {j['steady_state_from_s']:g}..{j['stop_time_s']:g} s, relative amplitude "
+                f"rho = {j['relative_amplitude_deg']:.4g} deg")
+        lines = [head, f"{'model':18s} {'rms [deg]':>10s} {'reduction':>10s} {'rms red.':>9s} "
+                 f"{'rms error [deg]':>16s}  within 10 % of the transfer estimate"]
+        lines.append(f"{'co-simulation':18s} {math.degrees(c['rms']):10.4f} {100 * c['reduction']:9.1f} % "
+                     f"{100 * c['rms_reduction']:7.1f} % {'':>16s}")
+        for name, st in j["linear"].items():
+            bands = st["within_10_percent_hz"]
+            where = ", ".join(f"{a:.3g}-{b:.3g} Hz" if b > a else f"{a:.3g} Hz" for a, b in bands) or "nowhere"
+            lines.append(f"{name:18s} {math.degrees(st['rms']):10.4f} {100 * st['reduction']:9.1f} % "
+                         f"{100 * st['rms_reduction']:7.1f} % {math.degrees(st['rms_error']):16.4g}  {where}")
+        band = self.excited_band()
+        lines.append("transfer estimate usable over " + (f"{band[0]:.3g}-{band[1]:.3g} Hz" if band else
+                                                          "no band (theta without coherent power)"))
+        return "\n".join(lines)
+
+    def time_png(self) -> bytes:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(11, 7.5), layout="constrained")
+        a1, a2 = fig.subplots(2, 1)
+        t = self.t
+        zoom = t >= t[0] + 0.8 * (t[-1] - t[0])
+        for ax, m in ((a1, slice(None)), (a2, zoom)):
+            ax.plot(t[m], np.degrees(self.theta[m]), color="0.6", lw=0.8, label=f"theta ({self.theta_name})")
+            ax.plot(t[m], np.degrees(self.phi[m]), color="k", lw=1.4, label=f"phi, co-simulation ({self.phi_name})")
+            for i, (name, y) in enumerate(self.outputs.items()):
+                ax.plot(t[m], np.degrees(y[m]), lw=0.9, ls=("--", "-.", ":")[i % 3], color=f"C{i}",
+                        label=f"phi, {name}")
+            ax.set_xlabel("time [s]")
+            ax.set_ylabel("angle [deg]")
+            ax.grid(True, alpha=0.3)
+        a1.set_title(f"{self.scenario}: co-simulated phi against the linear references (forced_response "
+                     f"of the recorded theta)", fontsize=10)
+        a2.set_title("last fifth of the run", fontsize=9)
+        a1.legend(fontsize=8, loc="upper right", ncol=2, framealpha=0.9)
+        return _png(fig)
+
+    def transfer_png(self) -> bytes:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from matplotlib.figure import Figure
+
+        w = self.welch
+        f, H, coh, valid = w["f"], np.abs(w["H"]), w["coherence"], w["valid"]
+        fig = Figure(figsize=(10, 7.5), layout="constrained")
+        a1, a2 = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+        pos = f > 0
+        band = self.excited_band()
+        if band:
+            lo, hi = band[0] / 3, band[1] * 3
+        else:
+            lo, hi = f[pos][0], f[pos][-1]
+        fd = np.geomspace(max(lo, f[pos][0]), min(hi, f[-1]), 400)
+        a1.loglog(f[pos & ~valid], H[pos & ~valid], ".", color="0.75", ms=3,
+                  label="|Phi|/|Theta| where theta has no coherent power")
+        a1.loglog(f[valid], H[valid], "o", color="k", ms=4, label="|Phi|/|Theta| (Welch), co-simulation")
+        if valid.any():
+            a1.fill_between(f[valid], H[valid] * (1 - VERDICT_TOLERANCE), H[valid] * (1 + VERDICT_TOLERANCE),
+                            color="0.85", step="mid", label=f"+-{100 * VERDICT_TOLERANCE:.0f} %")
+        for i, (name, ref) in enumerate(self.references.items()):
+            g = np.abs(ref.response(fd))
+            a1.loglog(fd, np.where(g > 0, g, np.nan), lw=1.2, color=f"C{i}", ls=("--", "-.", ":")[i % 3],
+                      label=f"Bode: {name}")
+        sel = pos & (f >= fd[0]) & (f <= fd[-1])
+        if sel.any():
+            vals = H[sel][np.isfinite(H[sel]) & (H[sel] > 0)]
+            if vals.size:
+                a1.set_ylim(max(vals.min() / 3, 1e-4 * vals.max()), vals.max() * 3)
+        a1.set_xlim(fd[0], fd[-1])
+        a1.set_ylabel("|phi/theta|")
+        a1.set_title(f"{self.scenario}: transfer estimate against the Bode magnitudes", fontsize=10)
+        a1.grid(True, which="both", alpha=0.3)
+        a1.legend(fontsize=8)
+        a2.semilogx(f[pos], coh[pos], color="k", lw=0.8)
+        a2.axhline(0.9, color="0.5", ls=":", lw=0.8)
+        a2.set_ylim(0, 1.05)
+        a2.set_ylabel("coherence")
+        a2.set_xlabel("frequency [Hz]")
+        a2.grid(True, which="both", alpha=0.3)
+        return _png(fig)
+
+    def write(self, out_dir) -> dict[str, Path]:
+        """linear.json, time_series.png, transfer.png and verdict.md, written together."""
+        from .results import atomic_write_files
+
+        return atomic_write_files(out_dir, {
+            "linear.json": (json.dumps(_json_safe(self.to_json()), indent=2, allow_nan=False) + "\n").encode(),
+            "time_series.png": self.time_png(), "transfer.png": self.transfer_png(),
+            "verdict.md": self.verdict().encode()})
+
+    def json_text(self) -> str:
+        return json.dumps(_json_safe(self.to_json()), indent=2, allow_nan=False) + "\n"
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    return buf.getvalue()
+
+
+def _json_safe(x):
+    """NaN and infinities as None, numpy scalars as Python numbers (strict JSON)."""
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def transfer_estimate(t: np.ndarray, theta: np.ndarray, phi: np.ndarray) -> dict:
+    """Welch H1 estimate phi/theta over the steady state: {f [Hz], H, coherence, valid}."""
+    from scipy import signal
+
+    ss = _steady(t)
+    x, y = theta[ss], phi[ss]
+    dt = float(np.mean(np.diff(t[ss])))
+    n = x.size
+    nperseg = int(min(n, max(64, 2 ** int(math.floor(math.log2(max(n / 4, 2)))))))
+    f, Pxx = signal.welch(x, fs=1.0 / dt, nperseg=nperseg)
+    _, Pxy = signal.csd(x, y, fs=1.0 / dt, nperseg=nperseg)
+    _, coh = signal.coherence(x, y, fs=1.0 / dt, nperseg=nperseg)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        H = Pxy / Pxx  # scipy's csd(x, y) averages conj(X) Y: H1 = S_xy/S_xx = Y/X
+    H = np.where(Pxx > 0, H, np.nan)
+    valid = (f > 0) & (Pxx > 1e-3 * Pxx.max()) & (coh >= 0.9) & np.isfinite(H)
+    return {"f": f, "H": H, "coherence": coh, "valid": valid, "nperseg": nperseg}
+
+
+def compare(t, theta, phi, params: IsolatorParams, model: str = "full", psi_dot=None,
+            scenario: str = "", sets=(), theta_name: str = "theta", phi_name: str = "phi") -> LinearComparison:
+    """Feed theta(t) through the linear references and compare them with phi(t) [s, rad]."""
+    import control
+
+    t, theta, phi = (np.asarray(a, dtype=float) for a in (t, theta, phi))
+    ss = _steady(t)
+    psi = phi - theta
+    rho = math.sqrt(2.0) * float(np.std(psi[ss]))
+    if psi_dot is None:
+        psi_dot = np.gradient(psi, t)
+    V = math.sqrt(2.0) * float(np.std(np.asarray(psi_dot, dtype=float)[ss]))
+    refs = linear_models(params, model, rho=rho if rho > 0 else None, rate_amplitude=V)
+    outputs = {}
+    for name, ref in refs.items():
+        r = control.forced_response(ref.tf, T=t, U=theta)
+        outputs[name] = np.asarray(r.outputs, dtype=float).reshape(-1)
+    welch = transfer_estimate(t, theta, phi)
+    welch["models"] = {name: transfer_estimate(t, theta, y)["H"] for name, y in outputs.items()}
+    return LinearComparison(scenario, model, params, list(sets), t, theta, phi, refs, outputs, rho, V,
+                            welch, theta_name, phi_name)
+
+
+def run_linear(scenario, *, stop_time: float | None = None, sets=(), fmus=None, fmu_dir=None,
+               progress=None) -> LinearComparison:
+    """Run ``scenario`` (fmpy engine) and compare its QzsIsolator's phi with the linear references."""
+    from .cosim import prepare, run_bound
+
+    bound = prepare(scenario, stop_time=stop_time, sets=list(sets), fmus=fmus, fmu_dir=fmu_dir)
+    scn = bound.scenario
+    isos = [c for c in bound.components if c.md.coSimulation.modelIdentifier == "QzsIsolator"]
+    if len(isos) != 1:
+        raise RockisoError(f"{scn.ssd_path}: 'rockiso linear' needs exactly one QzsIsolator component; "
+                           f"found {len(isos)}")
+    iso = isos[0]
+    feed = {c.end_connector: f"{c.start_element}.{c.start_connector}" for c in scn.connections
+            if c.end_element == iso.name}
+    if "theta" not in feed:
+        raise RockisoError(f"{scn.ssd_path}: the input theta of component '{iso.name}' is not connected: "
+                           f"nothing to feed the linear models")
+    values = {n: p.value for n, p in iso.component.parameters.items()}
+    params = isolator_params(values, {n: p.origin for n, p in iso.component.parameters.items()})
+    model = "reduced" if int(values.get("model", 1)) == 2 else "full"
+    res = run_bound(bound, progress=progress)
+    theta, phi = res[feed["theta"]], res[f"{iso.name}.phi"]
+    psi_dot = None
+    if "theta_dot" in feed and f"{iso.name}.phi_dot" in res.columns:
+        psi_dot = res[f"{iso.name}.phi_dot"] - res[feed["theta_dot"]]
+    return compare(res.time, theta, phi, params, model, psi_dot, scn.name, sets, feed["theta"],
+                   f"{iso.name}.phi")

@@ -1,0 +1,54 @@
+"""``rockiso linear``: a scenario's co-simulated isolator against linear references in python-control."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .errors import RockisoError
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "linear", help="compare a scenario's co-simulated isolator with linear models (python-control)",
+        description="Run SCENARIO (fmpy engine) and feed its recorded theta(t) through python-control's "
+        "forced_response of three linear references built from the scenario's own isolator parameters: "
+        "the linearised mechanism, the equivalent-linear (describing-function) model at the run's "
+        "amplitude, and a linear spring-damper isolator with the isolator's static stiffness over the "
+        "run's stroke. Prints, for the co-simulation and each model, the steady-state rms, reduction "
+        "and rms error, and where each Bode magnitude is within 10 %% of the co-simulation's transfer "
+        "estimate |Phi(f)|/|Theta(f)| (Welch). --out DIR writes linear.json, time_series.png, "
+        "transfer.png and verdict.md.")
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario name, folder or .ssp")
+    p.add_argument("--stop-time", type=float, metavar="S", help="stop time [s] (default: the scenario's)")
+    p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
+                   help="override a parameter, e.g. --set isolator.c_t=0.3 (repeatable)")
+    p.add_argument("--fmu-dir", metavar="DIR", help="folder the FMUs are built into (as for 'rockiso run')")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", metavar="DIR", help="write linear.json, time_series.png, transfer.png, verdict.md")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from .cli_run import check_writable_folder
+    from .linear_compare import run_linear
+
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        if out.exists() and not out.is_dir():
+            raise RockisoError(f"--out {out}: exists and is not a folder")
+        check_writable_folder(out, f"--out {out}")
+    cmp = run_linear(args.scenario, stop_time=args.stop_time, sets=args.set, fmu_dir=args.fmu_dir,
+                     progress=True)
+    if out is not None:
+        try:
+            paths = cmp.write(out)
+        except OSError as exc:
+            raise RockisoError(f"--out {out}: cannot write the results: {exc.strerror or exc}") from None
+    if args.json:
+        sys.stdout.write(cmp.json_text())
+    else:
+        print(cmp.text())
+        if out is not None:
+            print("wrote " + ", ".join(str(p) for p in paths.values()))
+    sys.stdout.flush()
+    return 0
