@@ -25,6 +25,9 @@ COMMAND_MODULES = (
     "rockiso.cli_build",
     "rockiso.cli_run",
     "rockiso.cli_sweep",
+    "rockiso.cli_frf",
+    "rockiso.cli_linear",
+    "rockiso.cli_calibrate",
     "rockiso.cli_export",
     "rockiso.cli_list",
 )

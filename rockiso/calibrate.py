@@ -1,0 +1,416 @@
+"""Calibration: fit named isolator parameters to the paper's four experiment amplitudes.
+
+``calibrate`` fits parameters of the full mechanism (for example h, c, mu) by least squares on the
+monolithic model (``rockiso simulate``'s harmonic protocol: a 3-period C2 ramp, ``periods`` periods,
+the amplitude is half the peak-to-peak of phi over the last 5) to target amplitudes at the paper's
+four experiments (T = 12 s and 3 s, 15 and 3 deg). ``calibrate_paper`` does it twice, separately:
+to the paper's measured amplitudes and to its theoretical ones (``rockiso.paper.PAPER_EXPERIMENTS``).
+
+The residual of a target is ln(model/target): relative, so that 0.26 deg and 7 deg weigh alike.
+Parameters are searched inside bounds (``DEFAULT_BOUNDS``, or given); a fitted value at a bound means
+the optimum lies outside the admitted range, so the fit is reported as *not physical*.
+
+Each fit is written as an SSP parameter set (``<target>.ssv``, the scenario writer's format, name
+"rockiso") and as a ready scenario folder ``calibrated-<target>/`` (the paper's T = 12 s, 15 deg
+experiment with that parameter set bound to its isolator), so that ``rockiso run`` and every other
+command can use it.
+"""
+from __future__ import annotations
+
+import io
+import json
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import RockisoError
+from .models.qzs_params import IsolatorParams
+from .models.validation import ParameterError
+
+__all__ = ["DEFAULT_BOUNDS", "CASES", "paper_targets", "amplitudes", "Fit", "calibrate",
+           "calibrate_paper", "write_fits"]
+
+#: The paper's four experiments: (period [s], base amplitude [deg]).
+CASES = ((12.0, 15.0), (12.0, 3.0), (3.0, 15.0), (3.0, 3.0))
+#: Search ranges [SI] of the parameters one would fit; others need explicit bounds.
+DEFAULT_BOUNDS = {
+    "h": ("h_c", 0.1),       # m: from the critical height (below it the platform is unstable) down 100 mm
+    "c": (0.0, 1000.0),      # N s/m
+    "mu": (0.0, 0.01),       # bearing friction coefficients are of order 1e-3
+    "c_t": (0.0, 10.0),      # N m s/rad
+    "c_paper": (0.0, 100.0),  # N s/m
+    "k": (0.0, 5000.0),      # N/m
+    "m0": (1.0, 100.0),      # kg
+}
+AT_BOUND = 1e-3  # a value within this fraction of its range from a bound is "at the bound"
+#: The search runs on u = asinh((x - ref)/scale): evenly over decades of |x - ref| beyond ``scale``,
+#: linear within it. For h the reference is the critical height h_c, where the natural frequency
+#: sqrt(g m0 (h - h_c)/I_eff) changes fastest (T = 12 s and 3 s resonances lie 0.6 and 9.5 mm above
+#: it); the damping and friction coefficients span decades from zero.
+SEARCH_SCALE = {"h": ("h_c", 1e-3), "c": (0.0, 1.0), "mu": (0.0, 1e-4), "c_t": (0.0, 1e-3),
+                "c_paper": (0.0, 0.1), "k": (0.0, 10.0), "m0": (0.0, 1.0)}
+
+
+def paper_targets(which: str) -> dict[tuple[float, float], float]:
+    """{(T, A): amplitude [deg]} of the paper: which = "experiment" or "theory"."""
+    from .paper import PAPER_EXPERIMENTS
+
+    if which not in ("experiment", "theory"):
+        raise RockisoError(f"--target {which!r}: valid is 'experiment', 'theory' or 'both'")
+    i = 1 if which == "experiment" else 0
+    return {case: PAPER_EXPERIMENTS[case][i] for case in CASES}
+
+
+def _case_key(case) -> str:
+    return f"T={case[0]:g}s A={case[1]:g}deg"
+
+
+def _one(job) -> float:
+    from .cli_simulate import run_harmonic
+
+    params, (T, A), periods = job
+    return run_harmonic(params, "full", T, A, stop_time=periods * T)["amplitude_deg"]
+
+
+def amplitudes(params: IsolatorParams, cases=CASES, periods: int = 40, pool=None) -> list[float]:
+    """Steady platform amplitudes [deg] of the full mechanism at the cases (T [s], A [deg])."""
+    jobs = [(params, case, periods) for case in cases]
+    return list(pool.map(_one, jobs)) if pool is not None else [_one(j) for j in jobs]
+
+
+@dataclass
+class Fit:
+    """One calibration: what was fitted, to which numbers, how well."""
+
+    name: str
+    names: tuple[str, ...]
+    targets: dict  # {(T, A): deg}
+    start: dict
+    values: dict
+    bounds: dict
+    fixed: dict
+    model_start: list[float]  # deg, at the start values
+    model: list[float]  # deg, at the fitted values
+    success: bool
+    message: str
+    nfev: int
+    periods: int
+    wall_time: float = 0.0
+    info: dict = field(default_factory=dict)
+
+    @property
+    def at_bound(self) -> list[str]:
+        out = []
+        for n in self.names:
+            lo, hi = self.bounds[n]
+            tol = AT_BOUND * (hi - lo)
+            if self.values[n] <= lo + tol or self.values[n] >= hi - tol:
+                out.append(n)
+        return out
+
+    @property
+    def physical(self) -> bool:
+        return not self.at_bound
+
+    @property
+    def residuals(self) -> list[float]:
+        """ln(model/target) per case."""
+        return [math.log(m / t) for m, t in zip(self.model, self.targets.values())]
+
+    @property
+    def rms_log_error(self) -> float:
+        r = np.array(self.residuals)
+        return float(np.sqrt(np.mean(r * r)))
+
+    def params(self) -> IsolatorParams:
+        return IsolatorParams(**{**self.fixed, **self.values})
+
+    def ssv_values(self) -> dict:
+        """The FMU parameter values of the fit (what the .ssv holds), fixed values included."""
+        return {"use_rate_inputs": True, **self.fixed, **self.values}
+
+    def to_json(self) -> dict:
+        bound_text = []
+        for n in self.at_bound:
+            lo, hi = self.bounds[n]
+            side = "lower" if abs(self.values[n] - lo) <= abs(self.values[n] - hi) else "upper"
+            bound_text.append(f"{n} = {self.values[n]:.6g} at its {side} bound ({lo:g}..{hi:g})")
+        return {
+            "target": self.name,
+            "fitted": {n: {"value": self.values[n], "start": self.start[n], "bounds": list(self.bounds[n]),
+                           "at_bound": n in self.at_bound} for n in self.names},
+            "fixed": self.fixed,
+            "cases": [{"case": _case_key(c), "period_s": c[0], "amplitude_in_deg": c[1], "target_deg": t,
+                       "model_deg": m, "start_model_deg": m0, "residual_deg": m - t, "log_residual": math.log(m / t)}
+                      for c, t, m, m0 in zip(self.targets, self.targets.values(), self.model, self.model_start)],
+            "rms_log_error": self.rms_log_error,
+            "physical": self.physical,
+            "not_physical_because": bound_text,
+            "success": self.success, "message": self.message, "nfev": self.nfev, "periods": self.periods,
+            "wall_time_s": self.wall_time,
+        }
+
+    def text(self) -> str:
+        j = self.to_json()
+        fitted = ", ".join(f"{n} = {v['value']:.6g}" for n, v in j["fitted"].items())
+        lines = [f"fit to the paper's {self.name} amplitudes: {fitted} ({self.nfev} evaluations, "
+                 f"rms log error {self.rms_log_error:.3f}, i.e. x{math.exp(self.rms_log_error):.3f})"]
+        lines.append(f"  {'case':18s} {'target [deg]':>12s} {'fitted [deg]':>12s} {'residual':>10s} "
+                     f"{'start [deg]':>12s}")
+        for c in j["cases"]:
+            lines.append(f"  {c['case']:18s} {c['target_deg']:12.3f} {c['model_deg']:12.3f} "
+                         f"{100 * (math.exp(c['log_residual']) - 1):+9.1f} % {c['start_model_deg']:12.3f}")
+        lines.append("  " + ("physical: no parameter at a bound" if self.physical else
+                             "NOT PHYSICAL: " + "; ".join(j["not_physical_because"])))
+        return "\n".join(lines)
+
+
+def _check(names, bounds, start, fixed) -> tuple[tuple[str, ...], dict, dict]:
+    from dataclasses import fields
+
+    specs = {f.name: f for f in fields(IsolatorParams) if f.init and f.metadata}
+    names = tuple(names)
+    if not names:
+        raise RockisoError("--params: give at least one parameter to fit, e.g. --params h,c,mu")
+    if len(set(names)) != len(names):
+        raise RockisoError(f"--params {','.join(names)}: a parameter is named twice")
+    b = {}
+    for n in names:
+        if n not in specs:
+            raise RockisoError(f"--params: '{n}' is not an isolator parameter; valid are "
+                               f"{', '.join(specs)}")
+        if n in fixed:
+            raise RockisoError(f"--params {n} and --set isolator.{n}: a parameter is fitted or fixed, not both")
+        if bounds and n in bounds:
+            lo, hi = bounds[n]
+        elif n in DEFAULT_BOUNDS:
+            lo, hi = DEFAULT_BOUNDS[n]
+            if lo == "h_c":
+                from .models.qzs_mechanism import critical_height
+
+                lo = critical_height(IsolatorParams(**fixed))
+                hi = lo + hi
+        else:
+            m = specs[n].metadata
+            if m["lo"] is None or m["hi"] is None:
+                raise RockisoError(f"--params {n}: no default search range for {n}; give one with "
+                                   f"--bounds {n}=LO:HI")
+            lo, hi = m["lo"], m["hi"]
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise RockisoError(f"--bounds {n}={lo}:{hi}: valid is finite LO < HI")
+        b[n] = (float(lo), float(hi))
+    for n in (bounds or {}):
+        if n not in names:
+            raise RockisoError(f"--bounds {n}: {n} is not fitted (--params {','.join(names)})")
+    defaults = IsolatorParams(**fixed)
+    s = {}
+    for n in names:
+        v = float(start[n]) if start and n in start else float(getattr(defaults, n))
+        lo, hi = b[n]
+        if not lo <= v <= hi:
+            raise RockisoError(f"the start value {n} = {v:g} lies outside its bounds {lo:g}..{hi:g}: "
+                               f"widen --bounds {n}=LO:HI")
+        s[n] = v
+    return names, b, s
+
+
+def calibrate(targets: dict, names=("h", "c", "mu"), *, bounds: dict | None = None,
+              start: dict | None = None, fixed: dict | None = None, periods: int = 40, name: str = "",
+              workers: int = 1, samples: int | None = None, starts: int = 2, progress=None) -> Fit:
+    """Least squares of ln(model/target) over ``targets`` {(T [s], A [deg]): amplitude [deg]}.
+
+    ``names``: IsolatorParams fields to fit, inside ``bounds`` {name: (lo, hi)} (default
+    ``DEFAULT_BOUNDS``), from ``start`` (default: the parameters' defaults); ``fixed`` other
+    IsolatorParams values; ``workers`` > 1 runs the cases of an evaluation in parallel processes.
+    The search: the start and ``samples`` points of a Sobol sequence over the bounds (default 2^m >=
+    8 per parameter), then least squares (scipy, trust region reflective) from the ``starts`` best.
+    ``progress(n_evaluations, rms_log_error)`` after each evaluation."""
+    from scipy.optimize import least_squares
+
+    fixed = dict(fixed or {})
+    try:
+        IsolatorParams(**fixed)
+    except ParameterError as exc:
+        raise RockisoError(f"--set isolator.{exc.name}: {exc}") from None
+    names, b, s = _check(names, bounds, start, fixed)
+    if not (isinstance(periods, int) and periods >= 8):
+        raise RockisoError(f"--periods = {periods!r}: valid is a whole number >= 8 (3 ramp + 5 measured)")
+    cases = list(targets)
+    y = np.array([float(targets[c]) for c in cases])
+    if np.any(~np.isfinite(y)) or np.any(y <= 0):
+        raise RockisoError(f"target amplitudes {list(y)}: valid are positive numbers of degrees")
+    refs, scales = [], []
+    for n in names:
+        ref, scale = SEARCH_SCALE.get(n, (None, None))
+        if ref == "h_c":
+            from .models.qzs_mechanism import critical_height
+
+            ref = critical_height(IsolatorParams(**fixed))
+        if ref is None:  # no known scale: linear over the bounds
+            ref, scale = 0.5 * (b[n][0] + b[n][1]), 0.0
+        refs.append(float(ref))
+        scales.append(float(scale))
+    ref, scale = np.array(refs), np.array(scales)
+    log_like = scale > 0
+    safe = np.where(log_like, scale, 1.0)
+
+    def _t(x):
+        return np.where(log_like, np.arcsinh((np.asarray(x) - ref) / safe), np.asarray(x) - ref)
+
+    def _tinv(v):
+        return np.where(log_like, ref + safe * np.sinh(v), ref + v)
+
+    t_lo = _t(np.array([b[n][0] for n in names]))
+    t_span = _t(np.array([b[n][1] for n in names])) - t_lo
+
+    def to_x(u):
+        x = _tinv(t_lo + t_span * np.asarray(u))
+        return np.clip(x, [b[n][0] for n in names], [b[n][1] for n in names])
+
+    count = [0]
+    pool = None
+    if workers > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+    def model_at(u) -> np.ndarray:
+        values = dict(zip(names, to_x(u).tolist()))
+        try:
+            p = IsolatorParams(**fixed, **values)
+        except ParameterError:
+            return np.full(len(cases), np.nan)
+        return np.array(amplitudes(p, cases, periods, pool))
+
+    def residual(u) -> np.ndarray:
+        m = model_at(u)
+        count[0] += 1
+        r = np.log(m / y)
+        if not np.all(np.isfinite(r)):
+            r = np.where(np.isfinite(r), r, 10.0)  # a failed or non-physical point: far off
+        if progress is not None:
+            progress(count[0], float(np.sqrt(np.mean(r * r))))
+        return r
+
+    t0 = time.perf_counter()
+    u0 = (_t(np.array([s[n] for n in names])) - t_lo) / t_span
+    k = len(names)
+    try:
+        m0 = model_at(u0)
+        # The amplitudes are far from monotonic in the parameters (a resonance crosses the 3-12 s band
+        # as h leaves h_c), so a local least-squares search from one point stalls: first a scrambled
+        # Sobol sample of the box (and the start), then trust-region least squares from the best few.
+        from scipy.stats import qmc
+
+        sample = qmc.Sobol(k, scramble=True, seed=12345).random(samples or 2 ** max(3, math.ceil(math.log2(8 * k))))
+        pts = np.vstack([u0, sample])
+        costs = []
+        for u in pts:
+            r = residual(u)
+            costs.append(float(np.sum(r * r)))
+        order = np.argsort(costs)
+        best, local = None, []
+        for i in order[:starts]:
+            sol = least_squares(residual, pts[i], bounds=(np.zeros(k), np.ones(k)), method="trf",
+                                diff_step=1e-3, x_scale=1.0, xtol=1e-8, ftol=1e-10, gtol=1e-10,
+                                max_nfev=100)
+            local.append({"start": dict(zip(names, to_x(pts[i]).tolist())), "nfev": int(sol.nfev),
+                          "values": dict(zip(names, to_x(sol.x).tolist())),
+                          "rms_log_error": float(np.sqrt(2.0 * sol.cost / len(cases)))})
+            if best is None or sol.cost < best.cost:
+                best = sol
+        sol = best
+        values = dict(zip(names, to_x(sol.x).tolist()))
+        m = model_at(sol.x)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    return Fit(name, names, dict(zip(cases, y.tolist())), s, values, b, fixed, m0.tolist(), m.tolist(),
+               bool(sol.success), str(sol.message), count[0], periods, time.perf_counter() - t0,
+               {"samples": len(pts), "local_searches": local})
+
+
+def calibrate_paper(names=("h", "c", "mu"), which=("experiment", "theory"), **kw) -> dict[str, Fit]:
+    """One fit per set of the paper's numbers, each from the same start."""
+    return {w: calibrate(paper_targets(w), names, name=w, **kw) for w in which}
+
+
+# ------------------------------------------------------------------------------------ files
+
+def _scenario_for(fit: Fit):
+    """The paper's T = 12 s, 15 deg scenario with the fit bound to its isolator."""
+    from .cosim import load
+    from .scenario import Connector, Parameter
+
+    scn = load("paper-T12-A15").copy()
+    scn.name = f"calibrated-{fit.name}"
+    fitted = ", ".join(f"{n} = {fit.values[n]:.6g}" for n in fit.names)
+    scn.description = (f"paper-T12-A15 with the isolator calibrated to the paper's {fit.name} amplitudes "
+                       f"by 'rockiso calibrate' ({fitted}; rms log error {fit.rms_log_error:.3f}"
+                       f"{'' if fit.physical else '; NOT PHYSICAL: a parameter at a bound'})")
+    iso = scn.component("isolator")
+    for n, v in fit.ssv_values().items():
+        typ = "Boolean" if isinstance(v, bool) else "Real"
+        iso.parameters[n] = Parameter(n, typ, v if typ == "Boolean" else float(v))
+        if iso.connector(n) is None:
+            iso.connectors.append(Connector(n, "parameter", typ))
+    iso.parameter_file = "resources/isolator.ssv"
+    return scn
+
+
+def fit_files(fits: dict[str, Fit]) -> dict[str, bytes]:
+    """{relative path: bytes}: <target>.ssv and calibrated-<target>/ per fit, calibration.json,
+    calibration.md and calibration.png."""
+    from .scenario import scenario_files
+
+    files: dict[str, bytes] = {}
+    for name, fit in fits.items():
+        scn_files = scenario_files(_scenario_for(fit))
+        files[f"{name}.ssv"] = scn_files["resources/isolator.ssv"]
+        for rel, data in scn_files.items():
+            files[f"calibrated-{name}/{rel}"] = data
+    report = {name: {**fit.to_json(), "ssv": f"{name}.ssv", "scenario": f"calibrated-{name}"}
+              for name, fit in fits.items()}
+    files["calibration.json"] = (json.dumps(report, indent=2, allow_nan=False) + "\n").encode()
+    files["calibration.md"] = ("# Calibration to the paper's experiments\n\n" + "\n\n".join(
+        "```\n" + fit.text() + "\n```" for fit in fits.values()) + "\n").encode()
+    files["calibration.png"] = plot_png(fits)
+    return files
+
+
+def write_fits(fits: dict[str, Fit], out_dir):
+    """Write :func:`fit_files` into ``out_dir``, all files together (atomically)."""
+    from .results import atomic_write_files
+
+    return atomic_write_files(out_dir, fit_files(fits))
+
+
+def plot_png(fits: dict[str, Fit]) -> bytes:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6 * len(fits), 4.8), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(fits)))
+    for ax, (name, fit) in zip(axes, fits.items()):
+        cases = list(fit.targets)
+        x = np.arange(len(cases))
+        w = 0.27
+        ax.bar(x - w, list(fit.targets.values()), w, label=f"paper, {name}", color="0.35")
+        ax.bar(x, fit.model_start, w, label="model at the start values", color="C7")
+        ax.bar(x + w, fit.model, w, label="model, fitted", color="C0" if fit.physical else "C3")
+        ax.set_xticks(x, [f"T = {c[0]:g} s\n{c[1]:g} deg" for c in cases], fontsize=8)
+        ax.set_yscale("log")
+        ax.set_ylabel("platform amplitude |phi| [deg]")
+        fitted = ", ".join(f"{n} = {fit.values[n]:.4g}" for n in fit.names)
+        flag = "" if fit.physical else "\nNOT PHYSICAL: " + ", ".join(fit.at_bound) + " at a bound"
+        ax.set_title(f"fit to the {name}: {fitted}\nrms log error {fit.rms_log_error:.3f}{flag}", fontsize=9)
+        ax.grid(True, axis="y", which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    return buf.getvalue()

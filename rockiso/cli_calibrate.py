@@ -1,0 +1,125 @@
+"""``rockiso calibrate``: fit isolator parameters to the paper's experiment amplitudes."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+from .errors import RockisoError
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "calibrate", help="fit isolator parameters to the paper's four experiments (monolithic model)",
+        description="Fit named parameters of the full mechanism by least squares on ln(model/target) "
+        "to the paper's four amplitudes (T = 12 s and 3 s, 15 and 3 deg) on the monolithic model "
+        "(rockiso simulate's protocol): to its experimental amplitudes and, separately, to its "
+        "theoretical ones. The search covers the bounds with a Sobol sample, then refines the best "
+        "points. Prints what was fitted, to which numbers, the residual of every target, and flags a "
+        "fit with a parameter at a bound as not physical. --out DIR writes <target>.ssv (an SSP "
+        "parameter set for the isolator), a ready scenario calibrated-<target>/ (the T = 12 s, 15 deg "
+        "experiment bound to it), calibration.json, calibration.md and calibration.png.")
+    p.add_argument("--params", default="h,c,mu", metavar="NAME,NAME,...",
+                   help="the isolator parameters to fit (default h,c,mu)")
+    p.add_argument("--target", choices=("experiment", "theory", "both"), default="both",
+                   help="which of the paper's numbers to fit (default both, separately)")
+    p.add_argument("--bounds", action="append", default=[], metavar="NAME=LO:HI",
+                   help="search range of a fitted parameter, SI units (defaults: h from h_c to h_c + 0.1 m, "
+                        "c 0:1000 N s/m, mu 0:0.01, c_t 0:10, c_paper 0:100, k 0:5000, m0 1:100)")
+    p.add_argument("--set", action="append", default=[], metavar="isolator.PARAM=VALUE",
+                   help="a fixed isolator parameter, e.g. --set isolator.k=300 (repeatable)")
+    p.add_argument("--periods", type=int, default=40, metavar="N",
+                   help="periods simulated per experiment, the last 5 measured (default 40)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes for the four experiments of an evaluation (default: min(4, cores))")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", metavar="DIR", help="write the parameter sets, scenarios and report into DIR")
+    p.set_defaults(func=run)
+
+
+def _bounds(items) -> dict:
+    out = {}
+    for text in items:
+        name, sep, rng = text.partition("=")
+        parts = rng.split(":")
+        try:
+            lo, hi = (float(x) for x in parts)
+        except ValueError:
+            raise RockisoError(f"--bounds {text!r}: expected NAME=LO:HI with numbers, e.g. --bounds h=-0.05:0.01") from None
+        if not sep or not name.strip():
+            raise RockisoError(f"--bounds {text!r}: expected NAME=LO:HI")
+        out[name.strip()] = (lo, hi)
+    return out
+
+
+def _fixed(items) -> dict:
+    from .scenario import parse_set, parse_value
+
+    out = {}
+    for text in items:
+        comp, name, value = parse_set(text)
+        if comp != "isolator":
+            raise RockisoError(f"--set {text!r}: only isolator parameters (isolator.PARAM=VALUE)")
+        try:
+            out[name] = parse_value("Real", value)
+        except ValueError as exc:
+            raise RockisoError(f"--set {text!r}: {value!r} is {exc}") from None
+    return out
+
+
+class _Progress:
+    def __init__(self, name: str):
+        self.name, self.on = name, sys.stderr.isatty()
+
+    def __call__(self, n: int, err: float) -> None:
+        if self.on:
+            sys.stderr.write(f"\rcalibrate ({self.name}): evaluation {n}, rms log error {err:.4f}    ")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.on:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def run(args) -> int:
+    from .calibrate import calibrate, paper_targets, write_fits
+    from .cli_run import check_writable_folder
+
+    names = [n.strip() for n in args.params.split(",") if n.strip()]
+    bounds, fixed = _bounds(args.bounds), _fixed(args.set)
+    if args.workers is not None and args.workers < 1:
+        raise RockisoError(f"--workers = {args.workers}: valid is a whole number >= 1")
+    workers = args.workers or min(4, os.cpu_count() or 1)
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        if out.exists() and not out.is_dir():
+            raise RockisoError(f"--out {out}: exists and is not a folder")
+        check_writable_folder(out, f"--out {out}")
+    which = ("experiment", "theory") if args.target == "both" else (args.target,)
+    fits = {}
+    for w in which:
+        progress = _Progress(w)
+        try:
+            fits[w] = calibrate(paper_targets(w), names, bounds=bounds, fixed=fixed, periods=args.periods,
+                                name=w, workers=workers, progress=progress)
+        finally:
+            progress.close()
+    if out is not None:
+        try:
+            paths = write_fits(fits, out)
+        except OSError as exc:
+            raise RockisoError(f"--out {out}: cannot write the results: {exc.strerror or exc}") from None
+    if args.json:
+        sys.stdout.write(json.dumps({w: f.to_json() for w, f in fits.items()}, indent=2, allow_nan=False) + "\n")
+    else:
+        for f in fits.values():
+            print(f.text())
+            print(f"  as --set: " + " ".join(f"--set isolator.{n}={v!r}" for n, v in f.values.items()))
+        if out is not None:
+            print(f"wrote {len(paths)} files into {out}: "
+                  + ", ".join(sorted({p.relative_to(out).parts[0] for p in paths.values()})))
+    sys.stdout.flush()
+    return 0
