@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 from pathlib import Path
@@ -117,7 +116,7 @@ def run(args) -> int:
     else:
         for f in fits.values():
             print(f.text())
-            print(f"  as --set: " + " ".join(f"--set isolator.{n}={v!r}" for n, v in f.values.items()))
+            print("  as --set: " + " ".join(f"--set isolator.{n}={v!r}" for n, v in f.values.items()))
         if out is not None:
             print(f"wrote {len(paths)} files into {out}: "
                   + ", ".join(sorted({p.relative_to(out).parts[0] for p in paths.values()})))

@@ -46,6 +46,11 @@ def register(sub) -> None:
                    help="frequency spacing (default log: a constant ratio per step)")
     p.add_argument("--set", action="append", default=[], metavar="isolator.PARAM=VALUE",
                    help="an isolator parameter, e.g. --set isolator.c_t=0.3 (repeatable)")
+    p.add_argument("--eq18", type=finite_float, default=None, metavar="ZETA",
+                   help="with --model reduced: make it the paper's nondimensional Eq. (18) with damping "
+                        "ratio ZETA and lambda_bar = (2.2, -0.18, 0.08) on w0 = 2 pi rad/s, so that the "
+                        "frequency in Hz is Omega (sets I_phi = 0.358, c = 0, mu = 0, c_t and "
+                        "lambda1..3; --set options still apply after it)")
     g = p.add_argument_group("protocol")
     g.add_argument("--steps-per-period", type=_positive_int, default=100, metavar="N",
                    help="communication steps per period (default 100)")
@@ -89,6 +94,20 @@ def run(args) -> int:
     from .models.stepped_sine import SweepProtocol
     from .models.validation import ParameterError
 
+    sets = list(args.set)
+    if args.eq18 is not None:
+        from .frf import eq18_sets
+
+        if args.model != "reduced":
+            raise RockisoError("--eq18 makes the reduced model Eq. (18): it needs --model reduced")
+        if not args.eq18 >= 0:
+            raise RockisoError(f"--eq18 = {args.eq18:g} is out of range: valid is a damping ratio >= 0")
+        sets = eq18_sets(args.eq18) + sets
+        label = (f"Eq. (18): zeta = {args.eq18:g}, lambda_bar = (2.2, -0.18, 0.08), w0 = 2 pi rad/s "
+                 f"(f [Hz] = Omega), Theta = {math.radians(args.amplitude):.4g} rad"
+                 + (f"; {' '.join(args.set)}" if args.set else ""))
+    else:
+        label = ""
     if not args.amplitude > 0:
         raise RockisoError(f"--amplitude = {args.amplitude:g} deg is out of range: valid is amplitude > 0 deg")
     if args.steps_per_period < 8:
@@ -106,8 +125,8 @@ def run(args) -> int:
     progress = _Progress()
     try:
         res = run_frf(math.radians(args.amplitude), model=args.model, f_min=args.f_min, f_max=args.f_max,
-                      points=args.points, spacing=args.spacing, sets=args.set, protocol=proto,
-                      fmu_dir=args.fmu_dir, progress=progress)
+                      points=args.points, spacing=args.spacing, sets=sets, protocol=proto,
+                      fmu_dir=args.fmu_dir, progress=progress, label=label)
     finally:
         progress.close()
     if out is not None:

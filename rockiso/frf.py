@@ -34,6 +34,7 @@ import ctypes
 import io
 import json
 import math
+import re
 import shutil
 import sys
 import tempfile
@@ -98,11 +99,15 @@ class _Fmu:
         self.instantiated = False
         # a plain file:/// URI: fmpy's percent-escaped one crashes pythonfmu (see rockiso.engine)
         uri = "file://" + Path(unzip, "resources").resolve().as_posix()
+        if re.search("%[0-9A-Fa-f]{2}", uri):  # pythonfmu would decode it and crash
+            raise RockisoError(f"{self.path.name}: unpacked into {unzip}, whose name holds a %-escape; "
+                               f"set TMPDIR to a folder without one")
         s = self.slave
         s.callbacks = self._cb
         s.component = s.fmi2Instantiate(name.encode(), 1, s.guid.encode(), uri.encode(),
                                         ctypes.byref(self._cb), 0, 1)
         if not s.component:
+            self.free()
             raise RockisoError(f"{self.path.name} ('{name}'): fmi2Instantiate failed{self._last()}")
         self.instantiated = True
         self.addr = s.component if isinstance(s.component, int) else \
@@ -366,6 +371,7 @@ class FrfResult:
     protocol: SweepProtocol = field(default_factory=SweepProtocol)
     wall_time: float = 0.0
     parallel: bool = True
+    label: str = ""  # what the sets mean, for titles (e.g. "Eq. (18), zeta = 0.17")
 
     def linearised_model(self):
         from .linear import linearised_full_mechanism, linearised_reduced_model
@@ -433,6 +439,7 @@ class FrfResult:
             "model": self.model,
             "amplitude_deg": math.degrees(self.amplitude),
             "sets": list(self.sets),
+            "label": self.label or None,
             "linearised": {"transmissibility": _finite(np.abs(lin)),
                            "phase_deg": _finite(np.degrees(np.angle(lin)))},
             "averaging": self.averaging_summary(),
@@ -464,7 +471,7 @@ class FrfResult:
         head = (f"rockiso frf: QzsIsolator model {self.model}, theta amplitude "
                 f"{math.degrees(self.amplitude):.4g} deg, {len(self.frequency_hz)} frequencies "
                 f"{self.frequency_hz[0]:.4g}..{self.frequency_hz[-1]:.4g} Hz"
-                + (f", {' '.join(self.sets)}" if self.sets else ""))
+                + (f", {self.label}" if self.label else f", {' '.join(self.sets)}" if self.sets else ""))
         lines = [head, "first-harmonic transmissibility |phi_1|/|theta_1| and phase of phi against theta "
                  "(* = not settled within max_periods)",
                  f"{'f [Hz]':>9} {'up [dB]':>9} {'up [deg]':>9} {'down [dB]':>10} {'down [deg]':>10} "
@@ -561,7 +568,8 @@ class FrfResult:
         a1.set_xlim(f[0] / 1.08, f[-1] * 1.08)
         a1.set_ylabel("transmissibility |phi_1|/|theta_1| [dB]")
         a1.set_title(f"QzsIsolator ({self.model} model), stepped sine, theta amplitude "
-                     f"{math.degrees(self.amplitude):.3g} deg" + _sets_caption(self.sets), fontsize=10)
+                     f"{math.degrees(self.amplitude):.4g} deg"
+                     + (f"\n{self.label}" if self.label else _sets_caption(self.sets)), fontsize=10)
         a1.grid(True, which="both", alpha=0.3)
         a1.legend(fontsize=8, loc="best")
         a2.set_ylabel("phase of phi against theta [deg]")
@@ -572,7 +580,9 @@ class FrfResult:
         if lo == hi:
             lo, hi = lo - 45.0, hi + 45.0
         a2.set_ylim(lo - 5, hi + 5)
-        a2.set_yticks(np.arange(lo, hi + 1, 45.0 if hi - lo <= 360 else 90.0))
+        span = hi - lo
+        a2.set_yticks(np.arange(lo, hi + 1, 15.0 if span <= 90 else 30.0 if span <= 180 else
+                                45.0 if span <= 360 else 90.0))
         a2.grid(True, which="both", alpha=0.3)
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=100)
@@ -667,7 +677,7 @@ def _check_sets(sets) -> None:
 def run_frf(amplitude: float, *, model: str = "full", f_min: float = 0.05, f_max: float = 0.5,
             points: int = 20, spacing: str = "log", sets=(), protocol: SweepProtocol | None = None,
             parallel: bool = True, fmus: dict | None = None, fmu_dir=None,
-            progress: Callable | None = None, directions=("up", "down")) -> FrfResult:
+            progress: Callable | None = None, directions=("up", "down"), label: str = "") -> FrfResult:
     """Stepped-sine sweeps of the isolator FMU; see the module docstring.
 
     ============ =====================================================================================
@@ -725,4 +735,4 @@ def run_frf(amplitude: float, *, model: str = "full", f_min: float = 0.05, f_max
         uj = dj = None
         parted = np.zeros(freqs.size, dtype=bool)
     return FrfResult(model, float(amplitude), freqs, up, down, uj, dj, parted, params, sets, proto, wall,
-                     parallel and len(jobs) > 1)
+                     parallel and len(jobs) > 1, label)

@@ -68,8 +68,13 @@ def isolator_params(values: dict, origin: dict | None = None) -> IsolatorParams:
     try:
         return IsolatorParams(**kw)
     except ParameterError as exc:
-        where = (origin or {}).get(exc.name)
-        raise RockisoError(f"{where + ': ' if where else ''}{exc}") from None
+        origin = origin or {}
+        where = origin.get(exc.name)
+        if where:
+            raise RockisoError(f"{where}: {exc}") from None
+        # a derived parameter out of range: say which given values it came from
+        given = [origin[n] for n in kw if origin.get(n)]
+        raise RockisoError(f"{exc}" + (f" (given: {', '.join(given)})" if given else "")) from None
 
 
 # --------------------------------------------------------------------------------- references

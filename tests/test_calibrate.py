@@ -12,7 +12,7 @@ from rockiso.cli import main
 from rockiso.models.qzs_params import IsolatorParams
 
 sys.path.insert(0, str(Path(__file__).parent))
-from cosim_helpers import fmu_env, scenario_fmus  # noqa: E402,F401
+from cosim_helpers import scenario_fmus  # noqa: E402,F401
 
 PERIODS = 12  # shorter than the CLI's 40: the targets come from the same protocol, so nothing is lost
 

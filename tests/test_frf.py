@@ -80,7 +80,7 @@ def test_full_mechanism_at_small_amplitude_is_the_linearised_bode(fmus):
 def test_cli_frf_json_contract_and_files(fmu_env, tmp_path, capsys):
     out = tmp_path / "frf"
     code = main(["frf", "--model", "reduced", "--amplitude", "5", "--f-min", "0.3", "--f-max", "1.2",
-                 "--points", "4", "--json", "--out", str(out)] + sum((["--set", s] for s in eq18_sets(0.3)), []))
+                 "--points", "4", "--eq18", "0.3", "--json", "--out", str(out)])
     assert code == 0
     data = _strict_json(capsys.readouterr().out)
     n = len(data["frequency_hz"])
@@ -89,6 +89,7 @@ def test_cli_frf_json_contract_and_files(fmu_env, tmp_path, capsys):
         assert len(data[d]["transmissibility"]) == n and len(data[d]["phase_deg"]) == n
         assert all(isinstance(x, float) for x in data[d]["transmissibility"])
     assert data["up_sweep_jump_hz"] is None and data["down_sweep_jump_hz"] is None
+    assert "Eq. (18): zeta = 0.3" in data["label"] and data["model"] == "reduced"
     assert {p.name for p in out.iterdir()} == {"frf.json", "frf.csv", "frf.png"}
     assert _strict_json((out / "frf.json").read_text())["frequency_hz"] == data["frequency_hz"]
     assert (out / "frf.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -105,6 +106,8 @@ def test_cli_frf_json_contract_and_files(fmu_env, tmp_path, capsys):
     (["--amplitude", "5", "--set", "isolator.model=2"], "--model full|reduced"),
     (["--amplitude", "5", "--set", "isolator.k=-1"], "k = -1.0 N/m is out of range"),
     (["--amplitude", "5", "--tolerance", "0"], "--tolerance: tolerance = 0.0 is out of range"),
+    (["--amplitude", "5", "--eq18", "0.1"], "--eq18 makes the reduced model Eq. (18): it needs --model reduced"),
+    (["--amplitude", "5", "--set", "isolator.m0=0.03"], "h was derived from the masses"),
 ])
 def test_cli_frf_errors_are_one_line(fmu_env, tmp_path, capsys, args, message):
     assert main(["frf", "--out", str(tmp_path / "x")] + args) == 2
