@@ -150,11 +150,12 @@ class Fit:
             "not_physical_because": bound_text,
             "success": self.success, "message": self.message, "nfev": self.nfev, "periods": self.periods,
             "wall_time_s": self.wall_time,
+            "search": self.info,
         }
 
     def text(self) -> str:
         j = self.to_json()
-        fitted = ", ".join(f"{n} = {v['value']:.6g}" for n, v in j["fitted"].items())
+        fitted = ", ".join(_show(n, v["value"]) for n, v in j["fitted"].items())
         lines = [f"fit to the paper's {self.name} amplitudes: {fitted} ({self.nfev} evaluations, "
                  f"rms log error {self.rms_log_error:.3f}, i.e. x{math.exp(self.rms_log_error):.3f})"]
         lines.append(f"  {'case':18s} {'target [deg]':>12s} {'fitted [deg]':>12s} {'residual':>10s} "
@@ -388,6 +389,13 @@ def write_fits(fits: dict[str, Fit], out_dir):
     return atomic_write_files(out_dir, fit_files(fits))
 
 
+def _show(name: str, value: float) -> str:
+    """A fitted value for titles: h in mm, the others in SI."""
+    if name == "h":
+        return f"h = {1000 * value:.3f} mm"
+    return f"{name} = {value:.4g}"
+
+
 def plot_png(fits: dict[str, Fit]) -> bytes:
     import matplotlib
 
@@ -400,13 +408,13 @@ def plot_png(fits: dict[str, Fit]) -> bytes:
         cases = list(fit.targets)
         x = np.arange(len(cases))
         w = 0.27
-        ax.bar(x - w, list(fit.targets.values()), w, label=f"paper, {name}", color="0.35")
-        ax.bar(x, fit.model_start, w, label="model at the start values", color="C7")
+        ax.bar(x - w, list(fit.targets.values()), w, label=f"paper, {name}", color="k")
+        ax.bar(x, fit.model_start, w, label="model at the start values", color="0.78")
         ax.bar(x + w, fit.model, w, label="model, fitted", color="C0" if fit.physical else "C3")
         ax.set_xticks(x, [f"T = {c[0]:g} s\n{c[1]:g} deg" for c in cases], fontsize=8)
         ax.set_yscale("log")
         ax.set_ylabel("platform amplitude |phi| [deg]")
-        fitted = ", ".join(f"{n} = {fit.values[n]:.4g}" for n in fit.names)
+        fitted = ", ".join(_show(n, fit.values[n]) for n in fit.names)
         flag = "" if fit.physical else "\nNOT PHYSICAL: " + ", ".join(fit.at_bound) + " at a bound"
         ax.set_title(f"fit to the {name}: {fitted}\nrms log error {fit.rms_log_error:.3f}{flag}", fontsize=9)
         ax.grid(True, axis="y", which="both", alpha=0.3)
