@@ -1,8 +1,9 @@
 """Calibration: fit named isolator parameters to the paper's four experiment amplitudes.
 
 ``calibrate`` fits parameters of the full mechanism (for example h, c, mu) by least squares on the
-monolithic model (``rockiso simulate``'s harmonic protocol: a 3-period C2 ramp, ``periods`` periods,
-the amplitude is half the peak-to-peak of phi over the last 5) to target amplitudes at the paper's
+monolithic model (the harmonic experiment of ``rockiso.models.harmonic_experiment``, as ``rockiso
+simulate`` runs it: a 3-period C2 ramp, ``periods`` periods, the amplitude is half the peak-to-peak of
+phi over the last 5) to target amplitudes at the paper's
 four experiments (T = 12 s and 3 s, 15 and 3 deg). ``calibrate_paper`` does it twice, separately:
 to the paper's measured amplitudes and to its theoretical ones (``rockiso.paper.PAPER_EXPERIMENTS``).
 
@@ -17,7 +18,6 @@ command can use it.
 """
 from __future__ import annotations
 
-import io
 import json
 import math
 import time
@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import RockisoError
-from .models.qzs_params import IsolatorParams
+from .models.qzs_params import IsolatorParameters
 from .models.validation import ParameterError
 
 __all__ = ["DEFAULT_BOUNDS", "CASES", "paper_targets", "amplitudes", "Fit", "calibrate",
@@ -68,13 +68,14 @@ def _case_key(case) -> str:
 
 
 def _one(job) -> float:
-    from .cli_simulate import run_harmonic
+    from .models.harmonic_experiment import harmonic_response
+    from .models.qzs_dynamics import FullMechanism
 
     params, (T, A), periods = job
-    return run_harmonic(params, "full", T, A, stop_time=periods * T)["amplitude_deg"]
+    return math.degrees(harmonic_response(FullMechanism(params), math.radians(A), T, periods=periods).amplitude)
 
 
-def amplitudes(params: IsolatorParams, cases=CASES, periods: int = 40, pool=None) -> list[float]:
+def amplitudes(params: IsolatorParameters, cases=CASES, periods: int = 40, pool=None) -> list[float]:
     """Steady platform amplitudes [deg] of the full mechanism at the cases (T [s], A [deg])."""
     jobs = [(params, case, periods) for case in cases]
     return list(pool.map(_one, jobs)) if pool is not None else [_one(j) for j in jobs]
@@ -124,8 +125,8 @@ class Fit:
         r = np.array(self.residuals)
         return float(np.sqrt(np.mean(r * r)))
 
-    def params(self) -> IsolatorParams:
-        return IsolatorParams(**{**self.fixed, **self.values})
+    def params(self) -> IsolatorParameters:
+        return IsolatorParameters(**{**self.fixed, **self.values})
 
     def ssv_values(self) -> dict:
         """The FMU parameter values of the fit (what the .ssv holds), fixed values included."""
@@ -169,9 +170,9 @@ class Fit:
 
 
 def _check(names, bounds, start, fixed) -> tuple[tuple[str, ...], dict, dict]:
-    from dataclasses import fields
+    from .models.validation import parameter_fields
 
-    specs = {f.name: f for f in fields(IsolatorParams) if f.init and f.metadata}
+    specs = {f.name: f for f in parameter_fields(IsolatorParameters)}
     names = tuple(names)
     if not names:
         raise RockisoError("--params: give at least one parameter to fit, e.g. --params h,c,mu")
@@ -191,7 +192,7 @@ def _check(names, bounds, start, fixed) -> tuple[tuple[str, ...], dict, dict]:
             if lo == "h_c":
                 from .models.qzs_mechanism import critical_height
 
-                lo = critical_height(IsolatorParams(**fixed))
+                lo = critical_height(IsolatorParameters(**fixed))
                 hi = lo + hi
         else:
             m = specs[n].metadata
@@ -205,7 +206,7 @@ def _check(names, bounds, start, fixed) -> tuple[tuple[str, ...], dict, dict]:
     for n in (bounds or {}):
         if n not in names:
             raise RockisoError(f"--bounds {n}: {n} is not fitted (--params {','.join(names)})")
-    defaults = IsolatorParams(**fixed)
+    defaults = IsolatorParameters(**fixed)
     s = {}
     for n in names:
         v = float(start[n]) if start and n in start else float(getattr(defaults, n))
@@ -222,9 +223,9 @@ def calibrate(targets: dict, names=("h", "c", "mu"), *, bounds: dict | None = No
               workers: int = 1, samples: int | None = None, starts: int = 2, progress=None) -> Fit:
     """Least squares of ln(model/target) over ``targets`` {(T [s], A [deg]): amplitude [deg]}.
 
-    ``names``: IsolatorParams fields to fit, inside ``bounds`` {name: (lo, hi)} (default
+    ``names``: IsolatorParameters fields to fit, inside ``bounds`` {name: (lo, hi)} (default
     ``DEFAULT_BOUNDS``), from ``start`` (default: the parameters' defaults); ``fixed`` other
-    IsolatorParams values; ``workers`` > 1 runs the cases of an evaluation in parallel processes.
+    IsolatorParameters values; ``workers`` > 1 runs the cases of an evaluation in parallel processes.
     The search: the start and ``samples`` points of a Sobol sequence over the bounds (default 2^m >=
     8 per parameter), then least squares (scipy, trust region reflective) from the ``starts`` best.
     ``progress(n_evaluations, rms_log_error)`` after each evaluation."""
@@ -232,7 +233,7 @@ def calibrate(targets: dict, names=("h", "c", "mu"), *, bounds: dict | None = No
 
     fixed = dict(fixed or {})
     try:
-        IsolatorParams(**fixed)
+        IsolatorParameters(**fixed)
     except ParameterError as exc:
         raise RockisoError(f"--set isolator.{exc.name}: {exc}") from None
     names, b, s = _check(names, bounds, start, fixed)
@@ -248,7 +249,7 @@ def calibrate(targets: dict, names=("h", "c", "mu"), *, bounds: dict | None = No
         if ref == "h_c":
             from .models.qzs_mechanism import critical_height
 
-            ref = critical_height(IsolatorParams(**fixed))
+            ref = critical_height(IsolatorParameters(**fixed))
         if ref is None:  # no known scale: linear over the bounds
             ref, scale = 0.5 * (b[n][0] + b[n][1]), 0.0
         refs.append(float(ref))
@@ -281,7 +282,7 @@ def calibrate(targets: dict, names=("h", "c", "mu"), *, bounds: dict | None = No
     def model_at(u) -> np.ndarray:
         values = dict(zip(names, to_x(u).tolist()))
         try:
-            p = IsolatorParams(**fixed, **values)
+            p = IsolatorParameters(**fixed, **values)
         except ParameterError:
             return np.full(len(cases), np.nan)
         return np.array(amplitudes(p, cases, periods, pool))
@@ -343,7 +344,7 @@ def calibrate_paper(names=("h", "c", "mu"), which=("experiment", "theory"), **kw
 
 def _scenario_for(fit: Fit):
     """The paper's T = 12 s, 15 deg scenario with the fit bound to its isolator."""
-    from .cosim import load
+    from .run import load
     from .scenario import Connector, Parameter
 
     scn = load("paper-T12-A15").copy()
@@ -384,7 +385,7 @@ def fit_files(fits: dict[str, Fit]) -> dict[str, bytes]:
 
 def write_fits(fits: dict[str, Fit], out_dir):
     """Write :func:`fit_files` into ``out_dir``, all files together (atomically)."""
-    from .results import atomic_write_files
+    from .files import atomic_write_files
 
     return atomic_write_files(out_dir, fit_files(fits))
 
@@ -397,28 +398,6 @@ def _show(name: str, value: float) -> str:
 
 
 def plot_png(fits: dict[str, Fit]) -> bytes:
-    import matplotlib
+    from .plots import calibration_figure, png
 
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(6 * len(fits), 4.8), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(fits)))
-    for ax, (name, fit) in zip(axes, fits.items()):
-        cases = list(fit.targets)
-        x = np.arange(len(cases))
-        w = 0.27
-        ax.bar(x - w, list(fit.targets.values()), w, label=f"paper, {name}", color="k")
-        ax.bar(x, fit.model_start, w, label="model at the start values", color="0.78")
-        ax.bar(x + w, fit.model, w, label="model, fitted", color="C0" if fit.physical else "C3")
-        ax.set_xticks(x, [f"T = {c[0]:g} s\n{c[1]:g} deg" for c in cases], fontsize=8)
-        ax.set_yscale("log")
-        ax.set_ylabel("platform amplitude |phi| [deg]")
-        fitted = ", ".join(_show(n, fit.values[n]) for n in fit.names)
-        flag = "" if fit.physical else "\nNOT PHYSICAL: " + ", ".join(fit.at_bound) + " at a bound"
-        ax.set_title(f"fit to the {name}: {fitted}\nrms log error {fit.rms_log_error:.3f}{flag}", fontsize=9)
-        ax.grid(True, axis="y", which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    return buf.getvalue()
+    return png(calibration_figure(fits))

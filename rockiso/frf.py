@@ -31,10 +31,8 @@ Example::
 from __future__ import annotations
 
 import ctypes
-import io
 import json
 import math
-import re
 import shutil
 import sys
 import tempfile
@@ -52,131 +50,43 @@ from .models.stepped_sine import SteppedSine, SweepProtocol, find_jumps, stepped
 __all__ = ["FrfResult", "run_frf", "eq18_sets", "FmuPlant", "MODELS"]
 
 MODELS = {"full": 1, "reduced": 2}
-_STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
-_PROTO_DOSTEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                                 ctypes.c_int)
-_PROTO_RW = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
-                             ctypes.c_void_p)
 
 
 class _Stopped(Exception):
     """The parent asked a worker to stop (Ctrl-C)."""
 
 
-# ------------------------------------------------------------------------------------- one FMU
-
-class _Fmu:
-    """One co-simulation instance on fmpy's FMU2Slave, with its log kept for error messages, and raw
-    doStep/getReal/setReal entry points for the step loop (fmpy's wrappers convert arguments and
-    check the status on every call, several microseconds each)."""
-
-    def __init__(self, path: Path, name: str, unzip_root: Path):
-        from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
-            defaultCallbacks
-
-        self.path, self.name = Path(path), name
-        self.md = read_model_description(str(path), validate=False)
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.types = {v.name: v.type for v in self.md.modelVariables}
-        unzip = extract(str(path), unzipdir=str(unzip_root / name))
-        self.messages: list[tuple[int, str]] = []
-
-        def log(env, inst, status, category, message):
-            try:
-                self.messages.append((int(status), message.decode("utf-8", "replace") if message else ""))
-                del self.messages[:-20]
-            except Exception:  # pragma: no cover - never raise into C
-                pass
-
-        self._log = fmi2CallbackLoggerTYPE(log)  # kept alive as long as the instance
-        self._cb = fmi2CallbackFunctions()
-        self._cb.logger = self._log
-        self._cb.allocateMemory = defaultCallbacks.allocateMemory
-        self._cb.freeMemory = defaultCallbacks.freeMemory
-        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=unzip,
-                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.instantiated = False
-        # a plain file:/// URI: fmpy's percent-escaped one crashes pythonfmu (see rockiso.engine)
-        uri = "file://" + Path(unzip, "resources").resolve().as_posix()
-        if re.search("%[0-9A-Fa-f]{2}", uri):  # pythonfmu would decode it and crash
-            raise RockisoError(f"{self.path.name}: unpacked into {unzip}, whose name holds a %-escape; "
-                               f"set TMPDIR to a folder without one")
-        s = self.slave
-        s.callbacks = self._cb
-        s.component = s.fmi2Instantiate(name.encode(), 1, s.guid.encode(), uri.encode(),
-                                        ctypes.byref(self._cb), 0, 1)
-        if not s.component:
-            self.free()
-            raise RockisoError(f"{self.path.name} ('{name}'): fmi2Instantiate failed{self._last()}")
-        self.instantiated = True
-        self.addr = s.component if isinstance(s.component, int) else \
-            ctypes.cast(s.component, ctypes.c_void_p).value
-        self.do_step = _PROTO_DOSTEP(("fmi2DoStep", s.dll))
-        self.get_real = _PROTO_RW(("fmi2GetReal", s.dll))
-        self.set_real = _PROTO_RW(("fmi2SetReal", s.dll))
-
-    def _last(self) -> str:
-        generic = ("unknown error", "Fatal py exception")
-        for st, text in reversed(self.messages):
-            if st >= 2 and text.strip() and not any(g in text for g in generic):
-                return ": " + text.strip().splitlines()[-1]
-        return ""
-
-    def call(self, what: str, fn, *args):
-        from fmpy.fmi1 import FMICallException
-
-        try:
-            return fn(*args)
-        except FMICallException as exc:
-            st = _STATUS[exc.status] if 0 <= exc.status < len(_STATUS) else exc.status
-            raise RockisoError(f"{self.path.name} ('{self.name}'): {what} failed with status {st}"
-                               f"{self._last()}") from None
-
-    def set_values(self, values: dict) -> None:
-        s = self.slave
-        setters = {"Real": s.setReal, "Integer": s.setInteger, "Boolean": s.setBoolean,
-                   "String": s.setString}
-        for name, value in values.items():
-            self.call(f"setting {name} = {value!r}", setters[self.types[name]], [self.vr[name]], [value])
-
-    def initialize(self, start_time: float, values: dict) -> None:
-        self.set_values(values)
-        self.call("fmi2SetupExperiment", self.slave.setupExperiment, None, start_time)
-        self.call("fmi2EnterInitializationMode", self.slave.enterInitializationMode)
-        self.call("fmi2ExitInitializationMode", self.slave.exitInitializationMode)
-
-    def free(self) -> None:
-        s = self.slave
-        if self.instantiated:
-            for fn in (s.fmi2Terminate, s.fmi2FreeInstance):
-                try:
-                    fn(s.component)
-                except Exception:
-                    pass
-            self.instantiated = False
-        try:
-            s.freeLibrary()
-        except Exception:
-            pass
-
+# ----------------------------------------------------------------------------------- the plant
 
 class FmuPlant:
-    """The stepped-sine plant (see :mod:`rockiso.models.stepped_sine`) made of a QzsIsolator and a
-    SeaWave FMU. ``isolator_values``: {FMU parameter name: value} set before initialization."""
+    """The stepped-sine plant (see :mod:`rockiso.models.stepped_sine`) made of the bound scenario's
+    QzsIsolator and SeaWave, each one :class:`rockiso.engines.fmpy_instance.FmpyInstance` (the fmpy
+    master's FMU handle: log, resource URI, raw entry points). The isolator gets the scenario's
+    parameters once; SeaWave gets each frequency's."""
 
     WAVE_OUT = ("theta", "theta_dot", "theta_ddot")
 
-    def __init__(self, fmus: dict[str, str | Path], isolator_values: dict):
+    def __init__(self, bound):
+        from fmpy import extract
+
+        from .engines.fmpy_instance import FmpyInstance, FmuLog, make_callbacks
+
         self._tmp = Path(tempfile.mkdtemp(prefix="rockiso-frf-"))
-        self.wave = self.iso = None
+        self.log = FmuLog()
+        self._callbacks = make_callbacks(self.log)  # kept alive as long as the instances
+        self.instances: list = []
         try:
-            self.iso = _Fmu(Path(fmus["QzsIsolator"]), "isolator", self._tmp)
-            self.wave = _Fmu(Path(fmus["SeaWave"]), "wave", self._tmp)
-            self._iso_values = dict(isolator_values)
-            self._wave_out_vr = (ctypes.c_uint * 3)(*(self.wave.vr[n] for n in self.WAVE_OUT))
-            self._iso_in_vr = (ctypes.c_uint * 3)(*(self.iso.vr[n] for n in self.WAVE_OUT))
-            self._phi_vr = (ctypes.c_uint * 1)(self.iso.vr["phi"])
+            for i, bc in enumerate((bound.component("isolator"), bound.component("wave"))):
+                unzip = Path(extract(str(bc.fmu), unzipdir=str(self._tmp / f"{i}_{bc.name}")))
+                inst = FmpyInstance(bc, unzip, self._callbacks, self.log)
+                self.instances.append(inst)
+                inst.instantiate()
+            self.iso, self.wave = self.instances
+            wv, iv = self.wave.bc.variables, self.iso.bc.variables
+            self._wave_vr = {n: v.valueReference for n, v in wv.items()}
+            self._wave_out_vr = (ctypes.c_uint * 3)(*(wv[n].valueReference for n in self.WAVE_OUT))
+            self._iso_in_vr = (ctypes.c_uint * 3)(*(iv[n].valueReference for n in self.WAVE_OUT))
+            self._phi_vr = (ctypes.c_uint * 1)(iv["phi"].valueReference)
             self._buf = (ctypes.c_double * 3)()
             self._phi = (ctypes.c_double * 1)()
         except BaseException:
@@ -192,62 +102,71 @@ class FmuPlant:
         values = {"mode": 1, "amplitude": excitation.amplitude, "period": excitation.period,
                   "phase": excitation.phase, "offset": excitation.offset,
                   "ramp_time": excitation.ramp_time}
+        f = wave.fmu
         if self._started:
-            wave.call("fmi2Terminate", wave.slave.terminate)
-            wave.call("fmi2Reset", wave.slave.reset)
-        wave.initialize(t0, values)
+            wave.call("fmi2Terminate", f.terminate)
+            wave.call("fmi2Reset", f.reset)
+        setters = {int: f.setInteger, float: f.setReal}
+        for name, value in values.items():
+            wave.call(f"setting {name} = {value!r}", setters[type(value)], [self._wave_vr[name]], [value])
+        wave.setup(t0, None)
+        wave.call("fmi2ExitInitializationMode", f.exitInitializationMode)
         self._read_wave()
         if not self._started:
-            # inputs before initialization: the isolator's initial outputs follow theta(t0)
+            # the isolator's inputs are set before its initialization ends: its initial outputs
+            # follow theta(t0)
             iso = self.iso
-            iso.set_values(self._iso_values)
-            iso.call("fmi2SetupExperiment", iso.slave.setupExperiment, None, t0)
-            iso.call("fmi2EnterInitializationMode", iso.slave.enterInitializationMode)
+            iso.set_parameters()
+            iso.setup(t0, None)
             self._write_iso()
-            iso.call("fmi2ExitInitializationMode", iso.slave.exitInitializationMode)
+            iso.call("fmi2ExitInitializationMode", iso.fmu.exitInitializationMode)
             self._started = True
         self.excitation, self.t0, self.step, self.i = excitation, t0, step, 0
 
     def _read_wave(self) -> None:
         w = self.wave
-        if w.get_real(w.addr, self._wave_out_vr, 3, self._buf) > 1:
-            w.call("fmi2GetReal", w.slave.getReal, list(self._wave_out_vr))
+        st = w.raw_get_real(w.addr, self._wave_out_vr, 3, self._buf)
+        if st > 1:
+            raise w.fail("fmi2GetReal", st)
 
     def _write_iso(self) -> None:
         iso = self.iso
-        if iso.set_real(iso.addr, self._iso_in_vr, 3, self._buf) > 1:
-            iso.call("fmi2SetReal", iso.slave.setReal, list(self._iso_in_vr), list(self._buf))
+        st = iso.raw_set_real(iso.addr, self._iso_in_vr, 3, self._buf)
+        if st > 1:
+            raise iso.fail("fmi2SetReal", st)
 
     def run(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         wave, iso = self.wave, self.iso
         theta, phi = np.empty(n), np.empty(n)
         buf, pbuf = self._buf, self._phi
         t0, h = self.t0, self.step
+        iso_set, iso_step, iso_get = iso.raw_set_real, iso.raw_do_step, iso.raw_get_real
+        wave_step, wave_get = wave.raw_do_step, wave.raw_get_real
+        ia, wa = iso.addr, wave.addr
         for j in range(n):
             i = self.i + j
             t = t0 + i * h
-            dt = (t0 + (i + 1) * h) - t  # so that t + dt lands on the grid exactly
-            if iso.set_real(iso.addr, self._iso_in_vr, 3, buf) > 1:
-                self._write_iso()
-            if iso.do_step(iso.addr, t, dt, 1) != 0:
-                raise RockisoError(f"{iso.path.name}: fmi2DoStep from t = {t:.6g} s (h = {dt:g} s) did "
-                                   f"not complete{iso._last()}")
-            if wave.do_step(wave.addr, t, dt, 1) != 0:
-                raise RockisoError(f"{wave.path.name}: fmi2DoStep from t = {t:.6g} s did not "
-                                   f"complete{wave._last()}")
-            if wave.get_real(wave.addr, self._wave_out_vr, 3, buf) > 1:
-                self._read_wave()
-            if iso.get_real(iso.addr, self._phi_vr, 1, pbuf) > 1:
-                iso.call("fmi2GetReal", iso.slave.getReal, [self._phi_vr[0]])
+            dt = (t0 + (i + 1) * h) - t  # t + dt lands on the grid exactly (Sterbenz)
+            if iso_set(ia, self._iso_in_vr, 3, buf) > 1:
+                raise iso.fail(f"fmi2SetReal at t = {t:.6g} s")
+            st = iso_step(ia, t, dt, 1)
+            if st != 0:
+                raise iso.fail(f"fmi2DoStep from t = {t:.6g} s (h = {dt:g} s)", st)
+            st = wave_step(wa, t, dt, 1)
+            if st != 0:
+                raise wave.fail(f"fmi2DoStep from t = {t:.6g} s (h = {dt:g} s)", st)
+            if wave_get(wa, self._wave_out_vr, 3, buf) > 1:
+                raise wave.fail(f"fmi2GetReal at t = {t + dt:.6g} s")
+            if iso_get(ia, self._phi_vr, 1, pbuf) > 1:
+                raise iso.fail(f"fmi2GetReal at t = {t + dt:.6g} s")
             theta[j] = buf[0]
             phi[j] = pbuf[0]
         self.i += n
         return theta, phi
 
     def free(self) -> None:
-        for f in (self.iso, self.wave):
-            if f is not None:
-                f.free()
+        for inst in self.instances:
+            inst.free()
         shutil.rmtree(self._tmp, ignore_errors=True)
         # pythonfmu puts each instance's resources folder on sys.path and never takes it off
         sys.path[:] = [p for p in sys.path if not p.startswith(str(self._tmp))]
@@ -284,7 +203,7 @@ def _sweep_job(job: dict) -> dict:
         report(direction, k + 1, n, f, periods, ok)
 
     t_start = time.perf_counter()
-    plant = FmuPlant(job["fmus"], job["isolator_values"])
+    plant = FmuPlant(_bind(job["model"], job["sets"], job["fmus"]))
     try:
         res = stepped_sine(plant, job["frequencies"], job["amplitude"], SweepProtocol(**job["protocol"]),
                            progress=progress, check=check)
@@ -366,7 +285,7 @@ class FrfResult:
     up_sweep_jump_hz: float | None
     down_sweep_jump_hz: float | None
     parted: np.ndarray
-    params: object  # IsolatorParams
+    params: object  # IsolatorParameters
     sets: list[str] = field(default_factory=list)
     protocol: SweepProtocol = field(default_factory=SweepProtocol)
     wall_time: float = 0.0
@@ -501,116 +420,24 @@ class FrfResult:
         lines.append(f"wall time {self.wall_time:.1f} s ({'two processes' if self.parallel else 'serial'})")
         return "\n".join(lines)
 
+    def plot(self, ax=None):
+        """Both sweeps, the linearised Bode and the averaging branches: a matplotlib Figure with
+        magnitude and phase, or the magnitude panel drawn into ``ax`` (rockiso.plots.frf_figure)."""
+        from .plots import frf_figure
+
+        return frf_figure(self, ax)
+
     def plot_png(self) -> bytes:
-        import matplotlib
+        from .plots import png
 
-        matplotlib.use("Agg")
-        from matplotlib.figure import Figure
-
-        f = self.frequency_hz
-        fig = Figure(figsize=(10, 8), layout="constrained")
-        a1, a2 = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 2]})
-        fd = np.geomspace(f[0] / 1.08, f[-1] * 1.08, 400)
-        lin = self.linearised_response(fd)
-        with np.errstate(divide="ignore"):
-            a1.plot(fd, 20 * np.log10(np.abs(lin)), color="k", lw=1.0,
-                    label="linearised model (python-control Bode)" if np.any(lin != 0) else
-                    "linearised model: G(s) = 0 (no linear stiffness or damping)")
-        # phases drawn continuous: the Bode unwrapped along frequency, every other phase within
-        # 180 deg of it at the same frequency (the JSON keeps (-180, 180])
-        ref_deg = np.degrees(np.unwrap(np.angle(lin)))
-
-        def near_ref(x, deg):
-            ref = np.interp(np.log(np.clip(x, fd[0], fd[-1])), np.log(fd), ref_deg)
-            return ref + (np.asarray(deg) - ref + 180.0) % 360.0 - 180.0
-
-        a2.plot(fd, ref_deg, color="k", lw=1.0)
-        curve = self.averaging()
-        if curve is not None:
-            W = curve.Omega / (2 * math.pi)
-            note = self.averaging_note()
-            for col in range(2):
-                for stable, ls in ((True, "-"), (False, "--")):
-                    m = curve.stable[:, col] if stable else ~curve.stable[:, col] & np.isfinite(W[:, col])
-                    x = np.where(m, W[:, col], np.nan)
-                    lbl = (f"averaging, {'stable' if stable else 'unstable'}"
-                           + (f" ({note})" if note else "")) if col == 0 else None
-                    a1.plot(x, 20 * np.log10(curve.transmissibility[:, col]), ls, color="0.55", lw=1.6,
-                            label=lbl, zorder=1)
-                    a2.plot(x, near_ref(np.nan_to_num(x, nan=fd[0]), np.degrees(curve.phase[:, col]))
-                            + np.where(np.isfinite(x), 0.0, np.nan), ls, color="0.55", lw=1.6, zorder=1)
-        phases = [ref_deg]
-        for s, name, mk, col in ((self.up, "up sweep", "^", "C0"), (self.down, "down sweep", "v", "C3")):
-            if s.info.get("not_run"):
-                continue
-            T = 20 * np.log10(np.maximum(s.transmissibility, 1e-300))
-            a1.plot(f, T, "-", color=col, lw=0.8, alpha=0.6)
-            a1.plot(f[s.settled], T[s.settled], mk, color=col, ms=6, label=f"co-simulation, {name}")
-            if (~s.settled).any():
-                a1.plot(f[~s.settled], T[~s.settled], mk, mfc="none", color=col, ms=8,
-                        label=f"{name}: not settled")
-            a2.plot(f, near_ref(f, s.phase_deg), mk + "-", color=col, ms=5, lw=0.8)
-            phases.append(near_ref(f, s.phase_deg))
-        for v, name, col, y in ((self.up_sweep_jump_hz, "up-sweep jump", "C0", 0.10),
-                                (self.down_sweep_jump_hz, "down-sweep jump", "C3", 0.02)):
-            if v is not None:
-                for a in (a1, a2):
-                    a.axvline(v, color=col, ls=":", lw=1.2)
-                a1.annotate(f"{name} {v:.4g} Hz", (v, y), xycoords=("data", "axes fraction"),
-                            color=col, fontsize=8, ha="center", va="bottom",
-                            bbox=dict(fc="white", ec="none", alpha=0.8))
-        T_all = np.concatenate([self.up.transmissibility, self.down.transmissibility])
-        T_all = T_all[np.isfinite(T_all) & (T_all > 0)]
-        if T_all.size:
-            lo, hi = 20 * np.log10(T_all.min()), 20 * np.log10(T_all.max())
-            a1.set_ylim(min(lo - 10, -20), max(hi + 10, 10))
-        a1.set_xscale("log")
-        a1.set_xlim(f[0] / 1.08, f[-1] * 1.08)
-        a1.set_ylabel("transmissibility |phi_1|/|theta_1| [dB]")
-        a1.set_title(f"QzsIsolator ({self.model} model), stepped sine, theta amplitude "
-                     f"{math.degrees(self.amplitude):.4g} deg"
-                     + (f"\n{self.label}" if self.label else _sets_caption(self.sets)), fontsize=10)
-        a1.grid(True, which="both", alpha=0.3)
-        a1.legend(fontsize=8, loc="best")
-        a2.set_ylabel("phase of phi against theta [deg]")
-        a2.set_xlabel("frequency [Hz]")
-        ph = np.concatenate(phases)
-        ph = ph[np.isfinite(ph)]
-        lo, hi = np.floor(ph.min() / 45.0) * 45.0, np.ceil(ph.max() / 45.0) * 45.0
-        if lo == hi:
-            lo, hi = lo - 45.0, hi + 45.0
-        a2.set_ylim(lo - 5, hi + 5)
-        span = hi - lo
-        a2.set_yticks(np.arange(lo, hi + 1, 15.0 if span <= 90 else 30.0 if span <= 180 else
-                                45.0 if span <= 360 else 90.0))
-        a2.grid(True, which="both", alpha=0.3)
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=100)
-        return buf.getvalue()
+        return png(self.plot())
 
     def write(self, out_dir) -> dict[str, Path]:
         """frf.json, frf.csv and frf.png in ``out_dir``, written together (atomically)."""
-        from .results import atomic_write_files
+        from .files import atomic_write_files
 
         return atomic_write_files(out_dir, {"frf.json": self.json_bytes(), "frf.csv": self.csv_bytes(),
                                             "frf.png": self.plot_png()})
-
-
-def _sets_caption(sets) -> str:
-    """The --set values for a plot title: short numbers, wrapped."""
-    import textwrap
-
-    if not sets:
-        return ""
-    parts = []
-    for text in sets:
-        name, _, value = text.partition("=")
-        try:
-            value = f"{float(value):.4g}"
-        except ValueError:
-            pass
-        parts.append(f"{name.split('.', 1)[-1]} = {value}")
-    return "\n" + "\n".join(textwrap.wrap(", ".join(parts), 110))
 
 
 def _finite(values) -> list:
@@ -620,7 +447,7 @@ def _finite(values) -> list:
 
 # ---------------------------------------------------------------------------------- set-up
 
-def _frf_scenario():
+def _frf_scenario(model: str):
     """SeaWave -> QzsIsolator as a scenario, so that --set is checked exactly as for ``rockiso run``."""
     from .scenario import Component, Connection, Connector, Parameter, Scenario
 
@@ -628,11 +455,19 @@ def _frf_scenario():
                      [Connector(n, "output", "Real") for n in FmuPlant.WAVE_OUT])
     iso = Component("isolator", "resources/QzsIsolator.fmu",
                     [Connector(n, "input", "Real") for n in FmuPlant.WAVE_OUT]
-                    + [Connector("phi", "output", "Real"), Connector("use_rate_inputs", "parameter", "Boolean")],
-                    {"use_rate_inputs": Parameter("use_rate_inputs", "Boolean", True)},
+                    + [Connector("phi", "output", "Real"), Connector("use_rate_inputs", "parameter", "Boolean"),
+                       Connector("model", "parameter", "Integer")],
+                    {"use_rate_inputs": Parameter("use_rate_inputs", "Boolean", True),
+                     "model": Parameter("model", "Integer", MODELS[model])},
                     "resources/isolator.ssv")
     conns = [Connection("wave", n, "isolator", n) for n in FmuPlant.WAVE_OUT]
     return Scenario("frf", [wave, iso], conns)
+
+
+def _bind(model: str, sets, fmus=None, fmu_dir=None):
+    from .binding import bind
+
+    return bind(_frf_scenario(model), list(sets), fmus=fmus, fmu_dir=fmu_dir)
 
 
 def frequencies(f_min: float, f_max: float, points: int, spacing: str = "log") -> np.ndarray:
@@ -693,9 +528,7 @@ def run_frf(amplitude: float, *, model: str = "full", f_min: float = 0.05, f_max
                  then a copy and no jumps are reported)
     ============ =====================================================================================
     """
-    from .binding import bind
     from .linear_compare import isolator_params
-    from .scenario import Connector, Parameter
 
     if model not in MODELS:
         raise RockisoError(f"--model = {model!r}: valid is 'full' or 'reduced'")
@@ -708,18 +541,14 @@ def run_frf(amplitude: float, *, model: str = "full", f_min: float = 0.05, f_max
     proto = protocol or SweepProtocol()
     sets = list(sets)
     _check_sets(sets)
-    scn = _frf_scenario()
-    iso_comp = scn.component("isolator")
-    iso_comp.parameters["model"] = Parameter("model", "Integer", MODELS[model])
-    iso_comp.connectors.append(Connector("model", "parameter", "Integer"))
-    bound = bind(scn, sets, fmus=fmus, fmu_dir=fmu_dir)
+    bound = _bind(model, sets, fmus, fmu_dir)
     iso = bound.component("isolator")
     values = {n: p.value for n, p in iso.component.parameters.items()}
     params = isolator_params(values, origin={n: p.origin for n, p in iso.component.parameters.items()})
     paths = {c.component.model_identifier: str(c.fmu) for c in bound.components}
     jobs = []
     for d in directions:
-        jobs.append({"direction": d, "fmus": paths, "isolator_values": values,
+        jobs.append({"direction": d, "fmus": paths, "model": model, "sets": sets,
                      "frequencies": (freqs if d == "up" else freqs[::-1]).tolist(),
                      "amplitude": float(amplitude), "protocol": asdict(proto)})
     t0 = time.perf_counter()

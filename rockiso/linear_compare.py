@@ -30,8 +30,6 @@ Angles in rad in the API and JSON, degrees in the printed text and the plots; fr
 """
 from __future__ import annotations
 
-import dataclasses
-import io
 import json
 import math
 from dataclasses import dataclass, field
@@ -41,23 +39,23 @@ import numpy as np
 
 from .errors import RockisoError
 from .models import qzs_mechanism as mech
-from .models.qzs_params import DERIVED, IsolatorParams
-from .models.validation import ParameterError
+from .models.qzs_params import DERIVED, IsolatorParameters
+from .models.validation import ParameterError, parameter_names
 
 __all__ = ["isolator_params", "LinearModel", "linear_models", "LinearComparison", "compare",
            "run_linear", "VERDICT_TOLERANCE"]
 
 #: Relative tolerance of the verdict: a model is "within" where ||G| - |H_emp|| <= 10 % |H_emp|.
 VERDICT_TOLERANCE = 0.10
-_FIELDS = {f.name: f for f in dataclasses.fields(IsolatorParams) if f.init and f.metadata}
+_FIELDS = frozenset(parameter_names(IsolatorParameters))
 
 
-def isolator_params(values: dict, origin: dict | None = None) -> IsolatorParams:
-    """IsolatorParams from a QzsIsolator's FMU parameter values {name: value}, as the FMU builds them:
-    names that are not IsolatorParams fields (model, use_rate_inputs, phi0, phi_dot0, max_substep)
+def isolator_params(values: dict, origin: dict | None = None) -> IsolatorParameters:
+    """IsolatorParameters from a QzsIsolator's FMU parameter values {name: value}, as the FMU builds them:
+    names that are not IsolatorParameters fields (model, use_rate_inputs, phi0, phi_dot0, max_substep)
     are left out, and a derived parameter (h, l5, joint_load, I_phi, lambda1..3) counts as given only
     if set to something else than its derived default. A rejected value names where it came from."""
-    defaults = IsolatorParams()
+    defaults = IsolatorParameters()
     kw = {}
     for name, value in values.items():
         if name not in _FIELDS:
@@ -66,7 +64,7 @@ def isolator_params(values: dict, origin: dict | None = None) -> IsolatorParams:
             continue
         kw[name] = float(value)
     try:
-        return IsolatorParams(**kw)
+        return IsolatorParameters(**kw)
     except ParameterError as exc:
         origin = origin or {}
         where = origin.get(exc.name)
@@ -93,7 +91,7 @@ class LinearModel:
         return np.array([complex(self.tf(2j * math.pi * float(f))) for f in np.atleast_1d(f_hz)])
 
 
-def linear_models(p: IsolatorParams, model: str = "full", rho: float | None = None,
+def linear_models(p: IsolatorParameters, model: str = "full", rho: float | None = None,
                   rate_amplitude: float | None = None) -> dict[str, LinearModel]:
     """The three references of the module docstring; without ``rho`` [rad] only ``linearised``.
 
@@ -174,7 +172,7 @@ class LinearComparison:
 
     scenario: str
     model: str  # "full" or "reduced"
-    params: IsolatorParams
+    params: IsolatorParameters
     sets: list[str]
     t: np.ndarray
     theta: np.ndarray
@@ -274,78 +272,18 @@ class LinearComparison:
         return "\n".join(lines)
 
     def time_png(self) -> bytes:
-        import matplotlib
+        from .plots import linear_time_figure, png
 
-        matplotlib.use("Agg")
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(11, 7.5), layout="constrained")
-        a1, a2 = fig.subplots(2, 1)
-        t = self.t
-        zoom = t >= t[0] + 0.8 * (t[-1] - t[0])
-        for ax, m in ((a1, slice(None)), (a2, zoom)):
-            ax.plot(t[m], np.degrees(self.theta[m]), color="0.6", lw=0.8, label=f"theta ({self.theta_name})")
-            ax.plot(t[m], np.degrees(self.phi[m]), color="k", lw=1.4, label=f"phi, co-simulation ({self.phi_name})")
-            for i, (name, y) in enumerate(self.outputs.items()):
-                ax.plot(t[m], np.degrees(y[m]), lw=0.9, ls=("--", "-.", ":")[i % 3], color=f"C{i}",
-                        label=f"phi, {name}")
-            ax.set_xlabel("time [s]")
-            ax.set_ylabel("angle [deg]")
-            ax.grid(True, alpha=0.3)
-        a1.set_title(f"{self.scenario}: co-simulated phi against the linear references (forced_response "
-                     f"of the recorded theta)", fontsize=10)
-        a2.set_title("last fifth of the run", fontsize=9)
-        a1.legend(fontsize=8, loc="upper right", ncol=2, framealpha=0.9)
-        return _png(fig)
+        return png(linear_time_figure(self))
 
     def transfer_png(self) -> bytes:
-        import matplotlib
+        from .plots import linear_transfer_figure, png
 
-        matplotlib.use("Agg")
-        from matplotlib.figure import Figure
-
-        w = self.welch
-        f, H, coh, valid = w["f"], np.abs(w["H"]), w["coherence"], w["valid"]
-        fig = Figure(figsize=(10, 7.5), layout="constrained")
-        a1, a2 = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1]})
-        pos = f > 0
-        band = self.excited_band()
-        if band:
-            lo, hi = band[0] / 3, band[1] * 3
-        else:
-            lo, hi = f[pos][0], f[pos][-1]
-        fd = np.geomspace(max(lo, f[pos][0]), min(hi, f[-1]), 400)
-        a1.loglog(f[pos & ~valid], H[pos & ~valid], ".", color="0.75", ms=3,
-                  label="|Phi|/|Theta| where theta has no coherent power")
-        a1.loglog(f[valid], H[valid], "o", color="k", ms=4, label="|Phi|/|Theta| (Welch), co-simulation")
-        if valid.any():
-            a1.fill_between(f[valid], H[valid] * (1 - VERDICT_TOLERANCE), H[valid] * (1 + VERDICT_TOLERANCE),
-                            color="0.85", step="mid", label=f"+-{100 * VERDICT_TOLERANCE:.0f} %")
-        for i, (name, ref) in enumerate(self.references.items()):
-            g = np.abs(ref.response(fd))
-            a1.loglog(fd, np.where(g > 0, g, np.nan), lw=1.2, color=f"C{i}", ls=("--", "-.", ":")[i % 3],
-                      label=f"Bode: {name}")
-        sel = pos & (f >= fd[0]) & (f <= fd[-1])
-        if sel.any():
-            vals = H[sel][np.isfinite(H[sel]) & (H[sel] > 0)]
-            if vals.size:
-                a1.set_ylim(max(vals.min() / 3, 1e-4 * vals.max()), vals.max() * 3)
-        a1.set_xlim(fd[0], fd[-1])
-        a1.set_ylabel("|phi/theta|")
-        a1.set_title(f"{self.scenario}: transfer estimate against the Bode magnitudes", fontsize=10)
-        a1.grid(True, which="both", alpha=0.3)
-        a1.legend(fontsize=8)
-        a2.semilogx(f[pos], coh[pos], color="k", lw=0.8)
-        a2.axhline(0.9, color="0.5", ls=":", lw=0.8)
-        a2.set_ylim(0, 1.05)
-        a2.set_ylabel("coherence")
-        a2.set_xlabel("frequency [Hz]")
-        a2.grid(True, which="both", alpha=0.3)
-        return _png(fig)
+        return png(linear_transfer_figure(self))
 
     def write(self, out_dir) -> dict[str, Path]:
         """linear.json, time_series.png, transfer.png and verdict.md, written together."""
-        from .results import atomic_write_files
+        from .files import atomic_write_files
 
         return atomic_write_files(out_dir, {
             "linear.json": (json.dumps(_json_safe(self.to_json()), indent=2, allow_nan=False) + "\n").encode(),
@@ -354,12 +292,6 @@ class LinearComparison:
 
     def json_text(self) -> str:
         return json.dumps(_json_safe(self.to_json()), indent=2, allow_nan=False) + "\n"
-
-
-def _png(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    return buf.getvalue()
 
 
 def _json_safe(x):
@@ -383,7 +315,9 @@ def transfer_estimate(t: np.ndarray, theta: np.ndarray, phi: np.ndarray) -> dict
     x, y = theta[ss], phi[ss]
     dt = float(np.mean(np.diff(t[ss])))
     n = x.size
-    nperseg = int(min(n, max(64, 2 ** int(math.floor(math.log2(max(n / 4, 2)))))))
+    # segments of a third of the window (a power of two): six half-overlapping averages, and a
+    # resolution fine enough for a harmonic run's few periods (n/4 put a 12 s period into 10 s)
+    nperseg = int(min(n, max(64, 2 ** int(math.floor(math.log2(max(n / 3, 2)))))))
     f, Pxx = signal.welch(x, fs=1.0 / dt, nperseg=nperseg)
     _, Pxy = signal.csd(x, y, fs=1.0 / dt, nperseg=nperseg)
     _, coh = signal.coherence(x, y, fs=1.0 / dt, nperseg=nperseg)
@@ -394,7 +328,7 @@ def transfer_estimate(t: np.ndarray, theta: np.ndarray, phi: np.ndarray) -> dict
     return {"f": f, "H": H, "coherence": coh, "valid": valid, "nperseg": nperseg}
 
 
-def compare(t, theta, phi, params: IsolatorParams, model: str = "full", psi_dot=None,
+def compare(t, theta, phi, params: IsolatorParameters, model: str = "full", psi_dot=None,
             scenario: str = "", sets=(), theta_name: str = "theta", phi_name: str = "phi") -> LinearComparison:
     """Feed theta(t) through the linear references and compare them with phi(t) [s, rad]."""
     import control
@@ -420,7 +354,7 @@ def compare(t, theta, phi, params: IsolatorParams, model: str = "full", psi_dot=
 def run_linear(scenario, *, stop_time: float | None = None, sets=(), fmus=None, fmu_dir=None,
                progress=None) -> LinearComparison:
     """Run ``scenario`` (fmpy engine) and compare its QzsIsolator's phi with the linear references."""
-    from .cosim import prepare, run_bound
+    from .run import prepare, run_bound
 
     bound = prepare(scenario, stop_time=stop_time, sets=list(sets), fmus=fmus, fmu_dir=fmu_dir)
     scn = bound.scenario

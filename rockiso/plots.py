@@ -19,7 +19,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = ["png", "run_figure", "sweep_figure", "statics_figure", "frequency_response_figure",
-           "damping_figure", "experiments_figure"]
+           "damping_figure", "experiments_figure", "frf_figure", "linear_time_figure",
+           "linear_transfer_figure", "calibration_figure"]
 
 
 def _figure(**kw) -> "Figure":
@@ -194,4 +195,232 @@ def experiments_figure(cases: list[str], series: dict[str, list[float]], k_sweep
            title="Fig. 12: T = 12 s, 8 deg, k sweep")
     a2.grid(True, alpha=0.4)
     a2.legend(fontsize=8)
+    return fig
+
+
+# ---------------------------------------------------------------------- a co-simulated frequency response
+
+def _sets_caption(sets) -> str:
+    """The --set values for a plot title: short numbers, wrapped."""
+    import textwrap
+
+    if not sets:
+        return ""
+    parts = []
+    for text in sets:
+        name, _, value = text.partition("=")
+        try:
+            value = f"{float(value):.4g}"
+        except ValueError:
+            pass
+        parts.append(f"{name.split('.', 1)[-1]} = {value}")
+    return "\n" + "\n".join(textwrap.wrap(", ".join(parts), 110))
+
+
+def _frf_magnitude(ax: "Axes", frf, fd: np.ndarray, lin: np.ndarray, curve) -> None:
+    import math
+
+    f = frf.frequency_hz
+    with np.errstate(divide="ignore"):
+        ax.plot(fd, 20 * np.log10(np.abs(lin)), color="k", lw=1.0,
+                label="linearised model (python-control Bode)" if np.any(lin != 0) else
+                "linearised model: G(s) = 0 (no linear stiffness or damping)")
+    if curve is not None:
+        W = curve.Omega / (2 * math.pi)
+        note = frf.averaging_note()
+        for col in range(2):
+            for stable, ls in ((True, "-"), (False, "--")):
+                m = curve.stable[:, col] if stable else ~curve.stable[:, col] & np.isfinite(W[:, col])
+                lbl = (f"averaging, {'stable' if stable else 'unstable'}"
+                       + (f" ({note})" if note else "")) if col == 0 else None
+                ax.plot(np.where(m, W[:, col], np.nan), 20 * np.log10(curve.transmissibility[:, col]),
+                        ls, color="0.55", lw=1.6, label=lbl, zorder=1)
+    for s, name, mk, col in ((frf.up, "up sweep", "^", "C0"), (frf.down, "down sweep", "v", "C3")):
+        if s.info.get("not_run"):
+            continue
+        T = 20 * np.log10(np.maximum(s.transmissibility, 1e-300))
+        ax.plot(f, T, "-", color=col, lw=0.8, alpha=0.6)
+        ax.plot(f[s.settled], T[s.settled], mk, color=col, ms=6, label=f"co-simulation, {name}")
+        if (~s.settled).any():
+            ax.plot(f[~s.settled], T[~s.settled], mk, mfc="none", color=col, ms=8,
+                    label=f"{name}: not settled")
+    for v, name, col, y in ((frf.up_sweep_jump_hz, "up-sweep jump", "C0", 0.10),
+                            (frf.down_sweep_jump_hz, "down-sweep jump", "C3", 0.02)):
+        if v is not None:
+            ax.axvline(v, color=col, ls=":", lw=1.2)
+            ax.annotate(f"{name} {v:.4g} Hz", (v, y), xycoords=("data", "axes fraction"), color=col,
+                        fontsize=8, ha="center", va="bottom", bbox=dict(fc="white", ec="none", alpha=0.8))
+    T_all = np.concatenate([frf.up.transmissibility, frf.down.transmissibility])
+    T_all = T_all[np.isfinite(T_all) & (T_all > 0)]
+    if T_all.size:
+        lo, hi = 20 * np.log10(T_all.min()), 20 * np.log10(T_all.max())
+        ax.set_ylim(min(lo - 10, -20), max(hi + 10, 10))
+    ax.set_xscale("log")
+    ax.set_xlim(f[0] / 1.08, f[-1] * 1.08)
+    ax.set_ylabel("transmissibility |phi_1|/|theta_1| [dB]")
+    ax.set_title(f"QzsIsolator ({frf.model} model), stepped sine, theta amplitude "
+                 f"{math.degrees(frf.amplitude):.4g} deg"
+                 + (f"\n{frf.label}" if frf.label else _sets_caption(frf.sets)), fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+
+
+def _frf_phase(ax: "Axes", frf, fd: np.ndarray, lin: np.ndarray, curve) -> None:
+    import math
+
+    f = frf.frequency_hz
+    # phases drawn continuous: the Bode unwrapped along frequency, every other phase within 180 deg
+    # of it at the same frequency (the JSON keeps (-180, 180])
+    ref_deg = np.degrees(np.unwrap(np.angle(lin)))
+
+    def near_ref(x, deg):
+        ref = np.interp(np.log(np.clip(x, fd[0], fd[-1])), np.log(fd), ref_deg)
+        return ref + (np.asarray(deg) - ref + 180.0) % 360.0 - 180.0
+
+    ax.plot(fd, ref_deg, color="k", lw=1.0)
+    if curve is not None:
+        W = curve.Omega / (2 * math.pi)
+        for col in range(2):
+            for stable, ls in ((True, "-"), (False, "--")):
+                m = curve.stable[:, col] if stable else ~curve.stable[:, col] & np.isfinite(W[:, col])
+                x = np.where(m, W[:, col], np.nan)
+                ax.plot(x, near_ref(np.nan_to_num(x, nan=fd[0]), np.degrees(curve.phase[:, col]))
+                        + np.where(np.isfinite(x), 0.0, np.nan), ls, color="0.55", lw=1.6, zorder=1)
+    phases = [ref_deg]
+    for s, mk, col in ((frf.up, "^", "C0"), (frf.down, "v", "C3")):
+        if s.info.get("not_run"):
+            continue
+        ph = near_ref(f, s.phase_deg)
+        ax.plot(f, ph, mk + "-", color=col, ms=5, lw=0.8)
+        phases.append(ph)
+    for v, col in ((frf.up_sweep_jump_hz, "C0"), (frf.down_sweep_jump_hz, "C3")):
+        if v is not None:
+            ax.axvline(v, color=col, ls=":", lw=1.2)
+    ph = np.concatenate(phases)
+    ph = ph[np.isfinite(ph)]
+    lo, hi = np.floor(ph.min() / 45.0) * 45.0, np.ceil(ph.max() / 45.0) * 45.0
+    if lo == hi:
+        lo, hi = lo - 45.0, hi + 45.0
+    span = hi - lo
+    ax.set_ylim(lo - 5, hi + 5)
+    ax.set_yticks(np.arange(lo, hi + 1, 15.0 if span <= 90 else 30.0 if span <= 180 else
+                            45.0 if span <= 360 else 90.0))
+    ax.set_ylabel("phase of phi against theta [deg]")
+    ax.set_xlabel("frequency [Hz]")
+    ax.grid(True, which="both", alpha=0.3)
+
+
+def frf_figure(frf, ax: "Axes | None" = None) -> "Figure":
+    """A co-simulated frequency response (rockiso.frf.FrfResult): both sweeps, the python-control
+    Bode of the linearised model and, for the reduced model, the averaging branches (stable solid,
+    unstable dashed); magnitude [dB] over phase [deg], or only the magnitude into ``ax``."""
+    f = frf.frequency_hz
+    fd = np.geomspace(f[0] / 1.08, f[-1] * 1.08, 400)
+    lin = frf.linearised_response(fd)
+    curve = frf.averaging()
+    if ax is not None:
+        _frf_magnitude(ax, frf, fd, lin, curve)
+        return ax.figure
+    fig = _figure(figsize=(10, 8), layout="constrained")
+    a1, a2 = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 2]})
+    _frf_magnitude(a1, frf, fd, lin, curve)
+    _frf_phase(a2, frf, fd, lin, curve)
+    return fig
+
+
+# ------------------------------------------------------------------- a run against linear models
+
+def linear_time_figure(cmp) -> "Figure":
+    """rockiso linear's time series: theta, the co-simulated phi and each linear model's phi, the
+    whole run and its last fifth."""
+    fig = _figure(figsize=(11, 7.5), layout="constrained")
+    a1, a2 = fig.subplots(2, 1)
+    t = cmp.t
+    zoom = t >= t[0] + 0.8 * (t[-1] - t[0])
+    for ax, m in ((a1, slice(None)), (a2, zoom)):
+        ax.plot(t[m], np.degrees(cmp.theta[m]), color="0.6", lw=0.8, label=f"theta ({cmp.theta_name})")
+        ax.plot(t[m], np.degrees(cmp.phi[m]), color="k", lw=1.4, label=f"phi, co-simulation ({cmp.phi_name})")
+        for i, (name, y) in enumerate(cmp.outputs.items()):
+            ax.plot(t[m], np.degrees(y[m]), lw=0.9, ls=("--", "-.", ":")[i % 3], color=f"C{i}",
+                    label=f"phi, {name}")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("angle [deg]")
+        ax.grid(True, alpha=0.3)
+    a1.set_title(f"{cmp.scenario}: co-simulated phi against the linear references (forced_response "
+                 f"of the recorded theta)", fontsize=10)
+    a2.set_title("last fifth of the run", fontsize=9)
+    a1.legend(fontsize=8, loc="upper right", ncol=2, framealpha=0.9)
+    return fig
+
+
+def linear_transfer_figure(cmp) -> "Figure":
+    """rockiso linear's transfer estimate |Phi|/|Theta| (Welch) against each model's Bode magnitude,
+    with the coherence below."""
+    from .linear_compare import VERDICT_TOLERANCE
+
+    w = cmp.welch
+    f, H, coh, valid = w["f"], np.abs(w["H"]), w["coherence"], w["valid"]
+    fig = _figure(figsize=(10, 7.5), layout="constrained")
+    a1, a2 = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+    pos = f > 0
+    band = cmp.excited_band()
+    if band:
+        lo, hi = band[0] / 3, band[1] * 3
+    else:
+        lo, hi = f[pos][0], f[pos][-1]
+    fd = np.geomspace(max(lo, f[pos][0]), min(hi, f[-1]), 400)
+    a1.loglog(f[pos & ~valid], H[pos & ~valid], ".", color="0.75", ms=3,
+              label="|Phi|/|Theta| where theta has no coherent power")
+    a1.loglog(f[valid], H[valid], "o", color="k", ms=4, label="|Phi|/|Theta| (Welch), co-simulation")
+    if valid.any():
+        a1.fill_between(f[valid], H[valid] * (1 - VERDICT_TOLERANCE), H[valid] * (1 + VERDICT_TOLERANCE),
+                        color="0.85", step="mid", label=f"+-{100 * VERDICT_TOLERANCE:.0f} %")
+    for i, (name, ref) in enumerate(cmp.references.items()):
+        g = np.abs(ref.response(fd))
+        a1.loglog(fd, np.where(g > 0, g, np.nan), lw=1.2, color=f"C{i}", ls=("--", "-.", ":")[i % 3],
+                  label=f"Bode: {name}")
+    # the limits hold the estimate and every Bode magnitude over the usable band (four decades at most)
+    vals = [H[valid]] + [np.abs(ref.response(f[valid])) for ref in cmp.references.values()]
+    vals = np.concatenate(vals) if valid.any() else H[pos]
+    vals = vals[np.isfinite(vals) & (vals > 0)]
+    if vals.size:
+        a1.set_ylim(max(vals.min() / 2, 1e-4 * vals.max()), vals.max() * 2)
+    a1.set_xlim(fd[0], fd[-1])
+    a1.set_ylabel("|phi/theta|")
+    a1.set_title(f"{cmp.scenario}: transfer estimate against the Bode magnitudes", fontsize=10)
+    a1.grid(True, which="both", alpha=0.3)
+    a1.legend(fontsize=8)
+    a2.semilogx(f[pos], coh[pos], color="k", lw=0.8)
+    a2.axhline(0.9, color="0.5", ls=":", lw=0.8)
+    a2.set_ylim(0, 1.05)
+    a2.set_ylabel("coherence")
+    a2.set_xlabel("frequency [Hz]")
+    a2.grid(True, which="both", alpha=0.3)
+    return fig
+
+
+# ------------------------------------------------------------------------------------ calibration
+
+def calibration_figure(fits: dict) -> "Figure":
+    """rockiso calibrate: per fit, the paper's amplitudes, the model at the start values and the
+    fitted model at the four experiments (a fit with a parameter at a bound in red)."""
+    from .calibrate import _show
+
+    fig = _figure(figsize=(6 * len(fits), 4.8), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(fits)))
+    for ax, (name, fit) in zip(axes, fits.items()):
+        cases = list(fit.targets)
+        x = np.arange(len(cases))
+        w = 0.27
+        ax.bar(x - w, list(fit.targets.values()), w, label=f"paper, {name}", color="k")
+        ax.bar(x, fit.model_start, w, label="model at the start values", color="0.78")
+        ax.bar(x + w, fit.model, w, label="model, fitted", color="C0" if fit.physical else "C3")
+        ax.set_xticks(x, [f"T = {c[0]:g} s\n{c[1]:g} deg" for c in cases], fontsize=8)
+        ax.set_yscale("log")
+        ax.set_ylabel("platform amplitude |phi| [deg]")
+        fitted = ", ".join(_show(n, fit.values[n]) for n in fit.names)
+        flag = "" if fit.physical else "\nNOT PHYSICAL: " + ", ".join(fit.at_bound) + " at a bound"
+        ax.set_title(f"fit to the {name}: {fitted}\nrms log error {fit.rms_log_error:.3f}{flag}", fontsize=9)
+        ax.grid(True, axis="y", which="both", alpha=0.3)
+        ax.legend(fontsize=8)
     return fig

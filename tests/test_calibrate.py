@@ -9,7 +9,7 @@ import pytest
 
 from rockiso.calibrate import CASES, Fit, amplitudes, calibrate, write_fits
 from rockiso.cli import main
-from rockiso.models.qzs_params import IsolatorParams
+from rockiso.models.qzs_params import IsolatorParameters
 
 sys.path.insert(0, str(Path(__file__).parent))
 from cosim_helpers import scenario_fmus  # noqa: E402,F401
@@ -19,7 +19,7 @@ PERIODS = 12  # shorter than the CLI's 40: the targets come from the same protoc
 
 @pytest.fixture(scope="module")
 def synthetic_fit():
-    true = IsolatorParams(h=-0.030, c=20.0)  # 6.9 mm above h_c: T = 3 s near resonance
+    true = IsolatorParameters(h=-0.030, c=20.0)  # 6.9 mm above h_c: T = 3 s near resonance
     targets = dict(zip(CASES, amplitudes(true, periods=PERIODS)))
     fit = calibrate(targets, ("h", "c"), periods=PERIODS, name="synthetic", samples=8, starts=1)
     return true, targets, fit
@@ -35,7 +35,7 @@ def test_calibration_recovers_known_parameters_from_synthetic_targets(synthetic_
     assert fit.physical and fit.at_bound == []
     j = fit.to_json()
     assert [c["target_deg"] for c in j["cases"]] == pytest.approx(list(targets.values()))
-    assert j["fitted"]["h"]["bounds"][0] == pytest.approx(IsolatorParams().h)  # h from h_c up
+    assert j["fitted"]["h"]["bounds"][0] == pytest.approx(IsolatorParameters().h)  # h from h_c up
 
 
 def test_a_fit_at_a_bound_is_flagged_not_physical():

@@ -1,6 +1,6 @@
 """``rockiso frf``: stepped-sine sweeps of the real QzsIsolator and SeaWave FMUs, against direct
 integration of the same model without FMU, python-control's Bode of the linearised mechanism, and
-physics.md's direct-integration jump frequencies."""
+the reference derivation's direct-integration jump frequencies (docs/derivation.md section 6)."""
 import json
 import math
 import sys
@@ -30,7 +30,7 @@ def _strict_json(text):
     return json.loads(text, parse_constant=bad)
 
 
-def test_reduced_model_frf_matches_direct_integration_and_physics_md(fmus):
+def test_reduced_model_frf_matches_direct_integration_and_the_derivation(fmus):
     # Eq. (18) at Theta 0.26, zeta 0.17 on w0 = 2 pi rad/s (f [Hz] = Omega): the hysteresis band
     f = np.round(np.arange(0.60, 0.9001, 0.025), 6)
     r = run_frf(0.26, model="reduced", f_min=0.6, f_max=0.9, points=len(f), spacing="linear",
@@ -43,7 +43,7 @@ def test_reduced_model_frf_matches_direct_integration_and_physics_md(fmus):
     up = stepped_sine(DirectPlant(ReducedModel(ref_p)), f, 0.26).sorted()
     down = stepped_sine(DirectPlant(ReducedModel(ref_p)), f[::-1], 0.26).sorted()
     ref_up, ref_down, _ = find_jumps(f, up.response, down.response)
-    # physics.md 5 (RK4 sweeps, step 0.025): up-jump 0.66-0.67, down-jump 0.85-0.86, i.e. the
+    # docs/derivation.md section 6 (RK4 sweeps, step 0.025): up-jump 0.66-0.67, down-jump 0.85-0.86, i.e. the
     # up sweep is back on the isolation branch at 0.875, the down sweep on the resonant one at 0.65
     assert (ref_up, ref_down) == (pytest.approx(0.875), pytest.approx(0.65))
     step = 0.025
@@ -59,7 +59,7 @@ def test_reduced_model_frf_matches_direct_integration_and_physics_md(fmus):
         np.testing.assert_allclose(fmu.transmissibility[~near], direct.transmissibility[~near], rtol=0.01)
         np.testing.assert_allclose(fmu.phase_deg[~near], direct.phase_deg[~near], atol=0.6)
     assert r.parallel  # the two directions ran in two processes
-    # the averaging's folds (physics.md: 0.649, 0.776) sit below the time-domain ones
+    # the averaging's folds (docs/derivation.md section 6: 0.649, 0.776) sit below the time-domain ones
     av = r.averaging_summary()
     assert av["down_sweep_jump_hz"] == pytest.approx(0.649, abs=2e-3)
     assert av["up_sweep_jump_hz"] == pytest.approx(0.776, abs=2e-3)

@@ -11,7 +11,7 @@ from rockiso.cli import main
 from rockiso.linear import linearised_full_mechanism, linearised_reduced_model
 from rockiso.linear_compare import isolator_params, linear_models
 from rockiso.models.qzs_dynamics import FullMechanism, ReducedModel
-from rockiso.models.qzs_params import IsolatorParams
+from rockiso.models.qzs_params import IsolatorParameters
 
 sys.path.insert(0, str(Path(__file__).parent))
 from cosim_helpers import fmu_env, scenario_fmus  # noqa: E402,F401
@@ -34,14 +34,14 @@ def _jacobian_tf(model, s):
 @pytest.mark.parametrize("kw", [dict(h=-0.025, c_t=0.3), dict(h=0.0, c_paper=4.0, mu=8e-4),
                                 dict(h=-0.03, l5=0.2995, c_t=0.1)])
 def test_linearisations_match_finite_differences_of_the_nonlinear_models(kw):
-    p = IsolatorParams(**kw)
+    p = IsolatorParameters(**kw)
     for s in (0.3j, 2.0j, 7.0j, 0.5 + 1.0j):
         assert complex(linearised_full_mechanism(p)(s)) == pytest.approx(_jacobian_tf(FullMechanism(p), s), rel=1e-6)
         assert complex(linearised_reduced_model(p)(s)) == pytest.approx(_jacobian_tf(ReducedModel(p), s), rel=1e-6)
 
 
 def test_isolator_params_follow_the_fmu_rules():
-    p = isolator_params({"model": 2, "use_rate_inputs": True, "k": 150.0, "h": IsolatorParams().h,
+    p = isolator_params({"model": 2, "use_rate_inputs": True, "k": 150.0, "h": IsolatorParameters().h,
                          "max_substep": 0.005})
     # a derived parameter at its derived start value counts as not given (it is derived again)
     assert p.k == 150.0 and "h" in p.derived_fields() and "lambda1" in p.derived_fields()
@@ -51,7 +51,7 @@ def test_isolator_params_follow_the_fmu_rules():
 
 
 def test_spring_damper_reference_has_the_static_secant_stiffness():
-    p = IsolatorParams()
+    p = IsolatorParameters()
     rho = math.radians(10.0)
     refs = linear_models(p, "full", rho=rho)
     from rockiso.models import qzs_mechanism as mech

@@ -12,7 +12,7 @@ from rockiso.models.qzs_harmonic import (curve_jumps, equivalent_axial_damping,
                                          equivalent_friction_damping, equivalent_polynomial_stiffness,
                                          equivalent_spring_stiffness, fixed_points_on_curve,
                                          response_curve)
-from rockiso.models.qzs_params import IsolatorParams
+from rockiso.models.qzs_params import IsolatorParameters
 from rockiso.models.stepped_sine import (DirectPlant, SweepProtocol, find_jumps, first_harmonic,
                                          peak_phase, stepped_sine)
 from rockiso.models.validation import ParameterError
@@ -45,7 +45,7 @@ def test_protocol_checks_its_fields():
 
 def test_linear_plant_sweep_matches_the_closed_form():
     # Eq. (17) without its polynomial torque is linear: phi/theta = c/(I s + c) exactly
-    p = IsolatorParams(c=0.0, c_t=0.5, lambda1=0.0, lambda2=0.0, lambda3=0.0)
+    p = IsolatorParameters(c=0.0, c_t=0.5, lambda1=0.0, lambda2=0.0, lambda3=0.0)
     f = np.array([0.05, 0.2, 0.8])
     res = stepped_sine(DirectPlant(ReducedModel(p)), f, math.radians(5.0))
     G = p.c_t / (p.I_phi * 2j * math.pi * f + p.c_t)
@@ -103,7 +103,7 @@ def test_response_curve_with_amplitude_dependent_damping():
 
 
 def test_describing_functions_against_closed_forms():
-    p = IsolatorParams(mu=8e-4)
+    p = IsolatorParameters(mu=8e-4)
     rho = 0.02
     # the polynomial: Delta(rho)/rho; the exact spring agrees with its Taylor series at small rho
     lam = (p.lambda1, p.lambda2, p.lambda3)
@@ -117,20 +117,20 @@ def test_describing_functions_against_closed_forms():
     T_f = p.mu * p.r_b * p.joint_load
     V = 1000 * p.friction_rate
     assert equivalent_friction_damping(p, V) == pytest.approx(4 * T_f / (math.pi * V), rel=1e-3)
-    assert equivalent_friction_damping(IsolatorParams(), V) == 0.0
+    assert equivalent_friction_damping(IsolatorParameters(), V) == 0.0
 
 
 def eq18_params(zeta, w0=2 * math.pi, I=0.358, lb=(2.2, -0.18, 0.08)):
     """The reduced model as the paper's Eq. (18): f [Hz] = Omega for w0 = 2 pi rad/s."""
     K = I * w0 ** 2
-    return IsolatorParams(I_phi=I, c=0.0, c_t=2 * zeta * I * w0, lambda1=lb[0] * K,
+    return IsolatorParameters(I_phi=I, c=0.0, c_t=2 * zeta * I * w0, lambda1=lb[0] * K,
                           lambda2=lb[1] * K, lambda3=lb[2] * K)
 
 
 @pytest.mark.parametrize("Theta, zeta, Omega", [(0.26, 0.2, SQ2), (0.26, 0.17, 0.7), (0.13, 0.05, 2.0)])
 def test_describing_function_model_reproduces_the_averaging_transmissibility(Theta, zeta, Omega):
     # rockiso linear's equivalent-linear reduced model, built in python-control from the dimensional
-    # parameters at the averaged amplitude rho, is the averaging T_R on every branch (physics.md 6)
+    # parameters at the averaged amplitude rho, is the averaging T_R on every branch (docs/derivation.md section 7)
     from rockiso.linear_compare import linear_models
 
     w0 = 2 * math.pi
