@@ -229,14 +229,9 @@ def _to_sweep(d: dict) -> SteppedSine:
 
 
 def _run_jobs(jobs: list[dict], parallel: bool, progress) -> list[dict]:
-    import threading
-
     if not parallel:
-        stop = threading.Event()
-        out = []
-        for job in jobs:
-            out.append(_sweep_job({**job, "report": lambda *a: progress and progress(*a), "stop": stop}))
-        return out
+        return _run_here(jobs, progress)
+    import gc
     import multiprocessing
     import queue as queue_mod
     from concurrent.futures import ProcessPoolExecutor
@@ -244,8 +239,10 @@ def _run_jobs(jobs: list[dict], parallel: bool, progress) -> list[dict]:
     # spawn, not fork: a forked child would inherit the parent's threads and loaded libraries
     ctx = multiprocessing.get_context("spawn")
     q, stop = ctx.Queue(), ctx.Event()
-    with ProcessPoolExecutor(max_workers=len(jobs), mp_context=ctx, initializer=_init_worker,
-                             initargs=(q, stop)) as pool:
+    pool = ProcessPoolExecutor(max_workers=len(jobs), mp_context=ctx, initializer=_init_worker,
+                               initargs=(q, stop))
+    interrupted = False
+    try:
         futures = [pool.submit(_sweep_job, job) for job in jobs]
         try:
             while not all(f.done() for f in futures):
@@ -256,19 +253,57 @@ def _run_jobs(jobs: list[dict], parallel: bool, progress) -> list[dict]:
                 if progress:
                     progress(*msg)
         except KeyboardInterrupt:
-            stop.set()
+            # not re-raised from here: its traceback would keep q.get's frame, and with it the
+            # queue's semaphores, alive past the clean-up below
+            interrupted = True
+        if interrupted:
+            stop.set()  # the workers free their FMUs and return at the next period
             for f in futures:
                 try:
                     f.result()
                 except Exception:
                     pass
-            raise
-        while progress:
+        else:
+            while progress:
+                try:
+                    progress(*q.get_nowait())
+                except queue_mod.Empty:
+                    break
+            results = [f.result() for f in futures]
+    finally:
+        pool.shutdown()
+        q.close()
+        q.join_thread()
+        # release the queue's and the event's semaphores now: after Ctrl-C the console command
+        # leaves without finalization, and the resource tracker would warn about leaked ones
+        del pool, q, stop
+        gc.collect()
+    if interrupted:
+        raise KeyboardInterrupt
+    return results
+
+
+def _run_here(jobs: list[dict], progress) -> list[dict]:
+    """The sweeps one after the other in this process, Ctrl-C deferred to the next period (a
+    KeyboardInterrupt inside FMU code would crash the process: rockiso.engines.common)."""
+    from .engines.common import DeferredInterrupt
+
+    class _Flag:
+        def __init__(self, di):
+            self.di = di
+
+        def is_set(self) -> bool:
+            return self.di.flag[0]
+
+    out = []
+    with DeferredInterrupt() as di:
+        for job in jobs:
             try:
-                progress(*q.get_nowait())
-            except queue_mod.Empty:
-                break
-        return [f.result() for f in futures]
+                out.append(_sweep_job({**job, "report": lambda *a: progress and progress(*a),
+                                       "stop": _Flag(di)}))
+            except _Stopped:
+                raise KeyboardInterrupt from None
+    return out
 
 
 # ---------------------------------------------------------------------------------- result

@@ -114,3 +114,21 @@ def test_cli_frf_errors_are_one_line(fmu_env, tmp_path, capsys, args, message):
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
     assert not (tmp_path / "x").exists()
+
+
+def test_ctrl_c_stops_both_workers_and_releases_them(fmus):
+    # a KeyboardInterrupt in the parent's loop (here from the progress callback, where Ctrl-C lands
+    # while the workers run) stops both sweeps at their next period, not at the end of the grid
+    import multiprocessing
+
+    calls = []
+
+    def progress(*report):
+        calls.append(report)
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_frf(math.radians(2.0), model="reduced", f_min=0.5, f_max=1.0, points=40,
+                sets=eq18_sets(0.3), fmus=fmus, progress=progress)
+    assert len(calls) == 1 and calls[0][1] == 1  # after the first frequency of one direction
+    assert multiprocessing.active_children() == []
