@@ -21,6 +21,7 @@ from fmpy.model_description import ModelDescription, ScalarVariable, read_model_
 from .errors import RockisoError
 from .paths import scenario_fmu_dir
 from .scenario import Component, Connector, Parameter, Scenario, parse_set, parse_value
+from .scenario.archive import check_fmu_archive, resolve_source
 
 __all__ = ["BoundComponent", "BoundScenario", "BASE_ANGLE_INPUT", "bind", "resolve_fmus", "built_fmus"]
 
@@ -95,7 +96,7 @@ def resolve_fmus(scn: Scenario, fmus: Mapping[str, os.PathLike] | None = None,
     built: dict[str, Path] | None = {k: Path(v) for k, v in fmus.items()} if fmus is not None else None
     result = {}
     for comp in scn.components:
-        local = (scn.root / comp.source) if scn.root else None
+        local = _local_source(scn, comp)
         if archive:
             if local is None or not local.is_file():
                 raise RockisoError(f"{scn.origin}: component '{comp.name}': the archive has no "
@@ -114,6 +115,18 @@ def resolve_fmus(scn: Scenario, fmus: Mapping[str, os.PathLike] | None = None,
                                f"missing FMU: no built FMU with modelIdentifier '{comp.model_identifier}' "
                                f"(built: {have}) and no file {local}")
     return result
+
+
+def _local_source(scn: Scenario, comp: Component) -> Path | None:
+    """The file ``comp.source`` names in the scenario folder (inside it for an .ssp), as the reader
+    checked it; again here for scenarios built in code."""
+    if scn.root is None:
+        return None
+    try:
+        return resolve_source(scn.root, comp.source, confined=scn.is_archive)
+    except ValueError as exc:
+        raise RockisoError(f"{scn.ssd_path}: <ssd:Component name=\"{comp.name}\" source=\"{comp.source}\">: "
+                           f"source {exc}") from None
 
 
 def _describe(v: ScalarVariable) -> str:
@@ -145,6 +158,7 @@ def _out_of_range(v: ScalarVariable, value) -> str | None:
 
 
 def _check_component(scn: Scenario, comp: Component, fmu: Path) -> BoundComponent:
+    check_fmu_archive(fmu)  # the engines unpack it: no member may lead outside their folder
     try:
         md = read_model_description(str(fmu), validate=False)
     except Exception as exc:

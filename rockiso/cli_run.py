@@ -59,11 +59,12 @@ def run(args) -> int:
     from .engines import get_engine
     from .results import format_summary, write_outputs
     from .run import prepare, run_bound
+    from .scenario.archive import safe_file_name
 
     get_engine(args.engine).check(args.algorithm)
     bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,
                     fmu_dir=args.fmu_dir)
-    out = Path(args.out) if args.out else Path("results") / bound.scenario.name
+    out = Path(args.out) if args.out else Path("results") / safe_file_name(bound.scenario.name)
     if out.exists() and not out.is_dir():
         raise RockisoError(f"--out {out}: exists and is not a folder")
     check_writable_folder(out, f"--out {out}")

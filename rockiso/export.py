@@ -1,5 +1,9 @@
 """Export a bound scenario as a self-contained ``.ssp``: SystemStructure.ssd, resources/*.ssv (with the
 ``--set`` overrides and the experiment applied) and resources/<Model>.fmu, zipped. Written atomically.
+
+Every member name is a plain relative name inside the archive (letters, digits, ``_ . -`` and ``/``):
+parameter files from outside the scenario folder are copied in (rockiso.scenario.portable), and FMU
+names come from the modelIdentifier made safe, so no tool unpacks anything of it outside its folder.
 """
 from __future__ import annotations
 
@@ -11,6 +15,7 @@ from pathlib import Path
 from .binding import BoundScenario
 from .files import atomic_write_bytes
 from .scenario import scenario_files
+from .scenario.archive import safe_file_name
 
 __all__ = ["write_ssp", "ssp_bytes"]
 
@@ -18,10 +23,13 @@ __all__ = ["write_ssp", "ssp_bytes"]
 def ssp_bytes(bound: BoundScenario) -> bytes:
     scn = bound.scenario.copy()
     fmus: dict[str, Path] = {}
+    taken: dict[str, Path] = {}  # lower-case name -> FMU file (one name per file, ignoring case)
     for comp, bc in zip(scn.components, bound.components):
-        target = f"resources/{bc.md.coSimulation.modelIdentifier}.fmu"
-        if target in fmus and fmus[target] != bc.fmu:
-            target = f"resources/{comp.name}_{bc.md.coSimulation.modelIdentifier}.fmu"
+        model = safe_file_name(bc.md.coSimulation.modelIdentifier, "model")
+        candidates = [f"resources/{model}.fmu", f"resources/{safe_file_name(comp.name, 'component')}_{model}.fmu"]
+        candidates += [f"resources/{model}_{n}.fmu" for n in range(2, len(bound.components) + 2)]
+        target = next(t for t in candidates if taken.get(t.lower(), bc.fmu) == bc.fmu)
+        taken[target.lower()] = bc.fmu
         fmus[target] = bc.fmu
         comp.source = target
     buf = io.BytesIO()

@@ -63,12 +63,6 @@ def _symlink(name: str, target: str) -> tuple[zipfile.ZipInfo, bytes]:
     return info, target.encode()
 
 
-def _encrypted(name: str, data: bytes) -> tuple[zipfile.ZipInfo, bytes]:
-    info = zipfile.ZipInfo(name)
-    info.flag_bits |= 0x1
-    return info, data
-
-
 def _patch_declared_size(path: Path, member: str, size: int) -> None:
     """Overwrite the uncompressed size ``member`` declares, in its local header and in the central
     directory (what zipfile trusts), leaving its data as it is."""
@@ -114,7 +108,6 @@ HOSTILE = {
     "twice": (lambda m: m + [("resources/wave.ssv", b"<x/>")], "member 'resources/wave.ssv' is given twice"),
     "twice-in-another-case": (lambda m: m + [("resources/Wave.ssv", b"<x/>")],
                               "member 'resources/Wave.ssv' is given twice"),
-    "encrypted": (lambda m: m + [_encrypted("resources/x.bin", b"x")], "member 'resources/x.bin' is encrypted"),
 }
 
 
@@ -142,14 +135,19 @@ def test_a_symlinked_folder_member_is_one_line_not_a_traceback(good_ssp, tmp_pat
     assert not (tmp_path / "out").exists()
 
 
-def test_an_unknown_compression_method_is_refused(good_ssp, tmp_path, private_tmp):
-    bad = _zip(tmp_path / "lzx.ssp", _members(good_ssp) + [("resources/x.bin", b"x" * 100)])
+@pytest.mark.parametrize("offset, value, message", [
+    (10, 21, "member 'resources/x.bin' uses compression method 21, which rockiso cannot unpack"),
+    (8, 1, "member 'resources/x.bin' is encrypted"),  # zipfile would ask for a password (RuntimeError)
+])
+def test_encrypted_or_unknown_compression_is_refused(offset, value, message, good_ssp, tmp_path, private_tmp):
+    bad = _zip(tmp_path / "x.ssp", _members(good_ssp) + [("resources/x.bin", b"x" * 100)])
     raw = bytearray(bad.read_bytes())
-    pos = raw.rfind(b"PK\x01\x02")  # the last member's central directory entry
-    struct.pack_into("<H", raw, pos + 10, 21)  # method 21: not one zipfile knows
+    pos = raw.rfind(b"PK\x01\x02")  # the last member's central directory entry (zipfile reads that)
+    struct.pack_into("<H", raw, pos + offset, value)
     bad.write_bytes(bytes(raw))
-    with pytest.raises(RockisoError, match="member 'resources/x.bin' uses compression method 21"):
+    with pytest.raises(RockisoError) as exc:
         read_scenario(bad)
+    assert str(exc.value) == f"{bad}: {message}"
     assert list(private_tmp.iterdir()) == []
 
 

@@ -58,7 +58,8 @@ class LibcosimEngine(Engine):
         _check_temp_folder(bound)
         log_output_level(CosimLogLevel.WARNING)
         with DeferredInterrupt() as interrupt, tempfile.TemporaryDirectory(prefix="rockiso-libcosim-") as tmp:
-            ssp = write_ssp(bound, Path(tmp) / f"{scn.name}.ssp")
+            # a fixed name: the scenario's name= is text from the file ("../../x" would leave tmp)
+            ssp = write_ssp(bound, Path(tmp) / "scenario.ssp")
             try:
                 # the step and numWorkerThreads="0" come from the OSP annotation
                 execution = CosimExecution.from_ssp_file(str(ssp))

@@ -12,13 +12,13 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-import zipfile
 from dataclasses import replace
 from pathlib import Path
 
 from lxml import etree
 
 from ..errors import RockisoError
+from .archive import extract_archive, resolve_source
 from .model import Component, Connection, Connector, Parameter, Scenario, in_archive, steps_for
 from .ssp_format import FMU_TYPE, KINDS, NS, OSP_ANNOTATION, SSD_NAME, TYPES
 from .values import parse_value
@@ -89,7 +89,7 @@ def read_parameter_set(path: Path) -> dict[str, Parameter]:
     return params
 
 
-def _read_ssd(root_dir: Path, name_hint: str) -> Scenario:
+def _read_ssd(root_dir: Path, name_hint: str, confined: bool = False) -> Scenario:
     path = root_dir / SSD_NAME
     root = _parse_xml(path, "system structure")
     if root.tag != _q("ssd", "SystemStructureDescription"):
@@ -110,7 +110,7 @@ def _read_ssd(root_dir: Path, name_hint: str) -> Scenario:
         if el.tag != _q("ssd", "Component"):
             raise RockisoError(f"{_where(path, el)}: only <ssd:Component> elements are supported "
                                f"(no nested systems or signal dictionaries)")
-        components.append(_read_component(path, root_dir, el))
+        components.append(_read_component(path, root_dir, el, confined))
     if not components:
         raise RockisoError(f"{_where(path, system)}: the system has no components")
     names = [c.name for c in components]
@@ -159,7 +159,7 @@ def _read_ssd(root_dir: Path, name_hint: str) -> Scenario:
     return scn
 
 
-def _read_component(path: Path, root_dir: Path, el) -> Component:
+def _read_component(path: Path, root_dir: Path, el, confined: bool) -> Component:
     name = el.get("name")
     if not name or "." in name:
         raise RockisoError(f"{_where(path, el)}: a component needs a name without dots")
@@ -169,6 +169,7 @@ def _read_component(path: Path, root_dir: Path, el) -> Component:
     source = el.get("source")
     if not source or not source.endswith(".fmu"):
         raise RockisoError(f"{_where(path, el)}: source=\"{source}\": expected resources/<Model>.fmu")
+    _source_path(path, root_dir, el, source, confined)
     comp = Component(name=name, source=source, description=el.get("description", ""))
     for cel in el.iterfind("ssd:Connectors/ssd:Connector", NS):
         cname, kind = cel.get("name"), cel.get("kind")
@@ -194,7 +195,7 @@ def _read_component(path: Path, root_dir: Path, el) -> Component:
                                f"resources/<component>.ssv file with source=")
         if b.get("prefix"):
             raise RockisoError(f"{_where(path, b)}: prefix is not supported")
-        ssv_path = root_dir / src
+        ssv_path = _source_path(path, root_dir, b, src, confined)
         if not ssv_path.is_file():
             raise RockisoError(f"{_where(path, b)}: parameter file {src} does not exist ({ssv_path})")
         comp.parameters = {n: replace(p, origin=f"<ssv:Parameter name=\"{n}\"> of {src}")
@@ -209,6 +210,14 @@ def _read_component(path: Path, root_dir: Path, el) -> Component:
                 raise RockisoError(f"{ssv_path}: parameter '{p.name}' is {p.type} but its connector in "
                                    f"{path} is {con.type}")
     return comp
+
+
+def _source_path(path: Path, root_dir: Path, el, source: str, confined: bool) -> Path:
+    """The file a ``source`` names, relative to the scenario folder; inside it for an .ssp."""
+    try:
+        return resolve_source(root_dir, source, confined)
+    except ValueError as exc:
+        raise RockisoError(f"{_where(path, el)}: source {exc}") from None
 
 
 def _read_connection(path: Path, el, comps: dict[str, Component]) -> Connection:
@@ -243,28 +252,25 @@ def _read_connection(path: Path, el, comps: dict[str, Component]) -> Connection:
 
 
 def read_scenario(path: str | os.PathLike) -> Scenario:
-    """Read a scenario folder (with SystemStructure.ssd), an .ssd file, or an .ssp archive."""
+    """Read a scenario folder (with SystemStructure.ssd), an .ssd file, or an .ssp archive.
+
+    An .ssp is checked member by member and against the unpacked-size limit before it is unpacked
+    into a temporary folder (:mod:`rockiso.scenario.archive`); every ``source`` it names must lie
+    inside it. A folder's sources are resolved against the folder."""
     path = Path(path)
     if path.is_file() and path.suffix == ".ssp":
         tmp = tempfile.TemporaryDirectory(prefix="rockiso-ssp-")
         try:
-            with zipfile.ZipFile(path) as z:
-                for member in z.namelist():
-                    target = (Path(tmp.name) / member).resolve()
-                    if not str(target).startswith(str(Path(tmp.name).resolve())):
-                        raise RockisoError(f"{path}: member {member} points outside the archive")
-                z.extractall(tmp.name)
-        except zipfile.BadZipFile:
-            tmp.cleanup()
-            raise RockisoError(f"{path}: not a valid .ssp (zip) archive") from None
-        if not (Path(tmp.name) / SSD_NAME).is_file():
-            tmp.cleanup()
-            raise RockisoError(f"{path}: the archive has no {SSD_NAME} at its root")
-        try:
-            scn = _read_ssd(Path(tmp.name), path.stem)
+            extract_archive(path, tmp.name)
+            if not (Path(tmp.name) / SSD_NAME).is_file():
+                raise RockisoError(f"{path}: the archive has no {SSD_NAME} at its root")
+            scn = _read_ssd(Path(tmp.name), path.stem, confined=True)
         except RockisoError as exc:
             tmp.cleanup()
             raise RockisoError(in_archive(str(exc), tmp.name, path)) from None
+        except BaseException:
+            tmp.cleanup()
+            raise
         scn.unpacked = tmp
     elif path.is_file() and path.suffix == ".ssd":
         scn = _read_ssd(path.parent, path.parent.name)

@@ -1,4 +1,8 @@
-"""Write scenarios as SSP 1.0 files: ``SystemStructure.ssd`` and ``resources/<component>.ssv``."""
+"""Write scenarios as SSP 1.0 files: ``SystemStructure.ssd`` and ``resources/<component>.ssv``.
+
+Every file is written inside the scenario: a parameter file whose name is not a plain relative name
+inside it (``../shared/common.ssv``, a name two components share, odd characters) is written as
+``resources/<component>.ssv`` instead, and the SSD binds that name (:func:`portable`)."""
 from __future__ import annotations
 
 import os
@@ -7,11 +11,12 @@ from pathlib import Path
 from lxml import etree
 
 from ..files import atomic_write_bytes
+from .archive import is_safe_member_name, safe_file_name
 from .model import Component, Scenario
 from .ssp_format import FMU_TYPE, NS, OSP_ANNOTATION, PARAMETER_SET_NAME, SSD_NAME
 from .values import format_value
 
-__all__ = ["scenario_files", "write_scenario"]
+__all__ = ["portable", "scenario_files", "write_scenario"]
 
 
 def _q(prefix: str, tag: str) -> str:
@@ -72,8 +77,38 @@ def _xml_bytes(root) -> bytes:
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
+def portable(scn: Scenario) -> Scenario:
+    """A copy of ``scn`` whose parameter files have plain, distinct member names inside the scenario
+    (compared ignoring case, as Windows and macOS do): names that already are keep them, the others
+    become ``resources/<component>.ssv`` (with a number if that is taken). Each component gets a file of
+    its own, so that ``--set`` on one of two components sharing a file does not reach the other."""
+    scn = scn.copy()
+    comps = [c for c in scn.components if c.parameters]
+    used: set[str] = set()
+    keep = []
+    for comp in comps:
+        name = comp.ssv_path
+        ok = (is_safe_member_name(name) and name.endswith(".ssv") and name != SSD_NAME
+              and name.lower() not in used)
+        keep.append(ok)
+        if ok:
+            used.add(name.lower())
+    for comp, ok in zip(comps, keep):
+        if ok:
+            continue
+        base = f"resources/{safe_file_name(comp.name, 'component')}"
+        name, n = f"{base}.ssv", 2
+        while name.lower() in used:
+            name, n = f"{base}_{n}.ssv", n + 1
+        used.add(name.lower())
+        comp.parameter_file = name
+    return scn
+
+
 def scenario_files(scn: Scenario) -> dict[str, bytes]:
-    """The scenario's files (relative path -> bytes): SystemStructure.ssd and resources/*.ssv."""
+    """The scenario's files (relative path -> bytes): SystemStructure.ssd and resources/*.ssv, with the
+    parameter files renamed where needed to stay inside the scenario (:func:`portable`)."""
+    scn = portable(scn)
     files = {SSD_NAME: _xml_bytes(_ssd_tree(scn))}
     for comp in scn.components:
         if comp.parameters:
