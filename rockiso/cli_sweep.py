@@ -8,6 +8,7 @@ from .cli_run import add_scenario_options
 from .errors import RockisoError
 from .progress import progress_bar
 from .quantities import display, is_angle
+from .sweep import DEFAULT_WORKER_TIMEOUT
 
 
 def register(subparsers) -> None:
@@ -16,7 +17,11 @@ def register(subparsers) -> None:
         description="Run SCENARIO once per case: every combination of the --param values (or, with "
                     "--zip, the i-th value of each together). Writes DIR/sweep.csv (one row per case: "
                     "the swept values and each output's steady amplitude, rms, peak and reduction), "
-                    "DIR/sweep.json and DIR/sweep.png (--metric against the first --param).")
+                    "DIR/sweep.json and DIR/sweep.png (--metric against the first --param). sweep.csv "
+                    "grows case by case as they finish; the same command run again resumes, running "
+                    "only the cases missing or failed there. A case whose worker dies is run once more, "
+                    "then recorded as failed. Exit code 0: every case ran; 1: some failed; 2: an error "
+                    "(nothing ran, or the workers were gone); 130: interrupted.")
     p.add_argument("scenario", metavar="SCENARIO", help="scenario name, folder or .ssp")
     p.add_argument("--param", action="append", default=[], required=True,
                    metavar="COMPONENT.PARAMETER=V1,V2,...|START:STOP:COUNT",
@@ -32,6 +37,11 @@ def register(subparsers) -> None:
                    help="what sweep.png shows, e.g. isolator.phi:steady_amplitude "
                         "(default: isolator.phi:reduction)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: results/sweep-<scenario>)")
+    p.add_argument("--restart", action="store_true",
+                   help="start over: run every case, replacing an earlier sweep.csv in DIR (default: resume it)")
+    p.add_argument("--worker-timeout", type=float, metavar="S", default=DEFAULT_WORKER_TIMEOUT,
+                   help=f"stop (keeping the finished cases) when no worker has been alive for S seconds "
+                        f"(default: {DEFAULT_WORKER_TIMEOUT:g})")
     p.set_defaults(func=run)
 
 
@@ -47,21 +57,32 @@ def _case_progress():
     return show
 
 
+def _log(event) -> None:
+    """What the user should hear while a sweep runs (the table comes at the end)."""
+    if event.kind in ("retry", "resumed") or (event.kind == "failed" and "WorkerLost" in event.message):
+        print(f"rockiso sweep: {event.message}", file=sys.stderr, flush=True)
+
+
 def run(args) -> int:
-    from .sweep import parse_axis, run_sweep
+    from .cli import INTERRUPTED
+    from .run import load
+    from .scenario.archive import safe_file_name
+    from .sweep import SweepInterrupted, parse_axis, run_sweep
 
     axes = [parse_axis(t) for t in args.param]
     if args.executor != "dask" and args.scheduler:
         raise RockisoError("--scheduler needs --executor dask")
-    res = run_sweep(args.scenario, axes, mode="zip" if args.zip else "grid", sets=args.set,
-                    stop_time=args.stop_time, step=args.step, executor=args.executor,
-                    workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
-                    progress=_case_progress())
-    if args.metric and not any(args.metric in r for r in res.rows):
-        known = sorted({c for c in res.columns if ":" in c})
-        raise RockisoError(f"--metric {args.metric!r}: not a sweep figure; valid are {', '.join(known)}")
-    out = Path(args.out) if args.out else Path("results") / f"sweep-{res.scenario}"
-    paths = res.write(out, args.metric)
+    scn = load(args.scenario)
+    out = Path(args.out) if args.out else Path("results") / f"sweep-{safe_file_name(scn.name)}"
+    try:
+        res = run_sweep(scn, axes, mode="zip" if args.zip else "grid", sets=args.set,
+                        stop_time=args.stop_time, step=args.step, executor=args.executor,
+                        workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
+                        progress=_case_progress(), out=out, restart=args.restart, metric=args.metric,
+                        worker_timeout=args.worker_timeout, on_event=_log)
+    except SweepInterrupted as exc:
+        print(f"rockiso sweep: {exc.message}", file=sys.stderr)
+        return INTERRUPTED
     metric = args.metric or res.default_metric()
     names = [a.name for a in axes]
     print(f"sweep of {res.scenario}: {len(res.rows)} cases, {res.executor} executor")
@@ -78,9 +99,9 @@ def run(args) -> int:
             value, unit = display(v, res.metric_unit(metric))
             shown = f"{value:.4f} {unit}" if is_angle(res.metric_unit(metric)) else f"{value:.6g} {unit}".rstrip()
         print("  ".join(f"{r[n]:>16s}" for n in names) + f"  {shown:>30s}")
-    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    print("wrote " + ", ".join(str(p) for p in res.paths.values()))
     if res.failed:
         print(f"rockiso sweep: error: {len(res.failed)} of {len(res.rows)} cases failed (see the "
-              f"error column of {paths['sweep.csv']})", file=sys.stderr)
+              f"error column of {res.paths['sweep.csv']}; the same command runs them again)", file=sys.stderr)
         return 1
     return 0

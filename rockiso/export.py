@@ -17,10 +17,11 @@ from .files import atomic_write_bytes
 from .scenario import scenario_files
 from .scenario.archive import safe_file_name
 
-__all__ = ["write_ssp", "ssp_bytes"]
+__all__ = ["write_ssp", "ssp_bytes", "ssp_members"]
 
 
-def ssp_bytes(bound: BoundScenario) -> bytes:
+def ssp_members(bound: BoundScenario) -> list[tuple[str, bytes]]:
+    """The archive's members in order, (name, content): SystemStructure.ssd, the .ssv files, the FMUs."""
     scn = bound.scenario.copy()
     fmus: dict[str, Path] = {}
     taken: dict[str, Path] = {}  # lower-case name -> FMU file (one name per file, ignoring case)
@@ -32,15 +33,16 @@ def ssp_bytes(bound: BoundScenario) -> bytes:
         taken[target.lower()] = bc.fmu
         fmus[target] = bc.fmu
         comp.source = target
+    return list(scenario_files(scn).items()) + [(rel, Path(path).read_bytes()) for rel, path in fmus.items()]
+
+
+def ssp_bytes(bound: BoundScenario) -> bytes:
     buf = io.BytesIO()
-    # deterministic archive: fixed member order and timestamps
+    # deterministic archive: fixed member order and timestamps; FMUs (zips already) stored as they are
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
-        for rel, data in scenario_files(scn).items():
-            z.writestr(zipfile.ZipInfo(rel, date_time=(2017, 1, 1, 0, 0, 0)), data,
-                       compress_type=zipfile.ZIP_DEFLATED)
-        for rel, path in fmus.items():
-            z.writestr(zipfile.ZipInfo(rel, date_time=(2017, 1, 1, 0, 0, 0)), Path(path).read_bytes(),
-                       compress_type=zipfile.ZIP_STORED)
+        for rel, data in ssp_members(bound):
+            method = zipfile.ZIP_STORED if rel.endswith(".fmu") else zipfile.ZIP_DEFLATED
+            z.writestr(zipfile.ZipInfo(rel, date_time=(2017, 1, 1, 0, 0, 0)), data, compress_type=method)
     return buf.getvalue()
 
 
