@@ -39,11 +39,7 @@ import itertools
 import json
 import math
 import os
-import signal
-import tempfile
-import threading
 import time
-from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -51,12 +47,11 @@ from typing import Callable
 import numpy as np
 
 from .errors import RockisoError
+from .sweep_workers import METRICS, SweepEvent, _DaskCluster, _LocalPool, run_case
 
 __all__ = ["SweepAxis", "SweepResult", "SweepEvent", "SweepInterrupted", "parse_axis", "make_cases",
            "run_sweep", "run_case", "valid_metrics", "METRICS", "DEFAULT_WORKER_TIMEOUT", "MAX_ATTEMPTS"]
 
-#: The per-output figures a sweep tabulates (from Results.summary()).
-METRICS = ("steady_amplitude", "steady_rms", "rms", "peak", "reduction", "rms_reduction")
 #: Figures that exist only for the platform angles, and only when the scenario has a base angle.
 REDUCTIONS = ("reduction", "rms_reduction")
 #: s: with no worker alive this long, a sweep stops (keeping the finished cases).
@@ -75,20 +70,6 @@ class SweepAxis:
     @property
     def component(self) -> str:
         return self.name.split(".", 1)[0]
-
-
-@dataclass(frozen=True)
-class SweepEvent:
-    """What happens to the cases, for a caller's log: ``kind`` is "started" (local pool only: a
-    worker process took the case; ``pid`` is that process), "finished", "failed" (recorded with an
-    error), "retry" (its worker died; run once more), or "resumed" (``case`` -1: the message says
-    how many cases an earlier sweep.csv already holds)."""
-
-    kind: str
-    case: int
-    message: str = ""
-    attempt: int = 1
-    pid: int | None = None
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -163,308 +144,6 @@ def _sets(case: dict[str, str], base_sets=()) -> list[str]:
 
 def _describe_case(case: dict[str, str]) -> str:
     return ", ".join(f"{k}={v}" for k, v in case.items())
-
-
-# ------------------------------------------------------------------------------ in the workers
-
-#: digest -> the scenario unpacked from that archive, in a worker process (one at a time).
-_WORKER_SCENARIOS: dict = {}
-
-
-def _worker_scenario(digest: str, archive: bytes, origin: str):
-    """The sweep's scenario in this worker process, unpacked from ``archive`` once."""
-    from .scenario import read_scenario
-
-    scn = _WORKER_SCENARIOS.get(digest)
-    if scn is None:
-        _WORKER_SCENARIOS.clear()  # a worker that served another sweep: free its unpacked copy
-        with tempfile.TemporaryDirectory(prefix="rockiso-sweep-") as tmp:
-            path = Path(tmp) / "scenario.ssp"
-            path.write_bytes(archive)
-            scn = read_scenario(path)  # unpacks into a folder of its own, alive as long as scn
-        scn.origin = Path(origin)  # messages name the scenario the user gave
-        _WORKER_SCENARIOS[digest] = scn
-    return scn
-
-
-def run_case(job: dict, archive: bytes) -> dict:
-    """Run one case (in a worker process): its summary figures, or the error it raised.
-
-    ``job`` holds ``index``, ``case`` (axis -> value text), ``sets`` (the case's own), ``digest`` and
-    ``origin``; ``archive`` is the sweep's self-contained .ssp (see the module docstring)."""
-    from .run import run_scenario
-
-    row = {"case": job["index"], **job["case"], "error": ""}
-    try:
-        scn = _worker_scenario(job["digest"], archive, job["origin"])
-        summary = run_scenario(scn, sets=job["sets"]).summary()
-        for out, figures in summary["outputs"].items():
-            for m in METRICS:
-                if figures.get(m) is not None:
-                    row[f"{out}:{m}"] = figures[m]
-        row["us_per_step"] = summary.get("us_per_step") or float("nan")
-    except Exception as exc:  # recorded per case: one bad case does not lose the others
-        row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
-    return row
-
-
-def _exit_with_parent() -> None:
-    """A pool worker leaves when its sweep process is gone (killed with SIGKILL, say), instead of
-    running its case to the end for nobody: a thread waits on the parent's sentinel."""
-    import multiprocessing
-    from multiprocessing.connection import wait
-
-    parent = multiprocessing.parent_process()
-    if parent is None:  # pragma: no cover - not started by multiprocessing
-        return
-
-    def watch() -> None:
-        wait([parent.sentinel])
-        for scn in list(_WORKER_SCENARIOS.values()):  # the unpacked archive, best effort
-            try:
-                scn.unpacked.cleanup()
-            except Exception:
-                pass
-        os._exit(1)
-    threading.Thread(target=watch, daemon=True, name="rockiso-parent-watch").start()
-
-
-def _pool_worker(conn, archive: bytes) -> None:
-    """The loop of one local worker process: take a job, say so, run it, send the row back."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the sweep's to handle: it stops us
-    _exit_with_parent()
-    conn.send(("ready", os.getpid()))
-    while True:
-        try:
-            job = conn.recv()
-        except (EOFError, OSError):
-            return
-        if job is None:
-            return
-        conn.send(("started", job["index"], os.getpid()))
-        conn.send(("done", run_case(job, archive)))
-
-
-# ----------------------------------------------------------------------------------- executors
-
-@dataclass
-class _Outcome:
-    job: dict
-    row: dict | None = None  # the case's row, or None when its worker was lost
-    reason: str = ""
-
-
-def _signal_name(code: int | None) -> str:
-    if code is None:
-        return "still running"
-    if code < 0:
-        try:
-            return f"killed by {signal.Signals(-code).name}"
-        except ValueError:  # pragma: no cover
-            return f"killed by signal {-code}"
-    return f"exit code {code}"
-
-
-@dataclass
-class _Slot:
-    process: object
-    conn: object
-    pid: int | None = None
-    ready: bool = False
-    job: dict | None = None
-
-
-class _LocalPool:
-    """Worker processes of our own, one case at a time each, watched through their sentinels.
-
-    Not ProcessPoolExecutor: when one of its workers dies it fails every pending case
-    (BrokenProcessPool) without saying whose worker it was, and Python 3.11's executor cannot stop
-    its workers on Ctrl-C. Here a dead worker loses only the case it was running, and is replaced."""
-
-    kind = "local"
-
-    def __init__(self, n: int, archive: bytes, on_event):
-        import multiprocessing
-
-        # spawn, not fork: a forked child would inherit the parent's threads and loaded libraries
-        self.ctx = multiprocessing.get_context("spawn")
-        self.archive, self.on_event = archive, on_event
-        self.queue: deque = deque()
-        self.start_failures = 0
-        self.slots = [self._start() for _ in range(n)]
-
-    def _start(self) -> _Slot:
-        parent, child = self.ctx.Pipe()
-        p = self.ctx.Process(target=_pool_worker, args=(child, self.archive), daemon=True,
-                             name="rockiso-sweep-worker")
-        p.start()
-        child.close()
-        return _Slot(p, parent)
-
-    def submit(self, job: dict) -> None:
-        self.queue.append(job)
-
-    def _dispatch(self) -> None:
-        for s in self.slots:
-            if s.ready and s.job is None and self.queue:
-                s.job = self.queue.popleft()
-                try:
-                    s.conn.send(s.job)
-                except OSError:  # died just now: its sentinel says so at the next wait
-                    pass
-
-    def _receive(self, s: _Slot, out: list[_Outcome]) -> bool:
-        """Read what ``s`` sent; False when its pipe is closed."""
-        try:
-            while s.conn.poll():
-                msg = s.conn.recv()
-                if msg[0] == "ready":
-                    s.ready, s.pid = True, msg[1]
-                    self.start_failures = 0
-                elif msg[0] == "started":
-                    self.on_event(SweepEvent("started", msg[1], attempt=s.job["attempt"], pid=msg[2]))
-                elif msg[0] == "done":
-                    out.append(_Outcome(s.job, msg[1]))
-                    s.job = None
-        except (EOFError, OSError):
-            return False
-        return True
-
-    def outcomes(self, timeout: float) -> list[_Outcome]:
-        from multiprocessing.connection import wait
-
-        self._dispatch()
-        out: list[_Outcome] = []
-        ready = wait([s.conn for s in self.slots] + [s.process.sentinel for s in self.slots], timeout)
-        for i, s in enumerate(self.slots):
-            open_ = self._receive(s, out) if s.conn in ready else True
-            if s.process.sentinel in ready or not open_:
-                self._receive(s, out)  # a row sent just before the end still counts
-                s.process.join(1)
-                why = _signal_name(s.process.exitcode)
-                if s.job is not None:
-                    out.append(_Outcome(s.job, None, f"its worker process (pid {s.pid}) died: {why}"))
-                if not s.ready:
-                    self.start_failures += 1
-                    if self.start_failures > 2 * len(self.slots):
-                        raise RockisoError(f"the sweep's worker processes die as they start ({why}): "
-                                           f"run one case with 'rockiso run' to see why")
-                s.conn.close()
-                self.slots[i] = self._start()
-        self._dispatch()
-        return out
-
-    def alive(self) -> int:
-        return sum(s.process.is_alive() for s in self.slots)
-
-    def close(self, kill: bool = False) -> None:
-        for s in self.slots:
-            if not kill and s.job is None:
-                try:
-                    s.conn.send(None)
-                except OSError:
-                    pass
-            else:
-                s.process.terminate()
-        for s in self.slots:
-            s.process.join(5)
-            if s.process.is_alive():  # pragma: no cover - ignored SIGTERM
-                s.process.kill()
-                s.process.join(5)
-            s.conn.close()
-
-
-def _dask_connect_timeout() -> float:
-    import dask
-    from dask.utils import parse_timedelta
-
-    return float(parse_timedelta(dask.config.get("distributed.comm.timeouts.connect"), default="s"))
-
-
-class _DaskCluster:
-    """Cases as Dask tasks. The archive is one task of its own (its bytes kept by the scheduler, so
-    that it is recomputed if the workers holding it die); each case depends on it."""
-
-    kind = "Dask"
-
-    def __init__(self, scheduler: str | None, workers: int, archive: bytes, digest: str, on_event):
-        import warnings
-
-        try:
-            from distributed import Client, LocalCluster, as_completed
-        except ImportError:
-            raise RockisoError("executor 'dask' needs dask.distributed: pip install 'rockiso[dask]'") from None
-        self.cluster = None
-        if scheduler:
-            timeout = _dask_connect_timeout()
-            try:
-                self.client = Client(scheduler, timeout=timeout, set_as_default=False)
-            except Exception as exc:
-                why = " ".join(str(exc).split()) or type(exc).__name__
-                raise RockisoError(f"--scheduler {scheduler}: cannot reach the Dask scheduler within {timeout:g} s "
-                                   f"({why}); is it running, and is the address right? (the time is Dask's "
-                                   f"distributed.comm.timeouts.connect, e.g. "
-                                   f"DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT=60s)") from None
-        else:
-            # a local cluster on loopback; one thread per worker: pythonfmu FMUs share their process's
-            # interpreter, so two tasks must not run in one worker process at once
-            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                        host="127.0.0.1", dashboard_address=":0")
-            self.client = Client(self.cluster, set_as_default=False)
-        self.digest = digest
-        self.ac = as_completed([], loop=self.client.loop, with_results=False)
-        self.jobs: dict[str, dict] = {}
-        with warnings.catch_warnings():  # a large archive is sent once on purpose
-            warnings.simplefilter("ignore")
-            self.archive = self.client.submit(_identity, archive, key=f"rockiso-scenario-{digest[:16]}",
-                                              pure=False)
-        self._alive, self._alive_at = 1, 0.0
-
-    def submit(self, job: dict) -> None:
-        fut = self.client.submit(run_case, job, self.archive, pure=False,
-                                 key=f"rockiso-case-{self.digest[:8]}-{job['index']}-{job['attempt']}-"
-                                     f"{os.urandom(3).hex()}")
-        self.jobs[fut.key] = job
-        self.ac.add(fut)
-
-    def outcomes(self, timeout: float) -> list[_Outcome]:
-        done = self.ac.next_batch(block=False)
-        if not done:
-            time.sleep(min(timeout, 0.2))
-            done = self.ac.next_batch(block=False)
-        out = []
-        for f in done:
-            job = self.jobs.pop(f.key)
-            try:
-                out.append(_Outcome(job, f.result(timeout=30)))
-            except KeyboardInterrupt:
-                raise
-            except BaseException as exc:  # KilledWorker, a cancelled or lost task: the worker's fault
-                why = " ".join(str(exc).split())
-                out.append(_Outcome(job, None, f"{type(exc).__name__}{': ' + why if why else ''}"))
-            f.release()
-        return out
-
-    def alive(self) -> int:
-        now = time.monotonic()
-        if now - self._alive_at >= 1.0:  # one scheduler call a second at most
-            self._alive_at = now
-            try:
-                self._alive = len(self.client.nthreads()) if self.client.status == "running" else 0
-            except Exception:
-                self._alive = 0
-        return self._alive
-
-    def close(self, kill: bool = False) -> None:
-        try:
-            self.client.close()  # releases our futures: the scheduler drops the cases not done
-        finally:
-            if self.cluster is not None:
-                self.cluster.close()
-
-
-def _identity(x):
-    return x
 
 
 # -------------------------------------------------------------------------------- the result
@@ -651,6 +330,32 @@ def _resume_rows(out: Path, definition: dict, cases: list[dict], axes: list[Swee
     return rows
 
 
+def _lock_out(out: Path):
+    """Hold ``out/.sweep.lock`` (an advisory lock the system drops when the process ends, however it
+    ends) so that two sweeps never write into one folder at once; remove the temporary files a killed
+    sweep left there. The open lock file is returned: the lock lasts as long as it is open."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not on Windows
+        return None
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        f = open(out / ".sweep.lock", "a")
+    except OSError as exc:
+        raise RockisoError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.close()
+        raise RockisoError(f"--out {out}: another sweep is writing there; wait for it, or choose another "
+                           f"--out") from None
+    from .files import TEMP_SUFFIX
+    for name in ("sweep.csv", "sweep.json", "sweep.png"):
+        for stale in out.glob(f".{name}.*{TEMP_SUFFIX}"):
+            stale.unlink(missing_ok=True)
+    return f
+
+
 def _fingerprint(members: list[tuple[str, bytes]]) -> str:
     h = hashlib.sha256()
     for name, data in members:
@@ -688,7 +393,7 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
     Raises RockisoError before any case runs for anything checkable; SweepInterrupted on Ctrl-C.
     """
     from .binding import bind, built_fmus
-    from .export import ssp_bytes, ssp_members
+    from .export import ssp_members
     from .run import load
 
     if executor not in ("local", "dask"):
@@ -713,10 +418,24 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
     definition = {"scenario": scn.name, "origin": str(scn.origin), "fingerprint": digest, "mode": mode,
                   "axes": {a.name: list(a.values) for a in axes}, "sets": list(sets),
                   "stop_time": stop_time, "step": step}
+    # the folder is locked while this sweep reads and writes it (made only when the first file is written)
+    lock = [_lock_out(out) if out is not None and out.is_dir() else None]
+    try:
+        return _sweep(scn, base, cases, axes, definition, digest, executor, workers, scheduler, progress,
+                      out, restart, metric, worker_timeout, on_event or (lambda event: None), lock)
+    finally:
+        if lock[0] is not None:
+            lock[0].close()
+
+
+def _sweep(scn, base, cases, axes, definition, digest, executor, workers, scheduler, progress, out,
+           restart, metric, worker_timeout, emit, lock) -> SweepResult:
+    from .export import ssp_bytes
+    from .files import atomic_write_bytes
+
     rows: dict[int, dict] = {} if (out is None or restart) else _resume_rows(out, definition, cases, axes)
     kept = {i: r for i, r in rows.items() if not r["error"]}
     todo = [i for i in range(len(cases)) if i not in kept]
-    emit = on_event or (lambda event: None)
     if kept:
         emit(SweepEvent("resumed", -1, f"resuming: {len(kept)} of {len(cases)} cases are done in "
                                        f"{out / 'sweep.csv'}; running the other {len(todo)}" if todo else
@@ -724,28 +443,27 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
                         f"(--restart runs them again)"))
     workers = workers or max(1, min(len(todo), os.cpu_count() or 1))
     result = SweepResult(scn.name, list(axes), [], executor,
-                         {"mode": mode, "sets": list(sets), "stop_time": stop_time, "step": step,
+                         {"mode": definition["mode"], "sets": definition["sets"],
+                          "stop_time": definition["stop_time"], "step": definition["step"],
                           "workers": workers, "resumed": len(kept), "retried": []},
                          base.output_units(), definition, complete=not todo)
-    done: dict[int, dict] = dict(rows)
+    done: dict[int, dict] = dict(rows) if not todo else dict(kept)  # failed rows are run again
 
     def save() -> None:
         result.rows = [done[i] for i in sorted(done)]
         if out is not None:
-            from .files import atomic_write_bytes
             try:
                 atomic_write_bytes(out / "sweep.csv", result.csv_bytes())
             except OSError as exc:
                 raise RockisoError(f"--out {out}: cannot write sweep.csv: {exc.strerror or exc}") from None
 
     if todo:
-        archive = ssp_bytes(base)
-        done = dict(kept)  # failed rows of an earlier run are run again
-        ex = (_LocalPool(workers, archive, emit) if executor == "local"
-              else _DaskCluster(scheduler, workers, archive, digest, emit))
+        ex = (_LocalPool(workers, ssp_bytes(base), emit) if executor == "local"
+              else _DaskCluster(scheduler, workers, ssp_bytes(base), digest, emit))
         try:
             if out is not None:  # the definition first: a sweep.csv is never without it
-                from .files import atomic_write_bytes
+                if lock[0] is None:
+                    lock[0] = _lock_out(out)
                 try:
                     atomic_write_bytes(out / "sweep.json", result.summary_bytes())
                     if restart:
@@ -765,7 +483,7 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
             raise
         ex.close()
     save()
-    result.complete = all(i in done for i in range(len(cases)))
+    result.complete = len(done) == len(cases)
     if out is not None:
         try:
             result.paths = result.write(out, metric)

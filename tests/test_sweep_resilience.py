@@ -240,6 +240,15 @@ def test_resume_runs_only_missing_or_failed_cases_and_refuses_another_sweep(fmu_
     # --restart replaces it
     new = run_sweep("paper-fig12", [parse_axis("isolator.l1=0.2,0.3")], restart=True, **kw)
     assert not new.failed and [r["isolator.l1"] for r in _csv_rows(out / "sweep.csv")] == ["0.2", "0.3"]
+    # two sweeps never write into one folder at once; a killed sweep's temporary files are cleaned up
+    from rockiso.sweep import _lock_out
+    held = _lock_out(out)
+    with pytest.raises(RockisoError, match=f"--out {out}: another sweep is writing there"):
+        run_sweep("paper-fig12", [parse_axis("isolator.l1=0.2,0.3")], **kw)
+    held.close()
+    (out / ".sweep.csv.0123456789ab.part").write_text("case,")
+    run_sweep("paper-fig12", [parse_axis("isolator.l1=0.2,0.3")], **kw)
+    assert not list(out.glob("*.part")) and not list(out.glob(".*.part"))
     # a sweep.csv without its sweep.json cannot be told apart: refused
     (out / "sweep.json").unlink()
     with pytest.raises(RockisoError, match="without the sweep.json that says which sweep it is"):
