@@ -59,7 +59,7 @@ def run_case(job: dict, archive: bytes) -> dict:
     """Run one case (in a worker process): its summary figures, or the error it raised.
 
     ``job`` holds ``index``, ``case`` (axis -> value text), ``sets`` (the case's own), ``digest`` and
-    ``origin``; ``archive`` is the sweep's self-contained .ssp (see the module docstring)."""
+    ``origin``; ``archive`` is the sweep's self-contained .ssp (see rockiso.sweep)."""
     from .run import run_scenario
 
     row = {"case": job["index"], **job["case"], "error": ""}
