@@ -27,7 +27,7 @@ from rockiso.scenario.archive import (DEFAULT_MAX_UNPACKED, MAX_UNPACKED_ENV, ex
 
 @pytest.fixture(scope="module")
 def good_ssp(scenario_fmus, tmp_path_factory) -> Path:
-    """rockiso's own export of paper-fig12 (2.2 MB): the material of the hostile archives."""
+    """rockiso's own export of paper-fig12 (2.5 MB): the material of the hostile archives."""
     return write_ssp(prepare("paper-fig12", stop_time=1.0, fmus=scenario_fmus),
                      tmp_path_factory.mktemp("ssp") / "fig12.ssp")
 
@@ -45,6 +45,11 @@ def private_tmp(tmp_path, monkeypatch) -> Path:
 def _members(ssp: Path) -> list[tuple[str, bytes]]:
     with zipfile.ZipFile(ssp) as z:
         return [(i.filename, z.read(i)) for i in z.infolist()]
+
+
+def _unpacked(ssp: Path) -> int:
+    with zipfile.ZipFile(ssp) as z:
+        return sum(i.file_size for i in z.infolist())
 
 
 def _zip(path: Path, members) -> Path:
@@ -163,25 +168,28 @@ def test_the_default_limit_refuses_the_issues_zip_bomb_before_unpacking(good_ssp
     _patch_declared_size(bomb, "resources/pad.bin", 426_000_000)
     with pytest.raises(RockisoError) as exc:
         read_scenario(bomb)
-    assert str(exc.value) == (f"{bomb}: unpacks to 408.4 MiB, more than the limit of 256.0 MiB (set "
-                              f"{MAX_UNPACKED_ENV}, e.g. {MAX_UNPACKED_ENV}=2G, to allow more)")
+    total = _unpacked(good_ssp) + 426_000_000
+    assert str(exc.value) == (f"{bomb}: unpacks to {total / 2**20:.1f} MiB, more than the limit of 256.0 MiB "
+                              f"(set {MAX_UNPACKED_ENV}, e.g. {MAX_UNPACKED_ENV}=2G, to allow more)")
     assert list(private_tmp.iterdir()) == []
-    # rockiso's own export is 100x below the default
+    # rockiso's own export is about 100x below the default
     read_scenario(good_ssp)
 
 
 def test_a_real_zip_bomb_is_refused_by_its_declared_size(good_ssp, tmp_path, private_tmp, monkeypatch):
     bomb = _zip(tmp_path / "bomb.ssp", _members(good_ssp) + [("resources/pad.bin", bytes(40 * 2**20))])
-    assert bomb.stat().st_size < 2.3e6  # 40 MiB of zeros deflate to 40 kB
+    assert bomb.stat().st_size < good_ssp.stat().st_size + 60_000  # 40 MiB of zeros deflate to 40 kB
     monkeypatch.setenv(MAX_UNPACKED_ENV, "32M")
-    with pytest.raises(RockisoError, match=r"unpacks to 42\.\d MiB, more than the limit of 32\.0 MiB"):
+    total = _unpacked(good_ssp) + 40 * 2**20
+    with pytest.raises(RockisoError, match=rf"unpacks to {total / 2**20:.1f} MiB, more than the limit of 32\.0 MiB"):
         read_scenario(bomb)
     assert list(private_tmp.iterdir()) == []
 
 
 def test_the_limit_is_overridable(good_ssp, monkeypatch):
     monkeypatch.setenv(MAX_UNPACKED_ENV, "1M")
-    with pytest.raises(RockisoError, match=r"unpacks to 2\.1 MiB, more than the limit of 1\.0 MiB"):
+    with pytest.raises(RockisoError, match=rf"unpacks to {_unpacked(good_ssp) / 2**20:.1f} MiB, more than "
+                                           rf"the limit of 1\.0 MiB"):
         read_scenario(good_ssp)
     for text in ("64M", "3000000", "1g", "1GiB"):
         monkeypatch.setenv(MAX_UNPACKED_ENV, text)

@@ -37,7 +37,7 @@ __all__ = ["MAX_UNPACKED_ENV", "DEFAULT_MAX_UNPACKED", "MAX_MEMBERS", "max_unpac
 
 #: The environment variable that overrides the unpacked-size limit, e.g. ``2G``, ``500M``, ``1048576``.
 MAX_UNPACKED_ENV = "ROCKISO_SSP_MAX_UNPACKED"
-#: The default limit on the bytes an archive may unpack to: 100x rockiso's own exports (2.2 MB).
+#: The default limit on the bytes an archive may unpack to: about 100x rockiso's own exports (2.5 MB).
 DEFAULT_MAX_UNPACKED = 256 * 2**20
 #: At most this many members in one archive (an archive of many empty files exhausts inodes).
 MAX_MEMBERS = 10_000
