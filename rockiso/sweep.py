@@ -181,15 +181,24 @@ class SweepResult:
     def failed(self) -> list[dict]:
         return [r for r in self.rows if r["error"]]
 
-    def csv_bytes(self) -> bytes:
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
+    def csv_bytes(self, cache: dict | None = None) -> bytes:
+        """sweep.csv. ``cache`` (a dict kept by the caller between calls) keeps each row's line for the
+        current columns: a sweep rewrites the file after every case, and rows never change once done,
+        so only new rows are formatted (1000 rows of 40 figures: 61 ms to format, a copy to reuse)."""
         cols = self.columns
-        w.writerow(cols)
+        if cache is not None and cache.get(None) != cols:
+            cache.clear()
+            cache[None] = cols
+        lines = [_csv_line(cols)]
         for r in self.rows:
-            w.writerow([r["case"] if c == "case" else r.get(c, "") if c == "error"
-                        else repr(float(r[c])) if c in r else "" for c in cols])
-        return buf.getvalue().encode()
+            hit = cache.get(r["case"]) if cache is not None else None
+            if hit is None or hit[0] is not r:
+                hit = (r, _csv_line([r["case"] if c == "case" else r.get(c, "") if c == "error"
+                                     else repr(float(r[c])) if c in r else "" for c in cols]))
+                if cache is not None:
+                    cache[r["case"]] = hit
+            lines.append(hit[1])
+        return "".join(lines).encode()
 
     def summary(self) -> dict:
         return {"scenario": self.scenario, "executor": self.executor,
@@ -233,6 +242,12 @@ class SweepResult:
         if any(":" in c for c in self.columns):
             payload["sweep.png"] = self.plot_png(metric)
         return atomic_write_files(out_dir, payload)
+
+
+def _csv_line(fields) -> str:
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(fields)
+    return buf.getvalue()
 
 
 # --------------------------------------------------------------------------- checks and resume
@@ -449,11 +464,13 @@ def _sweep(scn, base, cases, axes, definition, digest, executor, workers, schedu
                          base.output_units(), definition, complete=not todo)
     done: dict[int, dict] = dict(rows) if not todo else dict(kept)  # failed rows are run again
 
+    lines: dict = {}
+
     def save() -> None:
         result.rows = [done[i] for i in sorted(done)]
         if out is not None:
             try:
-                atomic_write_bytes(out / "sweep.csv", result.csv_bytes())
+                atomic_write_bytes(out / "sweep.csv", result.csv_bytes(lines))
             except OSError as exc:
                 raise RockisoError(f"--out {out}: cannot write sweep.csv: {exc.strerror or exc}") from None
 
