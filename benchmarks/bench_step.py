@@ -37,15 +37,15 @@ def _median_us(fn, n: int, repeat: int) -> float:
 
 def baseline(n: int) -> None:
     from rockiso.models.excitation import Harmonic
-    from rockiso.models.integrators import rk4_step
     from rockiso.models.qzs_dynamics import FullMechanism
+    from rockiso.models.qzs_stepper import rk4
 
     acc = FullMechanism().acceleration
     ex = Harmonic(math.radians(15), 12.0, ramp_time=36.0)
     phi = phi_dot = 0.0
     h = 0.01
     for i in range(n):
-        phi, phi_dot = rk4_step(acc, ex, i * h, phi, phi_dot, h)
+        phi, phi_dot, _ = rk4(acc, ex, i * h, (i + 1) * h, phi, phi_dot, h)
 
 
 def make_fmu_step(fmu: Path):

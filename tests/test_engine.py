@@ -220,10 +220,12 @@ def test_result_files_and_atomic_writes(scenario_fmus, tmp_path, monkeypatch):
 
 
 def test_step_failure_names_the_component_and_time(scenario_fmus, tmp_path):
-    # a torsional damper far too stiff for the sub-step makes the isolator's RK4 diverge: it discards
-    # the step (issue 3)
+    # a torsional damper far too stiff for the sub-step makes the isolator's fixed-step RK4 diverge:
+    # it discards the step (issue 3); the error-controlled default integrator would shorten its steps
     with pytest.raises(RockisoError) as exc:
-        run_scenario("paper-T3-A15", stop_time=5.0, sets=["isolator.c_t=1e4"], fmus=scenario_fmus)
+        run_scenario("paper-T3-A15", stop_time=5.0, sets=["isolator.c_t=1e4", "isolator.integrator=2",
+                                                          "isolator.max_substep=0.01"],
+                     fmus=scenario_fmus)
     msg = str(exc.value)
     print(msg)
     assert "component 'isolator'" in msg and "fmi2DoStep from t = " in msg

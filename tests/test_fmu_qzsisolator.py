@@ -76,6 +76,7 @@ CONTRACT = {
     "phi_dot0": ("parameter", "rad/s"), "I_phi": ("parameter", "kg.m2"),
     "lambda1": ("parameter", "N.m"), "lambda2": ("parameter", "N.m"),
     "lambda3": ("parameter", "N.m"), "max_substep": ("parameter", "s"), "mu": ("parameter", None),
+    "rtol": ("parameter", None), "atol": ("parameter", "rad"),  # issue 10
 }
 
 
@@ -101,6 +102,15 @@ def test_model_and_rate_switches_are_fixed_integer_and_boolean(variables):
             v["use_rate_inputs"].start) == ("Boolean", "fixed", "false")
 
 
+def test_integrator_switch_and_tolerances(variables):
+    _, v = variables
+    assert (v["integrator"].type, v["integrator"].start, v["integrator"].variability) == \
+        ("Integer", "1", "fixed")
+    assert (v["integrator"].min, v["integrator"].max) == ("1", "2")
+    assert (float(v["rtol"].start), float(v["atol"].start)) == (1e-8, 1e-10)
+    assert float(v["max_substep"].start) == 1.0
+
+
 def test_defaults_and_ranges(variables):
     _, v = variables
     starts = {n: float(v[n].start) for n in ("k", "c", "c_t", "mu")}
@@ -116,7 +126,7 @@ def test_outputs_are_calculated_and_every_real_has_a_defined_unit(variables):
     for out in ("phi", "phi_dot", "phi_ddot", "psi"):
         assert v[out].start is None and v[out].initial == "calculated"
     assert [u.variable.name for u in md.initialUnknowns] == ["phi", "phi_dot", "phi_ddot", "psi"]
-    reals = [x for x in md.modelVariables if x.type == "Real" and x.name != "mu"]
+    reals = [x for x in md.modelVariables if x.type == "Real" and x.name not in ("mu", "rtol")]
     assert all(x.unit for x in reals), [x.name for x in reals if not x.unit]
     assert {u.name for u in md.unitDefinitions} >= {x.unit for x in reals}
 
@@ -228,25 +238,66 @@ def _steps(fmu, n_from, n, step=0.01):
     return rows[1:, 1:].tolist()
 
 
-def test_state_round_trip_is_bit_identical(fmu_path):
-    a = new(fmu_path, "a")
-    b = new(fmu_path, "b")
+# 10 ms: one Runge-Kutta step per communication step; 0.2 s at rtol 1e-9: the error control
+# shortens the steps, so the step size carried from one communication step to the next (part of the
+# state) decides the bits that follow; integrator 2: the fixed-step RK4
+@pytest.mark.parametrize("step, params", [(0.01, {}), (0.2, dict(rtol=1e-9)),
+                                          (0.01, dict(integrator=2, max_substep=0.004))])
+def test_state_round_trip_is_bit_identical(fmu_path, step, params):
+    a = new(fmu_path, "a", **params)
+    b = new(fmu_path, "b", **params)
+    n0, n = (1500, 300) if step == 0.01 else (300, 100)
     try:
-        _steps(a, 0, 1500)
+        _steps(a, 0, n0, step)
         state = a.slave.getFMUstate()
         blob = a.slave.serializeFMUstate(state)
-        first = _steps(a, 1500, 300)
+        first = _steps(a, n0, n, step)
         a.slave.setFMUstate(state)
-        assert _steps(a, 1500, 300) == first
+        assert _steps(a, n0, n, step) == first
         a.slave.setFMUstate(state)  # a state can be restored more than once
-        assert _steps(a, 1500, 300) == first
+        assert _steps(a, n0, n, step) == first
         # serialized: restored into another instance that never ran
         b.slave.setFMUstate(b.slave.deSerializeFMUstate(blob))
-        assert _steps(b, 1500, 300) == first
+        assert _steps(b, n0, n, step) == first
         a.slave.freeFMUstate(state)
     finally:
         a.free()
         b.free()
+
+
+@pytest.mark.parametrize("rate_inputs", [True, False])
+def test_fmu_is_the_models_stepper_bit_for_bit(fmu_path, rate_inputs):
+    # the slave only maps variables: the pure stepper of rockiso.models gives the same bits
+    from rockiso.models.qzs_stepper import IsolatorStepper
+
+    fmu = new(fmu_path, "mapped", use_rate_inputs=rate_inputs)
+    try:
+        _, out = run_isolator(fmu, CASE, 30.0, 0.01, rate_inputs, outputs=("phi", "phi_dot",
+                                                                           "phi_ddot", "psi"))
+    finally:
+        fmu.free()
+    st = IsolatorStepper(FullMechanism(IsolatorParameters()), use_rate_inputs=rate_inputs)
+    rows = [[st.phi, st.phi_dot, st.phi_ddot, st.phi - st.theta]]
+    for i in range(3000):
+        e = CASE(i * 0.01)
+        st.step(i * 0.01, 0.01, *(e if rate_inputs else (e[0], 0.0, 0.0)))
+        rows.append([st.phi, st.phi_dot, st.phi_ddot, st.phi - st.theta])
+    assert out.tolist() == rows
+
+
+@pytest.mark.parametrize("step", [0.1, 0.5, 1.0])
+def test_default_integrator_at_long_steps_is_as_accurate_as_tiny_rk4(fmu_path, reference, step):
+    # the base-motion extrapolation sets the error, not the integrator (rates connected, as in the
+    # scenarios); measured ratios 1.00-1.06
+    err = max_phi_error(fmu_path, reference, step, True)
+    err_rk4 = max_phi_error(fmu_path, reference, step, True, integrator=2,
+                            max_substep=min(step / 4, 0.0025))
+    assert err <= 2.0 * err_rk4, (err, err_rk4)
+
+
+def test_fixed_step_rk4_is_kept_as_an_option(fmu_path, reference):
+    assert max_phi_error(fmu_path, reference, 0.01, True, integrator=2, max_substep=0.01) <= 1e-7
+    assert max_phi_error(fmu_path, reference, 0.01, False, integrator=2, max_substep=0.01) <= 1e-6
 
 
 # ----------------------------------------------------------------------------- rejections

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from rockiso.models.excitation import Harmonic
-from rockiso.models.integrators import integrate_fixed
 from rockiso.models.qzs_dynamics import (FullMechanism, Nondimensional, ReducedModel,
                                          half_peak_to_peak, make_model, simulate)
 from rockiso.models.qzs_params import IsolatorParameters
+from rockiso.models.qzs_stepper import rk4
 
 FIXED = lambda t: (0.0, 0.0, 0.0)  # noqa: E731
 
@@ -50,8 +50,9 @@ def test_rk4_converges_at_fourth_order():
     ref = simulate(m, ex, 12.0, t_eval=[12.0], rtol=1e-13, atol=1e-15).phi[-1]
     errs = []
     for h in (0.2, 0.1, 0.05):
-        _, phi, _ = integrate_fixed(m.acceleration, ex, 12.0, h)
-        errs.append(abs(phi[-1] - ref))
+        phi, _, nfev = rk4(m.acceleration, ex, 0.0, 12.0, 0.0, 0.0, h)
+        assert nfev == 4 * round(12.0 / h)
+        errs.append(abs(phi - ref))
     orders = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
     assert all(3.7 < o < 4.3 for o in orders), (errs, orders)
 
