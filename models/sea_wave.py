@@ -180,9 +180,19 @@ class IrregularSea:
         object.__setattr__(self, "amplitude", a)
         object.__setattr__(self, "_aw", a * w)
         object.__setattr__(self, "_aww", a * w * w)
-        object.__setattr__(self, "_buf", np.empty(n))
-        object.__setattr__(self, "_cos", np.empty(n))
-        object.__setattr__(self, "_sin", np.empty(n))
+        # The scalar path (the FMU's, once per communication step): the phases go into one buffer,
+        # cos and sin into the two halves of another, and one matrix-vector product gives
+        # (f, f', f''): four numpy calls and no allocation but the 3-vector (it was eight calls).
+        weights = np.zeros((3, 2 * n))
+        weights[0, :n] = a
+        weights[1, n:] = -a * w
+        weights[2, :n] = -a * w * w
+        cos_sin = np.empty(2 * n)
+        object.__setattr__(self, "_weights", weights)
+        object.__setattr__(self, "_arg", np.empty(n))
+        object.__setattr__(self, "_cos_sin", cos_sin)
+        object.__setattr__(self, "_cos", cos_sin[:n])
+        object.__setattr__(self, "_sin", cos_sin[n:])
 
     def __reduce__(self):
         # Pickle (FMU state) the parameters only: the arrays are rebuilt, bit-identically, from the seed.
@@ -204,14 +214,11 @@ class IrregularSea:
         return self._array(np.asarray(t, dtype=float))
 
     def _scalar(self, t: float) -> tuple[float, float, float]:
-        buf, c, s = self._buf, self._cos, self._sin
-        np.multiply(self.omega, t, out=buf)
-        buf += self.phase
-        np.cos(buf, out=c)
-        np.sin(buf, out=s)
-        f = float(self.amplitude.dot(c))
-        df = -float(self._aw.dot(s))
-        ddf = -float(self._aww.dot(c))
+        arg = np.multiply(self.omega, t, out=self._arg)
+        arg += self.phase
+        np.cos(arg, out=self._cos)
+        np.sin(arg, out=self._sin)
+        f, df, ddf = self._weights.dot(self._cos_sin).tolist()
         th, thd, thdd = ramped(t, self.ramp_time, f, df, ddf)
         return self.offset + th, thd, thdd
 
