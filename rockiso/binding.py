@@ -19,6 +19,7 @@ from pathlib import Path
 from fmpy.model_description import ModelDescription, ScalarVariable, read_model_description
 
 from .errors import RockisoError
+from .memo import FileMemo
 from .paths import scenario_fmu_dir
 from .scenario import Component, Connector, Parameter, Scenario, parse_set, parse_value
 from .scenario.archive import check_fmu_archive, resolve_source
@@ -157,10 +158,15 @@ def _out_of_range(v: ScalarVariable, value) -> str | None:
     return f"{v.name} = {value!r}{unit} is out of range: valid is {valid}"
 
 
+# Read once per process while the file stays the same (rockiso.memo): every run binds again. The
+# ModelDescription is shared between runs and must not be modified.
+_model_description = FileMemo(lambda path: read_model_description(str(path), validate=False))
+
+
 def _check_component(scn: Scenario, comp: Component, fmu: Path) -> BoundComponent:
     check_fmu_archive(fmu)  # the engines unpack it: no member may lead outside their folder
     try:
-        md = read_model_description(str(fmu), validate=False)
+        md = _model_description(fmu)
     except Exception as exc:
         raise RockisoError(f"{fmu}: cannot read the modelDescription of component '{comp.name}': {exc}") from None
     if md.fmiVersion != "2.0" or md.coSimulation is None:

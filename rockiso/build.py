@@ -24,6 +24,7 @@ apart from ``generationDateAndTime``.
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
 import os
 import re
@@ -36,6 +37,7 @@ from pathlib import Path
 from . import native_loader
 from .errors import RockisoError
 from .files import atomic_copy
+from .memo import FileMemo
 from .paths import fmu_build_cache
 
 __all__ = ["build_all", "build_fmu", "fmu_names", "is_cached", "content_hash", "fmu_src_dir", "models_dir", "slave_file", "BuildError"]
@@ -53,12 +55,14 @@ class BuildError(RockisoError):
     """An FMU source folder that cannot be built."""
 
 
+@functools.lru_cache(maxsize=None)
 def fmu_src_dir() -> Path:
     from . import fmu_src  # rockiso.fmu_src -> fmu_src/
 
     return Path(fmu_src.__file__).resolve().parent
 
 
+@functools.lru_cache(maxsize=None)
 def models_dir() -> Path:
     from . import models  # rockiso.models -> models/
 
@@ -79,6 +83,40 @@ def slave_file(folder: Path) -> Path:
     return slaves[0]
 
 
+class _SourceFile:
+    """One source file's bytes and digest, and its syntax tree when asked for."""
+
+    __slots__ = ("data", "digest", "_tree", "_path")
+
+    def __init__(self, path: Path):
+        self._path = path
+        self.data = path.read_bytes()
+        self.digest = hashlib.sha256(self.data).digest()
+        self._tree = None
+
+    def tree(self) -> ast.AST:
+        if self._tree is None:
+            self._tree = ast.parse(self.data.decode(), str(self._path))
+        return self._tree
+
+
+# Every run asks whether the cached builds are current, which used to re-read and re-parse (ast)
+# every source on every call (about 60 ms a run): each file is now read once per process while it
+# stays the same (rockiso.memo), and its import analysis is kept per content.
+_source = FileMemo(_SourceFile)
+_has_loader = FileMemo(native_loader.has_loader)
+_ANALYSED: dict[tuple, object] = {}  # (what, path, digest) -> import analysis of that content
+
+
+def _analysed(what: str, path: Path, fn):
+    """``fn(tree)`` for the current content of ``path``, computed once per content."""
+    src = _source(path)
+    key = (what, path, src.digest)
+    if key not in _ANALYSED:
+        _ANALYSED[key] = fn(src.tree())
+    return _ANALYSED[key]
+
+
 def _relative_imports(path: Path) -> tuple[set[str], set[str]]:
     """Modules a file of ``models/`` or ``fmu_src/`` imports relatively: (siblings, models).
 
@@ -86,8 +124,13 @@ def _relative_imports(path: Path) -> tuple[set[str], set[str]]:
     ``from ..models.x import`` (from fmu_src/) or ``from .x import`` (inside models/ itself, where
     they are siblings).
     """
+    siblings, models = _analysed("relative", path, _relative_imports_of)
+    return set(siblings), set(models)
+
+
+def _relative_imports_of(tree: ast.AST) -> tuple[frozenset[str], frozenset[str]]:
     siblings, models = set(), set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    for node in ast.walk(tree):
         if not (isinstance(node, ast.ImportFrom) and node.level):
             continue
         module = node.module or ""
@@ -102,7 +145,7 @@ def _relative_imports(path: Path) -> tuple[set[str], set[str]]:
                 models.add(rest.split(".")[0])
             else:
                 models.update(a.name for a in node.names)
-    return siblings, models
+    return frozenset(siblings), frozenset(models)
 
 
 def _closure(names: set[str], folder: Path) -> tuple[list[str], set[str]]:
@@ -123,8 +166,16 @@ def _closure(names: set[str], folder: Path) -> tuple[list[str], set[str]]:
 
 def _slave_imports(path: Path) -> tuple[set[str], bool]:
     """models/ modules the slave imports, and whether it uses the base slave. Rejects other rockiso imports."""
+    result = _analysed("slave", path, lambda tree: _slave_imports_of(tree, path))
+    if isinstance(result, BuildError):
+        raise result
+    models, uses_base = result
+    return set(models), uses_base
+
+
+def _slave_imports_of(tree: ast.AST, path: Path):
     models, uses_base = set(), False
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    for node in ast.walk(tree):
         names = []
         if isinstance(node, ast.Import):
             names = [a.name for a in node.names]
@@ -135,53 +186,68 @@ def _slave_imports(path: Path) -> tuple[set[str], bool]:
             if parts[0] != "rockiso" or len(parts) == 1 and isinstance(node, ast.ImportFrom):
                 continue
             if len(parts) < 2 or parts[1] not in ("models", "fmu_src"):
-                raise BuildError(f"{path}: imports {name!r}; an FMU may only import rockiso.models "
-                                 f"and rockiso.fmu_src (they are bundled), not the rest of rockiso")
+                return BuildError(f"{path}: imports {name!r}; an FMU may only import rockiso.models "
+                                  f"and rockiso.fmu_src (they are bundled), not the rest of rockiso")
             if parts[1] == "fmu_src":
                 uses_base = True
             elif len(parts) > 2:
                 models.add(parts[2])
-    return models, uses_base
+    return frozenset(models), uses_base
 
 
 def _sources(model_identifier: str) -> tuple[Path, dict[str, bytes]]:
     """The slave file and every staged file (relative path -> bytes, before renaming) of one FMU."""
+    slave, files = _source_files(model_identifier)
+    data = {name: _source(path).data for name, path in files.items()}
+    data.setdefault("requirements.txt", DEFAULT_REQUIREMENTS.encode())
+    return slave, data
+
+
+def _source_files(model_identifier: str) -> tuple[Path, dict[str, Path]]:
+    """The slave file and the path of every staged file but a default requirements.txt."""
     folder = fmu_src_dir() / model_identifier
     if not folder.is_dir():
         raise BuildError(f"unknown FMU {model_identifier!r}: no folder {folder} "
                          f"(known: {', '.join(fmu_names()) or 'none'})")
     slave = slave_file(folder)
     model_names, uses_base = _slave_imports(slave)
-    files = {}
+    files: dict[str, Path] = {}
     if uses_base:
         fmu_src_modules, from_models = _closure({"base"}, fmu_src_dir())
         model_names |= from_models
-        files.update({f"fmu_src/{n}.py": (fmu_src_dir() / f"{n}.py").read_bytes()
-                      for n in fmu_src_modules})
-    files.update({f"models/{n}.py": (models_dir() / f"{n}.py").read_bytes()
+        files.update({f"fmu_src/{n}.py": fmu_src_dir() / f"{n}.py" for n in fmu_src_modules})
+    files.update({f"models/{n}.py": models_dir() / f"{n}.py"
                   for n in _closure(model_names, models_dir())[0]})
-    files["slave"] = slave.read_bytes()
-    req = folder / "requirements.txt"
-    files["requirements.txt"] = req.read_bytes() if req.is_file() else DEFAULT_REQUIREMENTS.encode()
-    readme = folder / "readme.md"
-    if readme.is_file():
-        files["readme.md"] = readme.read_bytes()
+    files["slave"] = slave
+    for name in ("requirements.txt", "readme.md"):
+        if (folder / name).is_file():
+            files[name] = folder / name
     return slave, files
 
 
 def content_hash(model_identifier: str) -> str:
-    """sha256 over everything that determines the FMU (see the module docstring)."""
-    _, files = _sources(model_identifier)
+    """sha256 over everything that determines the FMU (see the module docstring).
+
+    Cheap when nothing changed: the files' contents and imports are kept per process while the
+    files stay the same (rockiso.memo), so a warm call only stats them."""
+    _, files = _source_files(model_identifier)
+    digests = {name: _source(path).digest for name, path in files.items()}
+    digests.setdefault("requirements.txt", hashlib.sha256(DEFAULT_REQUIREMENTS.encode()).digest())
     h = hashlib.sha256()
-    for key in (f"builder {BUILDER_VERSION}", f"pythonfmu {_dist_version('pythonfmu')}",
+    for key in (f"builder {BUILDER_VERSION}", f"pythonfmu {_pythonfmu_version()}",
                 f"model {model_identifier}"):
         h.update(key.encode() + b"\0")
     for part in (Path(__file__), Path(native_loader.__file__), native_loader.source(),
                  native_loader.lock_source()):
-        h.update(part.read_bytes())
-    for name in sorted(files):
-        h.update(name.encode() + b"\0" + hashlib.sha256(files[name]).digest())
+        h.update(_source(part).data)
+    for name in sorted(digests):
+        h.update(name.encode() + b"\0" + digests[name])
     return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=None)
+def _pythonfmu_version() -> str:
+    return _dist_version("pythonfmu")  # reads the installed metadata: once per process
 
 
 def _stage(model_identifier: str, digest: str, stage: Path) -> tuple[Path, list[Path], Path]:
@@ -256,9 +322,21 @@ def build_fmu(model_identifier: str, out_dir: str | os.PathLike, force: bool = F
     if force or not cached.is_file():
         _build_uncached(model_identifier, digest, cached)
     target = Path(out_dir) / f"{model_identifier}.fmu"
-    atomic_copy(cached, target)
-    native_loader.warn_if_plain(target, model_identifier)  # built or cached: the user must know
+    if force or not _same_file_stats(cached, target):
+        atomic_copy(cached, target, keep_mtime=True)
+    if not _has_loader(target):  # built or cached: the user must know (looked at once per file)
+        native_loader.warn_if_plain(target, model_identifier)
     return target
+
+
+def _same_file_stats(a: Path, b: Path) -> bool:
+    """Whether ``b`` is a copy of ``a`` made by :func:`build_fmu` (same size and mtime): every run
+    asks for the current FMUs, and copying them again each time was a third of the binding's cost."""
+    try:
+        sa, sb = a.stat(), b.stat()
+    except OSError:
+        return False
+    return sa.st_size == sb.st_size and sa.st_mtime_ns == sb.st_mtime_ns
 
 
 def build_all(out_dir: str | os.PathLike, force: bool = False) -> dict[str, Path]:
@@ -272,6 +350,11 @@ def is_cached(model_identifier: str) -> bool:
 
 
 def _cached_path(model_identifier: str, digest: str) -> Path:
-    # the binaries also depend on the machine (a C compiler or not, the recorded interpreter)
-    machine = hashlib.sha256(native_loader.variant().encode()).hexdigest()[:8]
-    return fmu_build_cache() / f"{model_identifier}-{digest[:16]}-{machine}.fmu"
+    return fmu_build_cache() / f"{model_identifier}-{digest[:16]}-{_machine_tag()}.fmu"
+
+
+@functools.lru_cache(maxsize=None)
+def _machine_tag() -> str:
+    # the binaries also depend on the machine (a C compiler or not, the recorded interpreter);
+    # looked up once per process (it searches PATH for a compiler)
+    return hashlib.sha256(native_loader.variant().encode()).hexdigest()[:8]

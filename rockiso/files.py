@@ -47,12 +47,16 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     return path
 
 
-def atomic_copy(src: str | os.PathLike, dst: str | os.PathLike) -> Path:
-    """Copy the file ``src`` to ``dst`` atomically (its content, not its mode)."""
+def atomic_copy(src: str | os.PathLike, dst: str | os.PathLike, keep_mtime: bool = False) -> Path:
+    """Copy the file ``src`` to ``dst`` atomically (its content, not its mode; its modification
+    time too with ``keep_mtime``, so that a later (size, mtime) comparison can skip the copy)."""
     dst = Path(dst)
     tmp = temp_beside(dst)
     try:
         shutil.copyfile(src, tmp)
+        if keep_mtime:
+            st = os.stat(src)
+            os.utime(tmp, ns=(st.st_atime_ns, st.st_mtime_ns))
         os.replace(tmp, dst)
     except BaseException:
         tmp.unlink(missing_ok=True)
