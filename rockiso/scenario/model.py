@@ -3,7 +3,6 @@ experiment (start, stop, fixed step). It knows no file format (see reader and wr
 of the FMUs' contents (see rockiso.binding)."""
 from __future__ import annotations
 
-import copy
 import math
 import os
 from dataclasses import dataclass, field, replace
@@ -104,9 +103,13 @@ class Scenario:
         return in_archive(message, str(self.root), self.origin)
 
     def copy(self) -> "Scenario":
-        new = copy.deepcopy(replace(self, unpacked=None))
-        new.unpacked = self.unpacked  # keep an unpacked .ssp alive as long as any copy lives
-        return new
+        """A copy whose components (their connectors and parameters) can be changed without
+        changing this scenario. The leaves (Connector, Parameter, Connection, paths) are immutable,
+        so copying the containers is a deep copy (copy.deepcopy took about 1 ms a run)."""
+        comps = [replace(c, connectors=list(c.connectors), parameters=dict(c.parameters))
+                 for c in self.components]
+        # keep an unpacked .ssp alive as long as any copy lives
+        return replace(self, components=comps, connections=list(self.connections))
 
     @property
     def n_steps(self) -> int:
