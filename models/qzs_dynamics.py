@@ -29,6 +29,7 @@ FMU calls them at every sub-step, where a numpy call would cost microseconds.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Callable
@@ -185,6 +186,18 @@ class Nondimensional:
         v2 = v * v
         return (-2.0 * self.zeta * v_dot - v * v2 * (self.lambda_bar1 + v2 * (self.lambda_bar2
                 + v2 * self.lambda_bar3)) - theta_ddot)
+
+
+@functools.lru_cache(maxsize=32)
+def model_for(kind: str, values: tuple[tuple[str, object], ...]):
+    """``make_model(kind, IsolatorParameters(**dict(values)))``, kept for the last 32 parameter sets.
+
+    Building the parameters derives h, the joint load and the Taylor coefficients (about 1 ms); an
+    FMU builds its model whenever it initializes, several times per run (rockiso.fmu_src.base), and
+    runs of a sweep or a benchmark repeat the same sets. The models are immutable, so sharing one is
+    safe. ``values`` are (field, value) pairs, None for a field to derive.
+    """
+    return make_model(kind, IsolatorParameters(**dict(values)))
 
 
 def make_model(kind: str, params: IsolatorParameters | None = None):

@@ -17,6 +17,7 @@ psi = phi - theta is the relative angle through which every joint of the linkage
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -153,6 +154,13 @@ class IsolatorParameters:
 
 #: The former name, kept so that scripts written against rockiso 0.1 keep working.
 IsolatorParams = IsolatorParameters
+
+
+@functools.lru_cache(maxsize=1)
+def default_parameters() -> IsolatorParameters:
+    """``IsolatorParameters()``, built once: it derives h, the joint load and the Taylor
+    coefficients (about 1 ms), and every FMU instance needs the defaults (frozen, so shared)."""
+    return IsolatorParameters()
 
 #: Fields that may be given as None and are then derived from the others.
 DERIVED = ("l5", "h", "joint_load", "I_phi", "lambda1", "lambda2", "lambda3")
