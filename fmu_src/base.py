@@ -72,6 +72,9 @@ class RockisoSlave(Fmi2Slave):
         self.info: dict[str, VarInfo] = {}
         self._inputs: list[VarInfo] = []
         self._input_names: tuple[str, ...] = ()
+        # value reference -> name, for the per-step fast paths of get_real / set_real
+        self._real_names: dict[int, str] = {}
+        self._real_inputs: dict[int, str] = {}
         self._fmi = FmiStateMachine()
         self.start_time = 0.0  # fmi2SetupExperiment's startTime
         self.next_time = math.nan  # where the next fmi2DoStep must start (after initialization)
@@ -98,7 +101,12 @@ class RockisoSlave(Fmi2Slave):
             self._input_names = tuple(i.name for i in self._inputs if i.kind == "real")
         else:
             setter = lambda v, i=info: self._reject_set(i, v, "it is an output")  # noqa: E731
-        self.register_variable(fmi_variable(info, setter), nested=False)
+        var = fmi_variable(info, setter)
+        self.register_variable(var, nested=False)
+        if info.kind == "real":
+            self._real_names[var.value_reference] = name
+            if info.causality == "input":
+                self._real_inputs[var.value_reference] = name
 
     def declare_parameters(self, params_type: type, exclude: Iterable[str] = (),
                            tunable: Iterable[str] = (), defaults: dict[str, Any] | None = None) -> None:
@@ -261,6 +269,15 @@ class RockisoSlave(Fmi2Slave):
                               refused=_MISSING[fmi_type]) for vr in vrs]
 
     def set_real(self, vrs, values):
+        # Fast path, every step: Real inputs are stored as given (_set_input; checked in do_step).
+        # Anything else (a parameter, an output, a bad value reference) takes the checked path.
+        inputs = self._real_inputs
+        try:
+            for vr, value in zip(vrs, values):
+                setattr(self, inputs[vr], float(value))
+            return
+        except KeyError:
+            pass
         self._set("fmi2SetReal", Real, vrs, values)
 
     def set_integer(self, vrs, values):
@@ -275,6 +292,14 @@ class RockisoSlave(Fmi2Slave):
     def get_real(self, vrs):
         if self._fmi.in_initialization:
             self._refresh_initial_outputs()
+        # Fast path, every step: the attributes of Real variables by value reference (what their
+        # getters read), without a closure and a check per value; any other value reference takes
+        # the checked path, which refuses it.
+        names = self._real_names
+        try:
+            return [float(getattr(self, names[vr])) for vr in vrs]
+        except KeyError:
+            pass
         return self._get("fmi2GetReal", Real, float, vrs)
 
     def get_integer(self, vrs):
@@ -300,7 +325,8 @@ class RockisoSlave(Fmi2Slave):
         return bool(self._guarded(self._do_step, current_time, step_size, refused=False))
 
     def _do_step(self, current_time: float, step_size: float) -> bool:
-        self._require("fmi2DoStep")
+        if not self._fmi.stepping:  # (the common case without a table lookup)
+            self._require("fmi2DoStep")
         for name in self._input_names:
             if not math.isfinite(getattr(self, name)):
                 self.report(ParameterError(name, getattr(self, name), "a finite value",

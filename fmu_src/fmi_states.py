@@ -47,6 +47,7 @@ ALLOWED: dict[str, frozenset[FmiState]] = {
     "fmi2GetFMUstate": frozenset(S),
     "fmi2SetFMUstate": frozenset(S),
 }
+_DO_STEP_STATES = ALLOWED["fmi2DoStep"]
 #: call -> the state it leads to when it succeeds (calls not listed keep the state).
 NEXT: dict[str, FmiState] = {
     "fmi2EnterInitializationMode": S.INITIALIZATION_MODE,
@@ -75,6 +76,11 @@ class FmiStateMachine:
     @property
     def in_initialization(self) -> bool:
         return self.state is S.INITIALIZATION_MODE
+
+    @property
+    def stepping(self) -> bool:
+        """In a state that allows fmi2DoStep (checked every step, so without a table lookup)."""
+        return self.state in _DO_STEP_STATES
 
     def allows(self, call: str) -> bool:
         return self.state in ALLOWED[call]
