@@ -4,14 +4,16 @@
 
 - ``fmu/``: every built FMU, named by its model identifier and source content hash (rockiso.build);
 - ``scenario-fmus/``: the current build of each FMU that ``rockiso run`` uses (overridden by
-  ``$ROCKISO_FMU_DIR`` or ``--fmu-dir``).
+  ``$ROCKISO_FMU_DIR`` or ``--fmu-dir``);
+- ``unpacked/``: every FMU the fmpy engine ran, unpacked once, named by the hash of the FMU file
+  (rockiso.engines.reuse).
 """
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
-__all__ = ["cache_root", "fmu_build_cache", "scenario_fmu_dir"]
+__all__ = ["cache_root", "fmu_build_cache", "scenario_fmu_dir", "unpacked_fmu_cache"]
 
 
 def cache_root() -> Path:
@@ -30,3 +32,8 @@ def scenario_fmu_dir() -> Path:
     ``scenario-fmus`` in the cache root."""
     env = os.environ.get("ROCKISO_FMU_DIR")
     return Path(env) if env else cache_root() / "scenario-fmus"
+
+
+def unpacked_fmu_cache() -> Path:
+    """The content-addressed store of unpacked FMUs."""
+    return cache_root() / "unpacked"

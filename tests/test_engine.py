@@ -110,7 +110,11 @@ def test_master_matches_a_monolithic_solve_ivp_of_the_isolator(rates, scenario_f
 
 def test_parameters_are_set_before_setup_experiment(scenario_fmus, monkeypatch):
     """Each FMU gets every .ssv parameter (with the --set overrides) after fmi2Instantiate and before
-    fmi2SetupExperiment, then enters and leaves initialization mode."""
+    fmi2SetupExperiment, then enters and leaves initialization mode; a run on instances kept from an
+    earlier run (reset, rockiso.engines.reuse) sets them all again in the same order."""
+    from rockiso.engines.reuse import POOL
+
+    POOL.clear()  # new instances, made through the recording FMU2Slave below
     calls = []
     real = fmpy_instance.FMU2Slave
 
@@ -135,20 +139,29 @@ def test_parameters_are_set_before_setup_experiment(scenario_fmus, monkeypatch):
 
     monkeypatch.setattr(fmpy_instance, "FMU2Slave", recording)
     bound = prepare("paper-fig12", stop_time=0.1, sets=["isolator.k=150", "sensor.seed=7"], fmus=scenario_fmus)
-    run_bound(bound)
-    for bc in bound.components:
-        mine = [c[1:] for c in calls if c[0] == bc.name]
-        kinds = [c[0] for c in mine]
-        assert kinds[-3:] == ["setupExperiment", "enter", "exit"], (bc.name, kinds)
-        assert set(kinds[:-3]) == {"set"}, (bc.name, kinds)
-        given = {pair for c in mine[:-3] for pair in c[1:]}
-        expected = {(bc.variables[p.name].valueReference, p.value) for p in bc.component.parameters.values()}
-        assert given == expected, bc.name
+    for run in range(2):
+        del calls[:]
+        run_bound(bound)
+        for bc in bound.components:
+            mine = [c[1:] for c in calls if c[0] == bc.name]
+            kinds = [c[0] for c in mine]
+            assert kinds[-3:] == ["setupExperiment", "enter", "exit"], (run, bc.name, kinds)
+            assert set(kinds[:-3]) == {"set"}, (bc.name, kinds)
+            given = {pair for c in mine[:-3] for pair in c[1:]}
+            expected = {(bc.variables[p.name].valueReference, p.value)
+                        for p in bc.component.parameters.values()}
+            assert given == expected, bc.name
     iso = bound.component("isolator")
     assert (iso.variables["k"].valueReference, 150.0) in {pair for c in calls if c[0] == "isolator" for pair in c[2:]}
 
 
-def test_every_fmu_is_freed_on_success_and_on_error(scenario_fmus, monkeypatch, tmp_path):
+@pytest.mark.parametrize("reuse", [False, True])
+def test_every_fmu_is_freed_on_success_and_on_error(scenario_fmus, monkeypatch, tmp_path, reuse):
+    """Without reuse every instance is freed after a run and its unzipped folder deleted; with it
+    (the default, rockiso.engines.reuse) a completed run's instances are reset and kept, one per
+    component, and a failed run's are freed, never kept."""
+    from rockiso.engines.reuse import POOL
+
     freed = []
     original = fmpy_instance.FmpyInstance.free
 
@@ -156,21 +169,31 @@ def test_every_fmu_is_freed_on_success_and_on_error(scenario_fmus, monkeypatch, 
         freed.append(self.name)
         original(self)
 
+    POOL.clear()
     monkeypatch.setattr(fmpy_instance.FmpyInstance, "free", counting_free)
-    monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setenv("ROCKISO_REUSE_FMUS", "1" if reuse else "0")
+    monkeypatch.setenv("ROCKISO_CACHE", str(tmp_path / "cache"))
     run_scenario("paper-T3-A3", stop_time=0.1, fmus=scenario_fmus)
-    assert sorted(freed) == ["isolator", "sensor", "wave"]
+    assert sorted(freed) == ([] if reuse else ["isolator", "sensor", "wave"])
+    assert POOL.idle_count() == (3 if reuse else 0)
     freed.clear()
     with pytest.raises(RockisoError) as exc:
         # l1 = 0 passes the modelDescription's min (0) but not the FMU's l1 > 0: rejected in the FMU
         run_scenario("paper-T3-A3", stop_time=0.1, sets=["isolator.l1=0"], fmus=scenario_fmus)
     msg = str(exc.value)
     assert "isolator" in msg and "l1 = 0.0" in msg
-    assert sorted(freed) == ["isolator", "sensor", "wave"]
-    assert list(tmp_path.iterdir()) == []  # the unzipped FMUs are gone
+    assert sorted(freed) == ["isolator", "sensor", "wave"]  # the kept ones were used, then freed
+    assert POOL.idle_count() == 0
+    assert list((tmp_path / "tmp").iterdir()) == []  # no unzipped FMU left behind
+    unpacked = sorted(p.name.split("-")[0] for p in (tmp_path / "cache" / "unpacked").iterdir()) \
+        if reuse else []
+    assert unpacked == (["QzsIsolator", "SeaWave", "TiltSensor"] if reuse else [])
     # and the libraries really were released: the same FMUs run again in this process
     res = run_scenario("paper-T3-A3", stop_time=0.1, fmus=scenario_fmus)
     assert np.all(np.isfinite(res.matrix()))
+    POOL.clear()
 
 
 def test_summary_of_a_harmonic_run(scenario_fmus):
@@ -244,9 +267,20 @@ def test_runs_from_a_temporary_folder_with_any_characters(scenario_fmus, tmp_pat
     weird.mkdir()
     monkeypatch.setenv("TMPDIR", str(weird))
     monkeypatch.setattr("tempfile.tempdir", None)  # re-read TMPDIR
+    monkeypatch.setenv("ROCKISO_REUSE_FMUS", "0")  # the fmpy engine: a temporary folder per run
     again = run_bound(bound, engine=engine_name)
     np.testing.assert_array_equal(again.matrix(), plain.matrix())
     assert list(weird.iterdir()) == []  # cleaned up
+    if engine_name == "fmpy":  # reused: unpacked once into the cache, which may be such a folder too
+        from rockiso.engines.reuse import POOL
+
+        monkeypatch.setenv("ROCKISO_REUSE_FMUS", "1")
+        monkeypatch.setenv("ROCKISO_CACHE", str(weird / "cache"))
+        POOL.clear()
+        for _ in range(2):
+            np.testing.assert_array_equal(run_bound(bound).matrix(), plain.matrix())
+        assert len(list((weird / "cache" / "unpacked").iterdir())) == 3
+        POOL.clear()
 
 
 def test_runs_leave_sys_path_as_they_found_it(scenario_fmus):

@@ -17,6 +17,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 from ..binding import BoundComponent
 from ..errors import RockisoError
 from ..native_loader import has_loader
+from ..paths import unpacked_fmu_cache
 
 __all__ = ["FmuLog", "FmpyInstance", "make_callbacks", "STATUS_NAMES"]
 
@@ -56,7 +57,7 @@ class FmuLog:
         return mine[-1][1].splitlines()[-1] if mine else ""
 
 
-def make_callbacks(log: FmuLog) -> fmi2CallbackFunctions:
+def make_callbacks(log) -> fmi2CallbackFunctions:
     """FMI callbacks logging into ``log`` (keep the returned object alive while FMUs use it)."""
     from fmpy.fmi2 import calloc, free
     cb = fmi2CallbackFunctions()
@@ -71,18 +72,64 @@ def make_callbacks(log: FmuLog) -> fmi2CallbackFunctions:
     return cb
 
 
-class FmpyInstance:
-    """One instantiated FMU of a bound scenario, unpacked in ``unzip_dir``."""
+def reuse_root_of(folder: Path) -> bool:
+    """Whether ``folder`` is in the cache of unpacked FMUs (rockiso.engines.reuse)."""
+    try:
+        return Path(folder).resolve().is_relative_to(unpacked_fmu_cache().resolve())
+    except OSError:
+        return False
 
-    def __init__(self, bc: BoundComponent, unzip_dir: Path, callbacks, log: FmuLog):
+
+class _LogTarget:
+    """The logger an instance was instantiated with, forwarding to the log of the run that uses it
+    now (an instance reused through fmi2Reset keeps the callbacks it was created with)."""
+
+    def __init__(self, log: FmuLog):
+        self.log = log
+
+    def __call__(self, *args) -> None:
+        self.log(*args)
+
+
+class FmpyInstance:
+    """One instantiated FMU of a bound scenario, unpacked in ``unzip_dir``.
+
+    Without ``callbacks`` it owns its FMI callbacks (they must live as long as the instance), which
+    log into ``log``, and :meth:`use_log` points them at another run's log when the instance is
+    reused (rockiso.engines.reuse); given ``callbacks`` (made by :func:`make_callbacks` and kept
+    alive by the caller) are used as they are. :meth:`reset` takes a terminated instance back to the
+    instantiated state (fmi2Reset).
+    """
+
+    def __init__(self, bc: BoundComponent, unzip_dir: Path, callbacks=None, log: FmuLog | None = None):
+        log = log if log is not None else FmuLog()
         self.bc, self.name, self.log = bc, bc.name, log
         self.fmu = FMU2Slave(guid=bc.md.guid, unzipDirectory=str(unzip_dir),
                              modelIdentifier=bc.md.coSimulation.modelIdentifier, instanceName=bc.name)
         self.instantiated = False
         self.initialized = False
-        self._callbacks = callbacks
+        self._target = _LogTarget(log) if callbacks is None else None
+        self._callbacks = make_callbacks(self._target) if callbacks is None else callbacks
         self._unzip = unzip_dir
         self.addr = 0
+
+    def use_log(self, bc: BoundComponent, log: FmuLog) -> None:
+        """Serve another run: its bound component (same FMU, same name) and its log (an instance
+        with callbacks of its own only)."""
+        if self._target is None:
+            raise RuntimeError(f"{self.name}: an instance on the caller's callbacks logs where they do")
+        self.bc, self.log = bc, log
+        self._target.log = log
+
+    def reset(self) -> None:
+        """fmi2Terminate (if initialized) and fmi2Reset: the instance is as after fmi2Instantiate,
+        with every variable at its start value (pythonfmu makes a new instance of the slave class).
+        Raises RockisoError if either call fails."""
+        f = self.fmu
+        if self.initialized:
+            self.call("fmi2Terminate", f.terminate)
+            self.initialized = False
+        self.call("fmi2Reset", f.reset)
 
     def fail(self, what: str, status: int | None = None) -> RockisoError:
         """The error for a call that failed: the component, the call, its status, the FMU's message."""
@@ -108,9 +155,10 @@ class FmpyInstance:
             uri = "file://" + resources.as_posix() if resources.as_posix().startswith("/") \
                 else "file:///" + resources.as_posix()
             if re.search("%[0-9A-Fa-f]{2}", uri):  # it would decode it and miss the folder
+                where = "ROCKISO_CACHE" if reuse_root_of(self._unzip) else "TMPDIR"
                 raise RockisoError(f"component '{self.name}': the FMU was unpacked into {resources}, "
                                    f"whose name holds a %-escape, and it was built without rockiso's "
-                                   f"native loader (no C compiler); set TMPDIR to a folder without one")
+                                   f"native loader (no C compiler); set {where} to a folder without one")
         f = self.fmu
         f.callbacks = self._callbacks
         f.component = f.fmi2Instantiate(self.name.encode(), 1, f.guid.encode(), uri.encode(),

@@ -40,7 +40,8 @@ from ..binding import BoundScenario
 from ..errors import RockisoError
 from .base import Engine
 from .common import DeferredInterrupt, RunOutput, RunStats, time_grid
-from .fmpy_instance import FmpyInstance, FmuLog, make_callbacks
+from .fmpy_instance import FmpyInstance, FmuLog
+from .reuse import POOL, reuse_enabled, unpacked
 
 __all__ = ["FmpyEngine", "RunPlan", "ComponentPlan", "plan_run", "dependency_order"]
 
@@ -247,17 +248,23 @@ class FmpyEngine(Engine):
         scn = bound.scenario
         data = np.zeros((len(plan.times), len(plan.columns)))
         data[:, 0] = plan.times
-        tmp = Path(tempfile.mkdtemp(prefix="rockiso-run-"))
+        reuse = reuse_enabled()  # unpacked FMUs and instances kept between runs (rockiso.engines.reuse)
+        tmp = None if reuse else Path(tempfile.mkdtemp(prefix="rockiso-run-"))
         log = FmuLog()
-        callbacks = make_callbacks(log)
         instances: list[FmpyInstance] = []
+        folders: list[Path] = []
+        completed = False
         interrupt = DeferredInterrupt().start()
         try:
             for i, c in enumerate(bound.components):
-                unzip = Path(extract(str(c.fmu), unzipdir=str(tmp / f"{i}_{c.name}")))
-                instances.append(FmpyInstance(c, unzip, callbacks, log))
-            for inst in instances:
-                inst.instantiate()
+                folders.append(unpacked(c.fmu) if reuse else
+                               Path(extract(str(c.fmu), unzipdir=str(tmp / f"{i}_{c.name}"))))
+            for c, folder in zip(bound.components, folders):
+                if reuse:
+                    instances.append(POOL.acquire(c, folder, log))
+                else:
+                    instances.append(FmpyInstance(c, folder, log=log))
+                    instances[-1].instantiate()
             for inst in instances:
                 inst.set_parameters()
             for inst in instances:
@@ -268,13 +275,20 @@ class FmpyEngine(Engine):
             start = time.perf_counter()
             ALGORITHMS[algorithm](plan, ports, progress, interrupt.flag)
             wall = time.perf_counter() - start
+            completed = True
         finally:
             for inst in instances:
-                inst.free()
-            shutil.rmtree(tmp, ignore_errors=True)
+                if completed and reuse:
+                    POOL.release(inst)  # reset and kept for the next run
+                else:
+                    inst.free()
+            if tmp is not None:
+                shutil.rmtree(tmp, ignore_errors=True)
             # pythonfmu puts each instance's resources folder on sys.path and never takes it off
-            # (rockiso.fmu_src.pythonfmu_compat, 7)
-            sys.path[:] = [p for p in sys.path if not p.startswith(str(tmp))]
+            # (rockiso.fmu_src.pythonfmu_compat, 7); the modules it imported from there stay loaded
+            resources = tuple(str(Path(f, "resources")) for f in folders)
+            sys.path[:] = [p for p in sys.path
+                           if not (p.startswith(str(tmp)) if tmp is not None else p in resources)]
             interrupt.stop()
         interrupt.check()  # a Ctrl-C after the last step
         return RunOutput(plan.columns, data, RunStats(scn.n_steps, wall, algorithm))
