@@ -202,13 +202,59 @@ class TiltSensorStepper:
         if not self._started:
             self.start(self._time if t_input is None else t_input, phi, phi_dot, phi_ddot)
         c = self._c
-        k_last = _last_sample_index(t, c.odr)
-        t_prev = self._time if t_input is None else t_input
-        while self._k <= k_last:
-            d = self._k / c.odr - t_prev
-            self._sample(phi + phi_dot * d + 0.5 * phi_ddot * d * d, phi_dot + phi_ddot * d, phi_ddot)
+        k, k_last = self._k, _last_sample_index(t, c.odr)
+        if k <= k_last:
+            self._advance_samples(k, k_last, self._time if t_input is None else t_input, phi,
+                                  phi_dot, phi_ddot)
         self._time = float(t)
         return self._out
+
+    def _advance_samples(self, k: int, k_last: int, t_prev: float, phi: float, phi_dot: float,
+                         phi_ddot: float) -> None:
+        """Samples k .. k_last: what :meth:`_sample` does for each, in one loop over local floats.
+
+        Only the filter, the two biases and the last input are state; the output of every sample but
+        the last is overwritten before anyone sees it, so only the last is quantized and saturated.
+        The expressions and their order are :meth:`_sample`'s, so the result is the same to the bit
+        (tests/test_tilt_sensor.py); with many samples per step (0.8 s steps at 100 Hz: 80) this
+        costs about a third of calling :meth:`_sample` for each."""
+        c = self._c
+        odr, h = c.odr, c.h
+        lp_on, b0, b1, a = c.lp_on, c.lp_b0, c.lp_b1, c.lp_a
+        gm_q, gm_phi, rw_q = c.gm_q, c.gm_phi, c.rw_q
+        x_prev, y, b_gm, b_rw = self._lp_x, self._lp_y, self._b_gm, self._b_rw
+        z, block = self._block, self._block_index
+        i = 0
+        x = x_prev
+        while k <= k_last:
+            b, r = divmod(k, BLOCK)
+            if b != block:
+                z = noise_block(c.seed, b).ravel().tolist()
+                block = b
+            i = 3 * r
+            d = k / odr - t_prev
+            p = phi + phi_dot * d + 0.5 * phi_ddot * d * d
+            if h != 0.0:
+                pd = phi_dot + phi_ddot * d
+                x = math.atan2(G * math.sin(p) - h * phi_ddot, G * math.cos(p) - h * pd * pd)
+            else:
+                x = p
+            # Same operation order as scipy.signal.lfilter's transposed direct form II.
+            y = b0 * x + (b1 * x_prev + a * y) if lp_on else x
+            b_gm = gm_q * z[i + 1] + gm_phi * b_gm
+            b_rw = b_rw + rw_q * z[i + 2]
+            x_prev = x
+            k += 1
+        self._block, self._block_index = z, block
+        self._lp_x, self._lp_y, self._b_gm, self._b_rw, self._k = x, y, b_gm, b_rw, k
+        v = y + c.bias + b_gm + b_rw + c.sigma_w * z[i]
+        if c.res > 0.0:
+            v = c.res * math.floor(v / c.res + 0.5)
+        if v > c.rng_max:
+            v = c.rng_max
+        elif v < -c.rng_max:
+            v = -c.rng_max
+        self._out = v
 
     def _normals(self, k: int) -> tuple[float, float, float]:
         b, r = divmod(k, BLOCK)

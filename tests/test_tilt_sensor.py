@@ -228,3 +228,28 @@ def test_bad_parameters_are_rejected_with_name_value_and_range(kwargs, text):
     with pytest.raises(ParameterError) as err:
         TiltSensorParameters(**kwargs)
     assert text in str(err.value)
+
+
+@pytest.mark.parametrize("lever_arm", [0.0, 0.8])
+def test_a_step_of_many_samples_equals_one_sample_at_a_time(lever_arm):
+    # advance_to runs the samples of a step in one loop (issue 10); the reference is _sample, the
+    # per-sample formula, called for each sample with the same Taylor-placed motion
+    p = TiltSensorParameters(lever_arm=lever_arm, bias=0.001, bias_instability=2e-4, bias_tau=5.0,
+                             random_walk=1e-4, resolution=math.radians(0.0055), seed=11,
+                             range=math.radians(4.0))
+    fast, ref = TiltSensorStepper(p), TiltSensorStepper(p)
+    fast.start(0.0, 0.01, 0.0, 0.0)
+    ref.start(0.0, 0.01, 0.0, 0.0)
+    rng = np.random.default_rng(2)
+    t = 0.0
+    for H in rng.uniform(0.0, 1.7, 60):  # 0 to 170 samples a step, across noise blocks
+        phi, phi_dot, phi_ddot = rng.normal(0.0, [0.05, 0.05, 0.2])
+        out = fast.advance_to(t + H, phi, phi_dot, phi_ddot, t)
+        k_last = math.floor((t + H) * 100.0 + 1e-6 + 1e-9 * abs((t + H) * 100.0))
+        while ref._k <= k_last:
+            d = ref._k / 100.0 - t
+            ref._sample(phi + phi_dot * d + 0.5 * phi_ddot * d * d, phi_dot + phi_ddot * d, phi_ddot)
+        ref._time = t + H
+        assert out == ref.output and fast.get_state() == ref.get_state()
+        t += H
+    assert fast.get_state().k_next > 3 * BLOCK  # the run crossed several noise blocks
