@@ -72,8 +72,8 @@ class StepperSettings:
                        1e-13, 1.0)
     atol: float = spec(1e-10, "rad", "absolute error tolerance per internal step on phi [rad] "
                        "and phi_dot [rad/s] (integrator 1)", 1e-16, 1.0)
-    max_substep: float = spec(1.0, "s", "largest internal step (integrator 2: its sub-step)",
-                              MIN_SUBSTEP, 1.0)
+    max_substep: float = spec(10.0, "s", "largest internal step (integrator 2: its sub-step)",
+                              MIN_SUBSTEP, 10.0)
 
     def __post_init__(self) -> None:
         validate_dataclass(self)

@@ -108,7 +108,7 @@ def test_integrator_switch_and_tolerances(variables):
         ("Integer", "1", "fixed")
     assert (v["integrator"].min, v["integrator"].max) == ("1", "2")
     assert (float(v["rtol"].start), float(v["atol"].start)) == (1e-8, 1e-10)
-    assert float(v["max_substep"].start) == 1.0
+    assert float(v["max_substep"].start) == 10.0
 
 
 def test_defaults_and_ranges(variables):
@@ -118,7 +118,8 @@ def test_defaults_and_ranges(variables):
     assert float(v["h"].start) == IsolatorParameters().h  # the critical height, round-tripped exactly
     assert abs(float(v["h"].start) + 0.036870) < 1e-6
     assert float(v["k"].min) == 0.0
-    assert (float(v["max_substep"].min), float(v["max_substep"].max)) == (1e-6, 1.0)
+    # (issue 10: up to 10 s, so that one error-controlled step can cover a long window)
+    assert (float(v["max_substep"].min), float(v["max_substep"].max)) == (1e-6, 10.0)
 
 
 def test_outputs_are_calculated_and_every_real_has_a_defined_unit(variables):
@@ -278,9 +279,9 @@ def test_fmu_is_the_models_stepper_bit_for_bit(fmu_path, rate_inputs):
         fmu.free()
     st = IsolatorStepper(FullMechanism(IsolatorParameters()), use_rate_inputs=rate_inputs)
     rows = [[st.phi, st.phi_dot, st.phi_ddot, st.phi - st.theta]]
-    for i in range(3000):
+    for i in range(3000):  # the harness's grid: t_k = k * 0.01, steps t_{k+1} - t_k
         e = CASE(i * 0.01)
-        st.step(i * 0.01, 0.01, *(e if rate_inputs else (e[0], 0.0, 0.0)))
+        st.step(i * 0.01, (i + 1) * 0.01 - i * 0.01, *(e if rate_inputs else (e[0], 0.0, 0.0)))
         rows.append([st.phi, st.phi_dot, st.phi_ddot, st.phi - st.theta])
     assert out.tolist() == rows
 
@@ -304,10 +305,10 @@ def test_fixed_step_rk4_is_kept_as_an_option(fmu_path, reference):
 @pytest.mark.parametrize("name, value, text", [
     ("k", -1.0, "k = -1.0 N/m is out of range: valid is k >= 0 N/m"),
     ("h", float("nan"), "h = nan m is out of range: valid is -0.5 m <= h <= 0.5 m"),
-    ("max_substep", 0.0, "max_substep = 0.0 s is out of range: valid is 1e-06 s <= max_substep <= 1 s"),
+    ("max_substep", 0.0, "max_substep = 0.0 s is out of range: valid is 1e-06 s <= max_substep <= 10 s"),
     # a tiny positive value would make fmi2DoStep run ~1e298 sub-steps: the host would hang
     ("max_substep", 1e-300,
-     "max_substep = 1e-300 s is out of range: valid is 1e-06 s <= max_substep <= 1 s"),
+     "max_substep = 1e-300 s is out of range: valid is 1e-06 s <= max_substep <= 10 s"),
     ("model", 3, "model = 3 is out of range: valid is 1 <= model <= 2"),
 ])
 def test_bad_parameter_is_rejected_with_its_range(fmu_path, name, value, text):

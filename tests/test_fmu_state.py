@@ -174,7 +174,7 @@ def test_do_step_must_start_where_the_last_one_ended(built_fmus, name):
 
 
 @pytest.mark.parametrize("name, status, text", [
-    ("QzsIsolator", FMI_DISCARD, "RK4 sub-steps of max_substep = 0.01 s; at most 10000 per fmi2DoStep"),
+    ("QzsIsolator", FMI_DISCARD, "internal steps of max_substep = 10.0 s; at most 10000 per fmi2DoStep"),
     ("TiltSensor", FMI_DISCARD, "samples at 100.0 Hz; at most 100000 per fmi2DoStep"),
     # a closed form of t: one evaluation at any t, so a long step is as exact as a short one
     ("SeaWave", 0, None),

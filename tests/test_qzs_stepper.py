@@ -228,7 +228,7 @@ def test_stiff_damping_is_handled_by_the_error_control():
 def test_state_is_plain_numbers_and_restores_bit_identically(integrator, rate_inputs):
     # 0.2 s steps that the error control shortens (its own steps are about 0.17 s at rtol 1e-9)
     settings = StepperSettings(use_rate_inputs=rate_inputs, integrator=integrator, rtol=1e-9,
-                               max_substep=1.0 if integrator == DOPRI5 else 0.05)
+                               max_substep=10.0 if integrator == DOPRI5 else 0.05)
     H = 0.2
     a = IsolatorStepper(MODEL, settings)
     a.start(0.0, 0.01, -0.002)
@@ -277,7 +277,7 @@ def test_bad_settings_and_states_are_rejected_with_the_valid_range():
     with pytest.raises(ParameterError, match=r"rtol = 0.0 is out of range"):
         StepperSettings(rtol=0.0)
     with pytest.raises(ParameterError, match=r"max_substep = 1e-07 s is out of range: valid is "
-                                             r"1e-06 s <= max_substep <= 1 s"):
+                                             r"1e-06 s <= max_substep <= 10 s"):
         IsolatorStepper(MODEL, max_substep=1e-7)
     with pytest.raises(ParameterError, match="state"):
         IsolatorStepper(MODEL).set_state((0, 1.0))
