@@ -1,16 +1,31 @@
-"""The benchmark script runs (tiny counts, no timing asserted: speed is for benchmarks, not tests)."""
+"""The benchmark command runs (tiny counts, no timing asserted: speed is for benchmarks, not tests)."""
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_step.py"
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks" / "bench.py"
 
 
-def test_benchmark_script_runs():
-    r = subprocess.run([sys.executable, str(BENCH), "--steps", "20", "--repeat", "1", "--json"],
-                       capture_output=True, text=True, timeout=600)
+def test_benchmark_command_runs_and_writes_its_report(tmp_path):
+    out = tmp_path / "README.md"
+    r = subprocess.run([sys.executable, str(BENCH), "--quick", "--out", str(out), "--json"],
+                       capture_output=True, text=True, timeout=600, env=dict(os.environ))
     assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
-    for key in ("baseline_us", "fmu_step_us", "scenario_fmpy_us", "fmu_step_ratio", "monolithic_ratio"):
-        assert out[key] > 0
+    res = json.loads(r.stdout)
+    assert res["machine"]["cores"] >= 1 and res["machine"]["cpu"]
+    for row in res["equal_accuracy"]:
+        assert row["cosim"]["error"] <= row["tolerance"] >= row["monolithic"]["error"]
+        assert row["cosim"]["seconds"] > 0 and row["monolithic"]["seconds"] > 0
+        assert row["cosim"]["nfev"] > 0 and row["monolithic"]["nfev"] > 0
+    assert res["setup"]["fresh"] > 0 and res["setup"]["reuse"] > 0
+    if res["engines"] is not None:
+        assert res["engines"]["fmpy"] > 0 and res["engines"]["libcosim"] > 0
+    assert res["sweep"]["T1"] > 0 and res["sweep"]["T2"] > 0
+    assert {r["fmu"] for r in res["fmus_alone"]} == {"QzsIsolator", "SeaWave", "TiltSensor"}
+    text = out.read_text()
+    for heading in ("## 1. Equal accuracy", "## 2. Our fmpy master against libcosim",
+                    "## 3. Sweep throughput", "## 4. Cost per simulated second"):
+        assert heading in text
+    assert res["machine"]["cpu"] in text and res["machine"]["date"] in text

@@ -160,8 +160,8 @@ def test_content_hash_of_unchanged_sources_reads_and_parses_nothing(tmp_path, mo
     old = time.time() - 3600  # sources that have not changed for an hour
     for p in list(src.rglob("*")) + list(models.rglob("*")):
         os.utime(p, (old, old))
-    monkeypatch.setattr(build, "_fmu_src_dir", lambda: src)
-    monkeypatch.setattr(build, "_models_dir", lambda: models)
+    monkeypatch.setattr(build, "fmu_src_dir", lambda: src)
+    monkeypatch.setattr(build, "models_dir", lambda: models)
     first = build.content_hash("QzsIsolator")
     parsed, read = [], []
     real_parse, real_read = ast.parse, Path.read_bytes

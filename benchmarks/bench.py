@@ -1,0 +1,520 @@
+"""The speed targets of issue 10, each printed beside its baseline measured in the same run.
+
+    python benchmarks/bench.py [--quick] [--repeat R] [--out FILE] [--json]
+
+writes FILE (default ``benchmarks/README.md``) with the figures, the machine and the date.
+
+1. **Equal accuracy** (paper-T12-A15, 120 s, wave -> isolator, max |phi error| <= 1e-5 rad against
+   DOP853 at rtol 1e-13 of the same model and base motion): the cheapest co-simulation (communication
+   step H and rtol of the isolator) through ``rockiso.run_scenario``, setup included, in a process that
+   has run it before, over the cheapest ``solve_ivp(method="DOP853")`` script (rtol searched, atol =
+   rtol / 100, outputs every 0.1 s). Target <= 1.5. Also: the same at 1e-7 rad, with the sensor (the
+   three-FMU scenario), and 600 s of sea-state-5 against the isolator driven by the same sea.
+2. **Our fmpy master against libcosim**, whole runs of the exported sea-state-5 (600 s, 10 ms) with
+   ``run_scenario``: target <= 1.0.
+3. **Sweep throughput**: ``rockiso.sweep.run_sweep`` (what ``rockiso sweep`` runs) on 16 cases with 1
+   and 2 local workers: parallel efficiency T1 / (2 T2), target >= 90 %.
+4. **Cost per simulated second of each FMU alone** (10 ms steps through fmpy's raw FMI calls, as the
+   master makes them) against the pure model of ``rockiso.models`` doing the same work, and SeaWave's
+   against ``n_components``.
+
+Times are medians of ``--repeat`` runs (the machine may be shared: ratios measured side by side are
+what to compare). ``--quick`` shrinks every count so that ``tests/test_benchmarks.py`` can run it in
+seconds; its figures mean nothing. Not part of the test suite: no timing is asserted anywhere.
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import datetime
+import json
+import math
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+TOLERANCES = (1e-5, 1e-7)
+# communication steps that divide 120 s and 600 s on libcosim's nanosecond clock
+STEPS = (0.01, 0.02, 0.04, 0.05, 0.1, 0.2, 0.25, 0.4, 0.5, 0.6, 0.75, 0.8, 1.0)
+RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)  # the isolator's; atol = rtol / 100
+DOP853_RTOLS = tuple(float(f"{m}e-{e}") for e in range(2, 12) for m in (3, 1))  # 3e-2 ... 1e-11
+MONOLITHIC_OUTPUT = 0.1  # s, the solve_ivp script's output grid
+
+
+def log(*args) -> None:
+    print(*args, file=sys.stderr, flush=True)
+
+
+def median_time(fn, repeat: int) -> tuple[float, object]:
+    """Median wall time of ``fn()`` over ``repeat`` calls, and the last result."""
+    samples, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        samples.append(time.perf_counter() - t0)
+    return statistics.median(samples), out
+
+
+def machine() -> dict:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import fmpy
+    import scipy
+
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "numpy": np.__version__, "scipy": scipy.__version__, "fmpy": fmpy.__version__,
+            "platform": platform.platform(),
+            "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")}
+
+
+# ------------------------------------------------------------------------------ scenarios
+def scenario_without(name: str, drop: str | None, folder: Path) -> Path:
+    """The scenario ``name`` written to ``folder`` without component ``drop`` (and its connections),
+    so that every run reads it from disk as a user's would."""
+    from rockiso.run import load
+    from rockiso.scenario import write_scenario
+
+    scn = load(name).copy()
+    if drop:
+        scn.components = [c for c in scn.components if c.name != drop]
+        scn.connections = [c for c in scn.connections if drop not in (c.start_element, c.end_element)]
+        scn.name = f"{name}-without-{drop}"
+    return write_scenario(scn, folder / scn.name)
+
+
+def physics_of(scenario):
+    """The isolator model and the base motion of a scenario (name, folder or Scenario), for the
+    monolithic solve: the parameters its .ssv files give the isolator and the wave."""
+    from rockiso.models.qzs_dynamics import make_model
+    from rockiso.models.qzs_params import IsolatorParameters
+    from rockiso.models.sea_wave import SeaWaveParameters
+    from rockiso.models.validation import parameter_names
+    from rockiso.run import load
+
+    scn = load(scenario)
+    iso = {k: p.value for k, p in scn.component("isolator").parameters.items()
+           if k in parameter_names(IsolatorParameters)}
+    wave = {k: p.value for k, p in scn.component("wave").parameters.items()}
+    return make_model("full", IsolatorParameters(**iso)), SeaWaveParameters(**wave).excitation()
+
+
+class Reference:
+    """phi of the monolithic model at any t: DOP853 at rtol 1e-13, dense output."""
+
+    def __init__(self, model, excitation, t_end: float):
+        from scipy.integrate import solve_ivp
+
+        from rockiso.models.qzs_dynamics import make_rhs
+
+        sol = solve_ivp(make_rhs(model, excitation), (0.0, t_end), [0.0, 0.0], method="DOP853",
+                        rtol=1e-13, atol=1e-15, dense_output=True)
+        if not sol.success:
+            raise RuntimeError(sol.message)
+        self.sol = sol
+
+    def phi(self, t) -> np.ndarray:
+        return self.sol.sol(np.asarray(t, dtype=float))[0]
+
+
+# ------------------------------------------------------------------------------ target 1
+def monolithic(model, excitation, t_end: float, rtol: float):
+    """What a hand-written script does: solve_ivp with DOP853, outputs every 0.1 s."""
+    from scipy.integrate import solve_ivp
+
+    from rockiso.models.qzs_dynamics import make_rhs
+
+    t_eval = np.arange(int(round(t_end / MONOLITHIC_OUTPUT)) + 1) * MONOLITHIC_OUTPUT
+    sol = solve_ivp(make_rhs(model, excitation), (0.0, t_end), [0.0, 0.0], method="DOP853",
+                    rtol=rtol, atol=rtol * 1e-2, t_eval=t_eval)
+    return sol.t, sol.y[0], sol.nfev
+
+
+def cheapest_monolithic(model, excitation, t_end, tol, ref: Reference) -> dict:
+    """The loosest DOP853 rtol meeting ``tol`` (its cost falls with the tolerance)."""
+    for rtol in DOP853_RTOLS:
+        t, phi, nfev = monolithic(model, excitation, t_end, rtol)
+        err = float(np.max(np.abs(phi - ref.phi(t))))
+        if err <= tol:
+            return {"rtol": rtol, "error": err, "nfev": int(nfev),
+                    "run": lambda: monolithic(model, excitation, t_end, rtol)}
+    raise RuntimeError(f"no DOP853 rtol down to {DOP853_RTOLS[-1]} meets {tol}")
+
+
+def interleaved(runs: dict, repeat: int) -> dict:
+    """Median wall time of each of ``runs`` (name -> callable), run in turn ``repeat`` times, so
+    that a change of the machine's load hits all of them alike."""
+    samples: dict = {k: [] for k in runs}
+    for _ in range(repeat):
+        for k, fn in runs.items():
+            t0 = time.perf_counter()
+            fn()
+            samples[k].append(time.perf_counter() - t0)
+    return {k: statistics.median(v) for k, v in samples.items()}
+
+
+def cosim(folder: Path, t_end: float, H: float, rtol: float):
+    import rockiso
+
+    res = rockiso.run_scenario(folder, stop_time=t_end, step=H,
+                               sets=[f"isolator.rtol={rtol!r}", f"isolator.atol={rtol * 1e-2!r}"])
+    return res.time, res["isolator.phi"]
+
+
+def cheapest_cosim(folder: Path, t_end, tol, ref: Reference, repeat, steps=STEPS, rtols=RTOLS,
+                   shortlist: int = 3) -> dict:
+    """Every (H, rtol) once; of those meeting ``tol``, the ``shortlist`` fastest timed again."""
+    cosim(folder, t_end, steps[0], rtols[0])  # this process has run the scenario before
+    feasible = []
+    for H in steps:
+        for rtol in rtols:
+            t0 = time.perf_counter()
+            t, phi = cosim(folder, t_end, H, rtol)
+            once = time.perf_counter() - t0
+            err = float(np.max(np.abs(phi - ref.phi(t))))
+            if err <= tol:
+                feasible.append((once, H, rtol, err))
+                break  # a tighter rtol at this H only costs more
+    if not feasible:
+        raise RuntimeError(f"no communication step in {steps} meets {tol}")
+    short = sorted(feasible)[:shortlist]
+    times = interleaved({(H, rtol): (lambda H=H, rtol=rtol: cosim(folder, t_end, H, rtol))
+                         for _, H, rtol, _ in short}, max(1, repeat // 2))
+    _, H, rtol, err = min(short, key=lambda c: times[(c[1], c[2])])
+    return {"H": H, "rtol": rtol, "error": err, "nfev": isolator_nfev(folder, t_end, H, rtol),
+            "run": lambda: cosim(folder, t_end, H, rtol)}
+
+
+def isolator_nfev(folder: Path, t_end: float, H: float, rtol: float) -> int:
+    """Model evaluations of the isolator in that run: the FMU runs rockiso.models.qzs_stepper,
+    bit for bit (tests/test_fmu_qzsisolator.py), so the pure stepper counts them."""
+    from rockiso.models.qzs_stepper import IsolatorStepper
+    from rockiso.run import load
+
+    scn = load(folder)
+    model, excitation = physics_of(scn)
+    rates = bool(scn.component("isolator").parameters["use_rate_inputs"].value)
+    st = IsolatorStepper(model, use_rate_inputs=rates, rtol=rtol, atol=rtol * 1e-2)
+    st.start(0.0, 0.0, 0.0, *excitation(0.0))
+    n = int(round(t_end / H))
+    for i in range(n):  # Jacobi: the wave's outputs at t_i reach the isolator's step from t_i
+        t = (i * round(H * 1e9)) / 1e9
+        st.step(t, ((i + 1) * round(H * 1e9)) / 1e9 - t, *excitation(t))
+    return st.nfev
+
+
+def target_equal_accuracy(tmp: Path, quick: bool, repeat: int) -> list[dict]:
+    rows = []
+    cases = [("paper-T12-A15", 120.0, "sensor", TOLERANCES),
+             ("paper-T12-A15", 120.0, None, TOLERANCES[:1]),
+             ("sea-state-5", 600.0, "sensor", TOLERANCES[:1])]
+    if quick:
+        cases = [("paper-T12-A15", 12.0, "sensor", (1e-3,))]
+    for name, t_end, drop, tols in cases:
+        model, excitation = physics_of(name)
+        log(f"target 1: {name}, {t_end:g} s, {'without ' + drop if drop else 'all three FMUs'}: "
+            f"reference ...")
+        ref = Reference(model, excitation, t_end)
+        folder = scenario_without(name, drop, tmp)
+        for tol in tols:
+            mono = cheapest_monolithic(model, excitation, t_end, tol, ref)
+            co = cheapest_cosim(folder, t_end, tol, ref, repeat,
+                                steps=(0.5, 1.0) if quick else STEPS,
+                                rtols=(1e-3, 1e-5) if quick else RTOLS)
+            times = interleaved({"cosim": co.pop("run"), "monolithic": mono.pop("run")}, repeat)
+            co["seconds"], mono["seconds"] = times["cosim"], times["monolithic"]
+            row = {"scenario": name, "stop_time": t_end,
+                   "components": "wave -> isolator" if drop else "wave -> isolator -> sensor",
+                   "tolerance": tol, "cosim": co, "monolithic": mono,
+                   "ratio": co["seconds"] / mono["seconds"]}
+            log(f"  tol {tol:g}: co-sim H = {co['H']:g} s, rtol {co['rtol']:g}: "
+                f"{co['seconds'] * 1e3:.1f} ms; DOP853 rtol {mono['rtol']:g}: "
+                f"{mono['seconds'] * 1e3:.1f} ms; ratio {row['ratio']:.2f}")
+            rows.append(row)
+    return rows
+
+
+def setup_cost(tmp: Path, quick: bool, repeat: int) -> dict:
+    """What a run costs besides its steps, with and without reusing unpacked FMUs and instances
+    (ROCKISO_REUSE_FMUS): one 0.5 s step of wave -> isolator."""
+    import rockiso
+
+    folder = tmp / "paper-T12-A15-without-sensor"
+    out = {}
+    for reuse in ("0", "1"):
+        os.environ["ROCKISO_REUSE_FMUS"] = reuse
+        run = lambda: rockiso.run_scenario(folder, stop_time=0.5, step=0.5)  # noqa: E731
+        run()
+        seconds, _ = median_time(run, repeat)
+        out["reuse" if reuse == "1" else "fresh"] = seconds
+    os.environ.pop("ROCKISO_REUSE_FMUS", None)
+    return out
+
+
+# ------------------------------------------------------------------------------ target 2
+def target_engines(tmp: Path, quick: bool, repeat: int) -> dict | None:
+    import rockiso
+    from rockiso.engines import get_engine
+    from rockiso.export import write_ssp
+    from rockiso.run import prepare
+
+    if get_engine("libcosim").available():
+        log("target 2: libcosim is not installed; skipped")
+        return None
+    t_end = 2.0 if quick else 600.0
+    ssp = write_ssp(prepare("sea-state-5", stop_time=t_end), tmp / "sea-state-5.ssp")
+    times = {}
+    for engine in ("fmpy", "libcosim"):
+        rockiso.run_scenario(ssp, engine=engine)  # warm
+    for _ in range(repeat):  # interleaved, so that a change of load hits both alike
+        for engine in ("fmpy", "libcosim"):
+            t0 = time.perf_counter()
+            rockiso.run_scenario(ssp, engine=engine)
+            times.setdefault(engine, []).append(time.perf_counter() - t0)
+    med = {e: statistics.median(v) for e, v in times.items()}
+    log(f"target 2: sea-state-5 {t_end:g} s: fmpy {med['fmpy']:.2f} s, libcosim "
+        f"{med['libcosim']:.2f} s, ratio {med['fmpy'] / med['libcosim']:.3f}")
+    return {"stop_time": t_end, "steps": int(round(t_end / 0.01)), "fmpy": med["fmpy"],
+            "libcosim": med["libcosim"], "ratio": med["fmpy"] / med["libcosim"]}
+
+
+# ------------------------------------------------------------------------------ target 3
+def target_sweep(quick: bool, repeat: int) -> dict:
+    from rockiso.sweep import parse_axis, run_sweep
+
+    n_cases, t_end = (2, 0.2) if quick else (16, 120.0)
+    axis = parse_axis(f"isolator.k=150:450:{n_cases}")
+    out = {"cases": n_cases, "scenario": "sea-state-5", "stop_time": t_end}
+    samples: dict[int, list[float]] = {1: [], 2: []}
+    for _ in range(repeat):
+        for workers in (1, 2):
+            t0 = time.perf_counter()
+            res = run_sweep("sea-state-5", [axis], stop_time=t_end, workers=workers)
+            samples[workers].append(time.perf_counter() - t0)
+            if res.failed:
+                raise RuntimeError(f"sweep cases failed: {res.failed[:1]}")
+    T1, T2 = statistics.median(samples[1]), statistics.median(samples[2])
+    out.update({"T1": T1, "T2": T2, "efficiency": T1 / (2 * T2)})
+    log(f"target 3: {n_cases} cases: 1 worker {T1:.2f} s, 2 workers {T2:.2f} s, efficiency "
+        f"{out['efficiency'] * 100:.1f} %")
+    return out
+
+
+# ------------------------------------------------------------------------------ target 4
+def _raw_instance(fmu: Path, params: dict):
+    """An initialized FMU through fmpy, with the raw entry points the master uses."""
+    from fmpy import read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from rockiso.engines.fmpy_instance import PROTO_DOSTEP, PROTO_GETSET
+    from rockiso.engines.reuse import unpacked
+
+    md = read_model_description(str(fmu))
+    vr = {v.name: v for v in md.modelVariables}
+    s = FMU2Slave(guid=md.guid, unzipDirectory=str(unpacked(fmu)),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
+    s.instantiate()
+    for k, v in params.items():
+        {"Real": s.setReal, "Integer": s.setInteger, "Boolean": s.setBoolean}[vr[k].type](
+            [vr[k].valueReference], [v])
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    addr = s.component if isinstance(s.component, int) else \
+        ctypes.cast(s.component, ctypes.c_void_p).value
+    return s, vr, addr, PROTO_DOSTEP(("fmi2DoStep", s.dll)), PROTO_GETSET(("fmi2GetReal", s.dll)), \
+        PROTO_GETSET(("fmi2SetReal", s.dll))
+
+
+def fmu_cost(fmu: Path, params: dict, inputs, outputs, motion, seconds: float, repeat: int) -> float:
+    """Wall time per simulated second of one FMU alone at 10 ms steps (median of ``repeat``)."""
+    s, vr, addr, do, get, set_ = _raw_instance(fmu, params)
+    n_in, n_out = len(inputs), len(outputs)
+    ivr = (ctypes.c_uint * max(1, n_in))(*[vr[n].valueReference for n in inputs])
+    ovr = (ctypes.c_uint * n_out)(*[vr[n].valueReference for n in outputs])
+    ib, ob = (ctypes.c_double * max(1, n_in))(), (ctypes.c_double * n_out)()
+    ia, oa, iva, ova = (ctypes.addressof(x) for x in (ib, ob, ivr, ovr))
+    n = int(round(seconds / 0.01))
+    k = [0]
+
+    def run():
+        for i in range(k[0], k[0] + n):
+            t = i * 0.01
+            if n_in:
+                ib[:] = motion(t)
+                set_(addr, iva, n_in, ia)
+            do(addr, t, (i + 1) * 0.01 - t, 1)
+            get(addr, ova, n_out, oa)
+        k[0] += n
+
+    try:
+        median, _ = median_time(run, repeat)
+    finally:
+        s.terminate()
+        s.freeInstance()
+    return median / seconds
+
+
+def target_fmus_alone(quick: bool, repeat: int) -> list[dict]:
+    from rockiso.binding import built_fmus
+    from rockiso.models.excitation import Harmonic
+    from rockiso.models.qzs_dynamics import FullMechanism
+    from rockiso.models.qzs_stepper import IsolatorStepper
+    from rockiso.models.sea_wave import IrregularSea
+    from rockiso.models.tilt_sensor import TiltSensorParameters, TiltSensorStepper
+
+    fmus = built_fmus()
+    seconds = 1.0 if quick else 30.0
+    n = int(round(seconds / 0.01))
+    case = Harmonic(math.radians(15.0), 12.0, ramp_time=36.0)
+    motion = [case(i * 0.01) for i in range(3 * n * repeat + 3 * n)]
+    rows = []
+
+    def pure(step_fn):
+        k = [0]
+
+        def run():
+            for i in range(k[0], k[0] + n):
+                step_fn(i)
+            k[0] += n
+        return median_time(run, repeat)[0] / seconds
+
+    for rates in (False, True):
+        st = IsolatorStepper(FullMechanism(), use_rate_inputs=rates)
+        base = pure(lambda i: st.step(i * 0.01, (i + 1) * 0.01 - i * 0.01, *motion[i]))
+        cost = fmu_cost(fmus["QzsIsolator"], {"use_rate_inputs": rates},
+                        ("theta", "theta_dot", "theta_ddot"), ("phi", "phi_dot", "phi_ddot", "psi"),
+                        case, seconds, repeat)
+        rows.append({"fmu": "QzsIsolator", "case": f"use_rate_inputs={str(rates).lower()}",
+                     "fmu_s_per_s": cost, "model_s_per_s": base})
+    sensor = TiltSensorStepper(TiltSensorParameters())
+    sensor.start(0.0, 0.0)
+    base = pure(lambda i: sensor.advance_to((i + 1) * 0.01, motion[i][0], motion[i][1],
+                                            motion[i][2], i * 0.01))
+    cost = fmu_cost(fmus["TiltSensor"], {}, ("phi", "phi_dot", "phi_ddot"), ("phi_measured",),
+                    case, seconds, repeat)
+    rows.append({"fmu": "TiltSensor", "case": "defaults (100 Hz)", "fmu_s_per_s": cost,
+                 "model_s_per_s": base})
+    harmonic = case
+    base = pure(lambda i: harmonic(i * 0.01 + 0.01))
+    cost = fmu_cost(fmus["SeaWave"], {"mode": 1}, (), ("theta", "theta_dot", "theta_ddot"), None,
+                    seconds, repeat)
+    rows.append({"fmu": "SeaWave", "case": "harmonic", "fmu_s_per_s": cost, "model_s_per_s": base})
+    for n_comp in ((10, 200) if quick else (10, 50, 200, 1000, 5000)):
+        sea = IrregularSea(n_components=n_comp)
+        base = pure(lambda i: sea(i * 0.01 + 0.01))
+        cost = fmu_cost(fmus["SeaWave"], {"n_components": n_comp}, (),
+                        ("theta", "theta_dot", "theta_ddot"), None, seconds, repeat)
+        rows.append({"fmu": "SeaWave", "case": f"irregular, n_components = {n_comp}",
+                     "fmu_s_per_s": cost, "model_s_per_s": base})
+    for r in rows:
+        log(f"target 4: {r['fmu']} {r['case']}: FMU {r['fmu_s_per_s'] * 1e3:.2f} ms per simulated "
+            f"s, model {r['model_s_per_s'] * 1e3:.2f} ms")
+    return rows
+
+
+# ------------------------------------------------------------------------------ report
+def markdown(result: dict, command: str) -> str:
+    m = result["machine"]
+    lines = [
+        "# Benchmarks (issue 10): speed at equal accuracy",
+        "",
+        f"Written by `{command}` on {m['date']}: {m['cpu']}, {m['cores']} cores, "
+        f"Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']}, fmpy {m['fmpy']} "
+        f"({m['platform']}). Medians of {result['repeat']} runs; the machine may have been shared, "
+        f"so compare the ratios, each measured side by side in this run. "
+        f"Run `python benchmarks/bench.py` to measure again (a few minutes); "
+        f"`--quick` only checks that it runs.",
+        "",
+        "## 1. Equal accuracy: co-simulation against a monolithic solve_ivp (target <= 1.5)",
+        "",
+        "Max |phi error| against DOP853 at rtol 1e-13 of the same model and base motion. Co-simulation: "
+        "`rockiso.run_scenario` of the scenario (setup included, the process has run it before), the "
+        "cheapest communication step H and isolator rtol (atol = rtol/100) that meet the tolerance. "
+        "Monolithic: `solve_ivp(method='DOP853')` of the same model, the loosest rtol (atol = rtol/100) "
+        "that meets it, outputs every 0.1 s.",
+        "",
+        "| case | tolerance | co-simulation | its error | isolator evaluations | monolithic | its error | evaluations | ratio |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in result["equal_accuracy"]:
+        c, mo = r["cosim"], r["monolithic"]
+        lines.append(
+            f"| {r['scenario']}, {r['stop_time']:g} s, {r['components']} | {r['tolerance']:g} rad | "
+            f"{c['seconds'] * 1e3:.1f} ms (H = {c['H']:g} s, rtol {c['rtol']:g}) | {c['error']:.2g} | "
+            f"{c['nfev']} | {mo['seconds'] * 1e3:.1f} ms (rtol {mo['rtol']:g}) | {mo['error']:.2g} | "
+            f"{mo['nfev']} | **{r['ratio']:.2f}** |")
+    s = result["setup"]
+    lines += ["", f"Setup of one run (wave -> isolator, a single 0.5 s step): "
+              f"{s['fresh'] * 1e3:.1f} ms with fresh folders and instances (`ROCKISO_REUSE_FMUS=0`), "
+              f"{s['reuse'] * 1e3:.1f} ms reusing them (the default).", ""]
+    e = result["engines"]
+    lines += ["## 2. Our fmpy master against libcosim (target <= 1.0)", ""]
+    if e is None:
+        lines += ["libcosimpy is not installed here: not measured.", ""]
+    else:
+        lines += [f"The exported sea-state-5 (`.ssp`, {e['stop_time']:g} s, {e['steps']} steps of 10 ms, "
+                  "three FMUs), whole runs of `rockiso.run_scenario` on each engine, interleaved:", "",
+                  "| fmpy master | libcosim | ratio |", "|---|---|---|",
+                  f"| {e['fmpy']:.2f} s | {e['libcosim']:.2f} s | **{e['ratio']:.3f}** |", ""]
+    w = result["sweep"]
+    lines += ["## 3. Sweep throughput (target >= 90 %)", "",
+              f"`run_sweep` (what `rockiso sweep` runs) of {w['scenario']}, {w['stop_time']:g} s, "
+              f"{w['cases']} cases of isolator.k, local process pool, wall time including the "
+              "workers' start:", "",
+              "| 1 worker | 2 workers | parallel efficiency T1 / (2 T2) |", "|---|---|---|",
+              f"| {w['T1']:.2f} s | {w['T2']:.2f} s | **{w['efficiency'] * 100:.1f} %** |", ""]
+    lines += ["## 4. Cost per simulated second of each FMU alone", "",
+              "10 ms communication steps through fmpy's raw FMI calls (setReal of the inputs, doStep, "
+              "getReal of the outputs, as the master makes them) against the pure model of "
+              "`rockiso.models` doing the same work per step:", "",
+              "| FMU | case | FMU, ms per simulated s | pure model, ms per simulated s | ratio |",
+              "|---|---|---|---|---|"]
+    for r in result["fmus_alone"]:
+        lines.append(f"| {r['fmu']} | {r['case']} | {r['fmu_s_per_s'] * 1e3:.2f} | "
+                     f"{r['model_s_per_s'] * 1e3:.2f} | {r['fmu_s_per_s'] / r['model_s_per_s']:.1f} |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="tiny counts: checks that it runs")
+    ap.add_argument("--repeat", type=int, default=None, help="runs per figure (median); default 7")
+    ap.add_argument("--out", default=str(HERE / "README.md"), help="the Markdown report to write")
+    ap.add_argument("--json", action="store_true", help="print the figures as JSON on stdout")
+    args = ap.parse_args(argv)
+    repeat = args.repeat or (1 if args.quick else 7)
+    from rockiso.files import atomic_write_bytes
+
+    with tempfile.TemporaryDirectory(prefix="rockiso-bench-") as tmp:
+        tmp = Path(tmp)
+        result = {"machine": machine(), "repeat": repeat, "quick": args.quick}
+        result["equal_accuracy"] = target_equal_accuracy(tmp, args.quick, repeat)
+        result["setup"] = setup_cost(tmp, args.quick, repeat)
+        result["engines"] = target_engines(tmp, args.quick, max(1, repeat // 2))
+        result["sweep"] = target_sweep(args.quick, 1 if args.quick else 3)
+        result["fmus_alone"] = target_fmus_alone(args.quick, repeat)
+    command = "python benchmarks/bench.py" + (" --quick" if args.quick else "") + \
+        (f" --repeat {args.repeat}" if args.repeat else "")
+    atomic_write_bytes(Path(args.out), markdown(result, command).encode())
+    log(f"wrote {args.out}")
+    if args.json:
+        print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
