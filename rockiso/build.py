@@ -37,6 +37,7 @@ from pathlib import Path
 from . import native_loader
 from .errors import RockisoError
 from .files import atomic_copy
+from . import memo
 from .memo import FileMemo
 from .paths import fmu_build_cache
 
@@ -228,21 +229,41 @@ def _source_files(model_identifier: str) -> tuple[Path, dict[str, Path]]:
 def content_hash(model_identifier: str) -> str:
     """sha256 over everything that determines the FMU (see the module docstring).
 
-    Cheap when nothing changed: the files' contents and imports are kept per process while the
-    files stay the same (rockiso.memo), so a warm call only stats them."""
+    Cheap when nothing changed: the hash is kept per process with the signatures (rockiso.memo) of
+    every file it was computed from and of the folders they were found in (a file added or removed
+    changes its folder's), so a warm call makes one ``os.stat`` per file and nothing else."""
+    key = (model_identifier, str(fmu_src_dir()), str(models_dir()))
+    cached = _HASHES.get(key)
+    if cached is not None and memo.signatures(cached[0]) == cached[1]:
+        return cached[2]
+    digest, paths = _content_hash(model_identifier)
+    signatures = memo.signatures(paths)
+    if memo.all_trusted(signatures):
+        _HASHES[key] = (paths, signatures, digest)
+    return digest
+
+
+_HASHES: dict[tuple[str, str, str], tuple[tuple[str, ...], tuple, str]] = {}
+
+
+def _content_hash(model_identifier: str) -> tuple[str, tuple[str, ...]]:
+    """The hash and the paths of every file and folder it depends on."""
     _, files = _source_files(model_identifier)
+    folders = {str(fmu_src_dir()), str(fmu_src_dir() / model_identifier), str(models_dir())}
     digests = {name: _source(path).digest for name, path in files.items()}
     digests.setdefault("requirements.txt", hashlib.sha256(DEFAULT_REQUIREMENTS.encode()).digest())
     h = hashlib.sha256()
     for key in (f"builder {BUILDER_VERSION}", f"pythonfmu {_pythonfmu_version()}",
                 f"model {model_identifier}"):
         h.update(key.encode() + b"\0")
-    for part in (Path(__file__), Path(native_loader.__file__), native_loader.source(),
-                 native_loader.lock_source()):
+    parts = (Path(__file__), Path(native_loader.__file__), native_loader.source(),
+             native_loader.lock_source())
+    for part in parts:
         h.update(_source(part).data)
     for name in sorted(digests):
         h.update(name.encode() + b"\0" + digests[name])
-    return h.hexdigest()
+    paths = tuple(sorted({str(p) for p in (*files.values(), *parts)} | folders))
+    return h.hexdigest(), paths
 
 
 @functools.lru_cache(maxsize=None)

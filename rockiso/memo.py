@@ -18,10 +18,30 @@ import time
 from pathlib import Path
 from typing import Callable, Generic, TypeVar
 
-__all__ = ["FileMemo", "RACY_SECONDS"]
+__all__ = ["FileMemo", "RACY_SECONDS", "signatures", "all_trusted"]
 
 RACY_SECONDS = 2.0
 T = TypeVar("T")
+
+
+def signatures(paths) -> tuple:
+    """(mtime, size, inode, device) of each path (None for one that does not exist)."""
+    out = []
+    for p in paths:
+        try:
+            st = os.stat(p)
+        except OSError:
+            out.append(None)
+            continue
+        out.append((st.st_mtime_ns, st.st_size, st.st_ino, st.st_dev))
+    return tuple(out)
+
+
+def all_trusted(sigs) -> bool:
+    """Whether every signature is of a file that exists and was written more than
+    :data:`RACY_SECONDS` ago (see the module docstring)."""
+    limit = time.time_ns() - int(RACY_SECONDS * 1e9)
+    return all(s is not None and s[0] < limit for s in sigs)
 
 
 class FileMemo(Generic[T]):
