@@ -153,15 +153,20 @@ def cheapest_monolithic(model, excitation, t_end, tol, ref: Reference) -> dict:
     raise RuntimeError(f"no DOP853 rtol down to {DOP853_RTOLS[-1]} meets {tol}")
 
 
-def interleaved(runs: dict, repeat: int) -> dict:
+def interleaved(runs: dict, repeat: int, cpu: dict | None = None) -> dict:
     """Median wall time of each of ``runs`` (name -> callable), run in turn ``repeat`` times, so
-    that a change of the machine's load hits all of them alike."""
+    that a change of the machine's load hits all of them alike; the median CPU time of this
+    process goes into ``cpu`` if given (less disturbed by other processes on a shared machine)."""
     samples: dict = {k: [] for k in runs}
+    cpu_samples: dict = {k: [] for k in runs}
     for _ in range(repeat):
         for k, fn in runs.items():
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             fn()
             samples[k].append(time.perf_counter() - t0)
+            cpu_samples[k].append(time.process_time() - c0)
+    if cpu is not None:
+        cpu.update({k: statistics.median(v) for k, v in cpu_samples.items()})
     return {k: statistics.median(v) for k, v in samples.items()}
 
 
@@ -233,12 +238,15 @@ def target_equal_accuracy(tmp: Path, quick: bool, repeat: int) -> list[dict]:
             co = cheapest_cosim(folder, t_end, tol, ref, repeat,
                                 steps=(0.5, 1.0) if quick else STEPS,
                                 rtols=(1e-3, 1e-5) if quick else RTOLS)
-            times = interleaved({"cosim": co.pop("run"), "monolithic": mono.pop("run")}, repeat)
+            cpu: dict = {}
+            times = interleaved({"cosim": co.pop("run"), "monolithic": mono.pop("run")}, repeat, cpu)
             co["seconds"], mono["seconds"] = times["cosim"], times["monolithic"]
+            co["cpu_seconds"], mono["cpu_seconds"] = cpu["cosim"], cpu["monolithic"]
             row = {"scenario": name, "stop_time": t_end,
                    "components": "wave -> isolator" if drop else "wave -> isolator -> sensor",
                    "tolerance": tol, "cosim": co, "monolithic": mono,
-                   "ratio": co["seconds"] / mono["seconds"]}
+                   "ratio": co["seconds"] / mono["seconds"],
+                   "cpu_ratio": cpu["cosim"] / cpu["monolithic"]}
             log(f"  tol {tol:g}: co-sim H = {co['H']:g} s, rtol {co['rtol']:g}: "
                 f"{co['seconds'] * 1e3:.1f} ms; DOP853 rtol {mono['rtol']:g}: "
                 f"{mono['seconds'] * 1e3:.1f} ms; ratio {row['ratio']:.2f}")
@@ -275,19 +283,18 @@ def target_engines(tmp: Path, quick: bool, repeat: int) -> dict | None:
         return None
     t_end = 2.0 if quick else 600.0
     ssp = write_ssp(prepare("sea-state-5", stop_time=t_end), tmp / "sea-state-5.ssp")
-    times = {}
-    for engine in ("fmpy", "libcosim"):
-        rockiso.run_scenario(ssp, engine=engine)  # warm
-    for _ in range(repeat):  # interleaved, so that a change of load hits both alike
-        for engine in ("fmpy", "libcosim"):
-            t0 = time.perf_counter()
-            rockiso.run_scenario(ssp, engine=engine)
-            times.setdefault(engine, []).append(time.perf_counter() - t0)
-    med = {e: statistics.median(v) for e, v in times.items()}
+    runs = {e: (lambda e=e: rockiso.run_scenario(ssp, engine=e)) for e in ("fmpy", "libcosim")}
+    for fn in runs.values():
+        fn()  # warm
+    cpu: dict = {}
+    med = interleaved(runs, repeat, cpu)
     log(f"target 2: sea-state-5 {t_end:g} s: fmpy {med['fmpy']:.2f} s, libcosim "
-        f"{med['libcosim']:.2f} s, ratio {med['fmpy'] / med['libcosim']:.3f}")
+        f"{med['libcosim']:.2f} s, ratio {med['fmpy'] / med['libcosim']:.3f} (CPU time "
+        f"{cpu['fmpy'] / cpu['libcosim']:.3f})")
     return {"stop_time": t_end, "steps": int(round(t_end / 0.01)), "fmpy": med["fmpy"],
-            "libcosim": med["libcosim"], "ratio": med["fmpy"] / med["libcosim"]}
+            "libcosim": med["libcosim"], "ratio": med["fmpy"] / med["libcosim"],
+            "cpu_fmpy": cpu["fmpy"], "cpu_libcosim": cpu["libcosim"],
+            "cpu_ratio": cpu["fmpy"] / cpu["libcosim"]}
 
 
 # ------------------------------------------------------------------------------ target 3
@@ -433,8 +440,10 @@ def markdown(result: dict, command: str) -> str:
         "",
         f"Written by `{command}` on {m['date']}: {m['cpu']}, {m['cores']} cores, "
         f"Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']}, fmpy {m['fmpy']} "
-        f"({m['platform']}). Medians of {result['repeat']} runs; the machine may have been shared, "
-        f"so compare the ratios, each measured side by side in this run. "
+        f"({m['platform']}). Medians of {result['repeat']} runs; the load average was "
+        f"{result['load'][0]:.1f} before and {result['load'][1]:.1f} after on {m['cores']} cores (a "
+        f"shared machine disturbs wall times: compare the ratios, each measured side by side, and "
+        f"the CPU-time ratios, which other processes disturb less). "
         f"Run `python benchmarks/bench.py` to measure again (a few minutes); "
         f"`--quick` only checks that it runs.",
         "",
@@ -446,8 +455,8 @@ def markdown(result: dict, command: str) -> str:
         "Monolithic: `solve_ivp(method='DOP853')` of the same model, the loosest rtol (atol = rtol/100) "
         "that meets it, outputs every 0.1 s.",
         "",
-        "| case | tolerance | co-simulation | its error | isolator evaluations | monolithic | its error | evaluations | ratio |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| case | tolerance | co-simulation | its error | isolator evaluations | monolithic | its error | evaluations | ratio | CPU-time ratio |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in result["equal_accuracy"]:
         c, mo = r["cosim"], r["monolithic"]
@@ -455,7 +464,7 @@ def markdown(result: dict, command: str) -> str:
             f"| {r['scenario']}, {r['stop_time']:g} s, {r['components']} | {r['tolerance']:g} rad | "
             f"{c['seconds'] * 1e3:.1f} ms (H = {c['H']:g} s, rtol {c['rtol']:g}) | {c['error']:.2g} | "
             f"{c['nfev']} | {mo['seconds'] * 1e3:.1f} ms (rtol {mo['rtol']:g}) | {mo['error']:.2g} | "
-            f"{mo['nfev']} | **{r['ratio']:.2f}** |")
+            f"{mo['nfev']} | **{r['ratio']:.2f}** | {r['cpu_ratio']:.2f} |")
     s = result["setup"]
     lines += ["", f"Setup of one run (wave -> isolator, a single 0.5 s step): "
               f"{s['fresh'] * 1e3:.1f} ms with fresh folders and instances (`ROCKISO_REUSE_FMUS=0`), "
@@ -467,8 +476,10 @@ def markdown(result: dict, command: str) -> str:
     else:
         lines += [f"The exported sea-state-5 (`.ssp`, {e['stop_time']:g} s, {e['steps']} steps of 10 ms, "
                   "three FMUs), whole runs of `rockiso.run_scenario` on each engine, interleaved:", "",
-                  "| fmpy master | libcosim | ratio |", "|---|---|---|",
-                  f"| {e['fmpy']:.2f} s | {e['libcosim']:.2f} s | **{e['ratio']:.3f}** |", ""]
+                  "| fmpy master | libcosim | ratio | CPU time, fmpy | CPU time, libcosim | CPU-time ratio |",
+                  "|---|---|---|---|---|---|",
+                  f"| {e['fmpy']:.2f} s | {e['libcosim']:.2f} s | **{e['ratio']:.3f}** | "
+                  f"{e['cpu_fmpy']:.2f} s | {e['cpu_libcosim']:.2f} s | {e['cpu_ratio']:.3f} |", ""]
     w = result["sweep"]
     lines += ["## 3. Sweep throughput (target >= 90 %)", "",
               f"`run_sweep` (what `rockiso sweep` runs) of {w['scenario']}, {w['stop_time']:g} s, "
@@ -502,11 +513,14 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="rockiso-bench-") as tmp:
         tmp = Path(tmp)
         result = {"machine": machine(), "repeat": repeat, "quick": args.quick}
+        load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
         result["equal_accuracy"] = target_equal_accuracy(tmp, args.quick, repeat)
         result["setup"] = setup_cost(tmp, args.quick, repeat)
         result["engines"] = target_engines(tmp, args.quick, max(1, repeat // 2))
         result["sweep"] = target_sweep(args.quick, 1 if args.quick else 3)
         result["fmus_alone"] = target_fmus_alone(args.quick, repeat)
+        result["load"] = (load_before,
+                          os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan"))
     command = "python benchmarks/bench.py" + (" --quick" if args.quick else "") + \
         (f" --repeat {args.repeat}" if args.repeat else "")
     atomic_write_bytes(Path(args.out), markdown(result, command).encode())
