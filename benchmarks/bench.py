@@ -260,14 +260,20 @@ def setup_cost(tmp: Path, quick: bool, repeat: int) -> dict:
     import rockiso
 
     folder = tmp / "paper-T12-A15-without-sensor"
-    out = {}
-    for reuse in ("0", "1"):
+
+    def run(reuse: str):
         os.environ["ROCKISO_REUSE_FMUS"] = reuse
-        run = lambda: rockiso.run_scenario(folder, stop_time=0.5, step=0.5)  # noqa: E731
-        run()
-        seconds, _ = median_time(run, repeat)
-        out["reuse" if reuse == "1" else "fresh"] = seconds
-    os.environ.pop("ROCKISO_REUSE_FMUS", None)
+        try:
+            rockiso.run_scenario(folder, stop_time=0.5, step=0.5)
+        finally:
+            os.environ.pop("ROCKISO_REUSE_FMUS", None)
+
+    runs = {"fresh": lambda: run("0"), "reuse": lambda: run("1")}
+    for fn in runs.values():
+        fn()
+    cpu: dict = {}
+    out = interleaved(runs, repeat, cpu)
+    out.update({f"cpu_{k}": v for k, v in cpu.items()})
     return out
 
 
@@ -467,8 +473,9 @@ def markdown(result: dict, command: str) -> str:
             f"{mo['nfev']} | **{r['ratio']:.2f}** | {r['cpu_ratio']:.2f} |")
     s = result["setup"]
     lines += ["", f"Setup of one run (wave -> isolator, a single 0.5 s step): "
-              f"{s['fresh'] * 1e3:.1f} ms with fresh folders and instances (`ROCKISO_REUSE_FMUS=0`), "
-              f"{s['reuse'] * 1e3:.1f} ms reusing them (the default).", ""]
+              f"{s['fresh'] * 1e3:.1f} ms ({s['cpu_fresh'] * 1e3:.1f} ms CPU) with fresh folders and "
+              f"instances (`ROCKISO_REUSE_FMUS=0`), {s['reuse'] * 1e3:.1f} ms "
+              f"({s['cpu_reuse'] * 1e3:.1f} ms CPU) reusing them (the default).", ""]
     e = result["engines"]
     lines += ["## 2. Our fmpy master against libcosim (target <= 1.0)", ""]
     if e is None:
@@ -487,6 +494,10 @@ def markdown(result: dict, command: str) -> str:
               "workers' start:", "",
               "| 1 worker | 2 workers | parallel efficiency T1 / (2 T2) |", "|---|---|---|",
               f"| {w['T1']:.2f} s | {w['T2']:.2f} s | **{w['efficiency'] * 100:.1f} %** |", ""]
+    if result["load"][0] >= m["cores"] - 0.5:
+        lines += [f"The load average ({result['load'][0]:.1f} on {m['cores']} cores) says other "
+                  "processes were running: the two workers did not have two cores to themselves, so "
+                  "this efficiency measures the machine, not the sweep.", ""]
     lines += ["## 4. Cost per simulated second of each FMU alone", "",
               "10 ms communication steps through fmpy's raw FMI calls (setReal of the inputs, doStep, "
               "getReal of the outputs, as the master makes them) against the pure model of "
