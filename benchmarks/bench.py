@@ -304,6 +304,31 @@ def target_engines(tmp: Path, quick: bool, repeat: int) -> dict | None:
 
 
 # ------------------------------------------------------------------------------ target 3
+def _busy(n: int) -> int:
+    s = 0
+    for i in range(n):
+        s += i * i
+    return s
+
+
+def machine_parallel_efficiency(n: int) -> float:
+    """The baseline of the sweep's efficiency: the same measure for work that is parallel by
+    construction (a pure-Python loop, twice in this process against once in each of 2 spawned
+    worker processes). On a machine shared with other processes it falls below 100 %."""
+    import multiprocessing
+
+    t0 = time.perf_counter()
+    _busy(n)
+    _busy(n)
+    serial = time.perf_counter() - t0
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        pool.map(_busy, [1000, 1000])  # started before timing, as the sweep's workers are not
+        t0 = time.perf_counter()
+        pool.map(_busy, [n, n])
+        parallel = time.perf_counter() - t0
+    return serial / (2 * parallel)
+
+
 def target_sweep(quick: bool, repeat: int) -> dict:
     from rockiso.sweep import parse_axis, run_sweep
 
@@ -311,7 +336,9 @@ def target_sweep(quick: bool, repeat: int) -> dict:
     axis = parse_axis(f"isolator.k=150:450:{n_cases}")
     out = {"cases": n_cases, "scenario": "sea-state-5", "stop_time": t_end}
     samples: dict[int, list[float]] = {1: [], 2: []}
+    machine = []
     for _ in range(repeat):
+        machine.append(machine_parallel_efficiency(200_000 if quick else 20_000_000))
         for workers in (1, 2):
             t0 = time.perf_counter()
             res = run_sweep("sea-state-5", [axis], stop_time=t_end, workers=workers)
@@ -319,9 +346,11 @@ def target_sweep(quick: bool, repeat: int) -> dict:
             if res.failed:
                 raise RuntimeError(f"sweep cases failed: {res.failed[:1]}")
     T1, T2 = statistics.median(samples[1]), statistics.median(samples[2])
-    out.update({"T1": T1, "T2": T2, "efficiency": T1 / (2 * T2)})
+    out.update({"T1": T1, "T2": T2, "efficiency": T1 / (2 * T2),
+                "machine_efficiency": statistics.median(machine)})
     log(f"target 3: {n_cases} cases: 1 worker {T1:.2f} s, 2 workers {T2:.2f} s, efficiency "
-        f"{out['efficiency'] * 100:.1f} %")
+        f"{out['efficiency'] * 100:.1f} % (a pure-Python loop on this machine now: "
+        f"{out['machine_efficiency'] * 100:.1f} %)")
     return out
 
 
@@ -492,12 +521,14 @@ def markdown(result: dict, command: str) -> str:
               f"`run_sweep` (what `rockiso sweep` runs) of {w['scenario']}, {w['stop_time']:g} s, "
               f"{w['cases']} cases of isolator.k, local process pool, wall time including the "
               "workers' start:", "",
-              "| 1 worker | 2 workers | parallel efficiency T1 / (2 T2) |", "|---|---|---|",
-              f"| {w['T1']:.2f} s | {w['T2']:.2f} s | **{w['efficiency'] * 100:.1f} %** |", ""]
-    if result["load"][0] >= m["cores"] - 0.5:
-        lines += [f"The load average ({result['load'][0]:.1f} on {m['cores']} cores) says other "
-                  "processes were running: the two workers did not have two cores to themselves, so "
-                  "this efficiency measures the machine, not the sweep.", ""]
+              "| 1 worker | 2 workers | parallel efficiency T1 / (2 T2) | baseline: the same for a pure-Python loop |",
+              "|---|---|---|---|",
+              f"| {w['T1']:.2f} s | {w['T2']:.2f} s | **{w['efficiency'] * 100:.1f} %** | "
+              f"{w['machine_efficiency'] * 100:.1f} % |", ""]
+    if result["load"][0] >= m["cores"] - 0.5 or w["machine_efficiency"] < 0.9:
+        lines += [f"The load average ({result['load'][0]:.1f} on {m['cores']} cores) and the "
+                  "baseline say other processes were running: two workers did not have two cores to "
+                  "themselves, and the efficiency measures the machine as much as the sweep.", ""]
     lines += ["## 4. Cost per simulated second of each FMU alone", "",
               "10 ms communication steps through fmpy's raw FMI calls (setReal of the inputs, doStep, "
               "getReal of the outputs, as the master makes them) against the pure model of "

@@ -22,7 +22,7 @@ def test_benchmark_command_runs_and_writes_its_report(tmp_path):
     assert res["setup"]["fresh"] > 0 and res["setup"]["reuse"] > 0
     if res["engines"] is not None:
         assert res["engines"]["fmpy"] > 0 and res["engines"]["libcosim"] > 0
-    assert res["sweep"]["T1"] > 0 and res["sweep"]["T2"] > 0
+    assert res["sweep"]["T1"] > 0 and res["sweep"]["T2"] > 0 and res["sweep"]["machine_efficiency"] > 0
     assert {r["fmu"] for r in res["fmus_alone"]} == {"QzsIsolator", "SeaWave", "TiltSensor"}
     text = out.read_text()
     for heading in ("## 1. Equal accuracy", "## 2. Our fmpy master against libcosim",
