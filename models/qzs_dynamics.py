@@ -252,6 +252,22 @@ def half_peak_to_peak(x) -> float:
     return 0.5 * float(x.max() - x.min())
 
 
+def output_times(t_end: float, dt_out: float) -> np.ndarray:
+    """The output grid k dt_out, k = 0, 1, ..., of a run from 0 to ``t_end`` [s], never past t_end.
+
+    When t_end is a whole number of steps (to 1e-9 of a step) the last point is t_end itself: k dt_out
+    computed in floating point can exceed t_end by an ulp (40 * 1.1 vs 8000 * (1.1 / 200)), which
+    solve_ivp refuses ("Values in t_eval are not within t_span")."""
+    if not (math.isfinite(dt_out) and dt_out > 0):
+        raise ParameterError("dt_out", dt_out, "dt_out > 0 s", "s")
+    ratio = t_end / dt_out
+    n = round(ratio) if abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio) else math.floor(ratio)
+    t = np.arange(n + 1) * dt_out
+    if abs(ratio - n) <= 1e-9 * max(1.0, ratio):
+        t[-1] = t_end
+    return t[t <= t_end]
+
+
 def simulate(model, excitation: Excitation, t_end: float, *, phi0: float = 0.0,
              phi_dot0: float = 0.0, dt_out: float = 0.01, t_eval=None, method: str = "DOP853",
              rtol: float = 1e-10, atol: float = 1e-12, max_step: float = np.inf) -> SimulationResult:
@@ -265,9 +281,11 @@ def simulate(model, excitation: Excitation, t_end: float, *, phi0: float = 0.0,
     if not t_end > 0:
         raise ParameterError("t_end", t_end, "t_end > 0 s", "s")
     if t_eval is None:
-        n = int(round(t_end / dt_out))
-        t_eval = np.arange(n + 1) * dt_out
+        t_eval = output_times(t_end, dt_out)
     t_eval = np.asarray(t_eval, dtype=float)
+    outside = t_eval[(t_eval < 0.0) | (t_eval > t_end) | ~np.isfinite(t_eval)]
+    if outside.size:
+        raise ParameterError("t_eval", float(outside[0]), f"0 s <= t_eval <= {t_end:g} s", "s")
     sol = solve_ivp(make_rhs(model, excitation), (0.0, float(t_end)), [phi0, phi_dot0],
                     method=method, t_eval=t_eval, rtol=rtol, atol=atol, max_step=max_step)
     if not sol.success:

@@ -132,3 +132,35 @@ def test_nondimensional_model_scaling():
     vdd = nd.acceleration(ph - th, (phd - thd) / w0, thdd / w0 ** 2)
     assert psidd == pytest.approx(w0 ** 2 * vdd, rel=1e-12)
     assert nd.zeta == pytest.approx(p.c_t / (2 * math.sqrt(K_t * p.I_phi)), rel=1e-14)
+
+
+def test_output_times_lie_in_the_span_for_every_two_decimal_period():
+    # issue 11: `rockiso simulate --period 1.1` failed with "Values in t_eval are not within t_span":
+    # arange(n + 1) * (T/200) overshot 40 T by an ulp for 238 of the 1900 periods 1.00..19.99 s.
+    from rockiso.models.harmonic_experiment import DEFAULT_PERIODS, SAMPLES_PER_PERIOD
+    from rockiso.models.qzs_dynamics import output_times
+
+    for i in range(100, 2000):
+        T = i / 100
+        t_end = DEFAULT_PERIODS * T
+        t = output_times(t_end, T / SAMPLES_PER_PERIOD)
+        assert t[0] == 0.0 and t[-1] == t_end and np.all(np.diff(t) > 0), T
+        assert len(t) == DEFAULT_PERIODS * SAMPLES_PER_PERIOD + 1, T
+    # a step that does not divide the span: the samples stop at or before t_end (never past it)
+    assert list(output_times(1.0, 0.6)) == [0.0, 0.6]
+
+
+@pytest.mark.parametrize("period, periods", [(1.1, 40), (1.02, 40), (1.57, 8), (3.13, 8)])
+def test_harmonic_response_runs_on_periods_whose_grid_overshot(period, periods):
+    from rockiso.models.harmonic_experiment import harmonic_response
+
+    r = harmonic_response(ReducedModel(), math.radians(5.0), period, periods=periods, rtol=1e-6,
+                          atol=1e-9)
+    assert r.window[1] == periods * period and 0.0 < r.amplitude < math.radians(5.0) * 3
+
+
+def test_simulate_refuses_output_times_outside_the_run():
+    from rockiso.models.validation import ParameterError
+
+    with pytest.raises(ParameterError, match=r"t_eval = 2.5 s is out of range: valid is 0 s <= t_eval <= 2 s"):
+        simulate(ReducedModel(), FIXED, 2.0, t_eval=[0.0, 2.5])
