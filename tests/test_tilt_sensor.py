@@ -253,3 +253,48 @@ def test_a_step_of_many_samples_equals_one_sample_at_a_time(lever_arm):
         assert out == ref.output and fast.get_state() == ref.get_state()
         t += H
     assert fast.get_state().k_next > 3 * BLOCK  # the run crossed several noise blocks
+
+
+def test_when_the_samples_do_not_depend_on_the_step_and_by_how_much_they_do_otherwise():
+    """issue 11: at a 0.25 s step the default sensor under 5 deg at 8 s differs from the 1 ms run by
+    one quantisation step in about half of the samples (135 of 241 over 60 s), although the readme
+    promised the same output for steps of 1 ms, 10 ms or 0.25 s. The cause: a sample at t_k inside a
+    step t -> t + H sees the inputs of t extrapolated by d = t_k - t (the FMU knows the motion only at
+    communication points), which is off by phi''' d^3 / 6 for a motion that is not quadratic; at
+    H = 0.25 s that is up to A w^3 H^3 / 6 = 1.1e-4 rad, 1.2 quantisation steps. What holds exactly:
+    unquantised, every sample is within that bound of the true-motion sample (the low-pass has unit
+    DC gain and a non-negative impulse response, so it does not enlarge the error), and quantised,
+    every sample whose true-motion value lies farther than the bound from a quantisation threshold
+    is bit-identical whatever the step."""
+    A, T = math.radians(5.0), 8.0
+    w = 2 * math.pi / T
+
+    def motion(t):
+        return A * math.sin(w * t), A * w * math.cos(w * t), -A * w * w * math.sin(w * t)
+
+    t_end = 60.0
+    k = np.arange(int(t_end * 100) + 1)
+    exact = np.array([motion(x) for x in k / 100.0]).T
+    for resolution in (0.0, TiltSensorParameters().resolution):
+        p = TiltSensorParameters(resolution=resolution)
+        true = measure_samples(p, k.size, *exact)            # every sample from the true motion
+        raw = measure_samples(TiltSensorParameters(resolution=0.0), k.size, *exact)
+        for H in (0.001, 0.01, 0.02, 0.05, 0.25):
+            bound = A * w ** 3 * H ** 3 / 6 * (1 + 1e-9) + 1e-15
+            out = run_stepper(p, H, t_end, motion)
+            # the output at t_{n+1} = (n+1) H is sample floor((n+1) H * 100)
+            sample = np.floor(np.arange(1, out.size + 1) * H * 100 + 1e-6).astype(int)
+            diff = out - true[sample]
+            if resolution == 0.0:
+                assert np.max(np.abs(diff)) <= bound, H
+                continue
+            # distance of the unquantised true value to the nearest threshold (res * (j + 1/2))
+            x = raw[sample] / resolution
+            margin = np.abs(x - np.floor(x) - 0.5) * resolution
+            safe = margin > bound
+            assert np.array_equal(out[safe], true[sample][safe]), H
+            assert np.all(np.abs(diff) <= resolution * 1.000001), H  # at most one step, where not safe
+            n_diff = int(np.count_nonzero(out != true[sample]))
+            print(f"H = {H} s: {n_diff} of {out.size} samples differ, {np.count_nonzero(~safe)} near a threshold")
+            if H == 0.25:
+                assert 100 < n_diff < 240  # not a rounding accident: about half the samples (135)
