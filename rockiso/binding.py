@@ -23,6 +23,7 @@ from .memo import FileMemo
 from .paths import scenario_fmu_dir
 from .scenario import Component, Connector, Parameter, Scenario, parse_set, parse_value
 from .scenario.archive import check_fmu_archive, resolve_source
+from .scenario.values import int32_problem
 
 __all__ = ["BoundComponent", "BoundScenario", "BASE_ANGLE_INPUT", "bind", "resolve_fmus", "built_fmus"]
 
@@ -144,6 +145,10 @@ def _out_of_range(v: ScalarVariable, value) -> str | None:
     that both engines, and an export, reject it in the same words)."""
     if v.type not in ("Real", "Integer") or isinstance(value, bool):
         return None
+    if v.type == "Integer":
+        why = int32_problem(int(value)) if float(value) == int(value) else "not an integer"
+        if why:
+            return f"{v.name} = {value!r} is out of range: {why}"
     lo = None if v.min is None else float(v.min)
     hi = None if v.max is None else float(v.max)
     if (lo is None or value >= lo) and (hi is None or value <= hi):

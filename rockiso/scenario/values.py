@@ -6,7 +6,17 @@ import re
 
 from ..errors import RockisoError
 
-__all__ = ["parse_value", "format_value", "parse_set"]
+__all__ = ["parse_value", "format_value", "parse_set", "INT32_MIN", "INT32_MAX", "int32_problem"]
+
+#: An FMI 2 Integer is a C int: fmi2SetInteger would silently wrap anything outside (2**32 + 1 -> 1).
+INT32_MIN, INT32_MAX = -2 ** 31, 2 ** 31 - 1
+
+
+def int32_problem(value: int) -> str | None:
+    """Why ``value`` cannot be an FMI 2 Integer (outside 32 bits), or None."""
+    if INT32_MIN <= value <= INT32_MAX:
+        return None
+    return f"outside the 32-bit range of an FMI 2 Integer, {INT32_MIN}..{INT32_MAX}"
 
 
 def parse_value(type_: str, text: str) -> float | int | bool | str:
@@ -23,7 +33,11 @@ def parse_value(type_: str, text: str) -> float | int | bool | str:
         t = text.strip()
         if not re.fullmatch(r"[+-]?\d+", t):
             raise ValueError("not an integer")
-        return int(t)
+        v = int(t)
+        why = int32_problem(v)
+        if why:
+            raise ValueError(why)
+        return v
     if type_ == "Boolean":
         t = text.strip().lower()
         if t in ("true", "1"):
