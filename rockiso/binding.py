@@ -11,6 +11,7 @@ scenario -> engine, never back). A component's ``source="resources/<Model>.fmu"`
 """
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -21,7 +22,7 @@ from fmpy.model_description import ModelDescription, ScalarVariable, read_model_
 from .errors import RockisoError
 from .memo import FileMemo
 from .paths import scenario_fmu_dir
-from .scenario import Component, Connector, Parameter, Scenario, parse_set, parse_value
+from .scenario import BASE_UNITS, Component, Connector, Parameter, Scenario, parse_set, parse_value
 from .scenario.archive import check_fmu_archive, resolve_source
 from .scenario.values import int32_problem
 
@@ -206,6 +207,117 @@ def _check_component(scn: Scenario, comp: Component, fmu: Path) -> BoundComponen
     return BoundComponent(comp, fmu, md, variables)
 
 
+# ------------------------------------------------------------------------------------ units
+# rockiso's engines pass values unconverted (libcosim does too), so a connection must join equal
+# units, or declare its conversion (scenarios/README.md, "Units and conversions").
+
+def _variable_unit(v: ScalarVariable) -> str | None:
+    unit = getattr(v, "unit", None) or (getattr(v.declaredType, "unit", None) if v.declaredType else None)
+    return unit or None
+
+
+def _unit_definition(name: str, scn: Scenario, md: ModelDescription) -> tuple[tuple[int, ...], float, float] | None:
+    """(exponents over BASE_UNITS, factor, offset) of the unit ``name``: from the SSD's <ssd:Units>,
+    else the FMU's <UnitDefinitions>, else rockiso's unit algebra (SI symbols such as deg, rad/s2);
+    None when nothing defines it."""
+    if name in scn.units:
+        u = scn.units[name]
+        return u.exponents, u.factor, u.offset
+    for u in md.unitDefinitions or ():
+        if u.name == name and u.baseUnit is not None:
+            b = u.baseUnit
+            return (tuple(int(getattr(b, k) or 0) for k in BASE_UNITS), float(b.factor or 1.0),
+                    float(b.offset or 0.0))
+    from .fmu_src.units import parse_unit  # the one unit algebra of the project
+
+    try:
+        exps, factor = parse_unit(name)
+    except ValueError:
+        return None
+    return exps, factor, 0.0
+
+
+def _conversion(a: str, da, b: str, db) -> str:
+    """'1 deg = 0.0174533 rad' for two units of the same dimension."""
+    fa, oa = da[1], da[2]
+    fb, ob = db[1], db[2]
+    factor = fa / fb
+    offset = (oa - ob) / fb
+    text = f"1 {a} = {factor:.6g} {b}"
+    if offset:
+        text += f" (x {b} = {factor:.6g} x {a} {'+' if offset > 0 else '-'} {abs(offset):.6g})"
+    return text
+
+
+def _connector_units(bound: BoundScenario) -> dict[tuple[str, str], str | None]:
+    """(component, connector) -> the unit a connector's values are in, after checking that a unit
+    the connector declares is the FMU variable's own (rockiso converts nothing between them)."""
+    scn = bound.scenario
+    units: dict[tuple[str, str], str | None] = {}
+    for bc in bound.components:
+        for con in bc.component.connectors:
+            v = bc.variables[con.name]
+            fmu_unit = _variable_unit(v)
+            unit = fmu_unit
+            if con.unit is not None and con.unit != fmu_unit:
+                where = (f"{scn.ssd_path}: <ssd:Connector name=\"{con.name}\"> of component "
+                         f"'{bc.name}'")
+                dc = _unit_definition(con.unit, scn, bc.md)
+                dv = _unit_definition(fmu_unit, scn, bc.md) if fmu_unit else None
+                if fmu_unit is None:
+                    raise RockisoError(f"{where}: unit=\"{con.unit}\", but {bc.fmu.name}'s {con.name} has no "
+                                       f"unit: leave the connector's unit out")
+                if dc is None or dv is None or dc != dv:
+                    same_dim = dc is not None and dv is not None and dc[0] == dv[0]
+                    how = f" ({_conversion(con.unit, dc, fmu_unit, dv)})" if same_dim else \
+                        (" (a different quantity)" if dc is not None and dv is not None else "")
+                    raise RockisoError(f"{where}: unit=\"{con.unit}\", but {bc.fmu.name}'s {con.name} is in "
+                                       f"{fmu_unit}{how}; rockiso does not convert between a connector and "
+                                       f"its variable: declare unit=\"{fmu_unit}\" (and any conversion on "
+                                       f"the connection)")
+            units[(bc.name, con.name)] = unit
+    return units
+
+
+def _check_connection_units(bound: BoundScenario) -> None:
+    scn = bound.scenario
+    units = _connector_units(bound)
+    for conn in scn.connections:
+        a = units.get((conn.start_element, conn.start_connector))
+        b = units.get((conn.end_element, conn.end_connector))
+        if a is None or b is None:
+            continue  # an end without a unit: nothing to check against
+        sa = bound.component(conn.start_element)
+        sb = bound.component(conn.end_element)
+        da = _unit_definition(a, scn, sa.md)
+        db = _unit_definition(b, scn, sb.md)
+        where = (f"{scn.ssd_path}: <ssd:Connection startElement=\"{conn.start_element}\" startConnector="
+                 f"\"{conn.start_connector}\" endElement=\"{conn.end_element}\" endConnector="
+                 f"\"{conn.end_connector}\">: {conn.start_element}.{conn.start_connector} [{a}] -> "
+                 f"{conn.end_element}.{conn.end_connector} [{b}]")
+        if a == b or (da is not None and da == db):
+            continue  # equal units (a LinearTransformation, if any, is a gain and an offset)
+        if da is None or db is None:
+            unknown = a if da is None else b
+            raise RockisoError(f"{where}: unit '{unknown}' is not defined (neither in <ssd:Units> nor in the "
+                               f"FMU), so the units cannot be compared: define it in <ssd:Units>")
+        if da[0] != db[0]:
+            raise RockisoError(f"{where}: the units measure different quantities ({a} is not convertible "
+                               f"to {b}): connect an output of the input's quantity")
+        factor = da[1] / db[1]
+        offset = (da[2] - db[2]) / db[1]
+        declared = (f'suppressUnitConversion="true" with <ssc:LinearTransformation factor="{factor!r}" '
+                    f'offset="{offset!r}"/>')
+        if not (conn.suppress_unit_conversion and conn.transformed):
+            raise RockisoError(f"{where}: different units, {_conversion(a, da, b, db)}; rockiso's engines do "
+                               f"not convert units by themselves: declare the conversion on the connection "
+                               f"({declared})")
+        if not (math.isclose(conn.factor, factor, rel_tol=1e-9) and
+                math.isclose(conn.offset, offset, rel_tol=1e-9, abs_tol=1e-12 * max(1.0, abs(offset)))):
+            raise RockisoError(f"{where}: the declared conversion factor=\"{conn.factor!r}\" offset="
+                               f"\"{conn.offset!r}\" is not {_conversion(a, da, b, db)}: declare {declared}")
+
+
 def _apply_set(bound: BoundScenario, text: str) -> None:
     cname, pname, vtext = parse_set(text)
     names = [c.name for c in bound.components]
@@ -245,6 +357,7 @@ def bind(scn: Scenario, sets: list[str] | tuple[str, ...] = (), fmus: Mapping[st
     try:
         paths = resolve_fmus(scn, fmus, fmu_dir)
         bound = BoundScenario(scn, [_check_component(scn, c, paths[c.name]) for c in scn.components])
+        _check_connection_units(bound)
         for text in sets:
             _apply_set(bound, text)
     except RockisoError as exc:

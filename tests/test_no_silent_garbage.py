@@ -71,3 +71,156 @@ def read_scenario_named(name):
     from rockiso.run import load
 
     return load(name)
+
+
+# ------------------------------------------------------------------------ units
+
+def _seawave_in_degrees(src, dest):
+    """SeaWave.fmu whose modelDescription says its outputs are in deg, deg/s, deg/s2: a third-party
+    FMU in other units (the binary is unchanged; only what it declares)."""
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                text = data.decode()
+                for old, new in (('description="deck rocking angle" causality="output" variability="continuous" '
+                                  'initial="calculated">\n\t\t\t<Real unit="rad"/>',
+                                  'description="deck rocking angle" causality="output" variability="continuous" '
+                                  'initial="calculated">\n\t\t\t<Real unit="deg"/>'),
+                                 ('<Real unit="rad/s"/>', '<Real unit="deg/s"/>'),
+                                 ('<Real unit="rad/s2"/>', '<Real unit="deg/s2"/>'),
+                                 ("<UnitDefinitions>", '<UnitDefinitions>\n\t\t<Unit name="deg">\n\t\t\t'
+                                  '<BaseUnit rad="1" factor="0.017453292519943295"/>\n\t\t</Unit>\n\t\t'
+                                  '<Unit name="deg/s">\n\t\t\t<BaseUnit s="-1" rad="1" '
+                                  'factor="0.017453292519943295"/>\n\t\t</Unit>\n\t\t<Unit name="deg/s2">'
+                                  '\n\t\t\t<BaseUnit s="-2" rad="1" factor="0.017453292519943295"/>\n\t\t'
+                                  '</Unit>')):
+                    assert old in text, old
+                    text = text.replace(old, new, 1)
+                data = text.encode()
+            zout.writestr(item, data)
+    return dest
+
+
+@pytest.fixture
+def degree_fmus(scenario_fmus, tmp_path):
+    return {**scenario_fmus, "SeaWave": _seawave_in_degrees(scenario_fmus["SeaWave"], tmp_path / "SeaWave.fmu")}
+
+
+WAVE_LINKS = [("theta", "deg", "rad"), ("theta_dot", "deg/s", "rad/s"), ("theta_ddot", "deg/s2", "rad/s2")]
+
+
+def _declare_conversions(folder, factor="0.017453292519943295", suppress=True):
+    for name, _, _ in WAVE_LINKS:
+        _edit(folder / SSD_NAME, f'<ssd:Connection startElement="wave" startConnector="{name}" '
+                                 f'endElement="isolator" endConnector="{name}"/>',
+              f'<ssd:Connection startElement="wave" startConnector="{name}" endElement="isolator" '
+              f'endConnector="{name}"{" suppressUnitConversion=" + chr(34) + "true" + chr(34) if suppress else ""}>'
+              f'<ssc:LinearTransformation factor="{factor}" offset="0"/></ssd:Connection>')
+
+
+def test_a_connector_unit_other_than_its_variables_is_refused_with_the_factor(tmp_path, scenario_fmus):
+    folder = copy_scenario("paper-T3-A3", tmp_path)
+    _edit(folder / SSD_NAME, '<ssd:Connector name="theta" kind="input">\n            <ssc:Real/>',
+          '<ssd:Connector name="theta" kind="input">\n            <ssc:Real unit="deg"/>')
+    with pytest.raises(RockisoError) as exc:
+        bind(read_scenario(folder), fmus=scenario_fmus)
+    msg = str(exc.value)
+    assert '<ssd:Connector name="theta"> of component \'isolator\': unit="deg"' in msg
+    assert "QzsIsolator.fmu's theta is in rad (1 deg = 0.0174533 rad)" in msg
+
+
+def test_a_connector_declaring_its_variables_own_unit_passes(tmp_path, scenario_fmus):
+    folder = copy_scenario("paper-T3-A3", tmp_path)
+    _edit(folder / SSD_NAME, '<ssd:Connector name="theta" kind="input">\n            <ssc:Real/>',
+          '<ssd:Connector name="theta" kind="input">\n            <ssc:Real unit="rad"/>')
+    scn = read_scenario(folder)
+    assert scn.component("isolator").connector("theta").unit == "rad"
+    bind(scn, fmus=scenario_fmus)
+
+
+def test_a_rate_output_into_an_angle_input_is_refused(tmp_path, scenario_fmus):
+    folder = copy_scenario("paper-T3-A3", tmp_path)
+    _edit(folder / SSD_NAME, 'startElement="isolator" startConnector="phi" endElement="sensor" endConnector="phi"',
+          'startElement="isolator" startConnector="phi_dot_" endElement="sensor" endConnector="phi"')
+    _edit(folder / SSD_NAME, 'startElement="isolator" startConnector="phi_dot" endElement="sensor" '
+                             'endConnector="phi_dot"',
+          'startElement="isolator" startConnector="phi" endElement="sensor" endConnector="phi_dot"')
+    _edit(folder / SSD_NAME, 'startConnector="phi_dot_"', 'startConnector="phi_dot"')
+    with pytest.raises(RockisoError) as exc:
+        bind(read_scenario(folder), fmus=scenario_fmus)
+    msg = str(exc.value)
+    assert "isolator.phi_dot [rad/s] -> sensor.phi [rad]" in msg
+    assert "different quantities (rad/s is not convertible to rad)" in msg
+
+
+def test_convertible_units_are_refused_unless_the_conversion_is_declared(tmp_path, degree_fmus):
+    folder = copy_scenario("paper-T3-A3", tmp_path)
+    with pytest.raises(RockisoError) as exc:
+        bind(read_scenario(folder), fmus=degree_fmus)
+    msg = str(exc.value)
+    assert "wave.theta [deg] -> isolator.theta [rad]" in msg and "1 deg = 0.0174533 rad" in msg
+    assert ('suppressUnitConversion="true" with <ssc:LinearTransformation factor="0.017453292519943295" '
+            'offset="0.0"/>') in msg
+    # a LinearTransformation without suppressUnitConversion would, in SSP, come on top of an automatic
+    # conversion that neither engine makes: refused too
+    nosup = copy_scenario("paper-T3-A3", tmp_path / "nosup")
+    _declare_conversions(nosup, suppress=False)
+    with pytest.raises(RockisoError, match="do not convert units by themselves"):
+        bind(read_scenario(nosup), fmus=degree_fmus)
+    wrong = copy_scenario("paper-T3-A3", tmp_path / "wrong")
+    _declare_conversions(wrong, factor="0.01745")
+    with pytest.raises(RockisoError, match=r'the declared conversion factor="0.01745" offset="0.0" is not '
+                                           r'1 deg = 0.0174533 rad'):
+        bind(read_scenario(wrong), fmus=degree_fmus)
+
+
+@pytest.mark.parametrize("engine", ["fmpy", "libcosim"])
+def test_a_declared_conversion_runs_as_the_same_motion_in_radians(engine, tmp_path, degree_fmus, scenario_fmus):
+    import math
+
+    import numpy as np
+
+    from rockiso.run import prepare, run_bound
+
+    folder = copy_scenario("paper-T3-A3", tmp_path)
+    _declare_conversions(folder)
+    _edit(folder / "resources/wave.ssv", f'<ssv:Real value="{math.radians(3.0)!r}"/>', '<ssv:Real value="3.0"/>')
+    deg = run_bound(prepare(folder, stop_time=3.0, fmus=degree_fmus), engine=engine)
+    rad = run_bound(prepare("paper-T3-A3", stop_time=3.0, fmus=scenario_fmus), engine=engine)
+    assert np.max(np.abs(deg["wave.theta"] - np.degrees(rad["wave.theta"]))) < 1e-12  # deg in the results
+    for name in ("isolator.phi", "isolator.psi", "sensor.phi_measured"):
+        assert np.max(np.abs(deg[name] - rad[name])) <= 1e-12 * max(1.0, np.max(np.abs(rad[name]))), name
+    assert np.max(np.abs(rad["isolator.phi"])) > 1e-4
+
+
+def test_units_and_conversions_are_written_back_valid_and_unchanged(tmp_path):
+    from pathlib import Path
+
+    import fmpy
+    import xmlschema
+
+    from rockiso.scenario import Unit, scenario_files
+
+    folder = copy_scenario("paper-T3-A3", tmp_path)
+    _declare_conversions(folder)
+    _edit(folder / SSD_NAME, '<ssd:Connector name="phi" kind="input">\n            <ssc:Real/>',
+          '<ssd:Connector name="phi" kind="input">\n            <ssc:Real unit="rad"/>')
+    scn = read_scenario(folder)
+    scn.units = {"deg": Unit("deg", (0, 0, 0, 0, 0, 0, 0, 1), 0.017453292519943295),
+                 "rad": Unit("rad", (0, 0, 0, 0, 0, 0, 0, 1))}
+    files = scenario_files(scn)
+    schema = xmlschema.XMLSchema(str(Path(fmpy.__file__).parent / "ssp" / "schema" / "SystemStructureDescription.xsd"))
+    out = tmp_path / "written"
+    out.mkdir()
+    for rel, data in files.items():
+        (out / rel).parent.mkdir(parents=True, exist_ok=True)
+        (out / rel).write_bytes(data)
+    schema.validate(str(out / SSD_NAME))
+    again = read_scenario(out)
+    assert again.connections == scn.connections and again.units == scn.units
+    assert again.component("sensor").connector("phi").unit == "rad"
+    assert [c.factor for c in again.connections[:3]] == [0.017453292519943295] * 3
+    assert all(c.suppress_unit_conversion for c in again.connections[:3])

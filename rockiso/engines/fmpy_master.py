@@ -55,12 +55,14 @@ class ComponentPlan:
     first_output_column: int         # ... stored in columns first_output_column, +1, ...
     input_vrs: tuple[int, ...]       # its connected inputs ...
     input_columns: tuple[int, ...]   # ... fed from these columns
+    # input = factor * column + offset: the connections' LinearTransformations (None: all identity)
+    input_transform: tuple[tuple[float, ...], tuple[float, ...]] | None = None
 
     @property
     def inputs_adjacent(self) -> bool:
-        """The input sources are consecutive columns in order: pass a pointer into the row."""
+        """The input sources are consecutive columns in order, untransformed: pass a pointer into the row."""
         c = self.input_columns
-        return bool(c) and c == tuple(range(c[0], c[0] + len(c)))
+        return bool(c) and self.input_transform is None and c == tuple(range(c[0], c[0] + len(c)))
 
 
 @dataclass(frozen=True)
@@ -104,17 +106,27 @@ def plan_run(bound: BoundScenario) -> RunPlan:
                 columns.append(f"{c.name}.{v.name}")
                 vrs.append(v.valueReference)
         outputs[c.name] = (first, vrs)
-    inputs: dict[str, tuple[list[int], list[int]]] = {c.name: ([], []) for c in bound.components}
+    inputs: dict[str, tuple[list[int], list[int], list[float], list[float]]] = \
+        {c.name: ([], [], [], []) for c in bound.components}
     for conn in scn.connections:
         v = bound.component(conn.start_element).variables[conn.start_connector]
         if v.type != "Real":
             raise RockisoError(f"{scn.ssd_path}: connection {conn}: only Real connections are "
                                f"supported by the fmpy engine ({v.type})")
-        vrs, cols = inputs[conn.end_element]
+        vrs, cols, factors, offsets = inputs[conn.end_element]
         vrs.append(bound.component(conn.end_element).variables[conn.end_connector].valueReference)
         cols.append(column_of[(conn.start_element, conn.start_connector)])
+        factors.append(float(conn.factor))
+        offsets.append(float(conn.offset))
+
+    def transform(name):
+        _, _, factors, offsets = inputs[name]
+        if all(f == 1.0 for f in factors) and all(o == 0.0 for o in offsets):
+            return None
+        return tuple(factors), tuple(offsets)
+
     components = [ComponentPlan(c.name, tuple(outputs[c.name][1]), outputs[c.name][0],
-                                tuple(inputs[c.name][0]), tuple(inputs[c.name][1]))
+                                tuple(inputs[c.name][0]), tuple(inputs[c.name][1]), transform(c.name))
                   for c in bound.components]
     return RunPlan(columns, components,
                    time_grid(float(scn.start_time), float(scn.step_size), scn.n_steps),
@@ -133,6 +145,10 @@ class _Ports:
         self._in_vrs = (ctypes.c_uint * max(self.n_in, 1))(*cp.input_vrs)
         self._in_idx = np.array(cp.input_columns, dtype=np.intp)
         self._in_buf = np.zeros(max(self.n_in, 1))
+        self._factor = self._offset = None
+        if cp.input_transform is not None:
+            self._factor = np.array(cp.input_transform[0])
+            self._offset = np.array(cp.input_transform[1])
         # (function, instance, vr array, count, byte offset in a row): the flattened Jacobi loop
         self.getter = (inst.raw_get_real, inst.addr, ctypes.addressof(self._out_vrs), self.n_out,
                        cp.first_output_column * 8) if self.n_out else None
@@ -156,6 +172,9 @@ class _Ports:
             fn, addr, vrs, n = (self.inst.raw_set_real, self.inst.addr,
                                 ctypes.addressof(self._in_vrs), self.n_in)
             np.take(self.data[row], self._in_idx, out=self._in_buf)
+            if self._factor is not None:  # the connections' LinearTransformations
+                self._in_buf *= self._factor
+                self._in_buf += self._offset
             ptr = self._in_buf.ctypes.data
         if fn(addr, vrs, n, ptr) > 1:
             raise self.inst.fail(f"fmi2SetReal at t = {t:.6g} s")

@@ -1,7 +1,7 @@
 """SSP 1.0 scenarios: the data model, the reader, the writer, value literals and the lookup by name.
 
 ============== ============================================================================
-model          Scenario, Component, Connector, Parameter, Connection (no file format)
+model          Scenario, Component, Connector, Parameter, Connection, Unit (no file format)
 ssp_format     the SSP vocabulary: namespaces, file names, types and kinds of the subset
 values         value literals of the SSP/FMI types, the ``--set`` syntax
 reader         read_scenario (folder, .ssd or .ssp), read_parameter_set
@@ -14,7 +14,7 @@ This package knows nothing of FMUs' contents; :mod:`rockiso.binding` checks a sc
 modelDescriptions of the FMUs it uses.
 """
 from .lookup import DEFAULT_SCENARIO, find_scenario, list_scenarios, scenarios_dir
-from .model import Component, Connection, Connector, Parameter, Scenario, in_archive, steps_for
+from .model import BASE_UNITS, Component, Connection, Connector, Parameter, Scenario, Unit, in_archive, steps_for
 from .reader import read_parameter_set, read_scenario
 from .ssp_format import (FMU_TYPE, KINDS, NS, OSP_ANNOTATION, PARAMETER_SET_NAME, SSD_NAME,
                          TYPES)
@@ -23,7 +23,8 @@ from .writer import portable, scenario_files, write_scenario
 
 __all__ = [
     "DEFAULT_SCENARIO", "find_scenario", "list_scenarios", "scenarios_dir",
-    "Component", "Connection", "Connector", "Parameter", "Scenario", "in_archive", "steps_for",
+    "BASE_UNITS", "Component", "Connection", "Connector", "Parameter", "Scenario", "Unit", "in_archive",
+    "steps_for",
     "read_parameter_set", "read_scenario",
     "FMU_TYPE", "KINDS", "NS", "OSP_ANNOTATION", "PARAMETER_SET_NAME", "SSD_NAME", "TYPES",
     "format_value", "parse_set", "parse_value",

@@ -11,7 +11,11 @@ from pathlib import Path
 from ..errors import RockisoError
 from .ssp_format import SSD_NAME
 
-__all__ = ["Parameter", "Connector", "Component", "Connection", "Scenario", "steps_for", "in_archive"]
+__all__ = ["Parameter", "Connector", "Component", "Connection", "Unit", "Scenario", "steps_for",
+           "in_archive", "BASE_UNITS"]
+
+#: The exponents of an SSP/FMI ``<BaseUnit>``, in this order.
+BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
 @dataclass(frozen=True)
@@ -30,6 +34,18 @@ class Connector:
     name: str
     kind: str
     type: str
+    unit: str | None = None  # <ssc:Real unit="..."/>: None when the connector states none
+
+
+@dataclass(frozen=True)
+class Unit:
+    """A unit of the SSD's ``<ssd:Units>``: value in SI = factor * value + offset, with the base-unit
+    exponents in the order of :data:`BASE_UNITS`."""
+
+    name: str
+    exponents: tuple[int, ...]
+    factor: float = 1.0
+    offset: float = 0.0
 
 
 @dataclass
@@ -57,10 +73,18 @@ class Component:
 
 @dataclass(frozen=True)
 class Connection:
+    """A connection; ``factor``/``offset`` are its ``<ssc:LinearTransformation>`` (end = factor *
+    start + offset), ``suppress_unit_conversion`` its attribute of that name (see
+    scenarios/README.md, "Units and conversions")."""
+
     start_element: str
     start_connector: str
     end_element: str
     end_connector: str
+    factor: float = 1.0
+    offset: float = 0.0
+    suppress_unit_conversion: bool = False
+    transformed: bool = False  # a LinearTransformation is written (even if it is the identity)
 
     def __str__(self) -> str:
         return f"{self.start_element}.{self.start_connector} -> {self.end_element}.{self.end_connector}"
@@ -82,6 +106,7 @@ class Scenario:
     root: Path | None = None
     origin: Path | None = None
     unpacked: object = field(default=None, repr=False, compare=False)  # a TemporaryDirectory
+    units: dict[str, Unit] = field(default_factory=dict)  # <ssd:Units>, by name
 
     def component(self, name: str) -> Component | None:
         return next((c for c in self.components if c.name == name), None)

@@ -2,8 +2,10 @@
 file, or the same tree zipped as an ``.ssp``.
 
 Only the portable subset that fmpy, libcosim and Ecos all load is accepted (docs/scenarios.md): one
-flat ``<ssd:System>``, FMU components, Real/Integer/Boolean/String connectors, plain connections,
-one ``.ssv`` parameter binding per component, a DefaultExperiment with the OSP
+flat ``<ssd:System>``, FMU components, Real/Integer/Boolean/String connectors (a Real one with an
+optional ``unit``), connections (with an optional ``<ssc:LinearTransformation>`` and
+``suppressUnitConversion``: scenarios/README.md, "Units and conversions"), ``<ssd:Units>``, one
+``.ssv`` parameter binding per component, a DefaultExperiment with the OSP
 ``FixedStepAlgorithm`` annotation giving the step. Everything else is rejected with an error that
 names the file, the element (with its line) and the problem.
 """
@@ -19,7 +21,8 @@ from lxml import etree
 
 from ..errors import RockisoError
 from .archive import extract_archive, resolve_source
-from .model import Component, Connection, Connector, Parameter, Scenario, in_archive, steps_for
+from .model import (BASE_UNITS, Component, Connection, Connector, Parameter, Scenario, Unit, in_archive,
+                    steps_for)
 from .ssp_format import FMU_TYPE, KINDS, NS, OSP_ANNOTATION, SSD_NAME, TYPES
 from .values import parse_value
 
@@ -133,6 +136,14 @@ def _read_ssd(root_dir: Path, name_hint: str, confined: bool = False) -> Scenari
                                    f"connected (unconnected input connectors break fmpy.ssp): connect it "
                                    f"or remove the connector")
 
+    units = _read_units(path, root)
+    for comp in components:
+        for con in comp.connectors:
+            if con.unit is not None and units and con.unit not in units:
+                raise RockisoError(f"{path}: component '{comp.name}': connector '{con.name}' has "
+                                   f"unit=\"{con.unit}\", which <ssd:Units> does not define (it defines "
+                                   f"{', '.join(units)})")
+
     start, stop, step = 0.0, None, None
     exp = root.find("ssd:DefaultExperiment", NS)
     if exp is not None:
@@ -151,12 +162,37 @@ def _read_ssd(root_dir: Path, name_hint: str, confined: bool = False) -> Scenari
     scn = Scenario(name=root.get("name") or name_hint, components=components, connections=connections,
                    start_time=start, stop_time=stop, step_size=step,
                    description=system.get("description", "") or root.get("description", ""),
-                   root=root_dir)
+                   root=root_dir, units=units)
     try:
         steps_for(start, stop, step)
     except RockisoError as exc:
         raise RockisoError(f"{_where(path, exp)}: {exc}") from None
     return scn
+
+
+def _read_units(path: Path, root) -> dict[str, Unit]:
+    """The ``<ssd:Units>`` of the SSD: name -> Unit."""
+    units: dict[str, Unit] = {}
+    for uel in root.iterfind("ssd:Units/ssc:Unit", NS):
+        name = uel.get("name")
+        base = uel.find("ssc:BaseUnit", NS)
+        if not name or base is None:
+            raise RockisoError(f"{_where(path, uel)}: a unit needs a name and an <ssc:BaseUnit>")
+        exps = []
+        for b in BASE_UNITS:
+            text = base.get(b, "0")
+            try:
+                exps.append(int(text))
+            except ValueError:
+                raise RockisoError(f"{_where(path, base)}: {b}=\"{text}\" is not an integer exponent") from None
+        factor = _float_attr(path, base, "factor", 1.0)
+        offset = _float_attr(path, base, "offset", 0.0)
+        if factor == 0.0:
+            raise RockisoError(f"{_where(path, base)}: factor=\"0\": a unit's factor must not be 0")
+        if name in units:
+            raise RockisoError(f"{_where(path, uel)}: unit '{name}' is defined twice")
+        units[name] = Unit(name, tuple(exps), factor, offset)
+    return units
 
 
 def _read_component(path: Path, root_dir: Path, el, confined: bool) -> Component:
@@ -183,7 +219,10 @@ def _read_component(path: Path, root_dir: Path, el, confined: bool) -> Component
                                f"<ssc:Boolean/>, <ssc:String/> inside")
         if comp.connector(cname):
             raise RockisoError(f"{_where(path, cel)}: connector '{cname}' declared twice")
-        comp.connectors.append(Connector(cname, kind, etree.QName(typed[0]).localname))
+        unit = typed[0].get("unit")
+        if unit is not None and etree.QName(typed[0]).localname != "Real":
+            raise RockisoError(f"{_where(path, cel)}: only a Real connector has a unit")
+        comp.connectors.append(Connector(cname, kind, etree.QName(typed[0]).localname, unit or None))
     bindings = el.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS)
     if len(bindings) > 1:
         raise RockisoError(f"{_where(path, el)}: one ParameterBinding per component is supported "
@@ -226,9 +265,18 @@ def _read_connection(path: Path, el, comps: dict[str, Component]) -> Connection:
         raise RockisoError(f"{_where(path, el)}: a connection needs startElement, startConnector, "
                            f"endElement and endConnector (connections to the system boundary are not "
                            f"supported)")
-    if any(isinstance(c.tag, str) and etree.QName(c).localname.endswith("Transformation") for c in el):
-        raise RockisoError(f"{_where(path, el)}: connection transformations are not supported (libcosim "
-                           f"only)")
+    transforms = [c for c in el if isinstance(c.tag, str) and etree.QName(c).localname.endswith("Transformation")]
+    factor, offset = 1.0, 0.0
+    for t in transforms:
+        if t.tag != _q("ssc", "LinearTransformation") or len(transforms) > 1:
+            raise RockisoError(f"{_where(path, el)}: only one <ssc:LinearTransformation> is supported on a "
+                               f"connection (no mapping transformations)")
+        factor = _float_attr(path, t, "factor", 1.0)
+        offset = _float_attr(path, t, "offset", 0.0)
+    suppress_text = el.get("suppressUnitConversion", "false")
+    if suppress_text not in ("true", "false", "1", "0"):
+        raise RockisoError(f"{_where(path, el)}: suppressUnitConversion=\"{suppress_text}\": expected true "
+                           f"or false")
     for side, want in (("start", ("output", "inout")), ("end", ("input", "inout"))):
         cname = a[f"{side}Element"]
         comp = comps.get(cname)
@@ -248,7 +296,10 @@ def _read_connection(path: Path, el, comps: dict[str, Component]) -> Connection:
     if sc.type != ec.type:
         raise RockisoError(f"{_where(path, el)}: connects {sc.type} {a['startElement']}.{a['startConnector']} to "
                            f"{ec.type} {a['endElement']}.{a['endConnector']}: the types must match")
-    return Connection(a["startElement"], a["startConnector"], a["endElement"], a["endConnector"])
+    if transforms and sc.type != "Real":
+        raise RockisoError(f"{_where(path, el)}: a LinearTransformation needs Real connectors, not {sc.type}")
+    return Connection(a["startElement"], a["startConnector"], a["endElement"], a["endConnector"],
+                      factor, offset, suppress_text in ("true", "1"), bool(transforms))
 
 
 def read_scenario(path: str | os.PathLike) -> Scenario:

@@ -12,7 +12,7 @@ from lxml import etree
 
 from ..files import atomic_write_bytes
 from .archive import is_safe_member_name, safe_file_name
-from .model import Component, Scenario
+from .model import BASE_UNITS, Component, Scenario
 from .ssp_format import FMU_TYPE, NS, OSP_ANNOTATION, PARAMETER_SET_NAME, SSD_NAME
 from .values import format_value
 
@@ -40,7 +40,9 @@ def _ssd_tree(scn: Scenario) -> etree._Element:
             cons = etree.SubElement(cel, _q("ssd", "Connectors"))
             for con in comp.connectors:
                 x = etree.SubElement(cons, _q("ssd", "Connector"), name=con.name, kind=con.kind)
-                etree.SubElement(x, _q("ssc", con.type))
+                typed = etree.SubElement(x, _q("ssc", con.type))
+                if con.unit is not None:
+                    typed.set("unit", con.unit)
         if comp.parameters:
             pb = etree.SubElement(cel, _q("ssd", "ParameterBindings"))
             etree.SubElement(pb, _q("ssd", "ParameterBinding"),
@@ -48,9 +50,24 @@ def _ssd_tree(scn: Scenario) -> etree._Element:
     if scn.connections:
         conns = etree.SubElement(system, _q("ssd", "Connections"))
         for c in scn.connections:
-            etree.SubElement(conns, _q("ssd", "Connection"), startElement=c.start_element,
-                             startConnector=c.start_connector, endElement=c.end_element,
-                             endConnector=c.end_connector)
+            cel = etree.SubElement(conns, _q("ssd", "Connection"), startElement=c.start_element,
+                                   startConnector=c.start_connector, endElement=c.end_element,
+                                   endConnector=c.end_connector)
+            if c.suppress_unit_conversion:
+                cel.set("suppressUnitConversion", "true")
+            if c.transformed or c.factor != 1.0 or c.offset != 0.0:
+                etree.SubElement(cel, _q("ssc", "LinearTransformation"), factor=repr(float(c.factor)),
+                                 offset=repr(float(c.offset)))
+    if scn.units:
+        uel = etree.SubElement(root, _q("ssd", "Units"))
+        for u in scn.units.values():
+            base = {b: str(e) for b, e in zip(BASE_UNITS, u.exponents) if e}
+            if u.factor != 1.0:
+                base["factor"] = repr(float(u.factor))
+            if u.offset != 0.0:
+                base["offset"] = repr(float(u.offset))
+            etree.SubElement(etree.SubElement(uel, _q("ssc", "Unit"), name=u.name), _q("ssc", "BaseUnit"),
+                             **base)
     exp = etree.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(float(scn.start_time)),
                            stopTime=repr(float(scn.stop_time)))
     ann = etree.SubElement(etree.SubElement(exp, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
