@@ -16,8 +16,9 @@ specs of ``rockiso.models``: :meth:`RockisoSlave.declare_parameters`) and implem
   its double release after an exception, plumbing attributes);
 - :mod:`.fmu_state` -- the byte format of an FMU state (no pickle);
 - here: the FMI callbacks, their statuses, and the step's checks (a non-finite input or step is
-  discarded with fmi2Discard, so no NaN reaches an output; a communication point that does not
-  follow the previous step is refused).
+  discarded with fmi2Discard; a communication point that does not follow the previous step is
+  refused; a step that fails numerically or leaves an output non-finite is discarded with the last
+  finite outputs kept, so an FMU never returns a non-finite output with fmi2OK).
 
 Statuses. A rejected call (:data:`REFUSALS`: a value out of range or of the wrong type, an unknown
 value reference, a call in the wrong state, state bytes that are not this FMU's) is logged with
@@ -38,7 +39,7 @@ from typing import Any, Callable, Iterable, Mapping
 from pythonfmu import Boolean, Fmi2Slave, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from ..models.validation import ParameterError, check_value
+from ..models.validation import DerivedValueError, ParameterError, check_value, numerical_reason
 from . import fmu_state, model_description
 from .fmi_states import FmiState, FmiStateMachine, UsageError
 from .fmu_state import StateFormatError, StateValue
@@ -75,6 +76,8 @@ class RockisoSlave(Fmi2Slave):
         # value reference -> name, for the per-step fast paths of get_real / set_real
         self._real_names: dict[int, str] = {}
         self._real_inputs: dict[int, str] = {}
+        self._outputs: tuple[str, ...] = ()  # the Real outputs, checked finite after every step
+        self._start: dict[str, Any] = {}  # the parameters' start values (to name those changed)
         self._fmi = FmiStateMachine()
         self.start_time = 0.0  # fmi2SetupExperiment's startTime
         self.next_time = math.nan  # where the next fmi2DoStep must start (after initialization)
@@ -94,6 +97,7 @@ class RockisoSlave(Fmi2Slave):
         setattr(self, name, CAST[info.kind](value))
         self.info[name] = info
         if info.causality == "parameter":
+            self._start[name] = getattr(self, name)
             setter = lambda v, i=info: self._set_parameter(i, v)  # noqa: E731
         elif info.causality == "input":
             setter = lambda v, i=info: self._set_input(i, v)  # noqa: E731
@@ -101,6 +105,8 @@ class RockisoSlave(Fmi2Slave):
             self._input_names = tuple(i.name for i in self._inputs if i.kind == "real")
         else:
             setter = lambda v, i=info: self._reject_set(i, v, "it is an output")  # noqa: E731
+            if info.kind == "real":
+                self._outputs += (name,)
         var = fmi_variable(info, setter)
         self.register_variable(var, nested=False)
         if info.kind == "real":
@@ -235,7 +241,7 @@ class RockisoSlave(Fmi2Slave):
             for info in self.info.values():
                 if info.causality == "parameter":
                     info.check(getattr(self, info.name))
-            self.initialize()
+            self._checked_initialize()
             self.next_time = self.start_time
             self._fmi.done("fmi2ExitInitializationMode")
         self._guarded(run)
@@ -349,10 +355,66 @@ class RockisoSlave(Fmi2Slave):
                 f"fmi2DoStep from currentCommunicationPoint = {current_time!r} s: the last step "
                 f"ended at {expected!r} s, and a step must start there (to go back, restore a state "
                 f"with fmi2SetFMUstate or call fmi2Reset)")
-        if not self.step(current_time, step_size):
+        if not self._checked_step(current_time, step_size):
             return False
         self.next_time = current_time + step_size
         return True
+
+    # ----------------------------------------------------------------- no non-finite output with OK
+    def _checked_initialize(self) -> None:
+        """initialize(), with a numerical exception (a singular matrix, an overflow, a math domain
+        error) or a non-finite output refused in words naming the parameters set, not in a library's
+        internal text."""
+        try:
+            self.initialize()
+        except (ArithmeticError, ValueError) as exc:
+            if isinstance(exc, ParameterError):
+                raise
+            raise DerivedValueError("the start values", "the parameters", numerical_reason(exc),
+                                    self._changed_parameters()) from None
+        bad = self._non_finite_output()
+        if bad:
+            raise DerivedValueError(bad, "the parameters", f"it is {getattr(self, bad)!r} at the start "
+                                    f"time, not a finite value", self._changed_parameters())
+
+    def _checked_step(self, current_time: float, step_size: float) -> bool:
+        """step(), made safe: a numerical exception inside it, or a non-finite output after it,
+        discards the step (fmi2Discard; the outputs keep their last finite values) with a message
+        naming the variable, the time and the parameters set away from their defaults."""
+        before = [getattr(self, n) for n in self._outputs]
+        try:
+            if not self.step(current_time, step_size):
+                return False
+        except (ArithmeticError, ValueError) as exc:
+            if isinstance(exc, ParameterError):
+                raise
+            why = f"failed: {numerical_reason(exc)}"
+        else:
+            bad = self._non_finite_output()
+            if bad is None:
+                return True
+            why = f"gave {bad} = {getattr(self, bad)!r}{self._unit(bad)}, not a finite value"
+        for n, v in zip(self._outputs, before):
+            setattr(self, n, v)
+        changed = self._changed_parameters()
+        return self.discard(f"the step from t = {current_time!r} s (h = {step_size!r} s) {why}; the step "
+                            f"is discarded{'; parameters set away from their defaults: ' + changed if changed else ''}")
+
+    def _non_finite_output(self) -> str | None:
+        for n in self._outputs:
+            if not math.isfinite(getattr(self, n)):
+                return n
+        return None
+
+    def _unit(self, name: str) -> str:
+        u = self.info[name].unit
+        return f" {u}" if u not in DIMENSIONLESS else ""
+
+    def _changed_parameters(self) -> str:
+        """"c = 1e+30 N.s/m, ..." for the parameters whose values differ from their start values (what
+        a numerical failure most likely came from), "" when none does."""
+        return ", ".join(f"{n} = {getattr(self, n)!r}{self._unit(n)}" for n, v in self._start.items()
+                         if getattr(self, n) != v)
 
     # ----------------------------------------------------------------- FMU state
     def _guid(self) -> str:

@@ -15,7 +15,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .validation import check_value, spec, validate_dataclass
+from .validation import DerivedValueError, check_value, spec, validate_dataclass
+
+# Physically meaningful bounds instead of open ones (a period of 5e-324 s made omega infinite and
+# theta NaN): a deck's rocking is slower than 10 Hz and its angle (amplitude, offset) below 90 deg.
+MIN_PERIOD = 0.1  # s
+MAX_FREQUENCY = 1.0 / MIN_PERIOD  # Hz
+MAX_ANGLE = math.pi / 2  # rad
+MIN_SWEEP_TIME = 1.0  # s
 
 
 def smooth_ramp(t: float, ramp_time: float) -> tuple[float, float, float]:
@@ -66,6 +73,10 @@ class Harmonic:
         check_value("phase", self.phase, unit="rad")
         check_value("offset", self.offset, unit="rad")
         check_value("ramp_time", self.ramp_time, 0.0, None, unit="s")
+        if not math.isfinite(self.amplitude * self.omega * self.omega):
+            raise DerivedValueError("theta_ddot", "amplitude and period",
+                                    "amplitude (2 pi / period)^2 is not finite",
+                                    f"amplitude = {self.amplitude!r} rad, period = {self.period!r} s")
 
     @property
     def omega(self) -> float:
@@ -92,14 +103,15 @@ class Chirp:
     f_start (irrelevant with a ramp, which is zero there). A downward sweep (f_end < f_start) is allowed.
     """
 
-    amplitude: float = spec(math.radians(10.0), "rad", "chirp/harmonic amplitude (paper: 3-15 deg)")
+    amplitude: float = spec(math.radians(10.0), "rad", "chirp/harmonic amplitude (paper: 3-15 deg)",
+                            -MAX_ANGLE, MAX_ANGLE)
     f_start: float = spec(1.0 / 12.0, "Hz", "chirp start frequency (paper: 12 s rocking period)",
-                          0.0, None, lo_open=True)
+                          0.0, MAX_FREQUENCY, lo_open=True)
     f_end: float = spec(1.0 / 3.0, "Hz", "chirp end frequency (paper: 3 s rocking period)",
-                        0.0, None, lo_open=True)
+                        0.0, MAX_FREQUENCY, lo_open=True)
     sweep_time: float = spec(600.0, "s", "duration of the linear sweep f_start -> f_end",
-                             0.0, None, lo_open=True)
-    offset: float = spec(0.0, "rad", "constant added to theta (not ramped)")
+                             MIN_SWEEP_TIME, None)
+    offset: float = spec(0.0, "rad", "constant added to theta (not ramped)", -MAX_ANGLE, MAX_ANGLE)
     ramp_time: float = spec(10.0, "s", "C2 start ramp duration, 0 = none", 0.0, None)
 
     def __post_init__(self) -> None:

@@ -313,6 +313,6 @@ def static_joint_loads(p) -> np.ndarray:
     A[3 * bodies.index("plat") + 2, n - 1] = 1.0  # the holding torque
     x = np.linalg.solve(A, b)
     if not np.allclose(A @ x, b, rtol=0, atol=1e-9 * max(1.0, np.abs(b).max())):
-        raise ArithmeticError("joint statics: singular configuration")
+        raise ArithmeticError("the linkage's statics have no unique solution for this geometry")
     F = x[:20].reshape(10, 2)
     return np.hypot(F[:, 0], F[:, 1])

@@ -21,19 +21,28 @@ import functools
 import math
 from dataclasses import dataclass
 
-from .validation import ParameterError, spec, validate_dataclass
+from .validation import ParameterError, derive, describe_values, spec, validate_dataclass
 
 POSITIVE = dict(lo=0.0, lo_open=True)
 NONNEG = dict(lo=0.0)
+# Physically meaningful floors instead of "> 0": a link or a body of this mechanism is not shorter
+# than 1 mm or lighter than 1 g, and values near 0 (l1 = 5e-324 m, m0 = 1e-300 kg) only made the
+# statics singular or overflow.
+MIN_LENGTH = 1e-3  # m
+MIN_MASS = 1e-3  # kg
+#: The stiffest spring accepted: springs of this size are below 1e6 N/m; up to 1e8 N/m the RK4
+#: integrator at its default 10 ms sub-step stays within 3e-7 rad of a 1 ms one over a sea-state-5
+#: minute, while k = 1e308 ran to phi = 4e303 rad with every status OK.
+MAX_STIFFNESS = 1e8  # N/m
 
 
 def _length(default_mm: float, what: str):
     # via the decimal string, so that 159.7 mm is the double nearest 0.1597 m
-    return spec(float(f"{default_mm!r}e-3"), "m", what, **POSITIVE)
+    return spec(float(f"{default_mm!r}e-3"), "m", what, lo=MIN_LENGTH)
 
 
 def _mass(default: float, what: str):
-    return spec(default, "kg", what, **POSITIVE)
+    return spec(default, "kg", what, lo=MIN_MASS)
 
 
 def _inertia(default: float, what: str):
@@ -62,7 +71,7 @@ class IsolatorParameters:
     d2: float = _length(159.7, "distance from o2 to the T-frame centre of mass along the stem")
     d3: float = _length(12.125, "spring attachment offset from C1, C2 along the T-stems (l3/20)")
     l5: float = spec(None, "m", "spring free length (default: l4 + sqrt(2) d3, unstressed at psi = 0)",
-                     **POSITIVE)
+                     lo=MIN_LENGTH)
     # masses (Table 1): 0 load, 1 3 5 7 rods, 2 6 T-frames, 4 platform
     m0: float = _mass(30.0, "load mass")
     m1: float = _mass(0.72, "rod A1A2 mass")
@@ -83,7 +92,7 @@ class IsolatorParameters:
     # load placement, spring, damping, friction
     h: float = spec(None, "m", "load centre of mass below o2 (h > 0: below; default: critical height)",
                     lo=-0.5, hi=0.5)
-    k: float = spec(200.0, "N/m", "spring stiffness", **NONNEG)
+    k: float = spec(200.0, "N/m", "spring stiffness", lo=0.0, hi=MAX_STIFFNESS)
     c: float = spec(10.0, "N.s/m", "viscous damper along the spring axis", **NONNEG)
     c_t: float = spec(0.0, "N.m.s/rad", "torsional viscous damping on the relative rate psi'", **NONNEG)
     c_paper: float = spec(0.0, "N.s/m", "the paper's literal damper on |d(M - N)/dt|^2 (Eq. 14)",
@@ -109,32 +118,40 @@ class IsolatorParameters:
     def __post_init__(self) -> None:
         derived = frozenset(n for n in DERIVED if getattr(self, n) is None)
         validate_dataclass(self, skip=derived)
-        # Order matters: I_phi depends on h; the lambdas on the geometry and k only.
+        object.__setattr__(self, "_derived", derived)
+        # Order matters: I_phi depends on h; the lambdas on the geometry and k only. A numerical
+        # failure in a derivation (a singular linkage, an overflow) names what was being derived and
+        # the parameters given among its sources (validation.derive).
         from . import qzs_mechanism as mech
 
+        def derive_field(name, fn):
+            return derive(name, DERIVED_FROM[name], self, DERIVED_SOURCES[name], fn)
+
         if "h" in derived:
-            object.__setattr__(self, "h", mech.critical_height(self))
+            object.__setattr__(self, "h", derive_field("h", lambda: mech.critical_height(self)))
         if "l5" in derived:
-            object.__setattr__(self, "l5", self.spring_free_length_unstressed())
+            object.__setattr__(self, "l5", derive_field("l5", self.spring_free_length_unstressed))
         if "joint_load" in derived:
-            object.__setattr__(self, "joint_load", float(mech.static_joint_loads(self).sum()))
+            object.__setattr__(self, "joint_load", float(derive_field(
+                "joint_load", lambda: mech.static_joint_loads(self).sum())))
         if "I_phi" in derived:
-            object.__setattr__(self, "I_phi", mech.reduced_inertia(self))
+            object.__setattr__(self, "I_phi", derive_field("I_phi", lambda: mech.reduced_inertia(self)))
         if derived & {"lambda1", "lambda2", "lambda3"}:
             # The spring part only: Eq. (17)'s torque has no gravity term.
-            lam = mech.taylor_coefficients(self, gravity=False)
+            lam = derive_field(min(derived & {"lambda1", "lambda2", "lambda3"}),
+                               lambda: mech.taylor_coefficients(self, gravity=False))
             for name in ("lambda1", "lambda2", "lambda3"):
                 if name in derived:
                     object.__setattr__(self, name, lam[name])
-        object.__setattr__(self, "_derived", derived)
         try:
             validate_dataclass(self)
         except ParameterError as exc:
             if exc.name not in derived:
                 raise
+            given = describe_values(self, DERIVED_SOURCES[exc.name])
             raise ParameterError(exc.name, exc.value, f"{exc.valid}; {exc.name} was derived from "
-                                 f"{DERIVED_FROM[exc.name]}: give {exc.name} explicitly or change "
-                                 f"those", exc.unit) from None
+                                 f"{DERIVED_FROM[exc.name]}{f'; given {given}' if given else ''}: "
+                                 f"give {exc.name} explicitly or change those", exc.unit) from None
 
     def replace(self, **changes) -> "IsolatorParameters":
         """A copy with some fields changed; derived fields not given are derived again."""
@@ -164,6 +181,14 @@ def default_parameters() -> IsolatorParameters:
 
 #: Fields that may be given as None and are then derived from the others.
 DERIVED = ("l5", "h", "joint_load", "I_phi", "lambda1", "lambda2", "lambda3")
+GEOMETRY = ("l1", "l2", "l3", "l4", "R", "L", "H", "d1", "d2", "d3")
+MASSES = tuple(f"m{i}" for i in range(8))
+INERTIAS = tuple(f"Iz{i}" for i in range(8))
+#: The parameters each derived field is computed from (named in its errors when they were given).
+DERIVED_SOURCES = {"l5": ("l4", "d3"), "h": MASSES + GEOMETRY,
+                   "joint_load": MASSES + GEOMETRY + ("l5", "h", "k", "g"),
+                   "I_phi": INERTIAS + MASSES + GEOMETRY + ("h",),
+                   **{f"lambda{i}": ("k", "l5") + GEOMETRY for i in (1, 2, 3)}}
 DERIVED_FROM = {"l5": "l4 and d3", "h": "the masses m0..m7 and the geometry (critical height)",
                 "joint_load": "the masses and the geometry (statics)",
                 "I_phi": "the inertias, masses and h (Eq. 17's I1 - I3)",

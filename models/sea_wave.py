@@ -20,10 +20,15 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .excitation import Chirp, Harmonic, ramped, smooth_ramp_array
-from .validation import ParameterError, spec, validate_dataclass
+from .excitation import MAX_ANGLE, MIN_PERIOD, Chirp, Harmonic, ramped, smooth_ramp_array
+from .validation import ParameterError, derive, spec, validate_dataclass
 
 G = 9.80665  # m/s^2, standard gravity (deep-water dispersion k = omega^2 / G)
+# Physically meaningful floors instead of "> 0" (Tp = 5e-324 s was inside the range and made the
+# spectrum NaN with status OK): ocean waves and ship rolls are slower than 1 s.
+MIN_WAVE_PERIOD = 1.0  # s, spectral peak period
+MIN_ROLL_PERIOD = 1.0  # s, natural roll period
+INT32_MAX = 2 ** 31 - 1  # an FMI 2 Integer is 32 bits
 
 PIERSON_MOSKOWITZ = 1
 JONSWAP = 2
@@ -136,11 +141,11 @@ class IrregularSea:
     Hs: float = spec(3.25, "m", "significant wave height (default: sea state 5, 2.5-4 m)",
                      0.0, 30.0, lo_open=True)
     Tp: float = spec(9.7, "s", "spectral peak period (default: sea state 5 modal period)",
-                     0.0, 40.0, lo_open=True)
+                     MIN_WAVE_PERIOD, 40.0)
     spectrum: int = spec(JONSWAP, "1", "wave spectrum: 1 Pierson-Moskowitz, 2 JONSWAP", 1, 2,
                          kind="integer")
     gamma: float = spec(3.3, "1", "JONSWAP peak enhancement (DNV-RP-C205 default 3.3)", 1.0, 7.0)
-    roll_period: float = spec(8.0, "s", "ship natural roll period", 0.0, 60.0, lo_open=True)
+    roll_period: float = spec(8.0, "s", "ship natural roll period", MIN_ROLL_PERIOD, 60.0)
     roll_damping: float = spec(0.1, "1", "ship roll damping ratio (typical 0.03-0.15)", 0.0, 1.0,
                                lo_open=True)
     slope_factor: float = spec(1.0, "1", "effective wave-slope factor mu (incl. sin(heading))",
@@ -152,8 +157,8 @@ class IrregularSea:
                             "with it)", 0.0, 100.0, lo_open=True)
     random_amplitudes: bool = spec(False, "1", "Rayleigh-distributed amplitudes (else fixed)",
                                    kind="boolean")
-    seed: int = spec(0, "1", "seed of numpy.random.default_rng", 0, None, kind="integer")
-    offset: float = spec(0.0, "rad", "constant added to theta (not ramped)")
+    seed: int = spec(0, "1", "seed of numpy.random.default_rng", 0, INT32_MAX, kind="integer")
+    offset: float = spec(0.0, "rad", "constant added to theta (not ramped)", -MAX_ANGLE, MAX_ANGLE)
     ramp_time: float = spec(10.0, "s", "C2 start ramp duration, 0 = none", 0.0, None)
 
     # Derived arrays (not parameters): frequencies, phases, amplitudes and reusable buffers.
@@ -171,7 +176,12 @@ class IrregularSea:
         u_phase = rng.random(n)
         u_amp = 1.0 - rng.random(n)  # in (0, 1]: -ln(u) finite
         h = roll_rao(w, self.roll_period, self.roll_damping, self.slope_factor)
-        a = np.abs(h) * np.sqrt(2.0 * wave_spectrum(w, self.Hs, self.Tp, self.spectrum, self.gamma) * dw)
+        a = derive("the components' roll amplitudes", "the wave spectrum (Hs, Tp, spectrum, gamma) "
+                   "through the roll RAO (roll_period, roll_damping, slope_factor)", self,
+                   ("Hs", "Tp", "spectrum", "gamma", "roll_period", "roll_damping", "slope_factor",
+                    "omega_min", "omega_max", "n_components"),
+                   lambda: np.abs(h) * np.sqrt(2.0 * wave_spectrum(w, self.Hs, self.Tp, self.spectrum,
+                                                                  self.gamma) * dw))
         if self.random_amplitudes:
             a = a * np.sqrt(-np.log(u_amp))
         e = 2.0 * np.pi * u_phase + np.angle(h)
@@ -274,7 +284,7 @@ class SeaWaveParameters:
                      kind="integer")
     amplitude: float = _same_spec(Chirp, "amplitude")
     period: float = spec(8.0, "s", "harmonic period (paper: ship rocking periods 3-12 s)",
-                         0.0, None, lo_open=True)
+                         MIN_PERIOD, None)
     phase: float = spec(0.0, "rad", "harmonic phase")
     f_start: float = _same_spec(Chirp, "f_start")
     f_end: float = _same_spec(Chirp, "f_end")

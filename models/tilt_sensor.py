@@ -29,10 +29,13 @@ from typing import Any
 
 import numpy as np
 
-from .validation import spec, validate_dataclass
+from .validation import derive, spec, validate_dataclass
 
 G = 9.80665  # m/s^2, standard gravity
 BLOCK = 1024  # samples per random block (10 s at 100 Hz)
+# |v / resolution| from which quantisation changes nothing (every double is a whole number there):
+# skipping it keeps a tiny resolution (5e-324 rad) from overflowing v / resolution.
+QUANTUM_LIMIT = 2.0 ** 52
 
 __all__ = ["G", "BLOCK", "TiltSensorParameters", "TiltSensorState", "TiltSensorStepper",
            "measure_samples", "noise_block"]
@@ -45,21 +48,22 @@ class TiltSensorParameters:
     sample_rate: float = spec(100.0, "Hz", "output data rate ODR (SCL3300 mode 1 output rate class)",
                               0.0, 1.0e5, lo_open=True)
     noise_density: float = spec(math.radians(0.001), "rad/sqrt(Hz)",
-                                "one-sided white-noise density (SCL3300: 0.001 deg/sqrt(Hz))", 0.0, None)
+                                "one-sided white-noise density (SCL3300: 0.001 deg/sqrt(Hz))", 0.0, 1.0)
     bandwidth: float = spec(10.0, "Hz", "first-order low-pass -3 dB frequency, 0 = off "
                             "(SCL3300 mode 3/4: 10 Hz)", 0.0, None)
-    bias: float = spec(0.0, "rad", "constant offset (SCL3300: +-0.57 deg over temperature)")
+    bias: float = spec(0.0, "rad", "constant offset (SCL3300: +-0.57 deg over temperature)",
+                       -math.pi, math.pi)
     bias_instability: float = spec(0.0, "rad", "Gauss-Markov bias sigma (no datasheet value)",
-                                   0.0, None)
+                                   0.0, math.pi)
     bias_tau: float = spec(100.0, "s", "Gauss-Markov correlation time", 0.0, None, lo_open=True)
-    random_walk: float = spec(0.0, "rad/sqrt(s)", "bias random-walk coefficient K", 0.0, None)
+    random_walk: float = spec(0.0, "rad/sqrt(s)", "bias random-walk coefficient K", 0.0, 1.0)
     resolution: float = spec(math.radians(0.0055), "rad", "quantisation step, 0 = off "
                              "(SCL3300: 0.0055 deg/LSB)", 0.0, None)
     range: float = spec(math.radians(90.0), "rad", "saturation limit +-range (SCL3300: +-90 deg)",
-                        0.0, None, lo_open=True)
+                        0.0, math.pi, lo_open=True)
     lever_arm: float = spec(0.0, "m", "accelerometer height above the rotation axis, 0 = off",
                             -100.0, 100.0)
-    seed: int = spec(0, "1", "key of the counter-based random stream", 0, None,
+    seed: int = spec(0, "1", "key of the counter-based random stream", 0, 2 ** 31 - 1,
                      kind="integer")
 
     def __post_init__(self) -> None:
@@ -81,14 +85,17 @@ class _Coefficients:
             wc_dt = 2.0 * math.pi * p.bandwidth * dt
             a = math.exp(-wc_dt)
             # Ramp-invariant (first-order hold) discretisation of 1/(1 + s/wc): exact for an input
-            # linear between samples; a + b0 + b1 = 1 (unit DC gain).
+            # linear between samples; a + b0 + b1 = 1 (unit DC gain). r = (1 - a)/wc_dt by its series
+            # where wc_dt is tiny (bandwidth = 5e-324 Hz divided by zero).
+            r = -math.expm1(-wc_dt) / wc_dt if wc_dt > 1e-8 else 1.0 - 0.5 * wc_dt
             self.lp_a = a
-            self.lp_b0 = 1.0 - (1.0 - a) / wc_dt
-            self.lp_b1 = (1.0 - a) / wc_dt - a
+            self.lp_b0 = 1.0 - r
+            self.lp_b1 = r - a
             self.lp_on = True
         else:
             self.lp_a, self.lp_b0, self.lp_b1, self.lp_on = 0.0, 1.0, 0.0, False
-        self.sigma_w = p.sigma_white
+        self.sigma_w = derive("the white noise per sample", "noise_density sqrt(sample_rate / 2)", p,
+                              ("noise_density", "sample_rate"), lambda: p.sigma_white)
         self.gm_phi = math.exp(-dt / p.bias_tau)
         self.gm_q = p.bias_instability * math.sqrt(-math.expm1(-2.0 * dt / p.bias_tau))
         self.gm_sigma = float(p.bias_instability)
@@ -287,7 +294,9 @@ class TiltSensorStepper:
         self._lp_x, self._lp_y, self._b_gm, self._b_rw = x, y, b_gm, b_rw
         v = y + c.bias + b_gm + b_rw + c.sigma_w * n_w
         if c.res > 0.0:
-            v = c.res * math.floor(v / c.res + 0.5)
+            q = v / c.res
+            if abs(q) < QUANTUM_LIMIT:  # beyond it every double is a whole number of steps already
+                v = c.res * math.floor(q + 0.5)
         if v > c.rng_max:
             v = c.rng_max
         elif v < -c.rng_max:
@@ -334,5 +343,7 @@ def measure_samples(params: TiltSensorParameters, n_samples: int, phi: Any = 0.0
         np.cumsum(c.rw_q * z[1:, 2], out=b_rw[1:])
     v = y + c.bias + b_gm + b_rw + c.sigma_w * z[:, 0]
     if c.res > 0.0:
-        v = c.res * np.floor(v / c.res + 0.5)
+        with np.errstate(over="ignore"):
+            q = v / c.res
+        v = np.where(np.abs(q) < QUANTUM_LIMIT, c.res * np.floor(q + 0.5), v)
     return np.clip(v, -c.rng_max, c.rng_max)

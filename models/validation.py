@@ -20,15 +20,97 @@ class ParameterError(ValueError):
         super().__init__(f"{name} = {value!r}{u} is out of range: valid is {valid}")
 
 
+class DerivedValueError(ParameterError):
+    """A value derived from parameters that cannot be computed, or comes out non-finite: the message
+    names what was derived, the parameters it came from (with the values that differ from the
+    defaults) and why, e.g.::
+
+        joint_load cannot be derived from the masses and the geometry (statics); given l1 = 5e-324 m:
+        the equations are singular (no unique solution)
+    """
+
+    def __init__(self, name: str, sources: str, why: str, given: str = ""):
+        self.name, self.value, self.valid, self.unit = name, None, why, ""
+        self.sources, self.given = sources, given
+        ValueError.__init__(self, f"{name} cannot be derived from {sources}"
+                                  f"{f'; given {given}' if given else ''}: {why}")
+
+
+def numerical_reason(exc: BaseException) -> str:
+    """What a numerical exception means, in words (not the library's internal text)."""
+    name = type(exc).__name__
+    if name == "LinAlgError":
+        return "the equations are singular (no unique solution)"
+    if isinstance(exc, OverflowError):
+        return "the numbers overflow"
+    if isinstance(exc, ZeroDivisionError):
+        return "a division by zero"
+    if isinstance(exc, ArithmeticError):
+        return str(exc) or name
+    if "math domain" in str(exc):
+        return "a math function got an argument outside its domain (an infinite or invalid intermediate value)"
+    return f"{str(exc) or name}"
+
+
+def describe_values(obj: Any, names: Any) -> str:
+    """``"l1 = 0.001 m, m0 = 40 kg"`` for the spec fields ``names`` of ``obj`` that differ from their
+    defaults (the values a user gave, which a derived-value error should point at)."""
+    out = []
+    fields = {f.name: f for f in parameter_fields(obj)}
+    for n in names:
+        f = fields.get(n)
+        if f is None:
+            continue
+        v = getattr(obj, n)
+        if f.default is not dataclasses.MISSING and f.default is not None and v == f.default:
+            continue
+        if f.default is None and n in getattr(obj, "_derived", ()):
+            continue
+        u = f.metadata.get("unit", "")
+        out.append(f"{n} = {v!r}{' ' + u if u and u != '1' else ''}")
+    return ", ".join(out)
+
+
+def derive(name: str, sources: str, obj: Any, source_names: Any, fn, *args):
+    """``fn(*args)``, with a numerical failure (or a non-finite result) turned into a
+    :class:`DerivedValueError` naming ``name``, its ``sources`` and the values given among
+    ``source_names`` of ``obj``."""
+    import numpy as np
+
+    try:
+        with np.errstate(all="ignore"):  # the failure is reported below, not as a RuntimeWarning
+            value = fn(*args)
+    except ParameterError:
+        raise
+    except (ArithmeticError, ValueError) as exc:
+        raise DerivedValueError(name, sources, numerical_reason(exc), describe_values(obj, source_names)) from None
+    if not _all_finite(value):
+        raise DerivedValueError(name, sources, "the result is not finite", describe_values(obj, source_names))
+    return value
+
+
+def _all_finite(value: Any) -> bool:
+    try:
+        import numpy as np
+
+        return bool(np.all(np.isfinite(np.asarray(value, dtype=float))))
+    except (TypeError, ValueError):
+        return True  # not numbers (e.g. a dict of them is checked by the caller)
+
+
 def describe_range(name: str, lo: float | None, hi: float | None, lo_open: bool = False,
-                   hi_open: bool = False, unit: str = "") -> str:
+                   hi_open: bool = False, unit: str = "", integer: bool = False) -> str:
     u = f" {unit}" if unit and unit != "1" else ""
+
+    def f(x):
+        return str(int(x)) if integer else f"{x:g}"  # integer bounds exactly (2147483647)
+
     if lo is not None and hi is not None:
-        return f"{lo:g}{u} {'<' if lo_open else '<='} {name} {'<' if hi_open else '<='} {hi:g}{u}"
+        return f"{f(lo)}{u} {'<' if lo_open else '<='} {name} {'<' if hi_open else '<='} {f(hi)}{u}"
     if lo is not None:
-        return f"{name} {'>' if lo_open else '>='} {lo:g}{u}"
+        return f"{name} {'>' if lo_open else '>='} {f(lo)}{u}"
     if hi is not None:
-        return f"{name} {'<' if hi_open else '<='} {hi:g}{u}"
+        return f"{name} {'<' if hi_open else '<='} {f(hi)}{u}"
     return f"a finite {name}"
 
 
@@ -36,7 +118,7 @@ def check_value(name: str, value: Any, lo: float | None = None, hi: float | None
                 lo_open: bool = False, hi_open: bool = False, unit: str = "",
                 integer: bool = False) -> None:
     """Raise :class:`ParameterError` unless ``value`` is a finite number inside the range."""
-    valid = describe_range(name, lo, hi, lo_open, hi_open, unit)
+    valid = describe_range(name, lo, hi, lo_open, hi_open, unit, integer)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         try:
             value = float(value)  # numpy scalars

@@ -52,7 +52,7 @@ def test_simulate_table_default_full_model():
 
 
 @pytest.mark.parametrize("args, message", [
-    (("statics", "--k", "-3"), "k = -3.0 N/m is out of range: valid is k >= 0 N/m"),
+    (("statics", "--k", "-3"), "k = -3.0 N/m is out of range: valid is 0 N/m <= k <= 1e+08 N/m"),
     (("statics", "--k", "abc"), "argument --k: 'abc' is not a number"),
     (("statics", "--h", "nan"), "argument --h: 'nan' is not a finite number"),
     (("simulate", "--period", "0", "--amplitude", "3"), "--period = 0.0 s is out of range"),

@@ -99,7 +99,7 @@ ERRORS = {
     "bad-value": (["run", "paper-T3-A3", "--set", "isolator.k=soft"], ["'soft' is not a finite number", "Real"]),
     "bad-integer": (["run", "paper-T3-A3", "--set", "wave.mode=1.5"], ["'1.5' is not an integer"]),
     "out-of-range": (["run", "paper-T3-A3", "--set", "isolator.k=-5"],
-                     ["--set 'isolator.k=-5': k = -5.0 N/m is out of range: valid is k >= 0 N/m",
+                     ["--set 'isolator.k=-5': k = -5.0 N/m is out of range: valid is 0 N/m <= k <= 1e+08 N/m",
                       "QzsIsolator.fmu, component 'isolator'"]),
     # l1 = 0 passes the modelDescription's min = 0; the FMU's own check (l1 > 0) rejects it
     "rejected-by-fmu": (["run", "paper-T3-A3", "--set", "isolator.l1=0"],

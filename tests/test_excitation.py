@@ -95,9 +95,9 @@ def test_ramp_array_matches_scalar():
 
 
 @pytest.mark.parametrize("kwargs, text", [
-    (dict(f_start=0.0), "f_start = 0.0 Hz is out of range: valid is f_start > 0 Hz"),
-    (dict(f_end=-1.0), "f_end = -1.0 Hz is out of range: valid is f_end > 0 Hz"),
-    (dict(sweep_time=0.0), "sweep_time = 0.0 s is out of range: valid is sweep_time > 0 s"),
+    (dict(f_start=0.0), "f_start = 0.0 Hz is out of range: valid is 0 Hz < f_start <= 10 Hz"),
+    (dict(f_end=-1.0), "f_end = -1.0 Hz is out of range: valid is 0 Hz < f_end <= 10 Hz"),
+    (dict(sweep_time=0.0), "sweep_time = 0.0 s is out of range: valid is sweep_time >= 1 s"),
     (dict(ramp_time=-2.0), "ramp_time = -2.0 s is out of range: valid is ramp_time >= 0 s"),
     (dict(amplitude=float("nan")), "amplitude = nan rad is out of range"),
 ])

@@ -303,7 +303,7 @@ def test_fixed_step_rk4_is_kept_as_an_option(fmu_path, reference):
 
 # ----------------------------------------------------------------------------- rejections
 @pytest.mark.parametrize("name, value, text", [
-    ("k", -1.0, "k = -1.0 N/m is out of range: valid is k >= 0 N/m"),
+    ("k", -1.0, "k = -1.0 N/m is out of range: valid is 0 N/m <= k <= 1e+08 N/m"),
     ("h", float("nan"), "h = nan m is out of range: valid is -0.5 m <= h <= 0.5 m"),
     ("max_substep", 0.0, "max_substep = 0.0 s is out of range: valid is 1e-06 s <= max_substep <= 10 s"),
     # a tiny positive value would make fmi2DoStep run ~1e298 sub-steps: the host would hang

@@ -118,14 +118,14 @@ def rejected(path, **params):
 
 
 @pytest.mark.parametrize("params, text", [
-    (dict(period=0.0), "period = 0.0 s is out of range: valid is period > 0 s"),
-    (dict(period=-3.0), "period = -3.0 s is out of range: valid is period > 0 s"),
-    (dict(Tp=0.0), "Tp = 0.0 s is out of range: valid is 0 s < Tp <= 40 s"),
+    (dict(period=0.0), "period = 0.0 s is out of range: valid is period >= 0.1 s"),
+    (dict(period=-3.0), "period = -3.0 s is out of range: valid is period >= 0.1 s"),
+    (dict(Tp=0.0), "Tp = 0.0 s is out of range: valid is 1 s <= Tp <= 40 s"),
     (dict(n_components=0), "n_components = 0 is out of range: valid is 1 <= n_components <= 100000"),
     (dict(omega_min=2.0, omega_max=2.0),
      "omega_min = 2.0 rad/s is out of range: valid is omega_min < omega_max = 2 rad/s"),
     (dict(mode=0), "mode = 0 is out of range: valid is 1 <= mode <= 3"),
-    (dict(f_start=0.0), "f_start = 0.0 Hz is out of range: valid is f_start > 0 Hz"),
+    (dict(f_start=0.0), "f_start = 0.0 Hz is out of range: valid is 0 Hz < f_start <= 10 Hz"),
 ])
 def test_bad_parameters_rejected_with_message(fmu, params, text):
     assert text in rejected(fmu, **params)

@@ -150,14 +150,14 @@ def rejected(path, **params):
     (dict(sample_rate=0.0), "sample_rate = 0.0 Hz is out of range: valid is 0 Hz < sample_rate <= 100000 Hz"),
     (dict(sample_rate=-100.0), "sample_rate = -100.0 Hz is out of range"),
     (dict(noise_density=-1e-5),
-     "noise_density = -1e-05 rad/sqrt(Hz) is out of range: valid is noise_density >= 0 rad/sqrt(Hz)"),
+     "noise_density = -1e-05 rad/sqrt(Hz) is out of range: valid is 0 rad/sqrt(Hz) <= noise_density <= 1 rad/sqrt(Hz)"),
     (dict(random_walk=-1e-6),
-     "random_walk = -1e-06 rad/sqrt(s) is out of range: valid is random_walk >= 0 rad/sqrt(s)"),
+     "random_walk = -1e-06 rad/sqrt(s) is out of range: valid is 0 rad/sqrt(s) <= random_walk <= 1 rad/sqrt(s)"),
     (dict(bias_instability=-1e-3),
-     "bias_instability = -0.001 rad is out of range: valid is bias_instability >= 0 rad"),
+     "bias_instability = -0.001 rad is out of range: valid is 0 rad <= bias_instability <= 3.14159 rad"),
     (dict(bias_tau=0.0), "bias_tau = 0.0 s is out of range: valid is bias_tau > 0 s"),
-    (dict(range=-1.0), "range = -1.0 rad is out of range: valid is range > 0 rad"),
-    (dict(seed=-5), "seed = -5 is out of range: valid is seed >= 0"),
+    (dict(range=-1.0), "range = -1.0 rad is out of range: valid is 0 rad < range <= 3.14159 rad"),
+    (dict(seed=-5), "seed = -5 is out of range: valid is 0 <= seed <= 2147483647"),
 ])
 def test_bad_parameters_rejected_with_message(fmu, params, text):
     assert text in rejected(fmu, **params)

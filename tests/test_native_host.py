@@ -157,7 +157,7 @@ def test_native_host_gets_a_clear_rejection_with_logging_off(host, unpacked, tmp
     proc = run_host(host, [*args, f"reject={k}:-5", "logging=0"], no_python_env(tmp_path))
     assert proc.returncode == 0, proc.stderr
     assert "rejected 3" in proc.stdout.splitlines()
-    assert "k = -5.0 N/m is out of range: valid is k >= 0 N/m" in proc.stderr
+    assert "k = -5.0 N/m is out of range: valid is 0 N/m <= k <= 1e+08 N/m" in proc.stderr
     assert len(outputs(proc)) == 20
 
 

@@ -31,11 +31,11 @@ def test_derived_fields_follow_replace():
 
 
 @pytest.mark.parametrize("field, value, fragment", [
-    ("m0", 0.0, "m0 = 0.0 kg is out of range: valid is m0 > 0 kg"),
-    ("m3", -1.0, "m3 = -1.0 kg is out of range: valid is m3 > 0 kg"),
-    ("l1", -0.2, "l1 = -0.2 m is out of range: valid is l1 > 0 m"),
+    ("m0", 0.0, "m0 = 0.0 kg is out of range: valid is m0 >= 0.001 kg"),
+    ("m3", -1.0, "m3 = -1.0 kg is out of range: valid is m3 >= 0.001 kg"),
+    ("l1", -0.2, "l1 = -0.2 m is out of range: valid is l1 >= 0.001 m"),
     ("Iz4", 0.0, "Iz4 = 0.0 kg.m2 is out of range: valid is Iz4 > 0 kg.m2"),
-    ("k", -5.0, "k = -5.0 N/m is out of range: valid is k >= 0 N/m"),
+    ("k", -5.0, "k = -5.0 N/m is out of range: valid is 0 N/m <= k <= 1e+08 N/m"),
     ("c", -1.0, "c = -1.0 N.s/m is out of range: valid is c >= 0 N.s/m"),
     ("c_t", -0.1, "c_t = -0.1 N.m.s/rad is out of range: valid is c_t >= 0 N.m.s/rad"),
     ("k", math.inf, "k = inf N/m is out of range"),

@@ -199,8 +199,8 @@ def test_make_excitation_modes():
 
 
 @pytest.mark.parametrize("kwargs, text", [
-    (dict(period=0.0), "period = 0.0 s is out of range: valid is period > 0 s"),
-    (dict(Tp=-1.0), "Tp = -1.0 s is out of range: valid is 0 s < Tp <= 40 s"),
+    (dict(period=0.0), "period = 0.0 s is out of range: valid is period >= 0.1 s"),
+    (dict(Tp=-1.0), "Tp = -1.0 s is out of range: valid is 1 s <= Tp <= 40 s"),
     (dict(Hs=0.0), "Hs = 0.0 m is out of range: valid is 0 m < Hs <= 30 m"),
     (dict(n_components=0), "n_components = 0 is out of range: valid is 1 <= n_components <= 100000"),
     (dict(n_components=2.5), "n_components = 2.5 is out of range: valid is an integer"),
@@ -209,7 +209,7 @@ def test_make_excitation_modes():
     (dict(mode=4), "mode = 4 is out of range: valid is 1 <= mode <= 3"),
     (dict(spectrum=3), "spectrum = 3 is out of range: valid is 1 <= spectrum <= 2"),
     (dict(roll_damping=0.0), "roll_damping = 0.0 is out of range: valid is 0 < roll_damping <= 1"),
-    (dict(f_start=0.0), "f_start = 0.0 Hz is out of range: valid is f_start > 0 Hz"),
+    (dict(f_start=0.0), "f_start = 0.0 Hz is out of range: valid is 0 Hz < f_start <= 10 Hz"),
     (dict(gamma=0.5), "gamma = 0.5 is out of range: valid is 1 <= gamma <= 7"),
 ])
 def test_bad_parameters_are_rejected_with_name_value_and_range(kwargs, text):

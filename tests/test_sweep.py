@@ -105,7 +105,7 @@ def test_bad_sweeps_fail_before_running(fmu_dir):
         run_sweep("paper-fig12", [parse_axis("isolatr.k=1,2")], fmu_dir=fmu_dir)
     with pytest.raises(RockisoError, match="has no parameter 'kk'"):
         run_sweep("paper-fig12", [parse_axis("isolator.kk=1,2")], fmu_dir=fmu_dir)
-    with pytest.raises(RockisoError, match="k = -5.0 N/m is out of range: valid is k >= 0 N/m"):
+    with pytest.raises(RockisoError, match="k = -5.0 N/m is out of range: valid is 0 N/m <= k <= 1e+08 N/m"):
         run_sweep("paper-fig12", [parse_axis("isolator.k=100,-5")], fmu_dir=fmu_dir)
     with pytest.raises(RockisoError, match="'stiff' is"):
         run_sweep("paper-fig12", [parse_axis("isolator.k=100,stiff")], fmu_dir=fmu_dir)

@@ -214,14 +214,14 @@ def test_seed_changes_the_noise_and_blocks_are_independent():
 
 @pytest.mark.parametrize("kwargs, text", [
     (dict(sample_rate=0.0), "sample_rate = 0.0 Hz is out of range: valid is 0 Hz < sample_rate <= 100000 Hz"),
-    (dict(noise_density=-1e-6), "noise_density = -1e-06 rad/sqrt(Hz) is out of range: valid is noise_density >= 0 rad/sqrt(Hz)"),
-    (dict(random_walk=-1.0), "random_walk = -1.0 rad/sqrt(s) is out of range: valid is random_walk >= 0 rad/sqrt(s)"),
-    (dict(bias_instability=-1.0), "bias_instability = -1.0 rad is out of range: valid is bias_instability >= 0 rad"),
+    (dict(noise_density=-1e-6), "noise_density = -1e-06 rad/sqrt(Hz) is out of range: valid is 0 rad/sqrt(Hz) <= noise_density <= 1 rad/sqrt(Hz)"),
+    (dict(random_walk=-1.0), "random_walk = -1.0 rad/sqrt(s) is out of range: valid is 0 rad/sqrt(s) <= random_walk <= 1 rad/sqrt(s)"),
+    (dict(bias_instability=-1.0), "bias_instability = -1.0 rad is out of range: valid is 0 rad <= bias_instability <= 3.14159 rad"),
     (dict(bias_tau=0.0), "bias_tau = 0.0 s is out of range: valid is bias_tau > 0 s"),
     (dict(bandwidth=-10.0), "bandwidth = -10.0 Hz is out of range: valid is bandwidth >= 0 Hz"),
     (dict(resolution=-1.0), "resolution = -1.0 rad is out of range: valid is resolution >= 0 rad"),
-    (dict(range=0.0), "range = 0.0 rad is out of range: valid is range > 0 rad"),
-    (dict(seed=-1), "seed = -1 is out of range: valid is seed >= 0"),
+    (dict(range=0.0), "range = 0.0 rad is out of range: valid is 0 rad < range <= 3.14159 rad"),
+    (dict(seed=-1), "seed = -1 is out of range: valid is 0 <= seed <= 2147483647"),
     (dict(seed=1.5), "seed = 1.5 is out of range: valid is an integer"),
 ])
 def test_bad_parameters_are_rejected_with_name_value_and_range(kwargs, text):
