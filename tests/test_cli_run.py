@@ -101,9 +101,9 @@ ERRORS = {
     "out-of-range": (["run", "paper-T3-A3", "--set", "isolator.k=-5"],
                      ["--set 'isolator.k=-5': k = -5.0 N/m is out of range: valid is 0 N/m <= k <= 1e+08 N/m",
                       "QzsIsolator.fmu, component 'isolator'"]),
-    # l1 = 0 passes the modelDescription's min = 0; the FMU's own check (l1 > 0) rejects it
-    "rejected-by-fmu": (["run", "paper-T3-A3", "--set", "isolator.l1=0"],
-                        ["component 'isolator'", "l1 = 0.0 (--set isolator.l1=0)", "out of range"]),
+    # Iz4 = 0 passes the modelDescription's min = 0; the FMU's own check (Iz4 > 0) rejects it
+    "rejected-by-fmu": (["run", "paper-T3-A3", "--set", "isolator.Iz4=0"],
+                        ["component 'isolator'", "Iz4 = 0.0 (--set isolator.Iz4=0)", "out of range"]),
     "off-grid-stop": (["run", "paper-T3-A3", "--stop-time", "1.234567"], ["not start time 0 s plus a whole number"]),
     "results-too-large": (["run", "paper-T3-A3", "--stop-time", "1e9"], ["GiB for the results", "--stop-time"]),
     "bad-step": (["run", "paper-T3-A3", "--step", "-1"], ["--step -1.0"]),
@@ -140,7 +140,7 @@ def test_malformed_and_missing_fmu_scenarios_on_the_command_line(tmp_path, capsy
     ssv.write_text(ssv.read_text().replace('<ssv:Real value="200.0"/>', '<ssv:Real value="-200.0"/>'))
     ssd.write_text(ssd.read_text().replace('source="resources/SeaWav.fmu"', 'source="resources/SeaWave.fmu"'))
     code, _, stderr = run_cli(capsys, "run", str(bad), "--out", str(out))
-    assert code == 2 and str(ssv) in stderr and '<ssv:Parameter name="k">' in stderr and "k >= 0" in stderr
+    assert code == 2 and str(ssv) in stderr and '<ssv:Parameter name="k">' in stderr and "0 N/m <= k" in stderr
     ssd.write_text(ssd.read_text().replace("<ssd:Connections>", "<ssd:Connections><oops>"))
     code, _, stderr = run_cli(capsys, "run", str(bad), "--out", str(out))
     assert code == 2 and str(ssd) in stderr and "not well-formed" in stderr

@@ -180,10 +180,10 @@ def test_every_fmu_is_freed_on_success_and_on_error(scenario_fmus, monkeypatch, 
     assert POOL.idle_count() == (3 if reuse else 0)
     freed.clear()
     with pytest.raises(RockisoError) as exc:
-        # l1 = 0 passes the modelDescription's min (0) but not the FMU's l1 > 0: rejected in the FMU
-        run_scenario("paper-T3-A3", stop_time=0.1, sets=["isolator.l1=0"], fmus=scenario_fmus)
+        # Iz4 = 0 passes the modelDescription's min (0) but not the FMU's Iz4 > 0: rejected in the FMU
+        run_scenario("paper-T3-A3", stop_time=0.1, sets=["isolator.Iz4=0"], fmus=scenario_fmus)
     msg = str(exc.value)
-    assert "isolator" in msg and "l1 = 0.0" in msg
+    assert "isolator" in msg and "Iz4 = 0.0" in msg
     assert sorted(freed) == ["isolator", "sensor", "wave"]  # the kept ones were used, then freed
     assert POOL.idle_count() == 0
     assert list((tmp_path / "tmp").iterdir()) == []  # no unzipped FMU left behind

@@ -182,7 +182,7 @@ def test_fixed_parameter_and_output_cannot_be_set_after_initialization(built_fmu
 # What issue 9 asks: with debug logging off, each rejection is fmi2Error with its message in the
 # host's log, and the same instance then initializes and steps.
 REJECTIONS = [
-    ("QzsIsolator", "k", -5.0, "k = -5.0 N/m is out of range: valid is k >= 0 N/m"),
+    ("QzsIsolator", "k", -5.0, "k = -5.0 N/m is out of range: valid is 0 N/m <= k <= 1e+08 N/m"),
     ("SeaWave", "mode", 3.0, "fmi2SetReal on mode = 3.0: mode is an Integer variable"),
     ("TiltSensor", "phi_measured", 0.5, "phi_measured cannot be set to 0.5 rad: it is an output"),
     ("QzsIsolator", "use_rate_inputs", 1.0,

@@ -187,9 +187,11 @@ def test_a_declared_conversion_runs_as_the_same_motion_in_radians(engine, tmp_pa
 
     folder = copy_scenario("paper-T3-A3", tmp_path)
     _declare_conversions(folder)
-    _edit(folder / "resources/wave.ssv", f'<ssv:Real value="{math.radians(3.0)!r}"/>', '<ssv:Real value="3.0"/>')
+    # 1.5 "deg": the FMU's amplitude is still declared in rad, with |amplitude| <= pi/2
+    _edit(folder / "resources/wave.ssv", f'<ssv:Real value="{math.radians(3.0)!r}"/>', '<ssv:Real value="1.5"/>')
     deg = run_bound(prepare(folder, stop_time=3.0, fmus=degree_fmus), engine=engine)
-    rad = run_bound(prepare("paper-T3-A3", stop_time=3.0, fmus=scenario_fmus), engine=engine)
+    rad = run_bound(prepare("paper-T3-A3", stop_time=3.0, sets=[f"wave.amplitude={math.radians(1.5)!r}"],
+                            fmus=scenario_fmus), engine=engine)
     assert np.max(np.abs(deg["wave.theta"] - np.degrees(rad["wave.theta"]))) < 1e-12  # deg in the results
     for name in ("isolator.phi", "isolator.psi", "sensor.phi_measured"):
         assert np.max(np.abs(deg[name] - rad[name])) <= 1e-12 * max(1.0, np.max(np.abs(rad[name]))), name

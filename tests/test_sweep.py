@@ -105,7 +105,7 @@ def test_bad_sweeps_fail_before_running(fmu_dir):
         run_sweep("paper-fig12", [parse_axis("isolatr.k=1,2")], fmu_dir=fmu_dir)
     with pytest.raises(RockisoError, match="has no parameter 'kk'"):
         run_sweep("paper-fig12", [parse_axis("isolator.kk=1,2")], fmu_dir=fmu_dir)
-    with pytest.raises(RockisoError, match="k = -5.0 N/m is out of range: valid is 0 N/m <= k <= 1e+08 N/m"):
+    with pytest.raises(RockisoError, match=r"k = -5.0 N/m is out of range: valid is 0 N/m <= k <= 1e\+08 N/m"):
         run_sweep("paper-fig12", [parse_axis("isolator.k=100,-5")], fmu_dir=fmu_dir)
     with pytest.raises(RockisoError, match="'stiff' is"):
         run_sweep("paper-fig12", [parse_axis("isolator.k=100,stiff")], fmu_dir=fmu_dir)
@@ -115,12 +115,12 @@ def test_bad_sweeps_fail_before_running(fmu_dir):
 
 
 def test_a_failing_case_is_recorded_and_the_others_run(fmu_dir, tmp_path):
-    # l1 = 0 passes the modelDescription's min (0), so only the FMU (l1 > 0) rejects it, in the worker
-    res = run_sweep("paper-fig12", [parse_axis("isolator.l1=0.2,0")], stop_time=2.0, workers=2,
+    # Iz4 = 0 passes the modelDescription's min (0), so only the FMU (Iz4 > 0) rejects it, in the worker
+    res = run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0")], stop_time=2.0, workers=2,
                     fmu_dir=fmu_dir)
     ok, bad = res.rows
     assert ok["error"] == "" and "isolator.phi:steady_amplitude" in ok
-    assert "l1 = 0.0" in bad["error"] and "out of range" in bad["error"]
+    assert "Iz4 = 0.0" in bad["error"] and "out of range" in bad["error"]
     assert [r["case"] for r in res.failed] == [1]
     res.write(tmp_path)
     assert "out of range" in (tmp_path / "sweep.csv").read_text()
