@@ -9,9 +9,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 import warnings
 
+from . import signals
 from .errors import RockisoError, RockisoWarning
 from .models.validation import ParameterError
 
@@ -55,23 +57,49 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, *, keep_signal_handlers: bool = False) -> int:
+    """Run one command; its exit code. SIGINT and SIGTERM stop it cleanly (rockiso.signals: the
+    first one stops the command, later ones are ignored while it cleans up): 130 and 143. The
+    previous signal handlers are back on return, unless ``keep_signal_handlers`` (the console
+    command, which exits right after: a late Ctrl-C must not interrupt its exit)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    restore = signals.install()
+    try:
+        return _run(args)
+    finally:
+        if not keep_signal_handlers:
+            restore()
+
+
+def _run(args) -> int:
     try:
         with warnings.catch_warnings():
             warnings.showwarning = _one_line_warnings(args.command, warnings.showwarning)
             return int(args.func(args) or 0)
     except (RockisoError, ParameterError) as exc:
+        if signals.received() is not None:  # the error is the interruption's consequence
+            return _interrupted(args.command)
         print(f"rockiso {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"rockiso {args.command}: interrupted", file=sys.stderr)
-        return INTERRUPTED
+        return _interrupted(args.command)
     except BrokenPipeError:
         # the reader went away (rockiso list | head): not an error of ours; silence the final flush
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    except OSError as exc:
+        # the environment, not the input: a full disk, a read-only folder (one line, no traceback)
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"rockiso {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
+
+
+def _interrupted(command: str) -> int:
+    sig = signals.received() or signal.SIGINT
+    what = "terminated" if sig == signal.SIGTERM else "interrupted"
+    print(f"rockiso {command}: {what}", file=sys.stderr)
+    return signals.EXIT_CODES.get(sig, INTERRUPTED)
 
 
 def _one_line_warnings(command: str, show):
@@ -88,13 +116,17 @@ def _one_line_warnings(command: str, show):
 def console() -> None:
     """The ``rockiso`` console command: :func:`main`, then exit with its code.
 
-    After Ctrl-C it leaves without the interpreter's finalization: once a libcosim run was cut short,
-    tearing down libcosim's and pythonfmu's objects at exit corrupted the heap now and then
-    ("corrupted double-linked list", 2 runs in 16). Everything the command owned is released by then
-    (the engines free their FMUs and remove their temporary folders on the way out).
+    After Ctrl-C (or SIGTERM) it leaves without the interpreter's finalization: once a libcosim run
+    was cut short, tearing down libcosim's and pythonfmu's objects at exit corrupted the heap now and
+    then ("corrupted double-linked list", 2 runs in 16). Everything the command owned is released by
+    then (the engines free their FMUs and remove their temporary folders on the way out; whatever a
+    ``finally`` did not reach is removed here, rockiso.files.remove_live_temporaries).
     """
-    code = main()
-    if code == INTERRUPTED:
+    code = main(keep_signal_handlers=True)
+    if code in signals.EXIT_CODES.values():
+        from .files import remove_live_temporaries
+
+        remove_live_temporaries()
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)

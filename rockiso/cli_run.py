@@ -57,8 +57,8 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from .engines import get_engine
-    from .results import format_summary, write_outputs
-    from .run import prepare, run_bound
+    from .results import format_summary
+    from .run import prepare, run_to_folder
     from .scenario.archive import safe_file_name
 
     get_engine(args.engine).check(args.algorithm)
@@ -67,13 +67,10 @@ def run(args) -> int:
     out = Path(args.out) if args.out else Path("results") / safe_file_name(bound.scenario.name)
     if out.exists() and not out.is_dir():
         raise RockisoError(f"--out {out}: exists and is not a folder")
-    check_writable_folder(out, f"--out {out}")
-    results = run_bound(bound, engine=args.engine, algorithm=args.algorithm, progress=True)
-    try:
-        paths = write_outputs(results, out)
-    except OSError as exc:
-        raise RockisoError(f"--out {out}: cannot write the results: {exc.strerror or exc}") from None
+    # the results are staged beside --out and swapped in: its parent must be writable
+    check_writable_folder(out.resolve().parent, f"--out {out}")
+    results = run_to_folder(bound, out, engine=args.engine, algorithm=args.algorithm, progress=True)
     print(format_summary(results.summary()))
-    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    print("wrote " + ", ".join(str(out / name) for name in ("results.csv", "summary.json", "plot.png")))
     sys.stdout.flush()
     return 0

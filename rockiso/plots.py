@@ -38,56 +38,51 @@ def png(fig: "Figure", dpi: int = 100) -> bytes:
 
 # ------------------------------------------------------------------------------------------ a run
 
-def _plot_time_series(ax: "Axes", results, cols: list[str]) -> None:
-    t = results.time
-    for c in cols:
+def _plot_time_series(ax: "Axes", results, data) -> None:
+    for c in data.columns:
         scale, _ = display_scale(results.units.get(c))
-        ax.plot(t, results[c] * scale if scale != 1.0 else results[c], lw=0.8, label=c)
+        y = data.series[c]
+        ax.plot(data.t, y * scale if scale != 1.0 else y, lw=0.8, label=c)
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("angle [deg]" if all(is_angle(results.units.get(c)) for c in cols) else "value")
-    ax.set_title(f"{results.scenario}: {results.engine}, {results.algorithm}, h = {results.step_size:g} s")
+    ax.set_ylabel("angle [deg]" if all(is_angle(results.units.get(c)) for c in data.columns) else "value")
+    envelope = " (min/max envelope)" if data.envelope else ""
+    ax.set_title(f"{results.scenario}: {results.engine}, {results.algorithm}, h = {results.step_size:g} s"
+                 f"{envelope}")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper right", fontsize="small")
 
 
-def _plot_spectrum(ax: "Axes", results, cols: list[str]) -> None:
-    t = results.time
-    ss = results.steady_mask()
-    n = int(ss.sum())
-    if n < 8:  # no spectrum (and no matplotlib warning about an empty legend)
-        ax.text(0.5, 0.5, f"run too short for a spectrum ({n} steady-state samples)",
+def _plot_spectrum(ax: "Axes", results, data) -> None:
+    if data.f is None:  # no spectrum (and no matplotlib warning about an empty legend)
+        ax.text(0.5, 0.5, f"run too short for a spectrum ({data.n_steady} steady-state samples)",
                 ha="center", va="center", transform=ax.transAxes)
     else:
-        dt = float(np.mean(np.diff(t[ss])))
-        w = np.hanning(n)
-        f = np.fft.rfftfreq(n, dt)
         top = 0.0
-        for c in cols:
-            x = results[c][ss]
-            amp = 2.0 * np.abs(np.fft.rfft((x - x.mean()) * w)) / w.sum()
-            a = (amp * display_scale(results.units.get(c))[0])[1:]
+        for c in data.columns:
+            a = data.spectra[c] * display_scale(results.units.get(c))[0]
             top = max(top, float(a.max()))
-            ax.semilogy(f[1:], a, lw=0.8, label=c)
-        ax.set_xlim(0, min(f[-1], 2.0))
+            ax.semilogy(data.f, a, lw=0.8, label=c)
+        ax.set_xlim(0, min(data.f[-1], 2.0))
         if top > 0:
             ax.set_ylim(top * 1e-8, top * 3)  # eight decades: rounding-level tails hide nothing
         ax.legend(loc="upper right", fontsize="small")
     ax.set_xlabel("frequency [Hz]")
-    ax.set_ylabel("amplitude [deg] (steady state, Hann)")
+    welch = f", Welch over {data.segments} segments" if data.segments > 1 else ""
+    ax.set_ylabel(f"amplitude [deg] (steady state, Hann{welch})")
     ax.grid(True, which="both", alpha=0.3)
 
 
 def run_figure(results, ax: "Axes | None" = None) -> "Figure":
     """A run: the base and platform angles against time, and their steady-state spectra (a second
     panel, only when ``ax`` is None)."""
-    cols = results.plot_columns()
+    data = results.plot_data()
     if ax is not None:
-        _plot_time_series(ax, results, cols)
+        _plot_time_series(ax, results, data)
         return ax.figure
     fig = _figure(figsize=(10, 7), layout="constrained")
     ax1, ax2 = fig.subplots(2, 1)
-    _plot_time_series(ax1, results, cols)
-    _plot_spectrum(ax2, results, cols)
+    _plot_time_series(ax1, results, data)
+    _plot_spectrum(ax2, results, data)
     return fig
 
 

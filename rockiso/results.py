@@ -1,34 +1,248 @@
-"""Results of a scenario run: a structured numpy array in fmpy's conventions, its CSV, a summary and
-a plot. Every file is written atomically (a temporary file in the same folder, then ``os.replace``),
-and :func:`write_outputs` replaces its three files only after all three were written.
+"""Results of a scenario run: its rows (in memory, or streamed into results.csv), a summary and a
+plot, computed in one pass over the rows (:class:`RunFigures`) in memory that does not grow with the
+run's length.
+
+Two kinds of results, one interface (``columns``, ``summary()``, ``plot()``, ``plot_png()``,
+``results["isolator.phi"]``, ``time``, ``units``, ...):
+
+- :class:`Results`: every row in memory, a structured numpy array in fmpy's conventions (what
+  ``rockiso.run_scenario`` returns; sweeps and tests use it);
+- :class:`ResultsFile`: a run streamed into a folder's results.csv as it ran (``rockiso run``,
+  :func:`rockiso.run.run_to_folder`); the rows are read back from the file only when asked for.
 
 Summary conventions: ``rms`` and ``peak`` (max |x|) are over the whole run; the steady state is the
 second half of the run, ``steady_amplitude`` = (max - min)/2 there and ``steady_rms`` the rms about
 zero there. For the platform angles (``*.phi``, ``*.phi_measured``) the reduction against the base
 angle (the output feeding the isolator's ``theta``) is ``reduction = 1 - A_phi / A_theta`` with the
 steady amplitudes, and ``rms_reduction = 1 - rms_phi / rms_theta`` with the steady rms (the fitting
-figure for an irregular sea).
+figure for an irregular sea). The rms is accumulated scaled by the running max |x| (as LAPACK's
+dnrm2 does), so that it cannot overflow for finite values.
+
+The plot shows every row up to :data:`MAX_PLOT_POINTS` rows, else the min/max envelope of the rows
+in :data:`MAX_PLOT_POINTS`/2 equal bins (what a line through every row would cover); the spectrum is
+the Hann-windowed FFT of the whole steady state up to :data:`SPECTRUM_SEGMENT` samples, else Welch's
+average over consecutive segments of that many (its frequency resolution is then 1/(segment dt)).
+
+Every file is written atomically; :func:`write_outputs` writes the three files into a staging folder
+beside the target and swaps it in whole (rockiso.files.swap_in).
 """
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .files import atomic_write_bytes, atomic_write_files
+from .engines.common import CHUNK_ROWS, RowSink
+from .files import atomic_write_bytes, json_bytes, release_temp, staging_folder, swap_in
 from .quantities import display, is_angle, is_platform_angle
 
-__all__ = ["Results", "write_outputs", "format_summary"]
+__all__ = ["Results", "ResultsFile", "RunFigures", "ResultStream", "PlotData", "write_outputs",
+           "check_result_folder", "fill_staging", "RESULT_FILES",
+           "format_summary", "plot_columns", "csv_header", "csv_rows", "MAX_PLOT_POINTS",
+           "SPECTRUM_SEGMENT"]
+
+#: Rows drawn one by one at most; longer runs are drawn as their min/max envelope.
+MAX_PLOT_POINTS = 20_000
+#: Steady-state samples in one FFT at most (655 s at 10 ms); longer steady states are Welch-averaged.
+SPECTRUM_SEGMENT = 2 ** 16
+RESULT_FILES = ("results.csv", "summary.json", "plot.png")
+
+
+def plot_columns(columns: list[str], reference: str | None) -> list[str]:
+    """What the plot shows: the base angle (the reference), then the platform angles."""
+    cols = [reference] if reference in columns else []
+    cols += [c for c in columns[1:] if is_platform_angle(c) and c not in cols]
+    return cols or list(columns[1:4])
+
+
+# ------------------------------------------------------------------------------------------ CSV
+
+def csv_header(columns: list[str]) -> bytes:
+    """fmpy's CSV header: quoted names, ``time`` first."""
+    return (",".join(f'"{n}"' for n in columns) + "\n").encode()
+
+
+def csv_rows(rows: np.ndarray) -> bytes:
+    """Rows as CSV lines whose values round-trip exactly (%.17g)."""
+    k, n = rows.shape
+    if not k:
+        return b""
+    line = ",".join(["%.17g"] * n) + "\n"
+    return ((line * k) % tuple(rows.ravel().tolist())).encode()
+
+
+# ---------------------------------------------------------------------------------- the figures
+
+def _scaled_sumsq(m: np.ndarray, s: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Running (scale, sum of (x/scale)^2) per column, updated with the rows ``x``."""
+    if not len(x):
+        return m, s
+    new = np.maximum(m, np.max(np.abs(x), axis=0))
+    safe = np.where(new > 0, new, 1.0)
+    ratio = np.where(new > 0, m / safe, 0.0)
+    return new, s * ratio * ratio + np.sum((x / safe) ** 2, axis=0)
 
 
 @dataclass
-class Results:
-    """A run's trajectories. ``array`` is structured: ``time`` then ``component.variable`` (float64)."""
+class PlotData:
+    """What the run's figure draws (values in the outputs' own units)."""
 
-    array: np.ndarray
+    columns: list[str]
+    t: np.ndarray
+    series: dict[str, np.ndarray]
+    envelope: bool                     # t/series are min/max pairs per bin, not every row
+    f: np.ndarray | None               # spectrum frequencies, Hz (0 excluded); None: too short
+    spectra: dict[str, np.ndarray]
+    n_steady: int                      # steady-state samples
+    segments: int                      # 1: one FFT of the whole steady state; more: Welch
+
+
+class RunFigures:
+    """The summary statistics and the plot data of a run, accumulated from its rows chunk by chunk.
+
+    ``columns`` (time first), ``n_rows``, the first and last row's times (the steady state is
+    t >= t_first + (t_last - t_first)/2) and the plotted columns are known before the first row."""
+
+    def __init__(self, columns: list[str], n_rows: int, t_first: float, t_last: float,
+                 plotted: list[str], max_points: int = MAX_PLOT_POINTS,
+                 segment: int = SPECTRUM_SEGMENT):
+        self.columns, self.n_rows = list(columns), int(n_rows)
+        self.t_first, self.t_last = float(t_first), float(t_last)
+        self.t_steady = self.t_first + 0.5 * (self.t_last - self.t_first)
+        nc = len(columns) - 1
+        self.n = 0
+        self.m, self.s = np.zeros(nc), np.zeros(nc)
+        self.peak = np.zeros(nc)
+        self.ss_n = 0
+        self.ss_min, self.ss_max = np.full(nc, np.inf), np.full(nc, -np.inf)
+        self.ss_m, self.ss_s = np.zeros(nc), np.zeros(nc)
+        # plot
+        self.plotted = list(plotted)
+        self._pidx = [self.columns.index(c) for c in self.plotted]
+        self.envelope = self.n_rows > max_points
+        if self.envelope:
+            self.bins = max(1, max_points // 2)
+            self._bmin = np.full((self.bins, len(self._pidx)), np.inf)
+            self._bmax = np.full((self.bins, len(self._pidx)), -np.inf)
+            self._bt0 = np.full(self.bins, np.inf)
+            self._bt1 = np.full(self.bins, -np.inf)
+        else:
+            self._rows = np.empty((self.n_rows, 1 + len(self._pidx)))
+        # spectrum: a buffer of one segment of steady samples (time + plotted columns)
+        self.segment = int(segment)
+        self._seg = np.empty((min(self.segment, max(self.n_rows, 1)), 1 + len(self._pidx)))
+        self._seg_n = 0
+        self._seg_count = 0
+        self._power = None
+        self._ss_t = [None, None]  # first and last steady time
+
+    # ------------------------------------------------------------------------------------ add
+    def add(self, rows: np.ndarray) -> None:
+        """Account for the next rows (k, len(columns)), in time order."""
+        k = len(rows)
+        if not k:
+            return
+        x = rows[:, 1:]
+        self.m, self.s = _scaled_sumsq(self.m, self.s, x)
+        self.peak = np.maximum(self.peak, np.max(np.abs(x), axis=0))
+        ss = rows[:, 0] >= self.t_steady
+        if ss.any():
+            xs = x[ss]
+            self.ss_n += len(xs)
+            self.ss_min = np.minimum(self.ss_min, xs.min(axis=0))
+            self.ss_max = np.maximum(self.ss_max, xs.max(axis=0))
+            self.ss_m, self.ss_s = _scaled_sumsq(self.ss_m, self.ss_s, xs)
+            self._add_steady(rows[ss][:, [0] + self._pidx])
+        self._add_plot(rows)
+        self.n += k
+
+    def _add_plot(self, rows: np.ndarray) -> None:
+        k = len(rows)
+        if not self.envelope:
+            self._rows[self.n:self.n + k, 0] = rows[:, 0]
+            self._rows[self.n:self.n + k, 1:] = rows[:, self._pidx]
+            return
+        b = (np.arange(self.n, self.n + k) * self.bins) // self.n_rows
+        starts = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])
+        ub = b[starts]
+        y = rows[:, self._pidx]
+        self._bmin[ub] = np.minimum(self._bmin[ub], np.minimum.reduceat(y, starts, axis=0))
+        self._bmax[ub] = np.maximum(self._bmax[ub], np.maximum.reduceat(y, starts, axis=0))
+        t = rows[:, 0]
+        self._bt0[ub] = np.minimum(self._bt0[ub], t[starts])
+        ends = np.r_[starts[1:], k] - 1
+        self._bt1[ub] = np.maximum(self._bt1[ub], t[ends])
+
+    def _add_steady(self, rows: np.ndarray) -> None:
+        if self._ss_t[0] is None:
+            self._ss_t[0] = float(rows[0, 0])
+        self._ss_t[1] = float(rows[-1, 0])
+        i = 0
+        while i < len(rows):
+            if self._seg_n == self.segment:  # a full segment and more to come: Welch
+                self._process_segment()
+            take = min(len(rows) - i, self.segment - self._seg_n)
+            self._seg[self._seg_n:self._seg_n + take] = rows[i:i + take]
+            self._seg_n += take
+            i += take
+
+    def _amplitudes(self, x: np.ndarray) -> np.ndarray:
+        """2 |FFT((x - mean) w)| / sum(w) per column, Hann window w."""
+        w = np.hanning(len(x))
+        return 2.0 * np.abs(np.fft.rfft((x - x.mean(axis=0)) * w[:, None], axis=0)) / w.sum()
+
+    def _process_segment(self) -> None:
+        amp = self._amplitudes(self._seg[:self._seg_n, 1:])
+        self._power = amp * amp if self._power is None else self._power + amp * amp
+        self._seg_count += 1
+        self._seg_n = 0
+
+    # ----------------------------------------------------------------------------------- read
+    def statistics(self) -> dict[str, dict[str, float]]:
+        """Per output: rms, peak, steady_amplitude, steady_rms (see the module docstring)."""
+        out = {}
+        for j, name in enumerate(self.columns[1:]):
+            out[name] = {
+                "rms": float(self.m[j] * np.sqrt(self.s[j] / self.n)) if self.n else float("nan"),
+                "peak": float(self.peak[j]),
+                "steady_amplitude": float(0.5 * (self.ss_max[j] - self.ss_min[j])) if self.ss_n else float("nan"),
+                "steady_rms": float(self.ss_m[j] * np.sqrt(self.ss_s[j] / self.ss_n)) if self.ss_n else float("nan"),
+            }
+        return out
+
+    def steady_state_from(self) -> float:
+        return self._ss_t[0] if self._ss_t[0] is not None else self.t_last
+
+    def plot_data(self) -> PlotData:
+        if self.envelope:
+            used = self._bt0 <= self._bt1
+            t = np.column_stack([self._bt0[used], self._bt1[used]]).ravel()
+            series = {c: np.column_stack([self._bmin[used, i], self._bmax[used, i]]).ravel()
+                      for i, c in enumerate(self.plotted)}
+        else:
+            t = self._rows[:self.n, 0].copy()
+            series = {c: self._rows[:self.n, 1 + i].copy() for i, c in enumerate(self.plotted)}
+        n_ss = self.ss_n
+        f, spectra, segments = None, {}, 0
+        if n_ss >= 8:
+            dt = (self._ss_t[1] - self._ss_t[0]) / (n_ss - 1)
+            if self._seg_count:  # Welch: the average power of the full segments
+                amp = np.sqrt(self._power / self._seg_count)
+                n, segments = self.segment, self._seg_count
+            else:
+                amp = self._amplitudes(self._seg[:self._seg_n, 1:])
+                n, segments = self._seg_n, 1
+            f = np.fft.rfftfreq(n, dt)[1:]
+            spectra = {c: amp[1:, i] for i, c in enumerate(self.plotted)}
+        return PlotData(self.plotted, t, series, self.envelope, f, spectra, n_ss, segments)
+
+
+# ------------------------------------------------------------------------------ the two results
+
+@dataclass
+class _RunInfo:
     scenario: str = ""
     engine: str = ""
     algorithm: str = ""
@@ -36,6 +250,76 @@ class Results:
     units: dict[str, str] = field(default_factory=dict)
     reference: str | None = None          # the base angle column, e.g. "wave.theta"
     us_per_step: float | None = None
+
+
+class _Figures:
+    """summary() and plot() from :meth:`figures` (a RunFigures), shared by both kinds of results."""
+
+    def figures(self) -> RunFigures:  # pragma: no cover - the interface
+        raise NotImplementedError
+
+    def plot_columns(self) -> list[str]:
+        return plot_columns(self.columns, self.reference)
+
+    def summary(self) -> dict:
+        fig = self.figures()
+        outputs = {}
+        for name, stats in fig.statistics().items():
+            outputs[name] = {"unit": self.units.get(name, ""), **stats}
+        ref = self.reference if self.reference in outputs else None
+        if ref:
+            a_ref, r_ref = outputs[ref]["steady_amplitude"], outputs[ref]["steady_rms"]
+            for name, o in outputs.items():
+                if is_platform_angle(name):
+                    o["reduction"] = float(1.0 - o["steady_amplitude"] / a_ref) if a_ref > 0 else None
+                    o["rms_reduction"] = float(1.0 - o["steady_rms"] / r_ref) if r_ref > 0 else None
+        return {
+            "scenario": self.scenario,
+            "engine": self.engine,
+            "algorithm": self.algorithm,
+            "start_time": fig.t_first,
+            "stop_time": fig.t_last,
+            "step_size": self.step_size,
+            "n_steps": fig.n_rows - 1,
+            "us_per_step": self.us_per_step,
+            "steady_state_from": fig.steady_state_from(),
+            "reference": ref,
+            "outputs": outputs,
+        }
+
+    def summary_json(self) -> bytes:
+        """summary() as strict JSON (a non-finite figure would be null, never NaN or Infinity)."""
+        return json_bytes(self.summary())
+
+    def plot_data(self) -> PlotData:
+        return self.figures().plot_data()
+
+    def plot(self, ax=None):
+        """A matplotlib Figure of the run (time series and spectra; into ``ax`` if given: time series)."""
+        from .plots import run_figure
+
+        return run_figure(self, ax)
+
+    def plot_png(self) -> bytes:
+        from .plots import png
+
+        return png(self.plot())
+
+
+class Results(_RunInfo, _Figures):
+    """A run's trajectories in memory. ``array`` is structured: ``time`` then ``component.variable``
+    (float64)."""
+
+    def __init__(self, array: np.ndarray, scenario: str = "", engine: str = "", algorithm: str = "",
+                 step_size: float = float("nan"), units: dict | None = None,
+                 reference: str | None = None, us_per_step: float | None = None):
+        _RunInfo.__init__(self, scenario, engine, algorithm, step_size, dict(units or {}), reference,
+                          us_per_step)
+        self.array = array
+
+    def __repr__(self) -> str:
+        return (f"Results({self.scenario!r}, engine={self.engine!r}, {len(self.array)} rows x "
+                f"{len(self.columns)} columns)")
 
     @classmethod
     def from_columns(cls, columns: list[str], data: np.ndarray, **kw) -> "Results":
@@ -57,75 +341,99 @@ class Results:
     def matrix(self) -> np.ndarray:
         return self.array.view(np.float64).reshape(len(self.array), -1)
 
-    # ----------------------------------------------------------------------------------- CSV
-    def csv_bytes(self) -> bytes:
-        """fmpy's CSV format: quoted header, ``time`` first, values round-trip exact (%.17g)."""
-        import io
-        buf = io.StringIO()
-        buf.write(",".join(f'"{n}"' for n in self.columns) + "\n")
-        np.savetxt(buf, self.matrix(), fmt="%.17g", delimiter=",")
-        return buf.getvalue().encode()
-
-    def write_csv(self, path: str | os.PathLike) -> Path:
-        return atomic_write_bytes(path, self.csv_bytes())
-
-    # ------------------------------------------------------------------------------- summary
     def steady_mask(self) -> np.ndarray:
         t = self.time
         return t >= t[0] + 0.5 * (t[-1] - t[0])
 
-    def summary(self) -> dict:
-        t = self.time
-        ss = self.steady_mask()
-        outputs = {}
-        for name in self.columns[1:]:
-            x = self.array[name]
-            xs = x[ss]
-            outputs[name] = {
-                "unit": self.units.get(name, ""),
-                "rms": float(np.sqrt(np.mean(x * x))),
-                "peak": float(np.max(np.abs(x))),
-                "steady_amplitude": float(0.5 * (xs.max() - xs.min())),
-                "steady_rms": float(np.sqrt(np.mean(xs * xs))),
-            }
-        ref = self.reference if self.reference in outputs else None
-        if ref:
-            a_ref, r_ref = outputs[ref]["steady_amplitude"], outputs[ref]["steady_rms"]
-            for name, o in outputs.items():
-                if is_platform_angle(name):
-                    o["reduction"] = float(1.0 - o["steady_amplitude"] / a_ref) if a_ref > 0 else None
-                    o["rms_reduction"] = float(1.0 - o["steady_rms"] / r_ref) if r_ref > 0 else None
-        return {
-            "scenario": self.scenario,
-            "engine": self.engine,
-            "algorithm": self.algorithm,
-            "start_time": float(t[0]),
-            "stop_time": float(t[-1]),
-            "step_size": self.step_size,
-            "n_steps": len(t) - 1,
-            "us_per_step": self.us_per_step,
-            "steady_state_from": float(t[ss][0]),
-            "reference": ref,
-            "outputs": outputs,
-        }
+    def figures(self) -> RunFigures:
+        m = self.matrix()
+        fig = RunFigures(self.columns, len(m), m[0, 0], m[-1, 0], self.plot_columns())
+        for i in range(0, len(m), CHUNK_ROWS):
+            fig.add(m[i:i + CHUNK_ROWS])
+        return fig
 
-    # ---------------------------------------------------------------------------------- plot
-    def plot_columns(self) -> list[str]:
-        """What the plot shows: the base angle (the reference), then the platform angles."""
-        cols = [self.reference] if self.reference in self.columns else []
-        cols += [c for c in self.columns[1:] if is_platform_angle(c) and c not in cols]
-        return cols or self.columns[1:4]
+    # ----------------------------------------------------------------------------------- CSV
+    def csv_bytes(self) -> bytes:
+        """fmpy's CSV format: quoted header, ``time`` first, values round-trip exact (%.17g)."""
+        return csv_header(self.columns) + csv_rows(self.matrix())
 
-    def plot(self, ax=None):
-        """A matplotlib Figure of the run (time series and spectra; into ``ax`` if given: time series)."""
-        from .plots import run_figure
+    def write_csv(self, path: str | os.PathLike) -> Path:
+        return atomic_write_bytes(path, self.csv_bytes())
 
-        return run_figure(self, ax)
+    def _write_csv_into(self, path: Path) -> None:
+        m = self.matrix()
+        with open(path, "wb") as f:
+            f.write(csv_header(self.columns))
+            for i in range(0, len(m), CHUNK_ROWS):
+                f.write(csv_rows(m[i:i + CHUNK_ROWS]))
 
-    def plot_png(self) -> bytes:
-        from .plots import png
 
-        return png(self.plot())
+class ResultsFile(_RunInfo, _Figures):
+    """A run that was streamed into ``path`` (results.csv) as it ran: its summary and plot come from
+    the figures accumulated on the way; ``array`` (and ``results[name]``, ``time``) read the file."""
+
+    def __init__(self, path: str | os.PathLike, figures: RunFigures, **info):
+        _RunInfo.__init__(self, **info)
+        self.path = Path(path)
+        self._figures = figures
+        self._array = None
+
+    @property
+    def columns(self) -> list[str]:
+        return list(self._figures.columns)
+
+    def figures(self) -> RunFigures:
+        return self._figures
+
+    @property
+    def array(self) -> np.ndarray:
+        if self._array is None:
+            from fmpy.util import read_csv
+
+            self._array = read_csv(str(self.path))
+        return self._array
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.array["time"]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.array[name]
+
+    def in_memory(self) -> Results:
+        return Results(self.array, self.scenario, self.engine, self.algorithm, self.step_size,
+                       self.units, self.reference, self.us_per_step)
+
+
+class ResultStream(RowSink):
+    """A :class:`~rockiso.engines.common.RowSink` that writes the rows into a CSV file as they come
+    and accumulates the run's :class:`RunFigures`: memory bounded whatever the run's length."""
+
+    def __init__(self, path: str | os.PathLike, t_first: float, t_last: float, reference: str | None):
+        self.path = Path(path)
+        self.t_first, self.t_last, self.reference = t_first, t_last, reference
+        self.figures: RunFigures | None = None
+        self._file = None
+
+    def begin(self, columns: list[str], n_rows: int) -> None:
+        self.figures = RunFigures(columns, n_rows, self.t_first, self.t_last,
+                                  plot_columns(columns, self.reference))
+        self._file = open(self.path, "wb")
+        self._file.write(csv_header(columns))
+
+    def write(self, rows: np.ndarray) -> None:
+        self._file.write(csv_rows(rows))
+        self.figures.add(rows)
+
+    def end(self) -> None:
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self.close()
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
 
 
 def format_summary(summary: dict) -> str:
@@ -150,12 +458,58 @@ def format_summary(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def write_outputs(results: Results, out_dir: str | os.PathLike) -> dict[str, Path]:
-    """Write results.csv, summary.json and plot.png into ``out_dir``: all three are first written to
-    temporary files, and replace the final names only when all three succeeded."""
-    payload = {
-        "results.csv": results.csv_bytes(),
-        "summary.json": (json.dumps(results.summary(), indent=2) + "\n").encode(),
-        "plot.png": results.plot_png(),
-    }
-    return atomic_write_files(out_dir, payload)
+def check_result_folder(out_dir: str | os.PathLike, option: str = "") -> Path:
+    """The folder a result set replaces, resolved (a symlink's target), after checking that it is
+    a folder holding nothing but a result set (it is replaced whole, so nothing else may be lost).
+    RockisoError otherwise, naming ``option`` (e.g. "--out DIR")."""
+    from .errors import RockisoError
+
+    out_dir = Path(out_dir)
+    what = option or str(out_dir)
+    resolved = out_dir.resolve()
+    if resolved.exists():
+        if not resolved.is_dir():
+            raise RockisoError(f"{what}: exists and is not a folder")
+        others = sorted(p.name for p in resolved.iterdir() if p.name not in RESULT_FILES)
+        if others:
+            shown = ", ".join(others[:5]) + (", ..." if len(others) > 5 else "")
+            raise RockisoError(f"{what}: the folder holds other files than a result set ({shown}); a run "
+                               f"replaces the whole folder: choose a new or a results folder")
+        if resolved == Path(resolved.anchor):
+            raise RockisoError(f"{what}: cannot replace the root folder")
+    return resolved
+
+
+def write_outputs(results: Results | ResultsFile, out_dir: str | os.PathLike) -> dict[str, Path]:
+    """Write results.csv, summary.json and plot.png as ``out_dir``: into a staging folder beside it,
+    swapped in whole at the end (rockiso.files.swap_in), so ``out_dir`` holds the complete old set
+    or the complete new one. ``out_dir`` must hold nothing but a previous result set
+    (:func:`check_result_folder`)."""
+    given = Path(out_dir)
+    out_dir = check_result_folder(out_dir)
+    staging = staging_folder(out_dir)
+    try:
+        if isinstance(results, ResultsFile):
+            import shutil
+
+            shutil.copyfile(results.path, staging / "results.csv")
+        else:
+            results._write_csv_into(staging / "results.csv")
+        fill_staging(results, staging)
+        swap_in(staging, out_dir)
+    except BaseException:
+        import shutil
+
+        shutil.rmtree(staging, ignore_errors=True)
+        release_temp(staging)
+        raise
+    return {name: given / name for name in RESULT_FILES}
+
+
+def fill_staging(results: Results | ResultsFile, staging: Path) -> None:
+    """summary.json and plot.png into ``staging`` (beside its results.csv), synced to disk."""
+    for name, data in (("summary.json", results.summary_json()), ("plot.png", results.plot_png())):
+        with open(staging / name, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())

@@ -7,23 +7,31 @@ Example::
     res.summary()["outputs"]["isolator.phi"]["rms_reduction"]
 
 The steps, each usable on its own: :func:`load` a scenario, :func:`prepare` it (experiment, ``--set``
-overrides, binding to the FMUs: every check happens here, before anything runs), :func:`run_bound`
-it on an engine (``rockiso.engines``) into :class:`~rockiso.results.Results`.
+overrides, binding to the FMUs: every check happens here, before anything runs), then either
+:func:`run_bound` it on an engine (``rockiso.engines``) into :class:`~rockiso.results.Results` in
+memory, or :func:`run_to_folder`: the rows streamed into results.csv as they come, summary.json and
+plot.png beside it, the whole set swapped into the folder at the end (memory bounded whatever the
+run's length; the folder holds the complete old set or the complete new one).
 """
 from __future__ import annotations
 
 import os
+import shutil
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Callable
 
 from . import progress as _progress
 from .binding import BoundScenario, bind
 from .engines import DEFAULT_ENGINE, get_engine
+from .engines.common import RowSink, time_slice
 from .errors import RockisoError
-from .results import Results
+from .files import release_temp, staging_folder, swap_in
+from .results import Results, ResultsFile, ResultStream, check_result_folder, fill_staging
 from .scenario import DEFAULT_SCENARIO, Scenario, find_scenario, read_scenario
 
-__all__ = ["DEFAULT_SCENARIO", "load", "prepare", "run_bound", "run_scenario", "check_memory"]
+__all__ = ["DEFAULT_SCENARIO", "load", "prepare", "run_bound", "run_to_folder", "run_scenario",
+           "check_memory", "check_disk", "result_bytes", "csv_bytes_bound"]
 
 
 def load(spec: str | os.PathLike | Scenario) -> Scenario:
@@ -42,43 +50,142 @@ def prepare(spec: str | os.PathLike | Scenario, *, stop_time: float | None = Non
     return bind(scn, sets, fmus=fmus, fmu_dir=fmu_dir)
 
 
-def check_memory(bound: BoundScenario, engine: str = DEFAULT_ENGINE) -> None:
-    """Refuse a run whose results cannot fit in this machine's memory (a --stop-time with a few zeros
-    too many), before it starts rather than after hours or in a traceback."""
-    need = get_engine(engine).memory_bytes(bound)
+def _n_columns(bound: BoundScenario) -> int:
+    return 1 + sum(1 for c in bound.components for v in c.outputs() if v.type == "Real")
+
+
+def result_bytes(bound: BoundScenario) -> int:
+    """Bytes of the in-memory result array of ``bound``: (steps + 1) rows x columns x 8 bytes. The
+    whole of what an in-memory run adds that grows with its length (the engines hand their rows over
+    in chunks of CHUNK_ROWS; tests/test_long_runs.py measures it)."""
+    return (bound.scenario.n_steps + 1) * _n_columns(bound) * 8
+
+
+def csv_bytes_bound(bound: BoundScenario) -> int:
+    """An upper bound of results.csv's size: 24 characters per %.17g value and a separator."""
+    return (bound.scenario.n_steps + 2) * _n_columns(bound) * 25
+
+
+def _available_memory() -> int | None:
     try:
-        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES")
     except (AttributeError, ValueError, OSError):  # pragma: no cover - not on Linux/macOS
-        return
-    if need > total:
+        return None
+
+
+def check_memory(bound: BoundScenario, engine: str = DEFAULT_ENGINE) -> None:
+    """Refuse an in-memory run whose result array cannot fit in this machine's available memory (a
+    --stop-time with a few zeros too many), before it starts rather than after hours or in a
+    traceback. (A run streamed to a folder needs no such check: see :func:`check_disk`.)"""
+    need = result_bytes(bound)
+    free = _available_memory()
+    if free is not None and need > free:
         scn = bound.scenario
         raise RockisoError(f"{scn.n_steps} steps of {scn.step_size:g} s need {need / 2**30:.1f} GiB "
-                           f"for the results, more than this machine's {total / 2**30:.1f} GiB: "
-                           f"shorten --stop-time or lengthen --step")
+                           f"for the results in memory, more than this machine's {free / 2**30:.1f} GiB "
+                           f"available: shorten --stop-time or lengthen --step, or write them to a "
+                           f"folder (rockiso run, rockiso.run.run_to_folder)")
+
+
+def check_disk(bound: BoundScenario, folder: Path, option: str = "--out") -> None:
+    """Refuse a streamed run whose results.csv cannot fit on the disk of ``folder``."""
+    need = csv_bytes_bound(bound)
+    probe = folder
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    try:
+        free = shutil.disk_usage(probe).free
+    except OSError:
+        return
+    if need > free:
+        scn = bound.scenario
+        raise RockisoError(f"{option} {folder}: {scn.n_steps} steps of {scn.step_size:g} s need up to "
+                           f"{need / 2**30:.1f} GiB for the results on disk, more than the "
+                           f"{free / 2**30:.1f} GiB free there: shorten --stop-time or lengthen --step")
+
+
+def _engine_and_progress(bound: BoundScenario, engine: str, algorithm: str, progress):
+    eng = get_engine(engine)
+    eng.check(algorithm)
+    if progress is True:
+        progress = _progress.progress_bar(bound.scenario.n_steps)
+    return eng, progress or None
+
+
+def _info(bound: BoundScenario, eng, algorithm: str, us_per_step) -> dict:
+    scn = bound.scenario
+    return dict(scenario=scn.name, engine=eng.name, algorithm=algorithm, step_size=scn.step_size,
+                units=bound.output_units(), reference=bound.base_angle_output(), us_per_step=us_per_step)
 
 
 def run_bound(bound: BoundScenario, engine: str = DEFAULT_ENGINE, algorithm: str = "jacobi",
-              progress: Callable[[int], None] | bool | None = None) -> Results:
-    """Run a prepared scenario. ``progress``: a callback ``f(steps_done)``, or True for a progress
-    bar on stderr when it is a terminal."""
-    eng = get_engine(engine)
-    eng.check(algorithm)
+              progress: Callable[[int], None] | bool | None = None,
+              sink: RowSink | None = None) -> Results | None:
+    """Run a prepared scenario into :class:`~rockiso.results.Results` in memory. ``progress``: a
+    callback ``f(steps_done)``, or True for a progress bar on stderr when it is a terminal. With a
+    ``sink`` (a :class:`~rockiso.engines.common.RowSink`), the rows go there instead and None is
+    returned."""
+    eng, progress = _engine_and_progress(bound, engine, algorithm, progress)
+    if sink is not None:
+        eng.run(bound, algorithm, progress, sink)
+        return None
     check_memory(bound, engine)
+    out = eng.run(bound, algorithm, progress)
+    return Results.from_columns(out.columns, out.data, **_info(bound, eng, algorithm, out.stats.us_per_step))
+
+
+def run_to_folder(bound: BoundScenario, out: str | os.PathLike, engine: str = DEFAULT_ENGINE,
+                  algorithm: str = "jacobi", progress: Callable[[int], None] | bool | None = None,
+                  option: str = "--out") -> ResultsFile:
+    """Run a prepared scenario with its rows streamed into ``out``/results.csv as they come, and
+    summary.json and plot.png computed on the way: memory that does not grow with the run's length.
+    Everything is written into a staging folder beside ``out`` and swapped in at the end, so ``out``
+    holds the complete old result set or the complete new one; a failed or interrupted run leaves it
+    as it was. ``out`` must be a new folder or one holding a result set (a run replaces it whole)."""
+    eng, progress = _engine_and_progress(bound, engine, algorithm, progress)
+    target = check_result_folder(out, f"{option} {out}")
+    check_disk(bound, target, option)
     scn = bound.scenario
-    if progress is True:
-        progress = _progress.progress_bar(scn.n_steps)
-    out = eng.run(bound, algorithm, progress or None)
-    return Results.from_columns(out.columns, out.data, scenario=scn.name, engine=eng.name,
-                                algorithm=algorithm, step_size=scn.step_size,
-                                units=bound.output_units(), reference=bound.base_angle_output(),
-                                us_per_step=out.stats.us_per_step)
+    t_first, t_last = time_slice(float(scn.start_time), float(scn.step_size), 0, 0)[0], \
+        time_slice(float(scn.start_time), float(scn.step_size), scn.n_steps, scn.n_steps)[0]
+    try:
+        staging = staging_folder(target)
+    except OSError as exc:
+        raise RockisoError(f"{option} {out}: cannot create a folder beside it: {exc.strerror or exc}") from None
+    stream = ResultStream(staging / "results.csv", t_first, t_last, bound.base_angle_output())
+    try:
+        try:
+            stats_out = eng.run(bound, algorithm, progress, stream)
+        finally:
+            stream.close()
+        info = _info(bound, eng, algorithm, stats_out.stats.us_per_step)
+        results = ResultsFile(target / "results.csv", stream.figures, **info)
+        fill_staging(results, staging)
+        swap_in(staging, target)
+    except OSError as exc:
+        raise RockisoError(f"{option} {out}: cannot write the results: {exc.strerror or exc}") from None
+    finally:
+        if staging.exists():
+            shutil.rmtree(staging, ignore_errors=True)
+        release_temp(staging)
+    results.path = Path(out) / "results.csv"
+    return results
 
 
 def run_scenario(spec: str | os.PathLike | Scenario = DEFAULT_SCENARIO, *, engine: str = DEFAULT_ENGINE,
                  algorithm: str = "jacobi", stop_time: float | None = None, step: float | None = None,
                  sets: list[str] | tuple[str, ...] = (), fmus: Mapping[str, os.PathLike] | None = None,
-                 fmu_dir: str | os.PathLike | None = None, progress=None) -> Results:
-    """Run a scenario and return its :class:`~rockiso.results.Results`.
+                 fmu_dir: str | os.PathLike | None = None, progress=None,
+                 out: str | os.PathLike | None = None) -> Results | ResultsFile:
+    """Run a scenario and return its :class:`~rockiso.results.Results` (in memory), or, with
+    ``out``, its :class:`~rockiso.results.ResultsFile` (streamed into ``out``: :func:`run_to_folder`).
 
     ============ =====================================================================================
     spec         scenario name under scenarios/, a folder, an .ssd, an .ssp, or a Scenario
@@ -90,7 +197,11 @@ def run_scenario(spec: str | os.PathLike | Scenario = DEFAULT_SCENARIO, *, engin
     fmus         {modelIdentifier: path} of built FMUs (default: built on demand, see rockiso.binding)
     fmu_dir      where to build/find the FMUs (default: rockiso.paths.scenario_fmu_dir())
     progress     callback f(steps_done), or True for a progress bar on a terminal
+    out          a folder: results.csv, summary.json and plot.png streamed there, memory bounded
     ============ =====================================================================================
     """
     bound = prepare(spec, stop_time=stop_time, step=step, sets=sets, fmus=fmus, fmu_dir=fmu_dir)
+    if out is not None:
+        return run_to_folder(bound, out, engine=engine, algorithm=algorithm, progress=progress,
+                             option="out")
     return run_bound(bound, engine=engine, algorithm=algorithm, progress=progress)

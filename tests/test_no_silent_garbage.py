@@ -3,6 +3,8 @@ connection between different units, a non-finite output with status OK, Infinity
 internal error text) are refused or stopped with a message naming what, where and why."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from cosim_helpers import copy_scenario, fmu_env, scenario_fmus  # noqa: F401
@@ -319,3 +321,149 @@ def test_tilt_sensor_parameters_at_their_edges_are_valid_or_refused_by_name():
         return [s.advance_to(0.25 * (k + 1), 0.01 + 0.001 * k, 0.02, -0.01, 0.25 * k) for k in range(12)]
 
     assert _fuzz(TiltSensorParameters, evaluate) == []
+
+
+# ------------------------------------------------------------------------ the base slave's guard
+
+def _blowup_slave(**params):
+    """A slave of the base class whose output is 4 gain at the start and grows by ``gain`` each
+    step (mode 1: to inf), or whose step raises a math domain error (mode 2): what the base slave
+    must catch, for any FMU built on it."""
+    from rockiso.fmu_src.base import RockisoSlave
+
+    class Blowup(RockisoSlave):
+        def __init__(self, **kw):
+            super().__init__(**kw)
+            self.declare_output("y", "rad", "an output that overflows")
+            self.declare_parameter("gain", 1.0, "1", "growth per step", 0.0, None)
+            self.declare_parameter("mode", 1, "", "1 overflow, 2 math domain error", 1, 2, kind="integer")
+
+        def initialize(self):
+            self.y = 4.0 * self.gain
+
+        def step(self, t, h):
+            if self.mode == 2:
+                math.sqrt(-self.y)
+            self.y = self.y * self.gain
+            return True
+
+    s = Blowup(instance_name="guard")
+    s.setup_experiment(0.0)
+    s.enter_initialization_mode()
+    for k, v in params.items():
+        setattr(s, k, v)
+    return s
+
+
+def test_a_step_that_overflows_is_discarded_and_keeps_the_last_finite_output():
+    s = _blowup_slave(gain=1e150)
+    s.exit_initialization_mode()
+    assert s.do_step(0.0, 0.5) is True and s.y == 4e150 * 1e150
+    assert s.do_step(0.5, 0.5) is False  # 4e300 * 1e150 = inf
+    assert s.y == 4e150 * 1e150  # never a non-finite output with OK: the last finite one is kept
+    last = s.log_queue[-1]
+    assert last.status == 2  # fmi2Discard
+    assert "the step from t = 0.5 s (h = 0.5 s) gave y = inf rad, not a finite value" in last.msg
+    assert "parameters set away from their defaults: gain = 1e+150" in last.msg
+
+
+def test_a_step_that_raises_a_math_error_is_discarded_in_words():
+    s = _blowup_slave(mode=2)
+    s.exit_initialization_mode()
+    assert s.do_step(0.0, 0.1) is False
+    msg = s.log_queue[-1].msg
+    assert "failed: a math function got an argument outside its domain" in msg
+    assert "math domain error" not in msg and "mode = 2" in msg
+
+
+def test_a_non_finite_start_value_is_refused_naming_the_output():
+    from rockiso.models.validation import ParameterError
+
+    s = _blowup_slave(gain=1e308)
+    with pytest.raises(ParameterError, match=r"y cannot be derived from the parameters; given gain = 1e\+308: "
+                                             r"it is inf at the start time, not a finite value"):
+        s.exit_initialization_mode()
+
+
+# ------------------------------------------------------------------------ non-finite outputs in a run
+
+PROBE = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+
+
+class RockisoTestProbe(Fmi2Slave):
+    """A third-party FMU without rockiso's guard: y = 0.01 until t_bad, then NaN, with status OK."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.y = 0.01
+        self.t_bad = 0.05
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+        self.register_variable(Real("t_bad", causality=Fmi2Causality.parameter,
+                                    variability=Fmi2Variability.fixed))
+
+    def do_step(self, t, h):
+        self.y = float("nan") if t + h > self.t_bad + 1e-12 else 0.01
+        return True
+'''
+
+
+@pytest.fixture(scope="module")
+def probe_fmu(tmp_path_factory):
+    import subprocess
+    import sys
+
+    folder = tmp_path_factory.mktemp("probe")
+    script = folder / "rockiso_test_probe.py"
+    script.write_text(PROBE)
+    # in a child process, as rockiso.build does: in this one, 'pythonfmu' may be the copy an FMU's
+    # resources put on sys.path, which has no binaries to package
+    subprocess.run([sys.executable, "-c", "import sys; from pythonfmu.builder import FmuBuilder; "
+                    "FmuBuilder.build_FMU(sys.argv[1], dest=sys.argv[2])", str(script), str(folder)],
+                   check=True, capture_output=True)
+    return folder / "RockisoTestProbe.fmu"
+
+
+def _with_probe(tmp_path, connected: bool):
+    folder = copy_scenario("paper-T3-A3", tmp_path)
+    _edit(folder / SSD_NAME, "</ssd:Elements>",
+          '<ssd:Component name="probe" type="application/x-fmu-sharedlibrary" '
+          'source="resources/RockisoTestProbe.fmu"><ssd:Connectors><ssd:Connector name="y" kind="output">'
+          '<ssc:Real/></ssd:Connector></ssd:Connectors></ssd:Component></ssd:Elements>')
+    if connected:
+        _edit(folder / SSD_NAME, 'startElement="isolator" startConnector="phi" endElement="sensor"',
+              'startElement="probe" startConnector="y" endElement="sensor"')
+    return folder
+
+
+@pytest.mark.parametrize("engine", ["fmpy", "libcosim"])
+@pytest.mark.parametrize("connected", [False, True])
+def test_a_run_whose_output_becomes_nan_stops_naming_the_component_variable_and_time(
+        engine, connected, tmp_path, scenario_fmus, probe_fmu):
+    # issue 11: an output that became NaN ran on (or was blamed on the FMU it was fed to:
+    # wave.Tp=1e-300 was reported as the sensor's "cannot convert float NaN to integer")
+    from rockiso.run import prepare, run_bound
+
+    bound = prepare(_with_probe(tmp_path, connected), stop_time=2.0,
+                    fmus={**scenario_fmus, "RockisoTestProbe": probe_fmu})
+    with pytest.raises(RockisoError) as exc:
+        run_bound(bound, engine=engine)
+    msg = str(exc.value)
+    assert msg.startswith("component 'probe': output y became nan at t = 0.06 s; the run is stopped"), msg
+    if connected and engine == "fmpy":  # the sensor refused the NaN it was fed: said after the cause
+        assert "(then component 'sensor'" in msg and "phi = nan" in msg
+    # (libcosim steps in chunks of 1 % of the run here: the NaN is found before the sensor's refusal)
+
+
+def test_a_nan_run_leaves_the_out_folder_as_it_was(tmp_path, scenario_fmus, probe_fmu, fmu_env):
+    from rockiso.run import prepare, run_to_folder
+
+    out = tmp_path / "out"
+    run_to_folder(prepare("paper-T3-A3", stop_time=1.0, fmus=scenario_fmus), out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    bound = prepare(_with_probe(tmp_path, True), stop_time=2.0,
+                    fmus={**scenario_fmus, "RockisoTestProbe": probe_fmu})
+    with pytest.raises(RockisoError, match="output y became nan"):
+        run_to_folder(bound, out)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "paper-T3-A3"]  # no staging left

@@ -6,7 +6,7 @@ from typing import Callable
 
 from ..binding import BoundScenario
 from ..errors import RockisoError
-from .common import RunOutput
+from .common import RowSink, RunOutput
 
 __all__ = ["Engine", "ALGORITHM_NAMES"]
 
@@ -18,14 +18,14 @@ class Engine(ABC):
     """A co-simulation engine: runs a bound scenario on the scenario's fixed time grid.
 
     ``name`` is what ``--engine`` takes, ``algorithms`` the master algorithms it implements (the
-    first is its default), ``result_copies`` how many copies of the result table it holds at its
-    peak (for the memory check before a run).
+    first is its default). An engine hands the rows of a run to a :class:`~.common.RowSink` chunk by
+    chunk, so its own memory does not grow with the run's length; only a sink that keeps every row
+    (:class:`~.common.ArraySink`, the in-memory :class:`rockiso.results.Results`) does.
     """
 
     name: str = ""
     description: str = ""
     algorithms: tuple[str, ...] = ("jacobi",)
-    result_copies: float = 1.0
 
     def available(self) -> str | None:
         """None when the engine can run here, else why not (a missing package, with the fix)."""
@@ -45,16 +45,11 @@ class Engine(ABC):
             raise RockisoError(f"the {self.name} engine's fixed-step algorithm is {mine} only: "
                                f"--{algorithm} needs --engine {' or '.join(others)}")
 
-    def memory_bytes(self, bound: BoundScenario) -> int:
-        """Bytes the results of ``bound`` take in memory while this engine runs it."""
-        n_rows = bound.scenario.n_steps + 1
-        n_cols = 1 + sum(1 for c in bound.components for v in c.outputs() if v.type == "Real")
-        return int(n_rows * n_cols * 8 * self.result_copies)
-
     @abstractmethod
     def run(self, bound: BoundScenario, algorithm: str,
-            progress: Callable[[int], None] | None = None) -> RunOutput:
-        """Run ``bound`` (already checked with :meth:`check`); ``progress(steps_done)`` if given."""
+            progress: Callable[[int], None] | None = None, sink: RowSink | None = None) -> RunOutput:
+        """Run ``bound`` (already checked with :meth:`check`); ``progress(steps_done)`` if given.
+        The rows go to ``sink``; without one they are kept in the returned RunOutput's ``data``."""
 
 
 def _engines_with(algorithm: str) -> list[Engine]:

@@ -16,16 +16,21 @@ Semantics (the same as libcosim's fixed-step algorithm, so that both agree to ro
      inputs are set from its upstream FMUs' outputs at t_{n+1} just before it steps from t_n.
 
 The run is planned first (:func:`plan_run`: which value references go to which result column), then
-carried out on pre-built ctypes arrays: outputs are read straight into the current row of the result
-array, and an FMU's inputs are passed as a pointer into that row when their sources are adjacent
-columns in order (wave.theta, theta_dot, theta_ddot -> isolator), else gathered into a buffer first.
-Every FMU is terminated and freed on success and on error, the unzipped FMUs are deleted, and Ctrl-C
-is deferred to the next macro step (:class:`~.common.DeferredInterrupt`).
+carried out on pre-built ctypes arrays: outputs are read straight into the current row of a buffer of
+:data:`~.common.CHUNK_ROWS` rows (:class:`RowBuffer`), and an FMU's inputs are passed as a pointer
+into that row when their sources are adjacent columns in order (wave.theta, theta_dot, theta_ddot ->
+isolator), else gathered into a buffer first (with the connections' LinearTransformations). Each
+full buffer is checked for non-finite values (the error names the component, the output and the
+time) and handed to the run's :class:`~.common.RowSink`, so a run's memory does not grow with its
+length; when an FMU's step fails, a non-finite value it was fed is blamed on the component that
+produced it. Every FMU is terminated and freed on success and on error, the unzipped FMUs are
+deleted, and Ctrl-C (and, under the command line, SIGTERM) is deferred to the next macro step
+(:class:`~.common.DeferredInterrupt`).
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
-import shutil
 import sys
 import tempfile
 import time
@@ -38,12 +43,14 @@ from fmpy import extract
 
 from ..binding import BoundScenario
 from ..errors import RockisoError
+from ..files import temp_folder
 from .base import Engine
-from .common import DeferredInterrupt, RunOutput, RunStats, time_grid
+from .common import (CHUNK_ROWS, ArraySink, DeferredInterrupt, RowSink, RunOutput, RunStats,
+                     check_finite, time_slice)
 from .fmpy_instance import FmpyInstance, FmuLog
 from .reuse import POOL, reuse_enabled, unpacked
 
-__all__ = ["FmpyEngine", "RunPlan", "ComponentPlan", "plan_run", "dependency_order"]
+__all__ = ["FmpyEngine", "RunPlan", "ComponentPlan", "RowBuffer", "plan_run", "dependency_order"]
 
 
 @dataclass(frozen=True)
@@ -71,8 +78,14 @@ class RunPlan:
 
     columns: list[str]               # "time", then "component.output" for every Real output
     components: list[ComponentPlan]  # in the scenario's order
-    times: list[float]               # t_0 .. t_N
+    start_time: float                # t_0, s
+    step_size: float                 # h, s: t_n = time_slice(t_0, h, n, n)
+    n_steps: int                     # N
     order: list[int]                 # the order of the Gauss-Seidel sweep
+
+    def times(self, n_from: int, n_to: int) -> list[float]:
+        """t_n_from .. t_n_to (see :func:`~.common.time_grid`)."""
+        return time_slice(self.start_time, self.step_size, n_from, n_to)
 
 
 def dependency_order(bound: BoundScenario) -> list[int]:
@@ -128,8 +141,7 @@ def plan_run(bound: BoundScenario) -> RunPlan:
     components = [ComponentPlan(c.name, tuple(outputs[c.name][1]), outputs[c.name][0],
                                 tuple(inputs[c.name][0]), tuple(inputs[c.name][1]), transform(c.name))
                   for c in bound.components]
-    return RunPlan(columns, components,
-                   time_grid(float(scn.start_time), float(scn.step_size), scn.n_steps),
+    return RunPlan(columns, components, float(scn.start_time), float(scn.step_size), scn.n_steps,
                    dependency_order(bound))
 
 
@@ -201,32 +213,72 @@ def _initialize(ports: list[_Ports], t0: float) -> None:
         p.write(0, t0)
 
 
-def _steps(plan: RunPlan, progress: Callable[[int], None] | None, interrupted: list[bool]):
-    """(n, t_n, h_n) for every macro step, with progress and the deferred Ctrl-C check between them."""
-    tn = plan.times
-    n_steps = len(tn) - 1
+class RowBuffer:
+    """The rows the step loop writes into: ``data`` has ``chunk + 1`` rows, reused for the whole run.
+    Row 0 holds t_0 at first and, after each flush, the last row of the previous chunk (the inputs
+    of the next step); rows 1..chunk are the chunk being computed. A full chunk is checked for
+    non-finite values and handed to the sink."""
+
+    def __init__(self, plan: RunPlan, sink: RowSink, chunk: int = CHUNK_ROWS):
+        self.plan, self.sink = plan, sink
+        self.chunk = max(1, min(chunk, plan.n_steps))
+        self.data = np.zeros((self.chunk + 1, len(plan.columns)))
+        self.data[0, 0] = plan.start_time
+        self.row = 0  # the row the loop last wrote
+        self._first = True
+
+    def flush(self, last: int) -> None:
+        """Rows 0 (first chunk only) or 1 .. ``last`` go to the sink; the last becomes row 0."""
+        block = self.data[0 if self._first else 1:last + 1]
+        check_finite(block, self.plan.columns)
+        self.sink.write(block)
+        self.data[0] = self.data[last]
+        self._first = False
+
+    def blame(self, exc: RockisoError) -> RockisoError:
+        """A failed step's error, or, when the rows not yet flushed hold a non-finite value (fed to
+        the failing FMU), the error naming the component that produced it."""
+        try:
+            check_finite(self.data[:self.row + 1], self.plan.columns, then=f"then {exc}")
+        except RockisoError as blamed:
+            return blamed
+        return exc
+
+
+def _steps(plan: RunPlan, rows: RowBuffer, progress: Callable[[int], None] | None,
+           interrupted: list[bool]):
+    """(row, t_n, h_n) for every macro step n, row being where its outputs (at t_{n+1}) go in
+    ``rows.data``; flushes each full chunk; progress and the deferred Ctrl-C check between steps."""
+    n_steps = plan.n_steps
     every = max(1, n_steps // 200)
-    for n in range(n_steps):
-        t = tn[n]
-        yield n, t, tn[n + 1] - t  # h so that t + h lands on t_{n+1} exactly, as in libcosim
-        if interrupted[0]:
-            raise KeyboardInterrupt
-        if progress is not None and (n % every == 0 or n == n_steps - 1):
-            progress(n + 1)
+    n = 0
+    while n < n_steps:
+        k = min(rows.chunk, n_steps - n)
+        tn = plan.times(n, n + k)
+        rows.data[1:k + 1, 0] = tn[1:]
+        for i in range(k):
+            t = tn[i]
+            rows.row = i + 1
+            yield i + 1, t, tn[i + 1] - t  # h so that t + h lands on t_{n+1} exactly, as in libcosim
+            if interrupted[0]:
+                raise KeyboardInterrupt
+            if progress is not None and ((n + i) % every == 0 or n + i == n_steps - 1):
+                progress(n + i + 1)
+        rows.flush(k)
+        n += k
 
 
-def run_jacobi(plan: RunPlan, ports: list[_Ports], progress, interrupted) -> None:
+def run_jacobi(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress, interrupted) -> None:
     """Every FMU steps from t_n with the inputs of t_n; then all outputs are read and transferred."""
     do_steps = [(p.inst.raw_do_step, p.inst.addr, p.inst) for p in ports]
     gets = [p.getter + (p.inst,) for p in ports if p.getter is not None]
     sets = [p.setter + (p.inst,) for p in ports if p.setter is not None]
     gathered = [p for p in ports if p.gathers]
     base, row_bytes = ports[0].base, ports[0].row_bytes
-    for n, t, h in _steps(plan, progress, interrupted):
+    for row, t, h in _steps(plan, rows, progress, interrupted):
         for fn, addr, inst in do_steps:
             if fn(addr, t, h, 1) != 0:
                 raise _step_failed(inst, t, h)
-        row = n + 1
         rowp = base + row * row_bytes
         for fn, addr, vrs, k, off, inst in gets:
             if fn(addr, vrs, k, rowp + off) > 1:
@@ -238,12 +290,11 @@ def run_jacobi(plan: RunPlan, ports: list[_Ports], progress, interrupted) -> Non
             p.write(row, t)
 
 
-def run_gauss_seidel(plan: RunPlan, ports: list[_Ports], progress, interrupted) -> None:
+def run_gauss_seidel(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress, interrupted) -> None:
     """The FMUs step one after the other in dependency order, each with its sources' newest outputs."""
-    data = ports[0].data
+    data = rows.data
     ordered = [ports[i] for i in plan.order]
-    for n, t, h in _steps(plan, progress, interrupted):
-        row = n + 1
+    for row, t, h in _steps(plan, rows, progress, interrupted):
         data[row, 1:] = data[row - 1, 1:]  # outputs not yet stepped in this macro step: latest
         for p in ordered:
             p.write(row, t)
@@ -255,29 +306,74 @@ def run_gauss_seidel(plan: RunPlan, ports: list[_Ports], progress, interrupted) 
 ALGORITHMS = {"jacobi": run_jacobi, "gauss-seidel": run_gauss_seidel}
 
 
+def _temp_error(exc: OSError) -> RockisoError:
+    return RockisoError(f"the temporary folder {tempfile.gettempdir()} cannot hold the unpacked FMUs: "
+                        f"{exc.strerror or exc}; set TMPDIR to a folder with space")
+
+
+def _unpacked(c) -> Path:
+    """A component's FMU unpacked once into the cache (rockiso.engines.reuse)."""
+    try:
+        return unpacked(c.fmu)
+    except OSError as exc:
+        from ..paths import unpacked_fmu_cache
+
+        raise RockisoError(f"the cache folder {unpacked_fmu_cache()} cannot hold the unpacked FMUs: "
+                           f"{exc.strerror or exc}; free space there or set ROCKISO_CACHE to a folder "
+                           f"with space") from None
+
+
+def _unpack(c, folder: Path) -> Path:
+    """Unpack a component's FMU into ``folder`` (in the run's temporary folder)."""
+    try:
+        return Path(extract(str(c.fmu), unzipdir=str(folder)))
+    except OSError as exc:
+        raise _temp_error(exc) from None
+
+
 class FmpyEngine(Engine):
     name = "fmpy"
     description = "rockiso's own fixed-step master on fmpy's FMI 2.0 API (Jacobi or Gauss-Seidel)"
     algorithms = tuple(ALGORITHMS)
-    result_copies = 1.0
 
     def run(self, bound: BoundScenario, algorithm: str = "jacobi",
-            progress: Callable[[int], None] | None = None) -> RunOutput:
+            progress: Callable[[int], None] | None = None, sink: RowSink | None = None) -> RunOutput:
         plan = plan_run(bound)
         scn = bound.scenario
-        data = np.zeros((len(plan.times), len(plan.columns)))
-        data[:, 0] = plan.times
+        kept = ArraySink() if sink is None else None
+        sink = sink or kept
+        sink.begin(plan.columns, plan.n_steps + 1)
+        rows = RowBuffer(plan, sink)
         reuse = reuse_enabled()  # unpacked FMUs and instances kept between runs (rockiso.engines.reuse)
-        tmp = None if reuse else Path(tempfile.mkdtemp(prefix="rockiso-run-"))
         log = FmuLog()
         instances: list[FmpyInstance] = []
         folders: list[Path] = []
         completed = False
         interrupt = DeferredInterrupt().start()
-        try:
+        with contextlib.ExitStack() as stack:
+            stack.callback(interrupt.stop)
+            tmp = None
+            if not reuse:
+                try:
+                    tmp = stack.enter_context(temp_folder("rockiso-run-"))
+                except OSError as exc:  # a full or unwritable $TMPDIR
+                    raise _temp_error(exc) from None
+
+            @stack.callback
+            def release():
+                for inst in instances:
+                    if completed and reuse:
+                        POOL.release(inst)  # reset and kept for the next run
+                    else:
+                        inst.free()
+                # pythonfmu puts each instance's resources folder on sys.path and never takes it off
+                # (rockiso.fmu_src.pythonfmu_compat, 12); the modules it imported from there stay
+                resources = tuple(str(Path(f, "resources")) for f in folders)
+                sys.path[:] = [p for p in sys.path
+                               if not (p.startswith(str(tmp)) if tmp is not None else p in resources)]
+
             for i, c in enumerate(bound.components):
-                folders.append(unpacked(c.fmu) if reuse else
-                               Path(extract(str(c.fmu), unzipdir=str(tmp / f"{i}_{c.name}"))))
+                folders.append(_unpacked(c) if reuse else _unpack(c, tmp / f"{i}_{c.name}"))
             for c, folder in zip(bound.components, folders):
                 if reuse:
                     instances.append(POOL.acquire(c, folder, log))
@@ -289,25 +385,16 @@ class FmpyEngine(Engine):
             for inst in instances:
                 inst.setup(float(scn.start_time), float(scn.stop_time))
             interrupt.check()
-            ports = [_Ports(inst, cp, data) for inst, cp in zip(instances, plan.components)]
-            _initialize(ports, plan.times[0])
+            ports = [_Ports(inst, cp, rows.data) for inst, cp in zip(instances, plan.components)]
+            _initialize(ports, plan.start_time)
             start = time.perf_counter()
-            ALGORITHMS[algorithm](plan, ports, progress, interrupt.flag)
+            try:
+                ALGORITHMS[algorithm](plan, ports, rows, progress, interrupt.flag)
+            except RockisoError as exc:
+                raise rows.blame(exc) from None
             wall = time.perf_counter() - start
             completed = True
-        finally:
-            for inst in instances:
-                if completed and reuse:
-                    POOL.release(inst)  # reset and kept for the next run
-                else:
-                    inst.free()
-            if tmp is not None:
-                shutil.rmtree(tmp, ignore_errors=True)
-            # pythonfmu puts each instance's resources folder on sys.path and never takes it off
-            # (rockiso.fmu_src.pythonfmu_compat, 7); the modules it imported from there stay loaded
-            resources = tuple(str(Path(f, "resources")) for f in folders)
-            sys.path[:] = [p for p in sys.path
-                           if not (p.startswith(str(tmp)) if tmp is not None else p in resources)]
-            interrupt.stop()
         interrupt.check()  # a Ctrl-C after the last step
-        return RunOutput(plan.columns, data, RunStats(scn.n_steps, wall, algorithm))
+        sink.end()
+        return RunOutput(plan.columns, kept.data if kept else None,
+                         RunStats(scn.n_steps, wall, algorithm))

@@ -8,6 +8,7 @@ the GIL from a foreign thread (about 8x slower).
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 import time
@@ -19,8 +20,10 @@ import numpy as np
 from ..binding import BoundScenario
 from ..errors import RockisoError
 from .base import Engine
+from ..files import temp_folder
 from ..native_loader import has_loader
-from .common import NS_PER_S, DeferredInterrupt, RunOutput, RunStats
+from .common import (CHUNK_ROWS, NS_PER_S, ArraySink, DeferredInterrupt, RowSink, RunOutput, RunStats,
+                     check_finite, time_slice)
 
 __all__ = ["LibcosimEngine"]
 
@@ -29,7 +32,6 @@ class LibcosimEngine(Engine):
     name = "libcosim"
     description = "libcosim (libcosimpy), from the scenario's .ssp export (Jacobi)"
     algorithms = ("jacobi",)
-    result_copies = 3.0  # our array, libcosim's time-series buffers, and the copies read out of them
 
     def available(self) -> str | None:
         try:
@@ -39,7 +41,7 @@ class LibcosimEngine(Engine):
         return None
 
     def run(self, bound: BoundScenario, algorithm: str = "jacobi",
-            progress: Callable[[int], None] | None = None) -> RunOutput:
+            progress: Callable[[int], None] | None = None, sink: RowSink | None = None) -> RunOutput:
         from libcosimpy.CosimEnums import CosimVariableType
         from libcosimpy.CosimExecution import CosimExecution
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -57,15 +59,27 @@ class LibcosimEngine(Engine):
             raise RockisoError("the libcosim engine runs from t = 0 only")
         _check_temp_folder(bound)
         log_output_level(CosimLogLevel.WARNING)
-        with DeferredInterrupt() as interrupt, tempfile.TemporaryDirectory(prefix="rockiso-libcosim-") as tmp:
-            # a fixed name: the scenario's name= is text from the file ("../../x" would leave tmp)
-            ssp = write_ssp(bound, Path(tmp) / "scenario.ssp")
+        kept = ArraySink() if sink is None else None
+        sink = sink or kept
+        # chunks of steps: 1 % of the run for the progress bar, at most CHUNK_ROWS for the memory
+        chunk = max(1, min(n_steps // 100, CHUNK_ROWS))
+        with contextlib.ExitStack() as stack:
+            interrupt = stack.enter_context(DeferredInterrupt())
+            try:
+                tmp = stack.enter_context(temp_folder("rockiso-libcosim-"))
+                # a fixed name: the scenario's name= is text from the file ("../../x" would leave tmp)
+                ssp = write_ssp(bound, tmp / "scenario.ssp")
+            except OSError as exc:
+                raise RockisoError(f"the temporary folder {tempfile.gettempdir()} cannot hold the "
+                                   f"scenario's .ssp: {exc.strerror or exc}; set TMPDIR to a folder "
+                                   f"with space") from None
             try:
                 # the step and numWorkerThreads="0" come from the OSP annotation
                 execution = CosimExecution.from_ssp_file(str(ssp))
             except Exception as exc:
                 raise RockisoError(f"libcosim could not load {scn.name}: {_last_error() or exc}") from None
-            observer = CosimObserver.create_time_series(buffer_size=n_steps + 16)
+            # the observer keeps the last chunk + 16 samples of each series: memory bounded too
+            observer = CosimObserver.create_time_series(buffer_size=chunk + 16)
             execution.add_observer(observer)
             columns = ["time"]
             series: list[tuple[int, int]] = []
@@ -79,36 +93,58 @@ class LibcosimEngine(Engine):
                     observer.start_time_series(idx, v.valueReference, CosimVariableType.REAL)
                     columns.append(f"{c.name}.{v.name}")
                     series.append((idx, v.valueReference))
-            chunk = max(1, n_steps // 100)
+            sink.begin(columns, n_steps + 1)
+            block = np.empty((chunk + 1, len(columns)))
+
+            def read(done: int, k: int, strict: bool = True) -> np.ndarray:
+                """Rows t_done+1 .. t_done+k (and t_0 first when done == 0) from the observer."""
+                first = 1 if done == 0 else 0
+                rows = block[:k + first]
+                rows[:, 0] = time_slice(0.0, scn.step_size, done + 1 - first, done + k)
+                for j, (idx, vr) in enumerate(series, start=1):
+                    if first:
+                        # libcosimpy trims its sample buffers by counting step numbers equal to 0, so a
+                        # query from step 0 loses its last sample: read step 0 (first of two) on its
+                        # own, then the rest.
+                        _, s0, v0 = observer.time_series_real_samples(idx, vr, from_step=0, sample_count=2)
+                        v0 = v0[:1] if list(s0[:1]) == [0] else []
+                        if len(v0) != 1:
+                            raise RockisoError(f"libcosim returned no sample of {columns[j]} at t = 0")
+                        rows[0, j] = v0[0]
+                    _, steps, values = observer.time_series_real_samples(idx, vr, from_step=done + 1,
+                                                                         sample_count=k)
+                    if list(steps) != list(range(done + 1, done + k + 1)):
+                        if strict:
+                            raise RockisoError(f"libcosim returned {len(values)} samples of {columns[j]} "
+                                               f"instead of {k} from step {done + 1}")
+                        return rows[:first + min(len(values), k)]
+                    rows[first:, j] = values
+                return rows
+
             done = 0
             start = time.perf_counter()
             while done < n_steps:
                 k = min(chunk, n_steps - done)
                 if not execution.step(k):
-                    raise RockisoError(f"libcosim: a step in ({done * scn.step_size:g} s, "
+                    exc = RockisoError(f"libcosim: a step in ({done * scn.step_size:g} s, "
                                        f"{(done + k) * scn.step_size:g} s] of {scn.name} failed: "
                                        f"{_last_error() or 'see the log above'}")
+                    try:  # a non-finite value before the failure: blame the component that made it
+                        check_finite(read(done, k, strict=False), columns, then=f"then {exc}")
+                    except RockisoError as blamed:
+                        raise blamed from None
+                    raise exc
+                rows = read(done, k)
+                check_finite(rows, columns)
+                sink.write(rows)
                 done += k
                 interrupt.check()
                 if progress is not None:
                     progress(done)
             wall = time.perf_counter() - start
-            data = np.empty((n_steps + 1, len(columns)))
-            data[:, 0] = np.arange(n_steps + 1) * h_ns / NS_PER_S
-            for j, (idx, vr) in enumerate(series, start=1):
-                # libcosimpy trims its sample buffers by counting step numbers equal to 0, so a query
-                # from step 0 loses its last sample: read step 0 (first of two) on its own, then 1..N.
-                t0, s0, v0 = observer.time_series_real_samples(idx, vr, from_step=0, sample_count=2)
-                v0 = v0[:1] if list(s0[:1]) == [0] else []
-                times, steps, values = observer.time_series_real_samples(idx, vr, from_step=1,
-                                                                         sample_count=n_steps)
-                if len(v0) != 1 or len(values) != n_steps or list(steps) != list(range(1, n_steps + 1)):
-                    raise RockisoError(f"libcosim returned {len(v0) + len(values)} samples of "
-                                       f"{columns[j]} instead of {n_steps + 1}")
-                data[0, j] = v0[0]
-                data[1:, j] = values
             del observer, execution
-        return RunOutput(columns, data, RunStats(n_steps, wall, "jacobi"))
+        sink.end()
+        return RunOutput(columns, kept.data if kept else None, RunStats(n_steps, wall, "jacobi"))
 
 
 def _check_temp_folder(bound) -> None:
