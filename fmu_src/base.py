@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 import sys
-from abc import abstractmethod
+from abc import ABCMeta, abstractmethod
 from typing import Any, Callable, Iterable, Mapping
 
 from pythonfmu import Boolean, Fmi2Slave, Integer, Real, String
@@ -43,7 +43,8 @@ from ..models.validation import DerivedValueError, ParameterError, check_value, 
 from . import fmu_state, model_description
 from .fmi_states import FmiState, FmiStateMachine, UsageError
 from .fmu_state import StateFormatError, StateValue
-from .pythonfmu_compat import keep_alive_after_exception, native_loader_present, report
+from .pythonfmu_compat import (keep_alive_after_exception, native_loader_present,
+                               reference_module_globals, report)
 from .units import DIMENSIONLESS
 from .variables import CAST, VarInfo, fmi_variable, spec_variables
 
@@ -62,7 +63,48 @@ def _build_hash() -> str | None:
     return getattr(top, "BUILD_HASH", None)
 
 
-class RockisoSlave(Fmi2Slave):
+class _DefinedOnce(ABCMeta):
+    """The metaclass of the slaves: a class statement run again with the same body returns the
+    class it made the first time (pythonfmu_compat, 14: pythonfmu 0.7 re-executes the slave's module
+    at every fmi2Instantiate and keeps each new class alive, about 30 kB an instance)."""
+
+    _made: dict = {}
+
+    def __new__(mcls, name, bases, namespace, **kwargs):
+        key = (namespace.get("__module__"), namespace.get("__qualname__", name))
+        body = _body(namespace)
+        made = mcls._made.get(key)
+        if made is not None and made[1] == body and made[0].__bases__ == bases:
+            cell = namespace.get("__classcell__")
+            if cell is not None:  # the methods' __class__ (for super()) is the class returned
+                cell.cell_contents = made[0]
+            return made[0]
+        cls = super().__new__(mcls, name, bases, namespace, **kwargs)
+        mcls._made[key] = (cls, body)
+        return cls
+
+
+def _body(namespace) -> tuple:
+    """What a class body defined, comparable between two runs of the same source (whose code
+    objects differ in their file name: pythonfmu compiles the module's text under its name)."""
+    return tuple(sorted((k, _fingerprint(v)) for k, v in namespace.items()
+                        if k not in ("__classcell__", "__module__", "__qualname__")))
+
+
+def _fingerprint(value) -> Any:
+    code = getattr(value, "__code__", None) or getattr(getattr(value, "__func__", None), "__code__", None)
+    if code is None and isinstance(value, type(_fingerprint.__code__)):
+        code = value
+    if code is None:
+        if hasattr(value, "__dict__") and not isinstance(value, type):  # not its address-bearing repr
+            return (type(value).__qualname__, tuple(sorted((k, _fingerprint(v))
+                                                           for k, v in vars(value).items())))
+        return repr(value)
+    return (code.co_code, code.co_names, code.co_varnames,
+            tuple(_fingerprint(c) if hasattr(c, "co_code") else repr(c) for c in code.co_consts))
+
+
+class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
     """Base slave: subclasses declare variables, then implement ``initialize`` and ``step``."""
 
     author = "rockiso contributors"
@@ -70,6 +112,13 @@ class RockisoSlave(Fmi2Slave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
+        reference_module_globals(self)  # pythonfmu_compat, 14
+        # pythonfmu inserts the resources folder into sys.path at every fmi2Instantiate and never
+        # takes it out (pythonfmu_compat, 12): keep one entry per folder
+        folder = kwargs.get("resources")
+        if folder and sys.path.count(folder) > 1:
+            first = sys.path.index(folder)
+            sys.path[first + 1:] = [p for p in sys.path[first + 1:] if p != folder]
         self.info: dict[str, VarInfo] = {}
         self._inputs: list[VarInfo] = []
         self._input_names: tuple[str, ...] = ()

@@ -26,6 +26,13 @@ In the FMU's Python code (this module, used by :mod:`.base`):
    without them) and round-tripping start values (``%.16g``): :mod:`.model_description`.
 7. **The state (de)serializers are static methods** without the instance, so they cannot report:
    bytes are checked when they are set (:mod:`.fmu_state`, ``RockisoSlave._restore``).
+14. **The slave's module runs again at every fmi2Instantiate** (its ``findClass`` executes the
+    module's source to find the class) and the list it builds of each new class's MRO is never
+    released, so every instantiation kept a new class alive (30 kB; 40 kB per instantiate/free cycle
+    in all, 1000 cycles: 39 MB). The slaves' metaclass (``base._DefinedOnce``) returns the class of
+    the first run for an identical class body. The same ``findClass`` also releases the module's
+    dict once too often (a borrowed reference), which the leaked classes happened to make up for:
+    :func:`reference_module_globals` adds that reference back, once per instance.
 
 In the native loader (``fmu_src/native_loader.c``, Linux; its header comment has the details):
 
@@ -43,7 +50,8 @@ In the native loader (``fmu_src/native_loader.c``, Linux; its header comment has
 
 In the host (rockiso.engines):
 
-12. **sys.path grows** by one ``resources`` folder per instantiation and is never cleaned: the fmpy
+12. **sys.path grows** by one ``resources`` folder per instantiation and is never cleaned: the base
+    slave keeps one entry per folder (so re-instantiating from one folder adds nothing), and the fmpy
     master takes its folders off again after a run.
 13. **A KeyboardInterrupt inside FMU code** takes path 1 and crashes the process at exit: the engines
     defer Ctrl-C to the next macro step (``rockiso.engines.common.DeferredInterrupt``).
@@ -68,6 +76,17 @@ def keep_alive_after_exception(slave: Any) -> None:
     """Hold the references pythonfmu will release once too often after an exception (1)."""
     for _ in range(2):  # two distinct tuples: two references to each object
         _KEEPALIVE.append((slave, type(slave), slave.log_queue))
+
+
+def reference_module_globals(slave: Any) -> None:
+    """Give the slave's module dict the reference pythonfmu's ``findClass`` releases once too often
+    at every fmi2Instantiate (14): it decrefs the borrowed ``PyModule_GetDict``. Each leaked class
+    used to hold the dict alive; without that leak the dict would be freed after a dozen
+    instantiations. Called once per instance (the base slave's ``__init__``); a fmi2Reset adds one
+    too many, which only keeps the dict alive (it lives as long as the process anyway)."""
+    module = sys.modules.get(type(slave).__module__)
+    if module is not None:
+        ctypes.pythonapi.Py_IncRef(ctypes.py_object(module.__dict__))
 
 
 def native_loader_present(slave: Any) -> bool:
