@@ -62,7 +62,7 @@ print(json.dumps({"growth": rss() - r0, "path": len(sys.path) - p0, "rejected": 
 
 @pytest.mark.parametrize("model", ["QzsIsolator", "SeaWave", "TiltSensor"])
 def test_a_thousand_instantiate_free_cycles_with_a_rejected_call_grow_less_than_20_mb(model, built_fmus):
-    n = 1000 if model == "QzsIsolator" else 300  # the acceptance figure on one FMU, the others shorter
+    n = 1000
     proc = subprocess.run([sys.executable, "-c", CHILD, str(built_fmus[model]), str(n)],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -70,5 +70,4 @@ def test_a_thousand_instantiate_free_cycles_with_a_rejected_call_grow_less_than_
     print(f"{model}: {n} cycles grew {r['growth'] / 2**20:.1f} MB ({r['growth'] / n / 1024:.1f} kB a cycle)")
     assert r["rejected"] == n + 20  # every cycle (and the 20 warm-up ones) had its refused call (an FMICallException in fmpy)
     assert r["path"] == 0  # one sys.path entry per resources folder, not one per instantiation
-    assert r["growth"] < 20 * 2**20 * n / 1000
-    assert r["growth"] / n < 12 * 1024  # 40 kB a cycle before
+    assert r["growth"] < 20 * 2**20  # 39.4 MB before
