@@ -221,9 +221,13 @@ def swap_in(staging: str | os.PathLike, target: str | os.PathLike) -> None:
                 aside = _new_beside(target, lambda item: None)
                 try:
                     os.replace(target, aside)
-                    os.replace(staging, target)
-                finally:
+                    try:
+                        os.replace(staging, target)
+                    except BaseException:
+                        os.replace(aside, target)  # the old set back where it was
+                        raise
                     shutil.rmtree(aside, ignore_errors=True)
+                finally:
                     _release(aside)
                 return
             shutil.rmtree(staging, ignore_errors=True)  # now the old set

@@ -67,8 +67,10 @@ def _plot_spectrum(ax: "Axes", results, data) -> None:
             ax.set_ylim(top * 1e-8, top * 3)  # eight decades: rounding-level tails hide nothing
         ax.legend(loc="upper right", fontsize="small")
     ax.set_xlabel("frequency [Hz]")
-    welch = f", Welch over {data.segments} segments" if data.segments > 1 else ""
-    ax.set_ylabel(f"amplitude [deg] (steady state, Hann{welch})")
+    ax.set_ylabel("amplitude [deg] (steady state, Hann)")
+    if data.segments > 1 and data.f is not None:
+        seconds = 1.0 / float(data.f[0])  # one segment's duration
+        ax.set_title(f"Welch average of {data.segments} segments of {seconds:.0f} s", fontsize="medium")
     ax.grid(True, which="both", alpha=0.3)
 
 
