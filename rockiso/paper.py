@@ -16,11 +16,11 @@ Everything is computed here from ``rockiso.models``; nothing is fitted to the pa
 """
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 
+from .files import json_bytes
 from .models import qzs_mechanism as mech
 from .models.harmonic_experiment import harmonic_response
 from .models.qzs_dynamics import make_model
@@ -188,5 +188,5 @@ def reproduce(params: IsolatorParameters | None = None, zeta: float = 0.17, peri
              "experiments.png": plots.png(plots.experiments_figure(
                  cases, series, {float(k.split("=")[1]): v for k, v in k_sweep.items()})),
              "report.md": report_markdown(report).encode(),
-             "report.json": (json.dumps(report, indent=2) + "\n").encode()}
+             "report.json": json_bytes(report)}  # strict JSON: NaN -> null
     return report, files

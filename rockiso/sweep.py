@@ -232,7 +232,9 @@ class SweepResult:
         return png(self.plot(metric))
 
     def summary_bytes(self) -> bytes:
-        return (json.dumps(self.summary(), indent=2) + "\n").encode()
+        from .files import json_bytes
+
+        return json_bytes(self.summary())  # strict JSON: a NaN (a case's missing us_per_step) is null
 
     def write(self, out_dir, metric: str | None = None) -> dict[str, Path]:
         """sweep.csv, sweep.json and sweep.png, written atomically together."""
