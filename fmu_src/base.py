@@ -433,6 +433,7 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         before = [getattr(self, n) for n in self._outputs]
         try:
             if not self.step(current_time, step_size):
+                self._name_parameters_in_last_discard()
                 return False
         except (ArithmeticError, ValueError) as exc:
             if isinstance(exc, ParameterError):
@@ -448,6 +449,16 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         changed = self._changed_parameters()
         return self.discard(f"the step from t = {current_time!r} s (h = {step_size!r} s) {why}; the step "
                             f"is discarded{'; parameters set away from their defaults: ' + changed if changed else ''}")
+
+    def _name_parameters_in_last_discard(self) -> None:
+        """Add the parameters set away from their defaults to the message a slave logged when it
+        discarded a step (still queued: pythonfmu passes it on when the call returns)."""
+        changed = self._changed_parameters()
+        for m in reversed(self.log_queue):
+            if int(m.status) == int(Fmi2Status.discard):
+                if changed and "parameters set away from" not in m.msg:
+                    m.msg += f"; parameters set away from their defaults: {changed}"
+                return
 
     def _non_finite_output(self) -> str | None:
         for n in self._outputs:
