@@ -310,7 +310,7 @@ def test_initialization_propagates_outputs_that_depend_on_inputs(scenario_fmus, 
 
 def test_a_third_engine_is_one_registry_entry(scenario_fmus, monkeypatch):
     """The engine interface: a new engine registered by name runs through run_bound, and the
-    algorithm check and the memory budget come from the interface, not from if/else in run_bound."""
+    algorithm check comes from the interface, not from if/else in run_bound."""
     from rockiso import engines
     from rockiso.engines.fmpy_master import FmpyEngine
 
