@@ -221,38 +221,38 @@ def test_an_interrupted_sweep_resumes_to_the_same_csv(fmu_dir, tmp_path):
 def test_resume_runs_only_missing_or_failed_cases_and_refuses_another_sweep(fmu_dir, tmp_path):
     out = tmp_path / "out"
     kw = dict(stop_time=1.0, workers=1, fmu_dir=fmu_dir, out=out)
-    # l1 = 0 passes the modelDescription's min, so only the FMU rejects it, in the worker
-    first = run_sweep("paper-fig12", [parse_axis("isolator.l1=0.2,0")], **kw)
+    # Iz4 = 0 passes the modelDescription's min (Iz4 > 0 is open), so only the FMU rejects it, in the worker
+    first = run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0")], **kw)
     assert [bool(r["error"]) for r in first.rows] == [False, True]
     events = []
-    again = run_sweep("paper-fig12", [parse_axis("isolator.l1=0.2,0")], on_event=events.append, **kw)
+    again = run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0")], on_event=events.append, **kw)
     assert [e.case for e in events if e.kind == "started"] == [1]  # the failed case only
     assert [e.message for e in events if e.kind == "resumed"] == [
         f"resuming: 1 of 2 cases are done in {out / 'sweep.csv'}; running the other 1"]
     assert again.rows[0] == first.rows[0]
     # another definition in the same folder is refused, not mixed
     with pytest.raises(RockisoError) as exc:
-        run_sweep("paper-fig12", [parse_axis("isolator.l1=0.2,0.3")], **kw)
-    assert str(exc.value) == (f"--out {out}: its sweep.csv is of another sweep (its axes are isolator.l1=0.2,0, "
-                              f"this sweep's isolator.l1=0.2,0.3): use --restart to replace it, or another --out")
+        run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], **kw)
+    assert str(exc.value) == (f"--out {out}: its sweep.csv is of another sweep (its axes are isolator.Iz4=0.0196,0, "
+                              f"this sweep's isolator.Iz4=0.0196,0.03): use --restart to replace it, or another --out")
     with pytest.raises(RockisoError, match=r"its scenario differs \(content, parameters, --set, --stop-time"):
-        run_sweep("paper-fig12", [parse_axis("isolator.l1=0.2,0")], **{**kw, "stop_time": 2.0})
+        run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0")], **{**kw, "stop_time": 2.0})
     # --restart replaces it
-    new = run_sweep("paper-fig12", [parse_axis("isolator.l1=0.2,0.3")], restart=True, **kw)
-    assert not new.failed and [r["isolator.l1"] for r in _csv_rows(out / "sweep.csv")] == ["0.2", "0.3"]
+    new = run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], restart=True, **kw)
+    assert not new.failed and [r["isolator.Iz4"] for r in _csv_rows(out / "sweep.csv")] == ["0.0196", "0.03"]
     # two sweeps never write into one folder at once; a killed sweep's temporary files are cleaned up
     from rockiso.sweep import _lock_out
     held = _lock_out(out)
     with pytest.raises(RockisoError, match=f"--out {out}: another sweep is writing there"):
-        run_sweep("paper-fig12", [parse_axis("isolator.l1=0.2,0.3")], **kw)
+        run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], **kw)
     held.close()
     (out / ".sweep.csv.0123456789ab.part").write_text("case,")
-    run_sweep("paper-fig12", [parse_axis("isolator.l1=0.2,0.3")], **kw)
+    run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], **kw)
     assert not list(out.glob("*.part")) and not list(out.glob(".*.part"))
     # a sweep.csv without its sweep.json cannot be told apart: refused
     (out / "sweep.json").unlink()
     with pytest.raises(RockisoError, match="without the sweep.json that says which sweep it is"):
-        run_sweep("paper-fig12", [parse_axis("isolator.l1=0.2,0.3")], **kw)
+        run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], **kw)
 
 
 def test_a_dask_worker_killed_mid_sweep(fmu_dir, scenario_fmus, tmp_path):
