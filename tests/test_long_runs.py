@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cosim_helpers import fmu_env, scenario_fmus  # noqa: F401
-from rockiso.results import MAX_PLOT_POINTS, SPECTRUM_SEGMENT, Results, RunFigures
+from rockiso.results import MAX_PLOT_POINTS, SPECTRUM_SEGMENT, Results
 
 PEAK = ("import resource, subprocess, sys; r = subprocess.run(sys.argv[1:], capture_output=True, text=True); "
         "print(r.returncode, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, repr(r.stderr[-300:]))")

@@ -3,8 +3,6 @@ connection between different units, a non-finite output with status OK, Infinity
 internal error text) are refused or stopped with a message naming what, where and why."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
 from cosim_helpers import copy_scenario, fmu_env, scenario_fmus  # noqa: F401

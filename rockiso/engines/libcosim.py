@@ -12,7 +12,6 @@ import contextlib
 import os
 import tempfile
 import time
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -142,7 +141,7 @@ class LibcosimEngine(Engine):
                 if progress is not None:
                     progress(done)
             wall = time.perf_counter() - start
-            del observer, execution
+            observer = execution = None  # libcosim's objects go before their temporary folder
         sink.end()
         return RunOutput(columns, kept.data if kept else None, RunStats(n_steps, wall, "jacobi"))
 
