@@ -94,6 +94,13 @@ def check_memory(bound: BoundScenario, engine: str = DEFAULT_ENGINE) -> None:
                            f"folder (rockiso run, rockiso.run.run_to_folder)")
 
 
+def _size(n: float) -> str:
+    for unit, scale in (("GiB", 2**30), ("MiB", 2**20), ("kiB", 2**10)):
+        if n >= scale:
+            return f"{n / scale:.1f} {unit}"
+    return f"{n:.0f} bytes"
+
+
 def check_disk(bound: BoundScenario, folder: Path, option: str = "--out") -> None:
     """Refuse a streamed run whose results.csv cannot fit on the disk of ``folder``."""
     need = csv_bytes_bound(bound)
@@ -107,8 +114,8 @@ def check_disk(bound: BoundScenario, folder: Path, option: str = "--out") -> Non
     if need > free:
         scn = bound.scenario
         raise RockisoError(f"{option} {folder}: {scn.n_steps} steps of {scn.step_size:g} s need up to "
-                           f"{need / 2**30:.1f} GiB for the results on disk, more than the "
-                           f"{free / 2**30:.1f} GiB free there: shorten --stop-time or lengthen --step")
+                           f"{_size(need)} for the results on disk, more than the {_size(free)} free "
+                           f"there: shorten --stop-time or lengthen --step")
 
 
 def _engine_and_progress(bound: BoundScenario, engine: str, algorithm: str, progress):

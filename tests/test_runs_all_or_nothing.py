@@ -227,7 +227,7 @@ def test_a_full_out_disk_is_one_line_and_leaves_nothing(small_disk, scenario_fmu
     # up front: the CSV's size bound (600 s: 60001 rows) does not fit in 512 kB
     code = main(["run", "paper-T3-A3", "--stop-time", "600", "--out", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
-    assert code == 2 and len(err) == 1 and "GiB for the results on disk" in err[0], err
+    assert code == 2 and len(err) == 1 and "MiB for the results on disk, more than the" in err[0], err
     # during the run: the disk fills while results.csv grows
     import rockiso.run as run_module
 
