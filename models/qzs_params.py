@@ -30,9 +30,10 @@ NONNEG = dict(lo=0.0)
 # statics singular or overflow.
 MIN_LENGTH = 1e-3  # m
 MIN_MASS = 1e-3  # kg
-#: The stiffest spring accepted: springs of this size are below 1e6 N/m; up to 1e8 N/m the RK4
-#: integrator at its default 10 ms sub-step stays within 3e-7 rad of a 1 ms one over a sea-state-5
-#: minute, while k = 1e308 ran to phi = 4e303 rad with every status OK.
+#: The stiffest spring accepted: springs of this size are below 1e6 N/m, and 1e8 N/m leaves room
+#: (measured for issue 11: up to 1e8 N/m the fixed 10 ms RK4 stayed within 3e-7 rad of a 1 ms one
+#: over a sea-state-5 minute, and the error-controlled default runs it), while k = 1e308 ran to
+#: phi = 4e303 rad with every status OK.
 MAX_STIFFNESS = 1e8  # N/m
 
 

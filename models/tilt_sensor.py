@@ -256,7 +256,9 @@ class TiltSensorStepper:
         self._lp_x, self._lp_y, self._b_gm, self._b_rw, self._k = x, y, b_gm, b_rw, k
         v = y + c.bias + b_gm + b_rw + c.sigma_w * z[i]
         if c.res > 0.0:
-            v = c.res * math.floor(v / c.res + 0.5)
+            q = v / c.res
+            if abs(q) < QUANTUM_LIMIT:  # as in _sample
+                v = c.res * math.floor(q + 0.5)
         if v > c.rng_max:
             v = c.rng_max
         elif v < -c.rng_max:

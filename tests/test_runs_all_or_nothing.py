@@ -117,19 +117,21 @@ _CHILD = textwrap.dedent("""
 """)
 
 
-def _run_child(tmp_path, signals_plan: str, *argv, tmpdir: Path | None = None):
+def _run_child(tmp_path, signals_plan: str, *argv, tmpdir: Path | None = None, reuse: bool = True):
     tmpdir = tmpdir or tmp_path / "tmp"
     tmpdir.mkdir(exist_ok=True)
-    env = dict(os.environ, SIGNALS=signals_plan, TMPDIR=str(tmpdir))
+    env = dict(os.environ, SIGNALS=signals_plan, TMPDIR=str(tmpdir),
+               ROCKISO_REUSE_FMUS="1" if reuse else "0")  # 0: the FMUs unpacked in TMPDIR per run
     return subprocess.run([sys.executable, "-c", _CHILD, *argv], capture_output=True, text=True,
                           env=env, timeout=300, cwd=tmp_path), tmpdir
 
 
+@pytest.mark.parametrize("reuse", [False, True])
 @pytest.mark.parametrize("sig, code, word", [("SIGINT", 130, "interrupted"), ("SIGTERM", 143, "terminated")])
-def test_sigterm_cleans_up_as_sigint_does(sig, code, word, tmp_path, fmu_env):
+def test_sigterm_cleans_up_as_sigint_does(sig, code, word, reuse, tmp_path, fmu_env):
     # issue 11: SIGTERM left rockiso-run-* (2-5 MB) in $TMPDIR and .part files beside --out
     out = tmp_path / "out"
-    proc, tmpdir = _run_child(tmp_path, f"0.2:{sig}", "run", "sea-state-5", "--out", str(out))
+    proc, tmpdir = _run_child(tmp_path, f"0.2:{sig}", "run", "sea-state-5", "--out", str(out), reuse=reuse)
     assert proc.returncode == code, proc.stderr
     assert proc.stderr.strip() == f"rockiso run: {word}"
     assert list(tmpdir.iterdir()) == []
@@ -150,14 +152,14 @@ def test_a_second_and_third_ctrl_c_during_cleanup_do_not_end_in_a_traceback(engi
 
 def test_stale_temporaries_of_a_killed_run_are_removed_by_the_next_run(tmp_path, fmu_env, old_set):
     out, before = old_set
-    # SIGKILL mid-run: nothing can clean up
-    proc, tmpdir = _run_child(tmp_path, "0.3:SIGKILL", "run", "sea-state-5", "--out", str(out))
+    # SIGKILL mid-run: nothing can clean up (the FMUs unpacked in TMPDIR for this run: reuse off)
+    proc, tmpdir = _run_child(tmp_path, "0.3:SIGKILL", "run", "sea-state-5", "--out", str(out), reuse=False)
     assert proc.returncode == -signal.SIGKILL
     assert [p.name for p in tmpdir.iterdir() if p.name.startswith("rockiso-run-")]  # left behind
     assert any(n.endswith(".part") for n in _leftovers(out.parent))
     assert _snapshot(out) == before  # the old set is still whole
-    # the next run removes them (their locks died with the killed process)
-    env = dict(os.environ, TMPDIR=str(tmpdir))
+    # the next run removes them (their locks died with the killed process), with reuse on or off
+    env = dict(os.environ, TMPDIR=str(tmpdir), ROCKISO_REUSE_FMUS="1")
     done = subprocess.run([sys.executable, "-m", "rockiso", "run", "paper-T3-A3", "--stop-time", "1",
                            "--out", str(out)], capture_output=True, text=True, env=env, timeout=300)
     assert done.returncode == 0, done.stderr
@@ -207,17 +209,25 @@ def small_disk(tmp_path):
         subprocess.run(["umount", "-l", str(mnt)], check=False)
 
 
-def test_a_full_tmpdir_is_one_line(small_disk, tmp_path, fmu_env):
+@pytest.mark.parametrize("engine, full, advice", [
+    ("fmpy", "TMPDIR", "set TMPDIR"),              # ROCKISO_REUSE_FMUS=0: unpacked in TMPDIR per run
+    ("fmpy", "ROCKISO_CACHE", "ROCKISO_CACHE"),  # reuse: the cache (built FMUs, unpacked ones) full
+    ("libcosim", "TMPDIR", "set TMPDIR"),          # the scenario's .ssp, and libcosim's own unpacking
+])
+def test_a_full_tmpdir_is_one_line(engine, full, advice, small_disk, tmp_path, fmu_env):
     # issue 11: a full $TMPDIR was a traceback (the FMUs are unpacked there: about 2 MB)
-    env = dict(os.environ, TMPDIR=str(small_disk))
-    for engine in ("fmpy", "libcosim"):
-        proc = subprocess.run([sys.executable, "-m", "rockiso", "run", "paper-T3-A3", "--stop-time", "1",
-                               "--engine", engine, "--out", str(tmp_path / "out")],
-                              capture_output=True, text=True, env=env, timeout=300)
-        assert proc.returncode == 2, proc.stderr
-        lines = proc.stderr.strip().splitlines()
-        assert len(lines) == 1 and "No space left on device" in lines[0] and "TMPDIR" in lines[0], lines
-        assert list(small_disk.iterdir()) == [] and not (tmp_path / "out").exists()
+    env = dict(os.environ, ROCKISO_REUSE_FMUS="0" if full == "TMPDIR" else "1")
+    env[full] = str(small_disk)
+    proc = subprocess.run([sys.executable, "-m", "rockiso", "run", "paper-T3-A3", "--stop-time", "1",
+                           "--engine", engine, "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "No space left on device" in lines[0], lines
+    assert advice in lines[0] or (full == "ROCKISO_CACHE" and str(small_disk) in lines[0]), lines
+    assert not (tmp_path / "out").exists()
+    if full == "TMPDIR":
+        assert list(small_disk.iterdir()) == []
 
 
 def test_a_full_out_disk_is_one_line_and_leaves_nothing(small_disk, scenario_fmus, capsys, fmu_env):

@@ -43,7 +43,7 @@ from fmpy import extract
 
 from ..binding import BoundScenario
 from ..errors import RockisoError
-from ..files import temp_folder
+from ..files import clean_stale_temp_folders, temp_folder
 from .base import Engine
 from .common import (CHUNK_ROWS, ArraySink, DeferredInterrupt, RowSink, RunOutput, RunStats,
                      check_finite, time_slice)
@@ -358,6 +358,8 @@ class FmpyEngine(Engine):
                     tmp = stack.enter_context(temp_folder("rockiso-run-"))
                 except OSError as exc:  # a full or unwritable $TMPDIR
                     raise _temp_error(exc) from None
+            else:  # (temp_folder does it itself) a killed run's folder goes at the next run anyway
+                clean_stale_temp_folders("rockiso-run-")
 
             @stack.callback
             def release():
