@@ -142,6 +142,19 @@ def _last_sample_index(t: float, odr: float) -> int:
     return math.floor(x + 1e-6 + 1e-9 * abs(x))
 
 
+def _quantize_saturate(v: float, c: "_Coefficients") -> float:
+    """The output stage of one sample: quantization to the resolution, then saturation."""
+    if c.res > 0.0:
+        q = v / c.res
+        if abs(q) < QUANTUM_LIMIT:  # beyond it every double is a whole number of steps already
+            v = c.res * math.floor(q + 0.5)
+    if v > c.rng_max:
+        return c.rng_max
+    if v < -c.rng_max:
+        return -c.rng_max
+    return v
+
+
 class TiltSensorStepper:
     """Stateful sensor for a co-simulation step loop, in plain floats.
 
@@ -254,16 +267,7 @@ class TiltSensorStepper:
             k += 1
         self._block, self._block_index = z, block
         self._lp_x, self._lp_y, self._b_gm, self._b_rw, self._k = x, y, b_gm, b_rw, k
-        v = y + c.bias + b_gm + b_rw + c.sigma_w * z[i]
-        if c.res > 0.0:
-            q = v / c.res
-            if abs(q) < QUANTUM_LIMIT:  # as in _sample
-                v = c.res * math.floor(q + 0.5)
-        if v > c.rng_max:
-            v = c.rng_max
-        elif v < -c.rng_max:
-            v = -c.rng_max
-        self._out = v
+        self._out = _quantize_saturate(y + c.bias + b_gm + b_rw + c.sigma_w * z[i], c)
 
     def _normals(self, k: int) -> tuple[float, float, float]:
         b, r = divmod(k, BLOCK)
@@ -294,16 +298,7 @@ class TiltSensorStepper:
             b_gm = c.gm_q * n_gm + c.gm_phi * self._b_gm
             b_rw = self._b_rw + c.rw_q * n_rw
         self._lp_x, self._lp_y, self._b_gm, self._b_rw = x, y, b_gm, b_rw
-        v = y + c.bias + b_gm + b_rw + c.sigma_w * n_w
-        if c.res > 0.0:
-            q = v / c.res
-            if abs(q) < QUANTUM_LIMIT:  # beyond it every double is a whole number of steps already
-                v = c.res * math.floor(q + 0.5)
-        if v > c.rng_max:
-            v = c.rng_max
-        elif v < -c.rng_max:
-            v = -c.rng_max
-        self._out = v
+        self._out = _quantize_saturate(y + c.bias + b_gm + b_rw + c.sigma_w * n_w, c)
         self._k += 1
 
 

@@ -111,12 +111,12 @@ def release_temp(item: Path) -> None:
     _release(Path(item))
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path``: the old content or the new one, never a part of either."""
-    path = Path(path)
+def _atomically(path: Path, fill) -> Path:
+    """Give ``path`` new content at once: ``fill(tmp)`` writes a locked temporary file beside it,
+    which then replaces ``path``; on any failure the temporary file goes and ``path`` is as it was."""
     tmp = temp_beside(path)
     try:
-        tmp.write_bytes(data)
+        fill(tmp)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -126,23 +126,20 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     return path
 
 
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path``: the old content or the new one, never a part of either."""
+    return _atomically(Path(path), lambda tmp: tmp.write_bytes(data))
+
+
 def atomic_copy(src: str | os.PathLike, dst: str | os.PathLike, keep_mtime: bool = False) -> Path:
     """Copy the file ``src`` to ``dst`` atomically (its content, not its mode; its modification
     time too with ``keep_mtime``, so that a later (size, mtime) comparison can skip the copy)."""
-    dst = Path(dst)
-    tmp = temp_beside(dst)
-    try:
+    def fill(tmp: Path) -> None:
         shutil.copyfile(src, tmp)
         if keep_mtime:
             st = os.stat(src)
             os.utime(tmp, ns=(st.st_atime_ns, st.st_mtime_ns))
-        os.replace(tmp, dst)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    finally:
-        _release(tmp)
-    return dst
+    return _atomically(Path(dst), fill)
 
 
 def atomic_write_files(out_dir: str | os.PathLike, payload: dict[str, bytes]) -> dict[str, Path]:
