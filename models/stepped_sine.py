@@ -21,7 +21,7 @@ branches and can be compared point by point):
 A *plant* has two methods: ``start(excitation, t0, step)`` begins a new frequency at time t0 [s] with
 the sampling step [s], and ``run(n)`` advances n samples and returns (theta, phi) [rad] at
 t0 + (i + 1) step, i counting on from the previous call. :class:`DirectPlant` integrates a model of
-:mod:`.qzs_dynamics` with solve_ivp; ``rockiso.frf`` drives the FMUs the same way.
+:mod:`.qzs_dynamics` with solve_ivp; ``rockiso.analysis.frf`` drives the FMUs the same way.
 """
 from __future__ import annotations
 

@@ -35,11 +35,11 @@ from importlib.metadata import version as _dist_version
 from pathlib import Path
 
 from . import native_loader
-from .errors import RockisoError
+from .errors import BuildError
 from .files import atomic_copy
 from . import memo
 from .memo import FileMemo
-from .paths import fmu_build_cache
+from .paths import fmu_build_cache, package_folder
 
 __all__ = ["build_all", "build_fmu", "fmu_names", "is_cached", "content_hash", "fmu_src_dir", "models_dir", "slave_file", "BuildError"]
 
@@ -52,22 +52,14 @@ _PACKAGE_ROOT = Path(__file__).resolve().parent
 _IMPORT_RE = re.compile(r"\brockiso\.(models|fmu_src)\b")
 
 
-class BuildError(RockisoError):
-    """An FMU source folder that cannot be built."""
-
-
 @functools.lru_cache(maxsize=None)
 def fmu_src_dir() -> Path:
-    from . import fmu_src  # rockiso.fmu_src -> fmu_src/
-
-    return Path(fmu_src.__file__).resolve().parent
+    return package_folder("rockiso.fmu_src")  # -> fmu_src/
 
 
 @functools.lru_cache(maxsize=None)
 def models_dir() -> Path:
-    from . import models  # rockiso.models -> models/
-
-    return Path(models.__file__).resolve().parent
+    return package_folder("rockiso.models")  # -> models/
 
 
 def fmu_names() -> list[str]:

@@ -35,9 +35,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from .errors import RockisoError
+
 __all__ = ["temp_beside", "atomic_write_bytes", "atomic_write_files", "atomic_copy", "json_bytes",
            "staging_folder", "swap_in", "temp_folder", "clean_stale_beside", "clean_stale_temp_folders",
-           "remove_live_temporaries", "TEMP_SUFFIX", "STALE_AGE"]
+           "remove_live_temporaries", "check_writable_folder", "TEMP_SUFFIX", "STALE_AGE"]
 
 TEMP_SUFFIX = ".part"
 LOCK_SUFFIX = ".lock"
@@ -355,3 +357,15 @@ def remove_live_temporaries() -> None:
         if item.suffix == TEMP_SUFFIX:
             _remove(item)
         _release(item)
+
+
+def check_writable_folder(folder: Path, option: str) -> None:
+    """Fail before a run (not after it) if the folder ``option`` names, or holds, cannot be created or
+    written: its nearest existing ancestor must be a writable folder."""
+    p = folder
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    if not p.is_dir():
+        raise RockisoError(f"{option}: {p} exists and is not a folder")
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise RockisoError(f"{option}: {p} is not writable")

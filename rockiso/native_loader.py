@@ -31,6 +31,7 @@ from pathlib import Path
 from xml.etree import ElementTree
 
 from .errors import RockisoWarning
+from .paths import package_folder
 
 PLATFORM = "binaries/linux64"
 COMPILERS = ("cc", "gcc", "clang")
@@ -42,9 +43,7 @@ class NoCompilerWarning(RockisoWarning):
 
 def source() -> Path:
     """The loader's C source (part of the FMU's content hash)."""
-    from . import fmu_src
-
-    return Path(fmu_src.__file__).resolve().parent / "native_loader.c"
+    return package_folder("rockiso.fmu_src") / "native_loader.c"
 
 
 def lock_source() -> Path:
@@ -99,7 +98,7 @@ def _include_dir() -> Path:
 def compile_loader(model_identifier: str, guid: str, out: Path, compiler: list[str]) -> None:
     """Compile the loader for one FMU into ``out`` (a shared library) with the command
     ``compiler`` (:func:`find_compiler`)."""
-    from .build import BuildError
+    from .errors import BuildError
 
     common = [*compiler, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra"]
     for cmd in ([*common, "-Wno-unused-parameter", "-Wno-format-truncation", f"-I{_include_dir()}",

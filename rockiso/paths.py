@@ -10,10 +10,11 @@
 """
 from __future__ import annotations
 
+import importlib.util
 import os
 from pathlib import Path
 
-__all__ = ["cache_root", "fmu_build_cache", "scenario_fmu_dir", "unpacked_fmu_cache"]
+__all__ = ["cache_root", "fmu_build_cache", "scenario_fmu_dir", "unpacked_fmu_cache", "package_folder"]
 
 
 def cache_root() -> Path:
@@ -37,3 +38,12 @@ def scenario_fmu_dir() -> Path:
 def unpacked_fmu_cache() -> Path:
     """The content-addressed store of unpacked FMUs."""
     return cache_root() / "unpacked"
+
+
+def package_folder(name: str) -> Path:
+    """The folder of the installed package ``name`` (``rockiso.fmu_src`` -> ``fmu_src/``,
+    ``rockiso.models`` -> ``models/``), found without importing it: they are data to the build."""
+    spec = importlib.util.find_spec(name)
+    if spec is None or not spec.submodule_search_locations:  # pragma: no cover - a broken install
+        raise RuntimeError(f"package {name} is not installed as a folder")
+    return Path(list(spec.submodule_search_locations)[0]).resolve()

@@ -308,7 +308,7 @@ def _frf_phase(ax: "Axes", frf, fd: np.ndarray, lin: np.ndarray, curve) -> None:
 
 
 def frf_figure(frf, ax: "Axes | None" = None) -> "Figure":
-    """A co-simulated frequency response (rockiso.frf.FrfResult): both sweeps, the python-control
+    """A co-simulated frequency response (rockiso.analysis.frf.FrfResult): both sweeps, the python-control
     Bode of the linearised model and, for the reduced model, the averaging branches (stable solid,
     unstable dashed); magnitude [dB] over phase [deg], or only the magnitude into ``ax``."""
     f = frf.frequency_hz
@@ -353,8 +353,7 @@ def linear_time_figure(cmp) -> "Figure":
 def linear_transfer_figure(cmp) -> "Figure":
     """rockiso linear's transfer estimate |Phi|/|Theta| (Welch) against each model's Bode magnitude,
     with the coherence below."""
-    from .linear_compare import VERDICT_TOLERANCE
-
+    tol = cmp.verdict_tolerance
     w = cmp.welch
     f, H, coh, valid = w["f"], np.abs(w["H"]), w["coherence"], w["valid"]
     fig = _figure(figsize=(10, 7.5), layout="constrained")
@@ -370,8 +369,8 @@ def linear_transfer_figure(cmp) -> "Figure":
               label="|Phi|/|Theta| where theta has no coherent power")
     a1.loglog(f[valid], H[valid], "o", color="k", ms=4, label="|Phi|/|Theta| (Welch), co-simulation")
     if valid.any():
-        a1.fill_between(f[valid], H[valid] * (1 - VERDICT_TOLERANCE), H[valid] * (1 + VERDICT_TOLERANCE),
-                        color="0.85", step="mid", label=f"+-{100 * VERDICT_TOLERANCE:.0f} %")
+        a1.fill_between(f[valid], H[valid] * (1 - tol), H[valid] * (1 + tol),
+                        color="0.85", step="mid", label=f"+-{100 * tol:.0f} %")
     for i, (name, ref) in enumerate(cmp.references.items()):
         g = np.abs(ref.response(fd))
         a1.loglog(fd, np.where(g > 0, g, np.nan), lw=1.2, color=f"C{i}", ls=("--", "-.", ":")[i % 3],
@@ -401,7 +400,7 @@ def linear_transfer_figure(cmp) -> "Figure":
 def calibration_figure(fits: dict) -> "Figure":
     """rockiso calibrate: per fit, the paper's amplitudes, the model at the start values and the
     fitted model at the four experiments (a fit with a parameter at a bound in red)."""
-    from .calibrate import _show
+    from .quantities import show_fitted
 
     fig = _figure(figsize=(6 * len(fits), 4.8), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(fits)))
@@ -415,7 +414,7 @@ def calibration_figure(fits: dict) -> "Figure":
         ax.set_xticks(x, [f"T = {c[0]:g} s\n{c[1]:g} deg" for c in cases], fontsize=8)
         ax.set_yscale("log")
         ax.set_ylabel("platform amplitude |phi| [deg]")
-        fitted = ", ".join(_show(n, fit.values[n]) for n in fit.names)
+        fitted = ", ".join(show_fitted(n, fit.values[n]) for n in fit.names)
         flag = "" if fit.physical else "\nNOT PHYSICAL: " + ", ".join(fit.at_bound) + " at a bound"
         ax.set_title(f"fit to the {name}: {fitted}\nrms log error {fit.rms_log_error:.3f}{flag}", fontsize=9)
         ax.grid(True, axis="y", which="both", alpha=0.3)

@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["ANGLE_UNIT", "is_angle", "display", "display_scale", "PLATFORM_ANGLES", "is_platform_angle"]
+__all__ = ["ANGLE_UNIT", "is_angle", "display", "display_scale", "PLATFORM_ANGLES", "is_platform_angle",
+           "show_fitted"]
 
 ANGLE_UNIT = "rad"
 #: Outputs whose reduction against the base angle is reported: the platform's angle, true and measured.
@@ -34,3 +35,10 @@ def display(value: float, unit: str | None) -> tuple[float, str]:
 def is_platform_angle(column: str) -> bool:
     """``component.phi`` or ``component.phi_measured``: a column whose reduction is reported."""
     return column.rsplit(".", 1)[-1] in PLATFORM_ANGLES
+
+
+def show_fitted(name: str, value: float) -> str:
+    """An isolator parameter's value for titles and tables: h in mm, the others in SI."""
+    if name == "h":
+        return f"h = {1000 * value:.3f} mm"
+    return f"{name} = {value:.4g}"

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from rockiso.calibrate import CASES, Fit, amplitudes, calibrate, write_fits
+from rockiso.analysis.calibrate import CASES, Fit, amplitudes, calibrate, write_fits
 from rockiso.cli import main
 from rockiso.models.qzs_params import IsolatorParameters
 

@@ -7,7 +7,7 @@ import control
 import numpy as np
 import pytest
 
-from rockiso.linear import equivalent_linear, linear_isolator, linearised_full_mechanism
+from rockiso.analysis.linear import equivalent_linear, linear_isolator, linearised_full_mechanism
 from rockiso.models.qzs_frequency import (fixed_points, frequency_response,
                                           linear_transmissibility)
 

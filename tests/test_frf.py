@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rockiso.cli import main
-from rockiso.frf import eq18_sets, run_frf
+from rockiso.analysis.frf import eq18_sets, run_frf
 from rockiso.models.qzs_dynamics import ReducedModel
 from rockiso.models.stepped_sine import DirectPlant, find_jumps, stepped_sine
 

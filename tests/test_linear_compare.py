@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from rockiso.cli import main
-from rockiso.linear import linearised_full_mechanism, linearised_reduced_model
-from rockiso.linear_compare import isolator_params, linear_models
+from rockiso.analysis.linear import linearised_full_mechanism, linearised_reduced_model
+from rockiso.analysis.linear_compare import isolator_params, linear_models
 from rockiso.models.qzs_dynamics import FullMechanism, ReducedModel
 from rockiso.models.qzs_params import IsolatorParameters
 

@@ -43,7 +43,7 @@ def test_an_integer_outside_32_bits_in_a_set_is_refused(text, scenario_fmus):
 
 
 def test_an_integer_outside_32_bits_in_a_sweep_is_refused_before_any_case_runs(scenario_fmus, fmu_env):
-    from rockiso.sweep import parse_axis, run_sweep
+    from rockiso.analysis.sweep import parse_axis, run_sweep
 
     with pytest.raises(RockisoError, match=r"sensor\.seed=4294967297.*-2147483648\.\.2147483647"):
         run_sweep("sea-state-5", [parse_axis("sensor.seed=1,4294967297")], stop_time=0.1,

@@ -131,7 +131,7 @@ def eq18_params(zeta, w0=2 * math.pi, I=0.358, lb=(2.2, -0.18, 0.08)):
 def test_describing_function_model_reproduces_the_averaging_transmissibility(Theta, zeta, Omega):
     # rockiso linear's equivalent-linear reduced model, built in python-control from the dimensional
     # parameters at the averaged amplitude rho, is the averaging T_R on every branch (docs/derivation.md section 7)
-    from rockiso.linear_compare import linear_models
+    from rockiso.analysis.linear_compare import linear_models
 
     w0 = 2 * math.pi
     p = eq18_params(zeta, w0)

@@ -10,7 +10,7 @@ A third engine is a subclass of :class:`Engine` added to :data:`ENGINES`; nothin
 from __future__ import annotations
 
 from ..errors import RockisoError
-from .base import Engine
+from .base import ENGINES, Engine
 from .common import DeferredInterrupt, RunOutput, RunStats, time_grid
 from .fmpy_master import FmpyEngine
 from .libcosim import LibcosimEngine
@@ -18,8 +18,7 @@ from .libcosim import LibcosimEngine
 __all__ = ["ENGINES", "DEFAULT_ENGINE", "get_engine", "Engine", "RunOutput", "RunStats",
            "DeferredInterrupt", "time_grid"]
 
-#: name -> engine, in the order ``--help`` shows them.
-ENGINES: dict[str, Engine] = {e.name: e for e in (FmpyEngine(), LibcosimEngine())}
+ENGINES.update({e.name: e for e in (FmpyEngine(), LibcosimEngine())})
 DEFAULT_ENGINE = "fmpy"
 
 

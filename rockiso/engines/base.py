@@ -8,7 +8,7 @@ from ..binding import BoundScenario
 from ..errors import RockisoError
 from .common import RowSink, RunOutput
 
-__all__ = ["Engine", "ALGORITHM_NAMES"]
+__all__ = ["Engine", "ALGORITHM_NAMES", "ENGINES"]
 
 #: The master algorithms, as ``--jacobi``/``--gauss-seidel`` name them -> as people write them.
 ALGORITHM_NAMES = {"jacobi": "Jacobi", "gauss-seidel": "Gauss-Seidel"}
@@ -52,7 +52,10 @@ class Engine(ABC):
         The rows go to ``sink``; without one they are kept in the returned RunOutput's ``data``."""
 
 
-def _engines_with(algorithm: str) -> list[Engine]:
-    from . import ENGINES
+#: name -> engine, in the order ``--help`` shows them: filled by the package (``rockiso.engines``),
+#: kept here so that an engine can name the others without importing its own package.
+ENGINES: dict[str, Engine] = {}
 
+
+def _engines_with(algorithm: str) -> list[Engine]:
     return [e for e in ENGINES.values() if algorithm in e.algorithms]

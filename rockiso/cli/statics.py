@@ -4,8 +4,8 @@ from __future__ import annotations
 import json
 import math
 
-from .cli_params import add_isolator_arguments, finite_float, isolator_params
-from .models import qzs_mechanism as mech
+from .params import add_isolator_arguments, finite_float, isolator_params
+from ..models import qzs_mechanism as mech
 
 
 def register(sub) -> None:

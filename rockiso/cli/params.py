@@ -5,9 +5,9 @@ import argparse
 import dataclasses
 import math
 
-from .errors import RockisoError
-from .models.qzs_params import DERIVED, IsolatorParameters
-from .models.validation import ParameterError
+from ..errors import RockisoError
+from ..models.qzs_params import DERIVED, IsolatorParameters
+from ..models.validation import ParameterError
 
 #: The parameters the physics commands (statics, simulate) take as options.
 STATIC_OPTIONS = ("h", "k")

@@ -13,25 +13,25 @@ import signal
 import sys
 import warnings
 
-from . import signals
-from .errors import RockisoError, RockisoWarning
-from .models.validation import ParameterError
+from .. import signals
+from ..errors import RockisoError, RockisoWarning
+from ..models.validation import ParameterError
 
 INTERRUPTED = 130  # the exit code after Ctrl-C (128 + SIGINT)
 
 # Order is the order shown by --help.
 COMMAND_MODULES = (
-    "rockiso.cli_statics",
-    "rockiso.cli_simulate",
-    "rockiso.cli_paper",
-    "rockiso.cli_build",
-    "rockiso.cli_run",
-    "rockiso.cli_sweep",
-    "rockiso.cli_frf",
-    "rockiso.cli_linear",
-    "rockiso.cli_calibrate",
-    "rockiso.cli_export",
-    "rockiso.cli_list",
+    "rockiso.cli.statics",
+    "rockiso.cli.simulate",
+    "rockiso.cli.paper",
+    "rockiso.cli.build",
+    "rockiso.cli.run",
+    "rockiso.cli.sweep",
+    "rockiso.cli.frf",
+    "rockiso.cli.linear",
+    "rockiso.cli.calibrate",
+    "rockiso.cli.export",
+    "rockiso.cli.list",
 )
 
 
@@ -47,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="rockiso",
         description="QZS rocking isolator: physics, FMUs, SSP scenarios and co-simulation.",
     )
-    from . import __version__
+    from .. import __version__
 
     parser.add_argument("--version", action="version", version=f"rockiso {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineErrorParser)
@@ -124,7 +124,7 @@ def console() -> None:
     """
     code = main(keep_signal_handlers=True)
     if code in signals.EXIT_CODES.values():
-        from .files import remove_live_temporaries
+        from ..files import remove_live_temporaries
 
         remove_live_temporaries()
         sys.stdout.flush()

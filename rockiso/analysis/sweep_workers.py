@@ -1,4 +1,4 @@
-"""Where a sweep's cases run (rockiso.sweep decides which, and keeps their rows): the worker side
+"""Where a sweep's cases run (rockiso.analysis.sweep decides which, and keeps their rows): the worker side
 (:func:`run_case`, the scenario unpacked once per worker process) and the two executors, rockiso's own
 local worker processes and a Dask cluster. Each executor takes jobs (``submit``) and hands back
 outcomes: a case's row, or the job with why its worker was lost (``outcomes``)."""
@@ -13,7 +13,7 @@ from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import RockisoError
+from ..errors import RockisoError
 
 __all__ = ["METRICS", "SweepEvent", "run_case"]
 
@@ -41,7 +41,7 @@ _WORKER_SCENARIOS: dict = {}
 
 def _worker_scenario(digest: str, archive: bytes, origin: str):
     """The sweep's scenario in this worker process, unpacked from ``archive`` once."""
-    from .scenario import read_scenario
+    from ..scenario import read_scenario
 
     scn = _WORKER_SCENARIOS.get(digest)
     if scn is None:
@@ -59,8 +59,8 @@ def run_case(job: dict, archive: bytes) -> dict:
     """Run one case (in a worker process): its summary figures, or the error it raised.
 
     ``job`` holds ``index``, ``case`` (axis -> value text), ``sets`` (the case's own), ``digest`` and
-    ``origin``; ``archive`` is the sweep's self-contained .ssp (see rockiso.sweep)."""
-    from .run import run_scenario
+    ``origin``; ``archive`` is the sweep's self-contained .ssp (see rockiso.analysis.sweep)."""
+    from ..run import run_scenario
 
     row = {"case": job["index"], **job["case"], "error": ""}
     try:

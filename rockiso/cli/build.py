@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from .errors import RockisoError
+from ..errors import RockisoError
 
 
 def register(subparsers) -> None:
@@ -20,7 +20,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .build import build_fmu, fmu_names, is_cached
+    from ..build import build_fmu, fmu_names, is_cached
 
     known = fmu_names()
     names = args.names or known

@@ -20,12 +20,12 @@ import math
 
 import numpy as np
 
-from .files import json_bytes
-from .models import qzs_mechanism as mech
-from .models.harmonic_experiment import harmonic_response
-from .models.qzs_dynamics import make_model
-from .models.qzs_frequency import fixed_points, frequency_response, linear_transmissibility
-from .models.qzs_params import IsolatorParameters
+from ..files import json_bytes
+from ..models import qzs_mechanism as mech
+from ..models.harmonic_experiment import harmonic_response
+from ..models.qzs_dynamics import make_model
+from ..models.qzs_frequency import fixed_points, frequency_response, linear_transmissibility
+from ..models.qzs_params import IsolatorParameters
 
 # The paper's reported figures (section 4-5, Table 2 and the abstract): reduction or amplitude [deg]
 PAPER_EXPERIMENTS = {
@@ -162,7 +162,7 @@ def report_markdown(r: dict) -> str:
 
 def reproduce(params: IsolatorParameters | None = None, zeta: float = 0.17, periods: int = 40) -> tuple[dict, dict]:
     """(report dict, {file name: bytes})."""
-    from . import plots
+    from .. import plots
 
     p = params if params is not None else IsolatorParameters()
     fit = mech.fit_polynomial(p)

@@ -4,10 +4,10 @@ from __future__ import annotations
 import json
 import math
 
-from .cli_params import add_isolator_arguments, finite_float, isolator_params
-from .errors import RockisoError
-from .models.harmonic_experiment import DEFAULT_PERIODS, RAMP_PERIODS, harmonic_response
-from .models.qzs_dynamics import make_model
+from .params import add_isolator_arguments, finite_float, isolator_params
+from ..errors import RockisoError
+from ..models.harmonic_experiment import DEFAULT_PERIODS, RAMP_PERIODS, harmonic_response
+from ..models.qzs_dynamics import make_model
 
 
 def register(sub) -> None:

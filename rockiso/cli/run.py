@@ -2,11 +2,11 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
-from .errors import RockisoError
+from ..errors import RockisoError
+from ..files import check_writable_folder
 
 
 def add_scenario_options(p: argparse.ArgumentParser) -> None:
@@ -20,21 +20,9 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
                         "$ROCKISO_CACHE/scenario-fmus or ~/.cache/rockiso/scenario-fmus)")
 
 
-def check_writable_folder(folder: Path, option: str) -> None:
-    """Fail before a run (not after it) if the folder ``option`` names, or holds, cannot be created or
-    written: its nearest existing ancestor must be a writable folder."""
-    p = folder
-    while not p.exists() and p != p.parent:
-        p = p.parent
-    if not p.is_dir():
-        raise RockisoError(f"{option}: {p} exists and is not a folder")
-    if not os.access(p, os.W_OK | os.X_OK):
-        raise RockisoError(f"{option}: {p} is not writable")
-
-
 def register(subparsers) -> None:
-    from .engines import DEFAULT_ENGINE, ENGINES
-    from .scenario import DEFAULT_SCENARIO
+    from ..engines import DEFAULT_ENGINE, ENGINES
+    from ..scenario import DEFAULT_SCENARIO
     p = subparsers.add_parser(
         "run", help="run a scenario (default: %s) and write results, summary and plot" % DEFAULT_SCENARIO,
         description="Co-simulate a scenario: SCENARIO is a name from 'rockiso list', a scenario folder "
@@ -56,10 +44,10 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from .engines import get_engine
-    from .results import format_summary
-    from .run import prepare, run_to_folder
-    from .scenario.archive import safe_file_name
+    from ..engines import get_engine
+    from ..results import format_summary
+    from ..run import prepare, run_to_folder
+    from ..scenario.archive import safe_file_name
 
     get_engine(args.engine).check(args.algorithm)
     bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,

@@ -3,11 +3,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .errors import RockisoError
+from ..errors import RockisoError
 
 
 def register(subparsers) -> None:
-    from .cli_run import add_scenario_options
+    from .run import add_scenario_options
     p = subparsers.add_parser(
         "export", help="export a scenario as a self-contained .ssp with the FMUs inside",
         description="Write SCENARIO (with any --set/--stop-time/--step applied) as an SSP 1.0 archive "
@@ -19,9 +19,9 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from .cli_run import check_writable_folder
-    from .run import prepare
-    from .export import write_ssp
+    from ..files import check_writable_folder
+    from ..run import prepare
+    from ..export import write_ssp
 
     out = Path(args.out)
     if out.suffix != ".ssp":

@@ -5,7 +5,7 @@ monolithic model (the harmonic experiment of ``rockiso.models.harmonic_experimen
 simulate`` runs it: a 3-period C2 ramp, ``periods`` periods, the amplitude is half the peak-to-peak of
 phi over the last 5) to target amplitudes at the paper's
 four experiments (T = 12 s and 3 s, 15 and 3 deg). ``calibrate_paper`` does it twice, separately:
-to the paper's measured amplitudes and to its theoretical ones (``rockiso.paper.PAPER_EXPERIMENTS``).
+to the paper's measured amplitudes and to its theoretical ones (``rockiso.analysis.paper.PAPER_EXPERIMENTS``).
 
 The residual of a target is ln(model/target): relative, so that 0.26 deg and 7 deg weigh alike.
 Parameters are searched inside bounds (``DEFAULT_BOUNDS``, or given); a fitted value at a bound means
@@ -25,9 +25,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import RockisoError
-from .models.qzs_params import IsolatorParameters
-from .models.validation import ParameterError
+from ..errors import RockisoError
+from ..quantities import show_fitted
+from ..models.qzs_params import IsolatorParameters
+from ..models.validation import ParameterError
 
 __all__ = ["DEFAULT_BOUNDS", "CASES", "paper_targets", "amplitudes", "Fit", "calibrate",
            "calibrate_paper", "write_fits"]
@@ -68,8 +69,8 @@ def _case_key(case) -> str:
 
 
 def _one(job) -> float:
-    from .models.harmonic_experiment import harmonic_response
-    from .models.qzs_dynamics import FullMechanism
+    from ..models.harmonic_experiment import harmonic_response
+    from ..models.qzs_dynamics import FullMechanism
 
     params, (T, A), periods = job
     return math.degrees(harmonic_response(FullMechanism(params), math.radians(A), T, periods=periods).amplitude)
@@ -156,7 +157,7 @@ class Fit:
 
     def text(self) -> str:
         j = self.to_json()
-        fitted = ", ".join(_show(n, v["value"]) for n, v in j["fitted"].items())
+        fitted = ", ".join(show_fitted(n, v["value"]) for n, v in j["fitted"].items())
         lines = [f"fit to the paper's {self.name} amplitudes: {fitted} ({self.nfev} evaluations, "
                  f"rms log error {self.rms_log_error:.3f}, i.e. x{math.exp(self.rms_log_error):.3f})"]
         lines.append(f"  {'case':18s} {'target [deg]':>12s} {'fitted [deg]':>12s} {'residual':>10s} "
@@ -170,7 +171,7 @@ class Fit:
 
 
 def _check(names, bounds, start, fixed) -> tuple[tuple[str, ...], dict, dict]:
-    from .models.validation import parameter_fields
+    from ..models.validation import parameter_fields
 
     specs = {f.name: f for f in parameter_fields(IsolatorParameters)}
     names = tuple(names)
@@ -190,7 +191,7 @@ def _check(names, bounds, start, fixed) -> tuple[tuple[str, ...], dict, dict]:
         elif n in DEFAULT_BOUNDS:
             lo, hi = DEFAULT_BOUNDS[n]
             if lo == "h_c":
-                from .models.qzs_mechanism import critical_height
+                from ..models.qzs_mechanism import critical_height
 
                 lo = critical_height(IsolatorParameters(**fixed))
                 hi = lo + hi
@@ -247,7 +248,7 @@ def calibrate(targets: dict, names=("h", "c", "mu"), *, bounds: dict | None = No
     for n in names:
         ref, scale = SEARCH_SCALE.get(n, (None, None))
         if ref == "h_c":
-            from .models.qzs_mechanism import critical_height
+            from ..models.qzs_mechanism import critical_height
 
             ref = critical_height(IsolatorParameters(**fixed))
         if ref is None:  # no known scale: linear over the bounds
@@ -344,8 +345,8 @@ def calibrate_paper(names=("h", "c", "mu"), which=("experiment", "theory"), **kw
 
 def _scenario_for(fit: Fit):
     """The paper's T = 12 s, 15 deg scenario with the fit bound to its isolator."""
-    from .run import load
-    from .scenario import Connector, Parameter
+    from ..run import load
+    from ..scenario import Connector, Parameter
 
     scn = load("paper-T12-A15").copy()
     scn.name = f"calibrated-{fit.name}"
@@ -366,7 +367,7 @@ def _scenario_for(fit: Fit):
 def fit_files(fits: dict[str, Fit]) -> dict[str, bytes]:
     """{relative path: bytes}: <target>.ssv and calibrated-<target>/ per fit, calibration.json,
     calibration.md and calibration.png."""
-    from .scenario import scenario_files
+    from ..scenario import scenario_files
 
     files: dict[str, bytes] = {}
     for name, fit in fits.items():
@@ -385,19 +386,12 @@ def fit_files(fits: dict[str, Fit]) -> dict[str, bytes]:
 
 def write_fits(fits: dict[str, Fit], out_dir):
     """Write :func:`fit_files` into ``out_dir``, all files together (atomically)."""
-    from .files import atomic_write_files
+    from ..files import atomic_write_files
 
     return atomic_write_files(out_dir, fit_files(fits))
 
 
-def _show(name: str, value: float) -> str:
-    """A fitted value for titles: h in mm, the others in SI."""
-    if name == "h":
-        return f"h = {1000 * value:.3f} mm"
-    return f"{name} = {value:.4g}"
-
-
 def plot_png(fits: dict[str, Fit]) -> bytes:
-    from .plots import calibration_figure, png
+    from ..plots import calibration_figure, png
 
     return png(calibration_figure(fits))

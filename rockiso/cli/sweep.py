@@ -4,11 +4,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .cli_run import add_scenario_options
-from .errors import RockisoError
-from .progress import progress_bar
-from .quantities import display, is_angle
-from .sweep import DEFAULT_WORKER_TIMEOUT
+from .run import add_scenario_options
+from ..errors import RockisoError
+from ..progress import progress_bar
+from ..quantities import display, is_angle
+from ..analysis.sweep import DEFAULT_WORKER_TIMEOUT
 
 
 def register(subparsers) -> None:
@@ -64,10 +64,10 @@ def _log(event) -> None:
 
 
 def run(args) -> int:
-    from .cli import INTERRUPTED
-    from .run import load
-    from .scenario.archive import safe_file_name
-    from .sweep import SweepInterrupted, parse_axis, run_sweep
+    from . import INTERRUPTED
+    from ..run import load
+    from ..scenario.archive import safe_file_name
+    from ..analysis.sweep import SweepInterrupted, parse_axis, run_sweep
 
     axes = [parse_axis(t) for t in args.param]
     if args.executor != "dask" and args.scheduler:

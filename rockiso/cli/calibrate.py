@@ -6,7 +6,7 @@ import os
 import sys
 from pathlib import Path
 
-from .errors import RockisoError
+from ..errors import RockisoError
 
 
 def register(sub) -> None:
@@ -54,7 +54,7 @@ def _bounds(items) -> dict:
 
 
 def _fixed(items) -> dict:
-    from .scenario import parse_set, parse_value
+    from ..scenario import parse_set, parse_value
 
     out = {}
     for text in items:
@@ -84,8 +84,8 @@ class _Progress:
 
 
 def run(args) -> int:
-    from .calibrate import calibrate, paper_targets, write_fits
-    from .cli_run import check_writable_folder
+    from ..analysis.calibrate import calibrate, paper_targets, write_fits
+    from ..files import check_writable_folder
 
     names = [n.strip() for n in args.params.split(",") if n.strip()]
     bounds, fixed = _bounds(args.bounds), _fixed(args.set)

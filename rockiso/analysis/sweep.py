@@ -26,7 +26,7 @@ What a sweep guarantees (docs/sweeps.md):
 
 Example::
 
-    from rockiso.sweep import parse_axis, run_sweep
+    from rockiso.analysis.sweep import parse_axis, run_sweep
     res = run_sweep("paper-fig12", [parse_axis("isolator.k=100,200,300,400")], out="results/k")
     res.table["isolator.phi:steady_amplitude"]
 """
@@ -46,7 +46,7 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import RockisoError
+from ..errors import RockisoError
 from .sweep_workers import METRICS, SweepEvent, _DaskCluster, _LocalPool, run_case
 
 __all__ = ["SweepAxis", "SweepResult", "SweepEvent", "SweepInterrupted", "parse_axis", "make_cases",
@@ -81,7 +81,7 @@ class SweepInterrupted(KeyboardInterrupt):
 
 
 def _number(axis: str, text: str) -> float:
-    from .scenario import parse_value
+    from ..scenario import parse_value
 
     try:
         return parse_value("Real", text)
@@ -222,23 +222,23 @@ class SweepResult:
 
     def plot(self, metric: str | None = None, ax=None):
         """A matplotlib Figure: the metric against the first axis (into ``ax`` if given)."""
-        from .plots import sweep_figure
+        from ..plots import sweep_figure
 
         return sweep_figure(self, metric or self.default_metric(), ax)
 
     def plot_png(self, metric: str | None = None) -> bytes:
-        from .plots import png
+        from ..plots import png
 
         return png(self.plot(metric))
 
     def summary_bytes(self) -> bytes:
-        from .files import json_bytes
+        from ..files import json_bytes
 
         return json_bytes(self.summary())  # strict JSON: a NaN (a case's missing us_per_step) is null
 
     def write(self, out_dir, metric: str | None = None) -> dict[str, Path]:
         """sweep.csv, sweep.json and sweep.png, written atomically together."""
-        from .files import atomic_write_files
+        from ..files import atomic_write_files
 
         payload = {"sweep.csv": self.csv_bytes(), "sweep.json": self.summary_bytes()}
         if any(":" in c for c in self.columns):
@@ -257,7 +257,7 @@ def _csv_line(fields) -> str:
 def valid_metrics(bound) -> list[str]:
     """Every ``component.output:figure`` a sweep of ``bound`` tabulates (Results.summary's rule: the
     reductions for the platform angles, when the scenario has a base angle)."""
-    from .quantities import is_platform_angle
+    from ..quantities import is_platform_angle
 
     has_ref = bound.base_angle_output() is not None
     out = []
@@ -287,7 +287,7 @@ def _check_metric(metric: str | None, bound) -> None:
 
 
 def _check_out(out: Path) -> None:
-    from .cli_run import check_writable_folder
+    from ..files import check_writable_folder
 
     if out.exists() and not out.is_dir():
         raise RockisoError(f"--out {out}: exists and is not a folder")
@@ -366,7 +366,7 @@ def _lock_out(out: Path):
         f.close()
         raise RockisoError(f"--out {out}: another sweep is writing there; wait for it, or choose another "
                            f"--out") from None
-    from .files import TEMP_SUFFIX
+    from ..files import TEMP_SUFFIX
     for name in ("sweep.csv", "sweep.json", "sweep.png"):
         for stale in out.glob(f".{name}.*{TEMP_SUFFIX}"):
             stale.unlink(missing_ok=True)
@@ -409,9 +409,9 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
 
     Raises RockisoError before any case runs for anything checkable; SweepInterrupted on Ctrl-C.
     """
-    from .binding import bind, built_fmus
-    from .export import ssp_members
-    from .run import load
+    from ..binding import bind, built_fmus
+    from ..export import ssp_members
+    from ..run import load
 
     if executor not in ("local", "dask"):
         raise RockisoError(f"executor {executor!r}: valid is 'local' or 'dask'")
@@ -447,8 +447,8 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
 
 def _sweep(scn, base, cases, axes, definition, digest, executor, workers, scheduler, progress, out,
            restart, metric, worker_timeout, emit, lock) -> SweepResult:
-    from .export import ssp_bytes
-    from .files import atomic_write_bytes
+    from ..export import ssp_bytes
+    from ..files import atomic_write_bytes
 
     rows: dict[int, dict] = {} if (out is None or restart) else _resume_rows(out, definition, cases, axes)
     kept = {i: r for i, r in rows.items() if not r["error"]}

@@ -23,7 +23,7 @@ How the FMUs are driven (fmpy's low-level FMI 2.0 API, one process per sweep):
 
 Example::
 
-    from rockiso.frf import run_frf
+    from rockiso.analysis.frf import run_frf
     r = run_frf(math.radians(2.0), model="full", f_min=0.1, f_max=1.0, points=10,
                 sets=["isolator.h=-0.025", "isolator.c_t=0.3"])
     r.up.transmissibility, r.up_sweep_jump_hz
@@ -43,9 +43,9 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import RockisoError
-from .models.excitation import Harmonic
-from .models.stepped_sine import SteppedSine, SweepProtocol, find_jumps, stepped_sine
+from ..errors import RockisoError
+from ..models.excitation import Harmonic
+from ..models.stepped_sine import SteppedSine, SweepProtocol, find_jumps, stepped_sine
 
 __all__ = ["FrfResult", "run_frf", "eq18_sets", "FmuPlant", "MODELS"]
 
@@ -69,7 +69,7 @@ class FmuPlant:
     def __init__(self, bound):
         from fmpy import extract
 
-        from .engines.fmpy_instance import FmpyInstance, FmuLog, make_callbacks
+        from ..engines.fmpy_instance import FmpyInstance, FmuLog, make_callbacks
 
         self._tmp = Path(tempfile.mkdtemp(prefix="rockiso-frf-"))
         self.log = FmuLog()
@@ -286,7 +286,7 @@ def _run_jobs(jobs: list[dict], parallel: bool, progress) -> list[dict]:
 def _run_here(jobs: list[dict], progress) -> list[dict]:
     """The sweeps one after the other in this process, Ctrl-C deferred to the next period (a
     KeyboardInterrupt inside FMU code would crash the process: rockiso.engines.common)."""
-    from .engines.common import DeferredInterrupt
+    from ..engines.common import DeferredInterrupt
 
     class _Flag:
         def __init__(self, di):
@@ -343,7 +343,7 @@ class FrfResult:
         joint friction is left out of it (``averaging_note``)."""
         if self.model != "reduced":
             return None
-        from .models.qzs_harmonic import equivalent_axial_damping, response_curve
+        from ..models.qzs_harmonic import equivalent_axial_damping, response_curve
 
         p = self.params
         lb = (p.lambda1 / p.I_phi, p.lambda2 / p.I_phi, p.lambda3 / p.I_phi)
@@ -362,7 +362,7 @@ class FrfResult:
         curve = self.averaging()
         if curve is None:
             return None
-        from .models.qzs_harmonic import curve_jumps, fixed_points_on_curve
+        from ..models.qzs_harmonic import curve_jumps, fixed_points_on_curve
 
         wu, wd = curve_jumps(curve)
         iso, res = [], []
@@ -458,18 +458,18 @@ class FrfResult:
     def plot(self, ax=None):
         """Both sweeps, the linearised Bode and the averaging branches: a matplotlib Figure with
         magnitude and phase, or the magnitude panel drawn into ``ax`` (rockiso.plots.frf_figure)."""
-        from .plots import frf_figure
+        from ..plots import frf_figure
 
         return frf_figure(self, ax)
 
     def plot_png(self) -> bytes:
-        from .plots import png
+        from ..plots import png
 
         return png(self.plot())
 
     def write(self, out_dir) -> dict[str, Path]:
         """frf.json, frf.csv and frf.png in ``out_dir``, written together (atomically)."""
-        from .files import atomic_write_files
+        from ..files import atomic_write_files
 
         return atomic_write_files(out_dir, {"frf.json": self.json_bytes(), "frf.csv": self.csv_bytes(),
                                             "frf.png": self.plot_png()})
@@ -484,7 +484,7 @@ def _finite(values) -> list:
 
 def _frf_scenario(model: str):
     """SeaWave -> QzsIsolator as a scenario, so that --set is checked exactly as for ``rockiso run``."""
-    from .scenario import Component, Connection, Connector, Parameter, Scenario
+    from ..scenario import Component, Connection, Connector, Parameter, Scenario
 
     wave = Component("wave", "resources/SeaWave.fmu",
                      [Connector(n, "output", "Real") for n in FmuPlant.WAVE_OUT])
@@ -500,7 +500,7 @@ def _frf_scenario(model: str):
 
 
 def _bind(model: str, sets, fmus=None, fmu_dir=None):
-    from .binding import bind
+    from ..binding import bind
 
     return bind(_frf_scenario(model), list(sets), fmus=fmus, fmu_dir=fmu_dir)
 
@@ -533,7 +533,7 @@ def eq18_sets(zeta: float, w0_hz: float = 1.0, I_phi: float = 0.358, lb=(2.2, -0
 
 
 def _check_sets(sets) -> None:
-    from .scenario import parse_set
+    from ..scenario import parse_set
 
     for text in sets:
         comp, name, _ = parse_set(text)

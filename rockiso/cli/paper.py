@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .cli_params import finite_float
-from .errors import RockisoError
+from .params import finite_float
+from ..errors import RockisoError
 
 
 def register(subparsers) -> None:
@@ -23,8 +23,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from .paper import report_markdown, reproduce
-    from .files import atomic_write_files
+    from ..analysis.paper import report_markdown, reproduce
+    from ..files import atomic_write_files
 
     if not args.zeta > 0:
         raise RockisoError(f"--zeta = {args.zeta} is out of range: valid is zeta > 0")

@@ -24,10 +24,10 @@ import math
 
 import control
 
-from .models import qzs_mechanism as mech
-from .models.qzs_frequency import PAPER_LAMBDA_BAR, equivalent_stiffness
-from .models.qzs_params import IsolatorParameters
-from .models.validation import check_value
+from ..models import qzs_mechanism as mech
+from ..models.qzs_frequency import PAPER_LAMBDA_BAR, equivalent_stiffness
+from ..models.qzs_params import IsolatorParameters
+from ..models.validation import check_value
 
 
 def linear_isolator(zeta: float, w0: float = 1.0, form: str = "tf"):
@@ -63,7 +63,7 @@ def linearised_full_mechanism(params: IsolatorParameters | None = None,
     l5 gives a non-zero one). ``damping`` c_psi [N m s/rad] is every damping torque on psi' (default:
     the tangent, c_t plus the friction's regularised slope mu r_b joint_load/friction_rate; the
     spring-axis damper has none at psi = 0). The describing-function models pass amplitude-dependent
-    values of both (:mod:`rockiso.linear_compare`)."""
+    values of both (:mod:`rockiso.analysis.linear_compare`)."""
     p = params if params is not None else IsolatorParameters()
     I = mech.effective_inertia(p)
     C = float(mech.coupling(p, 0.0))

@@ -11,8 +11,8 @@ def register(subparsers) -> None:
 def run(args) -> int:
     import sys
 
-    from .errors import RockisoError
-    from .scenario import DEFAULT_SCENARIO, list_scenarios, read_scenario, scenarios_dir
+    from ..errors import RockisoError
+    from ..scenario import DEFAULT_SCENARIO, list_scenarios, read_scenario, scenarios_dir
 
     folders = list_scenarios()
     if not folders:

@@ -5,8 +5,8 @@ import math
 import sys
 from pathlib import Path
 
-from .cli_params import finite_float
-from .errors import RockisoError
+from .params import finite_float
+from ..errors import RockisoError
 
 
 def _positive_int(text: str) -> int:
@@ -89,14 +89,14 @@ class _Progress:
 
 
 def run(args) -> int:
-    from .cli_run import check_writable_folder
-    from .frf import run_frf
-    from .models.stepped_sine import SweepProtocol
-    from .models.validation import ParameterError
+    from ..files import check_writable_folder
+    from ..analysis.frf import run_frf
+    from ..models.stepped_sine import SweepProtocol
+    from ..models.validation import ParameterError
 
     sets = list(args.set)
     if args.eq18 is not None:
-        from .frf import eq18_sets
+        from ..analysis.frf import eq18_sets
 
         if args.model != "reduced":
             raise RockisoError("--eq18 makes the reduced model Eq. (18): it needs --model reduced")

@@ -4,7 +4,7 @@ A scenario is run (fmpy engine); its recorded theta(t) is fed through python-con
 ``forced_response`` of three linear references built from the scenario's own isolator parameters
 (the .ssv and the --set values, exactly what the FMU got):
 
-* ``linearised`` -- the mechanism linearised about the central position (:mod:`rockiso.linear`);
+* ``linearised`` -- the mechanism linearised about the central position (:mod:`rockiso.analysis.linear`);
 * ``equivalent_linear`` -- the describing-function model at the run's amplitude: the same transfer
   function with the spring's stiffness and every damping torque replaced by their first-harmonic
   equivalents at the co-simulated relative amplitude rho = sqrt2 rms(psi - mean psi) (and, for the
@@ -37,10 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import RockisoError
-from .models import qzs_mechanism as mech
-from .models.qzs_params import DERIVED, IsolatorParameters
-from .models.validation import ParameterError, parameter_names
+from ..errors import RockisoError
+from ..models import qzs_mechanism as mech
+from ..models.qzs_params import DERIVED, IsolatorParameters
+from ..models.validation import ParameterError, parameter_names
 
 __all__ = ["isolator_params", "LinearModel", "linear_models", "LinearComparison", "compare",
            "run_linear", "VERDICT_TOLERANCE"]
@@ -97,7 +97,7 @@ def linear_models(p: IsolatorParameters, model: str = "full", rho: float | None 
 
     ``model`` "full" or "reduced"; ``rate_amplitude`` [rad/s] of psi' (used only when mu > 0)."""
     from .linear import linear_damping, linearised_full_mechanism, linearised_reduced_model
-    from .models.qzs_harmonic import (equivalent_polynomial_stiffness, equivalent_spring_stiffness,
+    from ..models.qzs_harmonic import (equivalent_polynomial_stiffness, equivalent_spring_stiffness,
                                       relative_damping)
 
     if model not in ("full", "reduced"):
@@ -184,6 +184,8 @@ class LinearComparison:
     welch: dict  # f, H (complex), coherence, valid
     theta_name: str = "theta"
     phi_name: str = "phi"
+    #: a model's |H| counts as the co-simulation's where it is within this fraction of it
+    verdict_tolerance: float = VERDICT_TOLERANCE
 
     def statistics(self, y: np.ndarray) -> dict:
         ss = _steady(self.t)
@@ -200,7 +202,7 @@ class LinearComparison:
         w = self.welch
         G = np.abs(w["models"][name])
         H = np.abs(w["H"])
-        return G, w["valid"] & (np.abs(G - H) <= VERDICT_TOLERANCE * H)
+        return G, w["valid"] & (np.abs(G - H) <= self.verdict_tolerance * H)
 
     def excited_band(self) -> list[float] | None:
         f = self.welch["f"][self.welch["valid"]]
@@ -235,7 +237,7 @@ class LinearComparison:
             return "\n".join(lines) + "\n"
         lines.append(f"Transfer estimate |Phi(f)|/|Theta(f)| (Welch) usable over {band[0]:.3g}-{band[1]:.3g} Hz; "
                      f"a model is *within* where its own estimate (its forced response through the same "
-                     f"Welch estimator) is within {100 * VERDICT_TOLERANCE:.0f} % of the co-simulation's. "
+                     f"Welch estimator) is within {100 * self.verdict_tolerance:.0f} % of the co-simulation's. "
                      f"Steady state from t = {self.t[_steady(self.t)][0]:g} s.")
         lines.append("")
         j = self.to_json()
@@ -272,18 +274,18 @@ class LinearComparison:
         return "\n".join(lines)
 
     def time_png(self) -> bytes:
-        from .plots import linear_time_figure, png
+        from ..plots import linear_time_figure, png
 
         return png(linear_time_figure(self))
 
     def transfer_png(self) -> bytes:
-        from .plots import linear_transfer_figure, png
+        from ..plots import linear_transfer_figure, png
 
         return png(linear_transfer_figure(self))
 
     def write(self, out_dir) -> dict[str, Path]:
         """linear.json, time_series.png, transfer.png and verdict.md, written together."""
-        from .files import atomic_write_files
+        from ..files import atomic_write_files
 
         return atomic_write_files(out_dir, {
             "linear.json": (json.dumps(_json_safe(self.to_json()), indent=2, allow_nan=False) + "\n").encode(),
@@ -354,7 +356,7 @@ def compare(t, theta, phi, params: IsolatorParameters, model: str = "full", psi_
 def run_linear(scenario, *, stop_time: float | None = None, sets=(), fmus=None, fmu_dir=None,
                progress=None) -> LinearComparison:
     """Run ``scenario`` (fmpy engine) and compare its QzsIsolator's phi with the linear references."""
-    from .run import prepare, run_bound
+    from ..run import prepare, run_bound
 
     bound = prepare(scenario, stop_time=stop_time, sets=list(sets), fmus=fmus, fmu_dir=fmu_dir)
     scn = bound.scenario

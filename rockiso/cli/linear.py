@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .errors import RockisoError
+from ..errors import RockisoError
 
 
 def register(sub) -> None:
@@ -29,8 +29,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from .cli_run import check_writable_folder
-    from .linear_compare import run_linear
+    from ..files import check_writable_folder
+    from ..analysis.linear_compare import run_linear
 
     out = Path(args.out) if args.out else None
     if out is not None:
