@@ -33,7 +33,7 @@ def ssp_members(bound: BoundScenario) -> list[tuple[str, bytes]]:
         taken[target.lower()] = bc.fmu
         fmus[target] = bc.fmu
         comp.source = target
-    return list(scenario_files(scn).items()) + [(rel, Path(path).read_bytes()) for rel, path in fmus.items()]
+    return list(scenario_files(scn, for_other_tools=True).items()) + [(rel, Path(path).read_bytes()) for rel, path in fmus.items()]
 
 
 def ssp_bytes(bound: BoundScenario) -> bytes:

@@ -23,7 +23,7 @@ from ..errors import RockisoError
 from .archive import extract_archive, resolve_source
 from .model import (BASE_UNITS, Component, Connection, Connector, Parameter, Scenario, Unit, in_archive,
                     steps_for)
-from .ssp_format import FMU_TYPE, KINDS, NS, OSP_ANNOTATION, SSD_NAME, TYPES
+from .ssp_format import FMU_TYPE, KINDS, NAMES_ANNOTATION, NS, OSP_ANNOTATION, SSD_NAME, TYPES
 from .values import parse_value
 
 __all__ = ["read_scenario", "read_parameter_set"]
@@ -159,7 +159,8 @@ def _read_ssd(root_dir: Path, name_hint: str, confined: bool = False) -> Scenari
         raise RockisoError(f"{path}: the step is missing: add <ssc:Annotation type=\"{OSP_ANNOTATION}\">"
                            f"<osp:Algorithm><osp:FixedStepAlgorithm baseStepSize=\"0.01\"/> to the "
                            f"DefaultExperiment")
-    scn = Scenario(name=root.get("name") or name_hint, components=components, connections=connections,
+    name, components, connections = _own_names(path, root, components, connections)
+    scn = Scenario(name=name or root.get("name") or name_hint, components=components, connections=connections,
                    start_time=start, stop_time=stop, step_size=step,
                    description=system.get("description", "") or root.get("description", ""),
                    root=root_dir, units=units)
@@ -168,6 +169,31 @@ def _read_ssd(root_dir: Path, name_hint: str, confined: bool = False) -> Scenari
     except RockisoError as exc:
         raise RockisoError(f"{_where(path, exp)}: {exc}") from None
     return scn
+
+
+def _own_names(path: Path, root, components: list[Component], connections: list[Connection]):
+    """An export's names back to the scenario's own (``rockiso export`` writes identifiers for other
+    tools and keeps the own names in an ``org.rockiso.names`` annotation): (scenario name or None,
+    components, connections)."""
+    names = root.find(f"ssd:Annotations/ssc:Annotation[@type='{NAMES_ANNOTATION}']/rockiso:Names", NS)
+    if names is None:
+        return None, components, connections
+    back = {}
+    for el in names.iterfind("rockiso:Component", NS):
+        exported, own = el.get("name"), el.get("ownName")
+        if not own or "." in own or not any(c.name == exported for c in components):
+            raise RockisoError(f"{_where(path, el)}: expected name= one of the components and ownName= "
+                               f"a name without dots")
+        back[exported] = own
+    taken = [back.get(c.name, c.name) for c in components]
+    if len(set(taken)) != len(taken):
+        raise RockisoError(f"{_where(path, names)}: the components' own names are not distinct: "
+                           f"{', '.join(taken)}")
+    for c in components:
+        c.name = back.get(c.name, c.name)
+    connections = [replace(c, start_element=back.get(c.start_element, c.start_element),
+                           end_element=back.get(c.end_element, c.end_element)) for c in connections]
+    return names.get("scenario") or None, components, connections
 
 
 def _read_units(path: Path, root) -> dict[str, Unit]:

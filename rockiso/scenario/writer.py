@@ -6,6 +6,7 @@ inside it (``../shared/common.ssv``, a name two components share, odd characters
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from pathlib import Path
 
 from lxml import etree
@@ -13,19 +14,23 @@ from lxml import etree
 from ..files import atomic_write_bytes
 from .archive import is_safe_member_name, safe_file_name
 from .model import BASE_UNITS, Component, Scenario
-from .ssp_format import FMU_TYPE, NS, OSP_ANNOTATION, PARAMETER_SET_NAME, SSD_NAME
+from .ssp_format import (FMU_TYPE, NAMES_ANNOTATION, NS, OMS_ANNOTATION, OSP_ANNOTATION, PARAMETER_SET_NAME,
+                         SSD_NAME, identifier, is_identifier)
 from .values import format_value
 
-__all__ = ["portable", "scenario_files", "write_scenario"]
+__all__ = ["portable", "scenario_files", "write_scenario", "for_tools"]
 
 
 def _q(prefix: str, tag: str) -> str:
     return f"{{{NS[prefix]}}}{tag}"
 
 
-def _ssd_tree(scn: Scenario) -> etree._Element:
+def _ssd_tree(scn: Scenario, own_names: dict | None = None) -> etree._Element:
+    """The SSD; with ``own_names`` (:func:`for_tools`) also OMSimulator's simulation annotation on the
+    system and, on the root, the scenario's and components' own names."""
     E = etree.Element
-    root = E(_q("ssd", "SystemStructureDescription"), nsmap={k: NS[k] for k in ("ssd", "ssc", "osp")},
+    prefixes = ("ssd", "ssc", "osp") + (("oms", "rockiso") if own_names is not None else ())
+    root = E(_q("ssd", "SystemStructureDescription"), nsmap={k: NS[k] for k in prefixes},
              version="1.0", name=scn.name)
     system = etree.SubElement(root, _q("ssd", "System"), name=scn.name)
     if scn.description:
@@ -58,6 +63,15 @@ def _ssd_tree(scn: Scenario) -> etree._Element:
             if c.transformed or c.factor != 1.0 or c.offset != 0.0:
                 etree.SubElement(cel, _q("ssc", "LinearTransformation"), factor=repr(float(c.factor)),
                                  offset=repr(float(c.offset)))
+    if own_names is not None:
+        # OMSimulator takes a system's kind and step from this annotation only (without it:
+        # "[NewSystem] internal error"); it reads the first <ssc:Annotation> of the system and
+        # needs the prefixes as written here (it matches "oms:FixedStepMaster" literally).
+        oms = etree.SubElement(etree.SubElement(etree.SubElement(
+            etree.SubElement(system, _q("ssd", "Annotations")), _q("ssc", "Annotation"), type=OMS_ANNOTATION),
+            _q("oms", "Annotations")), _q("oms", "SimulationInformation"))
+        etree.SubElement(oms, _q("oms", "FixedStepMaster"), description="oms-ma",
+                         stepSize=repr(float(scn.step_size)), relativeTolerance="0.0001")
     if scn.units:
         uel = etree.SubElement(root, _q("ssd", "Units"))
         for u in scn.units.values():
@@ -75,6 +89,12 @@ def _ssd_tree(scn: Scenario) -> etree._Element:
     algo = etree.SubElement(ann, _q("osp", "Algorithm"))
     etree.SubElement(algo, _q("osp", "FixedStepAlgorithm"), baseStepSize=repr(float(scn.step_size)),
                      numWorkerThreads="0")
+    if own_names is not None:
+        names = etree.SubElement(etree.SubElement(etree.SubElement(root, _q("ssd", "Annotations")),
+                                                  _q("ssc", "Annotation"), type=NAMES_ANNOTATION),
+                                 _q("rockiso", "Names"), scenario=own_names["scenario"])
+        for exported, own in own_names["components"].items():
+            etree.SubElement(names, _q("rockiso", "Component"), name=exported, ownName=own)
     return root
 
 
@@ -122,11 +142,41 @@ def portable(scn: Scenario) -> Scenario:
     return scn
 
 
-def scenario_files(scn: Scenario) -> dict[str, bytes]:
+def for_tools(scn: Scenario) -> tuple[Scenario, dict]:
+    """A copy of ``scn`` whose scenario and component names are identifiers (what OMSimulator
+    requires: ``sea-state-5`` becomes ``sea_state_5``), and the names it had: ``{"scenario": own
+    name, "components": {identifier: own name}}`` (only the renamed ones), which the export keeps in
+    an annotation so that reading it back gives the scenario as it was."""
+    scn = scn.copy()
+    own = {"scenario": scn.name, "components": {}}
+    taken: set[str] = {c.name for c in scn.components if is_identifier(c.name)}
+    renamed = {}
+    for comp in scn.components:
+        if not is_identifier(comp.name):
+            new = identifier(comp.name, taken)
+            taken.add(new)
+            renamed[comp.name] = new
+            own["components"][new] = comp.name
+            comp.parameter_file = comp.parameter_file or f"resources/{comp.name}.ssv"
+            comp.name = new
+    scn.connections = [replace(c, start_element=renamed.get(c.start_element, c.start_element),
+                               end_element=renamed.get(c.end_element, c.end_element))
+                       for c in scn.connections]
+    scn.name = identifier(scn.name)
+    return scn, own
+
+
+def scenario_files(scn: Scenario, for_other_tools: bool = False) -> dict[str, bytes]:
     """The scenario's files (relative path -> bytes): SystemStructure.ssd and resources/*.ssv, with the
-    parameter files renamed where needed to stay inside the scenario (:func:`portable`)."""
+    parameter files renamed where needed to stay inside the scenario (:func:`portable`).
+
+    ``for_other_tools`` (``rockiso export``): identifier names and OMSimulator's annotation too
+    (:func:`for_tools`); rockiso reads such a file back under the scenario's own names."""
+    own_names = None
+    if for_other_tools:
+        scn, own_names = for_tools(scn)
     scn = portable(scn)
-    files = {SSD_NAME: _xml_bytes(_ssd_tree(scn))}
+    files = {SSD_NAME: _xml_bytes(_ssd_tree(scn, own_names))}
     for comp in scn.components:
         if comp.parameters:
             files[comp.ssv_path] = _xml_bytes(_ssv_tree(comp))
