@@ -33,6 +33,17 @@ from typing import Callable, Sequence
 
 from .validation import ParameterError, spec, validate_dataclass
 
+
+def numpy_nextafter(x: float, toward: float) -> float:
+    """The float after ``x`` towards ``toward``: numpy's IEEE 754 nextafter, for Python 3.8, whose
+    ``math`` has none (``math.nextafter`` is 3.9+; the two agree bit for bit: tests/test_qzs_stepper.py)."""
+    import numpy
+
+    return float(numpy.nextafter(x, toward))
+
+
+_nextafter = getattr(math, "nextafter", numpy_nextafter)
+
 __all__ = ["N_SAMPLES", "DOPRI5", "RK4", "INTEGRATORS", "MIN_SUBSTEP", "MAX_STEPS",
            "MAX_INTERNAL_STEPS", "IntegrationError", "StepperSettings", "hermite_quintic", "newton_quintic", "polynomial", "rk4", "dopri5",
            "IsolatorStepper"]
@@ -240,7 +251,7 @@ def dopri5(acc: Acceleration, base: Base, s0: float, s1: float, phi: float, phi_
             raise IntegrationError(f"the error control needed more than {max_steps} steps "
                                    f"(the last {h:.3g} s long at t = {s:.6g} s)")
         h_try = h if h < max_step else max_step
-        min_step = 10.0 * abs(math.nextafter(s, math.inf) - s)
+        min_step = 10.0 * abs(_nextafter(s, math.inf) - s)
         rejected = False
         while True:
             if h_try < min_step or not h_try > 0.0:

@@ -281,3 +281,18 @@ def test_bad_settings_and_states_are_rejected_with_the_valid_range():
         IsolatorStepper(MODEL, max_substep=1e-7)
     with pytest.raises(ParameterError, match="state"):
         IsolatorStepper(MODEL).set_state((0, 1.0))
+
+
+def test_python_38s_nextafter_is_maths_bit_for_bit():
+    """Python 3.8 has no math.nextafter: the stepper then uses numpy's, which must give the same
+    floats (so a run on 3.8 takes the same steps as on 3.11)."""
+    rng = random.Random(18)
+    xs = [0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 1.0, -1.0, 1e300, 1.7976931348623157e308,
+          0.1, 600.0, 86400.0] + [rng.uniform(-1e4, 1e4) for _ in range(200)] + \
+         [math.ldexp(rng.random(), rng.randint(-1070, 1020)) for _ in range(200)]
+    for x in xs:
+        for toward in (math.inf, -math.inf, 0.0, x):
+            got, want = qs.numpy_nextafter(x, toward), math.nextafter(x, toward)
+            assert type(got) is float and math.copysign(1, got) == math.copysign(1, want)
+            assert got == want or (math.isnan(got) and math.isnan(want)), (x, toward, got, want)
+    assert qs._nextafter is (getattr(math, "nextafter", None) or qs.numpy_nextafter)
