@@ -10,8 +10,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "build", help="build the FMUs (QzsIsolator.fmu, ...) into a folder",
         description="Build every FMU folder fmu_src/<ModelIdentifier>/ into DIR/<ModelIdentifier>.fmu "
-                    "with pythonfmu. Builds are cached by the content of their sources "
-                    "($ROCKISO_CACHE, default ~/.cache/rockiso).")
+                    "with pythonfmu, with its OSP-IS description DIR/<ModelIdentifier>_OspModelDescription.xml "
+                    "beside it (where libcosim looks for it). Builds are cached by the content of their "
+                    "sources ($ROCKISO_CACHE, default ~/.cache/rockiso).")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--force", action="store_true", help="rebuild even if the cache holds the build")
     p.add_argument("names", nargs="*", metavar="MODEL",
@@ -20,7 +21,11 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from fmpy import read_model_description
+
     from ..build import build_fmu, fmu_names, is_cached
+    from ..files import atomic_write_bytes
+    from ..osp import model_description_bytes
 
     known = fmu_names()
     names = args.names or known
@@ -30,5 +35,7 @@ def run(args: argparse.Namespace) -> int:
     for name in names:
         cached = not args.force and is_cached(name)
         path = build_fmu(name, args.out, force=args.force)
+        md = read_model_description(str(path))
+        atomic_write_bytes(path.parent / f"{md.modelName}_OspModelDescription.xml", model_description_bytes(md))
         print(f"{path}{'  (cached)' if cached else ''}")
     return 0

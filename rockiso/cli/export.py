@@ -13,7 +13,11 @@ def register(subparsers) -> None:
         description="Write SCENARIO (with any --set/--stop-time/--step applied) as an SSP 1.0 archive "
                     "that other SSP tools (libcosim, OMSimulator, Ecos) can open.")
     p.add_argument("scenario", metavar="SCENARIO", help="scenario name, folder or .ssp")
-    p.add_argument("--out", required=True, metavar="FILE.ssp", help="the .ssp file to write")
+    p.add_argument("--out", required=True, metavar="FILE.ssp|DIR",
+                   help="the .ssp file to write (--format ssp), or the folder (--format osp)")
+    p.add_argument("--format", choices=("ssp", "osp"), default="ssp",
+                   help="ssp (default): an SSP 1.0 archive; osp: a folder with OspSystemStructure.xml, "
+                        "the FMUs and their <Model>_OspModelDescription.xml (OSP-IS), for libcosim")
     add_scenario_options(p)
     p.set_defaults(func=run)
 
@@ -24,6 +28,8 @@ def run(args) -> int:
     from ..export import write_ssp
 
     out = Path(args.out)
+    if args.format == "osp":
+        return _run_osp(args, out)
     if out.suffix != ".ssp":
         raise RockisoError(f"--out {out}: the file name must end in .ssp")
     if out.is_dir():
@@ -36,4 +42,23 @@ def run(args) -> int:
     except OSError as exc:
         raise RockisoError(f"--out {out}: cannot write the archive: {exc.strerror or exc}") from None
     print(f"wrote {out} ({bound.scenario.name}: {', '.join(c.name for c in bound.components)})")
+    return 0
+
+
+def _run_osp(args, out: Path) -> int:
+    from ..files import check_writable_folder
+    from ..osp import write_osp_folder
+    from ..run import prepare
+
+    if out.suffix == ".ssp":
+        raise RockisoError(f"--out {out}: --format osp writes a folder, not an .ssp file")
+    check_writable_folder(out.parent, f"--out {out}")
+    bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,
+                    fmu_dir=args.fmu_dir)
+    try:
+        write_osp_folder(bound, out)
+    except OSError as exc:
+        raise RockisoError(f"--out {out}: cannot write the folder: {exc.strerror or exc}") from None
+    print(f"wrote {out}/OspSystemStructure.xml ({bound.scenario.name}: "
+          f"{', '.join(c.name for c in bound.components)})")
     return 0

@@ -47,6 +47,7 @@ class LibcosimEngine(Engine):
         from libcosimpy.CosimObserver import CosimObserver
 
         from ..export import write_ssp
+        from ..scenario.writer import for_tools
 
         scn = bound.scenario
         n_steps = scn.n_steps
@@ -82,8 +83,10 @@ class LibcosimEngine(Engine):
             execution.add_observer(observer)
             columns = ["time"]
             series: list[tuple[int, int]] = []
+            # the export names components with identifiers (for_tools): "iso lator" is "iso_lator" there
+            exported = {own: new for new, own in for_tools(scn)[1]["components"].items()}
             for c in bound.components:
-                idx = execution.slave_index_from_instance_name(c.name)
+                idx = execution.slave_index_from_instance_name(exported.get(c.name, c.name))
                 if idx is None:
                     raise RockisoError(f"libcosim has no instance '{c.name}' in {scn.name}")
                 for v in c.outputs():
