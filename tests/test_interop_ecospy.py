@@ -67,3 +67,18 @@ def test_ecospy_runs_an_exported_scenario_like_rockiso_jacobi(fmu_env, tmp_path)
     names_gs, gs = rockiso_run(SCENARIO, tmp_path / "gs", "gauss-seidel", STOP)
     phi = system["outputs"].index("isolator.phi")
     assert np.abs(ecos[:, 1 + phi] - gs[:, names_gs.index("isolator.phi")]).max() > 1e-4
+
+
+def test_ecospy_applies_no_ssv_value_unless_the_set_is_named(fmu_env, tmp_path):  # noqa: F811
+    """Why the driver names the parameter set: ecos (src/ecos/simulation.cpp, init) applies a set
+    only when one is named, and no name or layout of the export changes that. If a later ecospy
+    applies the values by itself, this fails, and README/docs/scenarios.md must be updated."""
+    archive, folder = export_scenario(SCENARIO, tmp_path)
+    env = dict(os.environ, TMPDIR=str(tmp_path), ROCKISO_ECOS_PARAMETER_SET="", LD_LIBRARY_PATH=os.pathsep.join(
+        p for p in (str(tbb_folder()), os.environ.get("LD_LIBRARY_PATH")) if p))
+    proc = subprocess.run([sys.executable, str(DRIVER), str(archive), "0.01", "0.1", str(tmp_path / "e.json"),
+                           "isolator::phi"], capture_output=True, text=True, env=env, timeout=600)
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
+    held = json.loads((tmp_path / "e.json").read_text())["held"]
+    wanted = {f"{c}::{p}": v for c, params in read_exported(folder)["parameters"].items() for p, _, v in params}
+    assert all(held[k] != wanted[k] for k in held), (held, {k: wanted[k] for k in held})

@@ -11,6 +11,7 @@ OUT.json gets ``rows``: [time, values...] after initialization and after every s
 ecos holds after initialization, to show the .ssv was applied.
 """
 import json
+import os
 import sys
 
 from ecospy import EcosLib, EcosSimulation, SimulationListener
@@ -28,7 +29,9 @@ class Recorder(SimulationListener):
 
 
 with EcosSimulation(ssp_path=ssp, step_size=float(step)) as sim:
-    if not sim.init(parameter_set="rockiso"):
+    # ROCKISO_ECOS_PARAMETER_SET="" calls init() without a name (what ecos then applies: nothing)
+    name = os.environ.get("ROCKISO_ECOS_PARAMETER_SET", "rockiso")
+    if not (sim.init(parameter_set=name) if name else sim.init()):
         sys.exit(f"ecos init failed: {EcosLib.get_last_error()}")
     rows.append([sim.get_time(), *[sim.get_real(n) for n in names]])
     held = {"wave::mode": sim.get_integer("wave::mode"), "sensor::seed": sim.get_integer("sensor::seed"),
