@@ -31,7 +31,7 @@ import pytest
 import xmlschema
 from lxml import etree
 
-from cosim_helpers import SCENARIOS, export_scenario, fmu_env, read_exported, rockiso_run, scenario_fmus  # noqa: F401
+from cosim_helpers import SCENARIOS, fmu_env, read_exported, rockiso_run, scenario_fmus  # noqa: F401
 from rockiso.scenario import NS, read_scenario, scenarios_dir
 
 OMS_IDENT = re.compile(r"[a-zA-Z][a-zA-Z0-9_]*\Z")  # ComRef.cpp's re_ident, without the "-" newer ones take

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from test_native_host import AWKWARD, host, host_args, no_python_env, outputs, run_fmpy, run_host, unpacked, uri_forms  # noqa: F401
+from test_native_host import host, host_args, no_python_env, outputs, run_fmpy, run_host, unpacked, uri_forms  # noqa: F401
 from venv_cache import OFFLINE
 
 pytestmark = pytest.mark.slow

@@ -56,7 +56,6 @@ def test_each_fmus_osp_model_description_is_valid_and_groups_by_meaning(name, sc
 
 
 def test_osp_export_runs_in_libcosim_like_rockiso_run(fmu_env, tmp_path):  # noqa: F811
-    from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
 
