@@ -33,12 +33,13 @@ import secrets
 import shutil
 import tempfile
 import time
+import weakref
 from pathlib import Path
 
 from .errors import RockisoError
 
 __all__ = ["temp_beside", "atomic_write_bytes", "atomic_write_files", "atomic_copy", "json_bytes",
-           "staging_folder", "swap_in", "temp_folder", "clean_stale_beside", "clean_stale_temp_folders",
+           "staging_folder", "swap_in", "temp_folder", "TempFolder", "clean_stale_beside", "clean_stale_temp_folders",
            "remove_live_temporaries", "check_writable_folder", "TEMP_SUFFIX", "STALE_AGE"]
 
 TEMP_SUFFIX = ".part"
@@ -293,24 +294,47 @@ def _remove(item: Path) -> None:
 
 # ----------------------------------------------------------------------------- $TMPDIR folders
 
-@contextlib.contextmanager
-def temp_folder(prefix: str, dir: str | os.PathLike | None = None):
-    """A new temporary folder ``<prefix>*`` in $TMPDIR (or ``dir``), locked while in use and removed
-    on the way out (also before the command line's os._exit: :func:`remove_live_temporaries`).
-    Stale folders of the same prefix left by killed runs are removed first."""
-    clean_stale_temp_folders(prefix, dir)
-    path = Path(tempfile.mkdtemp(prefix=prefix, dir=dir))
-    _LIVE.add(path)
-    try:
-        fd = _lock(path / FOLDER_LOCK, create=True)
-        _LOCKS[path] = fd
-        yield path
-    finally:
-        shutil.rmtree(path, ignore_errors=True)
-        _LIVE.discard(path)
-        fd = _LOCKS.pop(path, None)
-        if fd is not None:
-            os.close(fd)
+class TempFolder:
+    """A new temporary folder ``<prefix>*`` in $TMPDIR (or ``dir``), as an object: for one that lives
+    longer than a ``with`` block (an unpacked .ssp kept by its Scenario, a worker's unpacked FMUs).
+    ``path`` (and ``name``, its text, as tempfile.TemporaryDirectory has it); locked while it lives,
+    removed by :meth:`cleanup`, when it is garbage, at exit, or before the command line's os._exit
+    (:func:`remove_live_temporaries`). Stale folders of the same prefix left by killed runs are removed
+    first (:func:`clean_stale_temp_folders`)."""
+
+    def __init__(self, prefix: str, dir: str | os.PathLike | None = None):
+        clean_stale_temp_folders(prefix, dir)
+        self.path = Path(tempfile.mkdtemp(prefix=prefix, dir=dir))
+        self.name = str(self.path)
+        _LIVE.add(self.path)
+        self._finalizer = weakref.finalize(self, _remove_temp_folder, self.path)
+        try:
+            _LOCKS[self.path] = _lock(self.path / FOLDER_LOCK, create=True)
+        except BaseException:
+            self.cleanup()
+            raise
+
+    def cleanup(self) -> None:
+        self._finalizer()
+
+    def __enter__(self) -> Path:
+        return self.path
+
+    def __exit__(self, *exc) -> None:
+        self.cleanup()
+
+
+def _remove_temp_folder(path: Path) -> None:
+    shutil.rmtree(path, ignore_errors=True)
+    _LIVE.discard(path)
+    fd = _LOCKS.pop(path, None)
+    if fd is not None:
+        os.close(fd)
+
+
+def temp_folder(prefix: str, dir: str | os.PathLike | None = None) -> TempFolder:
+    """``with temp_folder(prefix) as path:`` a :class:`TempFolder`, removed on the way out."""
+    return TempFolder(prefix, dir)
 
 
 def clean_stale_temp_folders(prefix: str, dir: str | os.PathLike | None = None) -> list[Path]:
@@ -351,8 +375,7 @@ def remove_live_temporaries() -> None:
     """Remove every temporary item this process still holds (before ``os._exit``, which skips the
     ``finally`` blocks' and finalizers' cleanup of whatever is still open)."""
     for path in list(_LIVE):
-        shutil.rmtree(path, ignore_errors=True)
-        _LIVE.discard(path)
+        _remove_temp_folder(path)
     for item in list(_LOCKS):
         if item.suffix == TEMP_SUFFIX:
             _remove(item)

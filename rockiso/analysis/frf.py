@@ -33,9 +33,7 @@ from __future__ import annotations
 import ctypes
 import json
 import math
-import shutil
 import sys
-import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -70,8 +68,10 @@ class FmuPlant:
         from fmpy import extract
 
         from ..engines.fmpy_instance import FmpyInstance, FmuLog, make_callbacks
+        from ..files import TempFolder
 
-        self._tmp = Path(tempfile.mkdtemp(prefix="rockiso-frf-"))
+        self._folder = TempFolder("rockiso-frf-")  # locked: a killed sweep's copy goes at the next one
+        self._tmp = self._folder.path
         self.log = FmuLog()
         self._callbacks = make_callbacks(self.log)  # kept alive as long as the instances
         self.instances: list = []
@@ -167,48 +167,40 @@ class FmuPlant:
     def free(self) -> None:
         for inst in self.instances:
             inst.free()
-        shutil.rmtree(self._tmp, ignore_errors=True)
+        self._folder.cleanup()
         # pythonfmu puts each instance's resources folder on sys.path and never takes it off
         sys.path[:] = [p for p in sys.path if not p.startswith(str(self._tmp))]
 
 
 # ---------------------------------------------------------------------------------- workers
 
-_QUEUE = None
-_STOP = None
+def _sweep_job(job: dict, report: Callable | None = None) -> dict:
+    """Run one direction: in a worker process of rockiso.workers (progress goes to the parent), or
+    here with ``report``. Ctrl-C (SIGTERM in a worker) is deferred while FMU code runs and stops the
+    sweep at the next period (a KeyboardInterrupt inside FMU code would crash the process:
+    rockiso.engines.common.DeferredInterrupt), the FMUs freed on the way out."""
+    from ..engines.common import DeferredInterrupt
+    from ..workers import report as to_parent
 
-
-def _init_worker(queue, stop) -> None:
-    import signal
-
-    global _QUEUE, _STOP
-    _QUEUE, _STOP = queue, stop
-    # Ctrl-C reaches the whole process group: the parent asks the workers to stop through ``stop``
-    # instead, so that no KeyboardInterrupt is raised inside FMU code (pythonfmu crashes on it)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _sweep_job(job: dict) -> dict:
-    """Run one direction (in a worker process, or in-process with ``report``/``stop`` given)."""
-    report = job.pop("report", None) or (lambda *a: _QUEUE.put(a) if _QUEUE is not None else None)
-    stop = job.pop("stop", None) or _STOP
+    report = report or to_parent
     direction = job["direction"]
     n = len(job["frequencies"])
-
-    def check():
-        if stop is not None and stop.is_set():
-            raise _Stopped()
 
     def progress(k, f, periods, ok):
         report(direction, k + 1, n, f, periods, ok)
 
     t_start = time.perf_counter()
-    plant = FmuPlant(_bind(job["model"], job["sets"], job["fmus"]))
-    try:
-        res = stepped_sine(plant, job["frequencies"], job["amplitude"], SweepProtocol(**job["protocol"]),
-                           progress=progress, check=check)
-    finally:
-        plant.free()
+    with DeferredInterrupt() as di:
+        def check():
+            if di.flag[0]:
+                raise _Stopped()
+
+        plant = FmuPlant(_bind(job["model"], job["sets"], job["fmus"]))
+        try:
+            res = stepped_sine(plant, job["frequencies"], job["amplitude"], SweepProtocol(**job["protocol"]),
+                               progress=progress, check=check)
+        finally:
+            plant.free()
     return {"frequency_hz": res.frequency_hz.tolist(), "re": res.response.real.tolist(),
             "im": res.response.imag.tolist(), "settled": res.settled.tolist(),
             "periods": res.periods.tolist(), "phi_mean": res.phi_mean.tolist(),
@@ -229,80 +221,30 @@ def _to_sweep(d: dict) -> SteppedSine:
 
 
 def _run_jobs(jobs: list[dict], parallel: bool, progress) -> list[dict]:
+    """The sweeps' results: in worker processes of :class:`rockiso.workers.WorkerPool` (one per
+    direction; Ctrl-C stops both at their next period, and neither outlives this process however it
+    ends), or one after the other here."""
     if not parallel:
         return _run_here(jobs, progress)
-    import gc
-    import multiprocessing
-    import queue as queue_mod
-    from concurrent.futures import ProcessPoolExecutor
+    from ..workers import WorkerPool
 
-    # spawn, not fork: a forked child would inherit the parent's threads and loaded libraries
-    ctx = multiprocessing.get_context("spawn")
-    q, stop = ctx.Queue(), ctx.Event()
-    pool = ProcessPoolExecutor(max_workers=len(jobs), mp_context=ctx, initializer=_init_worker,
-                               initargs=(q, stop))
-    interrupted = False
-    try:
-        futures = [pool.submit(_sweep_job, job) for job in jobs]
-        try:
-            while not all(f.done() for f in futures):
-                try:
-                    msg = q.get(timeout=0.2)
-                except queue_mod.Empty:
-                    continue
-                if progress:
-                    progress(*msg)
-        except KeyboardInterrupt:
-            # not re-raised from here: its traceback would keep q.get's frame, and with it the
-            # queue's semaphores, alive past the clean-up below
-            interrupted = True
-        if interrupted:
-            stop.set()  # the workers free their FMUs and return at the next period
-            for f in futures:
-                try:
-                    f.result()
-                except Exception:
-                    pass
-        else:
-            while progress:
-                try:
-                    progress(*q.get_nowait())
-                except queue_mod.Empty:
-                    break
-            results = [f.result() for f in futures]
-    finally:
-        pool.shutdown()
-        q.close()
-        q.join_thread()
-        # release the queue's and the event's semaphores now: after Ctrl-C the console command
-        # leaves without finalization, and the resource tracker would warn about leaked ones
-        del pool, q, stop
-        gc.collect()
-    if interrupted:
-        raise KeyboardInterrupt
-    return results
+    def on_message(tag, message) -> None:
+        if progress:
+            progress(*message)
+
+    with WorkerPool(len(jobs), name="rockiso-frf-worker", on_message=on_message,
+                    temp_prefixes=("rockiso-frf-",)) as pool:
+        return pool.map(_sweep_job, jobs)
 
 
 def _run_here(jobs: list[dict], progress) -> list[dict]:
-    """The sweeps one after the other in this process, Ctrl-C deferred to the next period (a
-    KeyboardInterrupt inside FMU code would crash the process: rockiso.engines.common)."""
-    from ..engines.common import DeferredInterrupt
-
-    class _Flag:
-        def __init__(self, di):
-            self.di = di
-
-        def is_set(self) -> bool:
-            return self.di.flag[0]
-
+    """The sweeps one after the other in this process."""
     out = []
-    with DeferredInterrupt() as di:
-        for job in jobs:
-            try:
-                out.append(_sweep_job({**job, "report": lambda *a: progress and progress(*a),
-                                       "stop": _Flag(di)}))
-            except _Stopped:
-                raise KeyboardInterrupt from None
+    for job in jobs:
+        try:
+            out.append(_sweep_job(job, report=lambda *a: progress and progress(*a)))
+        except _Stopped:
+            raise KeyboardInterrupt from None
     return out
 
 

@@ -5,11 +5,7 @@ outcomes: a case's row, or the job with why its worker was lost (``outcomes``)."
 from __future__ import annotations
 
 import os
-import signal
-import tempfile
-import threading
 import time
-from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,15 +35,22 @@ class SweepEvent:
 _WORKER_SCENARIOS: dict = {}
 
 
+#: The $TMPDIR prefixes of what a sweep's worker unpacks: the archive, its scenario, the run's FMUs.
+TEMP_PREFIXES = ("rockiso-sweep-", "rockiso-ssp-", "rockiso-run-", "rockiso-libcosim-")
+
+
 def _worker_scenario(digest: str, archive: bytes, origin: str):
     """The sweep's scenario in this worker process, unpacked from ``archive`` once."""
+    from ..files import temp_folder
     from ..scenario import read_scenario
 
     scn = _WORKER_SCENARIOS.get(digest)
     if scn is None:
-        _WORKER_SCENARIOS.clear()  # a worker that served another sweep: free its unpacked copy
-        with tempfile.TemporaryDirectory(prefix="rockiso-sweep-") as tmp:
-            path = Path(tmp) / "scenario.ssp"
+        for old in _WORKER_SCENARIOS.values():  # a worker that served another sweep: free its copy
+            old.unpacked.cleanup()
+        _WORKER_SCENARIOS.clear()
+        with temp_folder("rockiso-sweep-") as tmp:
+            path = tmp / "scenario.ssp"
             path.write_bytes(archive)
             scn = read_scenario(path)  # unpacks into a folder of its own, alive as long as scn
         scn.origin = Path(origin)  # messages name the scenario the user gave
@@ -76,44 +79,16 @@ def run_case(job: dict, archive: bytes) -> dict:
     return row
 
 
-def _exit_with_parent() -> None:
-    """A pool worker leaves when its sweep process is gone (killed with SIGKILL, say), instead of
-    running its case to the end for nobody: a thread waits on the parent's sentinel."""
-    import multiprocessing
-    from multiprocessing.connection import wait
-
-    parent = multiprocessing.parent_process()
-    if parent is None:  # pragma: no cover - not started by multiprocessing
-        return
-
-    def watch() -> None:
-        wait([parent.sentinel])
-        for scn in list(_WORKER_SCENARIOS.values()):  # the unpacked archive, best effort
-            try:
-                scn.unpacked.cleanup()
-            except Exception:
-                pass
-        os._exit(1)
-    threading.Thread(target=watch, daemon=True, name="rockiso-parent-watch").start()
+_ARCHIVE: list = [b""]  # the sweep's archive, in a local worker process (sent once, at its start)
 
 
-def _pool_worker(conn, archive: bytes) -> None:
-    """The loop of one local worker process: take a job, say so, run it, send the row back."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the sweep's to handle: it stops us
-    _exit_with_parent()
-    conn.send(("ready", os.getpid()))
-    while True:
-        try:
-            job = conn.recv()
-        except (EOFError, OSError):
-            return
-        if job is None:
-            return
-        conn.send(("started", job["index"], os.getpid()))
-        conn.send(("done", run_case(job, archive)))
+def _keep_archive(archive: bytes) -> None:
+    _ARCHIVE[0] = archive
 
 
-# ----------------------------------------------------------------------------------- executors
+def _pool_case(job: dict) -> dict:
+    return run_case(job, _ARCHIVE[0])
+
 
 @dataclass
 class _Outcome:
@@ -122,124 +97,47 @@ class _Outcome:
     reason: str = ""
 
 
-def _signal_name(code: int | None) -> str:
-    if code is None:
-        return "still running"
-    if code < 0:
-        try:
-            return f"killed by {signal.Signals(-code).name}"
-        except ValueError:  # pragma: no cover
-            return f"killed by signal {-code}"
-    return f"exit code {code}"
-
-
-@dataclass
-class _Slot:
-    process: object
-    conn: object
-    pid: int | None = None
-    ready: bool = False
-    job: dict | None = None
-
-
 class _LocalPool:
-    """Worker processes of our own, one case at a time each, watched through their sentinels.
-
-    Not ProcessPoolExecutor: when one of its workers dies it fails every pending case
-    (BrokenProcessPool) without saying whose worker it was, and Python 3.11's executor cannot stop
-    its workers on Ctrl-C. Here a dead worker loses only the case it was running, and is replaced."""
+    """The sweep's cases on rockiso's own worker processes (:class:`rockiso.workers.WorkerPool`: a
+    dead worker loses only the case it was running, and is replaced; no worker outlives the sweep)."""
 
     kind = "local"
 
     def __init__(self, n: int, archive: bytes, on_event):
-        import multiprocessing
+        from ..workers import WorkerPool
 
-        # spawn, not fork: a forked child would inherit the parent's threads and loaded libraries
-        self.ctx = multiprocessing.get_context("spawn")
-        self.archive, self.on_event = archive, on_event
-        self.queue: deque = deque()
-        self.start_failures = 0
-        self.slots = [self._start() for _ in range(n)]
+        self.on_event = on_event
+        self.pool = WorkerPool(n, setup=_keep_archive, setup_args=(archive,), name="rockiso-sweep-worker",
+                               on_start=self._started, temp_prefixes=TEMP_PREFIXES)
 
-    def _start(self) -> _Slot:
-        parent, child = self.ctx.Pipe()
-        p = self.ctx.Process(target=_pool_worker, args=(child, self.archive), daemon=True,
-                             name="rockiso-sweep-worker")
-        p.start()
-        child.close()
-        return _Slot(p, parent)
+    def _started(self, job: dict, pid: int) -> None:
+        self.on_event(SweepEvent("started", job["index"], attempt=job["attempt"], pid=pid))
 
     def submit(self, job: dict) -> None:
-        self.queue.append(job)
-
-    def _dispatch(self) -> None:
-        for s in self.slots:
-            if s.ready and s.job is None and self.queue:
-                s.job = self.queue.popleft()
-                try:
-                    s.conn.send(s.job)
-                except OSError:  # died just now: its sentinel says so at the next wait
-                    pass
-
-    def _receive(self, s: _Slot, out: list[_Outcome]) -> bool:
-        """Read what ``s`` sent; False when its pipe is closed."""
-        try:
-            while s.conn.poll():
-                msg = s.conn.recv()
-                if msg[0] == "ready":
-                    s.ready, s.pid = True, msg[1]
-                    self.start_failures = 0
-                elif msg[0] == "started":
-                    self.on_event(SweepEvent("started", msg[1], attempt=s.job["attempt"], pid=msg[2]))
-                elif msg[0] == "done":
-                    out.append(_Outcome(s.job, msg[1]))
-                    s.job = None
-        except (EOFError, OSError):
-            return False
-        return True
+        self.pool.submit(_pool_case, job, tag=job)
 
     def outcomes(self, timeout: float) -> list[_Outcome]:
-        from multiprocessing.connection import wait
-
-        self._dispatch()
-        out: list[_Outcome] = []
-        ready = wait([s.conn for s in self.slots] + [s.process.sentinel for s in self.slots], timeout)
-        for i, s in enumerate(self.slots):
-            open_ = self._receive(s, out) if s.conn in ready else True
-            if s.process.sentinel in ready or not open_:
-                self._receive(s, out)  # a row sent just before the end still counts
-                s.process.join(1)
-                why = _signal_name(s.process.exitcode)
-                if s.job is not None:
-                    out.append(_Outcome(s.job, None, f"its worker process (pid {s.pid}) died: {why}"))
-                if not s.ready:
-                    self.start_failures += 1
-                    if self.start_failures > 2 * len(self.slots):
-                        raise RockisoError(f"the sweep's worker processes die as they start ({why}): "
-                                           f"run one case with 'rockiso run' to see why")
-                s.conn.close()
-                self.slots[i] = self._start()
-        self._dispatch()
+        out = []
+        try:
+            ended = self.pool.outcomes(timeout)
+        except RockisoError as exc:
+            raise RockisoError(f"the sweep's {exc}: run one case with 'rockiso run' to see why") from None
+        for o in ended:
+            if o.lost:
+                out.append(_Outcome(o.tag, None, o.lost))
+            elif o.error is not None:  # run_case records its errors; this is what it could not
+                job = o.tag
+                out.append(_Outcome(job, {"case": job["index"], **job["case"],
+                                          "error": f"{type(o.error).__name__}: {o.error}".replace("\n", " ")}))
+            else:
+                out.append(_Outcome(o.tag, o.value))
         return out
 
     def alive(self) -> int:
-        return sum(s.process.is_alive() for s in self.slots)
+        return self.pool.alive()
 
     def close(self, kill: bool = False) -> None:
-        for s in self.slots:
-            if not kill and s.job is None:
-                try:
-                    s.conn.send(None)
-                except OSError:
-                    pass
-            else:
-                s.process.terminate()
-        for s in self.slots:
-            s.process.join(5)
-            if s.process.is_alive():  # pragma: no cover - ignored SIGTERM
-                s.process.kill()
-                s.process.join(5)
-            s.conn.close()
+        self.pool.close(kill)
 
 
 def _dask_connect_timeout() -> float:

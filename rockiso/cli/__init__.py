@@ -1,6 +1,6 @@
 """The ``rockiso`` command line: a thin argparse layer over the API.
 
-Each command lives in its own module ``rockiso/cli_<name>.py`` exposing ``register(subparsers)``,
+Each command lives in its own module ``rockiso/cli/<name>.py`` exposing ``register(subparsers)``,
 which adds one sub-parser whose ``func(args) -> int`` does the work. Errors meant for the user are
 raised as :class:`rockiso.errors.RockisoError` and printed as one line with a non-zero exit.
 """
@@ -62,10 +62,12 @@ def main(argv: list[str] | None = None, *, keep_signal_handlers: bool = False) -
     first one stops the command, later ones are ignored while it cleans up): 130 and 143. The
     previous signal handlers are back on return, unless ``keep_signal_handlers`` (the console
     command, which exits right after: a late Ctrl-C must not interrupt its exit)."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    restore = signals.install()
+    restore = signals.install()  # first: a Ctrl-C while the command modules load is handled too
     try:
+        try:
+            args = build_parser().parse_args(argv)
+        except KeyboardInterrupt:
+            return _interrupted(_command_named(argv))
         return _run(args)
     finally:
         if not keep_signal_handlers:
@@ -95,10 +97,17 @@ def _run(args) -> int:
         return 2
 
 
-def _interrupted(command: str) -> int:
+def _command_named(argv) -> str | None:
+    """The command the arguments name (before they are parsed), or None."""
+    args = sys.argv[1:] if argv is None else argv
+    names = {m.rsplit(".", 1)[1] for m in COMMAND_MODULES}
+    return next((a for a in args if a in names), None)
+
+
+def _interrupted(command: str | None) -> int:
     sig = signals.received() or signal.SIGINT
     what = "terminated" if sig == signal.SIGTERM else "interrupted"
-    print(f"rockiso {command}: {what}", file=sys.stderr)
+    print(f"rockiso {command}: {what}" if command else f"rockiso: {what}", file=sys.stderr)
     return signals.EXIT_CODES.get(sig, INTERRUPTED)
 
 

@@ -21,7 +21,7 @@ def register(subparsers) -> None:
                     "grows case by case as they finish; the same command run again resumes, running "
                     "only the cases missing or failed there. A case whose worker dies is run once more, "
                     "then recorded as failed. Exit code 0: every case ran; 1: some failed; 2: an error "
-                    "(nothing ran, or the workers were gone); 130: interrupted.")
+                    "(nothing ran, or the workers were gone); 130: interrupted (Ctrl-C), 143: terminated (SIGTERM).")
     p.add_argument("scenario", metavar="SCENARIO", help="scenario name, folder or .ssp")
     p.add_argument("--param", action="append", default=[], required=True,
                    metavar="COMPONENT.PARAMETER=V1,V2,...|START:STOP:COUNT",
@@ -65,6 +65,7 @@ def _log(event) -> None:
 
 def run(args) -> int:
     from . import INTERRUPTED
+    from .. import signals
     from ..run import load
     from ..scenario.archive import safe_file_name
     from ..analysis.sweep import SweepInterrupted, parse_axis, run_sweep
@@ -82,7 +83,7 @@ def run(args) -> int:
                         worker_timeout=args.worker_timeout, on_event=_log)
     except SweepInterrupted as exc:
         print(f"rockiso sweep: {exc.message}", file=sys.stderr)
-        return INTERRUPTED
+        return signals.EXIT_CODES.get(signals.received(), INTERRUPTED)  # 143 after SIGTERM
     metric = args.metric or res.default_metric()
     names = [a.name for a in axes]
     print(f"sweep of {res.scenario}: {len(res.rows)} cases, {res.executor} executor")

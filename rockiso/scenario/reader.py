@@ -13,13 +13,13 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from dataclasses import replace
 from pathlib import Path
 
 from lxml import etree
 
 from ..errors import RockisoError
+from ..files import TempFolder
 from .archive import extract_archive, resolve_source
 from .model import (BASE_UNITS, Component, Connection, Connector, Parameter, Scenario, Unit, in_archive,
                     steps_for)
@@ -336,7 +336,7 @@ def read_scenario(path: str | os.PathLike) -> Scenario:
     inside it. A folder's sources are resolved against the folder."""
     path = Path(path)
     if path.is_file() and path.suffix == ".ssp":
-        tmp = tempfile.TemporaryDirectory(prefix="rockiso-ssp-")
+        tmp = TempFolder("rockiso-ssp-")  # locked: a killed run's copy goes at the next read
         try:
             extract_archive(path, tmp.name)
             if not (Path(tmp.name) / SSD_NAME).is_file():
