@@ -30,7 +30,7 @@ from ..quantities import show_fitted
 from ..models.qzs_params import IsolatorParameters
 from ..models.validation import ParameterError
 
-__all__ = ["DEFAULT_BOUNDS", "CASES", "paper_targets", "amplitudes", "Fit", "calibrate",
+__all__ = ["DEFAULT_BOUNDS", "CASES", "paper_targets", "amplitudes", "Fit", "SearchSpace", "multistart", "calibrate",
            "calibrate_paper", "write_fits"]
 
 #: The paper's four experiments: (period [s], base amplitude [deg]).
@@ -219,6 +219,118 @@ def _check(names, bounds, start, fixed) -> tuple[tuple[str, ...], dict, dict]:
     return names, b, s
 
 
+@dataclass(frozen=True)
+class SearchSpace:
+    """The box the search runs in: the fitted parameters ``names`` inside their ``bounds``, each
+    mapped onto u in [0, 1] through u ~ asinh((x - ref)/scale) (:data:`SEARCH_SCALE`: evenly over
+    decades of |x - ref| beyond ``scale``, linear within it; linear over the bounds where no scale is
+    known)."""
+
+    names: tuple[str, ...]
+    bounds: dict  # name -> (lo, hi)
+    ref: np.ndarray
+    scale: np.ndarray  # 0: linear
+
+    @classmethod
+    def of(cls, names, bounds: dict, fixed: dict) -> "SearchSpace":
+        refs, scales = [], []
+        for n in names:
+            ref, scale = SEARCH_SCALE.get(n, (None, None))
+            if ref == "h_c":
+                from ..models.qzs_mechanism import critical_height
+
+                ref = critical_height(IsolatorParameters(**fixed))
+            if ref is None:  # no known scale: linear over the bounds
+                ref, scale = 0.5 * (bounds[n][0] + bounds[n][1]), 0.0
+            refs.append(float(ref))
+            scales.append(float(scale))
+        return cls(tuple(names), dict(bounds), np.array(refs), np.array(scales))
+
+    @property
+    def dimension(self) -> int:
+        return len(self.names)
+
+    def _lo_hi(self) -> tuple[np.ndarray, np.ndarray]:
+        return (np.array([self.bounds[n][0] for n in self.names]),
+                np.array([self.bounds[n][1] for n in self.names]))
+
+    def _warp(self, x) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        log_like = self.scale > 0
+        return np.where(log_like, np.arcsinh((x - self.ref) / np.where(log_like, self.scale, 1.0)),
+                        x - self.ref)
+
+    def _unwarp(self, v) -> np.ndarray:
+        log_like = self.scale > 0
+        return np.where(log_like, self.ref + np.where(log_like, self.scale, 1.0) * np.sinh(v), self.ref + v)
+
+    def to_unit(self, values: dict) -> np.ndarray:
+        """u in [0, 1]^k of the parameter values ``values`` {name: SI}."""
+        lo, hi = (self._warp(b) for b in self._lo_hi())
+        return (self._warp([values[n] for n in self.names]) - lo) / (hi - lo)
+
+    def to_values(self, u) -> dict:
+        """The parameter values {name: SI} at ``u`` (inside the bounds)."""
+        lo_x, hi_x = self._lo_hi()
+        lo, hi = self._warp(lo_x), self._warp(hi_x)
+        x = np.clip(self._unwarp(lo + (hi - lo) * np.asarray(u)), lo_x, hi_x)
+        return dict(zip(self.names, x.tolist()))
+
+
+class _Residuals:
+    """ln(model/target) of the cases as a function of u (see :class:`SearchSpace`), counting its
+    evaluations (``count``) and reporting each to ``progress(count, rms)``."""
+
+    def __init__(self, space: SearchSpace, targets: dict, fixed: dict, periods: int, pool, progress):
+        self.space, self.fixed, self.periods, self.pool, self.progress = space, fixed, periods, pool, progress
+        self.cases = list(targets)
+        self.y = np.array([float(targets[c]) for c in self.cases])
+        self.count = 0
+
+    def model_at(self, u) -> np.ndarray:
+        """The model's amplitudes [deg] at ``u`` (NaN where the parameters are not physical)."""
+        try:
+            p = IsolatorParameters(**self.fixed, **self.space.to_values(u))
+        except ParameterError:
+            return np.full(len(self.cases), np.nan)
+        return np.array(amplitudes(p, self.cases, self.periods, self.pool))
+
+    def __call__(self, u) -> np.ndarray:
+        r = np.log(self.model_at(u) / self.y)
+        self.count += 1
+        if not np.all(np.isfinite(r)):
+            r = np.where(np.isfinite(r), r, 10.0)  # a failed or non-physical point: far off
+        if self.progress is not None:
+            self.progress(self.count, float(np.sqrt(np.mean(r * r))))
+        return r
+
+
+def multistart(residual, space: SearchSpace, u0, samples: int | None = None, starts: int = 2) -> dict:
+    """Least squares of ``residual(u)`` over [0, 1]^k from several starts: ``u0`` and a scrambled Sobol
+    sample of the box (``samples`` points, default 2^m >= 8 per parameter) are evaluated, then trust-
+    region least squares (scipy) runs from the ``starts`` best. The amplitudes are far from monotonic in
+    the parameters (a resonance crosses the 3-12 s band as h leaves h_c), so a local search from one
+    point stalls. Returns ``solution`` (the best scipy OptimizeResult), ``samples`` (how many points
+    were sampled, u0 included) and ``local_searches`` (start, values, nfev, rms log error of each)."""
+    from scipy.optimize import least_squares
+    from scipy.stats import qmc
+
+    k = space.dimension
+    n = samples or 2 ** max(3, math.ceil(math.log2(8 * k)))
+    pts = np.vstack([u0, qmc.Sobol(k, scramble=True, seed=12345).random(n)])
+    costs = [float(np.sum(r * r)) for r in map(residual, pts)]
+    best, local = None, []
+    for i in np.argsort(costs)[:starts]:
+        sol = least_squares(residual, pts[i], bounds=(np.zeros(k), np.ones(k)), method="trf",
+                            diff_step=1e-3, x_scale=1.0, xtol=1e-8, ftol=1e-10, gtol=1e-10, max_nfev=100)
+        local.append({"start": space.to_values(pts[i]), "nfev": int(sol.nfev),
+                      "values": space.to_values(sol.x),
+                      "rms_log_error": float(np.sqrt(2.0 * sol.cost / len(sol.fun)))})
+        if best is None or sol.cost < best.cost:
+            best = sol
+    return {"solution": best, "samples": len(pts), "local_searches": local}
+
+
 def calibrate(targets: dict, names=("h", "c", "mu"), *, bounds: dict | None = None,
               start: dict | None = None, fixed: dict | None = None, periods: int = 40, name: str = "",
               workers: int = 1, samples: int | None = None, starts: int = 2, progress=None) -> Fit:
@@ -226,12 +338,9 @@ def calibrate(targets: dict, names=("h", "c", "mu"), *, bounds: dict | None = No
 
     ``names``: IsolatorParameters fields to fit, inside ``bounds`` {name: (lo, hi)} (default
     ``DEFAULT_BOUNDS``), from ``start`` (default: the parameters' defaults); ``fixed`` other
-    IsolatorParameters values; ``workers`` > 1 runs the cases of an evaluation in parallel processes.
-    The search: the start and ``samples`` points of a Sobol sequence over the bounds (default 2^m >=
-    8 per parameter), then least squares (scipy, trust region reflective) from the ``starts`` best.
+    IsolatorParameters values; ``workers`` > 1 runs the cases of an evaluation in parallel processes
+    (rockiso.workers). The search: :func:`multistart` over the :class:`SearchSpace`.
     ``progress(n_evaluations, rms_log_error)`` after each evaluation."""
-    from scipy.optimize import least_squares
-
     fixed = dict(fixed or {})
     try:
         IsolatorParameters(**fixed)
@@ -240,100 +349,34 @@ def calibrate(targets: dict, names=("h", "c", "mu"), *, bounds: dict | None = No
     names, b, s = _check(names, bounds, start, fixed)
     if not (isinstance(periods, int) and periods >= 8):
         raise RockisoError(f"--periods = {periods!r}: valid is a whole number >= 8 (3 ramp + 5 measured)")
-    cases = list(targets)
-    y = np.array([float(targets[c]) for c in cases])
-    if np.any(~np.isfinite(y)) or np.any(y <= 0):
-        raise RockisoError(f"target amplitudes {list(y)}: valid are positive numbers of degrees")
-    refs, scales = [], []
-    for n in names:
-        ref, scale = SEARCH_SCALE.get(n, (None, None))
-        if ref == "h_c":
-            from ..models.qzs_mechanism import critical_height
-
-            ref = critical_height(IsolatorParameters(**fixed))
-        if ref is None:  # no known scale: linear over the bounds
-            ref, scale = 0.5 * (b[n][0] + b[n][1]), 0.0
-        refs.append(float(ref))
-        scales.append(float(scale))
-    ref, scale = np.array(refs), np.array(scales)
-    log_like = scale > 0
-    safe = np.where(log_like, scale, 1.0)
-
-    def _t(x):
-        return np.where(log_like, np.arcsinh((np.asarray(x) - ref) / safe), np.asarray(x) - ref)
-
-    def _tinv(v):
-        return np.where(log_like, ref + safe * np.sinh(v), ref + v)
-
-    t_lo = _t(np.array([b[n][0] for n in names]))
-    t_span = _t(np.array([b[n][1] for n in names])) - t_lo
-
-    def to_x(u):
-        x = _tinv(t_lo + t_span * np.asarray(u))
-        return np.clip(x, [b[n][0] for n in names], [b[n][1] for n in names])
-
-    count = [0]
+    y = [float(targets[c]) for c in targets]
+    if not all(math.isfinite(v) and v > 0 for v in y):
+        raise RockisoError(f"target amplitudes {y}: valid are positive numbers of degrees")
+    space = SearchSpace.of(names, b, fixed)
+    t0 = time.perf_counter()
     pool = None
     if workers > 1:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
+        from ..workers import WorkerPool
 
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
-
-    def model_at(u) -> np.ndarray:
-        values = dict(zip(names, to_x(u).tolist()))
-        try:
-            p = IsolatorParameters(**fixed, **values)
-        except ParameterError:
-            return np.full(len(cases), np.nan)
-        return np.array(amplitudes(p, cases, periods, pool))
-
-    def residual(u) -> np.ndarray:
-        m = model_at(u)
-        count[0] += 1
-        r = np.log(m / y)
-        if not np.all(np.isfinite(r)):
-            r = np.where(np.isfinite(r), r, 10.0)  # a failed or non-physical point: far off
-        if progress is not None:
-            progress(count[0], float(np.sqrt(np.mean(r * r))))
-        return r
-
-    t0 = time.perf_counter()
-    u0 = (_t(np.array([s[n] for n in names])) - t_lo) / t_span
-    k = len(names)
+        pool = WorkerPool(workers, name="rockiso-calibrate-worker")
     try:
-        m0 = model_at(u0)
-        # The amplitudes are far from monotonic in the parameters (a resonance crosses the 3-12 s band
-        # as h leaves h_c), so a local least-squares search from one point stalls: first a scrambled
-        # Sobol sample of the box (and the start), then trust-region least squares from the best few.
-        from scipy.stats import qmc
-
-        sample = qmc.Sobol(k, scramble=True, seed=12345).random(samples or 2 ** max(3, math.ceil(math.log2(8 * k))))
-        pts = np.vstack([u0, sample])
-        costs = []
-        for u in pts:
-            r = residual(u)
-            costs.append(float(np.sum(r * r)))
-        order = np.argsort(costs)
-        best, local = None, []
-        for i in order[:starts]:
-            sol = least_squares(residual, pts[i], bounds=(np.zeros(k), np.ones(k)), method="trf",
-                                diff_step=1e-3, x_scale=1.0, xtol=1e-8, ftol=1e-10, gtol=1e-10,
-                                max_nfev=100)
-            local.append({"start": dict(zip(names, to_x(pts[i]).tolist())), "nfev": int(sol.nfev),
-                          "values": dict(zip(names, to_x(sol.x).tolist())),
-                          "rms_log_error": float(np.sqrt(2.0 * sol.cost / len(cases)))})
-            if best is None or sol.cost < best.cost:
-                best = sol
-        sol = best
-        values = dict(zip(names, to_x(sol.x).tolist()))
-        m = model_at(sol.x)
-    finally:
+        residual = _Residuals(space, targets, fixed, periods, pool, progress)
+        u0 = space.to_unit(s)
+        model_start = residual.model_at(u0)
+        search = multistart(residual, space, u0, samples, starts)
+        sol = search["solution"]
+        model = residual.model_at(sol.x)
+    except BaseException:
         if pool is not None:
-            pool.shutdown()
-    return Fit(name, names, dict(zip(cases, y.tolist())), s, values, b, fixed, m0.tolist(), m.tolist(),
-               bool(sol.success), str(sol.message), count[0], periods, time.perf_counter() - t0,
-               {"samples": len(pts), "local_searches": local})
+            pool.close(kill=True)
+        raise
+    if pool is not None:
+        pool.close()
+    return Fit(name=name, names=names, targets=dict(zip(residual.cases, y)), start=s,
+               values=space.to_values(sol.x), bounds=b, fixed=fixed, model_start=model_start.tolist(),
+               model=model.tolist(), success=bool(sol.success), message=str(sol.message), nfev=residual.count,
+               periods=periods, wall_time=time.perf_counter() - t0,
+               info={"samples": search["samples"], "local_searches": search["local_searches"]})
 
 
 def calibrate_paper(names=("h", "c", "mu"), which=("experiment", "theory"), **kw) -> dict[str, Fit]:
