@@ -435,117 +435,160 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
     definition = {"scenario": scn.name, "origin": str(scn.origin), "fingerprint": digest, "mode": mode,
                   "axes": {a.name: list(a.values) for a in axes}, "sets": list(sets),
                   "stop_time": stop_time, "step": step}
-    # the folder is locked while this sweep reads and writes it (made only when the first file is written)
-    lock = [_lock_out(out) if out is not None and out.is_dir() else None]
+    run = _SweepRun(scn=scn, base=base, cases=cases, axes=list(axes), definition=definition, digest=digest,
+                    executor=executor, workers=workers, scheduler=scheduler, out=out, restart=restart,
+                    metric=metric, worker_timeout=worker_timeout, progress=progress,
+                    emit=on_event or (lambda event: None))
     try:
-        return _sweep(scn, base, cases, axes, definition, digest, executor, workers, scheduler, progress,
-                      out, restart, metric, worker_timeout, on_event or (lambda event: None), lock)
+        return run.run()
     finally:
-        if lock[0] is not None:
-            lock[0].close()
+        run.unlock()
 
 
-def _sweep(scn, base, cases, axes, definition, digest, executor, workers, scheduler, progress, out,
-           restart, metric, worker_timeout, emit, lock) -> SweepResult:
-    from ..export import ssp_bytes
-    from ..files import atomic_write_bytes
+@dataclass
+class _SweepRun:
+    """One sweep, checked and about to run (what :func:`run_sweep` made of its arguments): which cases
+    are still to run, where they run, where their rows go, and the lock on ``out``."""
 
-    rows: dict[int, dict] = {} if (out is None or restart) else _resume_rows(out, definition, cases, axes)
-    kept = {i: r for i, r in rows.items() if not r["error"]}
-    todo = [i for i in range(len(cases)) if i not in kept]
-    if kept:
-        emit(SweepEvent("resumed", -1, f"resuming: {len(kept)} of {len(cases)} cases are done in "
-                                       f"{out / 'sweep.csv'}; running the other {len(todo)}" if todo else
-                        f"nothing to run: all {len(cases)} cases are done in {out / 'sweep.csv'} "
-                        f"(--restart runs them again)"))
-    workers = workers or max(1, min(len(todo), os.cpu_count() or 1))
-    result = SweepResult(scn.name, list(axes), [], executor,
-                         {"mode": definition["mode"], "sets": definition["sets"],
-                          "stop_time": definition["stop_time"], "step": definition["step"],
-                          "workers": workers, "resumed": len(kept), "retried": []},
-                         base.output_units(), definition, complete=not todo)
-    done: dict[int, dict] = dict(rows) if not todo else dict(kept)  # failed rows are run again
+    scn: object  # the Scenario, with the experiment applied
+    base: object  # the BoundScenario of the fixed sets
+    cases: list[dict[str, str]]
+    axes: list[SweepAxis]
+    definition: dict  # what resuming compares
+    digest: str  # the archive's fingerprint
+    executor: str
+    workers: int | None
+    scheduler: str | None
+    out: Path | None
+    restart: bool
+    metric: str | None
+    worker_timeout: float
+    progress: Callable[[int, int], None] | None
+    emit: Callable[[SweepEvent], None]
+    lock: object = None  # the open out/.sweep.lock while this sweep holds the folder
+    done: dict = field(default_factory=dict)  # case index -> row
+    result: SweepResult | None = None
+    _lines: dict = field(default_factory=dict)  # sweep.csv lines kept between saves
 
-    lines: dict = {}
+    def __post_init__(self) -> None:
+        # the folder is locked while this sweep reads and writes it (made only when the first file is written)
+        if self.out is not None and self.out.is_dir():
+            self.lock = _lock_out(self.out)
 
-    def save() -> None:
-        result.rows = [done[i] for i in sorted(done)]
+    def unlock(self) -> None:
+        if self.lock is not None:
+            self.lock.close()
+            self.lock = None
+
+    def save(self) -> None:
+        """The rows so far into the result, and into sweep.csv (atomically) with an ``out``."""
+        from ..files import atomic_write_bytes
+
+        self.result.rows = [self.done[i] for i in sorted(self.done)]
+        if self.out is not None:
+            try:
+                atomic_write_bytes(self.out / "sweep.csv", self.result.csv_bytes(self._lines))
+            except OSError as exc:
+                raise RockisoError(f"--out {self.out}: cannot write sweep.csv: {exc.strerror or exc}") from None
+
+    def run(self) -> SweepResult:
+        from ..export import ssp_bytes
+
+        out, cases = self.out, self.cases
+        rows: dict[int, dict] = {} if (out is None or self.restart) else \
+            _resume_rows(out, self.definition, cases, self.axes)
+        kept = {i: r for i, r in rows.items() if not r["error"]}
+        todo = [i for i in range(len(cases)) if i not in kept]
+        if kept:
+            self.emit(SweepEvent("resumed", -1, f"resuming: {len(kept)} of {len(cases)} cases are done in "
+                                                f"{out / 'sweep.csv'}; running the other {len(todo)}" if todo else
+                                 f"nothing to run: all {len(cases)} cases are done in {out / 'sweep.csv'} "
+                                 f"(--restart runs them again)"))
+        workers = self.workers or max(1, min(len(todo), os.cpu_count() or 1))
+        d = self.definition
+        self.result = SweepResult(self.scn.name, list(self.axes), [], self.executor,
+                                  {"mode": d["mode"], "sets": d["sets"], "stop_time": d["stop_time"],
+                                   "step": d["step"], "workers": workers, "resumed": len(kept), "retried": []},
+                                  self.base.output_units(), d, complete=not todo)
+        self.done = dict(rows) if not todo else dict(kept)  # failed rows are run again
+        if todo:
+            archive = ssp_bytes(self.base)
+            ex = (_LocalPool(workers, archive, self.emit) if self.executor == "local"
+                  else _DaskCluster(self.scheduler, workers, archive, self.digest, self.emit))
+            try:
+                if out is not None:  # the definition first: a sweep.csv is never without it
+                    self._write_definition()
+                    self.save()
+                self._run_cases(ex, todo)
+            except KeyboardInterrupt:
+                ex.close(kill=True)
+                where = f"{out / 'sweep.csv'}" if out is not None else "the result"
+                raise SweepInterrupted(f"interrupted: {len(self.done)} of {len(cases)} cases are in {where}; "
+                                       f"run the same command again to resume") from None
+            except BaseException:
+                ex.close(kill=True)
+                raise
+            ex.close()
+        self.save()
+        self.result.complete = len(self.done) == len(cases)
         if out is not None:
             try:
-                atomic_write_bytes(out / "sweep.csv", result.csv_bytes(lines))
+                self.result.paths = self.result.write(out, self.metric)
             except OSError as exc:
-                raise RockisoError(f"--out {out}: cannot write sweep.csv: {exc.strerror or exc}") from None
+                raise RockisoError(f"--out {out}: cannot write the sweep's files: {exc.strerror or exc}") from None
+        return self.result
 
-    if todo:
-        ex = (_LocalPool(workers, ssp_bytes(base), emit) if executor == "local"
-              else _DaskCluster(scheduler, workers, ssp_bytes(base), digest, emit))
+    def _write_definition(self) -> None:
+        from ..files import atomic_write_bytes
+
+        out = self.out
+        if self.lock is None:
+            self.lock = _lock_out(out)
         try:
-            if out is not None:  # the definition first: a sweep.csv is never without it
-                if lock[0] is None:
-                    lock[0] = _lock_out(out)
-                try:
-                    atomic_write_bytes(out / "sweep.json", result.summary_bytes())
-                    if restart:
-                        (out / "sweep.png").unlink(missing_ok=True)
-                except OSError as exc:
-                    raise RockisoError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
-                save()
-            _run_cases(ex, cases, todo, done, result, digest, str(scn.origin or scn.name), save, emit,
-                       progress, worker_timeout, out)
-        except KeyboardInterrupt:
-            ex.close(kill=True)
-            where = f"{out / 'sweep.csv'}" if out is not None else "the result"
-            raise SweepInterrupted(f"interrupted: {len(done)} of {len(cases)} cases are in {where}; run "
-                                   f"the same command again to resume") from None
-        except BaseException:
-            ex.close(kill=True)
-            raise
-        ex.close()
-    save()
-    result.complete = len(done) == len(cases)
-    if out is not None:
-        try:
-            result.paths = result.write(out, metric)
+            atomic_write_bytes(out / "sweep.json", self.result.summary_bytes())
+            if self.restart:
+                (out / "sweep.png").unlink(missing_ok=True)
         except OSError as exc:
-            raise RockisoError(f"--out {out}: cannot write the sweep's files: {exc.strerror or exc}") from None
-    return result
+            raise RockisoError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
 
-
-def _run_cases(ex, cases, todo, done, result, digest, origin, save, emit, progress, worker_timeout, out):
-    """Submit the cases, collect their rows (saving each), retry lost ones once, watch the workers."""
-    total = len(cases)
-    for i in todo:
-        ex.submit({"index": i, "case": cases[i], "sets": _sets(cases[i]), "digest": digest,
-                   "origin": origin, "attempt": 1})
-    if progress:
-        progress(len(done), total)
-    pending = set(todo)
-    seen_alive = time.monotonic()
-    while pending:
-        for o in ex.outcomes(1.0):
-            i, desc = o.job["index"], _describe_case(o.job["case"])
-            row = o.row
-            if row is None and o.job["attempt"] < MAX_ATTEMPTS:
-                result.info["retried"].append(i)
-                emit(SweepEvent("retry", i, f"case {i} ({desc}): {o.reason}; running it once more",
+    def _run_cases(self, ex, todo: list[int]) -> None:
+        """Submit the cases, collect their rows (saving each), retry lost ones once, watch the workers."""
+        cases, done, emit, progress = self.cases, self.done, self.emit, self.progress
+        origin = str(self.scn.origin or self.scn.name)
+        total = len(cases)
+        for i in todo:
+            ex.submit({"index": i, "case": cases[i], "sets": _sets(cases[i]), "digest": self.digest,
+                       "origin": origin, "attempt": 1})
+        if progress:
+            progress(len(done), total)
+        pending = set(todo)
+        seen_alive = time.monotonic()
+        while pending:
+            for o in ex.outcomes(1.0):
+                i, desc = o.job["index"], _describe_case(o.job["case"])
+                row = o.row
+                if row is None and o.job["attempt"] < MAX_ATTEMPTS:
+                    self.result.info["retried"].append(i)
+                    emit(SweepEvent("retry", i, f"case {i} ({desc}): {o.reason}; running it once more",
+                                    attempt=o.job["attempt"]))
+                    ex.submit({**o.job, "attempt": o.job["attempt"] + 1})
+                    continue
+                if row is None:
+                    row = {"case": i, **cases[i],
+                           "error": f"WorkerLost: {o.reason} (the second time; the case was retried once)"}
+                done[i] = row
+                pending.discard(i)
+                self.save()
+                emit(SweepEvent("failed" if row["error"] else "finished", i,
+                                f"case {i} ({desc}): {row['error']}" if row["error"] else desc,
                                 attempt=o.job["attempt"]))
-                ex.submit({**o.job, "attempt": o.job["attempt"] + 1})
-                continue
-            if row is None:
-                row = {"case": i, **cases[i],
-                       "error": f"WorkerLost: {o.reason} (the second time; the case was retried once)"}
-            done[i] = row
-            pending.discard(i)
-            save()
-            emit(SweepEvent("failed" if row["error"] else "finished", i,
-                            f"case {i} ({desc}): {row['error']}" if row["error"] else desc,
-                            attempt=o.job["attempt"]))
-            if progress:
-                progress(len(done), total)
-        now = time.monotonic()
-        if ex.alive() > 0:
-            seen_alive = now
-        elif now - seen_alive > worker_timeout:
-            where = f" ({out / 'sweep.csv'}; run the same command again to resume)" if out is not None else ""
-            raise RockisoError(f"no {ex.kind} worker alive for {worker_timeout:g} s: stopped with "
-                               f"{len(done)} of {total} cases done{where}")
+                if progress:
+                    progress(len(done), total)
+            now = time.monotonic()
+            if ex.alive() > 0:
+                seen_alive = now
+            elif now - seen_alive > self.worker_timeout:
+                where = f" ({self.out / 'sweep.csv'}; run the same command again to resume)" \
+                    if self.out is not None else ""
+                raise RockisoError(f"no {ex.kind} worker alive for {self.worker_timeout:g} s: stopped with "
+                                   f"{len(done)} of {total} cases done{where}")
