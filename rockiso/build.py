@@ -30,13 +30,12 @@ import os
 import re
 import subprocess
 import sys
-import tempfile
 from importlib.metadata import version as _dist_version
 from pathlib import Path
 
 from . import native_loader
 from .errors import BuildError
-from .files import atomic_copy
+from .files import atomic_copy, temp_folder
 from . import memo
 from .memo import FileMemo
 from .paths import fmu_build_cache, package_folder
@@ -297,14 +296,15 @@ FmuBuilder.build_FMU(script, dest=dest, project_files=project, documentation_fol
 
 
 def _build_uncached(model_identifier: str, digest: str, target: Path) -> None:
-    with tempfile.TemporaryDirectory(prefix=f"rockiso_build_{model_identifier}_") as tmp:
+    # locked: a killed build's folder goes at the next build of the model
+    with temp_folder(f"rockiso_build_{model_identifier}_") as tmp:
         stage = Path(tmp) / "stage"
         stage.mkdir()
         script, project, doc = _stage(model_identifier, digest, stage)
         out = Path(tmp) / f"{model_identifier}.fmu"
         cmd = [sys.executable, "-c", _CHILD.format(opts=BUILD_OPTIONS), str(script), str(out),
                str(doc), *map(str, project)]
-        env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+        env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", TMPDIR=str(tmp))  # its temporaries in ours
         proc = subprocess.run(cmd, cwd=stage, capture_output=True, text=True, env=env)
         if proc.returncode != 0 or not out.is_file():
             raise BuildError(f"pythonfmu failed to build {model_identifier}:\n{proc.stderr.strip()}")

@@ -24,7 +24,6 @@ import shlex
 import shutil
 import subprocess
 import sys
-import tempfile
 import warnings
 import zipfile
 from pathlib import Path
@@ -105,7 +104,9 @@ def compile_loader(model_identifier: str, guid: str, out: Path, compiler: list[s
                  f'-DROCKISO_MODEL_IDENTIFIER="{model_identifier}"', f'-DROCKISO_GUID="{guid}"',
                  "-o", str(out), str(source()), "-ldl", "-lpthread"],
                 [*common, "-o", str(lock_path(out)), str(lock_source()), "-lpthread"]):
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        # the compiler's own temporary files beside ``out`` (a locked rockiso folder): a build
+        # stopped by a signal kills the compiler, and they go with the folder
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, TMPDIR=str(out.parent)))
         if proc.returncode != 0:
             raise BuildError(f"compiling the native loader of {model_identifier} failed "
                              f"({' '.join(compiler)}):\n{proc.stderr.strip()}")
@@ -126,7 +127,9 @@ def install(fmu: Path, model_identifier: str) -> bool:
     with zipfile.ZipFile(fmu) as z:
         root = ElementTree.fromstring(z.read("modelDescription.xml"))
         entries = [(info, z.read(info)) for info in z.infolist()]
-    with tempfile.TemporaryDirectory(prefix="rockiso_loader_") as tmp:
+    from .files import temp_folder
+
+    with temp_folder("rockiso_loader_") as tmp:  # locked: a killed build's goes at the next build
         loader = Path(tmp) / f"{model_identifier}.so"
         compile_loader(model_identifier, root.get("guid"), loader, compiler)
         rewritten = Path(tmp) / "out.fmu"

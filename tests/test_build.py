@@ -181,3 +181,51 @@ def test_built_fmu_has_the_usual_file_mode(built_fmus):
     os.umask(umask)
     for path in built_fmus.values():
         assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask, path
+
+
+# ------------------------------------------------------------------ a build stopped half-way (issue 20)
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["SIGKILL", "SIGTERM", "SIGINT"])
+def test_a_build_stopped_while_it_compiles_leaves_nothing_behind(how, tmp_path):
+    """issue 20: ``rockiso build --force`` killed left rockiso_build_<Model>_* and rockiso_loader_*
+    in TMPDIR, and SIGTERM during a build the compiler's temporary file. Now a signal removes them on
+    the way out (130, 143, no traceback); after SIGKILL the next build does."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    from rockiso import native_loader
+
+    if native_loader.find_compiler() is None:
+        pytest.skip("no C compiler: the loader is not compiled")
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    env = dict(os.environ, TMPDIR=str(tmpdir), ROCKISO_CACHE=str(tmp_path / "cache"))
+    cmd = [sys.executable, "-m", "rockiso", "build", "--force", "--out", str(tmp_path / "fmus"), "SeaWave"]
+    with open(tmp_path / "stderr.txt", "w") as err:
+        p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, env=env, start_new_session=True)
+    try:
+        end = time.monotonic() + 300
+        while not any(tmpdir.glob("rockiso_loader_*")):  # the loader is being compiled
+            assert p.poll() is None and time.monotonic() < end, "the build ended before it compiled"
+            time.sleep(0.01)
+        if how == "SIGINT":
+            os.killpg(p.pid, signal.SIGINT)  # as a terminal sends it: the compiler gets it too
+        else:
+            p.send_signal(getattr(signal, how))
+        p.wait(120)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    text = (tmp_path / "stderr.txt").read_text()
+    if how == "SIGKILL":
+        done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+        assert done.returncode == 0, done.stderr
+    else:
+        assert p.returncode == {"SIGINT": 130, "SIGTERM": 143}[how], text
+        assert "Traceback" not in text
+        assert text.strip() == f"rockiso build: {'interrupted' if how == 'SIGINT' else 'terminated'}"
+    assert sorted(x.name for x in tmpdir.iterdir()) == []
