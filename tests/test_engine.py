@@ -11,6 +11,7 @@ import pytest
 from fmpy.util import read_csv
 
 import rockiso.engines.fmpy_instance as fmpy_instance
+from rockiso.engines import ENGINES
 from rockiso.engines.fmpy_master import dependency_order
 from cosim_helpers import SCENARIOS, scenario_fmus  # noqa: F401
 from rockiso.run import prepare, run_bound, run_scenario
@@ -254,7 +255,7 @@ def test_step_failure_names_the_component_and_time(scenario_fmus, tmp_path):
     assert "component 'isolator'" in msg and "fmi2DoStep from t = " in msg
 
 
-@pytest.mark.parametrize("engine_name", ["fmpy", "libcosim"])
+@pytest.mark.parametrize("engine_name", sorted(ENGINES))  # every engine in the registry
 def test_runs_from_a_temporary_folder_with_any_characters(scenario_fmus, tmp_path, monkeypatch,
                                                          engine_name):
     """Both engines unpack the FMUs into the temporary folder and pass its name in the resource URI,
@@ -294,7 +295,7 @@ def test_runs_leave_sys_path_as_they_found_it(scenario_fmus):
     assert sys.path == before
 
 
-@pytest.mark.parametrize("engine_name", ["fmpy", "libcosim"])
+@pytest.mark.parametrize("engine_name", sorted(ENGINES))  # every engine in the registry
 def test_initialization_propagates_outputs_that_depend_on_inputs(scenario_fmus, engine_name):
     # The FMUs recompute their outputs when read in initialization mode, so the engines' propagation
     # makes row 0 consistent: psi(0) = phi0 - theta(0) and the sensor reads phi0, not 0.
