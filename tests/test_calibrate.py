@@ -25,6 +25,7 @@ def synthetic_fit():
     return true, targets, fit
 
 
+@pytest.mark.slow
 def test_calibration_recovers_known_parameters_from_synthetic_targets(synthetic_fit):
     true, targets, fit = synthetic_fit
     # the start (h_c, c = 10) is far off: 5.5 deg instead of 0.34 deg at T = 12 s, 15 deg
@@ -47,6 +48,7 @@ def test_a_fit_at_a_bound_is_flagged_not_physical():
     assert fit.to_json()["physical"] is False
 
 
+@pytest.mark.slow
 def test_written_fit_is_a_parameter_set_the_scenarios_use(synthetic_fit, scenario_fmus, tmp_path):
     from lxml import etree
 
@@ -69,6 +71,7 @@ def test_written_fit_is_a_parameter_set_the_scenarios_use(synthetic_fit, scenari
     assert (tmp_path / "calibration.png").read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_cli_calibrate_one_parameter_to_the_paper(tmp_path, capsys):
     code = main(["calibrate", "--params", "c_paper", "--target", "experiment", "--periods", "8",
                  "--workers", "1", "--json", "--out", str(tmp_path / "cal")])

@@ -28,6 +28,7 @@ def _peak_mb(*argv) -> float:
     return int(kb) / 1024
 
 
+@pytest.mark.slow
 def test_a_3_h_sea_state_peaks_within_50_mb_of_a_10_min_one(tmp_path, fmu_env):
     # issue 11: the memory grew with the run (10 min at 10 ms: 114 MB; 3 h at 10 ms: 569 MB, ~420 bytes
     # a row, the CSV text and copies at the end) and the pre-run check budgeted a seventh of it.
@@ -147,6 +148,7 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.slow
 def test_the_in_memory_check_budgets_what_an_in_memory_run_takes(fmu_env):
     # issue 11: the check before a run budgeted about 1/7 of the real peak (1.46 GB for 216 MB of
     # data). An in-memory run now holds its result array and bounded buffers only: the peak grows by

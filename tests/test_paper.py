@@ -17,6 +17,7 @@ def report(tmp_path_factory):
     return out, json.loads((out / "report.json").read_text())
 
 
+@pytest.mark.slow
 def test_files(report):
     out, _ = report
     assert sorted(p.name for p in out.iterdir()) == sorted(
@@ -27,6 +28,7 @@ def test_files(report):
     assert "| paper, experiment | 7 | 0.62 | 2.7 | 0.43 |" in md
 
 
+@pytest.mark.slow
 def test_figures_match_the_derivation(report):
     _, r = report
     assert r["statics"]["h_c"] * 1e3 == pytest.approx(-36.870, abs=1e-3)

@@ -171,6 +171,7 @@ def test_a_killed_pool_worker_loses_only_its_case(fmu_dir, scenario_fmus):
     assert [p for p in multiprocessing.active_children() if p.name == "rockiso-sweep-worker"] == []
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_resumes_to_the_same_csv(fmu_dir, tmp_path):
     """A 6-case pool sweep killed with SIGKILL, resumed and interrupted with SIGINT, resumed again,
     ends with the sweep.csv of an uninterrupted run (timings aside)."""
