@@ -40,7 +40,7 @@ import signal
 import sys
 import threading
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 from . import signals
@@ -199,7 +199,6 @@ class _Job:
     fn: Callable
     args: tuple
     tag: object = None
-    done: bool = field(default=False, compare=False)
 
 
 class WorkerPool:
