@@ -35,12 +35,13 @@ from pathlib import Path
 import numpy as np
 
 from .engines.common import CHUNK_ROWS, RowSink
+from .engines.coupling import CouplingSpec, CouplingMonitor
 from .files import atomic_write_bytes, json_bytes, release_temp, staging_folder, swap_in
 from .quantities import display, is_angle, is_platform_angle
 
-__all__ = ["Results", "ResultsFile", "RunFigures", "ResultStream", "PlotData", "write_outputs",
+__all__ = ["Results", "ResultsFile", "RunFigures", "ResultStream", "FiguresSink", "PlotData", "write_outputs",
            "check_result_folder", "fill_staging", "RESULT_FILES",
-           "format_summary", "plot_columns", "csv_header", "csv_rows", "MAX_PLOT_POINTS",
+           "format_summary", "coupling_warning", "plot_columns", "csv_header", "csv_rows", "MAX_PLOT_POINTS",
            "SPECTRUM_SEGMENT"]
 
 #: Rows drawn one by one at most; longer runs are drawn as their min/max envelope.
@@ -75,14 +76,158 @@ def csv_rows(rows: np.ndarray) -> bytes:
 
 # ---------------------------------------------------------------------------------- the figures
 
-def _scaled_sumsq(m: np.ndarray, s: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Running (scale, sum of (x/scale)^2) per column, updated with the rows ``x``."""
-    if not len(x):
-        return m, s
-    new = np.maximum(m, np.max(np.abs(x), axis=0))
-    safe = np.where(new > 0, new, 1.0)
-    ratio = np.where(new > 0, m / safe, 0.0)
-    return new, s * ratio * ratio + np.sum((x / safe) ** 2, axis=0)
+class ScaledSumSquares:
+    """Per column, the sum of squares as (scale, sum of (x/scale)^2), scale the running max |x| (as
+    LAPACK's dnrm2 does): the rms of finite values cannot overflow."""
+
+    def __init__(self, n_columns: int):
+        self.scale = np.zeros(n_columns)
+        self.sum = np.zeros(n_columns)
+
+    def add(self, x: np.ndarray) -> None:
+        if not len(x):
+            return
+        new = np.maximum(self.scale, np.max(np.abs(x), axis=0))
+        safe = np.where(new > 0, new, 1.0)
+        ratio = np.where(new > 0, self.scale / safe, 0.0)
+        self.sum = self.sum * ratio * ratio + np.sum((x / safe) ** 2, axis=0)
+        self.scale = new
+
+    def rms(self, j: int, count: int) -> float:
+        return float(self.scale[j] * np.sqrt(self.sum[j] / count)) if count else float("nan")
+
+
+class WholeRun:
+    """rms and peak (max |x|) of every output over the whole run."""
+
+    def __init__(self, n_columns: int):
+        self.count = 0
+        self.sumsq = ScaledSumSquares(n_columns)
+        self.peak = np.zeros(n_columns)
+
+    def add(self, x: np.ndarray) -> None:
+        self.sumsq.add(x)
+        self.peak = np.maximum(self.peak, np.max(np.abs(x), axis=0))
+        self.count += len(x)
+
+
+class SteadyState:
+    """min, max and rms of every output over the steady state (t >= ``t_from``), and its first and
+    last time."""
+
+    def __init__(self, n_columns: int, t_from: float):
+        self.t_from = t_from
+        self.count = 0
+        self.min, self.max = np.full(n_columns, np.inf), np.full(n_columns, -np.inf)
+        self.sumsq = ScaledSumSquares(n_columns)
+        self.first_time: float | None = None
+        self.last_time: float | None = None
+
+    def mask(self, t: np.ndarray) -> np.ndarray:
+        return t >= self.t_from
+
+    def add(self, t: np.ndarray, x: np.ndarray) -> None:
+        if not len(x):
+            return
+        if self.first_time is None:
+            self.first_time = float(t[0])
+        self.last_time = float(t[-1])
+        self.count += len(x)
+        self.min = np.minimum(self.min, x.min(axis=0))
+        self.max = np.maximum(self.max, x.max(axis=0))
+        self.sumsq.add(x)
+
+    def amplitude(self, j: int) -> float:
+        return float(0.5 * (self.max[j] - self.min[j])) if self.count else float("nan")
+
+
+class PlotRows:
+    """Every row of the plotted columns (a run of at most MAX_PLOT_POINTS rows)."""
+
+    envelope = False
+
+    def __init__(self, n_rows: int, n_plotted: int):
+        self.rows = np.empty((n_rows, 1 + n_plotted))
+
+    def add(self, first: int, t: np.ndarray, y: np.ndarray) -> None:
+        k = len(t)
+        self.rows[first:first + k, 0] = t
+        self.rows[first:first + k, 1:] = y
+
+    def data(self, count: int) -> tuple[np.ndarray, list[np.ndarray]]:
+        return self.rows[:count, 0].copy(), [self.rows[:count, 1 + i].copy()
+                                             for i in range(self.rows.shape[1] - 1)]
+
+
+class PlotEnvelope:
+    """The min/max of the plotted columns in ``bins`` equal bins of rows, and each bin's first and
+    last time: what a line through every row would cover."""
+
+    envelope = True
+
+    def __init__(self, n_rows: int, n_plotted: int, bins: int):
+        self.n_rows, self.bins = n_rows, max(1, bins)
+        self.min = np.full((self.bins, n_plotted), np.inf)
+        self.max = np.full((self.bins, n_plotted), -np.inf)
+        self.t_first = np.full(self.bins, np.inf)
+        self.t_last = np.full(self.bins, -np.inf)
+
+    def add(self, first: int, t: np.ndarray, y: np.ndarray) -> None:
+        k = len(t)
+        b = (np.arange(first, first + k) * self.bins) // self.n_rows
+        starts = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])
+        ub = b[starts]
+        self.min[ub] = np.minimum(self.min[ub], np.minimum.reduceat(y, starts, axis=0))
+        self.max[ub] = np.maximum(self.max[ub], np.maximum.reduceat(y, starts, axis=0))
+        self.t_first[ub] = np.minimum(self.t_first[ub], t[starts])
+        ends = np.r_[starts[1:], k] - 1
+        self.t_last[ub] = np.maximum(self.t_last[ub], t[ends])
+
+    def data(self, count: int) -> tuple[np.ndarray, list[np.ndarray]]:
+        used = self.t_first <= self.t_last
+        t = np.column_stack([self.t_first[used], self.t_last[used]]).ravel()
+        return t, [np.column_stack([self.min[used, i], self.max[used, i]]).ravel()
+                   for i in range(self.min.shape[1])]
+
+
+class Spectrum:
+    """The steady state's amplitude spectrum: one Hann-windowed FFT of up to ``segment`` samples,
+    else Welch's average power over consecutive full segments."""
+
+    def __init__(self, segment: int, n_rows: int, n_plotted: int):
+        self.segment = int(segment)
+        self.buffer = np.empty((min(self.segment, max(n_rows, 1)), n_plotted))
+        self.filled = 0          # samples in the buffer
+        self.segments = 0        # full segments folded into power
+        self.power: np.ndarray | None = None
+
+    def add(self, y: np.ndarray) -> None:
+        i = 0
+        while i < len(y):
+            if self.filled == self.segment:  # a full segment and more to come: Welch
+                self._fold()
+            take = min(len(y) - i, self.segment - self.filled)
+            self.buffer[self.filled:self.filled + take] = y[i:i + take]
+            self.filled += take
+            i += take
+
+    @staticmethod
+    def amplitudes(x: np.ndarray) -> np.ndarray:
+        """2 |FFT((x - mean) w)| / sum(w) per column, Hann window w."""
+        w = np.hanning(len(x))
+        return 2.0 * np.abs(np.fft.rfft((x - x.mean(axis=0)) * w[:, None], axis=0)) / w.sum()
+
+    def _fold(self) -> None:
+        amp = self.amplitudes(self.buffer[:self.filled])
+        self.power = amp * amp if self.power is None else self.power + amp * amp
+        self.segments += 1
+        self.filled = 0
+
+    def result(self) -> tuple[np.ndarray, int, int]:
+        """(amplitudes (bins, columns), samples per FFT, segments averaged)."""
+        if self.segments:
+            return np.sqrt(self.power / self.segments), self.segment, self.segments
+        return self.amplitudes(self.buffer[:self.filled]), self.filled, 1
 
 
 @dataclass
@@ -100,143 +245,94 @@ class PlotData:
 
 
 class RunFigures:
-    """The summary statistics and the plot data of a run, accumulated from its rows chunk by chunk.
+    """The summary statistics and the plot data of a run, accumulated from its rows chunk by chunk
+    by named accumulators: :class:`WholeRun` (rms, peak), :class:`SteadyState`, the plotted rows
+    (:class:`PlotRows`, or :class:`PlotEnvelope` beyond ``max_points`` rows), the steady state's
+    :class:`Spectrum`, and the coupling-error estimates (:class:`~rockiso.engines.coupling.CouplingMonitor`)
+    when ``coupling`` specs are given.
 
     ``columns`` (time first), ``n_rows``, the first and last row's times (the steady state is
     t >= t_first + (t_last - t_first)/2) and the plotted columns are known before the first row."""
 
     def __init__(self, columns: list[str], n_rows: int, t_first: float, t_last: float,
                  plotted: list[str], max_points: int = MAX_PLOT_POINTS,
-                 segment: int = SPECTRUM_SEGMENT):
+                 segment: int = SPECTRUM_SEGMENT, coupling: list[CouplingSpec] | None = None):
         self.columns, self.n_rows = list(columns), int(n_rows)
         self.t_first, self.t_last = float(t_first), float(t_last)
-        self.t_steady = self.t_first + 0.5 * (self.t_last - self.t_first)
-        nc = len(columns) - 1
-        self.n = 0
-        self.m, self.s = np.zeros(nc), np.zeros(nc)
-        self.peak = np.zeros(nc)
-        self.ss_n = 0
-        self.ss_min, self.ss_max = np.full(nc, np.inf), np.full(nc, -np.inf)
-        self.ss_m, self.ss_s = np.zeros(nc), np.zeros(nc)
-        # plot
+        n_outputs = len(columns) - 1
+        self.whole = WholeRun(n_outputs)
+        self.steady = SteadyState(n_outputs, self.t_first + 0.5 * (self.t_last - self.t_first))
         self.plotted = list(plotted)
-        self._pidx = [self.columns.index(c) for c in self.plotted]
-        self.envelope = self.n_rows > max_points
-        if self.envelope:
-            self.bins = max(1, max_points // 2)
-            self._bmin = np.full((self.bins, len(self._pidx)), np.inf)
-            self._bmax = np.full((self.bins, len(self._pidx)), -np.inf)
-            self._bt0 = np.full(self.bins, np.inf)
-            self._bt1 = np.full(self.bins, -np.inf)
-        else:
-            self._rows = np.empty((self.n_rows, 1 + len(self._pidx)))
-        # spectrum: a buffer of one segment of steady samples (time + plotted columns)
-        self.segment = int(segment)
-        self._seg = np.empty((min(self.segment, max(self.n_rows, 1)), 1 + len(self._pidx)))
-        self._seg_n = 0
-        self._seg_count = 0
-        self._power = None
-        self._ss_t = [None, None]  # first and last steady time
+        self._plotted_index = [self.columns.index(c) for c in self.plotted]
+        self.plot = PlotEnvelope(self.n_rows, len(self.plotted), max_points // 2) \
+            if self.n_rows > max_points else PlotRows(self.n_rows, len(self.plotted))
+        self.spectrum = Spectrum(segment, self.n_rows, len(self.plotted))
+        self.coupling = CouplingMonitor(coupling) if coupling is not None else None
+
+    @property
+    def n(self) -> int:
+        """Rows accounted for so far."""
+        return self.whole.count
 
     # ------------------------------------------------------------------------------------ add
     def add(self, rows: np.ndarray) -> None:
         """Account for the next rows (k, len(columns)), in time order."""
-        k = len(rows)
-        if not k:
+        if not len(rows):
             return
-        x = rows[:, 1:]
-        self.m, self.s = _scaled_sumsq(self.m, self.s, x)
-        self.peak = np.maximum(self.peak, np.max(np.abs(x), axis=0))
-        ss = rows[:, 0] >= self.t_steady
+        t, x = rows[:, 0], rows[:, 1:]
+        first = self.whole.count
+        self.whole.add(x)
+        ss = self.steady.mask(t)
         if ss.any():
-            xs = x[ss]
-            self.ss_n += len(xs)
-            self.ss_min = np.minimum(self.ss_min, xs.min(axis=0))
-            self.ss_max = np.maximum(self.ss_max, xs.max(axis=0))
-            self.ss_m, self.ss_s = _scaled_sumsq(self.ss_m, self.ss_s, xs)
-            self._add_steady(rows[ss][:, [0] + self._pidx])
-        self._add_plot(rows)
-        self.n += k
-
-    def _add_plot(self, rows: np.ndarray) -> None:
-        k = len(rows)
-        if not self.envelope:
-            self._rows[self.n:self.n + k, 0] = rows[:, 0]
-            self._rows[self.n:self.n + k, 1:] = rows[:, self._pidx]
-            return
-        b = (np.arange(self.n, self.n + k) * self.bins) // self.n_rows
-        starts = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])
-        ub = b[starts]
-        y = rows[:, self._pidx]
-        self._bmin[ub] = np.minimum(self._bmin[ub], np.minimum.reduceat(y, starts, axis=0))
-        self._bmax[ub] = np.maximum(self._bmax[ub], np.maximum.reduceat(y, starts, axis=0))
-        t = rows[:, 0]
-        self._bt0[ub] = np.minimum(self._bt0[ub], t[starts])
-        ends = np.r_[starts[1:], k] - 1
-        self._bt1[ub] = np.maximum(self._bt1[ub], t[ends])
-
-    def _add_steady(self, rows: np.ndarray) -> None:
-        if self._ss_t[0] is None:
-            self._ss_t[0] = float(rows[0, 0])
-        self._ss_t[1] = float(rows[-1, 0])
-        i = 0
-        while i < len(rows):
-            if self._seg_n == self.segment:  # a full segment and more to come: Welch
-                self._process_segment()
-            take = min(len(rows) - i, self.segment - self._seg_n)
-            self._seg[self._seg_n:self._seg_n + take] = rows[i:i + take]
-            self._seg_n += take
-            i += take
-
-    def _amplitudes(self, x: np.ndarray) -> np.ndarray:
-        """2 |FFT((x - mean) w)| / sum(w) per column, Hann window w."""
-        w = np.hanning(len(x))
-        return 2.0 * np.abs(np.fft.rfft((x - x.mean(axis=0)) * w[:, None], axis=0)) / w.sum()
-
-    def _process_segment(self) -> None:
-        amp = self._amplitudes(self._seg[:self._seg_n, 1:])
-        self._power = amp * amp if self._power is None else self._power + amp * amp
-        self._seg_count += 1
-        self._seg_n = 0
+            self.steady.add(t[ss], x[ss])
+            self.spectrum.add(rows[ss][:, self._plotted_index])
+        self.plot.add(first, t, rows[:, self._plotted_index])
+        if self.coupling is not None:
+            self.coupling.add(rows)
 
     # ----------------------------------------------------------------------------------- read
     def statistics(self) -> dict[str, dict[str, float]]:
         """Per output: rms, peak, steady_amplitude, steady_rms (see the module docstring)."""
-        out = {}
-        for j, name in enumerate(self.columns[1:]):
-            out[name] = {
-                "rms": float(self.m[j] * np.sqrt(self.s[j] / self.n)) if self.n else float("nan"),
-                "peak": float(self.peak[j]),
-                "steady_amplitude": float(0.5 * (self.ss_max[j] - self.ss_min[j])) if self.ss_n else float("nan"),
-                "steady_rms": float(self.ss_m[j] * np.sqrt(self.ss_s[j] / self.ss_n)) if self.ss_n else float("nan"),
-            }
-        return out
+        w, ss = self.whole, self.steady
+        return {name: {"rms": w.sumsq.rms(j, w.count), "peak": float(w.peak[j]),
+                       "steady_amplitude": ss.amplitude(j), "steady_rms": ss.sumsq.rms(j, ss.count)}
+                for j, name in enumerate(self.columns[1:])}
 
     def steady_state_from(self) -> float:
-        return self._ss_t[0] if self._ss_t[0] is not None else self.t_last
+        return self.steady.first_time if self.steady.first_time is not None else self.t_last
+
+    def coupling_report(self) -> dict | None:
+        return self.coupling.report() if self.coupling is not None else None
 
     def plot_data(self) -> PlotData:
-        if self.envelope:
-            used = self._bt0 <= self._bt1
-            t = np.column_stack([self._bt0[used], self._bt1[used]]).ravel()
-            series = {c: np.column_stack([self._bmin[used, i], self._bmax[used, i]]).ravel()
-                      for i, c in enumerate(self.plotted)}
-        else:
-            t = self._rows[:self.n, 0].copy()
-            series = {c: self._rows[:self.n, 1 + i].copy() for i, c in enumerate(self.plotted)}
-        n_ss = self.ss_n
+        t, series = self.plot.data(self.n)
+        series = dict(zip(self.plotted, series))
+        n_ss = self.steady.count
         f, spectra, segments = None, {}, 0
         if n_ss >= 8:
-            dt = (self._ss_t[1] - self._ss_t[0]) / (n_ss - 1)
-            if self._seg_count:  # Welch: the average power of the full segments
-                amp = np.sqrt(self._power / self._seg_count)
-                n, segments = self.segment, self._seg_count
-            else:
-                amp = self._amplitudes(self._seg[:self._seg_n, 1:])
-                n, segments = self._seg_n, 1
+            dt = (self.steady.last_time - self.steady.first_time) / (n_ss - 1)
+            amp, n, segments = self.spectrum.result()
             f = np.fft.rfftfreq(n, dt)[1:]
             spectra = {c: amp[1:, i] for i, c in enumerate(self.plotted)}
-        return PlotData(self.plotted, t, series, self.envelope, f, spectra, n_ss, segments)
+        return PlotData(self.plotted, t, series, self.plot.envelope, f, spectra, n_ss, segments)
+
+
+class FiguresSink(RowSink):
+    """A :class:`~rockiso.engines.common.RowSink` that keeps only a run's :class:`RunFigures` (no
+    rows, no file): what an ensemble needs from each run. ``figures`` after the run."""
+
+    def __init__(self, t_first: float, t_last: float, reference: str | None = None,
+                 coupling: list[CouplingSpec] | None = None):
+        self.t_first, self.t_last, self.reference = t_first, t_last, reference
+        self.coupling = coupling
+        self.figures: RunFigures | None = None
+
+    def begin(self, columns: list[str], n_rows: int) -> None:
+        self.figures = RunFigures(columns, n_rows, self.t_first, self.t_last,
+                                  plot_columns(columns, self.reference), coupling=self.coupling)
+
+    def write(self, rows: np.ndarray) -> None:
+        self.figures.add(rows)
 
 
 # ------------------------------------------------------------------------------ the two results
@@ -250,6 +346,8 @@ class _RunInfo:
     units: dict[str, str] = field(default_factory=dict)
     reference: str | None = None          # the base angle column, e.g. "wave.theta"
     us_per_step: float | None = None
+    coupling: dict | None = None   # the run's coupling-error estimates (CouplingMonitor.report)
+    output_interval: float | None = None  # s between rows when coarser than the step
 
 
 class _Figures:
@@ -280,11 +378,14 @@ class _Figures:
             "start_time": fig.t_first,
             "stop_time": fig.t_last,
             "step_size": self.step_size,
-            "n_steps": fig.n_rows - 1,
+            "output_interval": self.output_interval,
+            "n_steps": fig.n_rows - 1 if not self.output_interval else
+            round((fig.t_last - fig.t_first) / self.step_size),
             "us_per_step": self.us_per_step,
             "steady_state_from": fig.steady_state_from(),
             "reference": ref,
             "outputs": outputs,
+            "coupling": self.coupling if self.coupling is not None else fig.coupling_report(),
         }
 
     def summary_json(self) -> bytes:
@@ -312,9 +413,10 @@ class Results(_RunInfo, _Figures):
 
     def __init__(self, array: np.ndarray, scenario: str = "", engine: str = "", algorithm: str = "",
                  step_size: float = float("nan"), units: dict | None = None,
-                 reference: str | None = None, us_per_step: float | None = None):
+                 reference: str | None = None, us_per_step: float | None = None,
+                 coupling: dict | None = None, output_interval: float | None = None):
         _RunInfo.__init__(self, scenario, engine, algorithm, step_size, dict(units or {}), reference,
-                          us_per_step)
+                          us_per_step, coupling, output_interval)
         self.array = array
 
     def __repr__(self) -> str:
@@ -402,7 +504,8 @@ class ResultsFile(_RunInfo, _Figures):
 
     def in_memory(self) -> Results:
         return Results(self.array, self.scenario, self.engine, self.algorithm, self.step_size,
-                       self.units, self.reference, self.us_per_step)
+                       self.units, self.reference, self.us_per_step, self.coupling,
+                       self.output_interval)
 
 
 class ResultStream(RowSink):
@@ -455,7 +558,26 @@ def format_summary(summary: dict) -> str:
         rred = "" if o.get("rms_reduction") is None else f"{100 * o['rms_reduction']:.1f} %"
         lines.append(f"{name:22s} {fmt(o['rms'], o['unit'])} {fmt(o['peak'], o['unit'])} "
                      f"{fmt(o['steady_amplitude'], o['unit'])} {red:>10s} {rred:>9s}".rstrip())
+    warning = coupling_warning(s)
+    if warning:
+        lines.append(warning)
     return "\n".join(lines)
+
+
+def coupling_warning(summary: dict) -> str | None:
+    """One line when a connection's coupling error is above the threshold: the worst connection,
+    its error (relative to the signal's rms), its time, and the step suggested."""
+    c = summary.get("coupling")
+    if not c or c.get("suggested_step") is None:
+        return None
+    name, worst = max(((n, e) for n, e in c["connections"].items() if e["flagged"]),
+                      key=lambda ne: ne[1]["relative"])
+    unit = summary.get("outputs", {}).get(name.split(" -> ")[0], {}).get("unit", "")
+    n_flagged = sum(e["flagged"] for e in c["connections"].values())
+    more = f" (and {n_flagged - 1} more connection{'s' if n_flagged > 2 else ''})" if n_flagged > 1 else ""
+    return (f"warning: coupling error of {name} up to {worst['max']:.3g}{' ' + unit if unit else ''} at "
+            f"t = {worst['t_max']:.6g} s, {100 * worst['relative']:.3g} % of its rms (threshold "
+            f"{100 * c['threshold']:g} %){more}: try --step {c['suggested_step']:g}")
 
 
 def check_result_folder(out_dir: str | os.PathLike, option: str = "") -> Path:

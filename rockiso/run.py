@@ -21,17 +21,20 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from . import progress as _progress
 from .binding import BoundScenario, bind
 from .engines import DEFAULT_ENGINE, get_engine
-from .engines.common import RowSink, time_slice
+from .engines.common import CHUNK_ROWS, RowSink, time_slice
+from .engines.coupling import DEFAULT_THRESHOLD, MonitoredSink, coupling_specs
 from .errors import RockisoError
 from .files import release_temp, staging_folder, swap_in
 from .results import Results, ResultsFile, ResultStream, check_result_folder, fill_staging
 from .scenario import DEFAULT_SCENARIO, Scenario, find_scenario, read_scenario
 
 __all__ = ["DEFAULT_SCENARIO", "load", "prepare", "run_bound", "run_to_folder", "run_scenario",
-           "check_memory", "check_disk", "result_bytes", "csv_bytes_bound"]
+           "check_memory", "check_disk", "result_bytes", "csv_bytes_bound", "output_every"]
 
 
 def load(spec: str | os.PathLike | Scenario) -> Scenario:
@@ -126,37 +129,76 @@ def _engine_and_progress(bound: BoundScenario, engine: str, algorithm: str, prog
     return eng, progress or None
 
 
-def _info(bound: BoundScenario, eng, algorithm: str, us_per_step) -> dict:
+def _info(bound: BoundScenario, eng, algorithm: str, us_per_step, coupling=None) -> dict:
     scn = bound.scenario
     return dict(scenario=scn.name, engine=eng.name, algorithm=algorithm, step_size=scn.step_size,
-                units=bound.output_units(), reference=bound.base_angle_output(), us_per_step=us_per_step)
+                units=bound.output_units(), reference=bound.base_angle_output(), us_per_step=us_per_step,
+                coupling=coupling)
+
+
+def output_every(bound: BoundScenario, output_interval: float | None, option: str = "output_interval") -> int:
+    """Communication steps per output row for ``output_interval`` (s; None: every step). It must be a
+    whole number of steps and divide the run; RockisoError naming the value otherwise."""
+    if output_interval is None:
+        return 1
+    scn = bound.scenario
+    h = float(scn.step_size)
+    m = round(float(output_interval) / h) if h > 0 else 0
+    if not (m >= 1 and abs(m * h - float(output_interval)) <= 1e-9 * max(1.0, float(output_interval))):
+        raise RockisoError(f"{option} {output_interval!r}: must be a whole number of communication steps "
+                           f"(h = {h:g} s)")
+    if scn.n_steps % m:
+        raise RockisoError(f"{option} {output_interval!r}: must divide the run ({scn.n_steps} steps of "
+                           f"{h:g} s)")
+    return m
+
+
+def _monitored(bound: BoundScenario, sink: RowSink, algorithm: str, every: int,
+               threshold: float = DEFAULT_THRESHOLD) -> MonitoredSink:
+    """``sink`` behind the coupling-error monitor (Jacobi rows only: see rockiso.engines.coupling)
+    and the output decimation."""
+    specs = (lambda columns: coupling_specs(bound, columns)) if algorithm == "jacobi" else None
+    return MonitoredSink(sink, specs, every, threshold)
 
 
 def run_bound(bound: BoundScenario, engine: str = DEFAULT_ENGINE, algorithm: str = "jacobi",
               progress: Callable[[int], None] | bool | None = None,
-              sink: RowSink | None = None) -> Results | None:
+              sink: RowSink | None = None, output_interval: float | None = None) -> Results | None:
     """Run a prepared scenario into :class:`~rockiso.results.Results` in memory. ``progress``: a
     callback ``f(steps_done)``, or True for a progress bar on stderr when it is a terminal. With a
     ``sink`` (a :class:`~rockiso.engines.common.RowSink`), the rows go there instead and None is
-    returned."""
+    returned (a :class:`~rockiso.results.FiguresSink` keeps only the summary's figures: no rows).
+    ``output_interval`` (s, a whole number of steps dividing the run): rows at that interval only
+    (the coupling-error estimates still see every communication point)."""
     eng, progress = _engine_and_progress(bound, engine, algorithm, progress)
+    every = output_every(bound, output_interval)
     if sink is not None:
-        eng.run(bound, algorithm, progress, sink)
+        eng.run(bound, algorithm, progress, _monitored(bound, sink, algorithm, every))
         return None
     check_memory(bound, engine)
     out = eng.run(bound, algorithm, progress)
-    return Results.from_columns(out.columns, out.data, **_info(bound, eng, algorithm, out.stats.us_per_step))
+    # the rows in memory go through the coupling monitor (every row) as a stream would, and are
+    # decimated in place (a view: no second copy of the run)
+    monitored = _monitored(bound, None, algorithm, 1)
+    monitored.begin(out.columns, len(out.data))
+    for i in range(0, len(out.data), CHUNK_ROWS):
+        monitored.write(out.data[i:i + CHUNK_ROWS])
+    info = _info(bound, eng, algorithm, out.stats.us_per_step, monitored.report())
+    info["output_interval"] = output_interval if every > 1 else None
+    data = out.data if every == 1 else np.ascontiguousarray(out.data[::every])
+    return Results.from_columns(out.columns, data, **info)
 
 
 def run_to_folder(bound: BoundScenario, out: str | os.PathLike, engine: str = DEFAULT_ENGINE,
                   algorithm: str = "jacobi", progress: Callable[[int], None] | bool | None = None,
-                  option: str = "--out") -> ResultsFile:
+                  option: str = "--out", output_interval: float | None = None) -> ResultsFile:
     """Run a prepared scenario with its rows streamed into ``out``/results.csv as they come, and
     summary.json and plot.png computed on the way: memory that does not grow with the run's length.
     Everything is written into a staging folder beside ``out`` and swapped in at the end, so ``out``
     holds the complete old result set or the complete new one; a failed or interrupted run leaves it
     as it was. ``out`` must be a new folder or one holding a result set (a run replaces it whole)."""
     eng, progress = _engine_and_progress(bound, engine, algorithm, progress)
+    every = output_every(bound, output_interval)
     target = check_result_folder(out, f"{option} {out}")
     check_disk(bound, target, option)
     scn = bound.scenario
@@ -169,10 +211,12 @@ def run_to_folder(bound: BoundScenario, out: str | os.PathLike, engine: str = DE
     stream = ResultStream(staging / "results.csv", t_first, t_last, bound.base_angle_output())
     try:
         try:
-            stats_out = eng.run(bound, algorithm, progress, stream)
+            monitored = _monitored(bound, stream, algorithm, every)
+            stats_out = eng.run(bound, algorithm, progress, monitored)
         finally:
             stream.close()
-        info = _info(bound, eng, algorithm, stats_out.stats.us_per_step)
+        info = _info(bound, eng, algorithm, stats_out.stats.us_per_step, monitored.report())
+        info["output_interval"] = output_interval if every > 1 else None
         results = ResultsFile(target / "results.csv", stream.figures, **info)
         fill_staging(results, staging)
         swap_in(staging, target)
@@ -190,7 +234,8 @@ def run_scenario(spec: str | os.PathLike | Scenario = DEFAULT_SCENARIO, *, engin
                  algorithm: str = "jacobi", stop_time: float | None = None, step: float | None = None,
                  sets: list[str] | tuple[str, ...] = (), fmus: Mapping[str, os.PathLike] | None = None,
                  fmu_dir: str | os.PathLike | None = None, progress=None,
-                 out: str | os.PathLike | None = None) -> Results | ResultsFile:
+                 out: str | os.PathLike | None = None,
+                 output_interval: float | None = None) -> Results | ResultsFile:
     """Run a scenario and return its :class:`~rockiso.results.Results` (in memory), or, with
     ``out``, its :class:`~rockiso.results.ResultsFile` (streamed into ``out``: :func:`run_to_folder`).
 
@@ -205,10 +250,12 @@ def run_scenario(spec: str | os.PathLike | Scenario = DEFAULT_SCENARIO, *, engin
     fmu_dir      where to build/find the FMUs (default: rockiso.paths.scenario_fmu_dir())
     progress     callback f(steps_done), or True for a progress bar on a terminal
     out          a folder: results.csv, summary.json and plot.png streamed there, memory bounded
+    output_interval  s: rows at this interval only (a whole number of steps dividing the run)
     ============ =====================================================================================
     """
     bound = prepare(spec, stop_time=stop_time, step=step, sets=sets, fmus=fmus, fmu_dir=fmu_dir)
     if out is not None:
         return run_to_folder(bound, out, engine=engine, algorithm=algorithm, progress=progress,
-                             option="out")
-    return run_bound(bound, engine=engine, algorithm=algorithm, progress=progress)
+                             option="out", output_interval=output_interval)
+    return run_bound(bound, engine=engine, algorithm=algorithm, progress=progress,
+                     output_interval=output_interval)
