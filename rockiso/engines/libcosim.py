@@ -41,13 +41,10 @@ class LibcosimEngine(Engine):
 
     def run(self, bound: BoundScenario, algorithm: str = "jacobi",
             progress: Callable[[int], None] | None = None, sink: RowSink | None = None) -> RunOutput:
-        from libcosimpy.CosimEnums import CosimVariableType
         from libcosimpy.CosimExecution import CosimExecution
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-        from libcosimpy.CosimObserver import CosimObserver
 
         from ..export import write_ssp
-        from ..scenario.writer import for_tools
 
         scn = bound.scenario
         n_steps = scn.n_steps
@@ -79,49 +76,9 @@ class LibcosimEngine(Engine):
             except Exception as exc:
                 raise RockisoError(f"libcosim could not load {scn.name}: {_last_error() or exc}") from None
             # the observer keeps the last chunk + 16 samples of each series: memory bounded too
-            observer = CosimObserver.create_time_series(buffer_size=chunk + 16)
-            execution.add_observer(observer)
-            columns = ["time"]
-            series: list[tuple[int, int]] = []
-            # the export names components with identifiers (for_tools): "iso lator" is "iso_lator" there
-            exported = {own: new for new, own in for_tools(scn)[1]["components"].items()}
-            for c in bound.components:
-                idx = execution.slave_index_from_instance_name(exported.get(c.name, c.name))
-                if idx is None:
-                    raise RockisoError(f"libcosim has no instance '{c.name}' in {scn.name}")
-                for v in c.outputs():
-                    if v.type != "Real":
-                        continue
-                    observer.start_time_series(idx, v.valueReference, CosimVariableType.REAL)
-                    columns.append(f"{c.name}.{v.name}")
-                    series.append((idx, v.valueReference))
+            reader = _ObserverRows(execution, bound, scn.step_size, chunk)
+            columns = reader.columns
             sink.begin(columns, n_steps + 1)
-            block = np.empty((chunk + 1, len(columns)))
-
-            def read(done: int, k: int, strict: bool = True) -> np.ndarray:
-                """Rows t_done+1 .. t_done+k (and t_0 first when done == 0) from the observer."""
-                first = 1 if done == 0 else 0
-                rows = block[:k + first]
-                rows[:, 0] = time_slice(0.0, scn.step_size, done + 1 - first, done + k)
-                for j, (idx, vr) in enumerate(series, start=1):
-                    if first:
-                        # libcosimpy trims its sample buffers by counting step numbers equal to 0, so a
-                        # query from step 0 loses its last sample: read step 0 (first of two) on its
-                        # own, then the rest.
-                        _, s0, v0 = observer.time_series_real_samples(idx, vr, from_step=0, sample_count=2)
-                        v0 = v0[:1] if list(s0[:1]) == [0] else []
-                        if len(v0) != 1:
-                            raise RockisoError(f"libcosim returned no sample of {columns[j]} at t = 0")
-                        rows[0, j] = v0[0]
-                    _, steps, values = observer.time_series_real_samples(idx, vr, from_step=done + 1,
-                                                                         sample_count=k)
-                    if list(steps) != list(range(done + 1, done + k + 1)):
-                        if strict:
-                            raise RockisoError(f"libcosim returned {len(values)} samples of {columns[j]} "
-                                               f"instead of {k} from step {done + 1}")
-                        return rows[:first + min(len(values), k)]
-                    rows[first:, j] = values
-                return rows
 
             done = 0
             start = time.perf_counter()
@@ -132,11 +89,11 @@ class LibcosimEngine(Engine):
                                        f"{(done + k) * scn.step_size:g} s] of {scn.name} failed: "
                                        f"{_last_error() or 'see the log above'}")
                     try:  # a non-finite value before the failure: blame the component that made it
-                        check_finite(read(done, k, strict=False), columns, then=f"then {exc}")
+                        check_finite(reader.read(done, k, strict=False), columns, then=f"then {exc}")
                     except RockisoError as blamed:
                         raise blamed from None
                     raise exc
-                rows = read(done, k)
+                rows = reader.read(done, k)
                 check_finite(rows, columns)
                 sink.write(rows)
                 done += k
@@ -144,9 +101,68 @@ class LibcosimEngine(Engine):
                 if progress is not None:
                     progress(done)
             wall = time.perf_counter() - start
-            observer = execution = None  # libcosim's objects go before their temporary folder
+            reader = execution = None  # libcosim's objects go before their temporary folder
         sink.end()
         return RunOutput(columns, kept.data if kept else None, RunStats(n_steps, wall, "jacobi"))
+
+
+class _ObserverRows:
+    """The rows of a run as libcosim's time-series observer recorded them: ``columns`` (time, then
+    every Real output of every component, in the scenario's order) and :meth:`read`, the block of
+    rows after ``done`` steps. The observer keeps the last ``chunk`` + 16 samples of each series."""
+
+    def __init__(self, execution, bound: BoundScenario, step_size: float, chunk: int):
+        from libcosimpy.CosimEnums import CosimVariableType
+        from libcosimpy.CosimObserver import CosimObserver
+
+        from ..scenario.writer import for_tools
+
+        self.step_size = step_size
+        self.observer = CosimObserver.create_time_series(buffer_size=chunk + 16)
+        execution.add_observer(self.observer)
+        self.columns = ["time"]
+        self.series: list[tuple[int, int]] = []
+        # the export names components with identifiers (for_tools): "iso lator" is "iso_lator" there
+        exported = {own: new for new, own in for_tools(bound.scenario)[1]["components"].items()}
+        for c in bound.components:
+            idx = execution.slave_index_from_instance_name(exported.get(c.name, c.name))
+            if idx is None:
+                raise RockisoError(f"libcosim has no instance '{c.name}' in {bound.scenario.name}")
+            for v in c.outputs():
+                if v.type != "Real":
+                    continue
+                self.observer.start_time_series(idx, v.valueReference, CosimVariableType.REAL)
+                self.columns.append(f"{c.name}.{v.name}")
+                self.series.append((idx, v.valueReference))
+        self.block = np.empty((chunk + 1, len(self.columns)))
+
+    def _first_sample(self, j: int, idx: int, vr: int) -> float:
+        # libcosimpy trims its sample buffers by counting step numbers equal to 0, so a query from
+        # step 0 loses its last sample: read step 0 (first of two) on its own, then the rest.
+        _, s0, v0 = self.observer.time_series_real_samples(idx, vr, from_step=0, sample_count=2)
+        v0 = v0[:1] if list(s0[:1]) == [0] else []
+        if len(v0) != 1:
+            raise RockisoError(f"libcosim returned no sample of {self.columns[j]} at t = 0")
+        return v0[0]
+
+    def read(self, done: int, k: int, strict: bool = True) -> np.ndarray:
+        """Rows t_done+1 .. t_done+k (and t_0 first when done == 0). ``strict``: a series with fewer
+        samples is an error; else the rows up to the shortest series (after a failed step)."""
+        first = 1 if done == 0 else 0
+        rows = self.block[:k + first]
+        rows[:, 0] = time_slice(0.0, self.step_size, done + 1 - first, done + k)
+        for j, (idx, vr) in enumerate(self.series, start=1):
+            if first:
+                rows[0, j] = self._first_sample(j, idx, vr)
+            _, steps, values = self.observer.time_series_real_samples(idx, vr, from_step=done + 1,
+                                                                      sample_count=k)
+            if list(steps) != list(range(done + 1, done + k + 1)):
+                if strict:
+                    raise RockisoError(f"libcosim returned {len(values)} samples of {self.columns[j]} "
+                                       f"instead of {k} from step {done + 1}")
+                return rows[:first + min(len(values), k)]
+            rows[first:, j] = values
+        return rows
 
 
 def _check_temp_folder(bound) -> None:
