@@ -348,6 +348,7 @@ class _RunInfo:
     us_per_step: float | None = None
     coupling: dict | None = None   # the run's coupling-error estimates (CouplingMonitor.report)
     output_interval: float | None = None  # s between rows when coarser than the step
+    adaptive: dict | None = None  # an error-controlled step: tolerance, steps, rejected, ...
 
 
 class _Figures:
@@ -379,6 +380,7 @@ class _Figures:
             "stop_time": fig.t_last,
             "step_size": self.step_size,
             "output_interval": self.output_interval,
+            "adaptive_step": self.adaptive,
             "n_steps": fig.n_rows - 1 if not self.output_interval else
             round((fig.t_last - fig.t_first) / self.step_size),
             "us_per_step": self.us_per_step,
@@ -414,9 +416,10 @@ class Results(_RunInfo, _Figures):
     def __init__(self, array: np.ndarray, scenario: str = "", engine: str = "", algorithm: str = "",
                  step_size: float = float("nan"), units: dict | None = None,
                  reference: str | None = None, us_per_step: float | None = None,
-                 coupling: dict | None = None, output_interval: float | None = None):
+                 coupling: dict | None = None, output_interval: float | None = None,
+                 adaptive: dict | None = None):
         _RunInfo.__init__(self, scenario, engine, algorithm, step_size, dict(units or {}), reference,
-                          us_per_step, coupling, output_interval)
+                          us_per_step, coupling, output_interval, adaptive)
         self.array = array
 
     def __repr__(self) -> str:
@@ -505,7 +508,7 @@ class ResultsFile(_RunInfo, _Figures):
     def in_memory(self) -> Results:
         return Results(self.array, self.scenario, self.engine, self.algorithm, self.step_size,
                        self.units, self.reference, self.us_per_step, self.coupling,
-                       self.output_interval)
+                       self.output_interval, self.adaptive)
 
 
 class ResultStream(RowSink):
@@ -543,9 +546,17 @@ def format_summary(summary: dict) -> str:
     """The summary as the few lines ``rockiso run`` prints (angles in degrees)."""
     s = summary
     speed = f", {s['us_per_step']:.0f} us/step" if s.get("us_per_step") else ""
+    a = s.get("adaptive_step")
+    if a:
+        step = (f"h = auto ({a['steps']} steps of {a['smallest_step']:.4g} to {a['largest_step']:.4g} s, "
+                f"tolerance {a['tolerance']:g}, {a['rejected']} intervals redone{speed}), rows every "
+                f"{a['output_interval']:g} s")
+    else:
+        every = f", rows every {s['output_interval']:g} s" if s.get("output_interval") else ""
+        step = f"h = {s['step_size']:g} s ({s['n_steps']} steps{speed}{every})"
     lines = [f"scenario {s['scenario']}: engine {s['engine']}, {s['algorithm']}, "
-             f"t = {s['start_time']:g}..{s['stop_time']:g} s, h = {s['step_size']:g} s "
-             f"({s['n_steps']} steps{speed}); steady state from t = {s['steady_state_from']:g} s",
+             f"t = {s['start_time']:g}..{s['stop_time']:g} s, {step}; steady state from "
+             f"t = {s['steady_state_from']:g} s",
              f"{'output':22s} {'rms':>10s} {'':6s} {'peak':>10s} {'':6s} {'steady amp.':>10s} {'':6s} "
              f"{'reduction':>10s} {'rms red.':>9s}"]
 

@@ -15,6 +15,7 @@ run's length; the folder holds the complete old set or the complete new one).
 """
 from __future__ import annotations
 
+import math
 import os
 import shutil
 from collections.abc import Mapping
@@ -34,7 +35,8 @@ from .results import Results, ResultsFile, ResultStream, check_result_folder, fi
 from .scenario import DEFAULT_SCENARIO, Scenario, find_scenario, read_scenario
 
 __all__ = ["DEFAULT_SCENARIO", "load", "prepare", "run_bound", "run_to_folder", "run_scenario",
-           "check_memory", "check_disk", "result_bytes", "csv_bytes_bound", "output_every"]
+           "check_memory", "check_disk", "result_bytes", "csv_bytes_bound", "output_every",
+           "auto_tolerance", "DEFAULT_TOLERANCE"]
 
 
 def load(spec: str | os.PathLike | Scenario) -> Scenario:
@@ -153,6 +155,33 @@ def output_every(bound: BoundScenario, output_interval: float | None, option: st
     return m
 
 
+def _adaptive(eng, algorithm: str, tolerance: float | None, output_interval: float | None):
+    """The AdaptiveStep of ``tolerance`` (None: a fixed step), after checking it can run."""
+    if tolerance is None:
+        return None
+    from .engines.fmpy_master import AdaptiveStep
+
+    if not (isinstance(tolerance, (int, float)) and math.isfinite(tolerance) and tolerance > 0):
+        raise RockisoError(f"--tolerance {tolerance!r}: must be a positive number (the coupling "
+                           f"error allowed, in each connection's unit)")
+    if eng.name != "fmpy" or algorithm != "jacobi":
+        raise RockisoError(f"--step auto runs on our master's Jacobi algorithm only (--engine fmpy "
+                           f"--jacobi), not {eng.name} {algorithm}")
+    if output_interval is not None:
+        raise RockisoError("--step auto: the output grid is the scenario's step (or --output-interval "
+                           "given to rockiso run): no further output interval")
+    return AdaptiveStep(float(tolerance))
+
+
+def adaptive_summary(adaptive, bound: BoundScenario) -> dict:
+    """What summary.json says of an error-controlled step."""
+    h = float(bound.scenario.step_size)
+    m = adaptive.accepted or [1]
+    return {"tolerance": adaptive.tolerance, "steps": adaptive.steps, "rejected": adaptive.rejected,
+            "steps_taken": adaptive.work,
+            "smallest_step": h / max(m), "largest_step": h / min(m), "output_interval": h}
+
+
 def _monitored(bound: BoundScenario, sink: RowSink, algorithm: str, every: int,
                threshold: float = DEFAULT_THRESHOLD) -> MonitoredSink:
     """``sink`` behind the coupling-error monitor (Jacobi rows only: see rockiso.engines.coupling)
@@ -163,19 +192,31 @@ def _monitored(bound: BoundScenario, sink: RowSink, algorithm: str, every: int,
 
 def run_bound(bound: BoundScenario, engine: str = DEFAULT_ENGINE, algorithm: str = "jacobi",
               progress: Callable[[int], None] | bool | None = None,
-              sink: RowSink | None = None, output_interval: float | None = None) -> Results | None:
+              sink: RowSink | None = None, output_interval: float | None = None,
+              tolerance: float | None = None) -> Results | None:
     """Run a prepared scenario into :class:`~rockiso.results.Results` in memory. ``progress``: a
     callback ``f(steps_done)``, or True for a progress bar on stderr when it is a terminal. With a
     ``sink`` (a :class:`~rockiso.engines.common.RowSink`), the rows go there instead and None is
     returned (a :class:`~rockiso.results.FiguresSink` keeps only the summary's figures: no rows).
     ``output_interval`` (s, a whole number of steps dividing the run): rows at that interval only
-    (the coupling-error estimates still see every communication point)."""
+    (the coupling-error estimates still see every communication point). ``tolerance``: an
+    error-controlled communication step (``--step auto``, our master only) within each interval
+    of the scenario's step, which is then the output grid (rockiso.engines.fmpy_master.AdaptiveStep)."""
     eng, progress = _engine_and_progress(bound, engine, algorithm, progress)
     every = output_every(bound, output_interval)
+    adaptive = _adaptive(eng, algorithm, tolerance, output_interval)
     if sink is not None:
-        eng.run(bound, algorithm, progress, _monitored(bound, sink, algorithm, every))
+        if adaptive is not None:
+            eng.run(bound, algorithm, progress, MonitoredSink(sink), adaptive=adaptive)
+        else:
+            eng.run(bound, algorithm, progress, _monitored(bound, sink, algorithm, every))
         return None
     check_memory(bound, engine)
+    if adaptive is not None:
+        out = eng.run(bound, algorithm, progress, adaptive=adaptive)
+        info = _info(bound, eng, algorithm, out.stats.us_per_step, out.coupling)
+        info["adaptive"] = adaptive_summary(adaptive, bound)
+        return Results.from_columns(out.columns, out.data, **info)
     out = eng.run(bound, algorithm, progress)
     # the rows in memory go through the coupling monitor (every row) as a stream would, and are
     # decimated in place (a view: no second copy of the run)
@@ -191,7 +232,8 @@ def run_bound(bound: BoundScenario, engine: str = DEFAULT_ENGINE, algorithm: str
 
 def run_to_folder(bound: BoundScenario, out: str | os.PathLike, engine: str = DEFAULT_ENGINE,
                   algorithm: str = "jacobi", progress: Callable[[int], None] | bool | None = None,
-                  option: str = "--out", output_interval: float | None = None) -> ResultsFile:
+                  option: str = "--out", output_interval: float | None = None,
+                  tolerance: float | None = None) -> ResultsFile:
     """Run a prepared scenario with its rows streamed into ``out``/results.csv as they come, and
     summary.json and plot.png computed on the way: memory that does not grow with the run's length.
     Everything is written into a staging folder beside ``out`` and swapped in at the end, so ``out``
@@ -199,6 +241,7 @@ def run_to_folder(bound: BoundScenario, out: str | os.PathLike, engine: str = DE
     as it was. ``out`` must be a new folder or one holding a result set (a run replaces it whole)."""
     eng, progress = _engine_and_progress(bound, engine, algorithm, progress)
     every = output_every(bound, output_interval)
+    adaptive = _adaptive(eng, algorithm, tolerance, output_interval)
     target = check_result_folder(out, f"{option} {out}")
     check_disk(bound, target, option)
     scn = bound.scenario
@@ -211,12 +254,19 @@ def run_to_folder(bound: BoundScenario, out: str | os.PathLike, engine: str = DE
     stream = ResultStream(staging / "results.csv", t_first, t_last, bound.base_angle_output())
     try:
         try:
-            monitored = _monitored(bound, stream, algorithm, every)
-            stats_out = eng.run(bound, algorithm, progress, monitored)
+            if adaptive is not None:
+                stats_out = eng.run(bound, algorithm, progress, stream, adaptive=adaptive)
+                coupling = stats_out.coupling
+            else:
+                monitored = _monitored(bound, stream, algorithm, every)
+                stats_out = eng.run(bound, algorithm, progress, monitored)
+                coupling = monitored.report()
         finally:
             stream.close()
-        info = _info(bound, eng, algorithm, stats_out.stats.us_per_step, monitored.report())
+        info = _info(bound, eng, algorithm, stats_out.stats.us_per_step, coupling)
         info["output_interval"] = output_interval if every > 1 else None
+        if adaptive is not None:
+            info["adaptive"] = adaptive_summary(adaptive, bound)
         results = ResultsFile(target / "results.csv", stream.figures, **info)
         fill_staging(results, staging)
         swap_in(staging, target)
@@ -235,7 +285,8 @@ def run_scenario(spec: str | os.PathLike | Scenario = DEFAULT_SCENARIO, *, engin
                  sets: list[str] | tuple[str, ...] = (), fmus: Mapping[str, os.PathLike] | None = None,
                  fmu_dir: str | os.PathLike | None = None, progress=None,
                  out: str | os.PathLike | None = None,
-                 output_interval: float | None = None) -> Results | ResultsFile:
+                 output_interval: float | None = None,
+                 tolerance: float | None = None) -> Results | ResultsFile:
     """Run a scenario and return its :class:`~rockiso.results.Results` (in memory), or, with
     ``out``, its :class:`~rockiso.results.ResultsFile` (streamed into ``out``: :func:`run_to_folder`).
 
@@ -244,18 +295,38 @@ def run_scenario(spec: str | os.PathLike | Scenario = DEFAULT_SCENARIO, *, engin
     engine       "fmpy" (our master, default) or "libcosim" (see rockiso.engines)
     algorithm    "jacobi" (default, libcosim's) or "gauss-seidel" (fmpy engine only)
     stop_time    s; default: the scenario's DefaultExperiment stopTime
-    step         s; default: the scenario's FixedStepAlgorithm baseStepSize
+    step         s; default: the scenario's FixedStepAlgorithm baseStepSize; "auto": an
+                 error-controlled step (our master, Jacobi) with ``tolerance`` (default 1e-5),
+                 its rows on the grid of
+                 ``output_interval`` (default: the scenario's step)
     sets         ["component.parameter=value", ...] applied over the .ssv parameter sets
     fmus         {modelIdentifier: path} of built FMUs (default: built on demand, see rockiso.binding)
     fmu_dir      where to build/find the FMUs (default: rockiso.paths.scenario_fmu_dir())
     progress     callback f(steps_done), or True for a progress bar on a terminal
     out          a folder: results.csv, summary.json and plot.png streamed there, memory bounded
     output_interval  s: rows at this interval only (a whole number of steps dividing the run)
+    tolerance    the coupling error allowed with step="auto" (absolute, in each connection's unit)
     ============ =====================================================================================
     """
-    bound = prepare(spec, stop_time=stop_time, step=step, sets=sets, fmus=fmus, fmu_dir=fmu_dir)
+    if step == "auto":
+        bound = prepare(spec, stop_time=stop_time, step=output_interval, sets=sets, fmus=fmus,
+                        fmu_dir=fmu_dir)
+        output_interval, tolerance = None, auto_tolerance(bound, tolerance)
+    else:
+        if tolerance is not None:
+            raise RockisoError(f"tolerance {tolerance!r}: only with step='auto' (--step auto)")
+        bound = prepare(spec, stop_time=stop_time, step=step, sets=sets, fmus=fmus, fmu_dir=fmu_dir)
     if out is not None:
         return run_to_folder(bound, out, engine=engine, algorithm=algorithm, progress=progress,
-                             option="out", output_interval=output_interval)
+                             option="out", output_interval=output_interval, tolerance=tolerance)
     return run_bound(bound, engine=engine, algorithm=algorithm, progress=progress,
-                     output_interval=output_interval)
+                     output_interval=output_interval, tolerance=tolerance)
+
+
+#: The coupling error allowed by ``--step auto`` when neither --tolerance nor the scenario says.
+DEFAULT_TOLERANCE = 1e-5
+
+
+def auto_tolerance(bound: BoundScenario, tolerance: float | None) -> float:
+    """--tolerance if given, else :data:`DEFAULT_TOLERANCE`. (A scenario cannot name its own yet.)"""
+    return DEFAULT_TOLERANCE if tolerance is None else tolerance

@@ -9,10 +9,25 @@ from ..errors import RockisoError
 from ..files import check_writable_folder
 
 
-def add_scenario_options(p: argparse.ArgumentParser) -> None:
+def _step(text: str):
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: a step in seconds, or auto") from None
+
+
+def add_scenario_options(p: argparse.ArgumentParser, auto_step: bool = False) -> None:
     """The options ``run`` and ``export`` share: experiment and parameter overrides."""
     p.add_argument("--stop-time", type=float, metavar="S", help="stop time [s] (default: the scenario's)")
-    p.add_argument("--step", type=float, metavar="H", help="communication step [s] (default: the scenario's)")
+    if auto_step:
+        p.add_argument("--step", type=_step, metavar="H|auto",
+                       help="communication step [s] (default: the scenario's), or auto: an "
+                            "error-controlled step (our master, Jacobi) within each interval of the "
+                            "output grid (--output-interval, default the scenario's step)")
+    else:
+        p.add_argument("--step", type=float, metavar="H", help="communication step [s] (default: the scenario's)")
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a parameter, e.g. --set isolator.k=150 (repeatable)")
     p.add_argument("--fmu-dir", metavar="DIR",
@@ -32,7 +47,13 @@ def register(subparsers) -> None:
     p.add_argument("--engine", choices=list(ENGINES), default=DEFAULT_ENGINE,
                    help="co-simulation engine: " + "; ".join(f"{e.name}: {e.description}" for e in ENGINES.values())
                         + f" (default: {DEFAULT_ENGINE})")
-    add_scenario_options(p)
+    add_scenario_options(p, auto_step=True)
+    p.add_argument("--tolerance", type=float, metavar="TOL",
+                   help="with --step auto: the coupling error allowed, absolute in each connection's "
+                        "unit (default: 1e-5)")
+    p.add_argument("--output-interval", type=float, metavar="S",
+                   help="rows of results.csv every S seconds (a whole number of steps); with --step "
+                        "auto the grid the steps land on")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--jacobi", dest="algorithm", action="store_const", const="jacobi",
                    help="all FMUs step in parallel from the same inputs (default, libcosim's)")
@@ -49,15 +70,24 @@ def run(args) -> int:
     from ..run import prepare, run_to_folder
     from ..scenario.archive import safe_file_name
 
+    from ..run import auto_tolerance
+
     get_engine(args.engine).check(args.algorithm)
-    bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,
+    auto = args.step == "auto"
+    if args.tolerance is not None and not auto:
+        raise RockisoError(f"--tolerance {args.tolerance!r}: only with --step auto")
+    bound = prepare(args.scenario, stop_time=args.stop_time,
+                    step=args.output_interval if auto else args.step, sets=args.set,
                     fmu_dir=args.fmu_dir)
+    tolerance = auto_tolerance(bound, args.tolerance) if auto else None
+    output_interval = None if auto else args.output_interval
     out = Path(args.out) if args.out else Path("results") / safe_file_name(bound.scenario.name)
     if out.exists() and not out.is_dir():
         raise RockisoError(f"--out {out}: exists and is not a folder")
     # the results are staged beside --out and swapped in: its parent must be writable
     check_writable_folder(out.resolve().parent, f"--out {out}")
-    results = run_to_folder(bound, out, engine=args.engine, algorithm=args.algorithm, progress=True)
+    results = run_to_folder(bound, out, engine=args.engine, algorithm=args.algorithm, progress=True,
+                            output_interval=output_interval, tolerance=tolerance)
     print(format_summary(results.summary()))
     print("wrote " + ", ".join(str(out / name) for name in ("results.csv", "summary.json", "plot.png")))
     sys.stdout.flush()

@@ -42,6 +42,9 @@ class RunOutput:
     columns: list[str]
     data: np.ndarray | None
     stats: RunStats
+    #: the engine's own coupling-error estimates (an adaptive step: its rows are not every
+    #: communication point), else None: estimated from the rows (rockiso.engines.coupling)
+    coupling: dict | None = None
 
 
 class RowSink:

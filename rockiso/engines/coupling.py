@@ -227,6 +227,22 @@ class CouplingMonitor:
                 c.add(part[h:, 0], p - part[h:, s.columns[s.derivative]])
         self._tail = data[-self._keep:].copy()
 
+    def worst(self, rows: np.ndarray, specs: list[CouplingSpec], tolerance: float) -> tuple[float, int]:
+        """(max |e| / tolerance, the order of that connection's extrapolation) over ``specs`` if
+        ``rows`` came next (the monitor is not changed): what an error-controlled step asks."""
+        data = rows if self._tail is None else np.concatenate([self._tail, rows])
+        old = len(data) - len(rows)
+        best = (0.0, 1)
+        for s in specs:
+            h = HISTORY[s.kind]
+            part = data[max(0, old - h):]
+            p = predict(s.kind, part[:, 0], part[:, list(s.columns)], s.derivative)
+            if len(p):
+                r = float(np.max(np.abs(p - part[h:, s.columns[s.derivative]]))) / tolerance
+                if r > best[0]:
+                    best = (r, s.order)
+        return best
+
     def report(self) -> dict:
         """Per connection: max, t_max, rms of the error, the signal's rms, relative = max / signal
         rms, the extrapolation and its order; ``flagged`` and ``suggested_step`` when relative >

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import math
 import sys
 import tempfile
 import time
@@ -50,7 +51,7 @@ from .common import (CHUNK_ROWS, ArraySink, DeferredInterrupt, RowSink, RunOutpu
 from .fmpy_instance import FmpyInstance, FmuLog
 from .reuse import POOL, reuse_enabled, unpacked
 
-__all__ = ["FmpyEngine", "RunPlan", "ComponentPlan", "RowBuffer", "plan_run", "dependency_order"]
+__all__ = ["FmpyEngine", "AdaptiveStep", "RunPlan", "ComponentPlan", "RowBuffer", "plan_run", "dependency_order"]
 
 
 @dataclass(frozen=True)
@@ -306,6 +307,99 @@ def run_gauss_seidel(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progre
 ALGORITHMS = {"jacobi": run_jacobi, "gauss-seidel": run_gauss_seidel}
 
 
+@dataclass
+class AdaptiveStep:
+    """An error-controlled communication step (Jacobi): every interval of the output grid
+    [T_k, T_k+1] (the run's step, ``plan.step_size``) is taken in m_k equal communication steps,
+    m_k chosen so that the coupling-error estimate of every connection carrying a value
+    (rockiso.engines.coupling: the receiver's own extrapolation against the value that arrived) stays
+    within ``tolerance`` (absolute, in the connection's unit). An interval whose estimate exceeds it
+    is rejected: every FMU is restored to its state at T_k (fmi2SetFMUstate) and the interval is
+    redone with more steps; the outputs are those of the accepted steps only. The next interval
+    starts from the m the error model (e ~ H^order) gives, at most halving. ``replay``: the m_k to
+    take instead (no control): a run replayed with an adaptive run's ``accepted`` gives its rows.
+
+    After the run: ``accepted`` (m_k per interval), ``rejected`` (intervals redone), ``steps``
+    (communication steps kept), ``work`` (steps taken, rejected ones included), ``monitor`` (the coupling estimates of the accepted steps)."""
+
+    tolerance: float
+    max_steps_per_interval: int = 4096
+    replay: list[int] | None = None
+    accepted: list[int] | None = None
+    rejected: int = 0
+    steps: int = 0
+    work: int = 0
+    monitor: object = None
+
+
+def _sub_times(t0: float, t1: float, m: int) -> list[float]:
+    """m equal steps from t0 to t1; the last lands on t1 exactly."""
+    h = (t1 - t0) / m
+    return [t0 + i * h for i in range(m)] + [t1]
+
+
+def run_adaptive(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress, interrupted,
+                 control: AdaptiveStep, specs) -> None:
+    from .coupling import CouplingMonitor
+
+    data = rows.data
+    monitor = CouplingMonitor(specs)
+    control.monitor, control.accepted = monitor, []
+    control.rejected = control.steps = control.work = 0
+    values = [s for s in specs if s.derivative == 0]
+    tol = float(control.tolerance)
+    insts = [p.inst for p in ports]
+    do_steps = [(p.inst.raw_do_step, p.inst.addr, p.inst) for p in ports]
+    m = 1
+    k = 0
+    for row, t, h in _steps(plan, rows, progress, interrupted):
+        t1 = t + h
+        if control.replay is not None:
+            m = control.replay[k]
+        saved = None if control.replay is not None else [i.call("fmi2GetFMUstate", i.fmu.getFMUstate)
+                                                          for i in insts]
+        try:
+            while True:
+                times = _sub_times(t, t1, m)
+                taken = np.empty((m, data.shape[1]))
+                for i in range(m):
+                    ti, hi = times[i], times[i + 1] - times[i]
+                    for fn, addr, inst in do_steps:
+                        if fn(addr, ti, hi, 1) != 0:
+                            raise _step_failed(inst, ti, hi)
+                    for p in ports:
+                        p.read(row, ti)
+                    for p in ports:
+                        p.write(row, ti)
+                    taken[i] = data[row]
+                    taken[i, 0] = times[i + 1]
+                control.work += m
+                if saved is None:
+                    break
+                worst = monitor.worst(taken, values, tol)  # (max |e| / tol, order) of the interval
+                if worst[0] <= 1.0 or m >= control.max_steps_per_interval:
+                    break
+                control.rejected += 1
+                for inst, st in zip(insts, saved):
+                    inst.call("fmi2SetFMUstate", inst.fmu.setFMUstate, st)
+                m = min(control.max_steps_per_interval,
+                        max(2 * m, math.ceil(m * 1.1 * worst[0] ** (1.0 / worst[1]))))
+        finally:
+            if saved is not None:
+                for inst, st in zip(insts, saved):
+                    with contextlib.suppress(Exception):
+                        inst.fmu.freeFMUstate(st)
+        data[row, 0] = t1
+        monitor.add(taken)
+        control.accepted.append(m)
+        control.steps += m
+        k += 1
+        if saved is not None:  # the next interval: as few steps as the error model allows
+            ratio, order = worst
+            want = math.ceil(m * ratio ** (1.0 / order)) if ratio > 0 else 1
+            m = max(1, m // 2, min(want, control.max_steps_per_interval))
+
+
 def _temp_error(exc: OSError) -> RockisoError:
     return RockisoError(f"the temporary folder {tempfile.gettempdir()} cannot hold the unpacked FMUs: "
                         f"{exc.strerror or exc}; set TMPDIR to a folder with space")
@@ -337,8 +431,13 @@ class FmpyEngine(Engine):
     algorithms = tuple(ALGORITHMS)
 
     def run(self, bound: BoundScenario, algorithm: str = "jacobi",
-            progress: Callable[[int], None] | None = None, sink: RowSink | None = None) -> RunOutput:
+            progress: Callable[[int], None] | None = None, sink: RowSink | None = None,
+            adaptive: AdaptiveStep | None = None) -> RunOutput:
+        """``adaptive``: an error-controlled step within each interval of the scenario's step (the
+        output grid), Jacobi only (:class:`AdaptiveStep`)."""
         plan = plan_run(bound)
+        if adaptive is not None and algorithm != "jacobi":
+            raise RockisoError(f"an error-controlled step (--step auto) runs Jacobi only, not {algorithm}")
         scn = bound.scenario
         kept = ArraySink() if sink is None else None
         sink = sink or kept
@@ -391,12 +490,19 @@ class FmpyEngine(Engine):
             _initialize(ports, plan.start_time)
             start = time.perf_counter()
             try:
-                ALGORITHMS[algorithm](plan, ports, rows, progress, interrupt.flag)
+                if adaptive is not None:
+                    from .coupling import coupling_specs
+
+                    run_adaptive(plan, ports, rows, progress, interrupt.flag, adaptive,
+                                 coupling_specs(bound, plan.columns))
+                else:
+                    ALGORITHMS[algorithm](plan, ports, rows, progress, interrupt.flag)
             except RockisoError as exc:
                 raise rows.blame(exc) from None
             wall = time.perf_counter() - start
             completed = True
         interrupt.check()  # a Ctrl-C after the last step
         sink.end()
-        return RunOutput(plan.columns, kept.data if kept else None,
-                         RunStats(scn.n_steps, wall, algorithm))
+        n = adaptive.steps if adaptive is not None else scn.n_steps
+        return RunOutput(plan.columns, kept.data if kept else None, RunStats(n, wall, algorithm),
+                         adaptive.monitor.report() if adaptive is not None else None)

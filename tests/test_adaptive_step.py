@@ -1,0 +1,93 @@
+"""The error-controlled communication step (``--step auto``, rockiso.engines.fmpy_master.AdaptiveStep,
+issue 17): it meets its tolerance against a fine fixed-step reference on three scenarios and takes
+fewer steps than the fixed step whose coupling error meets the same tolerance; a rerun gives the
+same rows; a rejected-and-redone interval leaves no trace (the rows equal a replay of the accepted
+steps, which rejects nothing)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rockiso.engines import get_engine
+from rockiso.engines.common import ArraySink
+from rockiso.engines.fmpy_master import AdaptiveStep
+from rockiso.errors import RockisoError
+from rockiso.run import prepare, run_bound, run_scenario
+
+GRID = 0.5   # s: the output grid every step lands on
+TOL = 1e-5   # rad
+
+CASES = [("paper-T12-A15", 120.0), ("chirp", 300.0), ("sea-state-5", 150.0)]
+
+
+def value_estimate(res) -> float:
+    """The largest coupling-error estimate of a connection carrying a value."""
+    conns = res.summary()["coupling"]["connections"]
+    return max(e["max"] for e in conns.values() if e["derivative"] == 0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,stop", CASES)
+def test_auto_meets_its_tolerance_with_fewer_steps_than_the_fixed_step(name, stop):
+    auto = run_scenario(name, stop_time=stop, step="auto", tolerance=TOL, output_interval=GRID)
+    a = auto.summary()["adaptive_step"]
+    assert a["rejected"] >= 1 and a["smallest_step"] < a["largest_step"]
+    np.testing.assert_allclose(auto.time, np.arange(round(stop / GRID) + 1) * GRID, rtol=0, atol=1e-12)
+    assert value_estimate(auto) <= TOL
+    # against a fine fixed-step reference, at the output grid
+    ref = run_scenario(name, stop_time=stop, step=0.01)
+    idx = np.searchsorted(ref.time, auto.time - 1e-9)
+    assert np.all(np.abs(ref.time[idx] - auto.time) < 1e-9)
+    for column in ("isolator.phi", "isolator.psi"):
+        assert np.max(np.abs(ref[column][idx] - auto[column])) <= TOL, column
+    # the fixed step on the same grid whose coupling error meets the same tolerance
+    for m in range(1, 40):
+        fixed = run_scenario(name, stop_time=stop, step=GRID / m)
+        if value_estimate(fixed) <= TOL:
+            break
+    else:  # pragma: no cover
+        pytest.fail("no fixed step met the tolerance")
+    assert a["steps_taken"] < fixed.summary()["n_steps"], (a, m)
+
+
+def test_a_rerun_is_identical_and_a_redone_interval_leaves_no_trace():
+    bound = prepare("chirp", stop_time=120.0, step=GRID)
+    eng = get_engine("fmpy")
+    first = AdaptiveStep(TOL)
+    a = eng.run(bound, "jacobi", adaptive=first)
+    again = eng.run(bound, "jacobi", adaptive=AdaptiveStep(TOL))
+    np.testing.assert_array_equal(a.data, again.data)
+    assert first.rejected >= 1 and len(set(first.accepted)) > 1
+    # the accepted steps replayed, nothing rejected: the very same rows and estimates
+    replay = AdaptiveStep(TOL, replay=list(first.accepted))
+    b = eng.run(bound, "jacobi", adaptive=replay)
+    assert replay.rejected == 0 and replay.work == first.steps
+    np.testing.assert_array_equal(a.data, b.data)
+    assert a.coupling == b.coupling
+
+
+def test_auto_streams_to_a_sink_and_to_a_folder(tmp_path):
+    bound = prepare("paper-T3-A3", stop_time=6.0, step=GRID)
+    kept = ArraySink()
+    assert run_bound(bound, sink=kept, tolerance=1e-4) is None
+    mem = run_bound(bound, tolerance=1e-4)
+    np.testing.assert_array_equal(kept.data, mem.matrix())
+    res = run_scenario("paper-T3-A3", stop_time=6.0, step="auto", tolerance=1e-4,
+                       output_interval=GRID, out=tmp_path / "out")
+    np.testing.assert_array_equal(res.array.view(np.float64).reshape(len(res.array), -1), mem.matrix())
+    assert res.summary()["adaptive_step"]["tolerance"] == 1e-4
+
+
+@pytest.mark.parametrize("kw,message", [
+    (dict(tolerance=-1.0), "--tolerance -1.0: must be a positive number"),
+    (dict(tolerance=1e-5, engine="libcosim"), "--step auto runs on our master's Jacobi algorithm only"),
+    (dict(tolerance=1e-5, algorithm="gauss-seidel"), "--step auto runs on our master's Jacobi"),
+])
+def test_bad_adaptive_settings_are_one_clear_line(kw, message):
+    bound = prepare("paper-T3-A3", stop_time=2.0, step=GRID)
+    if kw.get("engine") == "libcosim" and get_engine("libcosim").available():
+        pytest.skip("libcosim not installed")
+    with pytest.raises(RockisoError, match=message.replace("(", r"\(")):
+        run_bound(bound, **kw)
+    with pytest.raises(RockisoError, match="only with step='auto'"):
+        run_scenario("paper-T3-A3", stop_time=2.0, tolerance=1e-5)
