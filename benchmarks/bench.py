@@ -468,8 +468,100 @@ def target_fmus_alone(quick: bool, repeat: int) -> list[dict]:
 
 
 # ------------------------------------------------------------------------------ report
+# ------------------------------------------------------------------------------ target 5
+ENSEMBLE_SETS = ("isolator.c_t=0.01",)  # a design that does not drift over 3 h (issue 16's table)
+ENSEMBLE_STEP = 0.1                     # s: the ensemble's communication step
+REFERENCE_STEP = 0.01                   # s: the scenario's own, the reference
+
+
+def _figures_run(stop: float, step: float, seed: int | None = None):
+    """sea-state-5 with ENSEMBLE_SETS through a FiguresSink (no rows kept, no file), phi kept at
+    every 0.1 s: (CPU s, wall s, rms reduction, amplitude reduction, t, phi, coupling report)."""
+    from rockiso.results import FiguresSink
+    from rockiso.run import prepare, run_bound
+    from rockiso.engines.coupling import coupling_specs
+
+    sets = list(ENSEMBLE_SETS) + ([f"wave.seed={seed}"] if seed is not None else [])
+    bound = prepare("sea-state-5", stop_time=stop, step=step, sets=sets)
+
+    class Sink(FiguresSink):
+        def begin(self, columns, n_rows):
+            self.coupling = coupling_specs(bound, columns)
+            super().begin(columns, n_rows)
+            self.j, self.kept = columns.index("isolator.phi"), []
+
+        def write(self, rows):
+            super().write(rows)
+            t = rows[:, 0]
+            on = np.abs(t * 10 - np.round(t * 10)) < 1e-6
+            self.kept.append(rows[on][:, [0, self.j]].copy())
+
+    sink = Sink(0.0, stop, bound.base_angle_output())
+    c0, w0 = time.process_time(), time.perf_counter()
+    run_bound(bound, sink=sink)
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    st, ref = sink.figures.statistics(), bound.base_angle_output()
+    kept = np.concatenate(sink.kept)
+    return dict(cpu=cpu, wall=wall,
+                rms_reduction=1 - st["isolator.phi"]["steady_rms"] / st[ref]["steady_rms"],
+                reduction=1 - st["isolator.phi"]["steady_amplitude"] / st[ref]["steady_amplitude"],
+                t=kept[:, 0], phi=kept[:, 1], coupling=sink.figures.coupling_report())
+
+
+def target_ensemble(quick: bool) -> dict:
+    """One ensemble member: a 3-hour sea-state-5 run at ENSEMBLE_STEP with figures only, against
+    the same at the scenario's 10 ms (the reference, also figures only)."""
+    stop = 60.0 if quick else 3 * 3600.0
+    fast = _figures_run(stop, ENSEMBLE_STEP)
+    ref = _figures_run(stop, REFERENCE_STEP)
+    if not np.array_equal(fast["t"], ref["t"]):
+        raise RuntimeError("the two runs' 0.1 s points differ")
+    worst = max((e for e in fast["coupling"]["connections"].values() if e["derivative"] == 0),
+                key=lambda e: e["relative"])
+    out = {"stop_time": stop, "step": ENSEMBLE_STEP, "sets": list(ENSEMBLE_SETS),
+           "cpu": fast["cpu"], "wall": fast["wall"], "cpu_reference": ref["cpu"],
+           "wall_reference": ref["wall"], "realtime_cpu": stop / fast["cpu"],
+           "realtime_wall": stop / fast["wall"],
+           "rms_reduction": fast["rms_reduction"], "rms_reduction_reference": ref["rms_reduction"],
+           "reduction": fast["reduction"], "reduction_reference": ref["reduction"],
+           "phi_error": float(np.max(np.abs(fast["phi"] - ref["phi"]))),
+           "coupling_relative": worst["relative"], "load": os.getloadavg()[0]}
+    log(f"target 5: {stop:g} s at {ENSEMBLE_STEP} s: {fast['cpu']:.1f} s CPU ({out['realtime_cpu']:.0f}x "
+        f"real time), 10 ms: {ref['cpu']:.1f} s CPU; rms reduction {100 * fast['rms_reduction']:.3f} % "
+        f"vs {100 * ref['rms_reduction']:.3f} %, max |phi - phi_ref| {out['phi_error']:.2g} rad")
+    return out
+
+
+def target_assessment(quick: bool) -> dict:
+    """Ten seeds of the 3-hour ensemble run as a sweep (rockiso.analysis.sweep.run_sweep, the
+    machinery ``rockiso assess`` runs on) on 2 local workers, in memory (no folder: nothing to
+    resume)."""
+    from rockiso.analysis.sweep import parse_axis, run_sweep
+
+    stop, seeds = (30.0, 2) if quick else (3 * 3600.0, 10)
+    axis = parse_axis(f"wave.seed={','.join(str(i) for i in range(1, seeds + 1))}")
+    c0, w0 = time.process_time(), time.perf_counter()
+    children0 = os.times()
+    res = run_sweep("sea-state-5", [axis], sets=list(ENSEMBLE_SETS), stop_time=stop,
+                    step=ENSEMBLE_STEP, workers=2)
+    wall = time.perf_counter() - w0
+    children = os.times()
+    cpu_children = (children.children_user + children.children_system) - \
+        (children0.children_user + children0.children_system)
+    if res.failed:
+        raise RuntimeError(f"assessment cases failed: {res.failed[:1]}")
+    out = {"stop_time": stop, "seeds": seeds, "workers": 2, "wall": wall,
+           "cpu_parent": time.process_time() - c0, "cpu_workers": cpu_children,
+           "load": os.getloadavg()[0]}
+    log(f"target 6: {seeds} seeds x {stop:g} s on 2 workers: {wall:.1f} s wall, workers' CPU "
+        f"{cpu_children:.1f} s")
+    return out
+
+
 def markdown(result: dict, command: str) -> str:
     m = result["machine"]
+    if "equal_accuracy" not in result:
+        return markdown_ensemble(result, command)
     lines = [
         "# Benchmarks (issue 10): speed at equal accuracy",
         "",
@@ -542,13 +634,50 @@ def markdown(result: dict, command: str) -> str:
     return "\n".join(lines)
 
 
+def markdown_ensemble(result: dict, command: str) -> str:
+    m = result["machine"]
+    lines = ["# Benchmarks (issue 17): ensembles", "",
+             f"Written by `{command}` on {m['date']}: {m['cpu']}, {m['cores']} cores, "
+             f"Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']}, fmpy {m['fmpy']} "
+             f"({m['platform']}). The load average was {result['load'][0]:.1f} before and "
+             f"{result['load'][1]:.1f} after on {m['cores']} cores: on a shared machine the CPU times "
+             f"are the figures to read (wall times are given beside them).", ""]
+    e = result.get("ensemble")
+    if e:
+        lines += ["## 5. One ensemble member: a 3-hour sea-state-5 run (target >= 200x real time, <= 54 s CPU)", "",
+                  f"Design `{' '.join('--set ' + x for x in e['sets'])}` (the bare design at h = h_c drifts "
+                  f"chaotically over 3 h), {e['stop_time']:g} s, figures only (`run_bound(bound, "
+                  f"sink=FiguresSink(...))`: no rows kept, no CSV), at H = {e['step']:g} s against the "
+                  f"scenario's 10 ms:", "",
+                  "| run | CPU | wall | real time (CPU) | rms reduction | reduction | max abs(phi - phi_10ms) at 0.1 s points |",
+                  "|---|---|---|---|---|---|---|",
+                  f"| H = {e['step']:g} s | {e['cpu']:.1f} s | {e['wall']:.1f} s | **{e['realtime_cpu']:.0f}x** | "
+                  f"{100 * e['rms_reduction']:.3f} % | {100 * e['reduction']:.3f} % | {e['phi_error']:.2g} rad |",
+                  f"| H = 10 ms (reference) | {e['cpu_reference']:.1f} s | {e['wall_reference']:.1f} s | "
+                  f"{e['stop_time'] / e['cpu_reference']:.0f}x | {100 * e['rms_reduction_reference']:.3f} % | "
+                  f"{100 * e['reduction_reference']:.3f} % | |", "",
+                  f"The largest coupling-error estimate at H = {e['step']:g} s: "
+                  f"{100 * e['coupling_relative']:.2g} % of its signal's rms (the warning threshold is 0.1 %).", ""]
+    a = result.get("assessment")
+    if a:
+        lines += ["## 6. The cost of one assessment", "",
+                  f"{a['seeds']} seeds (`wave.seed`) of the run above, {a['stop_time']:g} s each, as a sweep "
+                  f"(`run_sweep`, in memory) on {a['workers']} local workers: **{a['wall']:.0f} s wall**, "
+                  f"{a['cpu_workers']:.0f} s of the workers' CPU (load average {a['load']:.1f} at the end).", ""]
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="tiny counts: checks that it runs")
     ap.add_argument("--repeat", type=int, default=None, help="runs per figure (median); default 7")
     ap.add_argument("--out", default=str(HERE / "README.md"), help="the Markdown report to write")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON on stdout")
+    ap.add_argument("--ensemble", action="store_true",
+                    help="only the ensemble targets (5, 6), into benchmarks/ensemble.md by default")
     args = ap.parse_args(argv)
+    if args.ensemble:
+        return main_ensemble(args)
     repeat = args.repeat or (1 if args.quick else 7)
     from rockiso.files import atomic_write_bytes
 
@@ -567,6 +696,23 @@ def main(argv=None) -> int:
         (f" --repeat {args.repeat}" if args.repeat else "")
     atomic_write_bytes(Path(args.out), markdown(result, command).encode())
     log(f"wrote {args.out}")
+    if args.json:
+        print(json.dumps(result))
+    return 0
+
+
+def main_ensemble(args) -> int:
+    from rockiso.files import atomic_write_bytes
+
+    out = Path(args.out) if args.out != str(HERE / "README.md") else HERE / "ensemble.md"
+    result = {"machine": machine(), "quick": args.quick}
+    load_before = os.getloadavg()[0]
+    result["ensemble"] = target_ensemble(args.quick)
+    result["assessment"] = target_assessment(args.quick)
+    result["load"] = (load_before, os.getloadavg()[0])
+    command = "python benchmarks/bench.py --ensemble" + (" --quick" if args.quick else "")
+    atomic_write_bytes(out, markdown(result, command).encode())
+    log(f"wrote {out}")
     if args.json:
         print(json.dumps(result))
     return 0
