@@ -630,7 +630,8 @@ def markdown(result: dict, command: str) -> str:
     for r in result["fmus_alone"]:
         lines.append(f"| {r['fmu']} | {r['case']} | {r['fmu_s_per_s'] * 1e3:.2f} | "
                      f"{r['model_s_per_s'] * 1e3:.2f} | {r['fmu_s_per_s'] / r['model_s_per_s']:.1f} |")
-    lines.append("")
+    lines += ["", "The ensemble targets (issue 17: a 3-hour run, the cost of one assessment) are in "
+              "[ensemble.md](ensemble.md), written by `python benchmarks/bench.py --ensemble`.", ""]
     return "\n".join(lines)
 
 

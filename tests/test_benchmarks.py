@@ -29,3 +29,17 @@ def test_benchmark_command_runs_and_writes_its_report(tmp_path):
                     "## 3. Sweep throughput", "## 4. Cost per simulated second"):
         assert heading in text
     assert res["machine"]["cpu"] in text and res["machine"]["date"] in text
+
+
+def test_ensemble_benchmark_runs_and_writes_its_report(tmp_path):
+    out = tmp_path / "ensemble.md"
+    r = subprocess.run([sys.executable, str(BENCH), "--ensemble", "--quick", "--out", str(out), "--json"],
+                       capture_output=True, text=True, timeout=600, env=dict(os.environ))
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout)
+    e, a = res["ensemble"], res["assessment"]
+    assert e["cpu"] > 0 and e["cpu_reference"] > 0 and a["wall"] > 0 and a["seeds"] == 2
+    # the long step agrees with the 10 ms reference (60 s here; 3 h in the real run)
+    assert e["phi_error"] < 1e-4 and abs(e["rms_reduction"] - e["rms_reduction_reference"]) < 0.005
+    text = out.read_text()
+    assert "## 5. One ensemble member" in text and "## 6. The cost of one assessment" in text
