@@ -240,7 +240,8 @@ def run_to_folder(bound: BoundScenario, out: str | os.PathLike, engine: str = DE
     holds the complete old result set or the complete new one; a failed or interrupted run leaves it
     as it was. ``out`` must be a new folder or one holding a result set (a run replaces it whole)."""
     eng, progress = _engine_and_progress(bound, engine, algorithm, progress)
-    every = output_every(bound, output_interval)
+    every = output_every(bound, output_interval,
+                         "--output-interval" if option.startswith("--") else "output_interval")
     adaptive = _adaptive(eng, algorithm, tolerance, output_interval)
     target = check_result_folder(out, f"{option} {out}")
     check_disk(bound, target, option)

@@ -109,6 +109,14 @@ ERRORS = {
     "bad-step": (["run", "paper-T3-A3", "--step", "-1"], ["--step -1.0"]),
     "gauss-seidel-in-libcosim": (["run", "paper-T3-A3", "--engine", "libcosim", "--gauss-seidel"], ["Jacobi"]),
     "export-suffix": (["export", "paper-T3-A3", "--out", "x.zip"], ["must end in .ssp"]),
+    "tolerance-without-auto": (["run", "paper-T3-A3", "--tolerance", "1e-5"],
+                               ["--tolerance 1e-05: only with --step auto"]),
+    "auto-on-libcosim": (["run", "paper-T3-A3", "--step", "auto", "--engine", "libcosim"],
+                         ["--step auto runs on our master's Jacobi algorithm only"]),
+    "bad-tolerance": (["run", "paper-T3-A3", "--step", "auto", "--tolerance", "0"],
+                      ["--tolerance 0.0: must be a positive number"]),
+    "bad-output-interval": (["run", "paper-T3-A3", "--output-interval", "0.015"],
+                            ["--output-interval 0.015: must be a whole number of communication steps"]),
 }
 
 
@@ -269,3 +277,24 @@ def test_list_shows_a_broken_scenario_among_the_others(tmp_path, capsys, monkeyp
     code, stdout, stderr = run_cli(capsys, "list")
     assert code == 2 and stdout == "" and stderr.strip() == f"rockiso list: error: no scenarios in {empty} " \
                                                             f"(no */SystemStructure.ssd)"
+
+
+def test_run_warns_of_a_coupling_error_and_runs_an_auto_step(tmp_path, capsys, fmu_env):
+    # the paper's 3 s period at a 0.5 s step: the isolator's extrapolated base angle is far off
+    code, stdout, _ = run_cli(capsys, "run", "paper-T3-A3", "--stop-time", "12", "--step", "0.5",
+                              "--out", str(tmp_path / "coarse"))
+    assert code == 0
+    warnings = [line for line in stdout.splitlines() if line.startswith("warning: coupling error")]
+    assert len(warnings) == 1 and "try --step" in warnings[0]
+    summary = json.loads((tmp_path / "coarse" / "summary.json").read_text())
+    assert summary["coupling"]["connections"]["wave.theta -> isolator.theta"]["flagged"]
+    code, stdout, _ = run_cli(capsys, "run", "paper-T3-A3", "--stop-time", "12", "--step", "auto",
+                              "--tolerance", "1e-4", "--output-interval", "0.5", "--out", str(tmp_path / "auto"))
+    assert code == 0 and "h = auto (" in stdout
+    res = read_csv(tmp_path / "auto" / "results.csv")
+    assert len(res) == 25 and res["time"][-1] == 12.0
+    summary = json.loads((tmp_path / "auto" / "summary.json").read_text())
+    assert summary["adaptive_step"]["tolerance"] == 1e-4 and summary["adaptive_step"]["smallest_step"] < 0.5
+    code, _, _ = run_cli(capsys, "run", "paper-T3-A3", "--stop-time", "12", "--output-interval", "0.1",
+                         "--out", str(tmp_path / "every"))
+    assert code == 0 and len(read_csv(tmp_path / "every" / "results.csv")) == 121
