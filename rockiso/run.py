@@ -36,7 +36,7 @@ from .scenario import DEFAULT_SCENARIO, Scenario, find_scenario, read_scenario
 
 __all__ = ["DEFAULT_SCENARIO", "load", "prepare", "run_bound", "run_to_folder", "run_scenario",
            "check_memory", "check_disk", "result_bytes", "csv_bytes_bound", "output_every",
-           "auto_tolerance", "DEFAULT_TOLERANCE"]
+           "auto_tolerance", "wants_auto_step", "DEFAULT_TOLERANCE"]
 
 
 def load(spec: str | os.PathLike | Scenario) -> Scenario:
@@ -296,9 +296,10 @@ def run_scenario(spec: str | os.PathLike | Scenario = DEFAULT_SCENARIO, *, engin
     engine       "fmpy" (our master, default) or "libcosim" (see rockiso.engines)
     algorithm    "jacobi" (default, libcosim's) or "gauss-seidel" (fmpy engine only)
     stop_time    s; default: the scenario's DefaultExperiment stopTime
-    step         s; default: the scenario's FixedStepAlgorithm baseStepSize; "auto": an
-                 error-controlled step (our master, Jacobi) with ``tolerance`` (default 1e-5),
-                 its rows on the grid of
+    step         s; default: the scenario's FixedStepAlgorithm baseStepSize (or "auto" when its
+                 DefaultExperiment holds a rockiso:AdaptiveStep annotation); "auto": an
+                 error-controlled step (our master, Jacobi) with ``tolerance`` (default: the
+                 scenario's rockiso:AdaptiveStep annotation, else 1e-5), its rows on the grid of
                  ``output_interval`` (default: the scenario's step)
     sets         ["component.parameter=value", ...] applied over the .ssv parameter sets
     fmus         {modelIdentifier: path} of built FMUs (default: built on demand, see rockiso.binding)
@@ -309,7 +310,8 @@ def run_scenario(spec: str | os.PathLike | Scenario = DEFAULT_SCENARIO, *, engin
     tolerance    the coupling error allowed with step="auto" (absolute, in each connection's unit)
     ============ =====================================================================================
     """
-    if step == "auto":
+    spec = load(spec)
+    if wants_auto_step(spec, step):
         bound = prepare(spec, stop_time=stop_time, step=output_interval, sets=sets, fmus=fmus,
                         fmu_dir=fmu_dir)
         output_interval, tolerance = None, auto_tolerance(bound, tolerance)
@@ -329,5 +331,14 @@ DEFAULT_TOLERANCE = 1e-5
 
 
 def auto_tolerance(bound: BoundScenario, tolerance: float | None) -> float:
-    """--tolerance if given, else :data:`DEFAULT_TOLERANCE`. (A scenario cannot name its own yet.)"""
-    return DEFAULT_TOLERANCE if tolerance is None else tolerance
+    """--tolerance if given, else the scenario's (its DefaultExperiment's rockiso:AdaptiveStep
+    annotation), else :data:`DEFAULT_TOLERANCE`."""
+    if tolerance is not None:
+        return tolerance
+    given = bound.scenario.step_tolerance
+    return DEFAULT_TOLERANCE if given is None else float(given)
+
+
+def wants_auto_step(scenario: Scenario, step) -> bool:
+    """``step == "auto"``, or no step given and the scenario asks for an error-controlled one."""
+    return step == "auto" or (step is None and scenario.step_tolerance is not None)

@@ -91,3 +91,35 @@ def test_bad_adaptive_settings_are_one_clear_line(kw, message):
         run_bound(bound, **kw)
     with pytest.raises(RockisoError, match="only with step='auto'"):
         run_scenario("paper-T3-A3", stop_time=2.0, tolerance=1e-5)
+
+
+def test_a_scenario_asks_for_an_adaptive_step_in_its_default_experiment(tmp_path):
+    from dataclasses import replace
+
+    from rockiso.export import write_ssp
+    from rockiso.scenario import read_scenario
+    from rockiso.scenario.writer import write_scenario
+
+    base = prepare("paper-T3-A3", stop_time=6.0, step=GRID).scenario
+    folder = write_scenario(replace(base, step_tolerance=1e-4), tmp_path / "auto-scenario")
+    text = (folder / "SystemStructure.ssd").read_text() if folder.is_dir() else folder.read_text()
+    assert 'type="org.rockiso"' in text and 'tolerance="0.0001"' in text
+    scn = read_scenario(folder)
+    assert scn.step_tolerance == 1e-4 and scn.step_size == GRID
+    res = run_scenario(scn)  # no step given: the scenario's error-controlled step
+    a = res.summary()["adaptive_step"]
+    assert a["tolerance"] == 1e-4 and a["output_interval"] == GRID
+    np.testing.assert_array_equal(res.matrix(), run_scenario(base, step="auto", tolerance=1e-4).matrix())
+    assert run_scenario(scn, step=0.1).summary()["adaptive_step"] is None  # a step given: fixed
+    # the annotation survives an export
+    ssp = write_ssp(prepare(scn), tmp_path / "x.ssp")
+    assert read_scenario(ssp).step_tolerance == 1e-4
+    bad = text.replace('tolerance="0.0001"', 'tolerance="-1"')
+    (tmp_path / "bad").mkdir()
+    for p in folder.iterdir():
+        if p.is_dir():
+            import shutil
+            shutil.copytree(p, tmp_path / "bad" / p.name)
+    (tmp_path / "bad" / "SystemStructure.ssd").write_text(bad)
+    with pytest.raises(RockisoError, match="AdaptiveStep tolerance=...> must be a number > 0"):
+        read_scenario(tmp_path / "bad")

@@ -50,7 +50,7 @@ def register(subparsers) -> None:
     add_scenario_options(p, auto_step=True)
     p.add_argument("--tolerance", type=float, metavar="TOL",
                    help="with --step auto: the coupling error allowed, absolute in each connection's "
-                        "unit (default: 1e-5)")
+                        "unit (default: the scenario's rockiso:AdaptiveStep annotation, else 1e-5)")
     p.add_argument("--output-interval", type=float, metavar="S",
                    help="rows of results.csv every S seconds (a whole number of steps); with --step "
                         "auto the grid the steps land on")
@@ -70,13 +70,14 @@ def run(args) -> int:
     from ..run import prepare, run_to_folder
     from ..scenario.archive import safe_file_name
 
-    from ..run import auto_tolerance
+    from ..run import auto_tolerance, load, wants_auto_step
 
     get_engine(args.engine).check(args.algorithm)
-    auto = args.step == "auto"
+    scenario = load(args.scenario)
+    auto = wants_auto_step(scenario, args.step)
     if args.tolerance is not None and not auto:
         raise RockisoError(f"--tolerance {args.tolerance!r}: only with --step auto")
-    bound = prepare(args.scenario, stop_time=args.stop_time,
+    bound = prepare(scenario, stop_time=args.stop_time,
                     step=args.output_interval if auto else args.step, sets=args.set,
                     fmu_dir=args.fmu_dir)
     tolerance = auto_tolerance(bound, args.tolerance) if auto else None

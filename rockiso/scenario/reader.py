@@ -144,7 +144,7 @@ def _read_ssd(root_dir: Path, name_hint: str, confined: bool = False) -> Scenari
                                    f"unit=\"{con.unit}\", which <ssd:Units> does not define (it defines "
                                    f"{', '.join(units)})")
 
-    start, stop, step = 0.0, None, None
+    start, stop, step, tolerance = 0.0, None, None, None
     exp = root.find("ssd:DefaultExperiment", NS)
     if exp is not None:
         start = _float_attr(path, exp, "startTime", 0.0)
@@ -153,6 +153,11 @@ def _read_ssd(root_dir: Path, name_hint: str, confined: bool = False) -> Scenari
             step = _float_attr(path, algo, "baseStepSize")
             if step is not None and step <= 0:
                 raise RockisoError(f"{_where(path, algo)}: baseStepSize must be > 0")
+        for auto in exp.iterfind("ssd:Annotations/ssc:Annotation/rockisostep:AdaptiveStep", NS):
+            tolerance = _float_attr(path, auto, "tolerance")
+            if tolerance is None or not tolerance > 0:
+                raise RockisoError(f"{_where(path, auto)}: <rockisostep:AdaptiveStep tolerance=...> must be "
+                                   f"a number > 0 (the coupling error allowed)")
     if stop is None:
         raise RockisoError(f"{path}: <ssd:DefaultExperiment stopTime=...> is missing")
     if step is None:
@@ -163,7 +168,7 @@ def _read_ssd(root_dir: Path, name_hint: str, confined: bool = False) -> Scenari
     scn = Scenario(name=name or root.get("name") or name_hint, components=components, connections=connections,
                    start_time=start, stop_time=stop, step_size=step,
                    description=system.get("description", "") or root.get("description", ""),
-                   root=root_dir, units=units)
+                   root=root_dir, units=units, step_tolerance=tolerance)
     try:
         steps_for(start, stop, step)
     except RockisoError as exc:

@@ -13,12 +13,18 @@ NS = {
     "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
     # rockiso's annotation on an exported SSD: the scenario's and components' own names
     "rockiso": "urn:rockiso:ssp:names:1",
+    # rockiso's annotation asking for an error-controlled step (--step auto)
+    "rockisostep": "urn:rockiso:ssp:adaptive-step:1",
 }
 SSD_NAME = "SystemStructure.ssd"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 OSP_ANNOTATION = "com.opensimulationplatform"
 OMS_ANNOTATION = "org.openmodelica"  # OMSimulator: the system's kind and step (oms:SimulationInformation)
 NAMES_ANNOTATION = "org.rockiso.names"  # an export's identifier names -> the scenario's own names
+#: The DefaultExperiment annotation asking for an error-controlled step (``--step auto``):
+#: ``<ssc:Annotation type="org.rockiso.adaptivestep"><rockisostep:AdaptiveStep tolerance="1e-5"/>``;
+#: the FixedStepAlgorithm's baseStepSize is then the output grid.
+STEP_ANNOTATION = "org.rockiso.adaptivestep"
 PARAMETER_SET_NAME = "rockiso"  # one ParameterSet name throughout (Ecos applies sets by name)
 TYPES = ("Real", "Integer", "Boolean", "String")
 KINDS = ("input", "output", "parameter", "calculatedParameter", "inout")

@@ -15,7 +15,7 @@ from ..files import atomic_write_bytes
 from .archive import is_safe_member_name, safe_file_name
 from .model import BASE_UNITS, Component, Scenario
 from .ssp_format import (FMU_TYPE, NAMES_ANNOTATION, NS, OMS_ANNOTATION, OSP_ANNOTATION, PARAMETER_SET_NAME,
-                         SSD_NAME, identifier, is_identifier)
+                         SSD_NAME, STEP_ANNOTATION, identifier, is_identifier)
 from .values import format_value
 
 __all__ = ["portable", "scenario_files", "write_scenario", "for_tools"]
@@ -95,6 +95,11 @@ def _ssd_tree(scn: Scenario, own_names: dict | None = None) -> etree._Element:
                                  _q("rockiso", "Names"), scenario=own_names["scenario"])
         for exported, own in own_names["components"].items():
             etree.SubElement(names, _q("rockiso", "Component"), name=exported, ownName=own)
+    if scn.step_tolerance is not None:
+        auto = etree.SubElement(exp.find(_q("ssd", "Annotations")), _q("ssc", "Annotation"),
+                                type=STEP_ANNOTATION)
+        etree.SubElement(auto, _q("rockisostep", "AdaptiveStep"), nsmap={"rockisostep": NS["rockisostep"]},
+                         tolerance=repr(float(scn.step_tolerance)))
     return root
 
 
