@@ -297,9 +297,9 @@ def run_scenario(spec: str | os.PathLike | Scenario = DEFAULT_SCENARIO, *, engin
     algorithm    "jacobi" (default, libcosim's) or "gauss-seidel" (fmpy engine only)
     stop_time    s; default: the scenario's DefaultExperiment stopTime
     step         s; default: the scenario's FixedStepAlgorithm baseStepSize (or "auto" when its
-                 DefaultExperiment holds a rockiso:AdaptiveStep annotation); "auto": an
+                 DefaultExperiment holds a rockisostep:AdaptiveStep annotation); "auto": an
                  error-controlled step (our master, Jacobi) with ``tolerance`` (default: the
-                 scenario's rockiso:AdaptiveStep annotation, else 1e-5), its rows on the grid of
+                 scenario's rockisostep:AdaptiveStep annotation, else 1e-5), its rows on the grid of
                  ``output_interval`` (default: the scenario's step)
     sets         ["component.parameter=value", ...] applied over the .ssv parameter sets
     fmus         {modelIdentifier: path} of built FMUs (default: built on demand, see rockiso.binding)
@@ -331,7 +331,7 @@ DEFAULT_TOLERANCE = 1e-5
 
 
 def auto_tolerance(bound: BoundScenario, tolerance: float | None) -> float:
-    """--tolerance if given, else the scenario's (its DefaultExperiment's rockiso:AdaptiveStep
+    """--tolerance if given, else the scenario's (its DefaultExperiment's rockisostep:AdaptiveStep
     annotation), else :data:`DEFAULT_TOLERANCE`."""
     if tolerance is not None:
         return tolerance

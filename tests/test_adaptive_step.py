@@ -103,7 +103,7 @@ def test_a_scenario_asks_for_an_adaptive_step_in_its_default_experiment(tmp_path
     base = prepare("paper-T3-A3", stop_time=6.0, step=GRID).scenario
     folder = write_scenario(replace(base, step_tolerance=1e-4), tmp_path / "auto-scenario")
     text = (folder / "SystemStructure.ssd").read_text() if folder.is_dir() else folder.read_text()
-    assert 'type="org.rockiso"' in text and 'tolerance="0.0001"' in text
+    assert 'type="org.rockiso.adaptivestep"' in text and 'tolerance="0.0001"' in text
     scn = read_scenario(folder)
     assert scn.step_tolerance == 1e-4 and scn.step_size == GRID
     res = run_scenario(scn)  # no step given: the scenario's error-controlled step

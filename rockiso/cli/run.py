@@ -50,7 +50,7 @@ def register(subparsers) -> None:
     add_scenario_options(p, auto_step=True)
     p.add_argument("--tolerance", type=float, metavar="TOL",
                    help="with --step auto: the coupling error allowed, absolute in each connection's "
-                        "unit (default: the scenario's rockiso:AdaptiveStep annotation, else 1e-5)")
+                        "unit (default: the scenario's rockisostep:AdaptiveStep annotation, else 1e-5)")
     p.add_argument("--output-interval", type=float, metavar="S",
                    help="rows of results.csv every S seconds (a whole number of steps); with --step "
                         "auto the grid the steps land on")

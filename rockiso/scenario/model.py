@@ -107,7 +107,7 @@ class Scenario:
     origin: Path | None = None
     unpacked: object = field(default=None, repr=False, compare=False)  # a TemporaryDirectory
     units: dict[str, Unit] = field(default_factory=dict)  # <ssd:Units>, by name
-    #: the DefaultExperiment's rockiso:AdaptiveStep tolerance: run with an error-controlled step
+    #: the DefaultExperiment's rockisostep:AdaptiveStep tolerance: run with an error-controlled step
     #: (``--step auto``) unless a step is given; None: the fixed baseStepSize
     step_tolerance: float | None = None
 
