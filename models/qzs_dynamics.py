@@ -23,7 +23,23 @@ Reduced model, the paper's Eq. (17) with its sign corrected (erratum 14), in the
     I_phi psi'' + (c_t + c (dl_s/dpsi)^2) psi' + M(psi) + Q_friction = -I_phi theta''
     M(psi) = lambda1 psi^3 + lambda2 psi^5 + lambda3 psi^7   (or the exact spring torque M_k)
 
-It assumes h = h_c (no gravity term) and drops the inertial coupling C. Both models give the
+It assumes h = h_c (no gravity term) and drops the inertial coupling C.
+
+**End stop** (``stop_law`` 1 or 2; off by default): a travel limit |psi| <= psi_limit enforced by a
+penalty torque T_s on psi, added to Q of either model (:class:`EndStop`)::
+
+    delta = psi - psi_limit (psi > psi_limit),  psi + psi_limit (psi < -psi_limit),  0 otherwise
+    T_s = k_s delta + c_s psi'                                   (1) linear spring-dashpot
+    T_s = k_s delta (1 + 3/2 alpha sgn(delta) psi'), T_s delta >= 0   (2) Hunt-Crossley
+
+A model with a stop is :class:`FullMechanismWithStop` / :class:`ReducedModelWithStop` (what
+``FullMechanism(params)`` and ``ReducedModel(params)`` return when ``params.stop_law`` is not 0), so
+the models without one run exactly the code they ran before. Its ``acceleration`` decides contact
+from the state; ``acceleration_in(mode)`` is the smooth acceleration of one contact mode (0 free,
++1 at +psi_limit, -1 at -psi_limit), which the integrators use between the contact events they
+locate (``simulate`` with solve_ivp's events, ``qzs_stepper.dopri5`` with its dense output).
+
+Both models give the
 absolute platform acceleration phi'' from (phi, phi', theta, theta', theta''), in plain floats: the
 FMU calls them at every sub-step, where a numpy call would cost microseconds.
 """
@@ -37,7 +53,7 @@ from typing import Callable
 import numpy as np
 
 from . import qzs_mechanism as mech
-from .qzs_params import IsolatorParameters
+from .qzs_params import STOP_HUNT_CROSSLEY, STOP_NONE, IsolatorParameters
 from .validation import ParameterError
 
 Excitation = Callable[[float], "tuple[float, float, float]"]
@@ -56,6 +72,11 @@ class FullMechanism:
     """The exact 1-DOF equation of the reconstructed mechanism."""
 
     name = "full"
+
+    def __new__(cls, params: IsolatorParameters | None = None):
+        if cls is FullMechanism and params is not None and params.stop_law != STOP_NONE:
+            cls = FullMechanismWithStop
+        return object.__new__(cls)
 
     def __init__(self, params: IsolatorParameters | None = None):
         p = params if params is not None else IsolatorParameters()
@@ -109,6 +130,11 @@ class ReducedModel:
 
     name = "reduced"
 
+    def __new__(cls, params: IsolatorParameters | None = None, torque: str = "polynomial"):
+        if cls is ReducedModel and params is not None and params.stop_law != STOP_NONE:
+            cls = ReducedModelWithStop
+        return object.__new__(cls)
+
     def __init__(self, params: IsolatorParameters | None = None, torque: str = "polynomial"):
         p = params if params is not None else IsolatorParameters()
         if torque not in ("polynomial", "exact"):
@@ -158,6 +184,100 @@ class ReducedModel:
             p2 = psi * psi
             V = p2 * p2 * (self._l1 / 4 + p2 * (self._l2 / 6 + p2 * self._l3 / 8))
         return 0.5 * self.I_phi * (phi_dot - theta_dot) ** 2 + V
+
+
+class EndStop:
+    """The travel limit on psi of ``params`` (``stop_law`` 1 or 2): contact modes and torque.
+
+    ``mode(psi)`` is +1 beyond +psi_limit, -1 beyond -psi_limit, 0 between (the limit itself is
+    free); ``torque(mode, psi, psi')`` the stop's torque on psi in that mode, a smooth function of
+    (psi, psi') within it (Hunt-Crossley's clamp T_s delta >= 0 aside), so that an integrator that
+    holds the mode over a step integrates a smooth equation; ``potential(psi)`` k_s delta^2 / 2.
+    """
+
+    def __init__(self, p: IsolatorParameters):
+        self.law = int(p.stop_law)
+        self.limit = float(p.psi_limit)
+        self.k = float(p.stop_stiffness)
+        self.c = float(p.stop_damping)
+        self.alpha = float(p.stop_alpha)
+        self._lam = 1.5 * self.alpha * self.k  # Hunt-Crossley's lambda = 3/2 alpha k_s
+
+    def mode(self, psi: float) -> int:
+        L = self.limit
+        return 1 if psi > L else (-1 if psi < -L else 0)
+
+    def torque(self, mode: int, psi: float, psi_dot: float) -> float:
+        if not mode:
+            return 0.0
+        d = psi - mode * self.limit
+        if self.law == STOP_HUNT_CROSSLEY:
+            T = self.k * d + self._lam * d * (mode * psi_dot)
+            return T if T * mode > 0.0 else 0.0  # the stop pushes, it never pulls
+        return self.k * d + self.c * psi_dot
+
+    def potential(self, psi: float) -> float:
+        m = self.mode(psi)
+        d = psi - m * self.limit
+        return 0.5 * self.k * d * d if m else 0.0
+
+
+class _StopMixin:
+    """The end stop added to a model's acceleration (a mixin before the model's class)."""
+
+    def _init_stop(self) -> None:
+        self.stop = EndStop(self.params)
+        free = super().acceleration  # the model's own, bound
+        torque, inv_I = self.stop.torque, self._inv_I
+
+        def in_mode(mode):
+            if not mode:
+                return free
+
+            def acc(phi, phi_dot, theta, theta_dot, theta_ddot):
+                return (free(phi, phi_dot, theta, theta_dot, theta_ddot)
+                        - torque(mode, phi - theta, phi_dot - theta_dot) * inv_I)
+            return acc
+
+        self._in_mode = {m: in_mode(m) for m in (0, 1, -1)}
+
+    def acceleration_in(self, mode: int):
+        """phi''(phi, phi', theta, theta', theta'') of contact mode ``mode`` (0, +1, -1)."""
+        return self._in_mode[mode]
+
+    def acceleration(self, phi: float, phi_dot: float, theta: float, theta_dot: float,
+                     theta_ddot: float) -> float:
+        """phi'' with the contact mode decided by the state."""
+        return self._in_mode[self.stop.mode(phi - theta)](phi, phi_dot, theta, theta_dot,
+                                                          theta_ddot)
+
+    def energy(self, phi: float, phi_dot: float, theta: float = 0.0, theta_dot: float = 0.0) -> float:
+        """The model's energy plus the stop's potential k_s delta^2 / 2 [J]."""
+        return super().energy(phi, phi_dot, theta, theta_dot) + self.stop.potential(phi - theta)
+
+    # pickling: the closures are rebuilt from the parameters
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k not in ("_in_mode", "stop")}
+
+    def __setstate__(self, d: dict) -> None:
+        self.__dict__.update(d)
+        self._init_stop()
+
+
+class FullMechanismWithStop(_StopMixin, FullMechanism):
+    """:class:`FullMechanism` with the end stop of its parameters (``stop_law`` 1 or 2)."""
+
+    def __init__(self, params: IsolatorParameters | None = None):
+        FullMechanism.__init__(self, params)
+        self._init_stop()
+
+
+class ReducedModelWithStop(_StopMixin, ReducedModel):
+    """:class:`ReducedModel` with the end stop of its parameters (``stop_law`` 1 or 2)."""
+
+    def __init__(self, params: IsolatorParameters | None = None, torque: str = "polynomial"):
+        ReducedModel.__init__(self, params, torque)
+        self._init_stop()
 
 
 @dataclass(frozen=True)
@@ -286,6 +406,9 @@ def simulate(model, excitation: Excitation, t_end: float, *, phi0: float = 0.0,
     outside = t_eval[(t_eval < 0.0) | (t_eval > t_end) | ~np.isfinite(t_eval)]
     if outside.size:
         raise ParameterError("t_eval", float(outside[0]), f"0 s <= t_eval <= {t_end:g} s", "s")
+    if getattr(model, "stop", None) is not None:
+        return _simulate_with_stop(model, excitation, float(t_end), phi0, phi_dot0, t_eval,
+                                   method, rtol, atol, max_step)
     sol = solve_ivp(make_rhs(model, excitation), (0.0, float(t_end)), [phi0, phi_dot0],
                     method=method, t_eval=t_eval, rtol=rtol, atol=atol, max_step=max_step)
     if not sol.success:
@@ -295,3 +418,71 @@ def simulate(model, excitation: Excitation, t_end: float, *, phi0: float = 0.0,
     return SimulationResult(sol.t, ex[:, 0], ex[:, 1], ex[:, 2], sol.y[0], sol.y[1], acc,
                             getattr(model, "name", ""), {"nfev": int(sol.nfev), "method": method,
                                                          "rtol": rtol, "atol": atol})
+
+
+def _simulate_with_stop(model, excitation: Excitation, t_end: float, phi0: float, phi_dot0: float,
+                        t_eval: np.ndarray, method: str, rtol: float, atol: float,
+                        max_step: float) -> SimulationResult:
+    """:func:`simulate` of a model with an end stop: solve_ivp mode by mode, each segment ended by
+    a terminal event where psi reaches the limit (located by scipy on its dense output), the next
+    started there in the other mode. ``info`` adds ``stop_mode``, ``stop_contacts`` and
+    ``stop_time`` at the output times and the totals ``contacts`` and ``time_at_stop``."""
+    from scipy.integrate import solve_ivp
+
+    stop = model.stop
+    L = stop.limit
+
+    def boundary(offset, direction):
+        def g(t, y):
+            return y[0] - excitation(t)[0] - offset
+        g.terminal, g.direction = True, direction
+        return g
+
+    events = {0: [boundary(L, 1.0), boundary(-L, -1.0)], 1: [boundary(L, -1.0)],
+              -1: [boundary(-L, 1.0)]}
+    t0, y = 0.0, [float(phi0), float(phi_dot0)]
+    mode = stop.mode(y[0] - excitation(0.0)[0])
+    contacts, time_at = (1 if mode else 0), 0.0
+    n = len(t_eval)
+    phi, phi_dot = np.empty(n), np.empty(n)
+    modes, counts, times = np.zeros(n, dtype=int), np.zeros(n, dtype=int), np.zeros(n)
+    nfev, segments, i = 0, 0, 0
+    while True:
+        acc = model.acceleration_in(mode)
+
+        def rhs(t, yy, acc=acc):
+            return [yy[1], acc(yy[0], yy[1], *excitation(t))]
+
+        sol = solve_ivp(rhs, (t0, t_end), y, method=method, rtol=rtol, atol=atol,
+                        max_step=max_step, events=events[mode], dense_output=True)
+        if sol.status == -1:
+            raise RuntimeError(f"solve_ivp failed: {sol.message}")
+        segments += 1
+        nfev += int(sol.nfev)
+        t1 = float(sol.t[-1])
+        last = sol.status == 0 or t1 >= t_end
+        j = n if last else int(np.searchsorted(t_eval, t1, side="left"))
+        if j > i:  # the output times of this segment: [t0, t1), the last one [t0, t_end]
+            yy = sol.sol(t_eval[i:j])
+            phi[i:j], phi_dot[i:j] = yy[0], yy[1]
+            modes[i:j], counts[i:j] = mode, contacts
+            times[i:j] = time_at + (t_eval[i:j] - t0 if mode else 0.0)
+            i = j
+        if mode:
+            time_at += t1 - t0
+        if last:
+            break
+        if mode:
+            mode = 0
+        else:
+            mode = 1 if len(sol.t_events[0]) else -1
+            contacts += 1
+        t0, y = t1, [float(sol.y[0, -1]), float(sol.y[1, -1])]
+    ex = np.array([excitation(t) for t in t_eval]).reshape(-1, 3)
+    acc = np.array([model.acceleration_in(int(m))(a, b, *e)
+                    for a, b, e, m in zip(phi, phi_dot, ex, modes)])
+    return SimulationResult(np.asarray(t_eval, dtype=float), ex[:, 0], ex[:, 1], ex[:, 2], phi,
+                            phi_dot, acc, getattr(model, "name", ""),
+                            {"nfev": nfev, "method": method, "rtol": rtol, "atol": atol,
+                             "segments": segments, "stop_mode": modes, "stop_contacts": counts,
+                             "stop_time": times, "contacts": contacts, "time_at_stop": time_at})

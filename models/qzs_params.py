@@ -35,6 +35,16 @@ MIN_MASS = 1e-3  # kg
 #: over a sea-state-5 minute, and the error-controlled default runs it), while k = 1e308 ran to
 #: phi = 4e303 rad with every status OK.
 MAX_STIFFNESS = 1e8  # N/m
+#: End stop laws (IsolatorParameters.stop_law).
+STOP_NONE, STOP_LINEAR, STOP_HUNT_CROSSLEY = 0, 1, 2
+STOP_LAWS = {STOP_NONE: "none", STOP_LINEAR: "linear spring-dashpot",
+             STOP_HUNT_CROSSLEY: "Hunt-Crossley"}
+#: The stiffest stop accepted: 1e6 N m/rad on I_eff = 0.64 kg m2 is a contact period of 5 ms,
+#: which the error control resolves in tens of steps per contact; far stiffer stops only make every
+#: contact cost more steps than an fmi2DoStep may take (qzs_stepper.MAX_STEPS).
+MAX_STOP_STIFFNESS = 1e6  # N.m/rad
+MAX_STOP_DAMPING = 1e6  # N.m.s/rad
+MAX_STOP_ALPHA = 1e3  # s/rad
 
 
 def _length(default_mm: float, what: str):
@@ -111,6 +121,24 @@ class IsolatorParameters:
     lambda1: float = spec(None, "N.m", "reduced-model torque coefficient of psi^3 (default: Taylor)")
     lambda2: float = spec(None, "N.m", "reduced-model torque coefficient of psi^5 (default: Taylor)")
     lambda3: float = spec(None, "N.m", "reduced-model torque coefficient of psi^7 (default: Taylor)")
+    # end stop: a travel limit on psi (issue 16), off by default (stop_law = 0); see docs/physics.md
+    # "End stops". "Off" is its own switch, not a special psi_limit (0 or infinity): a limit of 0 is
+    # an error, and every limit stays a finite number that modelDescriptions, .ssv files and sweeps
+    # carry as it is.
+    stop_law: int = spec(STOP_NONE, "1", "end stop on psi: 0 = none (default), 1 = linear "
+                         "spring-dashpot, 2 = Hunt-Crossley", STOP_NONE, STOP_HUNT_CROSSLEY,
+                         kind="integer")
+    psi_limit: float = spec(math.radians(30.0), "rad", "travel limit: the stop acts where "
+                            "|psi| > psi_limit (with stop_law 1 or 2)", lo=0.0, hi=math.pi,
+                            lo_open=True)
+    stop_stiffness: float = spec(100.0, "N.m/rad", "the stop's stiffness k_s: torque k_s delta at "
+                                 "a penetration delta = |psi| - psi_limit", lo=0.0,
+                                 hi=MAX_STOP_STIFFNESS, lo_open=True)
+    stop_damping: float = spec(0.3, "N.m.s/rad", "the linear stop's dashpot c_s (stop_law 1): "
+                               "torque k_s delta + c_s delta'", lo=0.0, hi=MAX_STOP_DAMPING)
+    stop_alpha: float = spec(0.3, "s/rad", "Hunt-Crossley's damping factor alpha (stop_law 2): "
+                             "torque k_s delta (1 + 3/2 alpha delta'), never pulling", lo=0.0,
+                             hi=MAX_STOP_ALPHA)
 
     # Which of DERIVED were given as None and filled in (so that replace() derives them again).
     _derived: frozenset = dataclasses.field(default=frozenset(), init=False, repr=False,

@@ -46,7 +46,7 @@ _nextafter = getattr(math, "nextafter", numpy_nextafter)
 
 __all__ = ["N_SAMPLES", "DOPRI5", "RK4", "INTEGRATORS", "MIN_SUBSTEP", "MAX_STEPS",
            "MAX_INTERNAL_STEPS", "IntegrationError", "StepperSettings", "hermite_quintic", "newton_quintic", "polynomial", "rk4", "dopri5",
-           "IsolatorStepper"]
+           "ContactTracker", "IsolatorStepper"]
 
 N_SAMPLES = 6  # past theta samples kept: a quintic through them when the rates are estimated
 DOPRI5, RK4 = 1, 2  # values of the FMU parameter ``integrator``
@@ -138,13 +138,118 @@ def polynomial(c: Sequence[float]) -> Base:
     return base
 
 
+# ---------------------------------------------------------------------------- end stop
+class ContactTracker:
+    """What an integration carries across the end stop's contact events (a model with ``stop``).
+
+    ``accs[mode]`` is the model's acceleration in contact mode 0 (free), +1 (at +limit) or -1 (at
+    -limit); ``mode``, ``contacts`` (entries into contact) and ``time`` (time spent in contact [s])
+    are the counters at the point the integration has reached; ``at_dense`` the counters at the
+    integrator's dense point, when it has passed it."""
+
+    __slots__ = ("accs", "limit", "mode", "contacts", "time", "at_dense", "_mode_of")
+
+    def __init__(self, model, mode: int, contacts: int, time: float):
+        self.accs = (model.acceleration_in(0), model.acceleration_in(1), model.acceleration_in(-1))
+        self.limit = model.stop.limit
+        self._mode_of = model.stop.mode
+        self.mode, self.contacts, self.time = mode, contacts, time
+        self.at_dense = None
+
+    def counters(self) -> tuple:
+        return self.mode, self.contacts, self.time
+
+    def gap(self, mode: int, psi: float) -> float:
+        """> 0 while psi is where ``mode`` holds (free inside the limits, in contact beyond)."""
+        if not mode:
+            return self.limit - abs(psi)
+        return mode * psi - self.limit
+
+    def switch(self, psi: float) -> None:
+        """Change mode at a contact event at psi: free -> the contact on psi's side, or back."""
+        if self.mode:
+            self.mode = 0
+        else:
+            self.mode = 1 if psi > 0.0 else -1
+            self.contacts += 1
+
+    def substep(self, h: float, psi: float) -> None:
+        """A fixed sub-step of h ending at psi (rk4: the contact decided by the state)."""
+        new = self._mode_of(psi)
+        self.time += 0.5 * h * ((self.mode != 0) + (new != 0))
+        if new and not self.mode:
+            self.contacts += 1
+        self.mode = new
+
+
+def _dense_state(phi: float, phi_dot: float, hs: float, x: float, V, A):
+    """(phi, phi') at the fraction x of a Dormand-Prince step of hs from its stages (Shampine's
+    4th-order dense output; V = (V1, V3..V7), A likewise)."""
+    q = [P1 * V[0] + P3 * V[1] + P4 * V[2] + P5 * V[3] + P6 * V[4] + P7 * V[5]
+         for P1, P3, P4, P5, P6, P7 in _PT]
+    r = [P1 * A[0] + P3 * A[1] + P4 * A[2] + P5 * A[3] + P6 * A[4] + P7 * A[5]
+         for P1, P3, P4, P5, P6, P7 in _PT]
+    return (phi + hs * x * (q[0] + x * (q[1] + x * (q[2] + x * q[3]))),
+            phi_dot + hs * x * (r[0] + x * (r[1] + x * (r[2] + x * r[3]))))
+
+
+def _contact_event(stop: ContactTracker, base: Base, s: float, hs: float, phi: float,
+                   phi_dot: float, x_new: float, V, A):
+    """Where in the accepted step [s, s + hs] the mode ``stop.mode`` stops holding.
+
+    Returns None (it holds at the step's end and at its middle), ``math.inf`` (it does not hold at
+    the start either: a graze shorter than the rounding, or the mode just switched there) or the
+    time s* where the gap first changes sign, located by the Illinois method on the dense output to
+    1e-13 of the step (returned just past the root, where the gap is < 0)."""
+    mode = stop.mode
+
+    def gap(x):
+        if x == 1.0:
+            return stop.gap(mode, x_new - base(s + hs)[0])
+        return stop.gap(mode, _dense_state(phi, phi_dot, hs, x, V, A)[0] - base(s + x * hs)[0])
+
+    g1 = gap(1.0)
+    if g1 >= 0.0:
+        gm = gap(0.5)
+        if gm >= 0.0:
+            return None
+        b, gb = 0.5, gm
+    else:
+        b, gb = 1.0, g1
+    a, ga = 0.0, stop.gap(mode, phi - base(s)[0])
+    if ga <= 0.0:
+        return math.inf
+    side = 0
+    for _ in range(200):
+        if b - a <= 1e-13:
+            break
+        x = (a * gb - b * ga) / (gb - ga)
+        if not a < x < b:
+            x = 0.5 * (a + b)
+        gx = gap(x)
+        if gx < 0.0:
+            b, gb = x, gx
+            if side == -1:
+                ga *= 0.5
+            side = -1
+        else:
+            a, ga = x, gx
+            if side == 1:
+                gb *= 0.5
+            side = 1
+    return s + b * hs
+
+
 # ---------------------------------------------------------------------------- integrators
 def rk4(acc: Acceleration, base: Base, s0: float, s1: float, phi: float, phi_dot: float,
-        max_step: float) -> tuple[float, float, int]:
+        max_step: float, stop: "ContactTracker | None" = None) -> tuple[float, float, int]:
     """Classical RK4 from s0 to s1 in ``ceil((s1 - s0) / max_step)`` equal sub-steps.
 
     ``base(s) -> (theta, theta', theta'')``; returns (phi, phi', evaluations of acc). Sub-step
-    times are s0 + i h from an integer counter, so no rounding drift accumulates."""
+    times are s0 + i h from an integer counter, so no rounding drift accumulates. With an end stop
+    (``stop``; ``acc`` decides the contact from the state) the contacts are counted at the sub-steps'
+    ends and the time at the stop by the trapezoidal rule over them: RK4 resolves a contact to a
+    sub-step, and is first-order accurate across it."""
     n_sub = max(1, math.ceil((s1 - s0) / max_step - 1e-9))
     if n_sub > MAX_INTERNAL_STEPS:
         raise IntegrationError(f"{n_sub} RK4 sub-steps of {max_step!r} s over {s1 - s0!r} s: at "
@@ -166,6 +271,8 @@ def rk4(acc: Acceleration, base: Base, s0: float, s1: float, phi: float, phi_dot
         phi, phi_dot = (phi + h6 * (phi_dot + 2.0 * (v2 + v3) + v4),
                         phi_dot + h6 * (k1 + 2.0 * (k2 + k3) + k4))
         b = e
+        if stop is not None:
+            stop.substep(h, phi - e[0])
     return phi, phi_dot, 4 * n_sub
 
 
@@ -190,6 +297,9 @@ _P = ((1.0, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11
       (0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423))  # k1, k3..k7
 _PT = tuple(zip(*_P))  # by power of x: the coefficients of k1, k3..k7
 _SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 10.0
+#: A graze (psi touches the limit and neither mode holds past it) is stepped over in steps this
+#: short [s]; the error it leaves is of the order of the stop's torque over it
+_GRAZE_STEP = 1e-9
 
 
 def _rms2(a: float, b: float) -> float:
@@ -219,7 +329,7 @@ def _initial_step(acc: Acceleration, base: Base, s0: float, length: float, phi: 
 def dopri5(acc: Acceleration, base: Base, s0: float, s1: float, phi: float, phi_dot: float,
            h: float, rtol: float, atol: float, max_step: float = math.inf,
            s_dense: float | None = None, a0: float | None = None,
-           max_steps: int = MAX_INTERNAL_STEPS):
+           max_steps: int = MAX_INTERNAL_STEPS, stop: ContactTracker | None = None):
     """Dormand-Prince 5(4) with step-size control from s0 to s1 > s0.
 
     ``h`` is the step to try first (<= 0: chosen as scipy does); ``a0`` the acceleration at s0 if
@@ -231,8 +341,18 @@ def dopri5(acc: Acceleration, base: Base, s0: float, s1: float, phi: float, phi_
     (s0 <= s_dense <= s1) from the dense output of the step that covers it, or None. Raises
     :class:`IntegrationError` after ``max_steps`` accepted steps, when a step underflows, or when
     the error estimate is not finite.
+
+    With an end stop (``stop``, a :class:`ContactTracker`; ``acc`` is then unused) every step
+    integrates the smooth equation of one contact mode, ``stop.accs[stop.mode]``. An accepted step
+    whose end (or middle) is outside its mode is not taken: the contact event is located on its
+    dense output (:func:`_contact_event`), the step is recomputed to end there (its error
+    controlled as any other), and the mode switches at its end, with a fresh acceleration (no
+    first-same-as-last across an event). So the error control meets its tolerance on both sides of
+    every contact, and ``stop`` counts the contacts and the time in contact on the way.
     """
     nfev = 0
+    if stop is not None:
+        acc = stop.accs[stop.mode]
     if a0 is None:
         a0 = acc(phi, phi_dot, *base(s0))
         nfev += 1
@@ -243,8 +363,11 @@ def dopri5(acc: Acceleration, base: Base, s0: float, s1: float, phi: float, phi_
     if s_dense is not None and s_dense <= s0:
         dense = (phi, phi_dot)
         s_dense = None
+        if stop is not None:
+            stop.at_dense = stop.counters()
     s = s0
     steps = 0
+    switched_at = math.nan  # where the mode last switched without a step
     while s < s1:
         steps += 1
         if steps > max_steps:
@@ -253,6 +376,7 @@ def dopri5(acc: Acceleration, base: Base, s0: float, s1: float, phi: float, phi_
         h_try = h if h < max_step else max_step
         min_step = 10.0 * abs(_nextafter(s, math.inf) - s)
         rejected = False
+        landing = switch = False  # the step ends on a contact event; the mode switches there
         while True:
             if h_try < min_step or not h_try > 0.0:
                 raise IntegrationError(f"the error control's step fell to {h_try:.3g} s at "
@@ -268,6 +392,7 @@ def dopri5(acc: Acceleration, base: Base, s0: float, s1: float, phi: float, phi_
                 # reaches s1 is shorter than the control allows, and its dense output is good.
                 s_new = s_dense
                 clipped = True
+                landing = switch = False  # a contact event past s_dense: found from there
             hs = s_new - s
             # stages: k_i = (V_i, A_i), V the stage rate (phi' ), A the stage acceleration
             V1, A1 = phi_dot, a0
@@ -293,6 +418,27 @@ def dopri5(acc: Acceleration, base: Base, s0: float, s1: float, phi: float, phi_
             err = _rms2(ex / (atol + (ax if ax > anx else anx) * rtol),
                         ev / (atol + (av if av > anv else anv) * rtol))
             if err < 1.0:
+                if stop is not None and not landing:
+                    event = _contact_event(stop, base, s, hs, phi, phi_dot, x_new,
+                                           (V1, V3, V4, V5, V6, V7), (A1, A3, A4, A5, A6, A7))
+                    if event is not None:
+                        if event == math.inf or event - s <= min_step:
+                            if switched_at != s:  # the event is here: switch, then step
+                                switched_at = s
+                                stop.switch(phi - base(s)[0])
+                                acc = stop.accs[stop.mode]
+                                a0 = acc(phi, phi_dot, *base(s))
+                                nfev += 1
+                                continue
+                            # neither mode holds past s: a graze at the limit itself
+                            if hs > _GRAZE_STEP:
+                                h_try = 0.5 * hs
+                                continue
+                            switch = True  # leave the mode at the end of this short step
+                        else:
+                            h_try = event - s
+                            landing = switch = True
+                            continue
                 factor = _MAX_FACTOR if err == 0.0 else min(_MAX_FACTOR,
                                                             _SAFETY * err ** -0.2)
                 if rejected:
@@ -302,6 +448,16 @@ def dopri5(acc: Acceleration, base: Base, s0: float, s1: float, phi: float, phi_
                 raise IntegrationError(f"the solution became non-finite at t = {s:.6g} s")
             h_try = hs * max(_MIN_FACTOR, _SAFETY * err ** -0.2)
             rejected = True
+            landing = switch = False
+        if stop is not None:
+            before = stop.counters()
+            if stop.mode:
+                stop.time += hs
+            if switch:
+                stop.switch(x_new - base(s_new)[0])
+            if s_dense is not None and s_dense <= s_new:
+                stop.at_dense = stop.counters() if s_dense == s_new else (
+                    before[0], before[1], before[2] + (s_dense - s if before[0] else 0.0))
         if s_dense is not None and s_dense <= s_new:
             if s_dense == s_new:
                 dense = (x_new, v_new)
@@ -315,10 +471,15 @@ def dopri5(acc: Acceleration, base: Base, s0: float, s1: float, phi: float, phi_
                          phi_dot + hs * x * (r[0] + x * (r[1] + x * (r[2] + x * r[3]))))
             s_dense = None
         h_new = hs * factor
-        # a step shortened to end on s1 says little about the step the solution allows
-        h = h_new if not clipped or h_new > h else h
+        # a step shortened to end on s1 (or on a contact event) says little about the step the
+        # solution allows
+        h = h_new if not (clipped or landing) or h_new > h else h
         phi, phi_dot, a0 = x_new, v_new, A7
         s = s_new
+        if switch:
+            acc = stop.accs[stop.mode]
+            a0 = acc(phi, phi_dot, *base(s))
+            nfev += 1
     return phi, phi_dot, a0, (h if h < max_step else max_step), nfev, dense
 
 
@@ -351,6 +512,7 @@ class IsolatorStepper:
         self.rtol, self.atol = float(settings.rtol), float(settings.atol)
         self.max_substep = float(settings.max_substep)
         self._acc = model.acceleration
+        self._stop = getattr(model, "stop", None)  # an end stop (qzs_dynamics.EndStop) or None
         self.nfev = 0  # evaluations of the model's acceleration so far (a diagnostic, not state)
         self.failure = ""  # why the last step returned False
         self.start(0.0, 0.0, 0.0)
@@ -364,7 +526,7 @@ class IsolatorStepper:
         self.set_state(d["state"])
 
     # ------------------------------------------------------------------ state
-    STATE_LENGTH = 1 + 4 * N_SAMPLES + 8
+    STATE_LENGTH = 1 + 4 * N_SAMPLES + 8 + 6
 
     def get_state(self) -> tuple:
         """The whole dynamic state as a flat tuple of ``STATE_LENGTH`` plain numbers::
@@ -373,11 +535,15 @@ class IsolatorStepper:
              t[6], theta[6], theta_dot[6], theta_ddot[6]   sample history, newest first [s, rad...]
              t_settled, phi_settled, phi_dot_settled,      settled state [s, rad, rad/s]
              step_size,                                    dopri5's next step, 0 = not chosen [s]
-             phi, phi_dot, phi_ddot, theta)                outputs at the last point reached
+             phi, phi_dot, phi_ddot, theta,                outputs at the last point reached
+             stop mode, contacts, time [s] settled,        the end stop's counters (whole numbers
+             stop mode, contacts, time [s] at the outputs)  as floats; all 0 without a stop)
         """
         return (self._n, *self._ht, *self._hth, *self._hthd, *self._hthdd,
                 self._ts, self._phis, self._phids, self._h, self.phi, self.phi_dot,
-                self.phi_ddot, self.theta)
+                self.phi_ddot, self.theta,
+                *(float(x) for x in self._stop_settled),
+                float(self.stop_mode), float(self.stop_contacts), float(self.stop_time))
 
     def set_state(self, state: Sequence) -> None:
         """Restore a state from :meth:`get_state` (a restored run continues bit-identically)."""
@@ -389,9 +555,21 @@ class IsolatorStepper:
         self._n = n
         f = [float(x) for x in state[1:]]
         k = N_SAMPLES
+        counters = f[4 * k + 8:]
+        for i, (what, x) in enumerate(zip(("mode", "contacts", "time") * 2, counters)):
+            where = f"state[{4 * k + 9 + i}] (stop {what}{' settled' if i < 3 else ''})"
+            if what == "mode" and x not in (-1.0, 0.0, 1.0):
+                raise ParameterError(where, x, "-1, 0 or 1")
+            if what == "contacts" and not (0.0 <= x <= 2.0 ** 53 and x == int(x)):
+                raise ParameterError(where, x, f"a whole number 0 <= n <= {2 ** 53}")
+            if what == "time" and not (0.0 <= x < math.inf):
+                raise ParameterError(where, x, "a finite time >= 0 s", "s")
         self._ht, self._hth, self._hthd, self._hthdd = f[:k], f[k:2 * k], f[2 * k:3 * k], f[3 * k:4 * k]
         (self._ts, self._phis, self._phids, self._h, self.phi, self.phi_dot, self.phi_ddot,
-         self.theta) = f[4 * k:]
+         self.theta) = f[4 * k:4 * k + 8]
+        self._stop_settled = (int(counters[0]), int(counters[1]), counters[2])
+        self.stop_mode, self.stop_contacts, self.stop_time = (int(counters[3]), int(counters[4]),
+                                                              counters[5])
 
     # ------------------------------------------------------------------ stepping
     def start(self, t0: float, phi0: float, phi_dot0: float, theta: float = 0.0,
@@ -413,6 +591,10 @@ class IsolatorStepper:
             theta_dot = theta_ddot = 0.0
         self.theta = float(theta)
         self.phi_ddot = self._acc(self.phi, self.phi_dot, theta, theta_dot, theta_ddot)
+        # the end stop's counters: starting beyond the limit is a contact
+        mode = self._stop.mode(self.phi - self.theta) if self._stop is not None else 0
+        self.stop_mode, self.stop_contacts, self.stop_time = mode, int(mode != 0), 0.0
+        self._stop_settled = (self.stop_mode, self.stop_contacts, self.stop_time)
 
     def _history_with(self, t: float, theta: float, theta_dot: float, theta_ddot: float):
         """The sample history with (t, theta...) added as the newest, as new lists and count."""
@@ -462,20 +644,28 @@ class IsolatorStepper:
         acc = self._acc
         s_settled = ts - t  # <= 0
         h = self._h
+        stop = None
+        if self._stop is not None:  # the counters at the settled state (n == 1: at the outputs)
+            stop = ContactTracker(self.model, *(self._stop_settled if n > 1 else
+                                                (self.stop_mode, self.stop_contacts,
+                                                 self.stop_time)))
         try:
             if self.integrator == DOPRI5:
                 phi, phi_dot, phi_ddot, h, nfev, dense = dopri5(
                     acc, base, s_settled, H, phis, phids, h, self.rtol, self.atol,
-                    self.max_substep, s_dense=0.0)
+                    self.max_substep, s_dense=0.0, stop=stop)
                 phi_t, phi_dot_t = dense if dense is not None else (math.nan, math.nan)
             else:
                 phi, phi_dot, nfev = phis, phids, 0
                 if s_settled < 0.0:  # correct: re-integrate to t with the interpolating polynomial
                     phi, phi_dot, k = rk4(acc, base, s_settled, 0.0, phi, phi_dot,
-                                          self.max_substep)
+                                          self.max_substep, stop)
                     nfev += k
                 phi_t, phi_dot_t = phi, phi_dot
-                phi, phi_dot, k = rk4(acc, base, 0.0, H, phi, phi_dot, self.max_substep)  # predict
+                if stop is not None:
+                    stop.at_dense = stop.counters()
+                phi, phi_dot, k = rk4(acc, base, 0.0, H, phi, phi_dot, self.max_substep,
+                                      stop)  # predict
                 phi_ddot = acc(phi, phi_dot, *base(H))
                 nfev += k + 1
         except IntegrationError as exc:
@@ -488,11 +678,21 @@ class IsolatorStepper:
                             f"step is discarded")
             return False
         self._ht, self._hth, self._hthd, self._hthdd, self._n = ht, hth, hthd, hthdd, n
+        if stop is not None and stop.at_dense is None:
+            self.failure = (f"the end stop's counters were not reached at t = {t!r} s; the step "
+                            f"is discarded")
+            return False
         if n >= (2 if self.use_rate_inputs else N_SAMPLES):
             # the polynomial had its full degree: the state at t is final
             self._ts, self._phis, self._phids = t, phi_t, phi_dot_t
+            if stop is not None:
+                self._stop_settled = stop.at_dense
         else:
             self._ts, self._phis, self._phids = ts, phis, phids
+            if stop is not None and n == 1:
+                self._stop_settled = (self.stop_mode, self.stop_contacts, self.stop_time)
+        if stop is not None:
+            self.stop_mode, self.stop_contacts, self.stop_time = stop.counters()
         self._h = h
         self.phi, self.phi_dot, self.phi_ddot = phi, phi_dot, phi_ddot
         self.theta = base(H)[0]

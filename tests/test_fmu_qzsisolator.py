@@ -77,6 +77,10 @@ CONTRACT = {
     "lambda1": ("parameter", "N.m"), "lambda2": ("parameter", "N.m"),
     "lambda3": ("parameter", "N.m"), "max_substep": ("parameter", "s"), "mu": ("parameter", None),
     "rtol": ("parameter", None), "atol": ("parameter", "rad"),  # issue 10
+    # issue 16: the end stop
+    "psi_limit": ("parameter", "rad"), "stop_stiffness": ("parameter", "N.m/rad"),
+    "stop_damping": ("parameter", "N.m.s/rad"), "stop_alpha": ("parameter", "s/rad"),
+    "stop_time": ("output", "s"), "stop_contacts": ("output", None),  # a whole number
 }
 
 
@@ -124,10 +128,14 @@ def test_defaults_and_ranges(variables):
 
 def test_outputs_are_calculated_and_every_real_has_a_defined_unit(variables):
     md, v = variables
-    for out in ("phi", "phi_dot", "phi_ddot", "psi"):
+    outputs = ["phi", "phi_dot", "phi_ddot", "psi", "stop_time", "stop_contacts"]
+    for out in outputs:
         assert v[out].start is None and v[out].initial == "calculated"
-    assert [u.variable.name for u in md.initialUnknowns] == ["phi", "phi_dot", "phi_ddot", "psi"]
-    reals = [x for x in md.modelVariables if x.type == "Real" and x.name not in ("mu", "rtol")]
+    assert [u.variable.name for u in md.initialUnknowns] == outputs
+    assert (v["stop_contacts"].type, v["stop_law"].type, v["stop_law"].start) == \
+        ("Real", "Integer", "0")  # the end stop is off by default
+    reals = [x for x in md.modelVariables if x.type == "Real"
+             and x.name not in ("mu", "rtol", "stop_contacts")]
     assert all(x.unit for x in reals), [x.name for x in reals if not x.unit]
     assert {u.name for u in md.unitDefinitions} >= {x.unit for x in reals}
 

@@ -38,6 +38,12 @@ class QzsIsolator(RockisoSlave):
         self.declare_output("phi_dot", "rad/s", "platform angular rate")
         self.declare_output("phi_ddot", "rad/s2", "platform angular acceleration")
         self.declare_output("psi", "rad", "relative angle phi - theta")
+        self.declare_output("stop_time", "s", "time spent at the end stop since the start (0 "
+                            "with stop_law = 0)")
+        # a whole number as a Real: the masters and results of rockiso (and SSP connections to
+        # most tools) carry Reals only, and a count nobody can record is no output
+        self.declare_output("stop_contacts", "1", "contacts with the end stop since the start, a "
+                            "whole number (0 with stop_law = 0)")
         self.declare_parameter("model", 1, "", "1 = full mechanism, 2 = reduced model Eq. (17)",
                                1, 2, kind="integer")
         self.declare_parameters(StepperSettings)
@@ -78,6 +84,7 @@ class QzsIsolator(RockisoSlave):
         s = self.stepper
         self.phi, self.phi_dot, self.phi_ddot = s.phi, s.phi_dot, s.phi_ddot
         self.psi = s.phi - s.theta  # theta: the extrapolated base angle at the step's end
+        self.stop_time, self.stop_contacts = s.stop_time, float(s.stop_contacts)
 
     # ------------------------------------------------------------------ FMU state
     def dynamic_state(self):
