@@ -316,3 +316,44 @@ def test_the_fmu_refuses_a_bad_stop_with_fmi2error(fmu_path, name, value, text):
     fmu.slave.exitInitializationMode()
     fmu.free()
     gc.collect()
+
+
+# ----------------------------------------------------------------------------- rockiso run --set
+from cosim_helpers import fmu_env, scenario_fmus  # noqa: E402,F401
+
+
+@pytest.mark.parametrize("setting, fragments", [
+    ("isolator.psi_limit=0", ["component 'isolator'", "psi_limit = 0.0", "out of range",
+                              "valid is 0 rad < psi_limit <= 3.14159 rad"]),
+    ("isolator.stop_stiffness=-5", ["stop_stiffness = -5.0 N.m/rad is out of range"]),
+    ("isolator.stop_law=3", ["stop_law = 3", "out of range"]),
+])
+def test_rockiso_run_refuses_a_bad_stop_in_one_line(setting, fragments, tmp_path, capsys, fmu_env):
+    from rockiso.cli import main
+
+    out = tmp_path / "out"
+    code = main(["run", "paper-T3-A3", "--stop-time", "1", "--set", "isolator.stop_law=1",
+                 "--set", setting, "--out", str(out)])
+    stderr = capsys.readouterr().err
+    assert code == 2
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rockiso run: error: "), stderr
+    for f in fragments:
+        assert f in lines[0], (f, lines[0])
+    assert not out.exists() or list(out.iterdir()) == []
+
+
+def test_rockiso_run_with_a_stop_records_its_outputs(tmp_path, capsys, fmu_env):
+    from fmpy.util import read_csv
+
+    from rockiso.cli import main
+
+    out = tmp_path / "out"
+    assert main(["run", "paper-T3-A3", "--stop-time", "60", "--set", "isolator.stop_law=1",
+                 "--set", f"isolator.psi_limit={math.radians(1.0)!r}", "--out", str(out)]) == 0
+    rows = read_csv(str(out / "results.csv"))
+    contacts, time_at = rows["isolator.stop_contacts"], rows["isolator.stop_time"]
+    assert contacts[-1] >= 1 and np.all(np.diff(contacts) >= 0)
+    assert np.all(contacts == np.round(contacts)) and 0 < time_at[-1] < 60
+    psi = rows["isolator.psi"]
+    assert np.max(np.abs(psi)) > math.radians(1.0)  # a penalty stop: psi goes a little beyond
