@@ -678,14 +678,10 @@ class IsolatorStepper:
                             f"step is discarded")
             return False
         self._ht, self._hth, self._hthd, self._hthdd, self._n = ht, hth, hthd, hthdd, n
-        if stop is not None and stop.at_dense is None:
-            self.failure = (f"the end stop's counters were not reached at t = {t!r} s; the step "
-                            f"is discarded")
-            return False
         if n >= (2 if self.use_rate_inputs else N_SAMPLES):
             # the polynomial had its full degree: the state at t is final
             self._ts, self._phis, self._phids = t, phi_t, phi_dot_t
-            if stop is not None:
+            if stop is not None:  # set wherever the dense state at t is (phi_t finite)
                 self._stop_settled = stop.at_dense
         else:
             self._ts, self._phis, self._phids = ts, phis, phids

@@ -92,6 +92,8 @@ class QzsIsolator(RockisoSlave):
             n, *values = self.stepper.get_state()
         else:
             n, values = 0, [0.0] * _STATE_FLOATS
+        # the stepper's floats (IsolatorStepper.get_state), the end stop's contact mode and
+        # counters last: one entry of the generic format (fmu_state.py), its length checked there
         state = {"stepper.n": n, "stepper.values": tuple(values)}
         state.update({f"given.{name}": name in self.given for name in DERIVED})
         return state
