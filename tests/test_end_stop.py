@@ -349,11 +349,11 @@ def test_rockiso_run_with_a_stop_records_its_outputs(tmp_path, capsys, fmu_env):
     from rockiso.cli import main
 
     out = tmp_path / "out"
-    assert main(["run", "paper-T3-A3", "--stop-time", "60", "--set", "isolator.stop_law=1",
+    assert main(["run", "paper-T3-A3", "--stop-time", "20", "--set", "isolator.stop_law=1",
                  "--set", f"isolator.psi_limit={math.radians(1.0)!r}", "--out", str(out)]) == 0
     rows = read_csv(str(out / "results.csv"))
     contacts, time_at = rows["isolator.stop_contacts"], rows["isolator.stop_time"]
     assert contacts[-1] >= 1 and np.all(np.diff(contacts) >= 0)
-    assert np.all(contacts == np.round(contacts)) and 0 < time_at[-1] < 60
+    assert np.all(contacts == np.round(contacts)) and 0 < time_at[-1] < 20
     psi = rows["isolator.psi"]
     assert np.max(np.abs(psi)) > math.radians(1.0)  # a penalty stop: psi goes a little beyond
