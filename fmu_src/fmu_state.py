@@ -15,7 +15,7 @@ refused. The layout, little-endian::
     crc32     u32                  zlib.crc32 of everything before it
 
 The native loader checks the envelope (magic to crc32) when bytes are deserialized
-(``check_envelope`` in native_loader.c); :func:`decode` checks all of it, and that the entries are
+(``check_envelope`` in native_state.c); :func:`decode` checks all of it, and that the entries are
 exactly those the instance itself would write (names, types, array lengths).
 """
 from __future__ import annotations

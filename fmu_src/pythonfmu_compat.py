@@ -34,7 +34,7 @@ In the FMU's Python code (this module, used by :mod:`.base`):
     dict once too often (a borrowed reference), which the leaked classes happened to make up for:
     :func:`reference_module_globals` adds that reference back, once per instance.
 
-In the native loader (``fmu_src/native_loader.c``, Linux; its header comment has the details):
+In the native loader (``fmu_src/native_*.c``, Linux; ``native_fmi2.c``'s head comment has the details):
 
 2a. a logged fmi2Error becomes the call's status (2);
 8. **Unresolved libpython**: the binary needs libpython in the host's global scope (only Python

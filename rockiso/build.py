@@ -247,7 +247,7 @@ def _content_hash(model_identifier: str) -> tuple[str, tuple[str, ...]]:
     for key in (f"builder {BUILDER_VERSION}", f"pythonfmu {_pythonfmu_version()}",
                 f"model {model_identifier}"):
         h.update(key.encode() + b"\0")
-    parts = (Path(__file__), Path(native_loader.__file__), native_loader.source(),
+    parts = (Path(__file__), Path(native_loader.__file__), *native_loader.sources(),
              native_loader.lock_source())
     for part in parts:
         h.update(_source(part).data)

@@ -1,7 +1,8 @@
-"""The native loading layer of the Linux FMUs: compile ``fmu_src/native_loader.c`` into an FMU.
+"""The native loading layer of the Linux FMUs: compile ``fmu_src/native_*.c`` into an FMU.
 
 pythonfmu's linux64 binary needs libpython already in the host's global scope, which only Python
-hosts provide (see the C file's comment for everything the layer does). :func:`install` turns a
+hosts provide (``native_fmi2.c``'s head comment says everything the layer does, ``native_loader.h``
+what each of its parts holds). :func:`install` turns a
 freshly built pythonfmu FMU into one that any FMI host can load::
 
     binaries/linux64/<model>.so            the loader, compiled here with the system C compiler
@@ -40,14 +41,20 @@ class NoCompilerWarning(RockisoWarning):
     """No C compiler: an FMU was built with pythonfmu's plain binary (Python hosts only)."""
 
 
-def source() -> Path:
-    """The loader's C source (part of the FMU's content hash)."""
-    return package_folder("rockiso.fmu_src") / "native_loader.c"
+# The loader's parts in fmu_src/ (native_loader.h names what each holds); all of them, header
+# included, are part of the FMU's content hash.
+PARTS = ("native_loader.h", "native_fmi2.c", "native_instances.c", "native_python.c",
+         "native_text.c", "native_state.c")
+
+
+def sources() -> tuple[Path, ...]:
+    """The loader's C sources and header (:data:`PARTS`)."""
+    return tuple(package_folder("rockiso.fmu_src") / name for name in PARTS)
 
 
 def lock_source() -> Path:
     """The start lock's C source (part of the FMU's content hash)."""
-    return source().with_name("native_start_lock.c")
+    return package_folder("rockiso.fmu_src") / "native_start_lock.c"
 
 
 def find_compiler() -> list[str] | None:
@@ -102,7 +109,7 @@ def compile_loader(model_identifier: str, guid: str, out: Path, compiler: list[s
     common = [*compiler, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra"]
     for cmd in ([*common, "-Wno-unused-parameter", "-Wno-format-truncation", f"-I{_include_dir()}",
                  f'-DROCKISO_MODEL_IDENTIFIER="{model_identifier}"', f'-DROCKISO_GUID="{guid}"',
-                 "-o", str(out), str(source()), "-ldl", "-lpthread"],
+                 "-o", str(out), *(str(p) for p in sources() if p.suffix == ".c"), "-ldl", "-lpthread"],
                 [*common, "-o", str(lock_path(out)), str(lock_source()), "-lpthread"]):
         # the compiler's own temporary files beside ``out`` (a locked rockiso folder): a build
         # stopped by a signal kills the compiler, and they go with the folder

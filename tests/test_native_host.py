@@ -2,7 +2,7 @@
 
 The host is ``native_host/fmi2_host.c``, compiled here against the FMI 2 headers that fmpy ships:
 plain ``dlopen(RTLD_NOW | RTLD_LOCAL)``, nothing preloaded, and PATH and LD_LIBRARY_PATH that hold
-no Python, so the FMU's native loader (fmu_src/native_loader.c) must find the interpreter recorded
+no Python, so the FMU's native loader (fmu_src/native_*.c) must find the interpreter recorded
 at build time by itself. The FMUs are unpacked into a folder whose name has a space, ``+``, ``#``,
 ``%`` (``%41%20`` literally) and a non-ASCII letter, and the resource location is an RFC 3986
 ``file:`` URI with those percent-encoded, in each of its three forms.
@@ -276,3 +276,158 @@ def test_fmus_instantiated_at_once_from_threads_start_python_once(threads_host, 
         assert proc.returncode == 0, f"attempt {attempt}: rc {proc.returncode}\n{proc.stdout[-500:]}\n{proc.stderr[-3000:]}"
         for name, got in zip(names, rows):
             np.testing.assert_array_equal(got, alone[name])
+
+
+# ---------------------------------------------------------------- the loader's own defects (issues 15, 20)
+def test_free_instance_from_two_threads_frees_once(threads_host, unpacked, tmp_path):
+    """Two threads calling fmi2FreeInstance on one instance at the same moment (a host bug): the
+    registry's find and unlink are one locked step, so exactly one call frees it and the other is
+    refused with "not a live instance", in every round (before: both could pass the lookup and
+    free it twice)."""
+    name, rounds = "SeaWave", 500
+    folder = unpacked[name]
+    md = read_model_description(str(folder))
+    proc = subprocess.run([str(threads_host), "racefree", str(rounds),
+                           str(folder / "binaries" / "linux64" / f"{name}.so"), name, md.guid,
+                           uri_forms(folder / "resources")[0]],
+                          capture_output=True, text=True, env=no_python_env(tmp_path), timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "racefree done" in proc.stdout
+    assert proc.stderr.count("is not a live instance of this FMU") == rounds, proc.stderr[-3000:]
+
+
+@pytest.mark.parametrize("free", [True, False], ids=["freed", "never-freed"])
+def test_percent20_path_leaves_nothing_in_tmpdir(host, unpacked, tmp_path, free):
+    """pythonfmu turns "%20" into a space, so the loader hands such a path over through a link in a
+    temporary folder: that folder is in $TMPDIR (not /tmp), lives while the instance does and is
+    gone after fmi2FreeInstance and after the process exits (also when the host exits without
+    freeing the instance). A stale one of a killed process (its pid no longer runs) is removed by
+    the next load; one of a running process is left alone."""
+    folder = unpacked["QzsIsolator"]
+    assert "%20" in str(folder)
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    for pid in (dead.pid, os.getpid()):
+        stale = tmpdir / f"rockiso-fmu-{pid}-abcdef"
+        stale.mkdir()
+        (stale / "fmu").symlink_to(folder)
+    args = host_args(folder, "QzsIsolator", uri_forms(folder / "resources")[0], 5)
+    proc = run_host(host, [*args, f"tmpcheck={tmpdir}", f"nofree={int(not free)}"],
+                    no_python_env(tmp_path, TMPDIR=str(tmpdir)))
+    assert proc.returncode == 0, proc.stderr
+    assert len(outputs(proc)) == 5
+    lines = proc.stdout.splitlines()
+    assert "tmp-live 2" in lines  # its own link and the live process's
+    assert ("tmp-after 1" in lines) == free
+    assert sorted(p.name for p in tmpdir.iterdir()) == [f"rockiso-fmu-{os.getpid()}-abcdef"]
+    assert folder.is_dir() and (folder / "resources").is_dir()  # the link was removed, not its target
+
+
+def test_percent20_link_folder_that_cannot_be_made_is_a_message(host, unpacked, tmp_path):
+    """A TMPDIR that does not exist: fmi2Instantiate returns NULL naming it, never falls back to /tmp."""
+    folder = unpacked["TiltSensor"]
+    missing = tmp_path / "no such tmp"
+    args = host_args(folder, "TiltSensor", uri_forms(folder / "resources")[0], 5)
+    proc = run_host(host, args, no_python_env(tmp_path, TMPDIR=str(missing)))
+    assert proc.returncode == 4, proc.stderr
+    assert f"TMPDIR={missing}" in proc.stderr, proc.stderr
+
+
+def fake_python(tmp_path: Path, body: str, name: str = "python3") -> Path:
+    """A shell script in place of a Python interpreter (the loader runs it as `SCRIPT -c PROBE`)."""
+    script = tmp_path / "fake" / name
+    script.parent.mkdir(exist_ok=True)
+    script.write_text("#!/bin/sh\nPATH=/usr/bin:/bin\n" + body)  # the host runs with no PATH to speak of
+    script.chmod(0o755)
+    return script
+
+
+def probe_lines(version: str, libpython: str = "/nonexistent/libpython3.so") -> str:
+    return (f'echo "executable $0"\necho "version {version}"\necho "libpython {libpython}"\n'
+            f"echo usable\n")
+
+
+@pytest.mark.parametrize("version, text", [
+    ("3 99", "Python 3.99 is newer than this loader knows: its start-up of Python (PyConfig) is "
+             "verified for Python 3.9, 3.10, 3.11, 3.12, 3.13"),
+    ("3 14", "Python 3.14 is newer than this loader knows"),
+    ("3 8", "Python 3.8; 3.9 or later is needed"),
+    ("2 7", "Python 2.7; 3.9 or later is needed"),
+])
+def test_python_outside_the_verified_versions_is_refused(host, unpacked, tmp_path, version, text):
+    folder = unpacked["SeaWave"]
+    script = fake_python(tmp_path, probe_lines(version))
+    args = host_args(folder, "SeaWave", uri_forms(folder / "resources")[0], 5)
+    proc = run_host(host, args, no_python_env(tmp_path, ROCKISO_PYTHON=str(script)), timeout=120)
+    assert proc.returncode == 4, proc.stderr
+    assert text in proc.stderr, proc.stderr
+    assert f"ROCKISO_PYTHON={script}" in proc.stderr
+
+
+SLOW_CHILDREN = {
+    # closes its stdout, then sleeps: EOF at once, but the child does not end
+    "closes-stdout-and-sleeps": "exec >&-\necho $$ > {pids}\nsleep 120\n",
+    # prints nothing and sleeps, holding stdout
+    "sleeps": "echo $$ > {pids}\nsleep 120\n",
+    # prints the probe's lines and ends, but leaves a process behind that holds stdout
+    "leaves-a-child-holding-stdout": "sleep 120 &\necho $! > {pids}\n" + probe_lines("3 11"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SLOW_CHILDREN))
+def test_every_child_of_the_loader_is_bounded_in_time(host, unpacked, tmp_path, case):
+    """The loader's limit for a program it runs covers the whole run (EOF or not); at the limit the
+    program and its process group are killed and fmi2Instantiate says so. ROCKISO_LOADER_TIMEOUT
+    (seconds, at most the default 30) shortens it for this test; the test's own timeout of 100 s
+    only catches a loader that waits without bound (it did: 120 s and forever)."""
+    pids = tmp_path / "pids"
+    script = fake_python(tmp_path, SLOW_CHILDREN[case].format(pids=pids))
+    folder = unpacked["SeaWave"]
+    args = host_args(folder, "SeaWave", uri_forms(folder / "resources")[0], 5)
+    proc = run_host(host, args, no_python_env(tmp_path, ROCKISO_PYTHON=str(script),
+                                              ROCKISO_LOADER_TIMEOUT="1"), timeout=100)
+    assert proc.returncode == 4, proc.stderr
+    assert "did not finish within 1 s (the loader's limit for a program it runs): killed" in proc.stderr, proc.stderr
+    for pid in map(int, pids.read_text().split()):
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except FileNotFoundError:
+            continue
+        assert state == "Z", f"process {pid} of the script still runs (state {state})"
+
+
+def test_recorded_interpreter_must_be_an_absolute_path(host, unpacked, tmp_path):
+    """<model>.python holding bin/python3 is refused, and bin/python3 of the host's working folder
+    is not run."""
+    folder = tmp_path / AWKWARD
+    shutil.copytree(unpacked["SeaWave"], folder)
+    (folder / "binaries" / "linux64" / "SeaWave.python").write_text("bin/python3\n")
+    cwd = tmp_path / "cwd"
+    marker = tmp_path / "ran"
+    (cwd / "bin").mkdir(parents=True)
+    fake = cwd / "bin" / "python3"
+    fake.write_text(f"#!/bin/sh\n/usr/bin/touch {marker}\n")
+    fake.chmod(0o755)
+    args = host_args(folder, "SeaWave", uri_forms(folder / "resources")[0], 5)
+    proc = subprocess.run([str(host), *args], capture_output=True, text=True, cwd=cwd,
+                          env=no_python_env(tmp_path), timeout=120)
+    assert proc.returncode == 4, proc.stderr
+    assert "recorded at build time: bin/python3: not an absolute path" in proc.stderr, proc.stderr
+    assert not marker.exists()
+
+
+def test_every_loader_part_is_compiled_and_in_the_build_hash():
+    """native_loader.PARTS names every native_*.c and .h of fmu_src/ (a part left out would not be
+    compiled, or not rebuild the FMU when it changes), all are in each FMU's content hash, and no
+    part is over 600 lines."""
+    from rockiso import build, native_loader
+
+    folder = native_loader.lock_source().parent
+    on_disk = {p.name for p in (*folder.glob("native_*.c"), *folder.glob("native_*.h"))}
+    assert on_disk - {"native_start_lock.c"} == set(native_loader.PARTS)
+    _, paths = build._content_hash("SeaWave")
+    for part in (*native_loader.sources(), native_loader.lock_source()):
+        assert str(part) in paths
+        assert len(part.read_text().splitlines()) <= 600, part.name

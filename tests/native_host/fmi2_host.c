@@ -14,10 +14,14 @@
  *   abuse=1       first make the calls a careless or hostile host makes (NULL and foreign pointers,
  *                 unknown value references, wrong buffers, a wrong GUID ...) and print
  *                 "abuse NAME STATUS" for each: the FMU must refuse them without crashing
+ *   tmpcheck=DIR  print "tmp-live N" before and "tmp-after N" after fmi2FreeInstance: the number of
+ *                 entries of DIR whose name starts with "rockiso-" (what the loader left there)
+ *   nofree=1      exit without fmi2Terminate and fmi2FreeInstance (as a host that crashes or forgets)
  *
  * Log messages go to stderr as "[instance] category (status): message". No FMI SDK: the entry
  * points are resolved by hand, as the standard allows.
  */
+#include <dirent.h>
 #include <dlfcn.h>
 #include <math.h>
 #include <stdarg.h>
@@ -43,6 +47,15 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     if (!var) { fprintf(stderr, "missing symbol fmi2%s\n", #name); return 3; }
 
 #define MAXV 64
+
+static int count_rockiso(const char *dir) {
+    DIR *d = opendir(dir);
+    if (!d) return -1;
+    int n = 0;
+    for (struct dirent *e; (e = readdir(d));) n += strncmp(e->d_name, "rockiso-", 8) == 0;
+    closedir(d);
+    return n;
+}
 typedef struct { fmi2ValueReference vr; double x; } Pair;
 
 static size_t parse_vrs(const char *s, fmi2ValueReference *out) {
@@ -74,6 +87,8 @@ int main(int argc, char **argv) {
     size_t n_in = 0, n_out = 0, n_real = 0, n_int = 0, n_bool = 0;
     Pair reals[MAXV], ints[MAXV], bools[MAXV], reject = {0, 0};
     int has_reject = 0, logging_on = 0, abuse = 0;
+    const char *tmpcheck = NULL;
+    int nofree = 0;
     for (int i = 9; i < argc; i++) {
         const char *a = argv[i];
         if (!strncmp(a, "in=", 3)) n_in = parse_vrs(a + 3, vr_in);
@@ -84,6 +99,8 @@ int main(int argc, char **argv) {
         else if (!strncmp(a, "reject=", 7)) { reject = parse_pair(a + 7); has_reject = 1; }
         else if (!strncmp(a, "logging=", 8)) logging_on = atoi(a + 8);
         else if (!strncmp(a, "abuse=", 6)) abuse = atoi(a + 6);
+        else if (!strncmp(a, "tmpcheck=", 9)) tmpcheck = a + 9;
+        else if (!strncmp(a, "nofree=", 7)) nofree = atoi(a + 7);
         else { fprintf(stderr, "unknown argument %s\n", a); return 2; }
     }
 
@@ -205,8 +222,11 @@ int main(int argc, char **argv) {
         ABUSE("doStep-jump-1e300", do_step(c, 1e300, h, fmi2True));
         ABUSE("doStep-1e6", do_step(c, steps * h, 1e6, fmi2True));
     }
+    if (tmpcheck) printf("tmp-live %d\n", count_rockiso(tmpcheck));
+    if (nofree) return 0;
     terminate(c);
     free_instance(c);
+    if (tmpcheck) printf("tmp-after %d\n", count_rockiso(tmpcheck));
     if (abuse) free_instance(c); /* a freed instance: noticed, not a crash */
     return 0;
 }

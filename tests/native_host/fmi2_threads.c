@@ -9,6 +9,12 @@
  * steps of H from t = 0 with the start values. Afterwards the main thread prints, per FMU,
  * "fmu I t out..." per step (%.17g) and "status I S" (0: every call returned fmi2OK). OUT_VRS is
  * a comma-separated list of Real value references. Log messages go to stderr.
+ *
+ *   fmi2_threads racefree ROUNDS LIBRARY MODEL_ID GUID RESOURCE_URI
+ *
+ * A host bug the FMU must survive: per round, one instance is created and two threads, released
+ * together by a barrier, both call fmi2FreeInstance on it. Exactly one of the two calls may free it;
+ * the other must be refused (the FMU logs "not a live instance" to stderr). Prints "racefree done".
  */
 #include <dlfcn.h>
 #include <pthread.h>
@@ -82,7 +88,43 @@ static void *run(void *arg) {
     return NULL;
 }
 
+typedef struct {
+    fmi2FreeInstanceTYPE *free_instance;
+    fmi2Component c;
+} Race;
+
+static void *free_it(void *arg) {
+    Race *race = arg;
+    pthread_barrier_wait(&barrier);
+    race->free_instance(race->c);
+    return NULL;
+}
+
+static int racefree(int argc, char **argv) {
+    if (argc != 7) { fprintf(stderr, "usage: see the source\n"); return 2; }
+    long rounds = atol(argv[2]);
+    void *lib = dlopen(argv[3], RTLD_NOW | RTLD_LOCAL);
+    if (!lib) { fprintf(stderr, "dlopen: %s\n", dlerror()); return 3; }
+    fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)dlsym(lib, "fmi2Instantiate");
+    Race race = {(fmi2FreeInstanceTYPE *)dlsym(lib, "fmi2FreeInstance"), NULL};
+    if (!instantiate || !race.free_instance) return 3;
+    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    pthread_barrier_init(&barrier, NULL, 2);
+    for (long r = 0; r < rounds; r++) {
+        race.c = instantiate("race", fmi2CoSimulation, argv[5], argv[6], &cb, fmi2False, fmi2False);
+        if (!race.c) { fprintf(stderr, "fmi2Instantiate failed in round %ld\n", r); return 4; }
+        pthread_t a, b;
+        pthread_create(&a, NULL, free_it, &race);
+        pthread_create(&b, NULL, free_it, &race);
+        pthread_join(a, NULL);
+        pthread_join(b, NULL);
+    }
+    printf("racefree done\n");
+    return 0;
+}
+
 int main(int argc, char **argv) {
+    if (argc > 1 && strcmp(argv[1], "racefree") == 0) return racefree(argc, argv);
     if (argc < 8 || (argc - 3) % 5 != 0 || (argc - 3) / 5 > MAXF) {
         fprintf(stderr, "usage: see the source\n");
         return 2;

@@ -1,0 +1,448 @@
+/* rockiso's native loading layer, FMI 2.0: the fmi2 entry points of binaries/linux64/<model>.so of
+ * every rockiso FMU on Linux (the other parts: native_loader.h).
+ *
+ * pythonfmu 0.7.0's binary is not linked to libpython (its 45 Py* symbols stay undefined), so a
+ * native host that dlopens it with RTLD_LOCAL fails, and it mishandles several FMI inputs. This
+ * library is what the host loads instead; it carries pythonfmu's binary beside it
+ * (<model>.pythonfmu.so) and forwards every fmi2 function to it, after:
+ *
+ * 1. Python (native_python.c). If the process already runs Python (a Python host such as fmpy or
+ *    libcosimpy: Py_IsInitialized is in the global scope and true), nothing about the interpreter
+ *    changes. Otherwise it picks a Python (ROCKISO_PYTHON, else the interpreter recorded at build
+ *    time in <model>.python beside this file, which must be an absolute path, else the first
+ *    python3 on PATH; each must be Python 3.PY_MIN_MINOR to 3.PY_MAX_MINOR and import numpy and
+ *    scipy, checked by running it once, within CHILD_LIMIT_S seconds), dlopens that Python's
+ *    libpython with RTLD_GLOBAL and initializes it with that interpreter as program name, so that
+ *    its own prefix and a venv's site-packages are used (the host's signal handlers are put back
+ *    afterwards). Only then is pythonfmu's binary loaded. When no Python is usable,
+ *    fmi2Instantiate logs what was tried and how to fix it and returns NULL.
+ * 2. The resource location (native_text.c): any RFC 3986 file URI (file:///p, file://localhost/p,
+ *    file:/p) is percent-decoded into the plain path pythonfmu expects (it decodes only %20
+ *    itself; a path that really holds "%20" goes through a link in $TMPDIR that lives as long as
+ *    the instance).
+ * 3. Logging (native_instances.c): pythonfmu gets a logger of ours with logging on, so that the
+ *    Python side's messages always reach this layer; warnings and errors go to the host's logger
+ *    whether or not the host turned debug logging on, the rest as fmi2SetDebugLogging says
+ *    (handled here). A '%' in a message reaches the host escaped as "%%" (pythonfmu passes text
+ *    as the printf format).
+ * 4. Statuses: the Python base slave reports a recoverable rejection by logging it with fmi2Error
+ *    and returning normally (pythonfmu itself knows only OK, Discard and Fatal); a call during
+ *    which an error was logged returns fmi2Error. After fmi2Fatal the instance is refused.
+ * 5. Calls pythonfmu would crash on: NULL or foreign instance and state pointers, NULL arrays, a
+ *    serialization buffer of the wrong size, state bytes that are not a state of this FMU (header
+ *    checked in native_state.c, payload in fmu_src/fmu_state.py), a wrong fmuType or GUID.
+ *
+ * Everything FMI-2.0-specific is in this file: an FMI 3.0 variant would be a native_fmi3.c beside
+ * it, forwarding to pythonfmu3's binary with the same registry, Python and text parts.
+ */
+#include "native_loader.h"
+
+#include <dlfcn.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* The handshake: the Python base slave looks for this symbol in its own binaries/linux64/<model>.so
+ * (ctypes, RTLD_NOLOAD) to know that recoverable rejections may be logged instead of raised. */
+EXPORT int rockiso_loader_abi(void) { return 1; }
+
+/* ---------------------------------------------------------------------------------- pythonfmu */
+#define INNER_FUNCTIONS(X)                                                                        \
+    X(Instantiate) X(FreeInstance) X(SetupExperiment) X(EnterInitializationMode)                \
+    X(ExitInitializationMode) X(Terminate) X(Reset) X(GetReal) X(GetInteger) X(GetBoolean)       \
+    X(GetString) X(SetReal) X(SetInteger) X(SetBoolean) X(SetString) X(GetFMUstate)             \
+    X(SetFMUstate) X(FreeFMUstate) X(SerializedFMUstateSize) X(SerializeFMUstate)                \
+    X(DeSerializeFMUstate) X(DoStep)
+
+static struct {
+#define DECLARE(name) fmi2##name##TYPE *name;
+    INNER_FUNCTIONS(DECLARE)
+#undef DECLARE
+} inner;
+static void *inner_lib; /* guarded by global_lock */
+/* pythonfmu's fmi2Instantiate sets up static state of its binary on its first call, unguarded */
+static pthread_mutex_t instantiate_lock = PTHREAD_MUTEX_INITIALIZER;
+
+/* At exit pythonfmu's static shared_ptr<PyState> is destroyed by the exit handlers, and then its
+ * destructor function resets it again: a use after free that corrupts the heap of a host that exits
+ * with the library loaded (valgrind: "Invalid read ... in finalizePythonInterpreter"; glibc then
+ * aborts in another library's destructor). Resetting it first, while it is alive, makes both later
+ * steps no-ops. */
+static void release_pythonfmu(void) {
+    void (*finalize)(void) = inner_lib ? (void (*)(void))dlsym(inner_lib, "finalizePythonInterpreter") : NULL;
+    if (finalize) finalize();
+}
+
+static int load_inner(const char *self_dir, const char *resources, Buffer *err) {
+    if (inner_lib) return 0;
+    char path[PATH_MAX];
+    snprintf(path, sizeof path, "%s/%s.pythonfmu.so", self_dir, MODEL);
+    if (!is_file(path)) /* a host that copied only <model>.so elsewhere: the unpacked FMU has it */
+        snprintf(path, sizeof path, "%s/../binaries/linux64/%s.pythonfmu.so", resources, MODEL);
+    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!lib) {
+        append(err, "cannot load pythonfmu's binary: %s", dlerror());
+        return -1;
+    }
+    const char *missing = NULL;
+#define RESOLVE(name)                                                                             \
+    if (!missing && !(inner.name = (fmi2##name##TYPE *)dlsym(lib, "fmi2" #name))) missing = "fmi2" #name;
+    INNER_FUNCTIONS(RESOLVE)
+#undef RESOLVE
+    if (missing) {
+        append(err, "%s lacks %s", path, missing);
+        dlclose(lib);
+        return -1;
+    }
+    inner_lib = lib;
+    atexit(release_pythonfmu); /* registered after pythonfmu's static constructors: runs first */
+    return 0;
+}
+
+__attribute__((destructor)) static void unload(void) {
+    remove_all_link_dirs(); /* of instances the host never freed: at exit or dlclose */
+    /* never unload pythonfmu's code while an instance of it lives */
+    if (inner_lib && live_instances == 0) {
+        dlclose(inner_lib);
+        inner_lib = NULL;
+    }
+}
+
+/* ------------------------------------------------------------------------ FMI: instantiation */
+EXPORT const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+EXPORT const char *fmi2GetVersion(void) { return fmi2Version; }
+
+EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                                     fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                                     fmi2Boolean visible, fmi2Boolean loggingOn) {
+    Instance *in = new_instance(instanceName, functions, loggingOn);
+    if (!in) return NULL;
+    char resources[PATH_MAX], literal[PATH_MAX], given[PATH_MAX], dir[PATH_MAX];
+    const char *why = NULL;
+    Buffer err = {0};
+    if (fmuType != fmi2CoSimulation) {
+        say(in, fmi2Error, "fmi2Instantiate: %s is a co-simulation FMU only (fmuType = %d)", MODEL, (int)fmuType);
+        goto fail;
+    }
+    if (!fmuGUID || strcmp(fmuGUID, ROCKISO_GUID) != 0) {
+        say(in, fmi2Error, "fmi2Instantiate: GUID %s does not match this %s binary's %s (a modelDescription.xml of another build?)",
+            fmuGUID ? fmuGUID : "NULL", MODEL, ROCKISO_GUID);
+        goto fail;
+    }
+    if (!fmuResourceLocation || uri_to_path(fmuResourceLocation, resources, sizeof resources, &why, 1) != 0) {
+        say(in, fmi2Error, "fmi2Instantiate: the resource location %s %s", fmuResourceLocation ? fmuResourceLocation : "NULL",
+            why ? why : "is missing");
+        goto fail;
+    }
+    /* Some hosts put a plain path after file:// without escaping it (fmu-manipulation-toolbox's
+     * container does): a literal "%41" in such a path is not an escape. */
+    if (!is_dir(resources) && uri_to_path(fmuResourceLocation, literal, sizeof literal, &why, 0) == 0 && is_dir(literal))
+        snprintf(resources, sizeof resources, "%s", literal);
+    if (!is_dir(resources)) {
+        say(in, fmi2Error, "fmi2Instantiate: the resource location %s is not a folder (decoded: %s)", fmuResourceLocation, resources);
+        goto fail;
+    }
+    self_dir(dir, sizeof dir);
+    pthread_mutex_t *start = start_lock(dir, resources); /* lock order: start, then global_lock */
+    if (start) pthread_mutex_lock(start);
+    pthread_mutex_lock(&global_lock);
+    int ready = ensure_python(dir, &err) == 0 && load_inner(dir, resources, &err) == 0 &&
+                pythonfmu_path(resources, given, sizeof given, &in->link_dir, &err) == 0;
+    pthread_mutex_unlock(&global_lock);
+    if (start) pthread_mutex_unlock(start);
+    if (!ready) {
+        say(in, fmi2Error, "fmi2Instantiate: %s", text_of(&err));
+        goto fail;
+    }
+    /* logging on: pythonfmu forwards a message only when it is, and this layer filters */
+    pthread_mutex_lock(&instantiate_lock);
+    in->inner = inner.Instantiate(in->name, fmuType, fmuGUID, given, &in->relay, visible, fmi2True);
+    pthread_mutex_unlock(&instantiate_lock);
+    if (!in->inner) {
+        say(in, fmi2Error, "fmi2Instantiate: pythonfmu could not create the instance (see the messages before)");
+        goto fail;
+    }
+    buffer_free(&err);
+    register_instance(in);
+    return in;
+fail:
+    buffer_free(&err);
+    free_shell(in);
+    return NULL;
+}
+
+static void free_box(Instance *in, StateBox *box) {
+    fmi2FMUstate s = box->inner;
+    if (!in->lost) inner.FreeFMUstate(in->inner, &s);
+    box->magic = 0;
+    free(box);
+}
+
+EXPORT void fmi2FreeInstance(fmi2Component c) {
+    Instance *in = take_instance(c); /* of two calls at once, one gets it */
+    if (!in) {
+        if (c) fprintf(stderr, "fmi2FreeInstance (%s): %p is not a live instance of this FMU\n", MODEL, c);
+        return;
+    }
+    while (in->states) {
+        StateBox *next = in->states->next;
+        free_box(in, in->states);
+        in->states = next;
+    }
+    inner.FreeInstance(in->inner); /* after a Fatal too: fmu_src keeps pythonfmu's objects alive */
+    free_shell(in);                /* and the temporary link, if one was made */
+}
+
+/* -------------------------------------------------------------------------- FMI: the rest */
+EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                                      const fmi2String categories[]) {
+    ENTER("fmi2SetDebugLogging");
+    if (nCategories > 0 && !categories) {
+        say(in, fmi2Error, "fmi2SetDebugLogging: nCategories = %zu with a NULL array", nCategories);
+        return fmi2Error;
+    }
+    static const char *known[] = {"logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"};
+    char **copy = nCategories <= MAX_NVR ? calloc(nCategories ? nCategories : 1, sizeof *copy) : NULL;
+    if (!copy) {
+        say(in, fmi2Error, "fmi2SetDebugLogging: %zu categories: out of memory", nCategories);
+        return fmi2Error;
+    }
+    size_t n = 0;
+    fmi2Status status = fmi2OK;
+    for (size_t i = 0; i < nCategories; i++) {
+        int ok = 0;
+        for (size_t k = 0; categories[i] && k < sizeof known / sizeof *known; k++) ok |= strcmp(categories[i], known[k]) == 0;
+        if (!ok) {
+            say(in, fmi2Warning, "fmi2SetDebugLogging: unknown log category %s ignored (known: logStatusWarning, "
+                "logStatusDiscard, logStatusError, logStatusFatal, logAll)", categories[i] ? categories[i] : "NULL");
+            status = fmi2Warning;
+            continue;
+        }
+        if (!(copy[n] = strdup(categories[i]))) {
+            for (size_t k = 0; k < n; k++) free(copy[k]);
+            free(copy);
+            say(in, fmi2Error, "fmi2SetDebugLogging: out of memory");
+            return fmi2Error;
+        }
+        n++;
+    }
+    for (size_t i = 0; i < in->n_categories; i++) free(in->categories[i]);
+    free(in->categories);
+    in->categories = copy;
+    in->n_categories = n;
+    in->debug_logging = loggingOn == fmi2True;
+    return status;
+}
+
+EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                                      fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    ENTER("fmi2SetupExperiment");
+    return leave(in, inner.SetupExperiment(in->inner, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime));
+}
+
+#define SIMPLE(name)                                                                              \
+    EXPORT fmi2Status fmi2##name(fmi2Component c) {                                               \
+        ENTER("fmi2" #name);                                                                      \
+        return leave(in, inner.name(in->inner));                                                  \
+    }
+SIMPLE(EnterInitializationMode)
+SIMPLE(ExitInitializationMode)
+SIMPLE(Terminate)
+
+EXPORT fmi2Status fmi2Reset(fmi2Component c) {
+    ENTER("fmi2Reset");
+    in->stepped = 0;
+    in->last_time = NAN;
+    return leave(in, inner.Reset(in->inner));
+}
+
+#define GETSET(name, type)                                                                        \
+    EXPORT fmi2Status fmi2##name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, type value[]) { \
+        ENTER("fmi2" #name);                                                                      \
+        CHECK_ARRAYS("fmi2" #name, nvr, vr, value);                                                \
+        if (nvr == 0) return fmi2OK;                                                              \
+        return leave(in, inner.name(in->inner, vr, nvr, value));                                  \
+    }
+GETSET(GetReal, fmi2Real)
+GETSET(GetInteger, fmi2Integer)
+GETSET(GetBoolean, fmi2Boolean)
+GETSET(GetString, fmi2String)
+GETSET(SetReal, const fmi2Real)
+GETSET(SetInteger, const fmi2Integer)
+GETSET(SetBoolean, const fmi2Boolean)
+
+EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
+    ENTER("fmi2SetString");
+    CHECK_ARRAYS("fmi2SetString", nvr, vr, value);
+    for (size_t i = 0; i < nvr; i++)
+        if (!value[i]) { say(in, fmi2Error, "fmi2SetString: value[%zu] is NULL", i); return fmi2Error; }
+    if (nvr == 0) return fmi2OK;
+    return leave(in, inner.SetString(in->inner, vr, nvr, value));
+}
+
+EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                             fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    ENTER("fmi2DoStep");
+    fmi2Status s = leave(in, inner.DoStep(in->inner, currentCommunicationPoint, communicationStepSize,
+                                          noSetFMUStatePriorToCurrentPoint));
+    if (s <= fmi2Warning) {
+        in->stepped = 1;
+        in->last_time = currentCommunicationPoint + communicationStepSize;
+    }
+    return s;
+}
+
+EXPORT fmi2Status fmi2CancelStep(fmi2Component c) {
+    ENTER("fmi2CancelStep");
+    say(in, fmi2Error, "fmi2CancelStep: fmi2DoStep never returns fmi2Pending here, so there is nothing to cancel");
+    return fmi2Error;
+}
+
+/* pythonfmu's own answers are wrong for our FMUs (a discarded step set "terminated"): answer here. */
+EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    ENTER("fmi2GetStatus");
+    (void)value;
+    say(in, fmi2Discard, "fmi2GetStatus(%d): no asynchronous step is ever pending", (int)s);
+    return fmi2Discard;
+}
+
+EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    ENTER("fmi2GetRealStatus");
+    if (s == fmi2LastSuccessfulTime && value) { *value = in->last_time; return fmi2OK; }
+    say(in, fmi2Discard, "fmi2GetRealStatus: only fmi2LastSuccessfulTime is available (asked %d)", (int)s);
+    return fmi2Discard;
+}
+
+EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+    ENTER("fmi2GetIntegerStatus");
+    (void)value;
+    say(in, fmi2Discard, "fmi2GetIntegerStatus(%d): not available", (int)s);
+    return fmi2Discard;
+}
+
+EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    ENTER("fmi2GetBooleanStatus");
+    if (s == fmi2Terminated && value) { *value = fmi2False; return fmi2OK; } /* never asks to stop */
+    say(in, fmi2Discard, "fmi2GetBooleanStatus: only fmi2Terminated is available (asked %d)", (int)s);
+    return fmi2Discard;
+}
+
+EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+    ENTER("fmi2GetStringStatus");
+    (void)value;
+    say(in, fmi2Discard, "fmi2GetStringStatus(%d): not available", (int)s);
+    return fmi2Discard;
+}
+
+#define UNSUPPORTED(name, ...)                                                                    \
+    EXPORT fmi2Status fmi2##name(fmi2Component c, __VA_ARGS__) {                                  \
+        ENTER("fmi2" #name);                                                                      \
+        say(in, fmi2Error, "fmi2" #name " is not supported by %s (see its modelDescription)", MODEL); \
+        return fmi2Error;                                                                         \
+    }
+UNSUPPORTED(GetDirectionalDerivative, const fmi2ValueReference a[], size_t b, const fmi2ValueReference d[],
+            size_t e, const fmi2Real f[], fmi2Real g[])
+UNSUPPORTED(SetRealInputDerivatives, const fmi2ValueReference a[], size_t b, const fmi2Integer d[], const fmi2Real e[])
+UNSUPPORTED(GetRealOutputDerivatives, const fmi2ValueReference a[], size_t b, const fmi2Integer d[], fmi2Real e[])
+
+/* ------------------------------------------------------------------------------- FMU state */
+/* A new state of pythonfmu's, boxed for the host (fmi2GetFMUstate, fmi2DeSerializeFMUstate). */
+static fmi2Status hand_out(Instance *in, fmi2FMUstate got, fmi2FMUstate *state, fmi2Status s) {
+    fmi2FMUstate box = add_box(in, got);
+    if (!box) {
+        inner.FreeFMUstate(in->inner, &got);
+        say(in, fmi2Error, "out of memory for an FMU state");
+        return fmi2Error;
+    }
+    *state = box;
+    return s;
+}
+
+EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    ENTER("fmi2GetFMUstate");
+    if (!state) { say(in, fmi2Error, "fmi2GetFMUstate: NULL state pointer"); return fmi2Error; }
+    StateBox *box = *state ? find_box(in, *state) : NULL;
+    if (*state && !box) {
+        say(in, fmi2Error, "fmi2GetFMUstate: *FMUstate = %p is neither NULL nor a state of this instance", *state);
+        return fmi2Error;
+    }
+    fmi2FMUstate got = NULL;
+    fmi2Status s = leave(in, inner.GetFMUstate(in->inner, &got));
+    if (s > fmi2Warning || !got) return s > fmi2Warning ? s : fmi2Error;
+    if (box) { /* FMI: a given state is overwritten */
+        fmi2FMUstate old = box->inner;
+        inner.FreeFMUstate(in->inner, &old);
+        box->inner = got;
+        return s;
+    }
+    return hand_out(in, got, state, s);
+}
+
+#define FIND_BOX(call)                                                                            \
+    StateBox *box = find_box(in, state);                                                          \
+    if (!box) {                                                                                   \
+        say(in, fmi2Error, "%s: %p is not a live FMU state of this instance", call, (void *)state); \
+        return fmi2Error;                                                                         \
+    }
+
+EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    ENTER("fmi2SetFMUstate");
+    FIND_BOX("fmi2SetFMUstate");
+    fmi2Status s = leave(in, inner.SetFMUstate(in->inner, box->inner));
+    if (s <= fmi2Warning) in->stepped = 0;
+    return s;
+}
+
+EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    ENTER("fmi2FreeFMUstate");
+    if (!state || !*state) return fmi2OK; /* FMI: freeing NULL does nothing */
+    StateBox *box = unlink_box(in, *state);
+    if (!box) {
+        say(in, fmi2Error, "fmi2FreeFMUstate: %p is not a live FMU state of this instance (freed twice?)", *state);
+        return fmi2Error;
+    }
+    free_box(in, box);
+    *state = NULL;
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
+    ENTER("fmi2SerializedFMUstateSize");
+    FIND_BOX("fmi2SerializedFMUstateSize");
+    if (!size) { say(in, fmi2Error, "fmi2SerializedFMUstateSize: NULL size pointer"); return fmi2Error; }
+    return leave(in, inner.SerializedFMUstateSize(in->inner, box->inner, size));
+}
+
+EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
+    ENTER("fmi2SerializeFMUstate");
+    FIND_BOX("fmi2SerializeFMUstate");
+    size_t need = 0;
+    fmi2Status s = leave(in, inner.SerializedFMUstateSize(in->inner, box->inner, &need));
+    if (s > fmi2Warning) return s;
+    if (!bytes || size != need) { /* pythonfmu would copy `size` bytes out of a `need`-byte buffer */
+        say(in, fmi2Error, "fmi2SerializeFMUstate: a buffer of %zu bytes%s; this state needs exactly %zu "
+            "(fmi2SerializedFMUstateSize)", size, bytes ? "" : " (NULL)", need);
+        return fmi2Error;
+    }
+    return leave(in, inner.SerializeFMUstate(in->inner, box->inner, bytes, size));
+}
+
+EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+                                          fmi2FMUstate *state) {
+    ENTER("fmi2DeSerializeFMUstate");
+    if (!state || (!serializedState && size > 0)) {
+        say(in, fmi2Error, "fmi2DeSerializeFMUstate: NULL %s", state ? "bytes" : "state pointer");
+        return fmi2Error;
+    }
+    char why[512];
+    const char *bad = check_envelope((const unsigned char *)serializedState, size, why, sizeof why);
+    if (bad) {
+        say(in, fmi2Error, "fmi2DeSerializeFMUstate: %zu bytes refused: %s", size, bad);
+        return fmi2Error;
+    }
+    fmi2FMUstate got = NULL;
+    fmi2Status s = leave(in, inner.DeSerializeFMUstate(in->inner, serializedState, size, &got));
+    if (s > fmi2Warning || !got) return s > fmi2Warning ? s : fmi2Error;
+    return hand_out(in, got, state, s);
+}

@@ -1,0 +1,142 @@
+/* rockiso's native loading layer: what its parts share. The layer is binaries/linux64/<model>.so of
+ * every rockiso FMU on Linux; rockiso.native_loader compiles these parts into it:
+ *
+ *   native_fmi2.c       the FMI 2.0 entry points: pythonfmu's binary and the forwarding to it (the
+ *                       only FMI-version-specific part)
+ *   native_instances.c  the registry of live instances and their FMU states, logging, statuses
+ *   native_python.c     finding a Python (every program it runs is bounded in time) and starting it
+ *   native_text.c       growing text buffers, file URIs, paths, the temporary link for "%20" paths
+ *   native_state.c      the envelope of rockiso's FMU state bytes
+ *
+ * What the layer does, and why, is in native_fmi2.c's head comment. Compiled with
+ * -DROCKISO_MODEL_IDENTIFIER and -DROCKISO_GUID; everything but the fmi2 functions and
+ * rockiso_loader_abi is hidden (-fvisibility=hidden).
+ */
+#ifndef ROCKISO_NATIVE_LOADER_H
+#define ROCKISO_NATIVE_LOADER_H
+
+#define _GNU_SOURCE
+#include <limits.h>
+#include <pthread.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "fmi2Functions.h"
+
+#if !defined(ROCKISO_MODEL_IDENTIFIER) || !defined(ROCKISO_GUID)
+#error "compile with -DROCKISO_MODEL_IDENTIFIER=\"Name\" -DROCKISO_GUID=\"{...}\""
+#endif
+
+#define EXPORT __attribute__((visibility("default")))
+#define PRINTF(f, a) __attribute__((format(printf, f, a)))
+#define MODEL ROCKISO_MODEL_IDENTIFIER
+#define MAX_NVR (1u << 20) /* more value references in one call is a host bug, not a model */
+
+/* Python versions: the FMUs' Python code needs PY_MIN_MINOR (QzsIsolator uses math.nextafter, new
+ * in 3.9; the README's platform line says the same); the start-up (PyStatus and the PyConfig calls
+ * of native_python.c) is verified up to PY_MAX_MINOR. Others are refused with a message. */
+#define PY_MIN_MINOR 9
+#define PY_MAX_MINOR 13
+
+/* Every program the loader runs (the probe of a candidate Python) ends within this many seconds,
+ * EOF or not, or is killed with its process group. ROCKISO_LOADER_TIMEOUT (whole seconds, 1 to
+ * this) shortens it: for tests. */
+#define CHILD_LIMIT_S 30
+
+/* ---------------------------------------------------------------- native_text.c: text, paths */
+typedef struct {
+    char *text; /* NUL-terminated, or NULL before the first append */
+    size_t len, cap;
+    int lost; /* an allocation failed: text ends in "..." */
+} Buffer;
+
+void append(Buffer *b, const char *fmt, ...) PRINTF(2, 3);
+const char *text_of(const Buffer *b); /* "" for an empty buffer */
+void buffer_free(Buffer *b);
+char *format_text(const char *fmt, va_list ap); /* malloc'd, or NULL */
+int uri_to_path(const char *uri, char *out, size_t size, const char **why, int decode);
+void dirname_of(const char *path, char *out, size_t size);
+int is_dir(const char *path);
+int is_file(const char *path);
+void self_dir(char *out, size_t size);
+/* The path to hand pythonfmu for `resources` (see native_text.c); *link_dir is the temporary
+ * folder made for it (malloc'd; NULL if none was needed), removed by remove_link_dir. */
+int pythonfmu_path(const char *resources, char *out, size_t size, char **link_dir, Buffer *err);
+void remove_link_dir(char *link_dir); /* and frees it; NULL is fine */
+
+/* -------------------------------------------------- native_python.c: finding and starting Python */
+int ensure_python(const char *self_dir, Buffer *err); /* under global_lock */
+pthread_mutex_t *start_lock(const char *self_dir, const char *resources);
+
+/* ------------------------------------------------------------- native_state.c: state envelope */
+#define STATE_MAGIC "RKSTATE" /* 7 characters and a NUL: fmu_src/fmu_state.py, MAGIC */
+#define STATE_VERSION 1
+const char *check_envelope(const unsigned char *b, size_t n, char *why, size_t why_size);
+
+/* ---------------------------------------------------- native_instances.c: registry and logging */
+#define INSTANCE_MAGIC 0x524b4953u  /* "RKIS" */
+#define STATE_BOX_MAGIC 0x524b5354u /* "RKST" */
+
+typedef struct StateBox {
+    uint32_t magic;
+    fmi2FMUstate inner;
+    struct StateBox *next;
+} StateBox;
+
+typedef struct Instance {
+    uint32_t magic;
+    struct Instance *next; /* registry of live instances */
+    fmi2Component inner;
+    char *name;
+    char *link_dir;              /* pythonfmu_path's temporary folder, or NULL */
+    fmi2CallbackFunctions host;  /* the host's callbacks (copied: the host's struct may go away) */
+    fmi2CallbackFunctions relay; /* what pythonfmu gets: our logger, environment = this */
+    int has_host_logger;
+    int debug_logging;
+    char **categories;
+    size_t n_categories;
+    fmi2Status worst; /* worst status logged during the current call */
+    int lost;         /* pythonfmu returned fmi2Fatal: its Python objects are released */
+    int stepped;      /* a doStep succeeded: last_time is meaningful */
+    double last_time; /* end of the last successful step (fmi2LastSuccessfulTime) */
+    StateBox *states;
+} Instance;
+
+extern pthread_mutex_t global_lock; /* this copy's statics */
+extern int live_instances;          /* guarded by global_lock */
+
+Instance *new_instance(fmi2String name, const fmi2CallbackFunctions *functions, fmi2Boolean logging_on);
+void register_instance(Instance *in);
+Instance *take_instance(fmi2Component c); /* find and unlink, in one locked step */
+void free_shell(Instance *in);           /* what new_instance made, and the link folder */
+void remove_all_link_dirs(void);         /* at unload: of instances never freed */
+Instance *enter(fmi2Component c, const char *call, fmi2Status *refusal);
+fmi2Status leave(Instance *in, fmi2Status status);
+void say(Instance *in, fmi2Status status, const char *fmt, ...) PRINTF(3, 4);
+void relay_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                  fmi2String category, fmi2String message, ...);
+StateBox *find_box(Instance *in, fmi2FMUstate state);
+fmi2FMUstate add_box(Instance *in, fmi2FMUstate inner_state); /* NULL: out of memory */
+StateBox *unlink_box(Instance *in, fmi2FMUstate state);
+
+#define ENTER(call)                                                                               \
+    fmi2Status refusal_;                                                                          \
+    Instance *in = enter(c, call, &refusal_);                                                     \
+    if (!in) return refusal_
+
+#define CHECK_ARRAYS(call, nvr, vr, value)                                                        \
+    do {                                                                                          \
+        if ((nvr) > 0 && (!(vr) || !(value))) {                                                   \
+            say(in, fmi2Error, "%s: NULL value reference or value array with nvr = %zu", call,    \
+                (size_t)(nvr));                                                                   \
+            return fmi2Error;                                                                     \
+        }                                                                                         \
+        if ((nvr) > MAX_NVR) {                                                                    \
+            say(in, fmi2Error, "%s: nvr = %zu value references in one call; at most %u", call,    \
+                (size_t)(nvr), MAX_NVR);                                                          \
+            return fmi2Error;                                                                     \
+        }                                                                                         \
+    } while (0)
+
+#endif

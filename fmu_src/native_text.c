@@ -1,0 +1,229 @@
+/* The native loader's text and path helpers: text buffers that grow (no message, list of tried
+ * interpreters or PATH is cut at a fixed size), RFC 8089 file URIs, paths, and the temporary link
+ * through which a path holding "%20" reaches pythonfmu. */
+#include "native_loader.h"
+
+#include <dirent.h>
+#include <dlfcn.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+/* ------------------------------------------------------------------------------ text buffers */
+char *format_text(const char *fmt, va_list ap) {
+    va_list again;
+    va_copy(again, ap);
+    int n = vsnprintf(NULL, 0, fmt, ap);
+    char *text = n >= 0 ? malloc((size_t)n + 1) : NULL;
+    if (text) vsnprintf(text, (size_t)n + 1, fmt, again);
+    va_end(again);
+    return text;
+}
+
+void append(Buffer *b, const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    char *piece = format_text(fmt, ap);
+    va_end(ap);
+    size_t n = piece ? strlen(piece) : 0;
+    if (piece && b->len + n + 1 > b->cap) {
+        size_t cap = b->cap ? b->cap : 256;
+        while (cap < b->len + n + 1) cap *= 2;
+        char *grown = realloc(b->text, cap);
+        if (grown) {
+            b->text = grown;
+            b->cap = cap;
+        } else {
+            free(piece);
+            piece = NULL;
+        }
+    }
+    if (!piece) { /* out of memory: say that something is missing, in the room there is */
+        b->lost = 1;
+        if (b->text && b->cap - b->len > 3) {
+            memcpy(b->text + b->len, "...", 4);
+            b->len += 3;
+        }
+        return;
+    }
+    memcpy(b->text + b->len, piece, n + 1);
+    b->len += n;
+    free(piece);
+}
+
+const char *text_of(const Buffer *b) { return b->text ? b->text : (b->lost ? "(out of memory)" : ""); }
+
+void buffer_free(Buffer *b) {
+    free(b->text);
+    b->text = NULL;
+    b->len = b->cap = 0;
+}
+
+/* ------------------------------------------------------------------------------------ paths */
+static int hexval(int ch) {
+    if (ch >= '0' && ch <= '9') return ch - '0';
+    if (ch >= 'a' && ch <= 'f') return ch - 'a' + 10;
+    if (ch >= 'A' && ch <= 'F') return ch - 'A' + 10;
+    return -1;
+}
+
+/* The plain path of a file URI (RFC 8089: file:///p, file://localhost/p, file:/p) with every
+ * percent-escape decoded (`decode`); a bare absolute path is taken as it is. 0 on success, else
+ * *why. */
+int uri_to_path(const char *uri, char *out, size_t size, const char **why, int decode) {
+    const char *p;
+    if (strncmp(uri, "file://localhost/", 17) == 0) p = uri + 16;
+    else if (strncmp(uri, "file:///", 8) == 0) p = uri + 7;
+    else if (strncmp(uri, "file://", 7) == 0) {
+        *why = "names a remote host (only file:///, file://localhost/ and file:/ are local)";
+        return -1;
+    } else if (strncmp(uri, "file:/", 6) == 0) p = uri + 5;
+    else if (uri[0] == '/') p = uri, decode = 0;
+    else {
+        *why = "is not a file: URI";
+        return -1;
+    }
+    size_t n = 0;
+    /* '?' and '#' are taken literally: a resource location has no query or fragment, and hosts that
+     * do not escape their paths at all then still work */
+    for (; *p; p++) {
+        int ch = (unsigned char)*p;
+        if (decode && ch == '%' && hexval(p[1]) >= 0 && hexval(p[2]) >= 0) {
+            ch = hexval(p[1]) * 16 + hexval(p[2]);
+            p += 2;
+            if (ch == 0) {
+                *why = "contains %00";
+                return -1;
+            }
+        }
+        /* a '%' not followed by two hex digits is kept, for the same reason */
+        if (n + 1 >= size) {
+            *why = "is too long";
+            return -1;
+        }
+        out[n++] = (char)ch;
+    }
+    while (n > 1 && out[n - 1] == '/') n--; /* .../resources/ names the same folder */
+    out[n] = 0;
+    return 0;
+}
+
+void dirname_of(const char *path, char *out, size_t size) {
+    snprintf(out, size, "%s", path);
+    char *slash = strrchr(out, '/');
+    if (slash && slash != out) *slash = 0;
+    else if (slash) slash[1] = 0;
+}
+
+int is_dir(const char *path) {
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISDIR(st.st_mode);
+}
+
+int is_file(const char *path) {
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISREG(st.st_mode);
+}
+
+/* The folder of this library (binaries/linux64 of the unpacked FMU). */
+void self_dir(char *out, size_t size) {
+    Dl_info info;
+    if (dladdr((void *)self_dir, &info) && info.dli_fname) {
+        char real[PATH_MAX];
+        dirname_of(realpath(info.dli_fname, real) ? real : info.dli_fname, out, size);
+    } else {
+        snprintf(out, size, ".");
+    }
+}
+
+/* ------------------------------------------------------------- the temporary link for "%20" */
+#define LINK_PREFIX "rockiso-fmu-"
+
+/* Remove <dir>/<name>/fmu (a symbolic link, never followed) and <dir>/<name>, if <name> is a
+ * folder of ours. */
+static void remove_at(int dir, const char *name) {
+    int sub = openat(dir, name, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    if (sub < 0) return;
+    struct stat st;
+    if (fstat(sub, &st) == 0 && st.st_uid == geteuid() && fstatat(sub, "fmu", &st, AT_SYMLINK_NOFOLLOW) == 0 &&
+        S_ISLNK(st.st_mode))
+        unlinkat(sub, "fmu", 0);
+    close(sub);
+    unlinkat(dir, name, AT_REMOVEDIR); /* fails, harmlessly, if anything else is inside */
+}
+
+/* The link folders of processes that no longer run (killed before they could remove theirs). */
+static void remove_stale(const char *tmp) {
+    DIR *d = opendir(tmp);
+    if (!d) return;
+    for (struct dirent *e; (e = readdir(d));) {
+        long pid;
+        int end = 0;
+        if (strncmp(e->d_name, LINK_PREFIX, strlen(LINK_PREFIX)) != 0 ||
+            sscanf(e->d_name + strlen(LINK_PREFIX), "%ld-%*6c%n", &pid, &end) != 1 || end == 0 ||
+            e->d_name[strlen(LINK_PREFIX) + end] != 0 || pid <= 0 || pid == (long)getpid())
+            continue;
+        if (kill((pid_t)pid, 0) != 0 && errno == ESRCH) remove_at(dirfd(d), e->d_name);
+    }
+    closedir(d);
+}
+
+/* pythonfmu turns every "%20" of the path it is given into a space: a path that really contains
+ * "%20" is handed over through a symbolic link to the unpacked FMU, in a fresh folder
+ * $TMPDIR/rockiso-fmu-<pid>-XXXXXX (/tmp only when TMPDIR is not set) that lives as long as the
+ * instance: removed by fmi2FreeInstance, at unload or exit for instances never freed, and by the
+ * next load of any rockiso FMU when the process was killed. */
+int pythonfmu_path(const char *resources, char *out, size_t size, char **link_dir, Buffer *err) {
+    *link_dir = NULL;
+    if (!strstr(resources, "%20")) {
+        snprintf(out, size, "%s", resources);
+        return 0;
+    }
+    const char *env = getenv("TMPDIR");
+    const char *tmp = env && env[0] ? env : "/tmp";
+    remove_stale(tmp);
+    char root[PATH_MAX], link_path[PATH_MAX + 32];
+    dirname_of(resources, root, sizeof root);
+    size_t need = strlen(tmp) + strlen(LINK_PREFIX) + 32;
+    char *dir = malloc(need);
+    if (!dir) {
+        append(err, "out of memory");
+        return -1;
+    }
+    snprintf(dir, need, "%s/" LINK_PREFIX "%ld-XXXXXX", tmp, (long)getpid());
+    if (!mkdtemp(dir)) {
+        append(err, "a resource path holding \"%%20\" (pythonfmu would read it as a space) is passed on "
+               "through a link in a temporary folder, and none can be made in %s%s%s: %s", env && env[0] ? "TMPDIR=" : "",
+               tmp, env && env[0] ? "" : " (TMPDIR is not set)", strerror(errno));
+        free(dir);
+        return -1;
+    }
+    snprintf(link_path, sizeof link_path, "%s/fmu", dir);
+    if (strlen(link_path) + strlen("/resources") >= size) {
+        append(err, "the temporary path %s/resources is too long", link_path);
+        remove_link_dir(dir);
+        return -1;
+    }
+    if (symlink(root, link_path) != 0) {
+        append(err, "symlink %s: %s", link_path, strerror(errno));
+        remove_link_dir(dir);
+        return -1;
+    }
+    snprintf(out, size, "%s/resources", link_path);
+    *link_dir = dir;
+    return 0;
+}
+
+void remove_link_dir(char *link_dir) {
+    if (!link_dir) return;
+    char link_path[PATH_MAX + 32];
+    snprintf(link_path, sizeof link_path, "%s/fmu", link_dir);
+    unlink(link_path);
+    rmdir(link_dir);
+    free(link_dir);
+}
