@@ -338,7 +338,7 @@ def test_percent20_link_folder_that_cannot_be_made_is_a_message(host, unpacked, 
 def fake_python(tmp_path: Path, body: str, name: str = "python3") -> Path:
     """A shell script in place of a Python interpreter (the loader runs it as `SCRIPT -c PROBE`)."""
     script = tmp_path / "fake" / name
-    script.parent.mkdir(exist_ok=True)
+    script.parent.mkdir(parents=True, exist_ok=True)
     script.write_text("#!/bin/sh\nPATH=/usr/bin:/bin\n" + body)  # the host runs with no PATH to speak of
     script.chmod(0o755)
     return script
@@ -431,3 +431,45 @@ def test_every_loader_part_is_compiled_and_in_the_build_hash():
     for part in (*native_loader.sources(), native_loader.lock_source()):
         assert str(part) in paths
         assert len(part.read_text().splitlines()) <= 600, part.name
+
+
+def test_a_signal_during_the_probe_does_not_lift_the_limit(host, unpacked, tmp_path):
+    """A host signal (caught, no SA_RESTART) interrupting the loader's wait for a probe that holds
+    its stdout: the wait goes on under the same limit (before: poll's EINTR fell into a read that
+    blocked until the program ended, 120 s here)."""
+    script = fake_python(tmp_path, "sleep 120\n")
+    folder = unpacked["SeaWave"]
+    args = host_args(folder, "SeaWave", uri_forms(folder / "resources")[0], 5)
+    proc = run_host(host, [*args, "alarm=300"], no_python_env(tmp_path, ROCKISO_PYTHON=str(script),
+                                                                ROCKISO_LOADER_TIMEOUT="2"), timeout=100)
+    assert proc.returncode == 4, proc.stderr
+    assert "alarms 1" in proc.stdout.splitlines()  # the signal came while the probe ran
+    assert "did not finish within 2 s" in proc.stderr, proc.stderr
+
+
+def test_long_path_and_long_messages_are_not_cut(host, unpacked, tmp_path):
+    """PATH longer than 8 KiB with python3 only in its last folder is searched to its end, and the
+    list of what was tried (120 unusable python3 on PATH, some 20 KiB) reaches the host whole (the
+    loader had 8 KiB buffers for both)."""
+    folder = tmp_path / AWKWARD
+    shutil.copytree(unpacked["SeaWave"], folder)
+    recorded = folder / "binaries" / "linux64" / "SeaWave.python"
+    good = recorded.read_text().strip()
+    recorded.unlink()
+    args = host_args(folder, "SeaWave", uri_forms(folder / "resources")[0], 5)
+    fakes = []
+    for i in range(120):
+        fakes.append(fake_python(tmp_path / f"f{i:03d}", probe_lines("3 7")).parent)
+    env = no_python_env(tmp_path, PATH=":".join(map(str, fakes)))
+    proc = run_host(host, args, env, timeout=300)
+    assert proc.returncode == 4, proc.stderr
+    assert len(proc.stderr) > 8192
+    assert proc.stderr.count(": Python 3.7; 3.") == 120, proc.stderr[-2000:]
+    assert f"python3 on PATH: {fakes[-1]}/python3: Python 3.7" in proc.stderr
+    assert "set ROCKISO_PYTHON to its executable" in proc.stderr
+    real = fake_python(tmp_path / "real", f'exec {good} "$@"\n').parent  # the venv's Python
+    long_path = ":".join(str(tmp_path / ("nowhere-" + "x" * 90 + str(i))) for i in range(100))
+    assert len(long_path) > 9000
+    proc = run_host(host, args, no_python_env(tmp_path, PATH=f"{long_path}:{real}"))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert len(outputs(proc)) == 5

@@ -17,6 +17,8 @@
  *   tmpcheck=DIR  print "tmp-live N" before and "tmp-after N" after fmi2FreeInstance: the number of
  *                 entries of DIR whose name starts with "rockiso-" (what the loader left there)
  *   nofree=1      exit without fmi2Terminate and fmi2FreeInstance (as a host that crashes or forgets)
+ *   alarm=MS      one SIGALRM MS milliseconds after the start, caught by a handler installed without
+ *                 SA_RESTART (as hosts with timers have): system calls under way fail with EINTR
  *
  * Log messages go to stderr as "[instance] category (status): message". No FMI SDK: the entry
  * points are resolved by hand, as the standard allows.
@@ -24,10 +26,12 @@
 #include <dirent.h>
 #include <dlfcn.h>
 #include <math.h>
+#include <signal.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/time.h>
 
 #include "fmi2Functions.h"
 
@@ -47,6 +51,9 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     if (!var) { fprintf(stderr, "missing symbol fmi2%s\n", #name); return 3; }
 
 #define MAXV 64
+
+static volatile sig_atomic_t alarms;
+static void on_alarm(int sig) { (void)sig; alarms++; }
 
 static int count_rockiso(const char *dir) {
     DIR *d = opendir(dir);
@@ -88,7 +95,7 @@ int main(int argc, char **argv) {
     Pair reals[MAXV], ints[MAXV], bools[MAXV], reject = {0, 0};
     int has_reject = 0, logging_on = 0, abuse = 0;
     const char *tmpcheck = NULL;
-    int nofree = 0;
+    int nofree = 0, alarm_ms = 0;
     for (int i = 9; i < argc; i++) {
         const char *a = argv[i];
         if (!strncmp(a, "in=", 3)) n_in = parse_vrs(a + 3, vr_in);
@@ -101,9 +108,18 @@ int main(int argc, char **argv) {
         else if (!strncmp(a, "abuse=", 6)) abuse = atoi(a + 6);
         else if (!strncmp(a, "tmpcheck=", 9)) tmpcheck = a + 9;
         else if (!strncmp(a, "nofree=", 7)) nofree = atoi(a + 7);
+        else if (!strncmp(a, "alarm=", 6)) alarm_ms = atoi(a + 6);
         else { fprintf(stderr, "unknown argument %s\n", a); return 2; }
     }
 
+    if (alarm_ms > 0) {
+        struct sigaction sa;
+        memset(&sa, 0, sizeof sa);
+        sa.sa_handler = on_alarm; /* no SA_RESTART */
+        sigaction(SIGALRM, &sa, NULL);
+        struct itimerval it = {{0, 0}, {alarm_ms / 1000, (alarm_ms % 1000) * 1000}};
+        setitimer(ITIMER_REAL, &it, NULL);
+    }
     void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!lib) { fprintf(stderr, "dlopen: %s\n", dlerror()); return 3; }
     LOAD(instantiate, Instantiate)
@@ -145,6 +161,7 @@ int main(int argc, char **argv) {
         free_instance(NULL);
     }
     fmi2Component c = instantiate("native", fmi2CoSimulation, guid, uri, &cb, fmi2False, logging_on ? fmi2True : fmi2False);
+    if (alarm_ms > 0) printf("alarms %d\n", (int)alarms);
     if (!c) { fprintf(stderr, "fmi2Instantiate failed\n"); return 4; }
     if (abuse) {
         fmi2Real x = 1.0;
