@@ -391,11 +391,20 @@ def test_every_child_of_the_loader_is_bounded_in_time(host, unpacked, tmp_path, 
     assert proc.returncode == 4, proc.stderr
     assert "did not finish within 1 s (the loader's limit for a program it runs): killed" in proc.stderr, proc.stderr
     for pid in map(int, pids.read_text().split()):
-        try:
-            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-        except FileNotFoundError:
-            continue
-        assert state == "Z", f"process {pid} of the script still runs (state {state})"
+        assert killed(pid), f"process {pid} of the script still runs and was not sent SIGKILL"
+
+
+def killed(pid: int) -> bool:
+    """Whether process `pid` is gone, a zombie, or has SIGKILL pending (kill() queues the signal
+    and returns; the process dies when next scheduled, which on a busy machine is a moment later)."""
+    try:
+        status = dict(line.split(":\t", 1) for line in
+                      Path(f"/proc/{pid}/status").read_text().splitlines() if ":\t" in line)
+    except (FileNotFoundError, ProcessLookupError):
+        return True
+    sigkill = 1 << (9 - 1)
+    pending = int(status.get("SigPnd", "0"), 16) | int(status.get("ShdPnd", "0"), 16)
+    return status.get("State", "").startswith(("Z", "X")) or bool(pending & sigkill)
 
 
 def test_recorded_interpreter_must_be_an_absolute_path(host, unpacked, tmp_path):
