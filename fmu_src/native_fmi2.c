@@ -203,12 +203,13 @@ EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, si
         return fmi2Error;
     }
     static const char *known[] = {"logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"};
-    char **copy = nCategories <= MAX_NVR ? calloc(nCategories ? nCategories : 1, sizeof *copy) : NULL;
-    if (!copy) {
-        say(in, fmi2Error, "fmi2SetDebugLogging: %zu categories: out of memory", nCategories);
+    if (nCategories > MAX_NVR) {
+        say(in, fmi2Error, "fmi2SetDebugLogging: nCategories = %zu; at most %u", nCategories, MAX_NVR);
         return fmi2Error;
     }
+    char **copy = calloc(nCategories ? nCategories : 1, sizeof *copy);
     size_t n = 0;
+    if (!copy) goto out_of_memory;
     fmi2Status status = fmi2OK;
     for (size_t i = 0; i < nCategories; i++) {
         int ok = 0;
@@ -219,12 +220,7 @@ EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, si
             status = fmi2Warning;
             continue;
         }
-        if (!(copy[n] = strdup(categories[i]))) {
-            for (size_t k = 0; k < n; k++) free(copy[k]);
-            free(copy);
-            say(in, fmi2Error, "fmi2SetDebugLogging: out of memory");
-            return fmi2Error;
-        }
+        if (!(copy[n] = strdup(categories[i]))) goto out_of_memory;
         n++;
     }
     for (size_t i = 0; i < in->n_categories; i++) free(in->categories[i]);
@@ -233,6 +229,11 @@ EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, si
     in->n_categories = n;
     in->debug_logging = loggingOn == fmi2True;
     return status;
+out_of_memory: /* the categories set before stay as they were */
+    for (size_t k = 0; k < n; k++) free(copy[k]);
+    free(copy);
+    say(in, fmi2Error, "fmi2SetDebugLogging: out of memory");
+    return fmi2Error;
 }
 
 EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
