@@ -18,8 +18,8 @@
  *    fmi2Instantiate logs what was tried and how to fix it and returns NULL.
  * 2. The resource location (native_text.c): any RFC 3986 file URI (file:///p, file://localhost/p,
  *    file:/p) is percent-decoded into the plain path pythonfmu expects (it decodes only %20
- *    itself; a path that really holds "%20" goes through a link in $TMPDIR that lives as long as
- *    the instance).
+ *    itself; a path that really holds "%20" is given as /proc/self/fd/<fd>/resources, through a
+ *    descriptor the instance holds).
  * 3. Logging (native_instances.c): pythonfmu gets a logger of ours with logging on, so that the
  *    Python side's messages always reach this layer; warnings and errors go to the host's logger
  *    whether or not the host turned debug logging on, the rest as fmi2SetDebugLogging says
@@ -101,7 +101,6 @@ static int load_inner(const char *self_dir, const char *resources, Buffer *err) 
 }
 
 __attribute__((destructor)) static void unload(void) {
-    remove_all_link_dirs(); /* of instances the host never freed: at exit or dlclose */
     /* never unload pythonfmu's code while an instance of it lives */
     if (inner_lib && live_instances == 0) {
         dlclose(inner_lib);
@@ -148,7 +147,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     if (start) pthread_mutex_lock(start);
     pthread_mutex_lock(&global_lock);
     int ready = ensure_python(dir, &err) == 0 && load_inner(dir, resources, &err) == 0 &&
-                pythonfmu_path(resources, given, sizeof given, &in->link_dir, &err) == 0;
+                pythonfmu_path(resources, given, sizeof given, &in->root_fd, &err) == 0;
     pthread_mutex_unlock(&global_lock);
     if (start) pthread_mutex_unlock(start);
     if (!ready) {
@@ -191,7 +190,7 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
         in->states = next;
     }
     inner.FreeInstance(in->inner); /* after a Fatal too: fmu_src keeps pythonfmu's objects alive */
-    free_shell(in);                /* and the temporary link, if one was made */
+    free_shell(in);                /* and its descriptor of the FMU's folder, if it has one */
 }
 
 /* -------------------------------------------------------------------------- FMI: the rest */

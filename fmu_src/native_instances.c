@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 pthread_mutex_t global_lock = PTHREAD_MUTEX_INITIALIZER;
 int live_instances;
@@ -86,6 +87,7 @@ Instance *new_instance(fmi2String name, const fmi2CallbackFunctions *functions, 
         return NULL;
     }
     in->magic = INSTANCE_MAGIC;
+    in->root_fd = -1;
     if (functions) in->host = *functions;
     in->has_host_logger = functions && functions->logger;
     in->debug_logging = logging_on == fmi2True;
@@ -139,18 +141,9 @@ void free_shell(Instance *in) {
     for (size_t i = 0; i < in->n_categories; i++) free(in->categories[i]);
     free(in->categories);
     free(in->name);
-    remove_link_dir(in->link_dir);
+    if (in->root_fd >= 0) close(in->root_fd);
     in->magic = 0;
     free(in);
-}
-
-void remove_all_link_dirs(void) {
-    pthread_mutex_lock(&global_lock);
-    for (Instance *in = instances; in; in = in->next) {
-        remove_link_dir(in->link_dir);
-        in->link_dir = NULL;
-    }
-    pthread_mutex_unlock(&global_lock);
 }
 
 Instance *enter(fmi2Component c, const char *call, fmi2Status *refusal) {

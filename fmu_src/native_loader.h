@@ -5,7 +5,7 @@
  *                       only FMI-version-specific part)
  *   native_instances.c  the registry of live instances and their FMU states, logging, statuses
  *   native_python.c     finding a Python (every program it runs is bounded in time) and starting it
- *   native_text.c       growing text buffers, file URIs, paths, the temporary link for "%20" paths
+ *   native_text.c       growing text buffers, file URIs, paths, the path for a "%20" folder
  *   native_state.c      the envelope of rockiso's FMU state bytes
  *
  * What the layer does, and why, is in native_fmi2.c's head comment. Compiled with
@@ -60,10 +60,9 @@ void dirname_of(const char *path, char *out, size_t size);
 int is_dir(const char *path);
 int is_file(const char *path);
 void self_dir(char *out, size_t size);
-/* The path to hand pythonfmu for `resources` (see native_text.c); *link_dir is the temporary
- * folder made for it (malloc'd; NULL if none was needed), removed by remove_link_dir. */
-int pythonfmu_path(const char *resources, char *out, size_t size, char **link_dir, Buffer *err);
-void remove_link_dir(char *link_dir); /* and frees it; NULL is fine */
+/* The path to hand pythonfmu for `resources` (see native_text.c); *root_fd is the descriptor it
+ * goes through (-1 if none was needed), held by the instance and closed with it. */
+int pythonfmu_path(const char *resources, char *out, size_t size, int *root_fd, Buffer *err);
 
 /* -------------------------------------------------- native_python.c: finding and starting Python */
 int ensure_python(const char *self_dir, Buffer *err); /* under global_lock */
@@ -89,7 +88,7 @@ typedef struct Instance {
     struct Instance *next; /* registry of live instances */
     fmi2Component inner;
     char *name;
-    char *link_dir;              /* pythonfmu_path's temporary folder, or NULL */
+    int root_fd;                 /* pythonfmu_path's descriptor of the FMU's folder, or -1 */
     fmi2CallbackFunctions host;  /* the host's callbacks (copied: the host's struct may go away) */
     fmi2CallbackFunctions relay; /* what pythonfmu gets: our logger, environment = this */
     int has_host_logger;
@@ -109,8 +108,7 @@ extern int live_instances;          /* guarded by global_lock */
 Instance *new_instance(fmi2String name, const fmi2CallbackFunctions *functions, fmi2Boolean logging_on);
 void register_instance(Instance *in);
 Instance *take_instance(fmi2Component c); /* find and unlink, in one locked step */
-void free_shell(Instance *in);           /* what new_instance made, and the link folder */
-void remove_all_link_dirs(void);         /* at unload: of instances never freed */
+void free_shell(Instance *in);           /* what new_instance made, and root_fd */
 Instance *enter(fmi2Component c, const char *call, fmi2Status *refusal);
 fmi2Status leave(Instance *in, fmi2Status status);
 void say(Instance *in, fmi2Status status, const char *fmt, ...) PRINTF(3, 4);

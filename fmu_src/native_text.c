@@ -1,13 +1,11 @@
 /* The native loader's text and path helpers: text buffers that grow (no message, list of tried
- * interpreters or PATH is cut at a fixed size), RFC 8089 file URIs, paths, and the temporary link
- * through which a path holding "%20" reaches pythonfmu. */
+ * interpreters or PATH is cut at a fixed size), RFC 8089 file URIs, paths, and the path under
+ * which a folder whose path holds "%20" reaches pythonfmu. */
 #include "native_loader.h"
 
-#include <dirent.h>
 #include <dlfcn.h>
 #include <errno.h>
 #include <fcntl.h>
-#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -141,89 +139,32 @@ void self_dir(char *out, size_t size) {
     }
 }
 
-/* ------------------------------------------------------------- the temporary link for "%20" */
-#define LINK_PREFIX "rockiso-fmu-"
-
-/* Remove <dir>/<name>/fmu (a symbolic link, never followed) and <dir>/<name>, if <name> is a
- * folder of ours. */
-static void remove_at(int dir, const char *name) {
-    int sub = openat(dir, name, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
-    if (sub < 0) return;
-    struct stat st;
-    if (fstat(sub, &st) == 0 && st.st_uid == geteuid() && fstatat(sub, "fmu", &st, AT_SYMLINK_NOFOLLOW) == 0 &&
-        S_ISLNK(st.st_mode))
-        unlinkat(sub, "fmu", 0);
-    close(sub);
-    unlinkat(dir, name, AT_REMOVEDIR); /* fails, harmlessly, if anything else is inside */
-}
-
-/* The link folders of processes that no longer run (killed before they could remove theirs). */
-static void remove_stale(const char *tmp) {
-    DIR *d = opendir(tmp);
-    if (!d) return;
-    for (struct dirent *e; (e = readdir(d));) {
-        long pid;
-        int end = 0;
-        if (strncmp(e->d_name, LINK_PREFIX, strlen(LINK_PREFIX)) != 0 ||
-            sscanf(e->d_name + strlen(LINK_PREFIX), "%ld-%*6c%n", &pid, &end) != 1 || end == 0 ||
-            e->d_name[strlen(LINK_PREFIX) + end] != 0 || pid <= 0 || pid == (long)getpid())
-            continue;
-        if (kill((pid_t)pid, 0) != 0 && errno == ESRCH) remove_at(dirfd(d), e->d_name);
-    }
-    closedir(d);
-}
-
+/* ------------------------------------------------------------- a "%20" path for pythonfmu */
 /* pythonfmu turns every "%20" of the path it is given into a space: a path that really contains
- * "%20" is handed over through a symbolic link to the unpacked FMU, in a fresh folder
- * $TMPDIR/rockiso-fmu-<pid>-XXXXXX (/tmp only when TMPDIR is not set) that lives as long as the
- * instance: removed by fmi2FreeInstance, at unload or exit for instances never freed, and by the
- * next load of any rockiso FMU when the process was killed. */
-int pythonfmu_path(const char *resources, char *out, size_t size, char **link_dir, Buffer *err) {
-    *link_dir = NULL;
+ * "%20" is handed over as /proc/self/fd/<fd>/resources, <fd> a descriptor of the unpacked FMU's
+ * folder (O_PATH) that the instance holds and fmi2FreeInstance closes. Nothing is written
+ * anywhere: no temporary folder (an earlier link in /tmp was left behind for good, and a link in
+ * a $TMPDIR whose own path holds "%20" would not help), nothing to remove after a crash. */
+int pythonfmu_path(const char *resources, char *out, size_t size, int *root_fd, Buffer *err) {
+    *root_fd = -1;
     if (!strstr(resources, "%20")) {
         snprintf(out, size, "%s", resources);
         return 0;
     }
-    const char *env = getenv("TMPDIR");
-    const char *tmp = env && env[0] ? env : "/tmp";
-    remove_stale(tmp);
-    char root[PATH_MAX], link_path[PATH_MAX + 32];
+    char root[PATH_MAX];
     dirname_of(resources, root, sizeof root);
-    size_t need = strlen(tmp) + strlen(LINK_PREFIX) + 32;
-    char *dir = malloc(need);
-    if (!dir) {
-        append(err, "out of memory");
+    int fd = open(root, O_PATH | O_DIRECTORY | O_CLOEXEC);
+    if (fd < 0) {
+        append(err, "%s: %s", root, strerror(errno));
         return -1;
     }
-    snprintf(dir, need, "%s/" LINK_PREFIX "%ld-XXXXXX", tmp, (long)getpid());
-    if (!mkdtemp(dir)) {
-        append(err, "a resource path holding \"%%20\" (pythonfmu would read it as a space) is passed on "
-               "through a link in a temporary folder, and none can be made in %s%s%s: %s", env && env[0] ? "TMPDIR=" : "",
-               tmp, env && env[0] ? "" : " (TMPDIR is not set)", strerror(errno));
-        free(dir);
+    snprintf(out, size, "/proc/self/fd/%d/resources", fd);
+    if (!is_dir(out)) {
+        append(err, "the resource path %s holds \"%%20\", which pythonfmu would read as a space; it is "
+               "passed on as %s, which needs /proc (not mounted here?)", resources, out);
+        close(fd);
         return -1;
     }
-    snprintf(link_path, sizeof link_path, "%s/fmu", dir);
-    if (strlen(link_path) + strlen("/resources") >= size) {
-        append(err, "the temporary path %s/resources is too long", link_path);
-        remove_link_dir(dir);
-        return -1;
-    }
-    if (symlink(root, link_path) != 0) {
-        append(err, "symlink %s: %s", link_path, strerror(errno));
-        remove_link_dir(dir);
-        return -1;
-    }
-    snprintf(out, size, "%s/resources", link_path);
-    *link_dir = dir;
+    *root_fd = fd;
     return 0;
-}
-
-void remove_link_dir(char *link_dir) {
-    if (!link_dir) return;
-    char link_path[PATH_MAX + 32];
-    snprintf(link_path, sizeof link_path, "%s/fmu", link_dir);
-    unlink(link_path);
-    rmdir(link_dir);
-    free(link_dir);
 }

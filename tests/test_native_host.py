@@ -296,43 +296,51 @@ def test_free_instance_from_two_threads_frees_once(threads_host, unpacked, tmp_p
     assert proc.stderr.count("is not a live instance of this FMU") == rounds, proc.stderr[-3000:]
 
 
+def links_to(folder: Path, where: Path) -> list[Path]:
+    """Entries rockiso-fmu-*/fmu of `where` that are symbolic links to `folder` (what the loader
+    used to leave in /tmp for every load from a path holding %20)."""
+    found = []
+    for entry in where.glob("rockiso-fmu-*"):
+        try:
+            if (entry / "fmu").is_symlink() and (entry / "fmu").resolve() == folder.resolve():
+                found.append(entry)
+        except OSError:  # another process's folder, going away
+            pass
+    return found
+
+
 @pytest.mark.parametrize("free", [True, False], ids=["freed", "never-freed"])
-def test_percent20_path_leaves_nothing_in_tmpdir(host, unpacked, tmp_path, free):
-    """pythonfmu turns "%20" into a space, so the loader hands such a path over through a link in a
-    temporary folder: that folder is in $TMPDIR (not /tmp), lives while the instance does and is
-    gone after fmi2FreeInstance and after the process exits (also when the host exits without
-    freeing the instance). A stale one of a killed process (its pid no longer runs) is removed by
-    the next load; one of a running process is left alone."""
-    folder = unpacked["QzsIsolator"]
-    assert "%20" in str(folder)
-    tmpdir = tmp_path / "tmp"
+def test_percent20_path_leaves_nothing_behind(host, unpacked, tmp_path, free):
+    """pythonfmu turns "%20" into a space, so the loader hands such a folder over as
+    /proc/self/fd/N/resources (a descriptor the instance holds): nothing of the loader's is made in
+    $TMPDIR or /tmp while the instance lives, after fmi2FreeInstance or after the process exits
+    (also when the host exits without freeing). Before, every such load left
+    /tmp/rockiso-fmu-XXXXXX/fmu -> the FMU's folder for good. A $TMPDIR whose own path holds %20
+    (as a host may set it) works too."""
+    folder = tmp_path / AWKWARD
+    shutil.copytree(unpacked["QzsIsolator"], folder)
+    tmpdir = tmp_path / "tmp %20 dir"
     tmpdir.mkdir()
-    dead = subprocess.Popen(["true"])
-    dead.wait()
-    for pid in (dead.pid, os.getpid()):
-        stale = tmpdir / f"rockiso-fmu-{pid}-abcdef"
-        stale.mkdir()
-        (stale / "fmu").symlink_to(folder)
     args = host_args(folder, "QzsIsolator", uri_forms(folder / "resources")[0], 5)
     proc = run_host(host, [*args, f"tmpcheck={tmpdir}", f"nofree={int(not free)}"],
                     no_python_env(tmp_path, TMPDIR=str(tmpdir)))
     assert proc.returncode == 0, proc.stderr
     assert len(outputs(proc)) == 5
     lines = proc.stdout.splitlines()
-    assert "tmp-live 2" in lines  # its own link and the live process's
-    assert ("tmp-after 1" in lines) == free
-    assert sorted(p.name for p in tmpdir.iterdir()) == [f"rockiso-fmu-{os.getpid()}-abcdef"]
-    assert folder.is_dir() and (folder / "resources").is_dir()  # the link was removed, not its target
+    assert "tmp-live 0" in lines
+    assert ("tmp-after 0" in lines) == free
+    assert list(tmpdir.iterdir()) == []
+    assert links_to(folder, Path("/tmp")) == [] and links_to(folder, tmpdir) == []
 
 
-def test_percent20_link_folder_that_cannot_be_made_is_a_message(host, unpacked, tmp_path):
-    """A TMPDIR that does not exist: fmi2Instantiate returns NULL naming it, never falls back to /tmp."""
+def test_percent20_path_needs_no_tmpdir(host, unpacked, tmp_path):
+    """A TMPDIR that does not exist does not matter to a load from a path holding %20."""
     folder = unpacked["TiltSensor"]
-    missing = tmp_path / "no such tmp"
+    assert "%20" in str(folder)
     args = host_args(folder, "TiltSensor", uri_forms(folder / "resources")[0], 5)
-    proc = run_host(host, args, no_python_env(tmp_path, TMPDIR=str(missing)))
-    assert proc.returncode == 4, proc.stderr
-    assert f"TMPDIR={missing}" in proc.stderr, proc.stderr
+    proc = run_host(host, args, no_python_env(tmp_path, TMPDIR=str(tmp_path / "no such tmp")))
+    assert proc.returncode == 0, proc.stderr
+    assert len(outputs(proc)) == 5
 
 
 def fake_python(tmp_path: Path, body: str, name: str = "python3") -> Path:
