@@ -33,10 +33,11 @@
 #define MODEL ROCKISO_MODEL_IDENTIFIER
 #define MAX_NVR (1u << 20) /* more value references in one call is a host bug, not a model */
 
-/* Python versions: the FMUs' Python code needs PY_MIN_MINOR (QzsIsolator uses math.nextafter, new
- * in 3.9; the README's platform line says the same); the start-up (PyStatus and the PyConfig calls
- * of native_python.c) is verified up to PY_MAX_MINOR. Others are refused with a message. */
-#define PY_MIN_MINOR 9
+/* Python versions: the FMUs' Python code runs from PY_MIN_MINOR on (tests/test_loader_advice.py runs
+ * all three on 3.8; the README's platform line says the same); the start-up (PyStatus and the
+ * PyConfig calls of native_python.c) is verified up to PY_MAX_MINOR. Others are refused with a
+ * message that names the versions known. */
+#define PY_MIN_MINOR 8
 #define PY_MAX_MINOR 13
 
 /* Every program the loader runs (the probe of a candidate Python) ends within this many seconds,

@@ -359,10 +359,10 @@ def probe_lines(version: str, libpython: str = "/nonexistent/libpython3.so") -> 
 
 @pytest.mark.parametrize("version, text", [
     ("3 99", "Python 3.99 is newer than this loader knows: its start-up of Python (PyConfig) is "
-             "verified for Python 3.9, 3.10, 3.11, 3.12, 3.13"),
+             "verified for Python 3.8, 3.9, 3.10, 3.11, 3.12, 3.13"),
     ("3 14", "Python 3.14 is newer than this loader knows"),
-    ("3 8", "Python 3.8; 3.9 or later is needed"),
-    ("2 7", "Python 2.7; 3.9 or later is needed"),
+    ("3 7", "Python 3.7; 3.8 or later is needed"),
+    ("2 7", "Python 2.7; 3.8 or later is needed"),
 ])
 def test_python_outside_the_verified_versions_is_refused(host, unpacked, tmp_path, version, text):
     folder = unpacked["SeaWave"]
