@@ -39,12 +39,14 @@ from typing import Any, Callable, Iterable, Mapping
 from pythonfmu import Boolean, Fmi2Slave, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from ..models.validation import DerivedValueError, ParameterError, check_value, numerical_reason
+from ..models.validation import (MAX_START_TIME_ABS, MOTION_LIMITS, DerivedValueError, ParameterError, check_motion,
+                                 check_value, numerical_reason)
 from . import fmu_state, model_description
 from .fmi_states import FmiState, FmiStateMachine, UsageError
 from .fmu_state import StateFormatError, StateValue
 from .pythonfmu_compat import (keep_alive_after_exception, native_loader_present,
-                               reference_module_globals, report)
+                               reference_module_globals, release_mro_lists, release_path_entry,
+                               report)
 from .units import DIMENSIONLESS
 from .variables import CAST, VarInfo, fmi_variable, spec_variables
 
@@ -55,6 +57,24 @@ _STATES = list(FmiState)
 _MISSING = {Real: math.nan, Integer: 0, Boolean: False, String: ""}
 # two communication points closer than this (relative to max(1 s, |t|)) are the same point
 _TIME_TOLERANCE = 1e-9
+
+
+_CATEGORIES: dict = {}
+
+
+def _category(slave, status: Fmi2Status) -> str:
+    """pythonfmu's category of a message of ``status`` ("logStatusError", or "logAll" when the
+    slave has no such category), one string object per value."""
+    name = f"logStatus{status.name.capitalize()}"
+    if name not in slave.log_categories:
+        name = "logAll"
+    return _CATEGORIES.setdefault(name, name)
+
+
+def _magnitude(info: VarInfo) -> float:
+    """The largest magnitude a Real input or output may have: its limit, else the largest float
+    (so that ``-m <= v <= m`` is false exactly for NaN, infinities and values beyond the limit)."""
+    return min(info.limit, sys.float_info.max) if info.limit is not None else sys.float_info.max
 
 
 def _build_hash() -> str | None:
@@ -81,7 +101,60 @@ class _DefinedOnce(ABCMeta):
             return made[0]
         cls = super().__new__(mcls, name, bases, namespace, **kwargs)
         mcls._made[key] = (cls, body)
+        cls._rockiso_repr = f"<class '{cls.__module__}.{cls.__qualname__}'>"
         return cls
+
+    def __repr__(cls) -> str:
+        # one string per class, not a new one at every call: pythonfmu's findClass keeps every
+        # repr it makes of the slave's MRO (pythonfmu_compat, 15)
+        return cls.__dict__.get("_rockiso_repr") or super().__repr__()
+
+    # What pythonfmu's findClass reads of the slave it finds (pythonfmu_compat, 15), between the
+    # end of the slave module's run (finding_class) and the instance's __init__ (found_class):
+    # the class and a stand-in for Fmi2Slave with one repr string, so that what findClass keeps
+    # is two short bytes objects and a list of two (which found_class frees). At any other time,
+    # and for any other class, the true MRO.
+    _finding: set = set()
+
+    @property
+    def __mro__(cls):  # noqa: PLW3201 (the attribute findClass reads)
+        if cls in _DefinedOnce._finding:
+            return (cls, _FMI2SLAVE_FOR_FIND_CLASS)
+        return type.__dict__["__mro__"].__get__(cls)
+
+
+class _Fmi2SlaveForFindClass:
+    """Stands for Fmi2Slave in the MRO findClass reads: its repr is the one findClass matches
+    ("<class '....Fmi2Slave'>"), the same string object at every call."""
+
+    __slots__ = ()
+    TEXT = f"<class '{Fmi2Slave.__module__}.{Fmi2Slave.__qualname__}'>"
+
+    def __repr__(self) -> str:
+        return self.TEXT
+
+    # pythonfmu's builder imports the slave's module too, then asks ``Fmi2Slave in getmro(cls)``
+    def __eq__(self, other) -> bool:
+        return other is self or other is Fmi2Slave
+
+    def __hash__(self) -> int:
+        return hash(Fmi2Slave)
+
+
+_FMI2SLAVE_FOR_FIND_CLASS = _Fmi2SlaveForFindClass()
+
+
+def finding_class(cls: type) -> None:
+    """Called last in a slave's module: pythonfmu's findClass reads the slave's MRO next."""
+    _DefinedOnce._finding.add(cls)
+
+
+def _found_class(cls: type) -> None:
+    """In the instance's __init__: findClass is done; free the list of the MRO it read."""
+    if cls in _DefinedOnce._finding:
+        _DefinedOnce._finding.discard(cls)
+        release_mro_lists(cls, [cls, _FMI2SLAVE_FOR_FIND_CLASS])
+    release_mro_lists(cls)  # a class found without finding_class (its whole MRO read)
 
 
 def _body(namespace) -> tuple:
@@ -113,12 +186,10 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         reference_module_globals(self)  # pythonfmu_compat, 14
+        _found_class(type(self))  # pythonfmu_compat, 15
         # pythonfmu inserts the resources folder into sys.path at every fmi2Instantiate and never
         # takes it out (pythonfmu_compat, 12): keep one entry per folder
-        folder = kwargs.get("resources")
-        if folder and sys.path.count(folder) > 1:
-            first = sys.path.index(folder)
-            sys.path[first + 1:] = [p for p in sys.path[first + 1:] if p != folder]
+        release_path_entry(kwargs.get("resources"))
         self.info: dict[str, VarInfo] = {}
         self._inputs: list[VarInfo] = []
         self._input_names: tuple[str, ...] = ()
@@ -126,6 +197,9 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         self._real_names: dict[int, str] = {}
         self._real_inputs: dict[int, str] = {}
         self._outputs: tuple[str, ...] = ()  # the Real outputs, checked finite after every step
+        # (name, largest magnitude) of the Real inputs and outputs, checked at every step
+        self._input_limits: tuple[tuple[str, float], ...] = ()
+        self._output_limits: tuple[tuple[str, float], ...] = ()
         self._start: dict[str, Any] = {}  # the parameters' start values (to name those changed)
         self._fmi = FmiStateMachine()
         self.start_time = 0.0  # fmi2SetupExperiment's startTime
@@ -152,10 +226,13 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
             setter = lambda v, i=info: self._set_input(i, v)  # noqa: E731
             self._inputs.append(info)
             self._input_names = tuple(i.name for i in self._inputs if i.kind == "real")
+            if info.kind == "real":
+                self._input_limits += ((name, _magnitude(info)),)
         else:
             setter = lambda v, i=info: self._reject_set(i, v, "it is an output")  # noqa: E731
             if info.kind == "real":
                 self._outputs += (name,)
+                self._output_limits += ((name, _magnitude(info)),)
         var = fmi_variable(info, setter)
         self.register_variable(var, nested=False)
         if info.kind == "real":
@@ -176,12 +253,18 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
                              tunable), default)
 
     def declare_input(self, name: str, start: Any, unit: str, description: str,
-                      kind: str = "real") -> None:
-        self.declare(VarInfo(name, kind, "input", unit, description), start)
+                      kind: str = "real", limit: float | None = None) -> None:
+        """An input; a Real one must be finite and, with ``limit`` or a unit of MOTION_LIMITS, within
+        +-limit at every fmi2DoStep (else the step is discarded)."""
+        self.declare(VarInfo(name, kind, "input", unit, description,
+                             limit=limit if limit is not None else MOTION_LIMITS.get(unit)), start)
 
     def declare_output(self, name: str, unit: str, description: str, kind: str = "real",
-                       value: Any = 0) -> None:
-        self.declare(VarInfo(name, kind, "output", unit, description), value)
+                       value: Any = 0, limit: float | None = None) -> None:
+        """An output; a Real one is checked like an input after every step (a step that leaves it
+        non-finite or beyond its limit is discarded)."""
+        self.declare(VarInfo(name, kind, "output", unit, description,
+                             limit=limit if limit is not None else MOTION_LIMITS.get(unit)), value)
 
     def parameter_values(self, names: Iterable[str] | None = None) -> dict[str, Any]:
         """Current values of the declared parameters (all, or the given names)."""
@@ -214,8 +297,19 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
 
     def restore_dynamic_state(self, values: Mapping[str, StateValue]) -> None:
         """Restore what :meth:`dynamic_state` returned. The declared variables (parameters
-        included) and ``initialized`` are restored already: rebuild the objects derived from the
-        parameters here, then set their dynamic numbers."""
+        included), ``initialized``, ``start_time`` and ``next_time`` are restored already (and
+        checked): rebuild the objects derived from the parameters here, then set their dynamic
+        numbers, after checking them against the model's invariants (raise StateFormatError or
+        ParameterError naming the entry; the base slave then puts the instance back as it was)."""
+
+    def log(self, msg: str, status: Fmi2Status = Fmi2Status.ok, category: str | None = None,
+            debug: bool | None = None) -> None:
+        """pythonfmu's log, with one category string per status and the text interned: pythonfmu
+        keeps a reference to the text and the category of every message it passes on
+        (pythonfmu_compat, 15), so a message repeated costs nothing more."""
+        if category is None:
+            category = _category(self, status)
+        super().log(sys.intern(msg), status, category)
 
     def discard(self, text: str) -> bool:
         """Log why a step is discarded (fmi2Discard) and return False, for ``return self.discard(...)``."""
@@ -274,7 +368,7 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         def run():
             self._require("fmi2SetupExperiment")
-            check_value("startTime", start_time, unit="s")
+            check_value("startTime", start_time, -MAX_START_TIME_ABS, MAX_START_TIME_ABS, unit="s")
             self.start_time = float(start_time)
         return self._guarded(run)
 
@@ -382,10 +476,10 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
     def _do_step(self, current_time: float, step_size: float) -> bool:
         if not self._fmi.stepping:  # (the common case without a table lookup)
             self._require("fmi2DoStep")
-        for name in self._input_names:
-            if not math.isfinite(getattr(self, name)):
-                self.report(ParameterError(name, getattr(self, name), "a finite value",
-                                           self.info[name].unit), Fmi2Status.discard)
+        for name, limit in self._input_limits:
+            value = getattr(self, name)
+            if not -limit <= value <= limit:  # NaN and inf too
+                self.report(self._value_error(name, value), Fmi2Status.discard)
                 return False
         if not math.isfinite(current_time):
             self.report(ParameterError("currentCommunicationPoint", current_time, "a finite value",
@@ -424,7 +518,8 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         bad = self._non_finite_output()
         if bad:
             raise DerivedValueError(bad, "the parameters", f"it is {getattr(self, bad)!r} at the start "
-                                    f"time, not a finite value", self._changed_parameters())
+                                    f"time, {self._value_error(bad, getattr(self, bad)).why}",
+                                    self._changed_parameters())
 
     def _checked_step(self, current_time: float, step_size: float) -> bool:
         """step(), made safe: a numerical exception inside it, or a non-finite output after it,
@@ -443,7 +538,8 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
             bad = self._non_finite_output()
             if bad is None:
                 return True
-            why = f"gave {bad} = {getattr(self, bad)!r}{self._unit(bad)}, not a finite value"
+            why = (f"gave {bad} = {getattr(self, bad)!r}{self._unit(bad)}, "
+                   f"{self._value_error(bad, getattr(self, bad)).why}")
         for n, v in zip(self._outputs, before):
             setattr(self, n, v)
         changed = self._changed_parameters()
@@ -457,14 +553,27 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         for m in reversed(self.log_queue):
             if int(m.status) == int(Fmi2Status.discard):
                 if changed and "parameters set away from" not in m.msg:
-                    m.msg += f"; parameters set away from their defaults: {changed}"
+                    m.msg = sys.intern(f"{m.msg}; parameters set away from their defaults: {changed}")
                 return
 
     def _non_finite_output(self) -> str | None:
-        for n in self._outputs:
-            if not math.isfinite(getattr(self, n)):
+        """The first Real output that is not finite or beyond its limit, None when all are valid."""
+        for n, limit in self._output_limits:
+            if not -limit <= getattr(self, n) <= limit:
                 return n
         return None
+
+    def _value_error(self, name: str, value: float) -> ParameterError:
+        """The ParameterError of a Real input or output value that is not finite or beyond its
+        limit; its ``why`` says which ("not a finite value", "beyond its limit +-3.14159 rad")."""
+        info = self.info[name]
+        try:
+            check_motion(name, value, info.unit, info.limit)
+        except ParameterError as exc:
+            exc.why = ("not a finite value" if not math.isfinite(value) else  # type: ignore[attr-defined]
+                       f"beyond its limit +-{info.limit:g}{self._unit(name)}")
+            return exc
+        raise AssertionError(f"{name} = {value!r} is valid")
 
     def _unit(self, name: str) -> str:
         u = self.info[name].unit
@@ -498,13 +607,56 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         self._guarded(self._restore, state)
 
     def _restore(self, state: bytes) -> None:
+        """Set the instance to the state ``state``: its bytes decoded, every entry checked (a state
+        is an input like any other: anyone can recompute its CRC-32), then applied as a whole; a
+        state refused half-way leaves the instance as it was."""
         values = fmu_state.decode(state, self.modelName, self._guid(), like=self._state_values())
+        self._check_state(values)
+        saved = self._state_values()
+        try:
+            self._apply_state(values)
+        except BaseException as exc:
+            self._apply_state(saved)
+            if isinstance(exc, StateFormatError):
+                raise
+            if isinstance(exc, (ArithmeticError, ValueError)):  # ParameterError too
+                why = str(exc) if isinstance(exc, ParameterError) else numerical_reason(exc)
+                raise StateFormatError(f"the state cannot be restored: {why}") from None
+            raise
+
+    def _check_state(self, values: Mapping[str, StateValue]) -> None:
+        """Refuse (StateFormatError) a state whose declared variables, FMI state or times are not
+        values this instance could hold: parameters inside their ranges, Real inputs and outputs
+        finite and within their limits, a start time, and a next communication point that is NaN
+        before initialization and finite, not before the start time, after it."""
         index = values["fmi.state"]
         if not 0 <= index < len(_STATES):
             raise StateFormatError(f"the state's FMI state {index} is not one of 0 to {len(_STATES) - 1}")
+        try:
+            for name, info in self.info.items():
+                value = values[f"var.{name}"]
+                if info.causality == "parameter":
+                    info.check(value)
+                elif info.kind == "real":
+                    check_motion(name, value, info.unit, info.limit)
+            check_value("fmi.start_time", values["fmi.start_time"], -MAX_START_TIME_ABS,
+                        MAX_START_TIME_ABS, unit="s")
+        except ParameterError as exc:
+            raise StateFormatError(f"the state's {exc}") from None
+        start, next_time = values["fmi.start_time"], values["fmi.next_time"]
+        if _STATES[index] in (FmiState.STEP_COMPLETE, FmiState.TERMINATED):
+            if not (math.isfinite(next_time) and
+                    next_time >= start - _TIME_TOLERANCE * max(1.0, abs(start))):
+                raise StateFormatError(f"the state's next communication point {next_time!r} s is not a "
+                                       f"finite time at or after its start time {start!r} s")
+        elif not math.isnan(next_time):
+            raise StateFormatError(f"the state is of an instance before initialization, whose next "
+                                   f"communication point is undefined (NaN), not {next_time!r} s")
+
+    def _apply_state(self, values: Mapping[str, StateValue]) -> None:
         for name, info in self.info.items():
             setattr(self, name, CAST[info.kind](values[f"var.{name}"]))
-        self._fmi.state = _STATES[index]
+        self._fmi.state = _STATES[values["fmi.state"]]
         self.start_time = values["fmi.start_time"]
         self.next_time = values["fmi.next_time"]
         self.restore_dynamic_state({k[6:]: v for k, v in values.items() if k.startswith("slave.")})

@@ -30,7 +30,8 @@
  *    which an error was logged returns fmi2Error. After fmi2Fatal the instance is refused.
  * 5. Calls pythonfmu would crash on: NULL or foreign instance and state pointers, NULL arrays, a
  *    serialization buffer of the wrong size, state bytes that are not a state of this FMU (header
- *    checked in native_state.c, payload in fmu_src/fmu_state.py), a wrong fmuType or GUID.
+ *    checked in native_state.c, payload in fmu_src/fmu_state.py), a wrong fmuType or GUID, and
+ *    resources that are not this FMU's own (resources/rockiso_guid.txt names another model or GUID).
  *
  * Everything FMI-2.0-specific is in this file: an FMI 3.0 variant would be a native_fmi3.c beside
  * it, forwarding to pythonfmu3's binary with the same registry, Python and text parts.
@@ -140,6 +141,11 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
         snprintf(resources, sizeof resources, "%s", literal);
     if (!is_dir(resources)) {
         say(in, fmi2Error, "fmi2Instantiate: the resource location %s is not a folder (decoded: %s)", fmuResourceLocation, resources);
+        goto fail;
+    }
+    char not_own[PATH_MAX + 512];
+    if (own_resources(resources, not_own, sizeof not_own) != 0) {
+        say(in, fmi2Error, "fmi2Instantiate: %s", not_own);
         goto fail;
     }
     self_dir(dir, sizeof dir);

@@ -60,6 +60,7 @@ int uri_to_path(const char *uri, char *out, size_t size, const char **why, int d
 void dirname_of(const char *path, char *out, size_t size);
 int is_dir(const char *path);
 int is_file(const char *path);
+int own_resources(const char *resources, char *why, size_t why_size); /* resources/rockiso_guid.txt */
 void self_dir(char *out, size_t size);
 /* The path to hand pythonfmu for `resources` (see native_text.c); *root_fd is the descriptor it
  * goes through (-1 if none was needed), held by the instance and closed with it. */

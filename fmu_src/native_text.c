@@ -168,3 +168,30 @@ int pythonfmu_path(const char *resources, char *out, size_t size, int *root_fd, 
     *root_fd = fd;
     return 0;
 }
+
+/* Whether the resources are this FMU's own: the builder writes "<model> <GUID>" into
+ * resources/rockiso_guid.txt (rockiso.build). Another FMU's resources would run its slave under
+ * this FMU's value references. 0 if they are, else -1 with why filled in. */
+int own_resources(const char *resources, char *why, size_t why_size) {
+    char path[PATH_MAX], text[256] = {0};
+    if (snprintf(path, sizeof path, "%s/rockiso_guid.txt", resources) >= (int)sizeof path) {
+        snprintf(why, why_size, "the resource folder's path %s is too long", resources);
+        return -1;
+    }
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        snprintf(why, why_size, "the resource folder %s is not this %s FMU's: it holds no rockiso_guid.txt", resources, MODEL);
+        return -1;
+    }
+    size_t n = fread(text, 1, sizeof text - 1, f);
+    fclose(f);
+    while (n && (text[n - 1] == '\n' || text[n - 1] == '\r')) text[--n] = 0;
+    const char *space = strchr(text, ' ');
+    if (!space || strcmp(space + 1, ROCKISO_GUID) != 0 || (size_t)(space - text) != strlen(MODEL) ||
+        strncmp(text, MODEL, strlen(MODEL)) != 0) {
+        snprintf(why, why_size, "the resource folder %s is not this %s FMU's (GUID %s): it holds the resources of %.200s",
+                 resources, MODEL, ROCKISO_GUID, text);
+        return -1;
+    }
+    return 0;
+}

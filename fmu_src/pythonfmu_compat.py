@@ -33,6 +33,19 @@ In the FMU's Python code (this module, used by :mod:`.base`):
     the first run for an identical class body. The same ``findClass`` also releases the module's
     dict once too often (a borrowed reference), which the leaked classes happened to make up for:
     :func:`reference_module_globals` adds that reference back, once per instance.
+15. **What findClass keeps of every class it finds** (pythonfmu 0.7.0, ``PySlaveInstance.cpp``):
+    for every class-valued name the re-executed module defines it makes a list of the class's
+    MRO (``PySequence_List``) and, for each class in it, ``PyObject_Repr`` and
+    ``PyUnicode_AsUTF8String`` of that, and never releases any of them; ``PyList_Insert`` into
+    ``sys.path`` keeps its string too. For QzsIsolator that was 6.9 kB a cycle (eight classes
+    imported by name into the slave's module). The slaves' modules import modules, not classes,
+    so the slave is the one class found; its metaclass gives it and the base slave one repr
+    string each (``base._DefinedOnce.__repr__``), so only the bytes copies are new; and
+    :func:`release_mro_lists` frees the MRO lists (the one leaked object the garbage collector
+    can see); :func:`release_path_entry` frees the sys.path string. ``clearLogBuffer`` keeps a
+    reference to the text and the category of every message it passes on: the base slave's
+    ``log`` passes one category string per status and interns the text, so a repeated message
+    costs nothing more.
 
 In the native loader (``fmu_src/native_*.c``, Linux; ``native_fmi2.c``'s head comment has the details):
 
@@ -59,6 +72,7 @@ In the host (rockiso.engines):
 from __future__ import annotations
 
 import ctypes
+import gc
 import os
 import sys
 import traceback
@@ -87,6 +101,41 @@ def reference_module_globals(slave: Any) -> None:
     module = sys.modules.get(type(slave).__module__)
     if module is not None:
         ctypes.pythonapi.Py_IncRef(ctypes.py_object(module.__dict__))
+
+
+def release_mro_lists(cls: type, mro: list | None = None) -> int:
+    """Free the lists of ``cls``'s MRO (or of ``mro``) that pythonfmu's findClass made and dropped
+    (15): lists equal to it that nothing refers to but their one leaked reference. Returns how
+    many."""
+    mro = list(cls.__mro__) if mro is None else mro
+    found = [r for r in gc.get_referrers(cls) if type(r) is list and r is not mro and r == mro]
+    released = 0
+    for lst in found:
+        # held by `found`, this loop, getrefcount's argument, and the leaked reference: nothing
+        # else (no container, frame or object the collector knows of) holds it
+        if gc.get_referrers(lst) == [found] and sys.getrefcount(lst) == 4:
+            ctypes.pythonapi.Py_DecRef(ctypes.py_object(lst))
+            released += 1
+    return released
+
+
+def release_path_entry(folder: str | None) -> None:
+    """Keep one ``sys.path`` entry per resources folder (12), releasing the string pythonfmu
+    inserted for this instantiation when an older entry for the folder is there (15): pythonfmu
+    keeps a reference to every string it inserts, so the string would outlive its removal."""
+    if not folder or sys.path.count(folder) < 2:
+        return
+    newest = sys.path[0] if sys.path and sys.path[0] == folder else None
+    if newest is None:  # not where pythonfmu puts it: keep the first entry, drop the later ones
+        first = sys.path.index(folder)
+        sys.path[first + 1:] = [p for p in sys.path[first + 1:] if p != folder]
+        return
+    del sys.path[0]
+    rest = sys.path.index(folder)
+    sys.path[rest + 1:] = [p for p in sys.path[rest + 1:] if p != folder]
+    # held by `newest`, getrefcount's argument and pythonfmu's leaked reference, nothing else
+    if type(newest) is str and sys.getrefcount(newest) == 3 and not gc.get_referrers(newest):
+        ctypes.pythonapi.Py_DecRef(ctypes.py_object(newest))
 
 
 def native_loader_present(slave: Any) -> bool:

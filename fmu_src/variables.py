@@ -39,6 +39,9 @@ class VarInfo:
     lo_open: bool = False
     hi_open: bool = False
     tunable: bool = False  # parameters only: settable after initialization
+    #: inputs and outputs: the largest magnitude that is a value of this variable (None: finite);
+    #: from the unit by default (models.validation.MOTION_LIMITS: angles, rates, accelerations)
+    limit: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:

@@ -31,7 +31,8 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
-from .validation import ParameterError, spec, validate_dataclass
+from .validation import (MAX_ACCELERATION_ABS, MAX_ANGLE_ABS, MAX_RATE_ABS, ParameterError,
+                         check_motion, spec, validate_dataclass)
 
 
 def numpy_nextafter(x: float, toward: float) -> float:
@@ -545,10 +546,16 @@ class IsolatorStepper:
                 *(float(x) for x in self._stop_settled),
                 float(self.stop_mode), float(self.stop_contacts), float(self.stop_time))
 
-    def set_state(self, state: Sequence) -> None:
-        """Restore a state from :meth:`get_state` (a restored run continues bit-identically)."""
+    def set_state(self, state: Sequence, t_start: float | None = None,
+                  t_next: float | None = None) -> None:
+        """Restore a state from :meth:`get_state` (a restored run continues bit-identically).
+
+        With ``t_start`` (when the run started) and ``t_next`` (where its last step ended), the
+        state is first checked against what a run can reach (:meth:`check_state`)."""
         if len(state) != self.STATE_LENGTH:
             raise ParameterError("state", f"{len(state)} numbers", f"{self.STATE_LENGTH} numbers")
+        if t_start is not None:
+            self.check_state(state, t_start, t_next)
         n = int(state[0])
         if not 0 <= n <= N_SAMPLES:
             raise ParameterError("state[0] (samples held)", n, f"0 <= n <= {N_SAMPLES}")
@@ -570,6 +577,84 @@ class IsolatorStepper:
         self._stop_settled = (int(counters[0]), int(counters[1]), counters[2])
         self.stop_mode, self.stop_contacts, self.stop_time = (int(counters[3]), int(counters[4]),
                                                               counters[5])
+
+    def check_state(self, state: Sequence, t_start: float, t_next: float) -> None:
+        """Raise :class:`ParameterError` naming the entry unless ``state`` (as :meth:`get_state`)
+        is one a run started at ``t_start`` can be in when its last step ended at ``t_next``:
+        every number finite, angles, rates and accelerations within MOTION_LIMITS, the samples'
+        times strictly decreasing from before ``t_next`` to ``t_start`` at the earliest, unused
+        sample slots zero, the settled time where :meth:`step` leaves it, the step size within
+        [0, max_substep], and the outputs those of the motion the samples give at ``t_next``
+        (theta the base polynomial there, phi'' the model's acceleration)."""
+        k = N_SAMPLES
+        n = state[0]
+        if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n <= k:
+            raise ParameterError("stepper samples held", n, f"an integer 0 <= n <= {k}")
+        f = tuple(state[1:])
+        ht, hth, hthd, hthdd = f[:k], f[k:2 * k], f[2 * k:3 * k], f[3 * k:4 * k]
+        ts, phis, phids, h, phi, phi_dot, phi_ddot, theta = f[4 * k:4 * k + 8]
+        counters = f[4 * k + 8:]
+        elapsed = t_next - t_start
+        for i in (2, 5):  # the time spent at the end stop: at most the time since the start
+            if not counters[i] <= elapsed + 1e-9 * max(1.0, abs(t_next)):
+                raise ParameterError(f"stepper stop time{' settled' if i == 2 else ''}", counters[i],
+                                     f"at most the {elapsed!r} s since the start", "s")
+        rated = self.use_rate_inputs
+        for j in range(k):
+            for name, x, unit in ((f"sample time t[{j}]", ht[j], "s"), (f"sample theta[{j}]", hth[j], "rad"),
+                                  (f"sample theta_dot[{j}]", hthd[j], "rad/s"),
+                                  (f"sample theta_ddot[{j}]", hthdd[j], "rad/s2")):
+                check_motion("stepper " + name, x, unit)
+                if j >= n and x != 0.0:
+                    raise ParameterError("stepper " + name, x, f"0 (the stepper holds {n} samples)", unit)
+            if not rated and (hthd[j] != 0.0 or hthdd[j] != 0.0):
+                raise ParameterError(f"stepper sample rates [{j}]", (hthd[j], hthdd[j]),
+                                     "0 without use_rate_inputs")
+        for name, x, unit in (("settled time", ts, "s"), ("settled phi", phis, "rad"),
+                              ("settled phi_dot", phids, "rad/s"), ("phi", phi, "rad"),
+                              ("phi_dot", phi_dot, "rad/s"), ("phi_ddot", phi_ddot, "rad/s2"),
+                              ("theta", theta, "rad")):
+            check_motion("stepper " + name, x, unit)
+        if not 0.0 <= h <= self.max_substep:
+            raise ParameterError("stepper step size", h, f"0 <= h <= max_substep = {self.max_substep!r}", "s")
+        tol = 1e-9 * max(1.0, abs(t_start), abs(t_next))
+        if n == 0:
+            if ts != t_start or phis != phi or phids != phi_dot:
+                raise ParameterError("stepper settled state", (ts, phis, phids),
+                                     f"the start ({t_start!r} s, phi, phi_dot) before the first step")
+            return
+        for j in range(n - 1):
+            if not ht[j] > ht[j + 1]:
+                raise ParameterError(f"stepper sample time t[{j + 1}]", ht[j + 1],
+                                     f"before t[{j}] = {ht[j]!r} s", "s")
+        if ht[n - 1] < t_start - tol:
+            raise ParameterError(f"stepper sample time t[{n - 1}]", ht[n - 1],
+                                 f"not before the start time {t_start!r} s", "s")
+        H = t_next - ht[0]
+        if not 0.0 < H <= MAX_STEPS * self.max_substep * (1 + 1e-9):
+            raise ParameterError("stepper sample time t[0]", ht[0], f"the start of the last step, "
+                                 f"before its end {t_next!r} s by at most {MAX_STEPS * self.max_substep:g} s", "s")
+        settled = ht[0] if n >= (2 if rated else N_SAMPLES) else ht[n - 1]
+        if ts != settled:
+            raise ParameterError("stepper settled time", ts, f"{settled!r} (with {n} samples)", "s")
+        base = polynomial(self._coefficients(ht, hth, hthd, hthdd, n))
+        b = base(H)
+        if not abs(theta - b[0]) <= 1e-9 * (1.0 + abs(theta)) + abs(b[1]) * tol:
+            raise ParameterError("stepper theta", theta, f"the base polynomial's {b[0]!r} at the step's end", "rad")
+        if counters[3] != 0.0 or counters[0] != 0.0:
+            return  # at the end stop: phi'' holds the stop's torque too (not recomputed here)
+        acc = self._acc(phi, phi_dot, *b)
+        if not abs(phi_ddot - acc) <= 1e-6 * (1.0 + abs(acc)):
+            raise ParameterError("stepper phi_ddot", phi_ddot, f"the model's acceleration {acc!r} "
+                                 f"there", "rad/s2")
+
+    def _coefficients(self, ht, hth, hthd, hthdd, n: int) -> list[float]:
+        """The base polynomial's coefficients from the samples (as :meth:`step` fits them)."""
+        if self.use_rate_inputs:
+            if n < 2:
+                return [hth[0], hthd[0], 0.5 * hthdd[0], 0.0, 0.0, 0.0]
+            return hermite_quintic(ht[1] - ht[0], hth[0], hthd[0], hthdd[0], hth[1], hthd[1], hthdd[1])
+        return newton_quintic(ht, hth, n)
 
     # ------------------------------------------------------------------ stepping
     def start(self, t0: float, phi0: float, phi_dot0: float, theta: float = 0.0,
@@ -603,7 +688,8 @@ class IsolatorStepper:
         tol = 1e-12 * max(1.0, abs(t))
         if n and t <= ht[0] + tol:
             if t < ht[0] - tol:
-                n = 0  # the host went back in time without restoring a state
+                n = 0  # the host went back in time without restoring a state: forget the samples
+                lists = tuple([0.0] * N_SAMPLES for _ in lists)
             else:  # the same communication point again: replace its sample
                 n -= 1
                 lists = tuple(x[1:] + x[:1] for x in lists)
@@ -632,15 +718,7 @@ class IsolatorStepper:
             ts, phis, phids = t, self.phi, self.phi_dot
         else:
             ts, phis, phids = self._ts, self._phis, self._phids
-        if self.use_rate_inputs:
-            if n < 2:
-                c = [theta, theta_dot, 0.5 * theta_ddot, 0.0, 0.0, 0.0]
-            else:
-                c = hermite_quintic(ht[1] - ht[0], theta, theta_dot, theta_ddot, hth[1], hthd[1],
-                                    hthdd[1])
-        else:
-            c = newton_quintic(ht, hth, n)
-        base = polynomial(c)
+        base = polynomial(self._coefficients(ht, hth, hthd, hthdd, n))
         acc = self._acc
         s_settled = ts - t  # <= 0
         h = self._h
@@ -677,6 +755,15 @@ class IsolatorStepper:
             self.failure = (f"the solution became non-finite in the step from t = {t!r} s; the "
                             f"step is discarded")
             return False
+        theta_end = base(H)[0]
+        if not (abs(phi) <= MAX_ANGLE_ABS and abs(phi_t) <= MAX_ANGLE_ABS and abs(theta_end) <= MAX_ANGLE_ABS
+                and abs(phi_dot) <= MAX_RATE_ABS and abs(phi_dot_t) <= MAX_RATE_ABS
+                and abs(phi_ddot) <= MAX_ACCELERATION_ABS):
+            self.failure = (f"the step from t = {t!r} s leaves the motion's limits (phi = {phi!r} rad, "
+                            f"phi_dot = {phi_dot!r} rad/s, phi_ddot = {phi_ddot!r} rad/s2, theta = "
+                            f"{theta_end!r} rad; limits +-{MAX_ANGLE_ABS:g} rad, +-{MAX_RATE_ABS:g} rad/s, "
+                            f"+-{MAX_ACCELERATION_ABS:g} rad/s2); the step is discarded")
+            return False
         self._ht, self._hth, self._hthd, self._hthdd, self._n = ht, hth, hthd, hthdd, n
         if n >= (2 if self.use_rate_inputs else N_SAMPLES):
             # the polynomial had its full degree: the state at t is final
@@ -691,5 +778,5 @@ class IsolatorStepper:
             self.stop_mode, self.stop_contacts, self.stop_time = stop.counters()
         self._h = h
         self.phi, self.phi_dot, self.phi_ddot = phi, phi_dot, phi_ddot
-        self.theta = base(H)[0]
+        self.theta = theta_end
         return True

@@ -15,7 +15,10 @@ measured[k] = saturate(quantize(LPF(indicated[k]) + bias + b_GM[k] + b_RW[k] + s
 
 Random numbers: sample k uses row k % BLOCK of ``default_rng([seed, k // BLOCK]).standard_normal
 ((BLOCK, 3))`` (columns: white, Gauss-Markov, random walk), a counter-based stream: the samples do
-not depend on how time is cut into communication steps. Between samples the output is held (ZOH).
+not depend on how time is cut into communication steps. Samples before t = 0 (a negative start
+time: k < 0, blocks b = k // BLOCK < 0) use ``default_rng(SeedSequence([seed, -b], spawn_key=(1,)))``,
+a stream apart from every block after t = 0 (numpy's SeedSequence keeps a spawn key apart from the
+entropy). Between samples the output is held (ZOH).
 
 Two entry points share these formulas: :class:`TiltSensorStepper` (stateful, plain floats, for the
 FMU) and :func:`measure_samples` (vectorised, for statistics).
@@ -29,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from .validation import derive, spec, validate_dataclass
+from .validation import MAX_ANGLE_ABS, ParameterError, check_motion, derive, spec, validate_dataclass
 
 G = 9.80665  # m/s^2, standard gravity
 BLOCK = 1024  # samples per random block (10 s at 100 Hz)
@@ -108,8 +111,13 @@ class _Coefficients:
 
 
 def noise_block(seed: int, block: int) -> np.ndarray:
-    """Standard normals (BLOCK, 3) of block ``block``: columns white, Gauss-Markov, random walk."""
-    return np.random.default_rng([int(seed), int(block)]).standard_normal((BLOCK, 3))
+    """Standard normals (BLOCK, 3) of block ``block`` (any integer; negative before t = 0):
+    columns white, Gauss-Markov, random walk."""
+    block = int(block)
+    if block >= 0:
+        return np.random.default_rng([int(seed), block]).standard_normal((BLOCK, 3))
+    key = np.random.SeedSequence([int(seed), -block], spawn_key=(1,))
+    return np.random.default_rng(key).standard_normal((BLOCK, 3))
 
 
 def _noise(seed: int, k0: int, n: int) -> np.ndarray:
@@ -142,6 +150,14 @@ def _last_sample_index(t: float, odr: float) -> int:
     return math.floor(x + 1e-6 + 1e-9 * abs(x))
 
 
+def _reach(max_step: float) -> float:
+    """The largest angle an input within MOTION_LIMITS extrapolates to over ``max_step`` s (what
+    the low-pass filter of a sensor without lever arm can hold)."""
+    from .validation import MAX_ACCELERATION_ABS, MAX_RATE_ABS
+
+    return (MAX_ANGLE_ABS + MAX_RATE_ABS * max_step + 0.5 * MAX_ACCELERATION_ABS * max_step * max_step) * (1 + 1e-12)
+
+
 def _quantize_saturate(v: float, c: "_Coefficients") -> float:
     """The output stage of one sample: quantization to the resolution, then saturation."""
     if c.res > 0.0:
@@ -168,7 +184,7 @@ class TiltSensorStepper:
     def __init__(self, params: TiltSensorParameters):
         self.params = params
         self._c = _Coefficients(params)
-        self._block_index = -1
+        self._block_index: int | None = None  # the block in _block (block indices are any integer)
         self._block: list[float] = []
         self.set_state(TiltSensorState())
 
@@ -189,6 +205,37 @@ class TiltSensorStepper:
         self._started, self._time, self._k = bool(s.started), float(s.time), int(s.k_next)
         self._lp_y, self._lp_x = float(s.lp_y), float(s.lp_x)
         self._b_gm, self._b_rw, self._out = float(s.b_gm), float(s.b_rw), float(s.output)
+
+    def check_state(self, s: TiltSensorState, t_start: float, t_now: float, max_step: float) -> None:
+        """Raise :class:`ParameterError` naming the entry unless ``s`` is a state this sensor can be
+        in, started at ``t_start`` and advanced to ``t_now`` in steps of at most ``max_step`` s:
+        started, at ``t_now``, the next sample the one after ``t_now``; the output that of its
+        last sample (filter, biases and that sample's noise, quantised and saturated); the
+        Gauss-Markov bias within 40 of its sigmas, the random walk within 40 of its sigmas after
+        the samples so far (0 where they are off); the filter's values finite and, as angles the
+        sensor can see, within +-pi (lever arm) or what inputs within their limits reach over a
+        step."""
+        c = self._c
+        if s.started is not True:
+            raise ParameterError("sensor started", s.started, "true after initialization")
+        for name in ("time", "lp_y", "lp_x", "b_gm", "b_rw", "output"):
+            check_motion(f"sensor {name}", getattr(s, name), "s" if name == "time" else "")
+        if s.time != t_now:
+            raise ParameterError("sensor time", s.time, f"the state's time {t_now!r} s", "s")
+        k_expected = _last_sample_index(t_now, c.odr) + 1
+        if s.k_next != k_expected:
+            raise ParameterError("sensor k_next", s.k_next, f"{k_expected}, the sample after t = {t_now!r} s")
+        bound = MAX_ANGLE_ABS * (1 + 1e-12) if c.h != 0.0 else _reach(max_step)
+        for name in ("lp_x", "lp_y"):
+            check_motion(f"sensor {name}", getattr(s, name), "rad", bound)
+        check_motion("sensor b_gm", s.b_gm, "rad", 40.0 * c.gm_sigma)
+        k_first = _last_sample_index(t_start, c.odr)
+        check_motion("sensor b_rw", s.b_rw, "rad", 40.0 * c.rw_q * math.sqrt(max(1, s.k_next - k_first)))
+        _, r = divmod(s.k_next - 1, BLOCK)
+        white = noise_block(c.seed, (s.k_next - 1) // BLOCK)[r, 0]
+        out = _quantize_saturate(s.lp_y + c.bias + s.b_gm + s.b_rw + c.sigma_w * float(white), c)
+        if s.output != out:
+            raise ParameterError("sensor output", s.output, f"{out!r}, that of its last sample", "rad")
 
     @property
     def output(self) -> float:

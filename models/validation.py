@@ -134,6 +134,31 @@ def check_value(name: str, value: Any, lo: float | None = None, hi: float | None
         raise ParameterError(name, value, valid, unit)
 
 
+#: What an angle, an angular rate and an angular acceleration of the rocking motion may be wherever
+#: one enters a model from outside (an FMU input or output, an FMU state): half a turn, and rates far
+#: beyond any rocking (the sea's largest, amplitude 90 deg at 10 Hz: 99 rad/s and 6.2e3 rad/s2). A
+#: finite but larger value (1e300 rad) is a mistake or an attack, never a motion.
+MAX_ANGLE_ABS = math.pi  # rad
+MAX_RATE_ABS = 1.0e4  # rad/s
+MAX_ACCELERATION_ABS = 1.0e8  # rad/s2
+MOTION_LIMITS = {"rad": MAX_ANGLE_ABS, "rad/s": MAX_RATE_ABS, "rad/s2": MAX_ACCELERATION_ABS}
+#: The largest start time an FMU takes (s, either sign): 317 years, where a double still resolves
+#: 2 microseconds, so a run's steps do not vanish in the round-off of its time.
+MAX_START_TIME_ABS = 1.0e10
+
+
+def check_motion(name: str, value: float, unit: str, limit: float | None = None) -> None:
+    """Raise :class:`ParameterError` unless ``value`` is finite and, for a unit of
+    :data:`MOTION_LIMITS` (or with ``limit``), within +-limit."""
+    if limit is None:
+        limit = MOTION_LIMITS.get(unit)
+    if not math.isfinite(value):
+        raise ParameterError(name, value, "a finite value", unit)
+    if limit is not None and math.isfinite(limit) and not -limit <= value <= limit:
+        u = f" {unit}" if unit and unit != "1" else ""
+        raise ParameterError(name, value, f"-{limit:g}{u} <= {name} <= {limit:g}{u}", unit)
+
+
 def spec(default: Any, unit: str, description: str, lo: float | None = None,
          hi: float | None = None, lo_open: bool = False, hi_open: bool = False,
          kind: str = "real") -> Any:

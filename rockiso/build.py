@@ -10,6 +10,8 @@ the slave needs, requirements, readme, pythonfmu version, this builder)::
                                         rewritten to rockiso_<H12>.models / rockiso_<H12>.fmu_src
     resources/rockiso_<H12>/            __init__.py (BUILD_HASH), models/..., fmu_src/*.py (the base)
     resources/requirements.txt          for ``pythonfmu deploy``
+    resources/rockiso_guid.txt          "<model> <GUID>": the native loader refuses resources that
+                                        are not its own FMU's
     documentation/readme.md
     binaries/linux64/<model>.so         rockiso's native loader, with pythonfmu's binary and the
                                         start lock beside it (:mod:`rockiso.native_loader`; without
@@ -280,11 +282,16 @@ def _stage(model_identifier: str, digest: str, stage: Path) -> tuple[Path, list[
     script.write_text(source)
     requirements = stage / "requirements.txt"
     requirements.write_bytes(files["requirements.txt"])
+    # whose resources these are: the native loader refuses another FMU's (fmu_src/native_loader.c)
+    owner = stage / "rockiso_guid.txt"
+    from .fmu_src.model_description import guid  # the GUID the modelDescription gets
+
+    owner.write_text(f"{model_identifier} {guid(model_identifier, digest)}\n")
     doc = stage / "documentation"
     doc.mkdir()
     if "readme.md" in files:
         (doc / "readme.md").write_bytes(files["readme.md"])
-    return script, [package, requirements], doc
+    return script, [package, requirements, owner], doc
 
 
 _CHILD = """

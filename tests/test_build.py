@@ -45,7 +45,9 @@ def test_bundle_names_are_unique_to_the_build(built_fmus):
         assert slave_module == f"rockiso_qzs_isolator_{tag}" and re.fullmatch("[0-9a-f]{12}", tag)
         top = {n.split("/")[1] for n in names if n.startswith("resources/")}
         assert top == {"pythonfmu", "requirements.txt", "slavemodule.txt", f"rockiso_{tag}",
-                       f"rockiso_qzs_isolator_{tag}.py"}
+                       f"rockiso_qzs_isolator_{tag}.py", "rockiso_guid.txt"}
+        guid = re.search(r'guid="([^"]+)"', z.read("modelDescription.xml").decode()).group(1)
+        assert z.read("resources/rockiso_guid.txt").decode() == f"QzsIsolator {guid}\n"
         assert set(z.read("resources/requirements.txt").decode().split()) >= {"numpy", "scipy"}
         assert "documentation/readme.md" in names
         assert "binaries/linux64/QzsIsolator.so" in names

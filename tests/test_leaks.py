@@ -49,25 +49,46 @@ def rss():
     with open("/proc/self/status") as f:
         return next(int(l.split()[1]) * 1024 for l in f if l.startswith("VmRSS:"))
 
+def blocks():  # bytes in Python's live small-object blocks (pymalloc): what objects kept take
+    import os, re
+    r, w = os.pipe()
+    saved = os.dup(2)
+    os.dup2(w, 2)
+    sys._debugmallocstats()
+    os.dup2(saved, 2)
+    os.close(w)
+    out = b""
+    while chunk := os.read(r, 1 << 16):
+        out += chunk
+    os.close(r)
+    return int(re.search(r"# bytes in allocated blocks\s*=\s*([\d,]+)", out.decode()).group(1).replace(",", ""))
+
 for _ in range(20):
     cycle()
 gc.collect()
-r0, p0 = rss(), len(sys.path)
+r0, p0, b0 = rss(), len(sys.path), blocks()
 for _ in range(n):
     cycle()
 gc.collect()
-print(json.dumps({"growth": rss() - r0, "path": len(sys.path) - p0, "rejected": rejected[0]}))
+print(json.dumps({"growth": rss() - r0, "path": len(sys.path) - p0, "rejected": rejected[0],
+                  "blocks": blocks() - b0}))
 """
 
 
 @pytest.mark.parametrize("model", ["QzsIsolator", "SeaWave", "TiltSensor"])
 def test_a_thousand_instantiate_free_cycles_with_a_rejected_call_grow_less_than_20_mb(model, built_fmus):
+    """RSS and the Python objects kept. The RSS bound of issue 20 (< 1 MB per 1000 cycles) is not
+    met: 1.5 to 4.5 MB, of which the objects kept are 0.3 to 0.4 MB (the rest: see pythonfmu_compat, 15)."""
     n = 1000
     proc = subprocess.run([sys.executable, "-c", CHILD, str(built_fmus[model]), str(n)],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     r = json.loads(proc.stdout.strip().splitlines()[-1])
-    print(f"{model}: {n} cycles grew {r['growth'] / 2**20:.1f} MB ({r['growth'] / n / 1024:.1f} kB a cycle)")
+    print(f"{model}: {n} cycles grew {r['growth'] / 2**20:.1f} MB ({r['growth'] / n / 1024:.1f} kB a cycle), "
+          f"Python's live blocks {r['blocks'] / n:.0f} B a cycle")
     assert r["rejected"] == n + 20  # every cycle (and the 20 warm-up ones) had its refused call (an FMICallException in fmpy)
     assert r["path"] == 0  # one sys.path entry per resources folder, not one per instantiation
     assert r["growth"] < 20 * 2**20  # 39.4 MB before
+    # issue 20: what pythonfmu's findClass and log buffer keep of Python objects (pythonfmu_compat,
+    # 15): 6.9 kB a cycle for QzsIsolator before, about 0.3 kB after
+    assert r["blocks"] < 0.6 * 2**20

@@ -332,7 +332,8 @@ def _blowup_slave(**params):
     class Blowup(RockisoSlave):
         def __init__(self, **kw):
             super().__init__(**kw)
-            self.declare_output("y", "rad", "an output that overflows")
+            # (an angle without the motion limit of +-pi: only its overflow is to be caught here)
+            self.declare_output("y", "rad", "an output that overflows", limit=math.inf)
             self.declare_parameter("gain", 1.0, "1", "growth per step", 0.0, None)
             self.declare_parameter("mode", 1, "", "1 overflow, 2 math domain error", 1, 2, kind="integer")
 

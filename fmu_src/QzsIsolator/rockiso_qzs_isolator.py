@@ -6,30 +6,37 @@ This file only maps the FMU variables onto them; see readme.md.
 """
 from __future__ import annotations
 
-from pythonfmu.default_experiment import DefaultExperiment
+import math
 
-from rockiso.fmu_src.base import RockisoSlave
-from rockiso.fmu_src.fmu_state import StateFormatError
-from rockiso.models.qzs_dynamics import model_for
-from rockiso.models.qzs_params import DERIVED, IsolatorParameters, default_parameters
-from rockiso.models.qzs_stepper import IsolatorStepper, StepperSettings
-from rockiso.models.validation import ParameterError, parameter_names
+# Only modules at the top level, no class but the slave's: pythonfmu 0.7 runs this file again at
+# every fmi2Instantiate and leaks a list and two strings per class-valued name and base class it
+# finds here (rockiso.fmu_src.pythonfmu_compat, 14).
+from pythonfmu import default_experiment as _experiment
 
-STEPPER_NAMES = parameter_names(StepperSettings)
-ISOLATOR_NAMES = parameter_names(IsolatorParameters)
-_STATE_FLOATS = IsolatorStepper.STATE_LENGTH - 1  # the stepper's state: an int, then floats
+from rockiso.fmu_src import base as _base
+from rockiso.fmu_src import fmu_state as _fmu_state
+from rockiso.models import qzs_dynamics as _dynamics
+from rockiso.models import qzs_params as _params
+from rockiso.models import qzs_stepper as _stepper
+from rockiso.models import validation as _validation
+
+DERIVED = _params.DERIVED
+
+STEPPER_NAMES = _validation.parameter_names(_stepper.StepperSettings)
+ISOLATOR_NAMES = _validation.parameter_names(_params.IsolatorParameters)
+_STATE_FLOATS = _stepper.IsolatorStepper.STATE_LENGTH - 1  # the stepper's state: an int, then floats
 
 
-class QzsIsolator(RockisoSlave):
+class QzsIsolator(_base.RockisoSlave):
     """Platform angle phi(t) of the QZS isolator driven by the base (deck) rocking angle theta(t)."""
 
     description = ("QZS dual-parallelogram passive rocking vibration isolator (Wang et al. 2017): "
                    "platform angle from the base rocking angle; full mechanism or reduced Eq. (17)")
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=120.0, step_size=0.01)
+    default_experiment = _experiment.DefaultExperiment(start_time=0.0, stop_time=120.0, step_size=0.01)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        defaults = default_parameters()  # derives h, I_phi, lambda1..3 (once per process)
+        defaults = _params.default_parameters()  # derives h, I_phi, lambda1..3 (once per process)
         self.declare_input("theta", 0.0, "rad", "base (deck) rocking angle, absolute")
         self.declare_input("theta_dot", 0.0, "rad/s", "base angular rate (used when use_rate_inputs)")
         self.declare_input("theta_ddot", 0.0, "rad/s2",
@@ -37,7 +44,7 @@ class QzsIsolator(RockisoSlave):
         self.declare_output("phi", "rad", "platform absolute angle")
         self.declare_output("phi_dot", "rad/s", "platform angular rate")
         self.declare_output("phi_ddot", "rad/s2", "platform angular acceleration")
-        self.declare_output("psi", "rad", "relative angle phi - theta")
+        self.declare_output("psi", "rad", "relative angle phi - theta", limit=2 * math.pi)
         self.declare_output("stop_time", "s", "time spent at the end stop since the start (0 "
                             "with stop_law = 0)")
         # a whole number as a Real: the masters and results of rockiso (and SSP connections to
@@ -46,15 +53,15 @@ class QzsIsolator(RockisoSlave):
                             "whole number (0 with stop_law = 0)")
         self.declare_parameter("model", 1, "", "1 = full mechanism, 2 = reduced model Eq. (17)",
                                1, 2, kind="integer")
-        self.declare_parameters(StepperSettings)
-        self.declare_parameters(IsolatorParameters, defaults={n: getattr(defaults, n) for n in DERIVED})
+        self.declare_parameters(_stepper.StepperSettings)
+        self.declare_parameters(_params.IsolatorParameters, defaults={n: getattr(defaults, n) for n in DERIVED})
         self.declare_parameter("phi0", 0.0, "rad", "initial platform angle")
         self.declare_parameter("phi_dot0", 0.0, "rad/s", "initial platform rate")
         self.given: set[str] = set()
         # Importers that write every parameter's start value (some do) would freeze the derived
         # defaults: a derived parameter set to its declared start value counts as not given.
         self._derived_start = {n: getattr(defaults, n) for n in DERIVED}
-        self.stepper: IsolatorStepper | None = None
+        self.stepper: _stepper.IsolatorStepper | None = None
 
     def _set_parameter(self, info, value):
         super()._set_parameter(info, value)
@@ -64,15 +71,15 @@ class QzsIsolator(RockisoSlave):
             self.given.add(info.name)
 
     # ------------------------------------------------------------------ initialization
-    def _build_stepper(self) -> IsolatorStepper:
+    def _build_stepper(self) -> _stepper.IsolatorStepper:
         values = self.parameter_values(ISOLATOR_NAMES)
         for name in DERIVED:
             if name not in self.given:
                 values[name] = None
-        model = model_for("full" if self.model == 1 else "reduced", tuple(values.items()))
+        model = _dynamics.model_for("full" if self.model == 1 else "reduced", tuple(values.items()))
         for name in DERIVED:  # report what was derived
             setattr(self, name, getattr(model.params, name))
-        return IsolatorStepper(model, StepperSettings(**self.parameter_values(STEPPER_NAMES)))
+        return _stepper.IsolatorStepper(model, _stepper.StepperSettings(**self.parameter_values(STEPPER_NAMES)))
 
     def initialize(self) -> None:
         self.stepper = self._build_stepper()
@@ -101,13 +108,22 @@ class QzsIsolator(RockisoSlave):
     def restore_dynamic_state(self, values) -> None:
         self.given = {name for name in DERIVED if values[f"given.{name}"]}
         if not self.initialized:
+            if values["stepper.n"] != 0 or any(v != 0.0 for v in values["stepper.values"]):
+                raise _fmu_state.StateFormatError("the state is of an instance before initialization, which has "
+                                       "no stepper state, but its stepper entries are not all 0")
             self.stepper = None
             return
         stepper = self._build_stepper()  # from the restored parameters, derived ones as initialize did
         try:
-            stepper.set_state((values["stepper.n"], *values["stepper.values"]))
-        except ParameterError as exc:
-            raise StateFormatError(f"the state's {exc}") from None
+            stepper.set_state((values["stepper.n"], *values["stepper.values"]), self.start_time,
+                              self.next_time)
+        except _validation.ParameterError as exc:
+            raise _fmu_state.StateFormatError(f"the state's {exc}") from None
+        outputs = (self.phi, self.phi_dot, self.phi_ddot, self.psi, self.stop_time, self.stop_contacts)
+        if outputs != (stepper.phi, stepper.phi_dot, stepper.phi_ddot, stepper.phi - stepper.theta,
+                       stepper.stop_time, float(stepper.stop_contacts)):
+            raise _fmu_state.StateFormatError(f"the state's outputs (phi, phi_dot, phi_ddot, psi, stop_time, "
+                                              f"stop_contacts) = {outputs!r} are not those of its stepper state")
         self.stepper = stepper
 
     # ------------------------------------------------------------------ stepping
@@ -117,3 +133,6 @@ class QzsIsolator(RockisoSlave):
             return self.discard(self.stepper.failure)
         self._set_outputs()
         return True
+
+
+_base.finding_class(QzsIsolator)  # last: pythonfmu reads the class next (pythonfmu_compat, 15)

@@ -6,42 +6,55 @@ so it is the same on any step grid. The FMU has no inputs and no dynamic state; 
 """
 from __future__ import annotations
 
-from pythonfmu.default_experiment import DefaultExperiment
+# Only modules at the top level, no class but the slave's: pythonfmu 0.7 runs this file again at
+# every fmi2Instantiate and leaks a list and two strings per class-valued name and base class it
+# finds here (rockiso.fmu_src.pythonfmu_compat, 14).
+from pythonfmu import default_experiment as _experiment
 
-from rockiso.fmu_src.base import RockisoSlave
-from rockiso.models.validation import parameter_names
-from rockiso.models.sea_wave import SeaWaveParameters
+from rockiso.fmu_src import base as _base
+from rockiso.fmu_src import fmu_state as _fmu_state
+from rockiso.models import sea_wave as _sea_wave
+from rockiso.models import validation as _validation
 
-PARAMETER_NAMES = parameter_names(SeaWaveParameters)
+PARAMETER_NAMES = _validation.parameter_names(_sea_wave.SeaWaveParameters)
 
 
-class SeaWave(RockisoSlave):
+class SeaWave(_base.RockisoSlave):
     """Deck rocking angle and its exact rates: harmonic, linear chirp or irregular sea."""
 
     description = ("Ship deck rocking angle theta(t) with exact rates: harmonic, linear chirp, or an "
                    "irregular sea (PM/JONSWAP spectrum through a 1-DOF roll RAO)")
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=600.0, step_size=0.01)
+    default_experiment = _experiment.DefaultExperiment(start_time=0.0, stop_time=600.0, step_size=0.01)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.declare_output("theta", "rad", "deck rocking angle")
         self.declare_output("theta_dot", "rad/s", "deck angular rate")
         self.declare_output("theta_ddot", "rad/s2", "deck angular acceleration")
-        self.declare_parameters(SeaWaveParameters)
+        self.declare_parameters(_sea_wave.SeaWaveParameters)
         self.excitation = None
 
     def _excitation(self):
         # The dataclass repeats the range checks and adds the cross-field ones (omega_min < omega_max).
-        return SeaWaveParameters(**self.parameter_values(PARAMETER_NAMES)).excitation()
+        return _sea_wave.SeaWaveParameters(**self.parameter_values(PARAMETER_NAMES)).excitation()
 
     def initialize(self) -> None:
         self.excitation = self._excitation()
         self.theta, self.theta_dot, self.theta_ddot = self.excitation(self.start_time)
 
     def restore_dynamic_state(self, values) -> None:
-        # no dynamic state: the signal is a closed form of t and the parameters (seed included)
+        # no dynamic state: the signal is a closed form of t and the parameters (seed included), so
+        # the outputs of a state are those of its parameters at its next communication point
         self.excitation = self._excitation() if self.initialized else None
+        if self.excitation is not None:
+            outputs = (self.theta, self.theta_dot, self.theta_ddot)
+            if outputs != tuple(self.excitation(self.next_time)):
+                raise _fmu_state.StateFormatError(f"the state's outputs (theta, theta_dot, theta_ddot) = {outputs!r} "
+                                       f"are not the signal's at its time {self.next_time!r} s")
 
     def step(self, current_time: float, step_size: float) -> bool:
         self.theta, self.theta_dot, self.theta_ddot = self.excitation(current_time + step_size)
         return True
+
+
+_base.finding_class(SeaWave)  # last: pythonfmu reads the class next (pythonfmu_compat, 15)

@@ -9,23 +9,27 @@ from __future__ import annotations
 
 import dataclasses
 
-from pythonfmu.default_experiment import DefaultExperiment
+# Only modules at the top level, no class but the slave's: pythonfmu 0.7 runs this file again at
+# every fmi2Instantiate and leaks a list and two strings per class-valued name and base class it
+# finds here (rockiso.fmu_src.pythonfmu_compat, 14).
+from pythonfmu import default_experiment as _experiment
 
-from rockiso.fmu_src.base import RockisoSlave
-from rockiso.models.validation import parameter_names
-from rockiso.models.tilt_sensor import TiltSensorParameters, TiltSensorState, TiltSensorStepper
+from rockiso.fmu_src import base as _base
+from rockiso.fmu_src import fmu_state as _fmu_state
+from rockiso.models import tilt_sensor as _tilt_sensor
+from rockiso.models import validation as _validation
 
-PARAMETER_NAMES = parameter_names(TiltSensorParameters)
+PARAMETER_NAMES = _validation.parameter_names(_tilt_sensor.TiltSensorParameters)
 MAX_SAMPLES_PER_STEP = 100_000  # ~0.2 s of sampling per fmi2DoStep
 
 
-class TiltSensor(RockisoSlave):
+class TiltSensor(_base.RockisoSlave):
     """Measured platform angle from the true one: noise, low-pass, biases, quantisation, saturation."""
 
     description = ("MEMS inclinometer (Murata SCL3300-like defaults): white noise, first-order "
                    "low-pass, Gauss-Markov and random-walk bias, quantisation, saturation, lever arm, "
                    "on its own sample grid independent of the communication step")
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=60.0, step_size=0.01)
+    default_experiment = _experiment.DefaultExperiment(start_time=0.0, stop_time=60.0, step_size=0.01)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -35,11 +39,11 @@ class TiltSensor(RockisoSlave):
         self.declare_input("phi_ddot", 0.0, "rad/s2",
                            "true platform acceleration (places samples inside a step; lever-arm coupling)")
         self.declare_output("phi_measured", "rad", "sensor output, held between samples")
-        self.declare_parameters(TiltSensorParameters)
+        self.declare_parameters(_tilt_sensor.TiltSensorParameters)
         self.sensor = None
 
-    def _stepper(self) -> TiltSensorStepper:
-        return TiltSensorStepper(TiltSensorParameters(**self.parameter_values(PARAMETER_NAMES)))
+    def _stepper(self) -> _tilt_sensor.TiltSensorStepper:
+        return _tilt_sensor.TiltSensorStepper(_tilt_sensor.TiltSensorParameters(**self.parameter_values(PARAMETER_NAMES)))
 
     def initialize(self) -> None:
         self.sensor = self._stepper()
@@ -57,10 +61,28 @@ class TiltSensor(RockisoSlave):
         return True
 
     def dynamic_state(self):
-        state = self.sensor.get_state() if self.sensor is not None else TiltSensorState()
+        state = self.sensor.get_state() if self.sensor is not None else _tilt_sensor.TiltSensorState()
         return {f"sensor.{f.name}": getattr(state, f.name) for f in dataclasses.fields(state)}
 
     def restore_dynamic_state(self, values) -> None:
-        self.sensor = self._stepper() if self.initialized else None
-        if self.sensor is not None:
-            self.sensor.set_state(TiltSensorState(**{k[7:]: v for k, v in values.items()}))
+        state = _tilt_sensor.TiltSensorState(**{k[7:]: v for k, v in values.items()})
+        if not self.initialized:
+            if state != _tilt_sensor.TiltSensorState():
+                raise _fmu_state.StateFormatError("the state is of an instance before initialization, which has "
+                                       "no sensor state, but its sensor entries are not the initial ones")
+            self.sensor = None
+            return
+        sensor = self._stepper()
+        try:
+            sensor.check_state(state, self.start_time, self.next_time,
+                               (MAX_SAMPLES_PER_STEP + 1) / self.sample_rate)
+        except _validation.ParameterError as exc:
+            raise _fmu_state.StateFormatError(f"the state's {exc}") from None
+        if self.phi_measured != state.output:
+            raise _fmu_state.StateFormatError(f"the state's phi_measured = {self.phi_measured!r} rad is not its "
+                                   f"sensor's output {state.output!r} rad")
+        sensor.set_state(state)
+        self.sensor = sensor
+
+
+_base.finding_class(TiltSensor)  # last: pythonfmu reads the class next (pythonfmu_compat, 15)
