@@ -80,6 +80,11 @@ class SweepInterrupted(KeyboardInterrupt):
         self.message = message
 
 
+#: The most cases one sweep runs (at a second a case, more than a day on one core): a larger grid
+#: is refused before anything is built.
+MAX_CASES = 100_000
+
+
 def _number(axis: str, text: str) -> float:
     from ..scenario import parse_value
 
@@ -91,6 +96,7 @@ def _number(axis: str, text: str) -> float:
 
 def parse_axis(text: str) -> SweepAxis:
     """``comp.par=v1,v2,...`` or ``comp.par=start:stop:count`` (count values, both ends included)."""
+    from ..scenario.values import parse_int
     name, sep, rhs = text.partition("=")
     name = name.strip()
     if not sep or "." not in name or not name.split(".", 1)[0] or not name.split(".", 1)[1]:
@@ -103,15 +109,22 @@ def parse_axis(text: str) -> SweepAxis:
             raise RockisoError(f"--param {text!r}: a range is start:stop:count")
         start, stop = _number(name, parts[0]), _number(name, parts[1])
         try:
-            count = int(parts[2])
+            count = parse_int(parts[2])
         except ValueError:
             count = 0
         if count < 1:
             raise RockisoError(f"--param {text!r}: count = {parts[2]!r} is invalid: valid is a whole "
                                f"number >= 1")
+        if count > MAX_CASES:
+            raise RockisoError(f"--param {text!r}: count = {count} values; a sweep runs at most "
+                               f"{MAX_CASES} cases")
         values = tuple(repr(float(v)) for v in np.linspace(start, stop, count))
     else:
-        values = tuple(v.strip() for v in rhs.split(",") if v.strip())
+        values = tuple(v.strip() for v in rhs.split(","))
+        if "" in values and rhs:
+            raise RockisoError(f"--param {text!r}: value {values.index('') + 1} of {len(values)} is "
+                               f"empty; valid is v1,v2,... with a value between every two commas")
+        values = tuple(v for v in values if v)
     if not values:
         raise RockisoError(f"--param {text!r}: no values")
     return SweepAxis(name, values)
@@ -126,6 +139,10 @@ def make_cases(axes: list[SweepAxis], mode: str = "grid") -> list[dict[str, str]
     if len(set(names)) != len(names):
         raise RockisoError(f"--param: a parameter is swept twice ({', '.join(names)})")
     if mode == "grid":
+        count = math.prod(len(a.values) for a in axes)
+        if count > MAX_CASES:
+            raise RockisoError(f"--param: {' x '.join(str(len(a.values)) for a in axes)} = {count} cases; "
+                               f"a sweep runs at most {MAX_CASES}")
         combos = itertools.product(*(a.values for a in axes))
     elif mode == "zip":
         lengths = {len(a.values) for a in axes}

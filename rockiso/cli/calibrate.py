@@ -6,6 +6,7 @@ import os
 import sys
 from pathlib import Path
 
+from .params import whole_number
 from ..errors import RockisoError
 
 
@@ -29,9 +30,9 @@ def register(sub) -> None:
                         "c 0:1000 N s/m, mu 0:0.01, c_t 0:10, c_paper 0:100, k 0:5000, m0 1:100)")
     p.add_argument("--set", action="append", default=[], metavar="isolator.PARAM=VALUE",
                    help="a fixed isolator parameter, e.g. --set isolator.k=300 (repeatable)")
-    p.add_argument("--periods", type=int, default=40, metavar="N",
+    p.add_argument("--periods", type=whole_number, default=40, metavar="N",
                    help="periods simulated per experiment, the last 5 measured (default 40)")
-    p.add_argument("--workers", type=int, default=None, metavar="N",
+    p.add_argument("--workers", type=whole_number, default=None, metavar="N",
                    help="processes for the four experiments of an evaluation (default: min(4, cores))")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="DIR", help="write the parameter sets, scenarios and report into DIR")

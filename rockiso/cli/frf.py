@@ -5,17 +5,14 @@ import math
 import sys
 from pathlib import Path
 
-from .params import finite_float
+from .params import finite_float, whole_number
 from ..errors import RockisoError
 
 
 def _positive_int(text: str) -> int:
     import argparse
 
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    v = whole_number(text)
     if v < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: valid is a whole number >= 1")
     return v

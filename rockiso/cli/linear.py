@@ -4,6 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .params import finite_float
 from ..errors import RockisoError
 
 
@@ -19,7 +20,7 @@ def register(sub) -> None:
         "estimate |Phi(f)|/|Theta(f)| (Welch). --out DIR writes linear.json, time_series.png, "
         "transfer.png and verdict.md.")
     p.add_argument("scenario", metavar="SCENARIO", help="scenario name, folder or .ssp")
-    p.add_argument("--stop-time", type=float, metavar="S", help="stop time [s] (default: the scenario's)")
+    p.add_argument("--stop-time", type=finite_float, metavar="S", help="stop time [s] (default: the scenario's)")
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a parameter, e.g. --set isolator.c_t=0.3 (repeatable)")
     p.add_argument("--fmu-dir", metavar="DIR", help="folder the FMUs are built into (as for 'rockiso run')")

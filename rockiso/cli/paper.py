@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .params import finite_float
+from .params import finite_float, whole_number
 from ..errors import RockisoError
 
 
@@ -16,7 +16,7 @@ def register(subparsers) -> None:
                     "experiments and Fig. 12), report.md and report.json beside the paper's numbers.")
     p.add_argument("--zeta", type=finite_float, default=0.17,
                    help="damping ratio of the frequency-response figure (default 0.17)")
-    p.add_argument("--periods", type=int, default=40,
+    p.add_argument("--periods", type=whole_number, default=40,
                    help="periods simulated per experiment; the last 5 are measured (default 40)")
     p.add_argument("--out", metavar="DIR", default="results/paper", help="output folder (default results/paper)")
     p.set_defaults(func=run)

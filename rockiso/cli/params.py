@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 
 from ..errors import RockisoError
 from ..models.qzs_params import DERIVED, IsolatorParameters
@@ -15,13 +14,23 @@ DAMPING_OPTIONS = ("c", "c_t", "c_paper", "mu")
 
 
 def finite_float(text: str) -> float:
+    """An option's number, read as .ssv values are (a finite xs:double: no "1_000", no "٢٠٠")."""
+    from ..scenario.values import parse_double
+
     try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return v
+        return parse_double(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} is {exc}") from None
+
+
+def whole_number(text: str) -> int:
+    """An option's whole number (an xs:int)."""
+    from ..scenario.values import parse_int
+
+    try:
+        return parse_int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} is {exc}") from None
 
 
 def parameter_help(name: str) -> str:

@@ -5,6 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from .params import finite_float
 from ..errors import RockisoError
 from ..files import check_writable_folder
 
@@ -13,21 +14,21 @@ def _step(text: str):
     if text == "auto":
         return text
     try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: a step in seconds, or auto") from None
+        return finite_float(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"{text!r}: a step in seconds (an xs:double), or auto") from None
 
 
 def add_scenario_options(p: argparse.ArgumentParser, auto_step: bool = False) -> None:
     """The options ``run`` and ``export`` share: experiment and parameter overrides."""
-    p.add_argument("--stop-time", type=float, metavar="S", help="stop time [s] (default: the scenario's)")
+    p.add_argument("--stop-time", type=finite_float, metavar="S", help="stop time [s] (default: the scenario's)")
     if auto_step:
         p.add_argument("--step", type=_step, metavar="H|auto",
                        help="communication step [s] (default: the scenario's), or auto: an "
                             "error-controlled step (our master, Jacobi) within each interval of the "
                             "output grid (--output-interval, default the scenario's step)")
     else:
-        p.add_argument("--step", type=float, metavar="H", help="communication step [s] (default: the scenario's)")
+        p.add_argument("--step", type=finite_float, metavar="H", help="communication step [s] (default: the scenario's)")
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a parameter, e.g. --set isolator.k=150 (repeatable)")
     p.add_argument("--fmu-dir", metavar="DIR",
@@ -48,10 +49,10 @@ def register(subparsers) -> None:
                    help="co-simulation engine: " + "; ".join(f"{e.name}: {e.description}" for e in ENGINES.values())
                         + f" (default: {DEFAULT_ENGINE})")
     add_scenario_options(p, auto_step=True)
-    p.add_argument("--tolerance", type=float, metavar="TOL",
+    p.add_argument("--tolerance", type=finite_float, metavar="TOL",
                    help="with --step auto: the coupling error allowed, absolute in each connection's "
                         "unit (default: the scenario's rockisostep:AdaptiveStep annotation, else 1e-5)")
-    p.add_argument("--output-interval", type=float, metavar="S",
+    p.add_argument("--output-interval", type=finite_float, metavar="S",
                    help="rows of results.csv every S seconds (a whole number of steps); with --step "
                         "auto the grid the steps land on")
     g = p.add_mutually_exclusive_group()

@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 from .run import add_scenario_options
+from .params import finite_float, whole_number
 from ..errors import RockisoError
 from ..progress import progress_bar
 from ..quantities import display, is_angle
@@ -32,14 +33,14 @@ def register(subparsers) -> None:
                    help="local process pool (default) or a Dask cluster")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 (default: a local cluster)")
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
+    p.add_argument("--workers", type=whole_number, metavar="N", help="worker processes (default: the cores)")
     p.add_argument("--metric", metavar="OUTPUT:FIGURE",
                    help="what sweep.png shows, e.g. isolator.phi:steady_amplitude "
                         "(default: isolator.phi:reduction)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: results/sweep-<scenario>)")
     p.add_argument("--restart", action="store_true",
                    help="start over: run every case, replacing an earlier sweep.csv in DIR (default: resume it)")
-    p.add_argument("--worker-timeout", type=float, metavar="S", default=DEFAULT_WORKER_TIMEOUT,
+    p.add_argument("--worker-timeout", type=finite_float, metavar="S", default=DEFAULT_WORKER_TIMEOUT,
                    help=f"stop (keeping the finished cases) when no worker has been alive for S seconds "
                         f"(default: {DEFAULT_WORKER_TIMEOUT:g})")
     p.set_defaults(func=run)

@@ -1,0 +1,113 @@
+"""issue 20: numbers are read as XML Schema says (xs:double, xs:int), in .ssv files, ``--set``,
+sweep ``--param`` values and every numeric option alike.
+
+Python's float() and int() take ``1_000``, Arabic-Indic digits (``٢٠٠``), full-width digits and
+surrounding Unicode spaces; XML Schema and SSP do not (digits are [0-9], whitespace is XML's four).
+The reference is the lexical space of XML Schema 1.0 part 2, 3.2.5 (double) and 3.3.17 (int).
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from rockiso.errors import RockisoError
+from rockiso.scenario.values import parse_value
+
+NOT_DOUBLES = ["1_000", "1_50", "٢٠٠", "１２", "1e", "e3", "+-1", "0x10", "1.2.3", ".", "", " ",
+               "1,5", "infinity", "INF", "-INF", "NaN", "nan", "1e999", "\u00a012", "12\u2003",
+               "1 000", "--1", "1d3"]
+DOUBLES = {"12": 12.0, "-0": -0.0, "+1.5": 1.5, ".5": 0.5, "5.": 5.0, "1E3": 1000.0, "1e-3": 1e-3,
+           "-1.25e+2": -125.0, " 7 ": 7.0, "\t8\n": 8.0, "0001.0": 1.0}
+NOT_INTS = ["1_000", "٢", "１", "1.0", "1e3", "", "+", "0x1", "2147483648", "-2147483649", "\u00a01"]
+INTS = {"0": 0, "+5": 5, "-0": 0, " 42 ": 42, "2147483647": 2 ** 31 - 1, "-2147483648": -2 ** 31,
+        "007": 7}
+
+
+@pytest.mark.parametrize("text", NOT_DOUBLES)
+def test_what_xs_double_refuses_is_refused(text):
+    with pytest.raises(ValueError):
+        parse_value("Real", text)
+
+
+@pytest.mark.parametrize("text, value", DOUBLES.items())
+def test_what_xs_double_reads_is_read(text, value):
+    got = parse_value("Real", text)
+    assert got == value and str(got) == str(value)  # -0.0 stays -0.0
+
+
+@pytest.mark.parametrize("text", NOT_INTS)
+def test_what_xs_int_refuses_is_refused(text):
+    with pytest.raises(ValueError):
+        parse_value("Integer", text)
+
+
+@pytest.mark.parametrize("text, value", INTS.items())
+def test_what_xs_int_reads_is_read(text, value):
+    assert parse_value("Integer", text) == value
+
+
+def rockiso(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "rockiso", *args], capture_output=True, text=True,
+                          timeout=300, **kw)
+
+
+@pytest.mark.parametrize("args, name", [
+    (["run", "paper-T3-A3", "--set", "isolator.k=1_50", "--stop-time", "0.1"], "isolator.k"),
+    (["run", "paper-T3-A3", "--set", "isolator.k=٢٠٠", "--stop-time", "0.1"], "isolator.k"),
+    (["statics", "--k", "1_000"], "--k"),
+    (["statics", "--phi", "٠.١"], "--phi"),
+    (["simulate", "--period", "1_2", "--amplitude", "3"], "--period"),
+    (["paper", "--periods", "4_0"], "--periods"),
+    (["frf", "--amplitude", "3", "--points", "1_0"], "--points"),
+])
+def test_the_command_line_refuses_them_in_one_line(args, name, tmp_path):
+    r = rockiso(*args, "--out", str(tmp_path / "o")) if args[0] in ("run", "paper", "frf") else rockiso(*args)
+    assert r.returncode != 0
+    assert "Traceback" not in r.stderr
+    err = r.stderr.strip().splitlines()
+    assert len(err) <= 3 and name in r.stderr, r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_an_ssv_value_with_an_underscore_or_foreign_digits_is_refused(tmp_path):
+    import re
+    import shutil
+    from pathlib import Path
+
+    from rockiso.scenario import read_scenario
+
+    scenarios_dir = Path(__file__).parent.parent / "scenarios"
+
+    for bad in ("1_000", "٢٠٠"):
+        folder = tmp_path / bad.encode("unicode_escape").decode().replace("\\", "u")
+        shutil.copytree(scenarios_dir / "paper-T3-A3", folder)
+        ssv = folder / "resources" / "isolator.ssv"
+        text = ssv.read_text()
+        new, n = re.subn(r'(<ssv:Real value=")[^"]+(")', lambda m: m.group(1) + bad + m.group(2), text, count=1)
+        assert n == 1
+        ssv.write_text(new, encoding="utf-8")
+        with pytest.raises(RockisoError, match="k.*(not a finite number|xs:double)"):
+            read_scenario(folder)
+
+
+# ----------------------------------------------------------------------------- sweep --param
+@pytest.mark.parametrize("text", ["isolator.k=1,,2", "isolator.k=1,2,", "isolator.k=,1", "isolator.k=1, ,2",
+                                  "isolator.k=1:2:1_0", "isolator.k=1:2:٣", "isolator.k=1_0:2:3"])
+def test_a_sweep_axis_with_an_empty_or_non_standard_value_is_an_error(text):
+    from rockiso.analysis.sweep import parse_axis
+
+    with pytest.raises(RockisoError, match="--param"):
+        parse_axis(text)
+
+
+def test_a_sweep_of_unbounded_size_is_refused_up_front_with_the_count_and_the_limit():
+    from rockiso.analysis.sweep import MAX_CASES, make_cases, parse_axis
+
+    with pytest.raises(RockisoError, match=r"1000000000 .*at most %d" % MAX_CASES):
+        parse_axis("isolator.k=1:2:1000000000")
+    axes = [parse_axis("isolator.k=1:2:1000"), parse_axis("isolator.c=1:2:1000")]
+    with pytest.raises(RockisoError, match=r"1000000 cases.*at most %d" % MAX_CASES):
+        make_cases(axes)
+    assert len(make_cases([parse_axis("isolator.k=1:2:10"), parse_axis("isolator.c=1:2:10")])) == 100
