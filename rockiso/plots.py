@@ -95,6 +95,8 @@ def sweep_figure(sweep, metric: str, ax: "Axes | None" = None) -> "Figure":
     if ax is None:
         fig = _figure(figsize=(8, 5), layout="constrained")
         ax = fig.subplots()
+    from .scenario.values import value_as_number
+
     x_axis, others = sweep.axes[0], sweep.axes[1:]
     groups: dict[tuple, list[dict]] = {}
     for r in sweep.rows:
@@ -105,7 +107,7 @@ def sweep_figure(sweep, metric: str, ax: "Axes | None" = None) -> "Figure":
         scale, unit = display_scale(sweep.metric_unit(metric))
     for key, rows in groups.items():
         rows = [r for r in rows if metric in r]
-        x = np.array([float(r[x_axis.name]) for r in rows])
+        x = np.array([value_as_number(r[x_axis.name]) for r in rows])  # true/false as 1/0
         y = np.array([r[metric] for r in rows]) * scale
         order = np.argsort(x)
         label = ", ".join(f"{a.name} = {v}" for a, v in zip(others, key)) or None

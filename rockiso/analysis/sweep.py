@@ -155,6 +155,38 @@ def make_cases(axes: list[SweepAxis], mode: str = "grid") -> list[dict[str, str]
     return [dict(zip(names, c)) for c in combos]
 
 
+def _axis_text(value: str) -> str:
+    """An axis value as sweep.csv holds it: a number as repr(float) (an Integer's 2 as 2.0, as
+    before), anything else (true, false) as given."""
+    from ..scenario.values import parse_double
+
+    try:
+        return repr(parse_double(value))
+    except ValueError:
+        return str(value).strip()
+
+
+def _same_value(a: str | None, b: str) -> bool:
+    """Whether two texts of an axis value are the same value (150 and 150.0, true and TRUE)."""
+    from ..scenario.values import value_as_number
+
+    if a is None:
+        return False
+    x, y = value_as_number(a), value_as_number(b)
+    if math.isnan(x) or math.isnan(y):
+        return a.strip() == b.strip()
+    return x == y
+
+
+def _finite(text: str | None) -> float | None:
+    """A figure of sweep.csv as a finite float, None when it is missing or not finite."""
+    try:
+        v = float(text) if text not in ("", None) else math.nan
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
 def _sets(case: dict[str, str], base_sets=()) -> list[str]:
     return list(base_sets) + [f"{k}={v}" for k, v in case.items()]
 
@@ -189,8 +221,12 @@ class SweepResult:
     def table(self) -> np.ndarray:
         """Structured array: the swept parameters and the figures as float, error as text."""
         cols = self.columns
+        from ..scenario.values import value_as_number
+
+        axes = {a.name for a in self.axes}
         dtype = [(c, "U400") if c == "error" else (c, "f8") for c in cols]
-        data = [tuple(r.get(c, "") if c == "error" else float(r.get(c, math.nan)) for c in cols)
+        data = [tuple(r.get(c, "") if c == "error" else value_as_number(r[c]) if c in axes
+                      else float(r.get(c, math.nan)) for c in cols)
                 for r in self.rows]
         return np.array(data, dtype=dtype)
 
@@ -207,10 +243,12 @@ class SweepResult:
             cache.clear()
             cache[None] = cols
         lines = [_csv_line(cols)]
+        axes = {a.name for a in self.axes}
         for r in self.rows:
             hit = cache.get(r["case"]) if cache is not None else None
             if hit is None or hit[0] is not r:
                 hit = (r, _csv_line([r["case"] if c == "case" else r.get(c, "") if c == "error"
+                                     else _axis_text(r[c]) if c in axes
                                      else repr(float(r[c])) if c in r else "" for c in cols]))
                 if cache is not None:
                     cache[r["case"]] = hit
@@ -351,14 +389,23 @@ def _resume_rows(out: Path, definition: dict, cases: list[dict], axes: list[Swee
             if head[:1 + len(names)] != ["case", *names] or head[-1:] != ["error"]:
                 raise ValueError(f"its columns are {', '.join(head)}")
             for rec in reader:
+                if None in rec.values() or None in rec:  # a line cut short (or too long): run it again
+                    continue
                 i = int(rec["case"])
-                if not 0 <= i < len(cases) or any(float(rec[n]) != float(cases[i][n]) for n in names):
+                if not 0 <= i < len(cases) or any(not _same_value(rec[n], cases[i][n]) for n in names):
                     raise ValueError(f"case {rec['case']} does not match this sweep's case")
                 row = {"case": i, **cases[i], "error": rec["error"] or ""}
+                complete = True
                 for k, v in rec.items():
-                    if k not in ("case", "error", *names) and v not in ("", None):
-                        row[k] = float(v)
-                rows[i] = row
+                    if k in ("case", "error", *names):
+                        continue
+                    number = _finite(v)
+                    if number is None:
+                        complete = False  # empty, cut off, nan, inf or 1e999: run it again
+                    else:
+                        row[k] = number
+                if complete or row["error"]:
+                    rows[i] = row
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise RockisoError(f"--out {out}: cannot resume from its sweep.csv ({exc}): {hint}") from None
     return rows

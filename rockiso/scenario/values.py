@@ -6,7 +6,7 @@ import re
 
 from ..errors import RockisoError
 
-__all__ = ["parse_value", "parse_double", "parse_int", "format_value", "parse_set", "INT32_MIN",
+__all__ = ["parse_value", "parse_double", "parse_int", "value_as_number", "format_value", "parse_set", "INT32_MIN",
            "INT32_MAX", "int32_problem"]
 
 #: An FMI 2 Integer is a C int: fmi2SetInteger would silently wrap anything outside (2**32 + 1 -> 1).
@@ -67,6 +67,17 @@ def parse_value(type_: str, text: str) -> float | int | bool | str:
             return False
         raise ValueError("not a boolean (true, false, 1 or 0)")
     return text
+
+
+def value_as_number(text: str) -> float:
+    """A parameter value's text as a number for tables and plots: a Real or Integer as its value, a
+    Boolean as 1 or 0, anything else (a String) NaN."""
+    try:
+        return parse_double(text)
+    except ValueError:
+        pass
+    t = text.strip(_XML_SPACE).lower()
+    return {"true": 1.0, "false": 0.0}.get(t, math.nan)
 
 
 def format_value(type_: str, value) -> str:

@@ -1,0 +1,81 @@
+"""issue 20: sweep inputs. Every parameter type sweeps, writes and resumes (a Boolean axis failed in
+csv_bytes); a resumed row counts as done only when it is complete and finite."""
+from __future__ import annotations
+
+import csv
+import math
+
+import pytest
+
+from rockiso.analysis.sweep import parse_axis, run_sweep
+
+STOP = 2.0
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(built_fmus):
+    return next(iter(built_fmus.values())).parent
+
+
+@pytest.fixture(scope="module")
+def boolean_sweep(fmu_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweeps") / "bool"
+    res = run_sweep("paper-T3-A3", [parse_axis("isolator.use_rate_inputs=true,false"),
+                                    parse_axis("isolator.integrator=1,2")],
+                    stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out)
+    return res, out
+
+
+def test_a_boolean_and_an_integer_axis_sweep_and_are_written(boolean_sweep):
+    res, out = boolean_sweep
+    assert not res.failed, res.failed
+    assert len(res.rows) == 4
+    with (out / "sweep.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["isolator.use_rate_inputs"] for r in rows] == ["true", "true", "false", "false"]
+    assert [r["isolator.integrator"] for r in rows] == ["1.0", "2.0", "1.0", "2.0"]  # numbers as repr(float)
+    # the two integrators agree on the same case; the rate inputs change the result a little
+    amp = {(r["isolator.use_rate_inputs"], r["isolator.integrator"][0]): float(r["isolator.phi:steady_amplitude"])
+           for r in rows}
+    assert amp[("true", "1")] == pytest.approx(amp[("true", "2")], rel=1e-3)
+    assert (out / "sweep.png").is_file()
+
+
+def test_a_boolean_sweep_resumes_with_nothing_to_run(boolean_sweep, fmu_dir):
+    res, out = boolean_sweep
+    ran = []
+    again = run_sweep("paper-T3-A3", [parse_axis("isolator.use_rate_inputs=true,false"),
+                                      parse_axis("isolator.integrator=1,2")],
+                      stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out,
+                      on_event=lambda e: ran.append(e))
+    assert [r["case"] for r in again.rows] == [0, 1, 2, 3]
+    assert not any(getattr(e, "kind", "") == "started" for e in ran)
+
+
+def _damaged(out, change):
+    path = out / "sweep.csv"
+    lines = path.read_text().splitlines(keepends=True)
+    head = next(csv.reader([lines[0]]))
+    col = head.index("isolator.phi:steady_amplitude")
+    lines[2] = change(lines[2], col)
+    path.write_text("".join(lines))
+
+
+@pytest.mark.parametrize("change", [
+    lambda line, col: ",".join(v if i != col else "nan" for i, v in enumerate(next(csv.reader([line])))) + "\n",
+    lambda line, col: ",".join(v if i != col else "inf" for i, v in enumerate(next(csv.reader([line])))) + "\n",
+    lambda line, col: ",".join(v if i != col else "1e999" for i, v in enumerate(next(csv.reader([line])))) + "\n",
+    lambda line, col: ",".join(v if i != col else "" for i, v in enumerate(next(csv.reader([line])))) + "\n",
+    lambda line, col: line[:len(line) // 2],  # a last line cut in half (written last: see below)
+], ids=["nan", "inf", "1e999", "emptied", "half"])
+def test_a_resumed_row_counts_as_done_only_when_complete_and_finite(fmu_dir, tmp_path, change):
+    axes = [parse_axis("isolator.k=150,200")]
+    out = tmp_path / "s"
+    run_sweep("paper-T3-A3", axes, stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out)
+    _damaged(out, change)  # row of case 1, the file's last line
+    res = run_sweep("paper-T3-A3", axes, stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out)
+    row = next(r for r in res.rows if r["case"] == 1)
+    assert math.isfinite(row["isolator.phi:steady_amplitude"]) and not row["error"]
+    with (out / "sweep.csv").open(newline="") as f:
+        again = list(csv.DictReader(f))
+    assert len(again) == 2 and all(math.isfinite(float(r["isolator.phi:steady_amplitude"])) for r in again)
