@@ -46,11 +46,11 @@ class QzsIsolator(_base.RockisoSlave):
         self.declare_output("phi_ddot", "rad/s2", "platform angular acceleration")
         self.declare_output("psi", "rad", "relative angle phi - theta", limit=2 * math.pi)
         self.declare_output("stop_time", "s", "time spent at the end stop since the start (0 "
-                            "with stop_law = 0)")
+                            "with stop_law = 0)", limit=2 * _validation.MAX_START_TIME_ABS)
         # a whole number as a Real: the masters and results of rockiso (and SSP connections to
         # most tools) carry Reals only, and a count nobody can record is no output
         self.declare_output("stop_contacts", "1", "contacts with the end stop since the start, a "
-                            "whole number (0 with stop_law = 0)")
+                            "whole number (0 with stop_law = 0)", limit=2.0 ** 53)
         self.declare_parameter("model", 1, "", "1 = full mechanism, 2 = reduced model Eq. (17)",
                                1, 2, kind="integer")
         self.declare_parameters(_stepper.StepperSettings)
