@@ -11,7 +11,8 @@ refused. The layout, little-endian::
     guid      u8 n, n bytes ASCII  the FMU's GUID: another build is another model
     length    u32                  the payload's length in bytes
     payload   u16 count, then per entry: u8 n, n bytes ASCII name, one type byte and the value:
-              b"d" float64 | b"q" int64 | b"?" one byte, 0 or 1 | b"D" u32 count, count float64
+              b"d" float64 | b"q" int64 | b"?" one byte, 0 or 1 | b"D" u32 count, count float64 |
+              b"s" u32 n, n bytes UTF-8 (a String parameter; added in version 1, old states read)
     crc32     u32                  zlib.crc32 of everything before it
 
 The native loader checks the envelope (magic to crc32) when bytes are deserialized
@@ -26,8 +27,9 @@ from typing import Mapping, Union
 
 MAGIC = b"RKSTATE\0"
 FORMAT_VERSION = 1
-#: What a state entry may hold: a float, an int, a bool, or a tuple of floats.
-StateValue = Union[float, int, bool, tuple]
+#: What a state entry may hold: a float, an int, a bool, a tuple of floats, or a text (a String
+#: parameter: UTF-8, its byte length first).
+StateValue = Union[float, int, bool, tuple, str]
 
 
 class StateFormatError(ValueError):
@@ -43,7 +45,9 @@ def _type_of(value) -> bytes:
         return b"d"
     if isinstance(value, (tuple, list)) and all(isinstance(v, float) for v in value):
         return b"D"
-    raise TypeError(f"a state value must be a float, an int, a bool or a tuple of floats, not "
+    if isinstance(value, str):
+        return b"s"
+    raise TypeError(f"a state value must be a float, an int, a bool, a tuple of floats or a text, not "
                     f"{type(value).__name__}: {value!r}")
 
 
@@ -66,6 +70,9 @@ def encode(model: str, guid: str, values: Mapping[str, StateValue]) -> bytes:
             payload.append(struct.pack("<q", value))
         elif kind == b"?":
             payload.append(b"\1" if value else b"\0")
+        elif kind == b"s":
+            text = value.encode("utf-8")
+            payload.append(struct.pack("<I", len(text)) + text)
         else:
             payload.append(struct.pack(f"<I{len(value)}d", len(value), *value))
     body = b"".join(payload)
@@ -146,6 +153,12 @@ def decode(data: bytes, model: str, guid: str,
             if n * 8 > body.end - body.at:  # before building a format for n numbers
                 raise StateFormatError(f"the state bytes are truncated (in {name})")
             values[name] = body.unpack(f"<{n}d", name)
+        elif kind == b"s":
+            n = body.unpack("<I", name)[0]
+            try:
+                values[name] = body.take(n, name).decode("utf-8")
+            except UnicodeDecodeError:
+                raise StateFormatError(f"the state's text {name!r} is not UTF-8") from None
         else:
             raise StateFormatError(f"the state's entry {name!r} has an unknown type {kind!r}")
     if body.at != body.end:

@@ -11,18 +11,18 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Callable, Iterable, Iterator
 
-from pythonfmu import Boolean, Fmi2Causality, Integer, Real
+from pythonfmu import Boolean, Fmi2Causality, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Variability
 
 from ..models.validation import ParameterError, check_value, parameter_fields
 
-KINDS = ("real", "integer", "boolean")
+KINDS = ("real", "integer", "boolean", "string")
 CAUSALITIES = ("parameter", "input", "output")
-_TYPES = {"real": Real, "integer": Integer, "boolean": Boolean}
+_TYPES = {"real": Real, "integer": Integer, "boolean": Boolean, "string": String}
 #: The Python type a variable's value is stored as.
-CAST: dict[str, Callable[[Any], Any]] = {"real": float, "integer": int, "boolean": bool}
+CAST: dict[str, Callable[[Any], Any]] = {"real": float, "integer": int, "boolean": bool, "string": str}
 #: The FMI type name of a kind (as in the modelDescription and SSP connectors).
-FMI_TYPE = {"real": "Real", "integer": "Integer", "boolean": "Boolean"}
+FMI_TYPE = {"real": "Real", "integer": "Integer", "boolean": "Boolean", "string": "String"}
 
 
 @dataclasses.dataclass
@@ -30,7 +30,7 @@ class VarInfo:
     """What the FMI machinery needs to know about one declared variable."""
 
     name: str
-    kind: str  # "real", "integer", "boolean"
+    kind: str  # "real", "integer", "boolean", "string"
     causality: str  # "parameter", "input", "output"
     unit: str = ""
     description: str = ""
@@ -55,6 +55,10 @@ class VarInfo:
         if self.kind == "boolean":
             if value not in (0, 1, True, False):
                 raise ParameterError(self.name, value, "true or false")
+            return
+        if self.kind == "string":
+            if not isinstance(value, str):
+                raise ParameterError(self.name, value, "a text (String)")
             return
         check_value(self.name, value, self.lo, self.hi, self.lo_open, self.hi_open, self.unit,
                     integer=self.kind == "integer")

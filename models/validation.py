@@ -164,7 +164,8 @@ def spec(default: Any, unit: str, description: str, lo: float | None = None,
          kind: str = "real") -> Any:
     """A dataclass field carrying unit, description and valid range in its metadata.
 
-    ``kind`` is "real", "integer" or "boolean". The metadata is the single source of truth from which
+    ``kind`` is "real", "integer", "boolean" or "string" (a String parameter, e.g. a file name:
+    ``lo``/``hi`` do not apply). The metadata is the single source of truth from which
     the FMU variables (unit, min, max), the scenario files and the docs are derived.
     """
     meta = dict(unit=unit, description=description, lo=lo, hi=hi, lo_open=lo_open,
@@ -193,6 +194,10 @@ def validate_dataclass(obj: Any, skip: Any = ()) -> None:
         if m["kind"] == "boolean":
             if not isinstance(value, (bool, int)) or value not in (0, 1, True, False):
                 raise ParameterError(f.name, value, "true or false")
+            continue
+        if m["kind"] == "string":
+            if not isinstance(value, str):
+                raise ParameterError(f.name, value, "a text (String)")
             continue
         check_value(f.name, value, m["lo"], m["hi"], m["lo_open"], m["hi_open"], m["unit"],
                     integer=m["kind"] == "integer")
