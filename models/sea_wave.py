@@ -21,7 +21,8 @@ from typing import Any, Callable
 import numpy as np
 
 from .excitation import MAX_ANGLE, MIN_PERIOD, Chirp, Harmonic, ramped, smooth_ramp_array
-from .validation import ParameterError, derive, spec, validate_dataclass
+from .rao_table import RaoTable, RaoTableError, check_band, load_rao
+from .validation import ParameterError, derive, parameter_names, spec, validate_dataclass
 
 G = 9.80665  # m/s^2, standard gravity (deep-water dispersion k = omega^2 / G)
 # Physically meaningful floors instead of "> 0" (Tp = 5e-324 s was inside the range and made the
@@ -32,11 +33,13 @@ INT32_MAX = 2 ** 31 - 1  # an FMI 2 Integer is 32 bits
 
 PIERSON_MOSKOWITZ = 1
 JONSWAP = 2
+ROLL_FILTER = 1  # roll_model: the 1-DOF roll filter (roll_period, roll_damping, slope_factor)
+RAO_TABLE = 2  # roll_model: a roll RAO table (rao_file, heading; rockiso.models.rao_table)
 
 __all__ = [
     "G", "PIERSON_MOSKOWITZ", "JONSWAP", "pierson_moskowitz", "jonswap", "dnv_gamma",
     "wave_spectrum", "roll_rao", "roll_spectrum", "spectral_moment", "IrregularSea",
-    "SeaWaveParameters", "make_excitation",
+    "SeaWaveParameters", "make_excitation", "ROLL_FILTER", "RAO_TABLE",
 ]
 
 
@@ -160,6 +163,12 @@ class IrregularSea:
     seed: int = spec(0, "1", "seed of numpy.random.default_rng", 0, INT32_MAX, kind="integer")
     offset: float = spec(0.0, "rad", "constant added to theta (not ramped)", -MAX_ANGLE, MAX_ANGLE)
     ramp_time: float = spec(10.0, "s", "C2 start ramp duration, 0 = none", 0.0, None)
+    roll_model: int = spec(ROLL_FILTER, "1", "ship roll: 1 roll filter (roll_period, roll_damping, "
+                           "slope_factor), 2 RAO table (rao_file, heading)", 1, 2, kind="integer")
+    heading: float = spec(90.0, "deg", "wave heading for the RAO table (90 beam seas, 180 head "
+                          "seas); must lie inside the table's headings", -360.0, 360.0)
+    # The table itself (roll_model 2): data, not a parameter (SeaWaveParameters reads it from rao_file).
+    rao: Any = field(default=None, repr=False, compare=False)
 
     # Derived arrays (not parameters): frequencies, phases, amplitudes and reusable buffers.
     omega: np.ndarray = field(init=False, repr=False, compare=False)
@@ -175,7 +184,14 @@ class IrregularSea:
         w = self.omega_min + dw * (np.arange(n) + rng.random(n))
         u_phase = rng.random(n)
         u_amp = 1.0 - rng.random(n)  # in (0, 1]: -ln(u) finite
-        h = roll_rao(w, self.roll_period, self.roll_damping, self.slope_factor)
+        if self.roll_model == RAO_TABLE:
+            if not isinstance(self.rao, RaoTable):
+                raise RaoTableError("rao_file", None, "roll_model = 2 needs a roll RAO table; none "
+                                    "was given")
+            check_band(self.rao, lambda x: wave_spectrum(x, self.Hs, self.Tp, self.spectrum,
+                                                         self.gamma), 2.0 * math.pi / self.Tp,
+                       self.omega_min, self.omega_max)
+        h = self.transfer(w)
         a = derive("the components' roll amplitudes", "the wave spectrum (Hs, Tp, spectrum, gamma) "
                    "through the roll RAO (roll_period, roll_damping, slope_factor)", self,
                    ("Hs", "Tp", "spectrum", "gamma", "roll_period", "roll_damping", "slope_factor",
@@ -213,10 +229,18 @@ class IrregularSea:
         """Variance of the synthesised theta (sum a_i^2 / 2), rad^2."""
         return float(0.5 * np.sum(self.amplitude ** 2))
 
+    def transfer(self, omega: Any) -> np.ndarray:
+        """The complex roll RAO (rad per m of wave amplitude) at ``omega``: the roll filter's
+        (roll_model 1) or the table's at ``heading`` (roll_model 2)."""
+        if self.roll_model == RAO_TABLE:
+            return self.rao.at(omega, self.heading)
+        return roll_rao(omega, self.roll_period, self.roll_damping, self.slope_factor)
+
     def roll_spectrum(self, omega: Any) -> np.ndarray:
-        """The target roll spectrum S_roll(omega) of this sea and ship."""
-        return roll_spectrum(omega, self.Hs, self.Tp, self.spectrum, self.gamma, self.roll_period,
-                             self.roll_damping, self.slope_factor)
+        """The target roll spectrum S_roll(omega) = |H|^2 S_zeta of this sea and ship."""
+        h = self.transfer(omega)
+        return (h.real ** 2 + h.imag ** 2) * wave_spectrum(omega, self.Hs, self.Tp, self.spectrum,
+                                                          self.gamma)
 
     def __call__(self, t: Any):
         if isinstance(t, float) or np.ndim(t) == 0:  # float first: the FMU's path, no numpy call
@@ -303,25 +327,35 @@ class SeaWaveParameters:
     omega_max: float = _same_spec(IrregularSea, "omega_max")
     random_amplitudes: bool = _same_spec(IrregularSea, "random_amplitudes")
     seed: int = _same_spec(IrregularSea, "seed")
+    roll_model: int = _same_spec(IrregularSea, "roll_model")
+    heading: float = _same_spec(IrregularSea, "heading")
+    rao_file: str = spec("roll_rao.csv", "", "roll RAO table (roll_model 2): a CSV file, relative to "
+                         "the FMU's resources folder", kind="string")
 
     def __post_init__(self) -> None:
         validate_dataclass(self)
         _check_omega_band(self.omega_min, self.omega_max)
 
-    def excitation(self) -> Callable:
-        """The callable ``e(t) -> (theta, theta_dot, theta_ddot)`` of the selected mode."""
+    def excitation(self, resources: Any = None) -> Callable:
+        """The callable ``e(t) -> (theta, theta_dot, theta_ddot)`` of the selected mode.
+
+        ``resources`` is the folder ``rao_file`` is relative to (the FMU's resources folder); the
+        table is read only for the irregular sea with roll_model 2."""
         if self.mode == HARMONIC:
             return Harmonic(self.amplitude, self.period, self.phase, self.offset, self.ramp_time)
         if self.mode == CHIRP:
             return Chirp(self.amplitude, self.f_start, self.f_end, self.sweep_time, self.offset,
                          self.ramp_time)
-        names = [f.name for f in fields(IrregularSea) if f.init]
-        return IrregularSea(**{n: getattr(self, n) for n in names})
+        rao = None
+        if self.roll_model == RAO_TABLE:
+            rao = load_rao(self.rao_file, resources)
+        return IrregularSea(**{n: getattr(self, n) for n in parameter_names(IrregularSea)}, rao=rao)
 
 
-def make_excitation(mode: int, **params: Any) -> Callable:
-    """Build the excitation of ``mode`` (1 harmonic, 2 chirp, 3 irregular) from SeaWave parameters.
+def make_excitation(mode: int, resources: Any = None, **params: Any) -> Callable:
+    """Build the excitation of ``mode`` (1 harmonic, 2 chirp, 3 irregular) from SeaWave parameters
+    (``rao_file`` relative to the folder ``resources``).
 
     Unknown keyword arguments raise TypeError; all given values are validated (ParameterError).
     """
-    return SeaWaveParameters(mode=mode, **params).excitation()
+    return SeaWaveParameters(mode=mode, **params).excitation(resources)

@@ -3,6 +3,8 @@
 The signal is rockiso.models.sea_wave (harmonic, linear chirp or irregular sea, selected by ``mode``),
 a closed form in t: every output is evaluated analytically at the end of each communication step,
 so it is the same on any step grid. The FMU has no inputs and no dynamic state; see readme.md.
+With ``roll_model = 2`` the ship's roll comes from a roll RAO table, the file ``rao_file`` inside the
+FMU's resources folder (never outside it: rockiso.models.rao_table refuses absolute paths and ``..``).
 """
 from __future__ import annotations
 
@@ -23,7 +25,8 @@ class SeaWave(_base.RockisoSlave):
     """Deck rocking angle and its exact rates: harmonic, linear chirp or irregular sea."""
 
     description = ("Ship deck rocking angle theta(t) with exact rates: harmonic, linear chirp, or an "
-                   "irregular sea (PM/JONSWAP spectrum through a 1-DOF roll RAO)")
+                   "irregular sea (PM/JONSWAP spectrum through a 1-DOF roll filter or a roll RAO "
+                   "table in the FMU's resources)")
     default_experiment = _experiment.DefaultExperiment(start_time=0.0, stop_time=600.0, step_size=0.01)
 
     def __init__(self, **kwargs):
@@ -36,7 +39,8 @@ class SeaWave(_base.RockisoSlave):
 
     def _excitation(self):
         # The dataclass repeats the range checks and adds the cross-field ones (omega_min < omega_max).
-        return _sea_wave.SeaWaveParameters(**self.parameter_values(PARAMETER_NAMES)).excitation()
+        # rao_file is relative to the resources folder fmi2Instantiate named (pythonfmu's kwarg)
+        return _sea_wave.SeaWaveParameters(**self.parameter_values(PARAMETER_NAMES)).excitation(self.resources)
 
     def initialize(self) -> None:
         self.excitation = self._excitation()
