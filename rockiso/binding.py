@@ -8,6 +8,12 @@ scenario -> engine, never back). A component's ``source="resources/<Model>.fmu"`
 2. else the freshly built FMU with modelIdentifier ``<Model>`` (``rockiso.build.build_all``, which
    rebuilds only when the sources changed), in ``fmu_dir`` / ``$ROCKISO_FMU_DIR`` / the user cache;
 3. else a file ``resources/<Model>.fmu`` inside the scenario folder (third-party FMUs).
+
+Data files. A String parameter of a project FMU (one rockiso builds) whose value is a plain file
+name of the scenario's ``resources/`` folder (e.g. SeaWave's ``rao_file = "roll_rao.csv"``, from the
+.ssv or ``--set``) makes that component's FMU a build carrying the file in its own ``resources/``
+under the same name (:func:`rockiso.build.build_fmu`, ``data=``; cached by content): the FMU reads it
+there, as any FMI host would run it, and an export or a libcosim run carries it inside the FMU.
 """
 from __future__ import annotations
 
@@ -345,6 +351,43 @@ def _apply_set(bound: BoundScenario, text: str) -> None:
         comp.parameter_file = comp.ssv_path
 
 
+def _scenario_data_files(scn: Scenario, comp: Component) -> dict[str, Path]:
+    """name -> file of the scenario's ``resources/`` files the String parameters of ``comp`` name
+    (see the module docstring); nothing for an archive, whose FMUs are what they are."""
+    if scn.is_archive or scn.root is None:
+        return {}
+    top = os.path.realpath(scn.root)
+    out = {}
+    for p in comp.parameters.values():
+        name = str(p.value) if p.type == "String" else ""
+        if not name or name in (".", "..") or "/" in name or "\\" in name:
+            continue
+        path = Path(scn.root) / "resources" / name
+        if path.is_file() and os.path.commonpath([os.path.realpath(path), top]) == top:
+            out[name] = path
+    return out
+
+
+def _pack_data_files(bound: BoundScenario, fmu_dir: str | os.PathLike | None) -> None:
+    """Rebind each project-FMU component that names scenario data files to a build carrying them."""
+    from .build import BuildError, build_fmu, content_hash, fmu_names
+
+    scn = bound.scenario
+    project = set(fmu_names())
+    for i, bc in enumerate(bound.components):
+        model = bc.md.coSimulation.modelIdentifier
+        data = _scenario_data_files(scn, bc.component) if model in project else {}
+        if not data:
+            continue
+        base = Path(fmu_dir) if fmu_dir else scenario_fmu_dir()
+        try:
+            folder = base / f"{model}-data-{content_hash(model, data)[:16]}"
+            fmu = build_fmu(model, folder, data=data)
+        except BuildError as exc:
+            raise RockisoError(f"component '{bc.name}': {exc}") from None
+        bound.components[i] = _check_component(scn, bc.component, fmu)
+
+
 def bind(scn: Scenario, sets: list[str] | tuple[str, ...] = (), fmus: Mapping[str, os.PathLike] | None = None,
          fmu_dir: str | os.PathLike | None = None) -> BoundScenario:
     """Resolve the FMUs, check the scenario against them and apply ``component.parameter=value`` sets.
@@ -360,6 +403,7 @@ def bind(scn: Scenario, sets: list[str] | tuple[str, ...] = (), fmus: Mapping[st
         _check_connection_units(bound)
         for text in sets:
             _apply_set(bound, text)
+        _pack_data_files(bound, fmu_dir)
     except RockisoError as exc:
         if not scn.is_archive:
             raise

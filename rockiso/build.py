@@ -12,6 +12,9 @@ the slave needs, requirements, readme, pythonfmu version, this builder)::
     resources/requirements.txt          for ``pythonfmu deploy``
     resources/rockiso_guid.txt          "<model> <GUID>": the native loader refuses resources that
                                         are not its own FMU's
+    resources/<name>                    data files the FMU reads (``data=`` of :func:`build_fmu`, e.g.
+                                        a scenario's roll RAO table): in the hash too, so a build
+                                        with other data is another cached FMU
     documentation/readme.md
     binaries/linux64/<model>.so         rockiso's native loader, with pythonfmu's binary and the
                                         start lock beside it (:mod:`rockiso.native_loader`; without
@@ -51,6 +54,11 @@ BUILD_OPTIONS = dict(canGetAndSetFMUstate=True, canSerializeFMUstate=True)
 
 _PACKAGE_ROOT = Path(__file__).resolve().parent
 _IMPORT_RE = re.compile(r"\brockiso\.(models|fmu_src)\b")
+#: A data file's name inside resources/: a plain file name of a data kind (it must not shadow the
+#: slave, the bundled package or requirements.txt).
+#: The largest data file packed (the FMU reads it into memory; SeaWave's RAO tables stop at 16 MiB too).
+MAX_DATA_BYTES = 16 * 2 ** 20
+_DATA_NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}\.(csv|nc|txt|json)")
 
 
 @functools.lru_cache(maxsize=None)
@@ -189,9 +197,28 @@ def _slave_imports_of(tree: ast.AST, path: Path):
     return frozenset(models), uses_base
 
 
-def _sources(model_identifier: str) -> tuple[Path, dict[str, bytes]]:
+def _data_files(data) -> dict[str, Path]:
+    """``{"data/<name>": path}`` of the data files for resources/, names checked."""
+    out = {}
+    for name, path in sorted((data or {}).items()):
+        if not _DATA_NAME_RE.fullmatch(name) or name == "requirements.txt":
+            raise BuildError(f"data file name {name!r}: valid is a plain file name (letters, digits, "
+                             f"_ . -) ending .csv, .nc, .txt or .json, not requirements.txt")
+        path = Path(path)
+        if not path.is_file():
+            raise BuildError(f"data file {name!r}: {path} is not a file")
+        size = path.stat().st_size
+        if size > MAX_DATA_BYTES:
+            raise BuildError(f"data file {name!r}: {path} is {size / 2 ** 20:.1f} MiB; a data file packed "
+                             f"into an FMU may be at most {MAX_DATA_BYTES // 2 ** 20} MiB")
+        out[f"data/{name}"] = path
+    return out
+
+
+def _sources(model_identifier: str, data=None) -> tuple[Path, dict[str, bytes]]:
     """The slave file and every staged file (relative path -> bytes, before renaming) of one FMU."""
     slave, files = _source_files(model_identifier)
+    files.update(_data_files(data))
     data = {name: _source(path).data for name, path in files.items()}
     data.setdefault("requirements.txt", DEFAULT_REQUIREMENTS.encode())
     return slave, data
@@ -219,29 +246,32 @@ def _source_files(model_identifier: str) -> tuple[Path, dict[str, Path]]:
     return slave, files
 
 
-def content_hash(model_identifier: str) -> str:
-    """sha256 over everything that determines the FMU (see the module docstring).
+def content_hash(model_identifier: str, data=None) -> str:
+    """sha256 over everything that determines the FMU (see the module docstring), ``data`` files
+    (name in resources/ -> path) included.
 
     Cheap when nothing changed: the hash is kept per process with the signatures (rockiso.memo) of
     every file it was computed from and of the folders they were found in (a file added or removed
     changes its folder's), so a warm call makes one ``os.stat`` per file and nothing else."""
-    key = (model_identifier, str(fmu_src_dir()), str(models_dir()))
+    key = (model_identifier, str(fmu_src_dir()), str(models_dir()),
+           tuple(sorted((n, str(p)) for n, p in (data or {}).items())))
     cached = _HASHES.get(key)
     if cached is not None and memo.signatures(cached[0]) == cached[1]:
         return cached[2]
-    digest, paths = _content_hash(model_identifier)
+    digest, paths = _content_hash(model_identifier, data)
     signatures = memo.signatures(paths)
     if memo.all_trusted(signatures):
         _HASHES[key] = (paths, signatures, digest)
     return digest
 
 
-_HASHES: dict[tuple[str, str, str], tuple[tuple[str, ...], tuple, str]] = {}
+_HASHES: dict[tuple, tuple[tuple[str, ...], tuple, str]] = {}
 
 
-def _content_hash(model_identifier: str) -> tuple[str, tuple[str, ...]]:
+def _content_hash(model_identifier: str, data=None) -> tuple[str, tuple[str, ...]]:
     """The hash and the paths of every file and folder it depends on."""
     _, files = _source_files(model_identifier)
+    files.update(_data_files(data))
     folders = {str(fmu_src_dir()), str(fmu_src_dir() / model_identifier), str(models_dir())}
     digests = {name: _source(path).digest for name, path in files.items()}
     digests.setdefault("requirements.txt", hashlib.sha256(DEFAULT_REQUIREMENTS.encode()).digest())
@@ -264,8 +294,8 @@ def _pythonfmu_version() -> str:
     return _dist_version("pythonfmu")  # reads the installed metadata: once per process
 
 
-def _stage(model_identifier: str, digest: str, stage: Path) -> tuple[Path, list[Path], Path]:
-    slave, files = _sources(model_identifier)
+def _stage(model_identifier: str, digest: str, stage: Path, data=None) -> tuple[Path, list[Path], Path]:
+    slave, files = _sources(model_identifier, data)
     tag = digest[:12]
     package = stage / f"rockiso_{tag}"
     package.mkdir()
@@ -287,11 +317,16 @@ def _stage(model_identifier: str, digest: str, stage: Path) -> tuple[Path, list[
     from .fmu_src.model_description import guid  # the GUID the modelDescription gets
 
     owner.write_text(f"{model_identifier} {guid(model_identifier, digest)}\n")
+    extra = []
+    for rel, content in files.items():
+        if rel.startswith("data/"):  # pythonfmu copies each project file into resources/
+            extra.append(stage / rel[len("data/"):])
+            extra[-1].write_bytes(content)
     doc = stage / "documentation"
     doc.mkdir()
     if "readme.md" in files:
         (doc / "readme.md").write_bytes(files["readme.md"])
-    return script, [package, requirements, owner], doc
+    return script, [package, requirements, owner, *extra], doc
 
 
 _CHILD = """
@@ -302,12 +337,12 @@ FmuBuilder.build_FMU(script, dest=dest, project_files=project, documentation_fol
 """
 
 
-def _build_uncached(model_identifier: str, digest: str, target: Path) -> None:
+def _build_uncached(model_identifier: str, digest: str, target: Path, data=None) -> None:
     # locked: a killed build's folder goes at the next build of the model
     with temp_folder(f"rockiso_build_{model_identifier}_") as tmp:
         stage = Path(tmp) / "stage"
         stage.mkdir()
-        script, project, doc = _stage(model_identifier, digest, stage)
+        script, project, doc = _stage(model_identifier, digest, stage, data)
         out = Path(tmp) / f"{model_identifier}.fmu"
         cmd = [sys.executable, "-c", _CHILD.format(opts=BUILD_OPTIONS), str(script), str(out),
                str(doc), *map(str, project)]
@@ -332,15 +367,18 @@ def _check_identifier(fmu: Path, model_identifier: str) -> None:
                          f"it must be named after its folder, {model_identifier!r}")
 
 
-def build_fmu(model_identifier: str, out_dir: str | os.PathLike, force: bool = False) -> Path:
+def build_fmu(model_identifier: str, out_dir: str | os.PathLike, force: bool = False,
+              data=None) -> Path:
     """Build ``fmu_src/<model_identifier>/`` into ``out_dir/<model_identifier>.fmu`` and return its path.
 
-    The build is reused from the cache when its content hash matches, unless ``force``.
+    ``data`` (name -> file) are data files packed into the FMU's resources/ under that name (plain
+    file names ending .csv, .nc, .txt, .json). The build is reused from the cache when its content
+    hash matches, unless ``force``.
     """
-    digest = content_hash(model_identifier)
+    digest = content_hash(model_identifier, data)
     cached = _cached_path(model_identifier, digest)
     if force or not cached.is_file():
-        _build_uncached(model_identifier, digest, cached)
+        _build_uncached(model_identifier, digest, cached, data)
     target = Path(out_dir) / f"{model_identifier}.fmu"
     if force or not _same_file_stats(cached, target):
         atomic_copy(cached, target, keep_mtime=True)
