@@ -33,6 +33,8 @@ def _params(**values) -> dict[str, Parameter]:
     for name, value in values.items():
         if isinstance(value, bool):
             type_ = "Boolean"
+        elif isinstance(value, str):
+            type_ = "String"
         elif isinstance(value, int):
             type_ = "Integer"
         else:
@@ -100,6 +102,18 @@ def all_scenarios() -> list[Scenario]:
             f"{SHIP['roll_damping']:g}; 30 s start ramp",
             wave=dict(mode=3, Hs=hs, Tp=tp, spectrum=2, gamma=3.3, seed=code, ramp_time=30.0, **SHIP),
             isolator=paper, stop_time=600.0))
+    # The reference hull's own roll (scenarios/barge_rao.py: a 30 m x 10 m x 3 m box barge, GM 1 m,
+    # Capytaine 3.0 plus 5 % of critical viscous roll damping) in the sea of sea-state-5, beam seas.
+    # Its table resources/roll_rao.csv is written by barge_rao.py, not here (it is committed).
+    hs, tp = SEA_STATES[5]
+    out.append(scenario(
+        "sea-state-5-barge",
+        f"Irregular sea, WMO sea state 5 (JONSWAP Hs = {hs:g} m, Tp = {tp:g} s, gamma 3.3) on the "
+        "reference box barge (30 m x 10 m x 3 m, GM 1 m): deck roll from its roll RAO table "
+        "resources/roll_rao.csv (Capytaine 3.0, 5 % viscous roll damping), beam seas; 30 s start ramp",
+        wave=dict(mode=3, Hs=hs, Tp=tp, spectrum=2, gamma=3.3, seed=5, ramp_time=30.0, roll_model=2,
+                  rao_file="roll_rao.csv", heading=90.0),
+        isolator=paper, stop_time=600.0))
     out.append(scenario(
         "chirp",
         "Linear chirp 3 deg from 0.02 Hz to 0.5 Hz over 400 s (periods 50 s to 2 s, through the "
