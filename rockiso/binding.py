@@ -28,7 +28,8 @@ from fmpy.model_description import ModelDescription, ScalarVariable, read_model_
 from .errors import RockisoError
 from .memo import FileMemo
 from .paths import scenario_fmu_dir
-from .scenario import BASE_UNITS, Component, Connector, Parameter, Scenario, parse_set, parse_value
+from .scenario import (BASE_UNITS, Component, Connector, Parameter, Scenario, data_files, parse_set,
+                       parse_value)
 from .scenario.archive import check_fmu_archive, resolve_source
 from .scenario.values import int32_problem
 
@@ -351,32 +352,16 @@ def _apply_set(bound: BoundScenario, text: str) -> None:
         comp.parameter_file = comp.ssv_path
 
 
-def _scenario_data_files(scn: Scenario, comp: Component) -> dict[str, Path]:
-    """name -> file of the scenario's ``resources/`` files the String parameters of ``comp`` name
-    (see the module docstring); nothing for an archive, whose FMUs are what they are."""
-    if scn.is_archive or scn.root is None:
-        return {}
-    top = os.path.realpath(scn.root)
-    out = {}
-    for p in comp.parameters.values():
-        name = str(p.value) if p.type == "String" else ""
-        if not name or name in (".", "..") or "/" in name or "\\" in name:
-            continue
-        path = Path(scn.root) / "resources" / name
-        if path.is_file() and os.path.commonpath([os.path.realpath(path), top]) == top:
-            out[name] = path
-    return out
-
-
 def _pack_data_files(bound: BoundScenario, fmu_dir: str | os.PathLike | None) -> None:
     """Rebind each project-FMU component that names scenario data files to a build carrying them."""
-    from .build import BuildError, build_fmu, content_hash, fmu_names
+    from .build import build_fmu, content_hash, fmu_names
+    from .errors import BuildError
 
     scn = bound.scenario
     project = set(fmu_names())
     for i, bc in enumerate(bound.components):
         model = bc.md.coSimulation.modelIdentifier
-        data = _scenario_data_files(scn, bc.component) if model in project else {}
+        data = data_files(scn, bc.component) if model in project else {}
         if not data:
             continue
         base = Path(fmu_dir) if fmu_dir else scenario_fmu_dir()

@@ -18,7 +18,7 @@ from .ssp_format import (FMU_TYPE, NAMES_ANNOTATION, NS, OMS_ANNOTATION, OSP_ANN
                          SSD_NAME, STEP_ANNOTATION, identifier, is_identifier)
 from .values import format_value
 
-__all__ = ["portable", "scenario_files", "write_scenario", "for_tools"]
+__all__ = ["portable", "scenario_files", "write_scenario", "for_tools", "data_files"]
 
 
 def _q(prefix: str, tag: str) -> str:
@@ -188,9 +188,32 @@ def scenario_files(scn: Scenario, for_other_tools: bool = False) -> dict[str, by
     return files
 
 
+def data_files(scn: Scenario, comp: Component) -> dict[str, Path]:
+    """name -> file of the scenario folder's ``resources/`` files that String parameters of ``comp``
+    name by a plain file name (e.g. SeaWave's ``rao_file = "roll_rao.csv"``), inside the scenario
+    (after links); nothing for an archive or a scenario built in code."""
+    if scn.is_archive or scn.root is None:
+        return {}
+    top = os.path.realpath(scn.root)
+    out = {}
+    for p in comp.parameters.values():
+        name = str(p.value) if p.type == "String" else ""
+        if not name or name in (".", "..") or "/" in name or "\\" in name:
+            continue
+        path = Path(scn.root) / "resources" / name
+        if path.is_file() and os.path.commonpath([os.path.realpath(path), top]) == top:
+            out[name] = path
+    return out
+
+
 def write_scenario(scn: Scenario, folder: str | os.PathLike) -> Path:
-    """Write the scenario as a folder (no FMUs): SystemStructure.ssd and resources/<component>.ssv."""
+    """Write the scenario as a folder (no FMUs): SystemStructure.ssd, resources/<component>.ssv and
+    the data files its components name in its resources/ (:func:`data_files`), copied."""
     folder = Path(folder)
-    for rel, data in scenario_files(scn).items():
+    files = scenario_files(scn)
+    for comp in scn.components:
+        for name, path in data_files(scn, comp).items():
+            files.setdefault(f"resources/{name}", path.read_bytes())
+    for rel, data in files.items():
         atomic_write_bytes(folder / rel, data)
     return folder
