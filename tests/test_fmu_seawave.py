@@ -53,7 +53,8 @@ def test_variables_are_the_contract(fmu):
                     gamma=("Real", None), roll_period=("Real", "s"), roll_damping=("Real", None),
                     slope_factor=("Real", None), n_components=("Integer", None),
                     omega_min=("Real", "rad/s"), omega_max=("Real", "rad/s"),
-                    random_amplitudes=("Boolean", None), seed=("Integer", None))
+                    random_amplitudes=("Boolean", None), seed=("Integer", None),
+                    roll_model=("Integer", None), heading=("Real", "deg"), rao_file=("String", None))
     for name, (typ, unit) in expected.items():
         assert v[name].causality == "parameter", name
         assert v[name].type == typ, name
