@@ -47,6 +47,8 @@ class FmuInstance:
                 self.slave.setInteger([v.valueReference], [int(value)])
             elif v.type == "Boolean":
                 self.slave.setBoolean([v.valueReference], [bool(value)])
+            elif v.type == "String":
+                self.slave.setString([v.valueReference], [str(value)])
             else:
                 raise TypeError(f"{name}: type {v.type}")
 

@@ -51,7 +51,7 @@ class _Exploit:
 
 # ----------------------------------------------------------------------------- the format itself
 VALUES = {"var.x": 1.5, "var.n": -3, "var.on": True, "slave.history": (0.1, float("nan"), -0.0),
-          "fmi.next_time": 1e300}
+          "fmi.next_time": 1e300, "var.file": "tables/roll_rao \u00e9.csv"}
 
 
 def test_encode_decode_round_trip_is_exact():
@@ -60,6 +60,7 @@ def test_encode_decode_round_trip_is_exact():
     assert list(got) == list(VALUES)
     assert struct.pack("<3d", *got["slave.history"]) == struct.pack("<3d", *VALUES["slave.history"])
     assert got["var.n"] == -3 and got["var.on"] is True and fmu_state.encode("M", "{guid}", got) == data
+    assert got["var.file"] == VALUES["var.file"]
 
 
 @pytest.mark.parametrize("change, text", [

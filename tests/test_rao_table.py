@@ -270,3 +270,64 @@ def test_a_heading_outside_the_table_fails_in_one_line(tmp_path, capsys, fmu_env
     assert code != 0 and len(lines) == 1
     assert "heading = 45.0 deg" in lines[0] and "90 deg <= heading <= 180 deg" in lines[0]
     assert not out.exists()
+
+
+@pytest.fixture(scope="module")
+def barge_seawave(tmp_path_factory):
+    from rockiso.build import build_fmu
+
+    return build_fmu("SeaWave", tmp_path_factory.mktemp("barge"), data={"roll_rao.csv": BARGE_CSV})
+
+
+def test_fmu_state_with_a_table_restores_bit_identically(barge_seawave):
+    from fmu_harness import FmuInstance
+
+    fmu = FmuInstance(barge_seawave, "wave").initialize(roll_model=2, heading=120.0, rao_file="roll_rao.csv")
+    fmu.run_grid(["theta"], 0.5, 10.0)
+    state = fmu.slave.getFMUstate()
+    blob = fmu.slave.serializeFMUstate(state)
+    first = fmu.run_grid(["theta", "theta_dot"], 0.5, 20.0, t0=10.0)
+    fmu.slave.setFMUstate(fmu.slave.deSerializeFMUstate(blob))
+    again = fmu.run_grid(["theta", "theta_dot"], 0.5, 20.0, t0=10.0)
+    assert np.array_equal(first, again)
+    pure = SeaWaveParameters(roll_model=2, heading=120.0).excitation(BARGE_CSV.parent)
+    assert np.max(np.abs(first[:, 1] - pure(first[:, 0])[0])) <= 1e-12
+    fmu.free()
+
+
+@pytest.mark.parametrize("value, why", [("../roll_rao.csv", "leads outside the resources folder"),
+                                        ("/etc/hostname", "leads outside the resources folder"),
+                                        ("other.csv", "no such file in the resources folder")])
+def test_fmu_refuses_a_table_outside_its_resources_and_stays_usable(barge_seawave, value, why):
+    from fmpy.fmi1 import FMICallException
+
+    from fmu_harness import FmuInstance
+
+    fmu = FmuInstance(barge_seawave, "wave")
+    fmu.slave.setupExperiment(startTime=0.0)
+    fmu.slave.enterInitializationMode()
+    fmu.set(roll_model=2, rao_file=value)
+    with pytest.raises(FMICallException):
+        fmu.slave.exitInitializationMode()
+    text = " ".join(m for _, m in fmu.messages)
+    assert f"rao_file = {value!r}" in text and why in text
+    fmu.set(rao_file="roll_rao.csv")  # the instance goes on: a good name now initialises
+    fmu.slave.exitInitializationMode()
+    fmu.free()
+
+
+def test_set_names_another_table_of_the_scenario(tmp_path, scenario_fmus):
+    import shutil
+
+    from rockiso.run import prepare
+
+    scenario = tmp_path / "barge"
+    shutil.copytree(scenarios_dir() / "sea-state-5-barge", scenario)
+    table = _filter_table(0.02)
+    (scenario / "resources" / "filter.csv").write_text(format_rao_csv(table))
+    bound = prepare(str(scenario), stop_time=1.0, fmus=scenario_fmus, sets=["wave.rao_file=filter.csv"])
+    import zipfile
+
+    with zipfile.ZipFile(bound.component("wave").fmu) as z:
+        names = z.namelist()
+    assert "resources/filter.csv" in names and "resources/roll_rao.csv" not in names
