@@ -161,7 +161,15 @@ def read_rao_csv(path: str | os.PathLike, name: str = "rao_file", shown: str | N
 
     header_seen = False
     rows: list[tuple[int, float, float, float, float]] = []
-    for line_no, fields in enumerate(csv.reader(io.StringIO(text)), start=1):
+    reader = csv.reader(io.StringIO(text))
+    while True:
+        try:
+            fields = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as exc:  # e.g. a field beyond csv's field size limit (128 KiB)
+            raise bad(reader.line_num, f"not a CSV line ({exc})") from None
+        line_no = reader.line_num
         if not fields or not "".join(fields).strip() or fields[0].lstrip().startswith("#"):
             continue
         fields = [f.strip() for f in fields]

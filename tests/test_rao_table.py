@@ -117,6 +117,7 @@ HOSTILE = {
     "narrow": (HEADER + _rows(GRID[(GRID > 0.5) & (GRID < 2.0)]), 90.0,
                ["frequencies 0.55 to 1.95 rad/s do not cover the band 0.3", "to 3 rad/s"]),
     "header": ("omega,heading,amp,phase\n" + _rows(GRID), 90.0, ["line 1: the header is"]),
+    "long-field": (HEADER + "1" * 200000 + ",90,0.1,0\n", 90.0, ["line 2: not a CSV line", "field larger"]),
 }
 
 
