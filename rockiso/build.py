@@ -54,10 +54,10 @@ BUILD_OPTIONS = dict(canGetAndSetFMUstate=True, canSerializeFMUstate=True)
 
 _PACKAGE_ROOT = Path(__file__).resolve().parent
 _IMPORT_RE = re.compile(r"\brockiso\.(models|fmu_src)\b")
-#: A data file's name inside resources/: a plain file name of a data kind (it must not shadow the
-#: slave, the bundled package or requirements.txt).
 #: The largest data file packed (the FMU reads it into memory; SeaWave's RAO tables stop at 16 MiB too).
 MAX_DATA_BYTES = 16 * 2 ** 20
+#: A data file's name inside resources/: a plain file name of a data kind (it must not shadow the
+#: slave, the bundled package or requirements.txt).
 _DATA_NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}\.(csv|nc|txt|json)")
 
 
