@@ -332,3 +332,22 @@ def test_set_names_another_table_of_the_scenario(tmp_path, scenario_fmus):
     with zipfile.ZipFile(bound.component("wave").fmu) as z:
         names = z.namelist()
     assert "resources/filter.csv" in names and "resources/roll_rao.csv" not in names
+
+
+def test_the_exported_ssp_carries_the_table_inside_its_fmu(tmp_path, scenario_fmus):
+    """rockiso export: the .ssp's SeaWave.fmu holds the table, and the archive runs as the folder does."""
+    import zipfile
+
+    from rockiso.export import write_ssp
+    from rockiso.run import prepare, run_bound
+
+    bound = prepare("sea-state-5-barge", stop_time=2.0, fmus=scenario_fmus)
+    archive = write_ssp(bound, tmp_path / "barge.ssp")
+    with zipfile.ZipFile(archive) as z:
+        inner = z.read("resources/SeaWave.fmu")
+    (tmp_path / "SeaWave.fmu").write_bytes(inner)
+    with zipfile.ZipFile(tmp_path / "SeaWave.fmu") as z:
+        assert z.read("resources/roll_rao.csv") == BARGE_CSV.read_bytes()
+    a = run_bound(bound)
+    b = run_bound(prepare(str(archive)))
+    assert np.array_equal(a["wave.theta"], b["wave.theta"])
