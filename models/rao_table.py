@@ -243,8 +243,8 @@ def resolve_table_path(value: str, folder: str | os.PathLike | None, name: str =
     if pure.is_absolute() or (len(value) > 1 and value[1] == ":") or ".." in pure.parts:
         raise RaoTableError(name, value, f"leads outside the resources folder; valid is {valid}")
     if folder is None:
-        raise RaoTableError(name, value, "there is no resources folder to find it in (the FMU's "
-                            "instantiation gave none)")
+        raise RaoTableError(name, value, "roll_model = 2 reads the table from a resources folder, and "
+                            "none was given (the FMU's instantiation named none)")
     root = Path(folder).resolve()
     path = (root / Path(*pure.parts)).resolve()
     if root != path and root not in path.parents:
