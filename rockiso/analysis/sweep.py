@@ -359,6 +359,9 @@ def _differences(old: dict, new: dict) -> list[str]:
         why.append(f"its axes are {fmt(old.get('axes'))}, this sweep's {fmt(new['axes'])}")
     if old.get("mode") != new["mode"]:
         why.append(f"it is a {old.get('mode')} sweep, this one {new['mode']}")
+    if old.get("case_function") != new.get("case_function"):
+        why.append(f"its cases computed {old.get('case_function') or 'run summaries'}, this sweep's "
+                   f"{new.get('case_function') or 'run summaries'}")
     if old.get("fingerprint") != new["fingerprint"]:
         why.append("its scenario differs (content, parameters, --set, --stop-time, --step or the FMUs)")
     return why
@@ -451,7 +454,8 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
               workers: int | None = None, scheduler: str | None = None, fmu_dir=None,
               progress: Callable[[int, int], None] | None = None, out=None, restart: bool = False,
               metric: str | None = None, worker_timeout: float = DEFAULT_WORKER_TIMEOUT,
-              on_event: Callable[[SweepEvent], None] | None = None) -> SweepResult:
+              on_event: Callable[[SweepEvent], None] | None = None,
+              case_function: str | None = None) -> SweepResult:
     """Run every case of a sweep; see the module docstring.
 
     ============== =================================================================================
@@ -469,6 +473,9 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
     metric         what sweep.png shows (checked before the first case)
     worker_timeout s: stop when no worker has been alive this long (default 300)
     on_event       callback f(SweepEvent)
+    case_function  "package.module:function" run in the worker instead of a run's summary:
+                   function(scenario, sets) -> {figure: float} (rockiso.analysis.assess); part of
+                   the definition a resumed sweep must match
     ============== =================================================================================
 
     Raises RockisoError before any case runs for anything checkable; SweepInterrupted on Ctrl-C.
@@ -499,6 +506,8 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
     definition = {"scenario": scn.name, "origin": str(scn.origin), "fingerprint": digest, "mode": mode,
                   "axes": {a.name: list(a.values) for a in axes}, "sets": list(sets),
                   "stop_time": stop_time, "step": step}
+    if case_function:
+        definition["case_function"] = case_function
     run = _SweepRun(scn=scn, base=base, cases=cases, axes=list(axes), definition=definition, digest=digest,
                     executor=executor, workers=workers, scheduler=scheduler, out=out, restart=restart,
                     metric=metric, worker_timeout=worker_timeout, progress=progress,
@@ -622,7 +631,7 @@ class _SweepRun:
         total = len(cases)
         for i in todo:
             ex.submit({"index": i, "case": cases[i], "sets": _sets(cases[i]), "digest": self.digest,
-                       "origin": origin, "attempt": 1})
+                       "origin": origin, "attempt": 1, "function": self.definition.get("case_function")})
         if progress:
             progress(len(done), total)
         pending = set(todo)

@@ -68,6 +68,9 @@ def run_case(job: dict, archive: bytes) -> dict:
     row = {"case": job["index"], **job["case"], "error": ""}
     try:
         scn = _worker_scenario(job["digest"], archive, job["origin"])
+        if job.get("function"):  # a caller's own per-case figures (rockiso.analysis.sweep.run_sweep's case_function)
+            row.update(_case_function(job["function"])(scn, job["sets"]))
+            return row
         summary = run_scenario(scn, sets=job["sets"]).summary()
         for out, figures in summary["outputs"].items():
             for m in METRICS:
@@ -77,6 +80,14 @@ def run_case(job: dict, archive: bytes) -> dict:
     except Exception as exc:  # recorded per case: one bad case does not lose the others
         row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
     return row
+
+
+def _case_function(name: str):
+    """``"package.module:function"`` imported: ``function(scenario, sets) -> {figure: float}``."""
+    import importlib
+
+    module, _, attr = name.partition(":")
+    return getattr(importlib.import_module(module), attr)
 
 
 _ARCHIVE: list = [b""]  # the sweep's archive, in a local worker process (sent once, at its start)
