@@ -20,7 +20,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["png", "run_figure", "sweep_figure", "statics_figure", "frequency_response_figure",
            "damping_figure", "experiments_figure", "frf_figure", "linear_time_figure",
-           "linear_transfer_figure", "calibration_figure"]
+           "linear_transfer_figure", "calibration_figure", "assess_figure", "design_figure"]
 
 
 def _figure(**kw) -> "Figure":
@@ -421,4 +421,82 @@ def calibration_figure(fits: dict) -> "Figure":
         ax.set_title(f"fit to the {name}: {fitted}\nrms log error {fit.rms_log_error:.3f}{flag}", fontsize=9)
         ax.grid(True, axis="y", which="both", alpha=0.3)
         ax.legend(fontsize=8)
+    return fig
+
+
+# ------------------------------------------------------------------------ assess and design
+def assess_figure(a):
+    """assess.png: the reduction over time for each seed (left), phi's and theta's spectra (right,
+    the median over the seeds, with the sea's band's lower edge)."""
+    fig = _figure(figsize=(12, 4.8))
+    ax1, ax2 = fig.subplots(1, 2)
+    ok = [(s, r) for s, r in zip(a.seeds, a.rows) if not r.get("error")]
+    t = a.duration * np.arange(1, a.curve_points + 1) / a.curve_points / 60.0
+    for seed, r in ok:
+        ax1.plot(t, [100 * r[f"curve_{k:02d}"] for k in range(1, a.curve_points + 1)], lw=1, label=f"seed {seed}")
+    ax1.axhline(0, color="k", lw=0.5)
+    ax1.set_xlabel("run length [min]")
+    ax1.set_ylabel("rms reduction over the run's second half [%]")
+    ax1.set_title(f"{a.scenario}: {a.phi} reduction against run length")
+    if len(ok) <= 12:
+        ax1.legend(fontsize=7)
+    fc = np.sqrt(a.spectrum_bands[:-1] * a.spectrum_bands[1:])
+    nb = len(a.spectrum_bands) - 1
+    for key, label in (("theta", "theta (deck)"), ("phi", a.phi)):
+        m = np.array([[r.get(f"psd_{key}_{j:02d}", np.nan) for j in range(nb)] for _, r in ok]) if ok else \
+            np.full((1, nb), np.nan)
+        med = np.full(nb, np.nan)
+        cols = np.isfinite(m).any(axis=0)
+        med[cols] = np.nanmedian(m[:, cols], axis=0)
+        ax2.loglog(fc, med * (180 / np.pi) ** 2, marker="o", ms=3, label=label)
+    edges = [r["band_edge_hz"] for _, r in ok if np.isfinite(r.get("band_edge_hz", np.nan))]
+    if edges:
+        ax2.axvline(float(np.median(edges)), color="gray", ls="--", lw=1, label="sea band's lower edge")
+    ax2.set_xlabel("frequency [Hz]")
+    ax2.set_ylabel("PSD [deg^2/Hz] (median over seeds)")
+    ax2.set_title("spectra of the second half")
+    ax2.legend(fontsize=8)
+    return fig
+
+
+def design_figure(d):
+    """design.png: the map of the region (inside: the full-duration worst-seed reduction in colour;
+    outside: grey crosses), with the recommended design marked."""
+    fig = _figure(figsize=(8, 6))
+    ax = fig.subplots()
+    show = lambda a, v: np.asarray(v) * (1e6 if a.par == "dh" else 1e3 if a.par == "h" else 1.0)  # noqa: E731
+    label = lambda a: f"{a.name} [{'um' if a.par == 'dh' else 'mm' if a.par == 'h' else a.unit}]"  # noqa: E731
+    a0 = d.axes[0]
+    x = show(a0, [p[a0.name] for p in d.points])
+    if len(d.axes) >= 2:
+        a1 = d.axes[1]
+        y = show(a1, [p[a1.name] for p in d.points])
+    else:
+        a1, y = None, np.array([100 * p.get("reduction_min", np.nan) for p in d.points])
+    red = np.array([100 * p.get("reduction_min", np.nan) for p in d.points])
+    ins = np.array([p["inside"] for p in d.points])
+    if a1 is not None:
+        sc = ax.scatter(x[ins], y[ins], c=red[ins], cmap="viridis", s=120, marker="s", vmin=0, vmax=100,
+                        label="inside the region")
+        ax.scatter(x[~ins], y[~ins], c="gray", marker="x", s=60, label="outside")
+        fig.colorbar(sc, ax=ax, label="worst-seed reduction, full duration [%]")
+        if a1.values and all(v > 0 for v in a1.values) and max(a1.values) / min(a1.values) > 20:
+            ax.set_yscale("log")
+        ax.set_ylabel(label(a1))
+    else:
+        ax.plot(x, y, "-", color="gray", lw=0.8)
+        ax.scatter(x[ins], y[ins], color="tab:green", s=60, label="inside")
+        ax.scatter(x[~ins], y[~ins], color="tab:red", marker="x", s=60, label="outside")
+        ax.axhline(100 * d.threshold, color="k", ls="--", lw=0.8, label="threshold")
+        ax.set_ylabel("worst-seed reduction, full duration [%]")
+    if a0.values and all(v > 0 for v in a0.values) and max(a0.values) / min(a0.values) > 20:
+        ax.set_xscale("log")
+    if d.recommended is not None:
+        rx = show(a0, d.recommended[a0.name])
+        ry = show(a1, d.recommended[a1.name]) if a1 is not None else 100 * d.recommended["reduction_min"]
+        ax.scatter([rx], [ry], s=300, facecolors="none", edgecolors="red", lw=2, label="recommended")
+    ax.set_xlabel(label(a0))
+    ax.set_title(f"{d.scenario}: {len(d.seeds)} seeds x {d.duration:g} s; inside: reductions >= "
+                 f"{100 * d.threshold:g} %, |psi| <= {d.travel_limit_deg:g} deg", fontsize=9)
+    ax.legend(fontsize=8)
     return fig

@@ -372,6 +372,7 @@ class _Figures:
                 if is_platform_angle(name):
                     o["reduction"] = float(1.0 - o["steady_amplitude"] / a_ref) if a_ref > 0 else None
                     o["rms_reduction"] = float(1.0 - o["steady_rms"] / r_ref) if r_ref > 0 else None
+            _drift_fractions(fig, ref, outputs)
         return {
             "scenario": self.scenario,
             "engine": self.engine,
@@ -542,6 +543,28 @@ class ResultStream(RowSink):
             self._file = None
 
 
+#: A platform angle with at least this share of its variance below the sea's band drifts slowly: its
+#: figures are those of this run's length only (docs/physics.md, "The slow drift"; rockiso assess).
+DRIFT_FLAG = 0.5
+DRIFT_MESSAGE = "slow drift: a longer run will differ"
+
+
+def _drift_fractions(fig: "RunFigures", ref: str, outputs: dict) -> None:
+    """Each platform angle's ``drift_fraction``: the share of its steady-state variance below the
+    band of the base angle ``ref`` (rockiso.models.ensemble_stats.drift_fraction, on the run's
+    steady-state spectra); None when the run is too short for a spectrum."""
+    from .models.ensemble_stats import drift_fraction
+
+    data = fig.plot_data() if any(is_platform_angle(n) for n in outputs) else None
+    for name, o in outputs.items():
+        if not is_platform_angle(name):
+            continue
+        o["drift_fraction"] = None
+        if data is not None and data.f is not None and ref in data.spectra and name in data.spectra:
+            d = drift_fraction(data.f, data.spectra[ref] ** 2, data.spectra[name] ** 2)
+            o["drift_fraction"] = d if np.isfinite(d) else None
+
+
 def format_summary(summary: dict) -> str:
     """The summary as the few lines ``rockiso run`` prints (angles in degrees)."""
     s = summary
@@ -572,6 +595,11 @@ def format_summary(summary: dict) -> str:
     warning = coupling_warning(s)
     if warning:
         lines.append(warning)
+    for name, o in s["outputs"].items():
+        d = o.get("drift_fraction")
+        if d is not None and d >= DRIFT_FLAG:
+            lines.append(f"{name}: {DRIFT_MESSAGE} ({100 * d:.0f} % of its variance is below the sea's band; "
+                         f"rockiso assess runs a whole sea state)")
     return "\n".join(lines)
 
 

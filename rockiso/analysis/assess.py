@@ -169,13 +169,13 @@ class AssessSink:
             row[f"{name}:reduction"] = _reduction(self.steady[j], self.steady[0])
             row[f"{name}:reduction_short"] = _reduction(self.short[j], self.short[0])
         # the reduction curve: at t_k, the reduction over [t_k/2, t_k] from the 10 s blocks
-        ends = self.BLOCK * np.arange(1, self.n_blocks + 1)
+        # (blocks [lo, hi): block j holds lo <= t/BLOCK < j + 1; the last row, t = T, is in the last)
         csq = np.vstack([np.zeros((1, self.sq.shape[1])), np.cumsum(self.sq, axis=0)])
         for k in range(1, CURVE_POINTS + 1):
             tk = self.T * k / CURVE_POINTS
-            hi = int(np.searchsorted(ends, tk - 1e-9)) + 1
-            lo = int(np.searchsorted(ends, 0.5 * tk - 1e-9))
-            part = csq[min(hi, self.n_blocks)] - csq[min(lo, self.n_blocks)]
+            hi = min(self.n_blocks, math.ceil(tk / self.BLOCK - 1e-9))
+            lo = min(hi - 1, math.ceil(0.5 * tk / self.BLOCK - 1e-9))
+            part = csq[hi] - csq[max(lo, 0)]
             row[f"curve_{k:02d}"] = _reduction(part[1], part[0])
         row["max_psi"] = float(self.ev_psi.max())
         row["max_phi"] = float(self.ev_phi.max())
@@ -450,7 +450,13 @@ class Assessment:
             lines += ["", f"{len(self.failed)} seeds failed: " + "; ".join(r["error"] for r in self.failed)]
         return "\n".join(lines) + "\n"
 
+    #: what plots.assess_figure reads: the points of the reduction curve and the spectra's band edges
+    curve_points = CURVE_POINTS
+    spectrum_bands = SPECTRUM_BANDS
+
     def plot(self):
+        from ..plots import assess_figure
+
         return assess_figure(self)
 
     def write(self, out) -> dict[str, Path]:
@@ -497,11 +503,11 @@ def assess(scenario, *, duration: float | str = DEFAULT_DURATION, seeds: int = D
            sets=(), step: float | None = DEFAULT_STEP, executor: str = "local", workers: int | None = None,
            scheduler: str | None = None, fmu_dir=None, out=None, restart: bool = False,
            progress: Callable[[int, int], None] | None = None, on_event=None,
-           sensitivity: bool = True) -> Assessment:
+           sensitivity: bool = True, worker_timeout: float | None = None) -> Assessment:
     """Assess ``scenario`` over ``seeds`` sea realisations of ``duration`` s each (module docstring).
     With ``out``, the sweep's table is kept there seed by seed (``sweep.csv``; run again, it resumes)
     and ``assess.json``, ``assess.csv``, ``assess.md``, ``assess.png`` are written at the end."""
-    from .. import sweep as _sweep
+    from . import sweep as _sweep
 
     duration = parse_duration(duration)
     bound, lay, seed_values = prepare_assessment(scenario, duration, seeds, sets, step, fmu_dir)
@@ -513,7 +519,8 @@ def assess(scenario, *, duration: float | str = DEFAULT_DURATION, seeds: int = D
         _check_out(Path(out))
     res = _sweep.run_sweep(bound.scenario, axes, mode="zip", sets=list(sets), executor=executor,
                            workers=workers, scheduler=scheduler, fmu_dir=fmu_dir, progress=progress,
-                           out=out, restart=restart, on_event=on_event, case_function=CASE_FUNCTION)
+                           out=out, restart=restart, on_event=on_event, case_function=CASE_FUNCTION,
+                           **({} if worker_timeout is None else {"worker_timeout": worker_timeout}))
     rows = sorted(res.rows, key=lambda r: r["case"])
     a = Assessment(bound.scenario.name, duration, bound.scenario.step_size, seed_values, list(sets), rows,
                    lay.platform, lay.phi, {"executor": executor, "workers": res.info.get("workers"),
@@ -531,38 +538,3 @@ def _check_out(out: Path) -> None:
         if (out / name).is_dir():
             raise RockisoError(f"--out {out}: {out / name} is a folder")
 
-
-def assess_figure(a: Assessment):
-    """assess.png: the reduction over time for each seed (left), phi's and theta's spectra (right,
-    the median over the seeds, with the sea's band's lower edge)."""
-    from ..plots import _figure
-
-    fig = _figure(figsize=(12, 4.8))
-    ax1, ax2 = fig.subplots(1, 2)
-    ok = [(s, r) for s, r in zip(a.seeds, a.rows) if not r.get("error")]
-    t = a.duration * np.arange(1, CURVE_POINTS + 1) / CURVE_POINTS / 60.0
-    for seed, r in ok:
-        ax1.plot(t, [100 * r[f"curve_{k:02d}"] for k in range(1, CURVE_POINTS + 1)], lw=1, label=f"seed {seed}")
-    ax1.axhline(0, color="k", lw=0.5)
-    ax1.set_xlabel("run length [min]")
-    ax1.set_ylabel("rms reduction over the run's second half [%]")
-    ax1.set_title(f"{a.scenario}: {a.phi} reduction against run length")
-    if len(ok) <= 12:
-        ax1.legend(fontsize=7)
-    fc = np.sqrt(SPECTRUM_BANDS[:-1] * SPECTRUM_BANDS[1:])
-    nb = len(SPECTRUM_BANDS) - 1
-    for key, label in (("theta", "theta (deck)"), ("phi", a.phi)):
-        m = np.array([[r.get(f"psd_{key}_{j:02d}", np.nan) for j in range(nb)] for _, r in ok]) if ok else \
-            np.full((1, nb), np.nan)
-        med = np.full(nb, np.nan)
-        cols = np.isfinite(m).any(axis=0)
-        med[cols] = np.nanmedian(m[:, cols], axis=0)
-        ax2.loglog(fc, med * (180 / np.pi) ** 2, marker="o", ms=3, label=label)
-    edges = [r["band_edge_hz"] for _, r in ok if math.isfinite(r.get("band_edge_hz", np.nan))]
-    if edges:
-        ax2.axvline(float(np.median(edges)), color="gray", ls="--", lw=1, label="sea band's lower edge")
-    ax2.set_xlabel("frequency [Hz]")
-    ax2.set_ylabel("PSD [deg^2/Hz] (median over seeds)")
-    ax2.set_title("spectra of the second half")
-    ax2.legend(fontsize=8)
-    return fig

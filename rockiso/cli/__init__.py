@@ -27,6 +27,8 @@ COMMAND_MODULES = (
     "rockiso.cli.build",
     "rockiso.cli.run",
     "rockiso.cli.sweep",
+    "rockiso.cli.assess",
+    "rockiso.cli.design",
     "rockiso.cli.frf",
     "rockiso.cli.linear",
     "rockiso.cli.calibrate",

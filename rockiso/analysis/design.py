@@ -1,0 +1,355 @@
+"""``rockiso design``: the isolator parameters for which a sea state's assessment holds.
+
+Over a grid of isolator parameters (``--vary isolator.PAR=V1,V2,...|START:STOP:COUNT``, any isolator
+parameter; ``isolator.dh`` is the load height as an offset from the critical height h_c, in m), every
+design point is run with ``seeds`` sea realisations of ``duration`` (the figures of
+:mod:`rockiso.analysis.assess`, one sweep over design points x seeds: local worker processes or Dask,
+resumable). A design point is **inside the region** when, for every seed, the rms reduction over the
+first 600 s and over the full duration are both at least ``threshold`` and max |psi| stays within
+``travel_limit``. The recommended design is the point of the region farthest from its edge (in grid
+steps, the largest distance to the nearest point outside; ties: the higher median reduction), and
+its margin is said per parameter: how far it may move down or up before the first grid point outside
+(the edge lies between the last point inside and that one).
+"""
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import RockisoError
+from .assess import (CASE_FUNCTION, DEFAULT_DURATION, DEFAULT_STEP, SHORT_DURATION, parameter_value,
+                     parse_duration, prepare_assessment)
+
+__all__ = ["Design", "design", "DEFAULT_THRESHOLD", "DEFAULT_TRAVEL_LIMIT_DEG", "DEFAULT_DESIGN_SEEDS",
+           "critical_height"]
+
+#: The reduction both the 10-minute and the full-duration figures must reach (worst seed).
+DEFAULT_THRESHOLD = 0.5
+#: deg: the largest |psi| allowed (isolation itself needs |psi| of about 1.36 |theta|: up to 39 deg at
+#: sea state 5, issue 16; the bare design reached 64 deg).
+DEFAULT_TRAVEL_LIMIT_DEG = 45.0
+#: Seeds per design point: a grid multiplies the cost; the recommendation is then checked by assess.
+DEFAULT_DESIGN_SEEDS = 3
+DH = "dh"
+
+
+def critical_height(values: dict) -> float:
+    """h_c [m] of the isolator whose (FMU) parameter values are ``values`` (h derived from the masses and
+    the geometry: rockiso.models.qzs_params)."""
+    from dataclasses import fields
+
+    from ..models.qzs_params import DERIVED, IsolatorParameters
+
+    names = {f.name for f in fields(IsolatorParameters) if f.init}
+    kw = {k: v for k, v in values.items() if k in names and k not in DERIVED}
+    return float(IsolatorParameters(**kw).h)
+
+
+@dataclass
+class _Axis:
+    name: str                 # as given: isolator.dh, isolator.c_t
+    par: str                  # dh or the FMU parameter
+    values: list[float]       # as given (dh: the offset)
+    fmu_values: list[str]     # what the FMU gets (dh: h_c + dh)
+    unit: str
+
+
+def _isolator_values(bound, iso: str) -> dict:
+    bc = bound.component(iso)
+    out = {}
+    for name, v in bc.variables.items():
+        if v.causality == "parameter" and v.type == "Real":
+            val = parameter_value(bound, iso, name)
+            if val is not None:
+                out[name] = float(val)
+    return out
+
+
+def _axes(bound, lay, vary: list[str]) -> tuple[list[_Axis], float]:
+    from ..models.qzs_params import DERIVED_SOURCES
+    from .sweep import parse_axis
+
+    iso = lay.isolator
+    bc = bound.component(iso)
+    if not vary:
+        raise RockisoError(f"design needs at least one --vary {iso}.PARAMETER=V1,V2,... (e.g. --vary {iso}.dh=0:1e-4:5)")
+    axes = []
+    for text in vary:
+        try:
+            ax = parse_axis(text)
+        except RockisoError as exc:
+            raise RockisoError(str(exc).replace("--param", "--vary")) from None
+        comp, _, par = ax.name.partition(".")
+        if comp != iso:
+            raise RockisoError(f"--vary {text!r}: only the isolator's parameters can be varied (component "
+                               f"'{iso}'), e.g. --vary {iso}.dh=0:1e-4:5 or --vary {iso}.c_t=0.003,0.01")
+        if par == DH:
+            unit = "m"
+        else:
+            v = bc.variables.get(par)
+            if v is None or v.causality != "parameter" or v.type != "Real":
+                reals = sorted(n for n, x in bc.variables.items() if x.causality == "parameter" and x.type == "Real")
+                raise RockisoError(f"--vary {text!r}: '{par}' is not a Real parameter of the isolator; valid: "
+                                   f"{DH} (h - h_c, m) or one of {', '.join(reals)}")
+            unit = getattr(v, "unit", None) or (v.declaredType.unit if v.declaredType else "") or ""
+        try:
+            values = [float(x) for x in ax.values]
+        except ValueError:
+            raise RockisoError(f"--vary {text!r}: the values must be numbers") from None
+        axes.append(_Axis(ax.name, par, values, list(ax.values), unit))
+    pars = [a.par for a in axes]
+    if len(set(pars)) != len(pars):
+        raise RockisoError(f"--vary: a parameter is varied twice ({', '.join(a.name for a in axes)})")
+    h_c = critical_height(_isolator_values(bound, iso))
+    if DH in pars:
+        if "h" in pars:
+            raise RockisoError(f"--vary: {iso}.dh and {iso}.h both set the load height; vary one of them")
+        clash = [a.name for a in axes if a.par in DERIVED_SOURCES["h"]]
+        if clash:
+            raise RockisoError(f"--vary: {', '.join(clash)} change the critical height h_c that {iso}.dh is "
+                               f"measured from; vary {iso}.h instead")
+        for a in axes:
+            if a.par == DH:
+                a.fmu_values = [repr(h_c + v) for v in a.values]
+    return axes, h_c
+
+
+@dataclass
+class Design:
+    """The result of :func:`design`: one row per design point (``points``), the recommendation."""
+
+    scenario: str
+    axes: list
+    h_c: float
+    duration: float
+    step: float
+    seeds: list[int]
+    threshold: float
+    travel_limit_deg: float
+    points: list[dict]
+    recommended: dict | None
+    margins: dict
+    sets: list[str]
+    isolator: str
+    info: dict = field(default_factory=dict)
+    paths: dict[str, Path] = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        return {"scenario": self.scenario, "duration": self.duration, "step": self.step, "seeds": self.seeds,
+                "threshold": self.threshold, "travel_limit_deg": self.travel_limit_deg,
+                "h_c": self.h_c, "vary": {a.name: a.values for a in self.axes}, "sets": self.sets,
+                "rule": (f"inside: for every seed, the rms reduction over the first {SHORT_DURATION:g} s and over "
+                         f"{self.duration:g} s >= {self.threshold:g} and max |psi| <= {self.travel_limit_deg:g} deg"),
+                "n_points": len(self.points), "n_inside": sum(bool(p["inside"]) for p in self.points),
+                "recommended": self.recommended, "margins": self.margins, "points": self.points, **self.info}
+
+    def csv_bytes(self) -> bytes:
+        import csv
+        import io
+
+        cols = [a.name for a in self.axes] + ["inside", "reduction_short_min", "reduction_min", "reduction_median",
+                                              "max_psi_deg_max", "drift_fraction_median", "n_seeds", "error"]
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(cols)
+        for p in self.points:
+            w.writerow([repr(p[c]) if isinstance(p.get(c), float) else p.get(c, "") for c in cols])
+        return buf.getvalue().encode()
+
+    def _fmt(self, axis, value: float) -> str:
+        if axis.par in (DH, "h"):
+            return f"{value * 1e6:+.1f} um" if axis.par == DH else f"{value * 1e3:.4f} mm"
+        return f"{value:g} {axis.unit}".rstrip()
+
+    def markdown(self) -> str:
+        s = self.summary()
+        lines = [f"# Design for {self.scenario}", "",
+                 f"{len(self.points)} design points x {len(self.seeds)} seeds ({', '.join(map(str, self.seeds))}), "
+                 f"{self.duration:g} s each at a {self.step:g} s step; h_c = {self.h_c * 1e3:.4f} mm."
+                 + (f" Fixed: {', '.join(self.sets)}." if self.sets else ""), "", f"Rule: {s['rule']}.", "",
+                 "| " + " | ".join(a.name for a in self.axes) + " | inside | red. 600 s (worst) | red. full (worst) "
+                 "| red. full (median) | max psi (worst) | drift (median) |",
+                 "|" + "---|" * (len(self.axes) + 6)]
+        pct = lambda x: "-" if not isinstance(x, float) or not math.isfinite(x) else f"{100 * x:.1f} %"  # noqa: E731
+        for p in self.points:
+            vals = [self._fmt(a, p[a.name]) for a in self.axes]
+            mp = p.get("max_psi_deg_max")
+            lines.append("| " + " | ".join(vals) + f" | {'yes' if p['inside'] else 'no'} | {pct(p.get('reduction_short_min'))} "
+                         f"| {pct(p.get('reduction_min'))} | {pct(p.get('reduction_median'))} | "
+                         f"{'-' if mp is None or not math.isfinite(mp) else f'{mp:.1f} deg'} | "
+                         f"{pct(p.get('drift_fraction_median'))} |")
+        lines.append("")
+        if self.recommended is None:
+            lines.append("**No design point is inside the region**: widen the grid or relax --threshold / "
+                         "--travel-limit.")
+        else:
+            r = self.recommended
+            lines.append("**Recommended:** " + ", ".join(f"{a.name} = {self._fmt(a, r[a.name])}" for a in self.axes)
+                         + f" (worst-seed reductions {pct(r['reduction_short_min'])} / {pct(r['reduction_min'])}, "
+                         f"max psi {r['max_psi_deg_max']:.1f} deg); files recommended.ssv and scenario/.")
+            lines += ["", "Margin to the region's edge (other parameters held):"]
+            for a in self.axes:
+                m = self.margins[a.name]
+                for side in ("down", "up"):
+                    e = m[side]
+                    if e["outside"] is None:
+                        lines.append(f"- {a.name} {side}: no edge inside the grid (at least "
+                                     f"{self._fmt_delta(a, e['at_least'])} to the grid's end)")
+                    else:
+                        lines.append(f"- {a.name} {side}: the edge lies between {self._fmt(a, e['inside'])} (inside) "
+                                     f"and {self._fmt(a, e['outside'])} (outside): a margin of "
+                                     f"{self._fmt_delta(a, e['at_least'])} to {self._fmt_delta(a, e['at_most'])}")
+        return "\n".join(lines) + "\n"
+
+    def _fmt_delta(self, axis, d: float) -> str:
+        if axis.par in (DH, "h"):
+            return f"{d * 1e6:.1f} um"
+        return f"{d:g} {axis.unit}".rstrip()
+
+    def plot(self):
+        from ..plots import design_figure
+
+        return design_figure(self)
+
+    def recommended_ssv(self, base_scenario) -> bytes:
+        from ..scenario.writer import _ssv_tree, _xml_bytes
+
+        return _xml_bytes(_ssv_tree(self._designed(base_scenario).component(self.isolator)))
+
+    def _designed(self, base_scenario):
+        from ..scenario import Connector, Parameter
+
+        scn = base_scenario.copy()
+        comp = scn.component(self.isolator)
+        for a in self.axes:
+            par = "h" if a.par == DH else a.par
+            value = self.h_c + self.recommended[a.name] if a.par == DH else self.recommended[a.name]
+            comp.parameters[par] = Parameter(par, "Real", float(value),
+                                             description=(f"h_c {self.h_c * 1e3:+.4f} mm + dh {self.recommended[a.name] * 1e6:+.1f} um "
+                                                          f"(rockiso design)" if a.par == DH else "rockiso design"))
+            if comp.connector(par) is None:
+                comp.connectors.append(Connector(par, "parameter", "Real"))
+        scn.name = f"{base_scenario.name}-designed"
+        return scn
+
+    def write(self, out, base_scenario) -> dict[str, Path]:
+        from ..files import atomic_write_files, json_bytes
+        from ..plots import png
+        from ..scenario.writer import scenario_files
+
+        payload = {"design.json": json_bytes(self.summary()), "design.csv": self.csv_bytes(),
+                   "design.md": self.markdown().encode(), "design.png": png(self.plot())}
+        if self.recommended is not None:
+            payload["recommended.ssv"] = self.recommended_ssv(base_scenario)
+            for rel, data in scenario_files(self._designed(base_scenario)).items():
+                payload[f"scenario/{rel}"] = data
+                (Path(out) / "scenario" / rel).parent.mkdir(parents=True, exist_ok=True)
+        return atomic_write_files(out, payload)
+
+
+def _margins(axes, grid_inside: np.ndarray, best: tuple) -> dict:
+    out = {}
+    for k, a in enumerate(axes):
+        x = a.values[best[k]]
+        m = {}
+        for side, step in (("down", -1), ("up", 1)):
+            j = best[k]
+            while 0 <= j + step < len(a.values):
+                idx = list(best)
+                idx[k] = j + step
+                if not grid_inside[tuple(idx)]:
+                    break
+                j += step
+            nxt = j + step
+            if 0 <= nxt < len(a.values):
+                m[side] = {"inside": a.values[j], "outside": a.values[nxt], "at_least": abs(a.values[j] - x),
+                           "at_most": abs(a.values[nxt] - x)}
+            else:
+                m[side] = {"inside": a.values[j], "outside": None, "at_least": abs(a.values[j] - x), "at_most": None}
+        out[a.name] = m
+    return out
+
+
+def design(scenario, vary: list[str], *, duration: float | str = DEFAULT_DURATION, seeds: int = 3,
+           sets=(), step: float | None = DEFAULT_STEP, threshold: float = DEFAULT_THRESHOLD,
+           travel_limit_deg: float = DEFAULT_TRAVEL_LIMIT_DEG, executor: str = "local", workers: int | None = None,
+           scheduler: str | None = None, fmu_dir=None, out=None, restart: bool = False,
+           progress: Callable[[int, int], None] | None = None, on_event=None,
+           worker_timeout: float | None = None) -> Design:
+    """Search the grid ``vary`` for the region where the assessment holds (module docstring)."""
+    from ..run import load
+    from . import sweep as _sweep
+
+    if not (isinstance(threshold, (int, float)) and math.isfinite(threshold) and -1 < threshold < 1):
+        raise RockisoError(f"--threshold {threshold!r}: valid is a reduction between -1 and 1 (a fraction, e.g. 0.5)")
+    if not (isinstance(travel_limit_deg, (int, float)) and math.isfinite(travel_limit_deg)
+            and 0 < travel_limit_deg <= 180):
+        raise RockisoError(f"--travel-limit {travel_limit_deg!r}: valid is 0 < limit <= 180 deg (the largest |psi|)")
+    duration = parse_duration(duration)
+    bound, lay, seed_values = prepare_assessment(scenario, duration, seeds, sets, step, fmu_dir)
+    axes, h_c = _axes(bound, lay, list(vary))
+    sweep_axes = [_sweep.SweepAxis(f"{lay.isolator}.{'h' if a.par == DH else a.par}", tuple(a.fmu_values))
+                  for a in axes] + [_sweep.SweepAxis(f"{lay.wave}.seed", tuple(str(s) for s in seed_values))]
+    if out is not None:
+        for name in ("design.json", "design.csv", "design.md", "design.png", "recommended.ssv"):
+            if (Path(out) / name).is_dir():
+                raise RockisoError(f"--out {out}: {Path(out) / name} is a folder")
+    res = _sweep.run_sweep(bound.scenario, sweep_axes, mode="grid", sets=list(sets), executor=executor,
+                           workers=workers, scheduler=scheduler, fmu_dir=fmu_dir, progress=progress, out=out,
+                           restart=restart, on_event=on_event, case_function=CASE_FUNCTION,
+                           **({} if worker_timeout is None else {"worker_timeout": worker_timeout}))
+    rows = sorted(res.rows, key=lambda r: r["case"])
+    deg = 180.0 / math.pi
+    shape = tuple(len(a.values) for a in axes)
+    n_seeds = len(seed_values)
+    points = []
+    inside = np.zeros(shape, dtype=bool)
+    for p_i, idx in enumerate(itertools.product(*(range(n) for n in shape))):
+        mine = rows[p_i * n_seeds:(p_i + 1) * n_seeds]  # grid order: the seed axis is the fastest
+        ok = [r for r in mine if not r.get("error")]
+        pt = {a.name: a.values[i] for a, i in zip(axes, idx)}
+        errors = "; ".join(r["error"] for r in mine if r.get("error"))
+        if ok:
+            red = np.array([r[f"{lay.phi}:reduction"] for r in ok])
+            short = np.array([r[f"{lay.phi}:reduction_short"] for r in ok])
+            psi = np.array([r["max_psi"] for r in ok]) * deg
+            drift = np.array([r["drift_fraction"] for r in ok])
+            pt.update(reduction_short_min=float(np.min(short)), reduction_min=float(np.min(red)),
+                      reduction_median=float(np.median(red)), max_psi_deg_max=float(np.max(psi)),
+                      drift_fraction_median=float(np.nanmedian(drift)) if np.isfinite(drift).any() else float("nan"))
+            good = (len(ok) == n_seeds and np.all(np.isfinite(red)) and pt["reduction_short_min"] >= threshold
+                    and pt["reduction_min"] >= threshold and pt["max_psi_deg_max"] <= travel_limit_deg)
+        else:
+            good = False
+        pt.update(inside=bool(good), n_seeds=len(ok), error=errors)
+        inside[idx] = bool(good)
+        points.append(pt)
+    recommended, margins = None, {}
+    if inside.any():
+        outside = np.argwhere(~inside)
+        best, best_key = None, None
+        for p_i, idx in enumerate(itertools.product(*(range(n) for n in shape))):
+            if not inside[idx]:
+                continue
+            dist = float(np.min(np.max(np.abs(outside - np.array(idx)), axis=1))) if len(outside) else math.inf
+            key = (dist, points[p_i]["reduction_median"])
+            if best_key is None or key > best_key:
+                best, best_key = idx, key
+        recommended = dict(points[int(np.ravel_multi_index(best, shape))])
+        recommended["grid_steps_to_edge"] = best_key[0] if math.isfinite(best_key[0]) else None
+        margins = _margins(axes, inside, best)
+    d = Design(bound.scenario.name, axes, h_c, duration, bound.scenario.step_size, seed_values, float(threshold),
+               float(travel_limit_deg), points, recommended, margins, list(sets), lay.isolator,
+               {"executor": executor, "workers": res.info.get("workers"), "resumed": res.info.get("resumed", 0)})
+    if out is not None:
+        try:
+            d.paths = {**res.paths, **d.write(out, load(scenario))}
+        except OSError as exc:
+            raise RockisoError(f"--out {out}: cannot write the design: {exc.strerror or exc}") from None
+    return d
+

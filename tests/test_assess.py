@@ -1,0 +1,152 @@
+"""rockiso assess and rockiso design on short sea states: the same numbers serially, on the local pool
+and on a real Dask cluster on loopback; a resumed assessment gives the same table; the design's edge
+where the pure model (no FMU) puts it; the recommended scenario runs; bad input is one line and no
+files."""
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+from scipy import optimize
+
+from rockiso.analysis.assess import CURVE_POINTS, EV_BLOCKS, PERTURBATION, assess, assess_case, prepare_assessment
+from rockiso.analysis.design import critical_height, design
+from rockiso.cli import main
+from rockiso.models.qzs_dynamics import FullMechanism, simulate
+from rockiso.models.qzs_params import IsolatorParameters
+from rockiso.models.sea_wave import IrregularSea
+from rockiso.run import prepare, run_bound
+
+DURATION = 60.0  # s: a short sea state (the ramp is 30 s)
+STEP = 0.05
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(built_fmus):
+    return next(iter(built_fmus.values())).parent
+
+
+@pytest.fixture(scope="module")
+def pooled(fmu_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("assess") / "a"
+    return assess("sea-state-5", duration=DURATION, seeds=2, step=STEP, workers=2, fmu_dir=fmu_dir, out=out), out
+
+
+def _figures(row: dict) -> dict:
+    # NaN (a spectrum band without a frequency in a short run) as None, so that equal rows compare equal
+    return {k: None if math.isnan(v) else v for k, v in row.items() if isinstance(v, float) and k != "case"}
+
+
+def test_serial_pool_and_dask_give_the_same_numbers(pooled, fmu_dir):
+    a, _ = pooled
+    assert not a.failed and a.seeds == [5, 6]  # the scenario's own seed, then the next
+    bound, lay, seeds = prepare_assessment("sea-state-5", DURATION, 2, (), STEP, fmu_dir)
+    serial = [assess_case(bound.scenario, [f"wave.seed={s}", f"isolator.phi0={PERTURBATION if i == 0 else 0.0!r}"])
+              for i, s in enumerate(seeds)]
+    dask = assess("sea-state-5", duration=DURATION, seeds=2, step=STEP, executor="dask", workers=2, fmu_dir=fmu_dir)
+    for r_pool, r_serial, r_dask in zip(a.rows, serial, dask.rows):
+        assert _figures(r_pool) == _figures(r_serial) == _figures(r_dask)
+    assert a.summary() == {**dask.summary(), "executor": "local"}
+
+
+def test_assessment_figures(pooled):
+    a, out = pooled
+    s = a.summary()
+    # the short runs hold: 64 % as rockiso run says for the first minutes, no drift, the pair agrees
+    assert s["verdict"] == "holds"
+    assert 0.6 < s["reduction"]["p10"] <= s["reduction"]["median"] <= s["reduction"]["p90"] < 0.7
+    assert s["drift_fraction"] < 0.05 and s["sensitivity"]["whole_run"]
+    assert s["sensitivity"]["max_difference_rad"] < 1e-6
+    m = s["max_psi_deg"]
+    assert 15 < m["median"] < 35 and math.isfinite(m["mpm"]) and m["mpm_error"] > 0
+    assert m["fit"]["n_maxima"] == 2 * EV_BLOCKS
+    # a reduction is the rms over the run's second half, as rockiso run's rms_reduction
+    run = run_bound(prepare("sea-state-5", stop_time=DURATION, step=STEP)).summary()["outputs"]["isolator.phi"]
+    assert a.rows[0]["isolator.phi:reduction"] == pytest.approx(run["rms_reduction"], abs=1e-12)
+    assert a.rows[0]["max_phi"] == pytest.approx(run["peak"], abs=1e-15)
+    assert a.rows[0][f"curve_{CURVE_POINTS:02d}"] == pytest.approx(run["rms_reduction"], abs=1e-12)
+    names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    assert {"assess.json", "assess.csv", "assess.md", "assess.png", "sweep.csv", "sweep.json"} <= set(names)
+    rows = list(csv.DictReader((out / "assess.csv").open()))
+    assert [r["seed"] for r in rows] == ["5", "6"]
+    assert float(rows[0]["max_psi_deg"]) == pytest.approx(math.degrees(a.rows[0]["max_psi"]))
+
+
+def test_resuming_gives_the_same_table(pooled, fmu_dir):
+    a, out = pooled
+    table = (out / "assess.csv").read_bytes()
+    sweep = out / "sweep.csv"
+    lines = sweep.read_text().splitlines(keepends=True)
+    sweep.write_text("".join(lines[:-1]))  # the last seed lost, as when interrupted
+    again = assess("sea-state-5", duration=DURATION, seeds=2, step=STEP, workers=1, fmu_dir=fmu_dir, out=out)
+    assert again.info["resumed"] == 1
+    assert (out / "assess.csv").read_bytes() == table
+
+
+def _pure_reduction(c_t: float, duration: float) -> float:
+    """The pure model (FullMechanism, solve_ivp) under sea state 5's theta(t) (seed 5, the SeaWave's
+    parameters of scenarios/sea-state-5): the rms reduction over the second half on the 0.05 s grid."""
+    sea = IrregularSea(Hs=3.25, Tp=9.7, spectrum=2, gamma=3.3, seed=5, ramp_time=30.0, roll_period=8.0,
+                       roll_damping=0.1, slope_factor=1.0)
+    r = simulate(FullMechanism(IsolatorParameters(k=200.0, c=10.0, c_t=c_t)), sea, duration, dt_out=STEP,
+                 rtol=1e-9, atol=1e-11)
+    st = r.t >= duration / 2 - 1e-9
+    return float(1 - np.sqrt(np.sum(r.phi[st] ** 2) / np.sum(r.theta[st] ** 2)))
+
+
+@pytest.mark.slow
+def test_design_brackets_the_edge_of_the_pure_model_and_its_scenario_runs(fmu_dir, tmp_path, capsys):
+    dur, grid = 120.0, [0.01, 0.1, 0.2, 0.4]
+    out = tmp_path / "d"
+    d = design("sea-state-5", ["isolator.c_t=" + ",".join(map(str, grid))], duration=dur, seeds=1, step=STEP,
+               threshold=0.5, workers=2, fmu_dir=fmu_dir, out=out)
+    reds = [p["reduction_min"] for p in d.points]
+    for c_t, red in zip(grid, reds):  # each point against the pure model
+        assert red == pytest.approx(_pure_reduction(c_t, dur), abs=2e-3)
+    edge = optimize.brentq(lambda c: _pure_reduction(c, dur) - 0.5, grid[0], grid[-1], xtol=1e-3)
+    inside = [p["isolator.c_t"] for p in d.points if p["inside"]]
+    outside = [p["isolator.c_t"] for p in d.points if not p["inside"]]
+    assert inside and outside and max(inside) < edge < min(outside)
+    m = d.margins["isolator.c_t"]["up"]  # the recommended design is the farthest from the edge
+    assert d.recommended["isolator.c_t"] == grid[0] and (m["inside"], m["outside"]) == (max(inside), min(outside))
+    assert grid[0] + m["at_least"] < edge < grid[0] + m["at_most"]
+    assert (out / "recommended.ssv").is_file() and (out / "design.png").is_file()
+    scn = out / "scenario"
+    assert main(["run", str(scn), "--stop-time", "5", "--step", "0.05", "--out", str(tmp_path / "r")]) == 0
+    assert main(["assess", str(scn), "--duration", "20", "--seeds", "1", "--out", str(tmp_path / "a"),
+                 "--fmu-dir", str(fmu_dir)]) == 0
+    assert "Verdict" in capsys.readouterr().out
+
+
+def test_dh_is_an_offset_from_the_critical_height(fmu_dir):
+    h_c = critical_height({"k": 200.0, "c": 10.0})
+    assert h_c == pytest.approx(IsolatorParameters().h, abs=1e-15) and h_c == pytest.approx(-0.036870, abs=1e-6)
+
+
+BAD = {
+    "duration under Tp": (["assess", "--duration", "5", "--seeds", "1"], ["--duration 5 s", "peak period Tp = 9.7 s"]),
+    "zero seeds": (["assess", "--duration", "60", "--seeds", "0"], ["--seeds 0", "whole number >= 1"]),
+    "bad duration": (["assess", "--duration", "3 weeks"], ["--duration '3 weeks'", "3h"]),
+    "unknown parameter": (["design", "--vary", "isolator.nope=1,2", "--duration", "60", "--seeds", "1"],
+                          ["'nope' is not a Real parameter of the isolator", "dh"]),
+    "not the isolator": (["design", "--vary", "wave.Hs=1,2", "--duration", "60", "--seeds", "1"],
+                         ["only the isolator's parameters", "'isolator'"]),
+    "travel limit 0": (["design", "--vary", "isolator.c_t=0,0.01", "--travel-limit", "0", "--duration", "60",
+                        "--seeds", "1"], ["--travel-limit 0", "0 < limit <= 180 deg"]),
+    "dh with a mass": (["design", "--vary", "isolator.dh=0,1e-5", "--vary", "isolator.m0=30,31", "--duration", "60",
+                        "--seeds", "1"], ["critical height", "isolator.h instead"]),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_input_is_one_line_and_no_files(case, tmp_path, capsys, fmu_dir):
+    argv, expected = BAD[case]
+    out = tmp_path / "out"
+    code = main(argv + ["--out", str(out), "--fmu-dir", str(fmu_dir)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    for text in expected:
+        assert text in err
+    assert not out.exists()
