@@ -592,6 +592,9 @@ def format_summary(summary: dict) -> str:
         rred = "" if o.get("rms_reduction") is None else f"{100 * o['rms_reduction']:.1f} %"
         lines.append(f"{name:22s} {fmt(o['rms'], o['unit'])} {fmt(o['peak'], o['unit'])} "
                      f"{fmt(o['steady_amplitude'], o['unit'])} {red:>10s} {rred:>9s}".rstrip())
+    if any(o.get("rms_reduction") is not None for o in s["outputs"].values()):
+        lines.append(f"reductions: this one run's steady state, t = {s['steady_state_from']:g}..{s['stop_time']:g} s; "
+                     f"a whole sea state (3 h, several seeds): rockiso assess")
     warning = coupling_warning(s)
     if warning:
         lines.append(warning)

@@ -76,6 +76,17 @@ _DEFAULTS = IsolatorParameters()
 PAPER = dict(k=_DEFAULTS.k, c=_DEFAULTS.c)
 PAPER_TEXT = f"k = {PAPER['k']:g} N/m, c = {PAPER['c']:g} N s/m"
 
+# The default scenario's isolator: the paper's bare design (h = h_c, no torsional damping) drifts
+# over a whole sea state (docs/physics.md, "The slow drift"). These are the load height offset and
+# the torsional damping that `rockiso design sea-state-5 --vary isolator.dh=0,3e-5,1e-4,3e-4,1e-3
+# --vary isolator.c_t=0,0.003,0.03,0.3 --duration 1h --seeds 2` recommends (the point of its region
+# farthest from the edge; docs/physics.md gives its output and margins).
+DESIGN_DH = 1e-4   # m: h - h_c
+DESIGN_C_T = 0.003  # N m s/rad
+DESIGN = dict(PAPER, h=_DEFAULTS.h + DESIGN_DH, c_t=DESIGN_C_T)
+DESIGN_TEXT = (f"{PAPER_TEXT}, h = h_c + {DESIGN_DH * 1e3:g} mm, c_t = {DESIGN_C_T:g} N m s/rad "
+               f"(rockiso design; the paper's bare design: sea-state-5-bare)")
+
 
 def all_scenarios() -> list[Scenario]:
     paper = PAPER
@@ -95,13 +106,18 @@ def all_scenarios() -> list[Scenario]:
         wave=dict(mode=1, amplitude=8 * DEG, period=12.0, phase=0.0, ramp_time=36.0),
         isolator=paper, stop_time=156.0))
     for code, (hs, tp) in SEA_STATES.items():
-        out.append(scenario(
-            f"sea-state-{code}",
-            f"Irregular sea, WMO sea state {code}: JONSWAP Hs = {hs:g} m, Tp = {tp:g} s, gamma 3.3; deck "
-            f"roll of a ship with roll period {SHIP['roll_period']:g} s, damping ratio "
-            f"{SHIP['roll_damping']:g}; 30 s start ramp",
-            wave=dict(mode=3, Hs=hs, Tp=tp, spectrum=2, gamma=3.3, seed=code, ramp_time=30.0, **SHIP),
-            isolator=paper, stop_time=600.0))
+        sea = (f"Irregular sea, WMO sea state {code}: JONSWAP Hs = {hs:g} m, Tp = {tp:g} s, gamma 3.3; deck "
+               f"roll of a ship with roll period {SHIP['roll_period']:g} s, damping ratio "
+               f"{SHIP['roll_damping']:g}; 30 s start ramp")
+        wave = dict(mode=3, Hs=hs, Tp=tp, spectrum=2, gamma=3.3, seed=code, ramp_time=30.0, **SHIP)
+        if code == 5:  # the default scenario: a design that holds for the whole sea state
+            out.append(scenario(f"sea-state-{code}", f"{sea}; isolator {DESIGN_TEXT}", wave=wave,
+                                isolator=DESIGN, stop_time=600.0))
+            out.append(scenario(f"sea-state-{code}-bare", f"{sea}; the paper's bare isolator ({PAPER_TEXT}, "
+                                f"h = h_c): drifts over a whole sea state", wave=wave, isolator=paper,
+                                stop_time=600.0))
+        else:
+            out.append(scenario(f"sea-state-{code}", sea, wave=wave, isolator=paper, stop_time=600.0))
     # The reference hull's own roll (scenarios/barge_rao.py: a 30 m x 10 m x 3 m box barge, GM 1 m,
     # Capytaine 3.0 plus 5 % of critical viscous roll damping) in the sea of sea-state-5, beam seas.
     # Its table resources/roll_rao.csv is written by barge_rao.py, not here (it is committed).

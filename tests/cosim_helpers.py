@@ -15,7 +15,7 @@ from rockiso.scenario import SSD_NAME, scenarios_dir
 
 MODELS = ("SeaWave", "QzsIsolator", "TiltSensor")
 SCENARIOS = ("paper-T12-A15", "paper-T12-A3", "paper-T3-A15", "paper-T3-A3", "paper-fig12",
-             "sea-state-3", "sea-state-4", "sea-state-5", "sea-state-6", "sea-state-7", "chirp",
+             "sea-state-3", "sea-state-4", "sea-state-5", "sea-state-5-bare", "sea-state-6", "sea-state-7", "chirp",
              "sea-state-5-barge")
 
 

@@ -86,8 +86,9 @@ def test_resuming_gives_the_same_table(pooled, fmu_dir):
 
 
 def _pure_reduction(c_t: float, duration: float) -> float:
-    """The pure model (FullMechanism, solve_ivp) under sea state 5's theta(t) (seed 5, the SeaWave's
-    parameters of scenarios/sea-state-5): the rms reduction over the second half on the 0.05 s grid."""
+    """The pure model (FullMechanism, solve_ivp; the paper's isolator with c_t) under sea state 5's
+    theta(t) (seed 5, the SeaWave's parameters of scenarios/sea-state-5-bare): the rms reduction over
+    the second half on the 0.05 s grid."""
     sea = IrregularSea(Hs=3.25, Tp=9.7, spectrum=2, gamma=3.3, seed=5, ramp_time=30.0, roll_period=8.0,
                        roll_damping=0.1, slope_factor=1.0)
     r = simulate(FullMechanism(IsolatorParameters(k=200.0, c=10.0, c_t=c_t)), sea, duration, dt_out=STEP,
@@ -100,7 +101,7 @@ def _pure_reduction(c_t: float, duration: float) -> float:
 def test_design_brackets_the_edge_of_the_pure_model_and_its_scenario_runs(fmu_dir, tmp_path, capsys):
     dur, grid = 120.0, [0.01, 0.1, 0.2, 0.4]
     out = tmp_path / "d"
-    d = design("sea-state-5", ["isolator.c_t=" + ",".join(map(str, grid))], duration=dur, seeds=1, step=STEP,
+    d = design("sea-state-5-bare", ["isolator.c_t=" + ",".join(map(str, grid))], duration=dur, seeds=1, step=STEP,
                threshold=0.5, workers=2, fmu_dir=fmu_dir, out=out)
     reds = [p["reduction_min"] for p in d.points]
     for c_t, red in zip(grid, reds):  # each point against the pure model

@@ -40,8 +40,10 @@ __all__ = ["AssessSink", "Assessment", "assess", "assess_case", "verdict", "pars
 #: s: one short-term sea state, as offshore practice takes it (DNV-RP-C205: 3 h).
 DEFAULT_DURATION = 3 * 3600.0
 #: Sea realisations. Ten: P10 and P90 then lie between the two lowest and the two highest seeds'
-#: figures rather than beyond them, and the median of ten drifting runs (3-hour reductions spread
-#: over about 100 points, issue 16) has a standard error of a third of that spread's sigma.
+#: figures rather than beyond them, and the median's standard error is about 0.4 of the seeds' spread
+#: (sqrt(pi/2)/sqrt(10) sigma): a design that holds spreads by a point or less (docs/physics.md), so
+#: its median is stable to a fraction of a point; a drifting one spreads by tens of points, which the
+#: P10/P90 then show.
 DEFAULT_SEEDS = 10
 #: s: the communication step of an assessment (the scenario's 10 ms is 5 times slower; issue 17
 #: measured sea state 5's reduction at 50 ms within 0.1 points of 10 ms).
@@ -293,6 +295,13 @@ def assess_case(scn, sets: list[str]) -> dict[str, float]:
         row["agree_time"] = float(t[over[0]] if len(over) else main.T)
         row["pair_max_difference"] = float(diff.max())
         row["agree_limit"] = float(limit)
+        # e-folding time of the separation: a line through log(running max |phi_a - phi_b|) from where
+        # it has grown tenfold over the perturbation to where the two part (or the end)
+        rm = np.maximum.accumulate(diff)
+        sel = (rm > 10 * PERTURBATION) & (t <= row["agree_time"])
+        if sel.sum() >= 10 and np.ptp(np.log(rm[sel])) > 1.0:
+            slope = np.polyfit(t[sel], np.log(rm[sel]), 1)[0]
+            row["pair_efold_time"] = float(1.0 / slope) if slope > 0 else float("inf")
     return row
 
 
@@ -367,6 +376,7 @@ class Assessment:
         sensitivity = None if pair is None else {
             "perturbation_rad": PERTURBATION, "agree_time_s": pair["agree_time"],
             "agree_limit_rad": pair["agree_limit"], "max_difference_rad": pair["pair_max_difference"],
+            "efold_time_s": pair.get("pair_efold_time"),
             "whole_run": pair["agree_time"] >= self.duration - 1.0}
         return {"scenario": self.scenario, "output": self.phi, "duration": self.duration, "step": self.step,
                 "seeds": self.seeds, "n_failed": len(self.failed), "sets": self.sets,
@@ -438,13 +448,15 @@ class Assessment:
                       f"{s['band_edge_hz']:.4f} Hz, the sea's band's lower edge."]
         sens = s["sensitivity"]
         if sens:
+            ef = sens.get("efold_time_s")
+            grow = f"; the difference e-folds in {ef:.0f} s" if ef is not None and math.isfinite(ef) else ""
             if sens["whole_run"]:
                 lines.append(f"Sensitivity: runs {PERTURBATION:g} rad apart in phi0 agree for the whole run "
-                             f"(largest difference {sens['max_difference_rad']:.2e} rad).")
+                             f"(largest difference {sens['max_difference_rad']:.2e} rad{grow}).")
             else:
                 lines.append(f"Sensitivity: runs {PERTURBATION:g} rad apart in phi0 agree (within "
-                             f"{sens['agree_limit_rad']:.3g} rad) for {sens['agree_time_s']:.0f} s: a single "
-                             f"run is one sample of a spread.")
+                             f"{sens['agree_limit_rad']:.3g} rad) for {sens['agree_time_s']:.0f} s{grow}: a "
+                             f"single run is one sample of a spread.")
         lines += ["", "Methods:"] + [f"- {k}: {v}" for k, v in s["method"].items()]
         if self.failed:
             lines += ["", f"{len(self.failed)} seeds failed: " + "; ".join(r["error"] for r in self.failed)]
