@@ -460,43 +460,56 @@ def assess_figure(a):
 
 
 def design_figure(d):
-    """design.png: the map of the region (inside: the full-duration worst-seed reduction in colour;
-    outside: grey crosses), with the recommended design marked."""
-    fig = _figure(figsize=(8, 6))
+    """design.png: the map of the region on the grid (one cell per design point, the grid's values as
+    tick labels): colour and text the full-duration worst-seed reduction, outside cells crossed, the
+    recommended design outlined. One varied parameter: a row; more: the first two (the others at
+    the recommended design's values)."""
+    fig = _figure(figsize=(9, 6))
     ax = fig.subplots()
-    show = lambda a, v: np.asarray(v) * (1e6 if a.par == "dh" else 1e3 if a.par == "h" else 1.0)  # noqa: E731
+    fmt = lambda a, v: (f"{v * 1e6:+g}" if a.par == "dh" else f"{v * 1e3:.4g}" if a.par == "h" else f"{v:g}")  # noqa: E731
     label = lambda a: f"{a.name} [{'um' if a.par == 'dh' else 'mm' if a.par == 'h' else a.unit}]"  # noqa: E731
     a0 = d.axes[0]
-    x = show(a0, [p[a0.name] for p in d.points])
-    if len(d.axes) >= 2:
-        a1 = d.axes[1]
-        y = show(a1, [p[a1.name] for p in d.points])
-    else:
-        a1, y = None, np.array([100 * p.get("reduction_min", np.nan) for p in d.points])
-    red = np.array([100 * p.get("reduction_min", np.nan) for p in d.points])
-    ins = np.array([p["inside"] for p in d.points])
+    a1 = d.axes[1] if len(d.axes) >= 2 else None
+    fixed = {a.name: d.recommended[a.name] for a in d.axes[2:]} if d.recommended is not None else \
+        {a.name: a.values[0] for a in d.axes[2:]}
+    n0, n1 = len(a0.values), (len(a1.values) if a1 is not None else 1)
+    red = np.full((n1, n0), np.nan)
+    ins = np.zeros((n1, n0), dtype=bool)
+    for p in d.points:
+        if any(p[k] != v for k, v in fixed.items()):
+            continue
+        i = a0.values.index(p[a0.name])
+        j = a1.values.index(p[a1.name]) if a1 is not None else 0
+        red[j, i] = 100 * p.get("reduction_min", np.nan)
+        ins[j, i] = p["inside"]
+    im = ax.imshow(np.clip(red, -100, 100), origin="lower", cmap="viridis", vmin=0, vmax=100, aspect="auto")
+    fig.colorbar(im, ax=ax, label="worst-seed rms reduction, full duration [%] (clipped at 0)")
+    for j in range(n1):
+        for i in range(n0):
+            txt = "failed" if not np.isfinite(red[j, i]) else f"{red[j, i]:.0f} %"
+            ax.text(i, j, txt, ha="center", va="center", fontsize=8, color="w" if not ins[j, i] else "k")
+            if not ins[j, i]:
+                ax.plot([i - 0.45, i + 0.45], [j - 0.45, j + 0.45], color="r", lw=1)
+                ax.plot([i - 0.45, i + 0.45], [j + 0.45, j - 0.45], color="r", lw=1)
+    if d.recommended is not None:
+        i = a0.values.index(d.recommended[a0.name])
+        j = a1.values.index(d.recommended[a1.name]) if a1 is not None else 0
+        ax.add_patch(_rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, edgecolor="red", lw=3))
+    ax.set_xticks(range(n0), [fmt(a0, v) for v in a0.values])
+    ax.set_xlabel(label(a0))
     if a1 is not None:
-        sc = ax.scatter(x[ins], y[ins], c=red[ins], cmap="viridis", s=120, marker="s", vmin=0, vmax=100,
-                        label="inside the region")
-        ax.scatter(x[~ins], y[~ins], c="gray", marker="x", s=60, label="outside")
-        fig.colorbar(sc, ax=ax, label="worst-seed reduction, full duration [%]")
-        if a1.values and all(v > 0 for v in a1.values) and max(a1.values) / min(a1.values) > 20:
-            ax.set_yscale("log")
+        ax.set_yticks(range(n1), [fmt(a1, v) for v in a1.values])
         ax.set_ylabel(label(a1))
     else:
-        ax.plot(x, y, "-", color="gray", lw=0.8)
-        ax.scatter(x[ins], y[ins], color="tab:green", s=60, label="inside")
-        ax.scatter(x[~ins], y[~ins], color="tab:red", marker="x", s=60, label="outside")
-        ax.axhline(100 * d.threshold, color="k", ls="--", lw=0.8, label="threshold")
-        ax.set_ylabel("worst-seed reduction, full duration [%]")
-    if a0.values and all(v > 0 for v in a0.values) and max(a0.values) / min(a0.values) > 20:
-        ax.set_xscale("log")
-    if d.recommended is not None:
-        rx = show(a0, d.recommended[a0.name])
-        ry = show(a1, d.recommended[a1.name]) if a1 is not None else 100 * d.recommended["reduction_min"]
-        ax.scatter([rx], [ry], s=300, facecolors="none", edgecolors="red", lw=2, label="recommended")
-    ax.set_xlabel(label(a0))
-    ax.set_title(f"{d.scenario}: {len(d.seeds)} seeds x {d.duration:g} s; inside: reductions >= "
-                 f"{100 * d.threshold:g} %, |psi| <= {d.travel_limit_deg:g} deg", fontsize=9)
-    ax.legend(fontsize=8)
+        ax.set_yticks([])
+    extra = "; " + ", ".join(f"{k} = {v:g}" for k, v in fixed.items()) if fixed else ""
+    ax.set_title(f"{d.scenario}: {len(d.seeds)} seeds x {d.duration:g} s; inside (no cross): both reductions >= "
+                 f"{100 * d.threshold:g} % and |psi| <= {d.travel_limit_deg:g} deg for every seed; "
+                 f"recommended: red frame{extra}", fontsize=8)
     return fig
+
+
+def _rectangle(*args, **kw):
+    from matplotlib.patches import Rectangle
+
+    return Rectangle(*args, **kw)
