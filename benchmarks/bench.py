@@ -469,7 +469,9 @@ def target_fmus_alone(quick: bool, repeat: int) -> list[dict]:
 
 # ------------------------------------------------------------------------------ report
 # ------------------------------------------------------------------------------ target 5
-ENSEMBLE_SETS = ("isolator.c_t=0.01",)  # a design that does not drift over 3 h (issue 16's table)
+# sea-state-5 is the designed isolator (h = h_c + 0.1 mm, c_t = 0.003: it does not drift over 3 h,
+# docs/physics.md "The slow drift"), so its 3-hour phi can be compared between step sizes as it is.
+ENSEMBLE_SETS: tuple[str, ...] = ()
 ENSEMBLE_STEP = 0.1                     # s: the ensemble's communication step
 REFERENCE_STEP = 0.01                   # s: the scenario's own, the reference
 

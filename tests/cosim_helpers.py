@@ -48,7 +48,7 @@ def copy_scenario(name: str, dest: Path) -> Path:
 SSD_NS = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
 SSV_NS = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
 OSP_STEP = ".//{http://opensimulationplatform.com/SSP/OSPAnnotations}FixedStepAlgorithm"
-SSV_VALUE = {"Real": float, "Integer": int, "Boolean": lambda v: v == "true"}
+SSV_VALUE = {"Real": float, "Integer": int, "Boolean": lambda v: v == "true", "String": str}
 
 
 def export_scenario(name: str, dest: Path) -> tuple[Path, Path]:

@@ -20,7 +20,14 @@ def finite_float(text: str) -> float:
     try:
         return parse_double(text)
     except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"{text!r} is {exc}") from None
+        why = str(exc)
+        if text.strip().lower().lstrip("+-") not in _NON_FINITE and "beyond the range" not in why:
+            why = why.replace("not a finite number", "not a number", 1)  # 'abc' is no number at all
+        raise argparse.ArgumentTypeError(f"{text!r} is {why}") from None
+
+
+#: what float() reads as a non-finite number: a number, but not a finite one
+_NON_FINITE = ("nan", "inf", "infinity")
 
 
 def whole_number(text: str) -> int:
