@@ -19,8 +19,8 @@ def add_ensemble_options(p, seeds_default: int, what: str) -> None:
                    help=f"independent sea realisations (the SeaWave's seed: the scenario's own, then the "
                         f"next ones; default {seeds_default}{what})")
     p.add_argument("--step", type=float, default=DEFAULT_STEP, metavar="H",
-                   help=f"communication step [s] (default {DEFAULT_STEP:g}: five times fewer steps than the "
-                        f"scenarios' 10 ms, the reduction within 0.1 points)")
+                   help=f"communication step [s] (default {DEFAULT_STEP:g}: ten times fewer steps than the "
+                        f"scenarios' 10 ms, the reduction within 1e-3 points of 0.05 s)")
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a parameter, e.g. --set isolator.c_t=0.01 (repeatable)")
     p.add_argument("--fmu-dir", metavar="DIR", help="folder the FMUs are built into (see rockiso run)")
