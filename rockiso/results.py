@@ -223,6 +223,24 @@ class Spectrum:
         self.segments += 1
         self.filled = 0
 
+    def column(self, i: int) -> tuple[np.ndarray, int]:
+        """(amplitudes of column ``i`` alone, samples per FFT): what :meth:`result` gives for that
+        column, with the temporaries of one column only (the summary's drift fraction needs two or
+        three columns of a run that may be hours long)."""
+        if self.segments:
+            return np.sqrt(self.power[:, i] / self.segments), self.segment
+        from scipy.fft import next_fast_len, rfft
+
+        x = self.buffer[:self.filled, i] - self.buffer[:self.filled, i].mean()  # the one copy
+        w = np.hanning(len(x))
+        x *= w
+        # zero-padded to a length of small prime factors: an FFT of a length such as 54,001 goes
+        # through Bluestein's algorithm, whose work arrays grew a 3-hour run's peak memory by 9 MB
+        n = next_fast_len(len(x), real=True)
+        amp = np.abs(rfft(x, n))
+        amp *= 2.0 / w.sum()
+        return amp, n
+
     def result(self) -> tuple[np.ndarray, int, int]:
         """(amplitudes (bins, columns), samples per FFT, segments averaged)."""
         if self.segments:
@@ -303,6 +321,21 @@ class RunFigures:
 
     def coupling_report(self) -> dict | None:
         return self.coupling.report() if self.coupling is not None else None
+
+    def spectra_of(self, names) -> tuple[np.ndarray | None, dict[str, np.ndarray]]:
+        """(frequencies, name -> steady-state amplitude spectrum) of the plotted columns ``names``,
+        as :meth:`plot_data` gives them, computed one column at a time; (None, {}) when the steady
+        state is too short for a spectrum."""
+        n_ss = self.steady.count
+        if n_ss < 8:
+            return None, {}
+        dt = (self.steady.last_time - self.steady.first_time) / (n_ss - 1)
+        out, n = {}, None
+        for name in names:
+            if name in self.plotted:
+                amp, n = self.spectrum.column(self.plotted.index(name))
+                out[name] = amp[1:]
+        return (np.fft.rfftfreq(n, dt)[1:] if n is not None else None), out
 
     def plot_data(self) -> PlotData:
         t, series = self.plot.data(self.n)
@@ -555,13 +588,14 @@ def _drift_fractions(fig: "RunFigures", ref: str, outputs: dict) -> None:
     steady-state spectra); None when the run is too short for a spectrum."""
     from .models.ensemble_stats import drift_fraction
 
-    data = fig.plot_data() if any(is_platform_angle(n) for n in outputs) else None
+    angles = [n for n in outputs if is_platform_angle(n)]
+    f, spectra = fig.spectra_of([ref, *angles]) if angles else (None, {})
     for name, o in outputs.items():
         if not is_platform_angle(name):
             continue
         o["drift_fraction"] = None
-        if data is not None and data.f is not None and ref in data.spectra and name in data.spectra:
-            d = drift_fraction(data.f, data.spectra[ref] ** 2, data.spectra[name] ** 2)
+        if f is not None and ref in spectra and name in spectra:
+            d = drift_fraction(f, spectra[ref] ** 2, spectra[name] ** 2)
             o["drift_fraction"] = d if np.isfinite(d) else None
 
 

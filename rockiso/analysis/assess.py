@@ -194,9 +194,13 @@ class AssessSink:
             row["drift_fraction"] = drift_fraction(f, p_th, p_ph)
             row["band_edge_hz"] = band_edge(f, p_th)
             for j in range(len(SPECTRUM_BANDS) - 1):
-                sel = (f >= SPECTRUM_BANDS[j]) & (f < SPECTRUM_BANDS[j + 1])
-                row[f"psd_theta_{j:02d}"] = float(p_th[sel].mean()) if sel.any() else float("nan")
-                row[f"psd_phi_{j:02d}"] = float(p_ph[sel].mean()) if sel.any() else float("nan")
+                lo, hi = SPECTRUM_BANDS[j], SPECTRUM_BANDS[j + 1]
+                sel = (f >= lo) & (f < hi)
+                # a band narrower than the Welch resolution holds no bin: the PSD interpolated at its
+                # centre instead (a finite figure, so that sweep.csv's row counts as complete on resume)
+                centre = math.sqrt(lo * hi) if lo > 0 else 0.5 * hi
+                row[f"psd_theta_{j:02d}"] = float(p_th[sel].mean()) if sel.any() else float(np.interp(centre, f, p_th))
+                row[f"psd_phi_{j:02d}"] = float(p_ph[sel].mean()) if sel.any() else float(np.interp(centre, f, p_ph))
         else:
             row["drift_fraction"] = float("nan")
             row["band_edge_hz"] = float("nan")
