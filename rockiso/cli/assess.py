@@ -66,20 +66,29 @@ def ensemble_kwargs(args) -> dict:
                 progress=_case_progress(), on_event=_log, worker_timeout=args.worker_timeout)
 
 
-def run(args) -> int:
-    from ..analysis.assess import assess
-    from ..analysis.sweep import SweepInterrupted
-    from ..files import check_writable_folder, json_bytes
+def scenario_and_out(args, command: str):
+    """The scenario ``assess`` or ``design`` runs and its checked output folder (default
+    results/<command>-<scenario>): a folder, or nothing yet, whose nearest ancestor is writable."""
+    from ..files import check_writable_folder
     from ..run import load
     from ..scenario.archive import safe_file_name
-    from . import INTERRUPTED
 
-    kw = ensemble_kwargs(args)
     scn = load(args.scenario)
-    out = Path(args.out) if args.out else Path("results") / f"assess-{safe_file_name(scn.name)}"
+    out = Path(args.out) if args.out else Path("results") / f"{command}-{safe_file_name(scn.name)}"
     if out.exists() and not out.is_dir():
         raise RockisoError(f"--out {out}: exists and is not a folder")
     check_writable_folder(out, f"--out {out}")
+    return scn, out
+
+
+def run(args) -> int:
+    from ..analysis.assess import assess
+    from ..analysis.sweep import SweepInterrupted
+    from ..files import json_bytes
+    from . import INTERRUPTED
+
+    kw = ensemble_kwargs(args)
+    scn, out = scenario_and_out(args, "assess")
     try:
         a = assess(scn, out=out, **kw)
     except SweepInterrupted as exc:

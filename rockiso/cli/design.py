@@ -2,9 +2,6 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
-
-from ..errors import RockisoError
 
 
 def register(subparsers) -> None:
@@ -42,18 +39,12 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from ..analysis.design import design
     from ..analysis.sweep import SweepInterrupted
-    from ..files import check_writable_folder, json_bytes
-    from ..run import load
-    from ..scenario.archive import safe_file_name
+    from ..files import json_bytes
     from . import INTERRUPTED
-    from .assess import ensemble_kwargs
+    from .assess import ensemble_kwargs, scenario_and_out
 
     kw = ensemble_kwargs(args)
-    scn = load(args.scenario)
-    out = Path(args.out) if args.out else Path("results") / f"design-{safe_file_name(scn.name)}"
-    if out.exists() and not out.is_dir():
-        raise RockisoError(f"--out {out}: exists and is not a folder")
-    check_writable_folder(out, f"--out {out}")
+    scn, out = scenario_and_out(args, "design")
     try:
         d = design(scn, args.vary, threshold=args.threshold, travel_limit_deg=args.travel_limit, out=out, **kw)
     except SweepInterrupted as exc:
