@@ -8,12 +8,13 @@ writes FILE (default ``benchmarks/README.md``) with the figures, the machine and
    DOP853 at rtol 1e-13 of the same model and base motion): the cheapest co-simulation (communication
    step H and rtol of the isolator) through ``rockiso.run_scenario``, setup included, in a process that
    has run it before, over the cheapest ``solve_ivp(method="DOP853")`` script (rtol searched, atol =
-   rtol / 100, outputs every 0.1 s). Target <= 1.5. Also: the same at 1e-7 rad, with the sensor (the
+   rtol / 100, outputs every 0.1 s). Target <= 1.0 at 1e-5 rad (issue 17). Also: the same at 1e-7 rad, with the sensor (the
    three-FMU scenario), and 600 s of sea-state-5 against the isolator driven by the same sea.
 2. **Our fmpy master against libcosim**, whole runs of the exported sea-state-5 (600 s, 10 ms) with
-   ``run_scenario``: target <= 1.0.
+   ``run_scenario``, with the compiled step loop and with the Python one: target <= 0.8 (issue 17).
 3. **Sweep throughput**: ``rockiso.analysis.sweep.run_sweep`` (what ``rockiso sweep`` runs) on 16 cases with 1
-   and 2 local workers: parallel efficiency T1 / (2 T2), target >= 90 %.
+   and 2 local workers and on a Dask cluster of 2 local workers: parallel efficiency T1 / (2 T2),
+   target >= 95 % (issue 17).
 4. **Cost per simulated second of each FMU alone** (10 ms steps through fmpy's raw FMI calls, as the
    master makes them) against the pure model of ``rockiso.models`` doing the same work, and SeaWave's
    against ``n_components``.
@@ -279,8 +280,10 @@ def setup_cost(tmp: Path, quick: bool, repeat: int) -> dict:
 
 # ------------------------------------------------------------------------------ target 2
 def target_engines(tmp: Path, quick: bool, repeat: int) -> dict | None:
+    """Whole runs on each engine, interleaved: our master with its compiled step loop (the default),
+    the same master with its Python loop (``ROCKISO_STEP_LOOP=python``), and libcosim."""
     import rockiso
-    from rockiso.engines import get_engine
+    from rockiso.engines import get_engine, step_loop
     from rockiso.export import write_ssp
     from rockiso.run import prepare
 
@@ -289,18 +292,35 @@ def target_engines(tmp: Path, quick: bool, repeat: int) -> dict | None:
         return None
     t_end = 2.0 if quick else 600.0
     ssp = write_ssp(prepare("sea-state-5", stop_time=t_end), tmp / "sea-state-5.ssp")
-    runs = {e: (lambda e=e: rockiso.run_scenario(ssp, engine=e)) for e in ("fmpy", "libcosim")}
+
+    def fmpy(loop: str):
+        def run():
+            os.environ["ROCKISO_STEP_LOOP"] = loop
+            try:
+                return rockiso.run_scenario(ssp, engine="fmpy")
+            finally:
+                os.environ.pop("ROCKISO_STEP_LOOP", None)
+        return run
+
+    runs = {"fmpy": fmpy(""), "fmpy_python_loop": fmpy("python"),
+            "libcosim": lambda: rockiso.run_scenario(ssp, engine="libcosim")}
     for fn in runs.values():
         fn()  # warm
+    if step_loop.why_not() is not None:
+        log(f"target 2: the compiled step loop is not in use: {step_loop.why_not()}")
     cpu: dict = {}
     med = interleaved(runs, repeat, cpu)
-    log(f"target 2: sea-state-5 {t_end:g} s: fmpy {med['fmpy']:.2f} s, libcosim "
-        f"{med['libcosim']:.2f} s, ratio {med['fmpy'] / med['libcosim']:.3f} (CPU time "
-        f"{cpu['fmpy'] / cpu['libcosim']:.3f})")
+    log(f"target 2: sea-state-5 {t_end:g} s: fmpy {med['fmpy']:.2f} s (Python loop "
+        f"{med['fmpy_python_loop']:.2f} s), libcosim {med['libcosim']:.2f} s, ratio "
+        f"{med['fmpy'] / med['libcosim']:.3f} (CPU time {cpu['fmpy'] / cpu['libcosim']:.3f})")
     return {"stop_time": t_end, "steps": int(round(t_end / 0.01)), "fmpy": med["fmpy"],
-            "libcosim": med["libcosim"], "ratio": med["fmpy"] / med["libcosim"],
-            "cpu_fmpy": cpu["fmpy"], "cpu_libcosim": cpu["libcosim"],
-            "cpu_ratio": cpu["fmpy"] / cpu["libcosim"]}
+            "fmpy_python_loop": med["fmpy_python_loop"], "libcosim": med["libcosim"],
+            "ratio": med["fmpy"] / med["libcosim"],
+            "ratio_python_loop": med["fmpy_python_loop"] / med["libcosim"],
+            "cpu_fmpy": cpu["fmpy"], "cpu_fmpy_python_loop": cpu["fmpy_python_loop"],
+            "cpu_libcosim": cpu["libcosim"], "cpu_ratio": cpu["fmpy"] / cpu["libcosim"],
+            "cpu_ratio_python_loop": cpu["fmpy_python_loop"] / cpu["libcosim"],
+            "compiled_loop": step_loop.why_not() is None}
 
 
 # ------------------------------------------------------------------------------ target 3
@@ -330,26 +350,39 @@ def machine_parallel_efficiency(n: int) -> float:
 
 
 def target_sweep(quick: bool, repeat: int) -> dict:
+    """1 and 2 local workers, and a Dask cluster of 2 local worker processes on loopback (its
+    start not timed, its workers cold as the local pool's are)."""
+    from distributed import LocalCluster
+
     from rockiso.analysis.sweep import parse_axis, run_sweep
 
     n_cases, t_end = (2, 0.2) if quick else (16, 120.0)
     axis = parse_axis(f"isolator.k=150:450:{n_cases}")
     out = {"cases": n_cases, "scenario": "sea-state-5", "stop_time": t_end}
-    samples: dict[int, list[float]] = {1: [], 2: []}
+    samples: dict = {1: [], 2: [], "dask": []}
     machine = []
+
+    def timed(**kw) -> float:
+        t0 = time.perf_counter()  # in memory (no --out): nothing to resume, every case runs
+        res = run_sweep("sea-state-5", [axis], stop_time=t_end, **kw)
+        dt = time.perf_counter() - t0
+        if res.failed:
+            raise RuntimeError(f"sweep cases failed: {res.failed[:1]}")
+        return dt
+
     for _ in range(repeat):
         machine.append(machine_parallel_efficiency(200_000 if quick else 20_000_000))
         for workers in (1, 2):
-            t0 = time.perf_counter()
-            res = run_sweep("sea-state-5", [axis], stop_time=t_end, workers=workers)
-            samples[workers].append(time.perf_counter() - t0)
-            if res.failed:
-                raise RuntimeError(f"sweep cases failed: {res.failed[:1]}")
-    T1, T2 = statistics.median(samples[1]), statistics.median(samples[2])
-    out.update({"T1": T1, "T2": T2, "efficiency": T1 / (2 * T2),
-                "machine_efficiency": statistics.median(machine)})
+            samples[workers].append(timed(workers=workers))
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                          dashboard_address=":0") as cluster:
+            samples["dask"].append(timed(executor="dask", scheduler=cluster.scheduler_address))
+    T1, T2, TD = (statistics.median(samples[k]) for k in (1, 2, "dask"))
+    out.update({"T1": T1, "T2": T2, "efficiency": T1 / (2 * T2), "T_dask": TD,
+                "efficiency_dask": T1 / (2 * TD), "machine_efficiency": statistics.median(machine)})
     log(f"target 3: {n_cases} cases: 1 worker {T1:.2f} s, 2 workers {T2:.2f} s, efficiency "
-        f"{out['efficiency'] * 100:.1f} % (a pure-Python loop on this machine now: "
+        f"{out['efficiency'] * 100:.1f} %; Dask, 2 local workers: {TD:.2f} s, "
+        f"{out['efficiency_dask'] * 100:.1f} % (a pure-Python loop on this machine now: "
         f"{out['machine_efficiency'] * 100:.1f} %)")
     return out
 
@@ -534,29 +567,29 @@ def target_ensemble(quick: bool) -> dict:
     return out
 
 
-def target_assessment(quick: bool) -> dict:
-    """Ten seeds of the 3-hour ensemble run as a sweep (rockiso.analysis.sweep.run_sweep, the
-    machinery ``rockiso assess`` runs on) on 2 local workers, in memory (no folder: nothing to
-    resume)."""
-    from rockiso.analysis.sweep import parse_axis, run_sweep
+def target_assessment(tmp: Path, quick: bool) -> dict:
+    """``rockiso assess sea-state-5`` on its defaults (3 h, 10 seeds, the sensitivity twin of the
+    first, 2 local workers) as the command runs it, into a fresh folder (a reused one would resume:
+    nothing would run), its figures and files included."""
+    from rockiso.analysis.assess import assess
 
-    stop, seeds = (30.0, 2) if quick else (3 * 3600.0, 10)
-    axis = parse_axis(f"wave.seed={','.join(str(i) for i in range(1, seeds + 1))}")
+    stop, seeds = (60.0, 2) if quick else (3 * 3600.0, 10)
+    out_dir = tmp / "assess"
     c0, w0 = time.process_time(), time.perf_counter()
     children0 = os.times()
-    res = run_sweep("sea-state-5", [axis], sets=list(ENSEMBLE_SETS), stop_time=stop,
-                    step=ENSEMBLE_STEP, workers=2)
+    res = assess("sea-state-5", duration=stop, seeds=seeds, workers=2, out=out_dir)
     wall = time.perf_counter() - w0
     children = os.times()
     cpu_children = (children.children_user + children.children_system) - \
         (children0.children_user + children0.children_system)
     if res.failed:
         raise RuntimeError(f"assessment cases failed: {res.failed[:1]}")
+    summary = res.summary()
     out = {"stop_time": stop, "seeds": seeds, "workers": 2, "wall": wall,
            "cpu_parent": time.process_time() - c0, "cpu_workers": cpu_children,
-           "load": os.getloadavg()[0]}
-    log(f"target 6: {seeds} seeds x {stop:g} s on 2 workers: {wall:.1f} s wall, workers' CPU "
-        f"{cpu_children:.1f} s")
+           "verdict": summary.get("verdict"), "load": os.getloadavg()[0]}
+    log(f"target 6: rockiso assess sea-state-5, {seeds} seeds x {stop:g} s on 2 workers: {wall:.1f} s wall, "
+        f"workers' CPU {cpu_children:.1f} s, verdict {out['verdict']}")
     return out
 
 
@@ -576,7 +609,7 @@ def markdown(result: dict, command: str) -> str:
         f"Run `python benchmarks/bench.py` to measure again (a few minutes); "
         f"`--quick` only checks that it runs.",
         "",
-        "## 1. Equal accuracy: co-simulation against a monolithic solve_ivp (target <= 1.5)",
+        "## 1. Equal accuracy: co-simulation against a monolithic solve_ivp (target <= 1.0 at 1e-5 rad, issue 17; 1.5 in issue 10)",
         "",
         "Max |phi error| against DOP853 at rtol 1e-13 of the same model and base motion. Co-simulation: "
         "`rockiso.run_scenario` of the scenario (setup included, the process has run it before), the "
@@ -600,24 +633,33 @@ def markdown(result: dict, command: str) -> str:
               f"instances (`ROCKISO_REUSE_FMUS=0`), {s['reuse'] * 1e3:.1f} ms "
               f"({s['cpu_reuse'] * 1e3:.1f} ms CPU) reusing them (the default).", ""]
     e = result["engines"]
-    lines += ["## 2. Our fmpy master against libcosim (target <= 1.0)", ""]
+    lines += ["## 2. Our fmpy master against libcosim (target <= 0.8)", ""]
     if e is None:
         lines += ["libcosimpy is not installed here: not measured.", ""]
     else:
+        loop = "" if e.get("compiled_loop", True) else " (**the compiled loop was not in use**)"
         lines += [f"The exported sea-state-5 (`.ssp`, {e['stop_time']:g} s, {e['steps']} steps of 10 ms, "
-                  "three FMUs), whole runs of `rockiso.run_scenario` on each engine, interleaved:", "",
-                  "| fmpy master | libcosim | ratio | CPU time, fmpy | CPU time, libcosim | CPU-time ratio |",
-                  "|---|---|---|---|---|---|",
-                  f"| {e['fmpy']:.2f} s | {e['libcosim']:.2f} s | **{e['ratio']:.3f}** | "
-                  f"{e['cpu_fmpy']:.2f} s | {e['cpu_libcosim']:.2f} s | {e['cpu_ratio']:.3f} |", ""]
+                  "three FMUs), whole runs of `rockiso.run_scenario` on each engine, interleaved; our "
+                  f"master with its step loop in C (`rockiso.engines.step_loop`, the default){loop} and "
+                  "with its Python loop (`ROCKISO_STEP_LOOP=python`):", "",
+                  "| engine | wall | CPU time | ratio to libcosim | CPU-time ratio |",
+                  "|---|---|---|---|---|",
+                  f"| fmpy master, compiled loop | {e['fmpy']:.2f} s | {e['cpu_fmpy']:.2f} s | "
+                  f"**{e['ratio']:.3f}** | **{e['cpu_ratio']:.3f}** |",
+                  f"| fmpy master, Python loop | {e['fmpy_python_loop']:.2f} s | "
+                  f"{e['cpu_fmpy_python_loop']:.2f} s | {e['ratio_python_loop']:.3f} | "
+                  f"{e['cpu_ratio_python_loop']:.3f} |",
+                  f"| libcosim | {e['libcosim']:.2f} s | {e['cpu_libcosim']:.2f} s | 1 | 1 |", ""]
     w = result["sweep"]
-    lines += ["## 3. Sweep throughput (target >= 90 %)", "",
+    lines += ["## 3. Sweep throughput (target >= 95 %)", "",
               f"`run_sweep` (what `rockiso sweep` runs) of {w['scenario']}, {w['stop_time']:g} s, "
-              f"{w['cases']} cases of isolator.k, local process pool, wall time including the "
-              "workers' start:", "",
-              "| 1 worker | 2 workers | parallel efficiency T1 / (2 T2) | baseline: the same for a pure-Python loop |",
-              "|---|---|---|---|",
+              f"{w['cases']} cases of isolator.k, in memory (no folder to resume from), wall time "
+              "including the workers' start; the Dask cluster (a scheduler and 2 worker processes on "
+              "loopback, `distributed.LocalCluster`) is started before the clock:", "",
+              "| 1 worker | 2 workers | parallel efficiency T1 / (2 T2) | Dask, 2 workers | its efficiency T1 / (2 T_dask) | baseline: the same for a pure-Python loop |",
+              "|---|---|---|---|---|---|",
               f"| {w['T1']:.2f} s | {w['T2']:.2f} s | **{w['efficiency'] * 100:.1f} %** | "
+              f"{w['T_dask']:.2f} s | **{w['efficiency_dask'] * 100:.1f} %** | "
               f"{w['machine_efficiency'] * 100:.1f} % |", ""]
     if result["load"][0] >= m["cores"] - 0.5 or w["machine_efficiency"] < 0.9:
         lines += [f"The load average ({result['load'][0]:.1f} on {m['cores']} cores) and the "
@@ -663,10 +705,13 @@ def markdown_ensemble(result: dict, command: str) -> str:
                   f"{100 * e['coupling_relative']:.2g} % of its signal's rms (the warning threshold is 0.1 %).", ""]
     a = result.get("assessment")
     if a:
-        lines += ["## 6. The cost of one assessment", "",
-                  f"{a['seeds']} seeds (`wave.seed`) of the run above, {a['stop_time']:g} s each, as a sweep "
-                  f"(`run_sweep`, in memory) on {a['workers']} local workers: **{a['wall']:.0f} s wall**, "
-                  f"{a['cpu_workers']:.0f} s of the workers' CPU (load average {a['load']:.1f} at the end).", ""]
+        lines += ["## 6. The cost of one assessment (target: 5 minutes on this 2-core machine)", "",
+                  f"`rockiso assess sea-state-5` on its defaults ({a['seeds']} seeds of {a['stop_time']:g} s, "
+                  f"the sensitivity twin of the first, H = 0.1 s, {a['workers']} local workers) into a fresh "
+                  f"folder, as the command runs it: **{a['wall']:.0f} s wall**, {a['cpu_workers']:.0f} s of "
+                  f"the workers' CPU and {a['cpu_parent']:.1f} s of the parent's (load average "
+                  f"{a['load']:.1f} at the end; verdict `{a['verdict']}`). On a machine whose two cores "
+                  f"are free the wall time approaches (workers' CPU) / 2 plus the parent's.", ""]
     return "\n".join(lines)
 
 
@@ -711,7 +756,8 @@ def main_ensemble(args) -> int:
     result = {"machine": machine(), "quick": args.quick}
     load_before = os.getloadavg()[0]
     result["ensemble"] = target_ensemble(args.quick)
-    result["assessment"] = target_assessment(args.quick)
+    with tempfile.TemporaryDirectory(prefix="rockiso-bench-") as tmp:
+        result["assessment"] = target_assessment(Path(tmp), args.quick)
     result["load"] = (load_before, os.getloadavg()[0])
     command = "python benchmarks/bench.py --ensemble" + (" --quick" if args.quick else "")
     atomic_write_bytes(out, markdown(result, command).encode())

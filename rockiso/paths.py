@@ -6,7 +6,8 @@
 - ``scenario-fmus/``: the current build of each FMU that ``rockiso run`` uses (overridden by
   ``$ROCKISO_FMU_DIR`` or ``--fmu-dir``);
 - ``unpacked/``: every FMU the fmpy engine ran, unpacked once, named by the hash of the FMU file
-  (rockiso.engines.reuse).
+  (rockiso.engines.reuse);
+- ``step-loop/``: the compiled fixed-step loop of the fmpy engine (rockiso.engines.step_loop).
 """
 from __future__ import annotations
 
@@ -14,7 +15,8 @@ import importlib.util
 import os
 from pathlib import Path
 
-__all__ = ["cache_root", "fmu_build_cache", "scenario_fmu_dir", "unpacked_fmu_cache", "package_folder"]
+__all__ = ["cache_root", "fmu_build_cache", "scenario_fmu_dir", "unpacked_fmu_cache", "step_loop_cache",
+           "package_folder"]
 
 
 def cache_root() -> Path:
@@ -38,6 +40,11 @@ def scenario_fmu_dir() -> Path:
 def unpacked_fmu_cache() -> Path:
     """The content-addressed store of unpacked FMUs."""
     return cache_root() / "unpacked"
+
+
+def step_loop_cache() -> Path:
+    """Where the fmpy engine's compiled step loop is kept, named by the hash of its source."""
+    return cache_root() / "step-loop"
 
 
 def package_folder(name: str) -> Path:

@@ -22,7 +22,9 @@ def test_benchmark_command_runs_and_writes_its_report(tmp_path):
     assert res["setup"]["fresh"] > 0 and res["setup"]["reuse"] > 0
     if res["engines"] is not None:
         assert res["engines"]["fmpy"] > 0 and res["engines"]["libcosim"] > 0
+        assert res["engines"]["fmpy_python_loop"] > 0 and res["engines"]["compiled_loop"] is True
     assert res["sweep"]["T1"] > 0 and res["sweep"]["T2"] > 0 and res["sweep"]["machine_efficiency"] > 0
+    assert res["sweep"]["T_dask"] > 0  # a real Dask cluster of 2 local workers ran the cases
     assert {r["fmu"] for r in res["fmus_alone"]} == {"QzsIsolator", "SeaWave", "TiltSensor"}
     text = out.read_text()
     for heading in ("## 1. Equal accuracy", "## 2. Our fmpy master against libcosim",
@@ -39,6 +41,7 @@ def test_ensemble_benchmark_runs_and_writes_its_report(tmp_path):
     res = json.loads(r.stdout)
     e, a = res["ensemble"], res["assessment"]
     assert e["cpu"] > 0 and e["cpu_reference"] > 0 and a["wall"] > 0 and a["seeds"] == 2
+    assert a["verdict"] in ("holds", "degrades", "drifts")  # the assessment ran as the command does
     # the long step agrees with the 10 ms reference (60 s here; 3 h in the real run)
     assert e["phi_error"] < 1e-4 and abs(e["rms_reduction"] - e["rms_reduction_reference"]) < 0.005
     text = out.read_text()

@@ -270,7 +270,14 @@ def _steps(plan: RunPlan, rows: RowBuffer, progress: Callable[[int], None] | Non
 
 
 def run_jacobi(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress, interrupted) -> None:
-    """Every FMU steps from t_n with the inputs of t_n; then all outputs are read and transferred."""
+    """Every FMU steps from t_n with the inputs of t_n; then all outputs are read and transferred.
+    In compiled code (rockiso.engines.step_loop) when it is at hand and every FMU's inputs come
+    from adjacent columns; else in Python, with the same calls and results."""
+    from . import step_loop
+
+    loop = step_loop.library()
+    if loop is not None and not any(p.gathers for p in ports):
+        return _run_jacobi_compiled(loop, plan, ports, rows, progress, interrupted)
     do_steps = [(p.inst.raw_do_step, p.inst.addr, p.inst) for p in ports]
     gets = [p.getter + (p.inst,) for p in ports if p.getter is not None]
     sets = [p.setter + (p.inst,) for p in ports if p.setter is not None]
@@ -289,6 +296,52 @@ def run_jacobi(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress, in
                 raise inst.fail(f"fmi2SetReal at t = {t:.6g} s")
         for p in gathered:
             p.write(row, t)
+
+
+def _run_jacobi_compiled(loop, plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress,
+                         interrupted) -> None:
+    """:func:`run_jacobi` with the step loop in C: slices of step_loop.SLICE_STEPS steps, with
+    Ctrl-C, progress and the chunk flushes between them, as the Python loop has them between steps."""
+    from .step_loop import SLICE_STEPS, Port
+
+    def address(fn) -> int:
+        return ctypes.cast(fn, ctypes.c_void_p).value
+
+    table = (Port * len(ports))()
+    for entry, p in zip(table, ports):
+        entry.do_step, entry.component = address(p.inst.raw_do_step), p.inst.addr
+        if p.getter is not None:
+            fn, _, vrs, n, off = p.getter
+            entry.get, entry.out_vrs, entry.n_out, entry.out_column = address(fn), vrs, n, off // 8
+        if p.setter is not None:
+            fn, _, vrs, n, off = p.setter
+            entry.set, entry.in_vrs, entry.n_in, entry.in_column = address(fn), vrs, n, off // 8
+    data, width = rows.data, rows.data.shape[1]
+    which, what = ctypes.c_int(), ctypes.c_int()
+    n_steps, n = plan.n_steps, 0
+    while n < n_steps:
+        k = min(rows.chunk, n_steps - n)
+        tn = np.array(plan.times(n, n + k))
+        data[1:k + 1, 0] = tn[1:]
+        i = 0
+        while i < k:
+            m = min(SLICE_STEPS, k - i)
+            failed = loop(ctypes.addressof(table), len(ports), data.ctypes.data, width, tn.ctypes.data,
+                          i, m, ctypes.byref(which), ctypes.byref(what))
+            if failed >= 0:
+                rows.row = failed + 1
+                p, t = ports[which.value], float(tn[failed])
+                if what.value == 0:
+                    raise _step_failed(p.inst, t, float(tn[failed + 1]) - t)
+                raise p.inst.fail(f"{('fmi2GetReal', 'fmi2SetReal')[what.value - 1]} at t = {t:.6g} s")
+            i += m
+            rows.row = i
+            if interrupted[0]:
+                raise KeyboardInterrupt
+            if progress is not None:
+                progress(n + i)
+        rows.flush(k)
+        n += k
 
 
 def run_gauss_seidel(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress, interrupted) -> None:
@@ -425,6 +478,19 @@ def _unpack(c, folder: Path) -> Path:
         raise _temp_error(exc) from None
 
 
+_swept_temp_dirs: set[str] = set()
+
+
+def _clean_stale_run_folders() -> None:
+    """A killed run's ``rockiso-run-*`` folders go at the first reusing run of each process (per
+    temporary directory): the search lists the whole $TMPDIR, 1-20 ms on a busy machine, and a
+    run that reuses its FMUs makes no such folder itself."""
+    root = tempfile.gettempdir()
+    if root not in _swept_temp_dirs:
+        clean_stale_temp_folders("rockiso-run-")
+        _swept_temp_dirs.add(root)
+
+
 class FmpyEngine(Engine):
     name = "fmpy"
     description = "rockiso's own fixed-step master on fmpy's FMI 2.0 API (Jacobi or Gauss-Seidel)"
@@ -458,7 +524,7 @@ class FmpyEngine(Engine):
                 except OSError as exc:  # a full or unwritable $TMPDIR
                     raise _temp_error(exc) from None
             else:  # (temp_folder does it itself) a killed run's folder goes at the next run anyway
-                clean_stale_temp_folders("rockiso-run-")
+                _clean_stale_run_folders()
 
             @stack.callback
             def release():
