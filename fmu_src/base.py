@@ -149,12 +149,25 @@ def finding_class(cls: type) -> None:
     _DefinedOnce._finding.add(cls)
 
 
+# Instantiations between two searches for the MRO lists findClass leaked (pythonfmu_compat, 15).
+# The search (gc.get_referrers) scans every object the collector tracks: 20-70 ms in a host that
+# has numpy, scipy and matplotlib loaded, at every fmi2Instantiate and fmi2Reset, which was most
+# of a short run's cost. The lists are small (one pointer per class of the MRO): leaving up to 64 of
+# them between searches costs a few kB, and every search frees all of those found.
+RELEASE_MRO_EVERY = 64
+_found_count: dict = {}
+
+
 def _found_class(cls: type) -> None:
-    """In the instance's __init__: findClass is done; free the list of the MRO it read."""
+    """In the instance's __init__: findClass is done; free the lists of the MRO it read, every
+    :data:`RELEASE_MRO_EVERY` instantiations of the class (the first included)."""
     if cls in _DefinedOnce._finding:
         _DefinedOnce._finding.discard(cls)
+    n = _found_count.get(cls, 0)
+    _found_count[cls] = n + 1
+    if n % RELEASE_MRO_EVERY == 0:
         release_mro_lists(cls, [cls, _FMI2SLAVE_FOR_FIND_CLASS])
-    release_mro_lists(cls)  # a class found without finding_class (its whole MRO read)
+        release_mro_lists(cls)  # a class found without finding_class (its whole MRO read)
 
 
 def _body(namespace) -> tuple:

@@ -176,8 +176,18 @@ def _out_of_range(v: ScalarVariable, value) -> str | None:
 _model_description = FileMemo(lambda path: read_model_description(str(path), validate=False))
 
 
+def _check_archive_once(fmu: Path) -> bool:
+    check_fmu_archive(fmu)  # raises for a bad member: nothing is memoised then
+    return True
+
+
+# An FMU's members are checked once per process while the file stays the same (rockiso.memo):
+# every run binds its FMUs, and reading the zip's directory costs 2-5 ms per FMU.
+_archive_checked = FileMemo(_check_archive_once)
+
+
 def _check_component(scn: Scenario, comp: Component, fmu: Path) -> BoundComponent:
-    check_fmu_archive(fmu)  # the engines unpack it: no member may lead outside their folder
+    _archive_checked(fmu)  # the engines unpack it: no member may lead outside their folder
     try:
         md = _model_description(fmu)
     except Exception as exc:
