@@ -329,12 +329,34 @@ def _stage(model_identifier: str, digest: str, stage: Path, data=None) -> tuple[
     return script, [package, requirements, owner, *extra], doc
 
 
+# The build child. An OSError (shutil.Error included: copytree gathers its members' errors into
+# one) is the machine's, not pythonfmu's: it says so on its last stderr line for _child_failure.
 _CHILD = """
-import sys
+import os, re, sys
 from pythonfmu.builder import FmuBuilder
 script, dest, doc, *project = sys.argv[1:]
-FmuBuilder.build_FMU(script, dest=dest, project_files=project, documentation_folder=doc, **{opts})
+try:
+    FmuBuilder.build_FMU(script, dest=dest, project_files=project, documentation_folder=doc, **{opts})
+except OSError as exc:
+    text = exc.strerror or (os.strerror(exc.errno) if exc.errno else None)
+    if text is None:
+        m = re.search(r"\\[Errno (\\d+)\\]", str(exc))
+        text = os.strerror(int(m.group(1))) if m else str(exc).splitlines()[0][:300]
+    sys.stderr.write("\\nrockiso-build-oserror: " + text + "\\n")
+    sys.exit(3)
 """
+
+
+def _child_failure(model_identifier: str, stderr: str, tmp_root: Path) -> BuildError:
+    """The build child's failure: one line when it is the machine's (a full or unwritable
+    temporary folder: the child's OSError, see _CHILD), else pythonfmu's whole report, which is a
+    defect to look into."""
+    last = stderr.strip().splitlines()[-1] if stderr.strip() else ""
+    if last.startswith("rockiso-build-oserror: "):
+        return BuildError(f"building {model_identifier} in the temporary folder {tmp_root} failed: "
+                          f"{last.split(': ', 1)[1]}; free space there or set TMPDIR to a writable "
+                          f"folder with space")
+    return BuildError(f"pythonfmu failed to build {model_identifier}:\n{stderr.strip()}")
 
 
 def _build_uncached(model_identifier: str, digest: str, target: Path, data=None) -> None:
@@ -349,7 +371,7 @@ def _build_uncached(model_identifier: str, digest: str, target: Path, data=None)
         env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", TMPDIR=str(tmp))  # its temporaries in ours
         proc = subprocess.run(cmd, cwd=stage, capture_output=True, text=True, env=env)
         if proc.returncode != 0 or not out.is_file():
-            raise BuildError(f"pythonfmu failed to build {model_identifier}:\n{proc.stderr.strip()}")
+            raise _child_failure(model_identifier, proc.stderr, Path(tmp).parent)
         _check_identifier(out, model_identifier)
         native_loader.install(out, model_identifier)
         atomic_copy(out, target)

@@ -252,3 +252,19 @@ def test_a_full_out_disk_is_one_line_and_leaves_nothing(small_disk, scenario_fmu
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "cannot write the results: No space left on device" in err[0], err
     assert sorted(p.name for p in small_disk.iterdir()) == ["filler"]  # no staging, no .part, no out
+
+
+def test_a_build_in_a_full_tmpdir_is_one_line(small_disk, tmp_path):
+    # found when a run had to rebuild its FMUs with TMPDIR full: pythonfmu's traceback (11 lines)
+    # instead of one line naming the folder
+    env = dict(os.environ, TMPDIR=str(small_disk), ROCKISO_CACHE=str(tmp_path / "cache"))
+    proc = subprocess.run([sys.executable, "-m", "rockiso", "build", "QzsIsolator", "--force",
+                           "--out", str(tmp_path / "out")], capture_output=True, text=True, env=env,
+                          timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "No space left on device" in lines[0], lines
+    assert str(small_disk) in lines[0] and "TMPDIR" in lines[0], lines
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "out" / "QzsIsolator.fmu").exists()
+    assert list(small_disk.iterdir()) == []  # the build's temporary folder went with the failure
