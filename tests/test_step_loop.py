@@ -21,10 +21,16 @@ def _run(bound, monkeypatch, loop: str, **kw):
                                               ("chirp", 10.0, None)])
 def test_compiled_loop_gives_the_python_loops_results_bit_for_bit(scenario_fmus, monkeypatch, name, stop,
                                                                    step):
+    from rockiso.engines import fmpy_master
+
     bound = prepare(name, stop_time=stop, step=step, fmus=scenario_fmus)
     python = _run(bound, monkeypatch, "python")
     assert step_loop.why_not() == "ROCKISO_STEP_LOOP=python"
+    calls = []
+    compiled_loop = fmpy_master._run_jacobi_compiled
+    monkeypatch.setattr(fmpy_master, "_run_jacobi_compiled", lambda *a: calls.append(1) or compiled_loop(*a))
     compiled = _run(bound, monkeypatch, "")
+    assert calls == [1]  # the run went through the C loop
     assert step_loop.why_not() is None, step_loop.why_not()  # this machine has a C compiler
     assert step_loop.library() is not None
     # more steps than one slice and than one chunk of the row buffer: the seams are exercised

@@ -276,7 +276,7 @@ def run_jacobi(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress, in
     from . import step_loop
 
     loop = step_loop.library()
-    if loop is not None and not any(p.gathers for p in ports):
+    if loop is not None and all(_compilable(p) for p in ports):
         return _run_jacobi_compiled(loop, plan, ports, rows, progress, interrupted)
     do_steps = [(p.inst.raw_do_step, p.inst.addr, p.inst) for p in ports]
     gets = [p.getter + (p.inst,) for p in ports if p.getter is not None]
@@ -296,6 +296,14 @@ def run_jacobi(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress, in
                 raise inst.fail(f"fmi2SetReal at t = {t:.6g} s")
         for p in gathered:
             p.write(row, t)
+
+
+def _compilable(p: _Ports) -> bool:
+    """Whether the compiled loop can make this port's calls: its inputs need no gathering and its
+    entry points are the library's own FMI 2.0 functions (ctypes function pointers; an FMI 3.0
+    instance's are Python adapters of other signatures)."""
+    fns = [p.inst.raw_do_step] + [x[0] for x in (p.getter, p.setter) if x is not None]
+    return not p.gathers and all(isinstance(f, ctypes._CFuncPtr) for f in fns)
 
 
 def _run_jacobi_compiled(loop, plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress,
