@@ -261,6 +261,8 @@ def setup_cost(tmp: Path, quick: bool, repeat: int) -> dict:
     import rockiso
 
     folder = tmp / "paper-T12-A15-without-sensor"
+    if not folder.is_dir():  # made by target 1, unless only this target runs
+        folder = scenario_without("paper-T12-A15", "sensor", tmp)
 
     def run(reuse: str):
         os.environ["ROCKISO_REUSE_FMUS"] = reuse
@@ -607,7 +609,13 @@ def markdown(result: dict, command: str) -> str:
         f"shared machine disturbs wall times: compare the ratios, each measured side by side, and "
         f"the CPU-time ratios, which other processes disturb less). "
         f"Run `python benchmarks/bench.py` to measure again (a few minutes); "
-        f"`--quick` only checks that it runs.",
+        f"`--quick` only checks that it runs." + (
+            " Measured again in this run: " + ", ".join(k for k in ("equal_accuracy", "setup", "engines",
+                                                                    "sweep", "fmus_alone")
+                                                        if k not in result.get("measured_before", {}))
+            + "; taken from the run of " + ", ".join(sorted(set(result["measured_before"].values())))
+            + ": " + ", ".join(result["measured_before"]) + "."
+            if result.get("measured_before") else ""),
         "",
         "## 1. Equal accuracy: co-simulation against a monolithic solve_ivp (target <= 1.0 at 1e-5 rad, issue 17; 1.5 in issue 10)",
         "",
@@ -723,27 +731,45 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print the figures as JSON on stdout")
     ap.add_argument("--ensemble", action="store_true",
                     help="only the ensemble targets (5, 6), into benchmarks/ensemble.md by default")
+    ap.add_argument("--save", metavar="FILE", help="also write the figures as JSON to FILE")
+    ap.add_argument("--only", metavar="TARGETS",
+                    help="comma-separated targets to measure again (equal_accuracy, setup, engines, "
+                         "sweep, fmus_alone), the others taken from --previous (e.g. the sweep's "
+                         "efficiency measured again once the machine's two cores are free)")
+    ap.add_argument("--previous", metavar="FILE", help="a --save file for the targets --only leaves out")
     args = ap.parse_args(argv)
     if args.ensemble:
         return main_ensemble(args)
     repeat = args.repeat or (1 if args.quick else 7)
     from rockiso.files import atomic_write_bytes
 
+    targets = {"equal_accuracy": lambda tmp: target_equal_accuracy(tmp, args.quick, repeat),
+               "setup": lambda tmp: setup_cost(tmp, args.quick, repeat),
+               "engines": lambda tmp: target_engines(tmp, args.quick, max(1, repeat // 2)),
+               "sweep": lambda tmp: target_sweep(args.quick, 1 if args.quick else 3),
+               "fmus_alone": lambda tmp: target_fmus_alone(args.quick, repeat)}
+    only = set(targets) if not args.only else {t.strip() for t in args.only.split(",")}
+    if not only <= set(targets) or (only != set(targets) and not args.previous):
+        ap.error(f"--only {args.only!r}: valid are {', '.join(targets)}, with --previous FILE for the rest")
+    previous = json.loads(Path(args.previous).read_text()) if args.previous else {}
     with tempfile.TemporaryDirectory(prefix="rockiso-bench-") as tmp:
         tmp = Path(tmp)
         result = {"machine": machine(), "repeat": repeat, "quick": args.quick}
         load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-        result["equal_accuracy"] = target_equal_accuracy(tmp, args.quick, repeat)
-        result["setup"] = setup_cost(tmp, args.quick, repeat)
-        result["engines"] = target_engines(tmp, args.quick, max(1, repeat // 2))
-        result["sweep"] = target_sweep(args.quick, 1 if args.quick else 3)
-        result["fmus_alone"] = target_fmus_alone(args.quick, repeat)
+        for name, fn in targets.items():
+            if name in only:
+                result[name] = fn(tmp)
+            else:
+                result[name] = previous[name]
+                result.setdefault("measured_before", {})[name] = previous["machine"]["date"]
         result["load"] = (load_before,
                           os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan"))
     command = "python benchmarks/bench.py" + (" --quick" if args.quick else "") + \
-        (f" --repeat {args.repeat}" if args.repeat else "")
+        (f" --repeat {args.repeat}" if args.repeat else "") + (f" --only {args.only}" if args.only else "")
     atomic_write_bytes(Path(args.out), markdown(result, command).encode())
     log(f"wrote {args.out}")
+    if args.save:
+        atomic_write_bytes(Path(args.save), json.dumps(result).encode())
     if args.json:
         print(json.dumps(result))
     return 0

@@ -5,15 +5,25 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 BENCH = Path(__file__).resolve().parent.parent / "benchmarks" / "bench.py"
 
 
-def test_benchmark_command_runs_and_writes_its_report(tmp_path):
-    out = tmp_path / "README.md"
-    r = subprocess.run([sys.executable, str(BENCH), "--quick", "--out", str(out), "--json"],
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    """One ``bench.py --quick`` run: (its JSON on stdout, the report, the --save file)."""
+    tmp = tmp_path_factory.mktemp("bench")
+    out, saved = tmp / "README.md", tmp / "figures.json"
+    r = subprocess.run([sys.executable, str(BENCH), "--quick", "--out", str(out), "--json", "--save", str(saved)],
                        capture_output=True, text=True, timeout=600, env=dict(os.environ))
     assert r.returncode == 0, r.stderr
-    res = json.loads(r.stdout)
+    return json.loads(r.stdout), out, saved
+
+
+def test_benchmark_command_runs_and_writes_its_report(quick_run):
+    res, out, saved = quick_run
+    assert json.loads(saved.read_text()) == res
     assert res["machine"]["cores"] >= 1 and res["machine"]["cpu"]
     for row in res["equal_accuracy"]:
         assert row["cosim"]["error"] <= row["tolerance"] >= row["monolithic"]["error"]
@@ -46,3 +56,19 @@ def test_ensemble_benchmark_runs_and_writes_its_report(tmp_path):
     assert e["phi_error"] < 1e-4 and abs(e["rms_reduction"] - e["rms_reduction_reference"]) < 0.005
     text = out.read_text()
     assert "## 5. One ensemble member" in text and "## 6. The cost of one assessment" in text
+
+
+def test_benchmark_measures_some_targets_again_and_takes_the_rest_from_a_saved_run(quick_run, tmp_path):
+    first, again = quick_run[2], tmp_path / "again.json"
+    base = [sys.executable, str(BENCH), "--quick"]
+    r = subprocess.run(base + ["--only", "setup", "--previous", str(first), "--out", str(tmp_path / "b.md"),
+                               "--save", str(again)], capture_output=True, text=True, timeout=600,
+                       env=dict(os.environ))
+    assert r.returncode == 0, r.stderr
+    a, b = json.loads(first.read_text()), json.loads(again.read_text())
+    assert b["sweep"] == a["sweep"] and b["equal_accuracy"] == a["equal_accuracy"]  # taken over
+    assert b["setup"] != a["setup"]  # measured again (timings never repeat to the last bit)
+    assert set(b["measured_before"]) == {"equal_accuracy", "engines", "sweep", "fmus_alone"}
+    assert "Measured again in this run: setup" in (tmp_path / "b.md").read_text()
+    bad = subprocess.run(base + ["--only", "sweeps"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "valid are" in bad.stderr
