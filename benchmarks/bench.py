@@ -698,8 +698,10 @@ def markdown_ensemble(result: dict, command: str) -> str:
     e = result.get("ensemble")
     if e:
         lines += ["## 5. One ensemble member: a 3-hour sea-state-5 run (target >= 200x real time, <= 54 s CPU)", "",
-                  f"Design `{' '.join('--set ' + x for x in e['sets'])}` (the bare design at h = h_c drifts "
-                  f"chaotically over 3 h), {e['stop_time']:g} s, figures only (`run_bound(bound, "
+                  (f"Design `{' '.join('--set ' + x for x in e['sets'])}`" if e["sets"] else
+                   "The default `sea-state-5` with its designed isolator (scenarios/generate.py)") +
+                  f" (the paper's bare design at h = h_c, `sea-state-5-bare`, drifts chaotically over 3 h, "
+                  f"so its phi cannot be compared between runs), {e['stop_time']:g} s, figures only (`run_bound(bound, "
                   f"sink=FiguresSink(...))`: no rows kept, no CSV), at H = {e['step']:g} s against the "
                   f"scenario's 10 ms:", "",
                   "| run | CPU | wall | real time (CPU) | rms reduction | reduction | max abs(phi - phi_10ms) at 0.1 s points |",

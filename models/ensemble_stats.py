@@ -87,6 +87,15 @@ class GumbelFit:
         return {"mu": self.mu, "beta": self.beta, "n_maxima": self.n_maxima, "n_blocks": self.n_blocks,
                 "mpm": self.mpm, "mpm_error": self.mpm_error, "method": self.method}
 
+    def exceedance(self, level: float) -> float:
+        """P(the maximum over a whole run (``n_blocks`` blocks) > ``level``) under the fit:
+        1 - F(level)^n_blocks, F(x) = exp(-exp(-(x - mu)/beta)) the blocks' Gumbel. NaN for a
+        degenerate fit (beta 0)."""
+        if not (self.beta > 0 and math.isfinite(self.mu)):
+            return float("nan")
+        # -expm1(n log F) = 1 - F^n without the cancellation when the probability is small
+        return float(-math.expm1(-self.n_blocks * math.exp(-(level - self.mu) / self.beta)))
+
 
 def gumbel_mpm(block_maxima, n_blocks: int) -> GumbelFit:
     """Fit a Gumbel to ``block_maxima`` (pooled over runs; each run cut into ``n_blocks`` blocks) and

@@ -5,6 +5,7 @@ files."""
 from __future__ import annotations
 
 import csv
+import json
 import math
 
 import numpy as np
@@ -74,6 +75,28 @@ def test_assessment_figures(pooled):
     assert float(rows[0]["max_psi_deg"]) == pytest.approx(math.degrees(a.rows[0]["max_psi"]))
 
 
+def test_travel_against_the_limit(pooled):
+    import dataclasses
+
+    from scipy import stats
+
+    a, out = pooled
+    s = a.summary()
+    assert s["travel"]["limit_deg"] == 45.0 and s["travel"]["seeds"] == 2
+    largest = max(math.degrees(r["max_psi"]) for r in a.rows)
+    assert s["travel"]["largest_deg"] == pytest.approx(largest, rel=1e-12)
+    assert "Travel: max |psi| beyond the 45 deg travel limit" in (out / "assess.md").read_text()
+    fit = s["max_psi_deg"]["fit"]
+    # a limit between the two seeds' maxima: one seed over; the probability is 1 - F^10 of the fit
+    lo, hi = sorted(math.degrees(r["max_psi"]) for r in a.rows)
+    for limit, over in ((0.5 * (lo + hi), 1), (0.5 * lo, 2), (hi + 1.0, 0)):
+        t = dataclasses.replace(a, travel_limit_deg=limit).summary()["travel"]
+        assert t["seeds_over"] == over
+        expected = 1.0 - stats.gumbel_r.cdf(limit, fit["mu"], fit["beta"]) ** EV_BLOCKS
+        assert t["p_exceed"] == pytest.approx(expected, rel=1e-9, abs=1e-15)
+    assert json.loads((out / "assess.json").read_text())["travel"]["seeds_over"] == s["travel"]["seeds_over"]
+
+
 def test_resuming_gives_the_same_table(pooled, fmu_dir):
     a, out = pooled
     table = (out / "assess.csv").read_bytes()
@@ -134,6 +157,8 @@ BAD = {
                           ["'nope' is not a Real parameter of the isolator", "dh"]),
     "not the isolator": (["design", "--vary", "wave.Hs=1,2", "--duration", "60", "--seeds", "1"],
                          ["only the isolator's parameters", "'isolator'"]),
+    "assess travel limit": (["assess", "--duration", "60", "--seeds", "1", "--travel-limit", "nan"],
+                            ["--travel-limit nan", "0 < limit <= 180 deg"]),
     "travel limit 0": (["design", "--vary", "isolator.c_t=0,0.01", "--travel-limit", "0", "--duration", "60",
                         "--seeds", "1"], ["--travel-limit 0", "0 < limit <= 180 deg"]),
     "dh with a mass": (["design", "--vary", "isolator.dh=0,1e-5", "--vary", "isolator.m0=30,31", "--duration", "60",

@@ -45,9 +45,33 @@ def test_mpm_recovers_rayleigh_peaks_within_its_stated_error():
     assert errors.std() < 0.3 * errors.mean() and errors.mean() == pytest.approx(estimates.std(), rel=0.3)
 
 
+def test_exceedance_of_a_run_maximum_against_the_exact_rayleigh_answer():
+    # the probability that a run's maximum (1350 Rayleigh peaks) exceeds a level: exactly
+    # 1 - F_R(level)^1350. The Gumbel fitted to 10 seeds' block maxima (135 peaks a block, not yet
+    # Gumbel-distributed) is conservative in the tail: measured, true 76 / 42 / 15 / 5.3 % read
+    # 77 / 51 / 25 / 12 % (means of 40 ensembles); the assessment says so
+    n_peaks, seeds, blocks, sigma = 1350, 10, 10, 2.0
+    rng = np.random.default_rng(7)
+    for level in (7.4, 7.9, 8.5, 9.0):
+        exact = -math.expm1(n_peaks * stats.rayleigh.logcdf(level, scale=sigma))
+        got = []
+        for _ in range(40):
+            peaks = rng.rayleigh(sigma, (seeds, n_peaks))
+            got.append(gumbel_mpm(peaks.reshape(seeds, blocks, -1).max(axis=2).ravel(), blocks).exceedance(level))
+        got = np.array(got)
+        assert exact - 0.03 <= got.mean() <= 2.5 * exact + 0.02, (level, exact, got.mean())  # never optimistic
+        assert got.std() < 0.7 * exact + 0.02
+    # the closed form itself: at the MPM of a Gumbel run maximum, P(max > mpm) = 1 - 1/e
+    fit = gumbel_mpm(rng.gumbel(3.0, 0.5, 400), 10)
+    assert fit.exceedance(fit.mpm) == pytest.approx(1 - math.exp(-1), abs=1e-12)
+    assert fit.exceedance(fit.mpm + 50 * fit.beta) == pytest.approx(10 * math.exp(-(fit.mpm + 50 * fit.beta - fit.mu) / fit.beta),
+                                                                    rel=1e-9)  # tiny, no cancellation
+
+
 def test_gumbel_fit_degenerate_input():
     fit = gumbel_mpm([1.0, 1.0, 1.0], 10)
     assert fit.mpm == 1.0 and math.isnan(fit.mpm_error)
+    assert math.isnan(fit.exceedance(0.5))
     assert percentiles([]) == {"median": pytest.approx(math.nan, nan_ok=True), "p10": pytest.approx(math.nan, nan_ok=True),
                                "p90": pytest.approx(math.nan, nan_ok=True)}
     assert percentiles(range(11)) == {"median": 5.0, "p10": 1.0, "p90": 9.0}

@@ -35,7 +35,8 @@ from ..models.ensemble_stats import band_edge, drift_fraction, gumbel_mpm, perce
 
 __all__ = ["AssessSink", "Assessment", "assess", "assess_case", "verdict", "parse_duration",
            "DEFAULT_DURATION", "DEFAULT_SEEDS", "DEFAULT_STEP", "SHORT_DURATION", "PERTURBATION",
-           "CASE_FUNCTION", "EV_BLOCKS", "CURVE_POINTS", "SPECTRUM_BANDS", "DRIFT_LIMIT"]
+           "CASE_FUNCTION", "EV_BLOCKS", "CURVE_POINTS", "SPECTRUM_BANDS", "DRIFT_LIMIT",
+           "DEFAULT_TRAVEL_LIMIT_DEG"]
 
 #: s: one short-term sea state, as offshore practice takes it (DNV-RP-C205: 3 h).
 DEFAULT_DURATION = 3 * 3600.0
@@ -64,6 +65,9 @@ SPECTRUM_BANDS = np.geomspace(1e-3, 1.0, 31)  # Hz, band edges of the figures' s
 DRIFT_LIMIT = 0.5
 #: Reduction points the full duration may lose against the 10-minute figure and still "hold".
 DEGRADE_POINTS = 0.05
+#: deg: the mechanism's travel the maximum |psi| is held against (the assessment's and the design's
+#: default; the paper's Fig. 2 mechanism folds near 45 deg of relative rotation).
+DEFAULT_TRAVEL_LIMIT_DEG = 45.0
 #: Hz: the rate the slow figures (spectra, the sensitivity pair) are kept at, as 0.5 s means.
 SLOW_RATE = 2.0
 CASE_FUNCTION = "rockiso.analysis.assess:assess_case"
@@ -351,6 +355,7 @@ class Assessment:
     phi: str
     info: dict = field(default_factory=dict)
     paths: dict[str, Path] = field(default_factory=dict)
+    travel_limit_deg: float = DEFAULT_TRAVEL_LIMIT_DEG
 
     @property
     def failed(self) -> list[dict]:
@@ -366,14 +371,23 @@ class Assessment:
         for name in self.platform:
             outputs[name] = {"reduction": percentiles([r[f"{name}:reduction"] for r in ok]),
                              "reduction_short": percentiles([r[f"{name}:reduction_short"] for r in ok])}
-        maxima = {}
+        maxima, fits = {}, {}
         for what in ("psi", "phi"):
             per_seed = np.array([r[f"max_{what}"] for r in ok]) * deg
-            fit = gumbel_mpm([r[f"{what}_block_max_{i:02d}"] * deg for r in ok for i in range(EV_BLOCKS)],
-                             EV_BLOCKS)
+            fit = fits[what] = gumbel_mpm([r[f"{what}_block_max_{i:02d}"] * deg for r in ok
+                                           for i in range(EV_BLOCKS)], EV_BLOCKS)
             p = percentiles(per_seed)
             maxima[what] = {"median": p["median"], "p90": p["p90"], "mpm": fit.mpm,
                             "mpm_error": fit.mpm_error, "fit": fit.as_dict()}
+        limit = float(self.travel_limit_deg)
+        travel = {"limit_deg": limit, "seeds": len(ok),
+                  "seeds_over": int(sum(r["max_psi"] * deg > limit for r in ok)),
+                  "largest_deg": float(max((r["max_psi"] for r in ok), default=float("nan")) * deg),
+                  "p_exceed": fits["psi"].exceedance(limit) if ok else float("nan"),
+                  "method": f"seeds_over: the seeds whose max |psi| exceeds limit_deg; p_exceed: the "
+                            f"probability that one run of {self.duration:g} s does, from the Gumbel fit of "
+                            f"max_psi_deg (1 - F(limit)^{EV_BLOCKS}); on Rayleigh peaks this estimate is "
+                            f"conservative in the tail (a true 5 % reads about 12 %, tests/test_ensemble_stats.py)"}
         drift = percentiles([r["drift_fraction"] for r in ok])["median"]
         main = outputs.get(self.phi, {"reduction": percentiles([]), "reduction_short": percentiles([])})
         word, why = verdict(main["reduction"]["median"], main["reduction_short"]["median"],
@@ -387,7 +401,8 @@ class Assessment:
         return {"scenario": self.scenario, "output": self.phi, "duration": self.duration, "step": self.step,
                 "seeds": self.seeds, "n_failed": len(self.failed), "sets": self.sets,
                 "reduction": main["reduction"], "reduction_short": main["reduction_short"],
-                "max_psi_deg": maxima["psi"], "max_phi_deg": maxima["phi"], "drift_fraction": drift,
+                "max_psi_deg": maxima["psi"], "max_phi_deg": maxima["phi"], "travel": travel,
+                "drift_fraction": drift,
                 "band_edge_hz": percentiles([r["band_edge_hz"] for r in ok])["median"],
                 "sensitivity": sensitivity, "verdict": word, "verdict_reason": why,
                 "outputs": outputs, "short_duration": min(SHORT_DURATION, self.duration),
@@ -450,6 +465,14 @@ class Assessment:
             m = s[f"max_{what}_deg"]
             lines.append(f"| max abs {what} | {m['median']:.2f} deg | {m['p90']:.2f} deg | "
                          f"{m['mpm']:.2f} +- {m['mpm_error']:.2f} deg |")
+        t = s["travel"]
+        if t["seeds"]:
+            over = (f"in {t['seeds_over']} of {t['seeds']} seeds (largest {t['largest_deg']:.1f} deg)"
+                    if t["seeds_over"] else f"in none of {t['seeds']} seeds (largest {t['largest_deg']:.1f} deg)")
+            p_txt = f"{pct(t['p_exceed'])}" if math.isfinite(t["p_exceed"]) else "not estimable"
+            lines += ["", f"Travel: max |psi| beyond the {t['limit_deg']:g} deg travel limit {over}; the "
+                          f"probability that one {self.duration:g} s sea state takes it there, from the fit: "
+                          f"{p_txt} (conservative in the tail)."]
         lines += ["", f"Drift fraction (median): {pct(s['drift_fraction'])} of phi's variance below "
                       f"{s['band_edge_hz']:.4f} Hz, the sea's band's lower edge."]
         sens = s["sensitivity"]
@@ -521,13 +544,15 @@ def assess(scenario, *, duration: float | str = DEFAULT_DURATION, seeds: int = D
            sets=(), step: float | None = DEFAULT_STEP, executor: str = "local", workers: int | None = None,
            scheduler: str | None = None, fmu_dir=None, out=None, restart: bool = False,
            progress: Callable[[int, int], None] | None = None, on_event=None,
-           sensitivity: bool = True, worker_timeout: float | None = None) -> Assessment:
+           sensitivity: bool = True, worker_timeout: float | None = None,
+           travel_limit_deg: float = DEFAULT_TRAVEL_LIMIT_DEG) -> Assessment:
     """Assess ``scenario`` over ``seeds`` sea realisations of ``duration`` s each (module docstring).
     With ``out``, the sweep's table is kept there seed by seed (``sweep.csv``; run again, it resumes)
     and ``assess.json``, ``assess.csv``, ``assess.md``, ``assess.png`` are written at the end."""
     from . import sweep as _sweep
 
     duration = parse_duration(duration)
+    check_travel_limit(travel_limit_deg)
     bound, lay, seed_values = prepare_assessment(scenario, duration, seeds, sets, step, fmu_dir)
     phi0 = float(parameter_value(bound, lay.isolator, "phi0") or 0.0)
     phis = [repr(phi0 + PERTURBATION if (i == 0 and sensitivity) else phi0) for i in range(len(seed_values))]
@@ -542,13 +567,21 @@ def assess(scenario, *, duration: float | str = DEFAULT_DURATION, seeds: int = D
     rows = sorted(res.rows, key=lambda r: r["case"])
     a = Assessment(bound.scenario.name, duration, bound.scenario.step_size, seed_values, list(sets), rows,
                    lay.platform, lay.phi, {"executor": executor, "workers": res.info.get("workers"),
-                                           "resumed": res.info.get("resumed", 0)})
+                                           "resumed": res.info.get("resumed", 0)},
+                   travel_limit_deg=float(travel_limit_deg))
     if out is not None:
         try:
             a.paths = {**res.paths, **a.write(out)}
         except OSError as exc:
             raise RockisoError(f"--out {out}: cannot write the assessment: {exc.strerror or exc}") from None
     return a
+
+
+def check_travel_limit(value) -> None:
+    """--travel-limit: a finite angle in (0, 180] deg, or RockisoError naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or not 0 < value <= 180:
+        raise RockisoError(f"--travel-limit {value!r}: valid is 0 < limit <= 180 deg (the largest |psi|)")
 
 
 def _check_out(out: Path) -> None:

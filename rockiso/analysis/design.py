@@ -22,6 +22,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import RockisoError
+from .assess import DEFAULT_TRAVEL_LIMIT_DEG as _DEFAULT_TRAVEL_LIMIT_DEG
 from .assess import (CASE_FUNCTION, DEFAULT_DURATION, DEFAULT_STEP, SHORT_DURATION, parameter_value,
                      parse_duration, prepare_assessment)
 
@@ -32,7 +33,7 @@ __all__ = ["Design", "design", "DEFAULT_THRESHOLD", "DEFAULT_TRAVEL_LIMIT_DEG", 
 DEFAULT_THRESHOLD = 0.5
 #: deg: the largest |psi| allowed (isolation itself needs |psi| of about 1.36 |theta|: up to 39 deg at
 #: sea state 5, issue 16; the bare design reached 64 deg).
-DEFAULT_TRAVEL_LIMIT_DEG = 45.0
+DEFAULT_TRAVEL_LIMIT_DEG = _DEFAULT_TRAVEL_LIMIT_DEG  # the assessment's (rockiso.analysis.assess)
 #: Seeds per design point: a grid multiplies the cost; the recommendation is then checked by assess.
 DEFAULT_DESIGN_SEEDS = 3
 DH = "dh"

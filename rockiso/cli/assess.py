@@ -52,6 +52,11 @@ def register(subparsers) -> None:
     p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, metavar="SCENARIO",
                    help=f"scenario name, folder or .ssp (default: {DEFAULT_SCENARIO})")
     add_ensemble_options(p, DEFAULT_SEEDS, ": enough for a stable median and a P10/P90 inside the seeds' range")
+    from ..analysis.assess import DEFAULT_TRAVEL_LIMIT_DEG
+
+    p.add_argument("--travel-limit", type=float, default=DEFAULT_TRAVEL_LIMIT_DEG, metavar="DEG",
+                   help=f"the mechanism's travel [deg]: how many seeds take max |psi| beyond it, and the "
+                        f"fitted probability that one sea state does (default {DEFAULT_TRAVEL_LIMIT_DEG:g})")
     p.add_argument("--out", metavar="DIR", help="output folder (default: results/assess-<scenario>)")
     p.set_defaults(func=run)
 
@@ -90,7 +95,7 @@ def run(args) -> int:
     kw = ensemble_kwargs(args)
     scn, out = scenario_and_out(args, "assess")
     try:
-        a = assess(scn, out=out, **kw)
+        a = assess(scn, out=out, travel_limit_deg=args.travel_limit, **kw)
     except SweepInterrupted as exc:
         print(f"rockiso assess: {exc.message}", file=sys.stderr)
         return INTERRUPTED
