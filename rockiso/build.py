@@ -59,6 +59,9 @@ MAX_DATA_BYTES = 16 * 2 ** 20
 #: A data file's name inside resources/: a plain file name of a data kind (it must not shadow the
 #: slave, the bundled package or requirements.txt).
 _DATA_NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}\.(csv|nc|txt|json)")
+#: The files of resources/ a data file must not replace: ours (the requirements, the owner file the
+#: native loader checks) and pythonfmu's (the slave module's name).
+RESERVED_DATA_NAMES = frozenset({"requirements.txt", "rockiso_guid.txt", "slavemodule.txt"})
 
 
 @functools.lru_cache(maxsize=None)
@@ -201,9 +204,10 @@ def _data_files(data) -> dict[str, Path]:
     """``{"data/<name>": path}`` of the data files for resources/, names checked."""
     out = {}
     for name, path in sorted((data or {}).items()):
-        if not _DATA_NAME_RE.fullmatch(name) or name == "requirements.txt":
+        if not _DATA_NAME_RE.fullmatch(name) or name.lower() in RESERVED_DATA_NAMES:
             raise BuildError(f"data file name {name!r}: valid is a plain file name (letters, digits, "
-                             f"_ . -) ending .csv, .nc, .txt or .json, not requirements.txt")
+                             f"_ . -) ending .csv, .nc, .txt or .json, other than "
+                             f"{', '.join(sorted(RESERVED_DATA_NAMES))} (the FMU's own files)")
         path = Path(path)
         if not path.is_file():
             raise BuildError(f"data file {name!r}: {path} is not a file")

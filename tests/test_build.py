@@ -231,3 +231,18 @@ def test_a_build_stopped_while_it_compiles_leaves_nothing_behind(how, tmp_path):
         assert "Traceback" not in text
         assert text.strip() == f"rockiso build: {'interrupted' if how == 'SIGINT' else 'terminated'}"
     assert sorted(x.name for x in tmpdir.iterdir()) == []
+
+
+@pytest.mark.parametrize("name", ["requirements.txt", "rockiso_guid.txt", "slavemodule.txt", "Rockiso_GUID.txt",
+                                  "../roll.csv", "roll.py", ".hidden.csv"])
+def test_a_data_file_cannot_take_the_name_of_the_fmus_own_files(name, tmp_path):
+    # found in review: a data file called rockiso_guid.txt would have replaced the owner file the
+    # native loader checks (and slavemodule.txt pythonfmu's pointer to the slave)
+    from rockiso.build import BuildError, build_fmu
+
+    table = tmp_path / "t.csv"
+    table.write_text("a,b\n1,2\n")
+    with pytest.raises(BuildError) as exc:
+        build_fmu("SeaWave", tmp_path / "out", data={name: table})
+    assert repr(name) in str(exc.value) and "other than" in str(exc.value)
+    assert not (tmp_path / "out" / "SeaWave.fmu").exists()
