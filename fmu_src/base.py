@@ -36,8 +36,10 @@ import sys
 from abc import ABCMeta, abstractmethod
 from typing import Any, Callable, Iterable, Mapping
 
-from pythonfmu import Boolean, Fmi2Slave, Integer, Real, String
-from pythonfmu.enums import Fmi2Status
+from . import fmi_layer
+from .fmi_layer import Boolean, Integer, Real, String
+from .fmi_layer import Slave as Fmi2Slave  # Fmi3Slave in an FMI 3.0 build (fmi_layer)
+from .fmi_layer import Status as Fmi2Status  # Fmi3Status in an FMI 3.0 build
 
 from ..models.validation import (MAX_START_TIME_ABS, MOTION_LIMITS, DerivedValueError, ParameterError, check_motion,
                                  check_value, numerical_reason)
@@ -50,6 +52,9 @@ from .pythonfmu_compat import (keep_alive_after_exception, native_loader_present
 from .units import DIMENSIONLESS
 from .variables import CAST, VarInfo, fmi_variable, spec_variables
 
+# pythonfmu3 0.3.4's fmi3EnterInitializationMode drops its startTime argument (it never reaches Python)
+_FMI3_START_TIME = ("; an FMI 3.0 build of rockiso starts at 0 s: pythonfmu3's fmi3EnterInitializationMode "
+                    "does not pass its startTime on to the FMU")
 #: Exceptions that reject one call (fmi2Error; see the module docstring), reported without traceback.
 REFUSALS = (ParameterError, UsageError, StateFormatError)
 _STATES = list(FmiState)
@@ -198,8 +203,16 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        reference_module_globals(self)  # pythonfmu_compat, 14
-        _found_class(type(self))  # pythonfmu_compat, 15
+        if fmi_layer.FMI_VERSION == 3:
+            # pythonfmu3's __init__ sets these instance attributes to None, hiding the slave's class
+            # attributes (the modelDescription then lost its description and DefaultExperiment)
+            for attr in ("author", "license", "description", "default_experiment", "version", "copyright"):
+                value = getattr(type(self), attr, None)
+                if value is not None:
+                    setattr(self, attr, value)
+        if fmi_layer.FMI_VERSION == 2:  # pythonfmu 0.7's findClass (pythonfmu3 imports the module once)
+            reference_module_globals(self)  # pythonfmu_compat, 14
+            _found_class(type(self))  # pythonfmu_compat, 15
         # pythonfmu inserts the resources folder into sys.path at every fmi2Instantiate and never
         # takes it out (pythonfmu_compat, 12): keep one entry per folder
         release_path_entry(kwargs.get("resources"))
@@ -218,6 +231,20 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         self.start_time = 0.0  # fmi2SetupExperiment's startTime
         self.next_time = math.nan  # where the next fmi2DoStep must start (after initialization)
         self._loader = native_loader_present(self)
+        if fmi_layer.FMI_VERSION == 3:
+            # FMI 3.0 requires one independent variable (fmpy's validation refuses an FMU without
+            # it); value reference 0, as in the FMI 3.0 reference FMUs
+            self.register_variable(Real("time", causality=fmi_layer.Causality.independent,
+                                        variability=fmi_layer.Variability.continuous,
+                                        description="simulation time", unit="s",
+                                        getter=self._time, setter=self._set_time), nested=False)
+
+    def _time(self) -> float:
+        """The independent variable of an FMI 3.0 build: the current communication point."""
+        return self.next_time if math.isfinite(self.next_time) else self.start_time
+
+    def _set_time(self, value: Any) -> None:
+        raise UsageError(f"time cannot be set to {value!r} s: it is the independent variable")
 
     @property
     def initialized(self) -> bool:
@@ -322,7 +349,7 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         (pythonfmu_compat, 15), so a message repeated costs nothing more."""
         if category is None:
             category = _category(self, status)
-        super().log(sys.intern(msg), status, category)
+        super().log(sys.intern(fmi_layer.call_names(msg)), status, category)
 
     def discard(self, text: str) -> bool:
         """Log why a step is discarded (fmi2Discard) and return False, for ``return self.discard(...)``."""
@@ -464,6 +491,19 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
             pass
         return self._get("fmi2GetReal", Real, float, vrs)
 
+    # the FMI 3.0 names of the same calls (pythonfmu3 calls these)
+    def set_float64(self, vrs, values):
+        return self.set_real(vrs, values)
+
+    def get_float64(self, vrs):
+        return self.get_real(vrs)
+
+    def set_int32(self, vrs, values):
+        return self.set_integer(vrs, values)
+
+    def get_int32(self, vrs):
+        return self.get_integer(vrs)
+
     def get_integer(self, vrs):
         return self._get("fmi2GetInteger", Integer, int, vrs)
 
@@ -483,7 +523,19 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         except Exception:
             pass
 
-    def do_step(self, current_time: float, step_size: float) -> bool:
+    def do_step(self, current_time: float, step_size: float):
+        if fmi_layer.FMI_VERSION == 3 and not self._loader:
+            # pythonfmu3 takes a do_step result with a status: a refused step is fmi3Error and the
+            # instance stays usable, without the native loader (FMI 3.0, 2.2.3)
+            try:
+                return bool(self._do_step(current_time, step_size))
+            except REFUSALS as exc:
+                self.report(exc)
+                return fmi_layer.StepResult(status=Fmi2Status.error)
+            except BaseException as exc:
+                self.report(exc)
+                keep_alive_after_exception(self)
+                raise
         return bool(self._guarded(self._do_step, current_time, step_size, refused=False))
 
     def _do_step(self, current_time: float, step_size: float) -> bool:
@@ -510,7 +562,8 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
             raise UsageError(
                 f"fmi2DoStep from currentCommunicationPoint = {current_time!r} s: the last step "
                 f"ended at {expected!r} s, and a step must start there (to go back, restore a state "
-                f"with fmi2SetFMUstate or call fmi2Reset)")
+                f"with fmi2SetFMUstate or call fmi2Reset)" + _FMI3_START_TIME * (
+                    fmi_layer.FMI_VERSION == 3 and expected == self.start_time))
         if not self._checked_step(current_time, step_size):
             return False
         self.next_time = current_time + step_size
@@ -688,8 +741,18 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
     def to_xml(self, model_options: dict[str, str] = dict()):  # noqa: B006 (pythonfmu's signature)
         """pythonfmu's modelDescription completed by :mod:`.model_description` (build time only)."""
         root = super().to_xml(model_options)
+        if fmi_layer.FMI_VERSION == 3:
+            return model_description.complete_fmi3(
+                root, self.info, {n: getattr(self, n) for n in self.info}, self.modelName,
+                _build_hash() or f"source:{type(self).__module__}")
         outputs = [i + 1 for i, name in enumerate(v.name for v in self.vars.values())
                    if self.info[name].causality == "output"]
         return model_description.complete(
             root, self.info, {n: getattr(self, n) for n in self.info}, outputs, self.modelName,
             _build_hash() or f"source:{type(self).__module__}")
+
+
+#: The name pythonfmu3 looks for in the slave's class line (``class X(...Fmi3Slave...):``, a regular
+#: expression over the slave's file): an FMI 3.0 build writes ``class X(_base.Fmi3Slave):``
+#: (rockiso.build), this very class.
+Fmi3Slave = RockisoSlave

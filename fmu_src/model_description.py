@@ -76,3 +76,50 @@ def complete(root: Element, info: Mapping[str, VarInfo], values: Mapping[str, An
         for index in output_indices:
             SubElement(initial, "Unknown", index=str(index))
     return root
+
+
+def complete_fmi3(root: Element, info: Mapping[str, VarInfo], values: Mapping[str, Any],
+                  model_name: str, build: str) -> Element:
+    """Complete pythonfmu3's FMI 3.0 ``root`` in place, as :func:`complete` does for FMI 2.0, and
+    return it: the instantiation token from the build's content hash; ``unit``, ``min`` and ``max``
+    (pythonfmu3's Float64 writes a unit but no range) and ``<UnitDefinitions>`` with base units;
+    ``start`` written with ``repr`` and none on calculated outputs; ``dependencies=""`` on the
+    outputs (no direct feedthrough; pythonfmu3 writes the InitialUnknowns itself). Variables not in
+    ``info`` (the independent ``time``) keep what pythonfmu3 wrote, their unit declared too."""
+    root.set("instantiationToken", guid(model_name, build))
+    units: set[str] = set()
+    for typed in root.find("ModelVariables"):
+        var = info.get(typed.get("name"))
+        if var is None:
+            if typed.get("unit"):
+                units.add(typed.get("unit"))
+            continue
+        if var.kind == "real" and var.unit not in DIMENSIONLESS:
+            units.add(var.unit)
+            typed.set("unit", var.unit)
+        if var.kind != "boolean" and var.kind != "string":
+            fmt = repr if var.kind == "real" else (lambda v: str(int(v)))
+            for attr, bound in (("min", var.lo), ("max", var.hi)):
+                if bound is not None:
+                    typed.set(attr, fmt(float(bound) if var.kind == "real" else bound))
+        if var.causality == "output":
+            typed.attrib.pop("start", None)
+        elif var.kind == "real":
+            typed.set("start", repr(float(values[var.name])))
+
+    old = root.find("UnitDefinitions")
+    if old is not None:
+        root.remove(old)
+    if units:
+        node = Element("UnitDefinitions")
+        for name in sorted(units):
+            unit = SubElement(node, "Unit", name=name)
+            base = base_unit_attributes(name)
+            if base is not None:
+                SubElement(unit, "BaseUnit", base)
+        root.insert(list(root).index(root.find("CoSimulation")) + 1, node)
+
+    # no direct feedthrough (see complete)
+    for output in root.find("ModelStructure").iter("Output"):
+        output.set("dependencies", "")
+    return root

@@ -79,7 +79,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from pythonfmu.enums import Fmi2Status
+from .fmi_layer import Status as Fmi2Status  # Fmi3Status in an FMI 3.0 build (fmi_layer)
 
 
 # See keep_alive_after_exception (1).

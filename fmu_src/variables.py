@@ -11,8 +11,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Callable, Iterable, Iterator
 
-from pythonfmu import Boolean, Fmi2Causality, Integer, Real, String
-from pythonfmu.enums import Fmi2Initial, Fmi2Variability
+from .fmi_layer import Boolean, Integer, Real, String
+from .fmi_layer import Causality as Fmi2Causality, Initial as Fmi2Initial, Variability as Fmi2Variability
 
 from ..models.validation import ParameterError, check_value, parameter_fields
 

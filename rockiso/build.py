@@ -51,6 +51,15 @@ BUILDER_VERSION = "1"
 SLAVE_PATTERN = "rockiso_*.py"
 DEFAULT_REQUIREMENTS = "numpy\nscipy\n"
 BUILD_OPTIONS = dict(canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+#: The FMI versions ``build_fmu(fmi=...)`` builds: 2 (pythonfmu 0.7.0, the default) and 3 (pythonfmu3).
+FMI_VERSIONS = (2, 3)
+#: pythonfmu3's names of the same flags; canHandleVariableCommunicationStepSize given explicitly
+#: (pythonfmu3 0.3.4 writes it from the value of an unrelated option otherwise)
+BUILD_OPTIONS_FMI3 = dict(canGetAndSetFMUState=True, canSerializeFMUState=True,
+                          canHandleVariableCommunicationStepSize=True)
+#: FMI 3.0: pythonfmu3 finds the slave class by a regular expression over its file, which must name
+#: Fmi3Slave in the class line; the staged slave's class derives from base.Fmi3Slave (= RockisoSlave)
+_CLASS_LINE_RE = re.compile(r"^class (\w+)\(_base\.RockisoSlave\):", re.M)
 
 _PACKAGE_ROOT = Path(__file__).resolve().parent
 _IMPORT_RE = re.compile(r"\brockiso\.(models|fmu_src)\b")
@@ -250,7 +259,13 @@ def _source_files(model_identifier: str) -> tuple[Path, dict[str, Path]]:
     return slave, files
 
 
-def content_hash(model_identifier: str, data=None) -> str:
+def _check_fmi(fmi: int) -> int:
+    if fmi not in FMI_VERSIONS:
+        raise BuildError(f"FMI version {fmi!r}: valid are {', '.join(map(str, FMI_VERSIONS))}")
+    return fmi
+
+
+def content_hash(model_identifier: str, data=None, fmi: int = 2) -> str:
     """sha256 over everything that determines the FMU (see the module docstring), ``data`` files
     (name in resources/ -> path) included.
 
@@ -258,11 +273,11 @@ def content_hash(model_identifier: str, data=None) -> str:
     every file it was computed from and of the folders they were found in (a file added or removed
     changes its folder's), so a warm call makes one ``os.stat`` per file and nothing else."""
     key = (model_identifier, str(fmu_src_dir()), str(models_dir()),
-           tuple(sorted((n, str(p)) for n, p in (data or {}).items())))
+           tuple(sorted((n, str(p)) for n, p in (data or {}).items())), _check_fmi(fmi))
     cached = _HASHES.get(key)
     if cached is not None and memo.signatures(cached[0]) == cached[1]:
         return cached[2]
-    digest, paths = _content_hash(model_identifier, data)
+    digest, paths = _content_hash(model_identifier, data, fmi)
     signatures = memo.signatures(paths)
     if memo.all_trusted(signatures):
         _HASHES[key] = (paths, signatures, digest)
@@ -272,7 +287,7 @@ def content_hash(model_identifier: str, data=None) -> str:
 _HASHES: dict[tuple, tuple[tuple[str, ...], tuple, str]] = {}
 
 
-def _content_hash(model_identifier: str, data=None) -> tuple[str, tuple[str, ...]]:
+def _content_hash(model_identifier: str, data=None, fmi: int = 2) -> tuple[str, tuple[str, ...]]:
     """The hash and the paths of every file and folder it depends on."""
     _, files = _source_files(model_identifier)
     files.update(_data_files(data))
@@ -283,6 +298,8 @@ def _content_hash(model_identifier: str, data=None) -> tuple[str, tuple[str, ...
     for key in (f"builder {BUILDER_VERSION}", f"pythonfmu {_pythonfmu_version()}",
                 f"model {model_identifier}"):
         h.update(key.encode() + b"\0")
+    if fmi == 3:  # (FMI 2.0 hashes stay what they were)
+        h.update(f"fmi 3 pythonfmu3 {_pythonfmu3_version()}".encode() + b"\0")
     parts = (Path(__file__), Path(native_loader.__file__), *native_loader.sources(),
              native_loader.lock_source())
     for part in parts:
@@ -294,24 +311,39 @@ def _content_hash(model_identifier: str, data=None) -> tuple[str, tuple[str, ...
 
 
 @functools.lru_cache(maxsize=None)
+def _pythonfmu3_version() -> str:
+    try:
+        return _dist_version("pythonfmu3")
+    except Exception:
+        raise BuildError("FMI 3.0 builds need pythonfmu3 (pip install pythonfmu3==0.3.4)") from None
+
+
+@functools.lru_cache(maxsize=None)
 def _pythonfmu_version() -> str:
     return _dist_version("pythonfmu")  # reads the installed metadata: once per process
 
 
-def _stage(model_identifier: str, digest: str, stage: Path, data=None) -> tuple[Path, list[Path], Path]:
+def _stage(model_identifier: str, digest: str, stage: Path, data=None,
+           fmi: int = 2) -> tuple[Path, list[Path], Path]:
     slave, files = _sources(model_identifier, data)
     tag = digest[:12]
     package = stage / f"rockiso_{tag}"
     package.mkdir()
     (package / "__init__.py").write_text(
         f'"""rockiso bundle of FMU {model_identifier}, build {digest}."""\n'
-        f"BUILD_HASH = {digest!r}\nMODEL_IDENTIFIER = {model_identifier!r}\n")
+        f"BUILD_HASH = {digest!r}\nMODEL_IDENTIFIER = {model_identifier!r}\n"
+        + ("FMI_VERSION = 3\n" if fmi == 3 else ""))  # read by fmu_src/fmi_layer.py
     for rel, data in files.items():
         if rel.startswith(("models/", "fmu_src/")):
             target = package / rel
             target.parent.mkdir(exist_ok=True)
             target.write_bytes(data)
     source = _IMPORT_RE.sub(rf"rockiso_{tag}.\1", files["slave"].decode())
+    if fmi == 3:
+        source, found = _CLASS_LINE_RE.subn(r"class \1(_base.Fmi3Slave):", source)
+        if found != 1:
+            raise BuildError(f"{slave}: an FMI 3.0 build needs the slave's class line to read "
+                             f"'class {model_identifier}(_base.RockisoSlave):'")
     script = stage / f"{slave.stem}_{tag}.py"
     script.write_text(source)
     requirements = stage / "requirements.txt"
@@ -337,7 +369,7 @@ def _stage(model_identifier: str, digest: str, stage: Path, data=None) -> tuple[
 # one) is the machine's, not pythonfmu's: it says so on its last stderr line for _child_failure.
 _CHILD = """
 import os, re, sys
-from pythonfmu.builder import FmuBuilder
+from {package}.builder import FmuBuilder
 script, dest, doc, *project = sys.argv[1:]
 try:
     FmuBuilder.build_FMU(script, dest=dest, project_files=project, documentation_folder=doc, **{opts})
@@ -363,21 +395,25 @@ def _child_failure(model_identifier: str, stderr: str, tmp_root: Path) -> BuildE
     return BuildError(f"pythonfmu failed to build {model_identifier}:\n{stderr.strip()}")
 
 
-def _build_uncached(model_identifier: str, digest: str, target: Path, data=None) -> None:
+def _build_uncached(model_identifier: str, digest: str, target: Path, data=None, fmi: int = 2) -> None:
     # locked: a killed build's folder goes at the next build of the model
     with temp_folder(f"rockiso_build_{model_identifier}_") as tmp:
         stage = Path(tmp) / "stage"
         stage.mkdir()
-        script, project, doc = _stage(model_identifier, digest, stage, data)
+        script, project, doc = _stage(model_identifier, digest, stage, data, fmi)
         out = Path(tmp) / f"{model_identifier}.fmu"
-        cmd = [sys.executable, "-c", _CHILD.format(opts=BUILD_OPTIONS), str(script), str(out),
+        child = _CHILD.format(package="pythonfmu3", opts=BUILD_OPTIONS_FMI3) if fmi == 3 else \
+            _CHILD.format(package="pythonfmu", opts=BUILD_OPTIONS)
+        # pythonfmu3's dest is the folder of <model>.fmu; pythonfmu's the file itself
+        cmd = [sys.executable, "-c", child, str(script), str(out.parent if fmi == 3 else out),
                str(doc), *map(str, project)]
         env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", TMPDIR=str(tmp))  # its temporaries in ours
         proc = subprocess.run(cmd, cwd=stage, capture_output=True, text=True, env=env)
         if proc.returncode != 0 or not out.is_file():
             raise _child_failure(model_identifier, proc.stderr, Path(tmp).parent)
         _check_identifier(out, model_identifier)
-        native_loader.install(out, model_identifier)
+        if fmi == 2:  # the native loader is FMI 2.0 only: an FMI 3.0 build has pythonfmu3's binary
+            native_loader.install(out, model_identifier)
         atomic_copy(out, target)
 
 
@@ -394,21 +430,22 @@ def _check_identifier(fmu: Path, model_identifier: str) -> None:
 
 
 def build_fmu(model_identifier: str, out_dir: str | os.PathLike, force: bool = False,
-              data=None) -> Path:
+              data=None, fmi: int = 2) -> Path:
     """Build ``fmu_src/<model_identifier>/`` into ``out_dir/<model_identifier>.fmu`` and return its path.
 
     ``data`` (name -> file) are data files packed into the FMU's resources/ under that name (plain
     file names ending .csv, .nc, .txt, .json). The build is reused from the cache when its content
-    hash matches, unless ``force``.
+    hash matches, unless ``force``. ``fmi=3`` builds the FMI 3.0 variant from the same sources
+    (pythonfmu3; see fmu_src/fmi_layer.py), cached apart from the FMI 2.0 one.
     """
-    digest = content_hash(model_identifier, data)
-    cached = _cached_path(model_identifier, digest)
+    digest = content_hash(model_identifier, data, fmi)
+    cached = _cached_path(model_identifier, digest, fmi)
     if force or not cached.is_file():
-        _build_uncached(model_identifier, digest, cached, data)
+        _build_uncached(model_identifier, digest, cached, data, fmi)
     target = Path(out_dir) / f"{model_identifier}.fmu"
     if force or not _same_file_stats(cached, target):
         atomic_copy(cached, target, keep_mtime=True)
-    if not _has_loader(target):  # built or cached: the user must know (looked at once per file)
+    if fmi == 2 and not _has_loader(target):  # built or cached: the user must know (looked at once per file)
         native_loader.warn_if_plain(target, model_identifier)
     return target
 
@@ -423,18 +460,20 @@ def _same_file_stats(a: Path, b: Path) -> bool:
     return sa.st_size == sb.st_size and sa.st_mtime_ns == sb.st_mtime_ns
 
 
-def build_all(out_dir: str | os.PathLike, force: bool = False) -> dict[str, Path]:
-    """Build every FMU of ``fmu_src/`` into ``out_dir``; returns ``{model_identifier: path}``."""
-    return {name: build_fmu(name, out_dir, force) for name in fmu_names()}
+def build_all(out_dir: str | os.PathLike, force: bool = False, fmi: int = 2) -> dict[str, Path]:
+    """Build every FMU of ``fmu_src/`` into ``out_dir`` (FMI 2.0, or 3.0 with ``fmi=3``); returns
+    ``{model_identifier: path}``."""
+    return {name: build_fmu(name, out_dir, force, fmi=fmi) for name in fmu_names()}
 
 
-def is_cached(model_identifier: str) -> bool:
+def is_cached(model_identifier: str, fmi: int = 2) -> bool:
     """Whether the current sources of this FMU are already built in the cache."""
-    return _cached_path(model_identifier, content_hash(model_identifier)).is_file()
+    return _cached_path(model_identifier, content_hash(model_identifier, fmi=fmi), fmi).is_file()
 
 
-def _cached_path(model_identifier: str, digest: str) -> Path:
-    return fmu_build_cache() / f"{model_identifier}-{digest[:16]}-{_machine_tag()}.fmu"
+def _cached_path(model_identifier: str, digest: str, fmi: int = 2) -> Path:
+    version = "-fmi3" if fmi == 3 else ""
+    return fmu_build_cache() / f"{model_identifier}{version}-{digest[:16]}-{_machine_tag()}.fmu"
 
 
 @functools.lru_cache(maxsize=None)

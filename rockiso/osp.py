@@ -47,7 +47,7 @@ def variable_groups(md) -> dict[str, tuple[str, str, str]]:
     out = {}
     for v in md.modelVariables:
         unit = _unit(v)
-        if v.type == "Real" and v.causality in ("input", "output") and unit in GROUP_OF_UNIT:
+        if v.type in ("Real", "Float64") and v.causality in ("input", "output") and unit in GROUP_OF_UNIT:
             out[v.name] = (GROUP_OF_UNIT[unit], v.causality, unit)
     return out
 

@@ -14,3 +14,11 @@ def built_fmus(tmp_path_factory):
     from rockiso.build import build_all
 
     return build_all(tmp_path_factory.mktemp("fmus"))
+
+
+@pytest.fixture(scope="session")
+def built_fmus_fmi3(tmp_path_factory):
+    """The FMI 3.0 variants of the same FMUs (``build_all(fmi=3)``), as ``{model_identifier: Path}``."""
+    from rockiso.build import build_all
+
+    return build_all(tmp_path_factory.mktemp("fmus_fmi3"), fmi=3)

@@ -11,9 +11,9 @@ import math
 # Only modules at the top level, no class but the slave's: pythonfmu 0.7 runs this file again at
 # every fmi2Instantiate and leaks a list and two strings per class-valued name and base class it
 # finds here (rockiso.fmu_src.pythonfmu_compat, 14).
-from pythonfmu import default_experiment as _experiment
 
 from rockiso.fmu_src import base as _base
+from rockiso.fmu_src import fmi_layer as _fmi
 from rockiso.fmu_src import fmu_state as _fmu_state
 from rockiso.models import qzs_dynamics as _dynamics
 from rockiso.models import qzs_params as _params
@@ -32,7 +32,7 @@ class QzsIsolator(_base.RockisoSlave):
 
     description = ("QZS dual-parallelogram passive rocking vibration isolator (Wang et al. 2017): "
                    "platform angle from the base rocking angle; full mechanism or reduced Eq. (17)")
-    default_experiment = _experiment.DefaultExperiment(start_time=0.0, stop_time=120.0, step_size=0.01)
+    default_experiment = _fmi.DefaultExperiment(start_time=0.0, stop_time=120.0, step_size=0.01)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

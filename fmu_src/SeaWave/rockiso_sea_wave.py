@@ -11,9 +11,9 @@ from __future__ import annotations
 # Only modules at the top level, no class but the slave's: pythonfmu 0.7 runs this file again at
 # every fmi2Instantiate and leaks a list and two strings per class-valued name and base class it
 # finds here (rockiso.fmu_src.pythonfmu_compat, 14).
-from pythonfmu import default_experiment as _experiment
 
 from rockiso.fmu_src import base as _base
+from rockiso.fmu_src import fmi_layer as _fmi
 from rockiso.fmu_src import fmu_state as _fmu_state
 from rockiso.models import sea_wave as _sea_wave
 from rockiso.models import validation as _validation
@@ -27,7 +27,7 @@ class SeaWave(_base.RockisoSlave):
     description = ("Ship deck rocking angle theta(t) with exact rates: harmonic, linear chirp, or an "
                    "irregular sea (PM/JONSWAP spectrum through a 1-DOF roll filter or a roll RAO "
                    "table in the FMU's resources)")
-    default_experiment = _experiment.DefaultExperiment(start_time=0.0, stop_time=600.0, step_size=0.01)
+    default_experiment = _fmi.DefaultExperiment(start_time=0.0, stop_time=600.0, step_size=0.01)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

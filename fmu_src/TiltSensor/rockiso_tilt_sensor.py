@@ -12,9 +12,9 @@ import dataclasses
 # Only modules at the top level, no class but the slave's: pythonfmu 0.7 runs this file again at
 # every fmi2Instantiate and leaks a list and two strings per class-valued name and base class it
 # finds here (rockiso.fmu_src.pythonfmu_compat, 14).
-from pythonfmu import default_experiment as _experiment
 
 from rockiso.fmu_src import base as _base
+from rockiso.fmu_src import fmi_layer as _fmi
 from rockiso.fmu_src import fmu_state as _fmu_state
 from rockiso.models import tilt_sensor as _tilt_sensor
 from rockiso.models import validation as _validation
@@ -29,7 +29,7 @@ class TiltSensor(_base.RockisoSlave):
     description = ("MEMS inclinometer (Murata SCL3300-like defaults): white noise, first-order "
                    "low-pass, Gauss-Markov and random-walk bias, quantisation, saturation, lever arm, "
                    "on its own sample grid independent of the communication step")
-    default_experiment = _experiment.DefaultExperiment(start_time=0.0, stop_time=60.0, step_size=0.01)
+    default_experiment = _fmi.DefaultExperiment(start_time=0.0, stop_time=60.0, step_size=0.01)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

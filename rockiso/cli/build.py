@@ -15,6 +15,9 @@ def register(subparsers) -> None:
                     "sources ($ROCKISO_CACHE, default ~/.cache/rockiso).")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--force", action="store_true", help="rebuild even if the cache holds the build")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version: 2 (default, pythonfmu) or 3 (FMI 3.0, pythonfmu3), built from the "
+                        "same slaves; an FMI 3.0 set goes in a folder of its own")
     p.add_argument("names", nargs="*", metavar="MODEL",
                    help="model identifiers to build (default: all)")
     p.set_defaults(func=run)
@@ -33,8 +36,8 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         raise RockisoError(f"unknown FMU {', '.join(unknown)}: known are {', '.join(known)}")
     for name in names:
-        cached = not args.force and is_cached(name)
-        path = build_fmu(name, args.out, force=args.force)
+        cached = not args.force and is_cached(name, fmi=args.fmi)
+        path = build_fmu(name, args.out, force=args.force, fmi=args.fmi)
         md = read_model_description(str(path))
         atomic_write_bytes(path.parent / f"{md.modelName}_OspModelDescription.xml", model_description_bytes(md))
         print(f"{path}{'  (cached)' if cached else ''}")
