@@ -17,6 +17,7 @@ there, as any FMI host would run it, and an export or a libcosim run carries it 
 """
 from __future__ import annotations
 
+import copy
 import math
 import os
 from collections.abc import Mapping
@@ -171,9 +172,46 @@ def _out_of_range(v: ScalarVariable, value) -> str | None:
     return f"{v.name} = {value!r}{unit} is out of range: valid is {valid}"
 
 
+#: FMI 3.0 type names -> the SSP 1.0 (and FMI 2.0) names scenarios and the engines use. SSP 1.0
+#: connectors and .ssv parameters know Real, Integer, Boolean, String and Enumeration only; an FMI 3.0
+#: variable of another type (Float32, Int8, UInt64, Binary, Clock, ...) keeps its name and is refused
+#: where a scenario names it ("declared Real, X.fmu has Float32").
+FMI3_SSP_TYPES = {"Float64": "Real", "Int32": "Integer"}
+
+
+def ssp_view(md: ModelDescription) -> ModelDescription:
+    """``md`` as the scenario sees it: for an FMI 3.0 FMU a copy whose variables carry the SSP type
+    names (Float64 -> Real, Int32 -> Integer); ``fmiVersion`` says what the FMU is (the engines'
+    instance layer calls fmi3SetFloat64 for a "Real" of an FMI 3.0 FMU). An FMI 2.0 one as it is."""
+    if not str(md.fmiVersion).startswith("3"):
+        return md
+    view = copy.copy(md)
+    same = {}
+    for v in md.modelVariables:
+        c = copy.copy(v)
+        c.type = FMI3_SSP_TYPES.get(v.type, v.type)
+        same[id(v)] = c
+    view.modelVariables = [same[id(v)] for v in md.modelVariables]
+    for attr in ("outputs", "initialUnknowns", "derivatives", "eventIndicators"):
+        unknowns = getattr(md, attr, None)
+        if unknowns:
+            copies = []
+            for u in unknowns:
+                cu = copy.copy(u)
+                cu.variable = same.get(id(u.variable), u.variable)
+                copies.append(cu)
+            setattr(view, attr, copies)
+    return view
+
+
+def fmi_version(md: ModelDescription) -> int:
+    """2 or 3: the FMI major version of a (bound) FMU."""
+    return 3 if str(md.fmiVersion).startswith("3") else 2
+
+
 # Read once per process while the file stays the same (rockiso.memo): every run binds again. The
 # ModelDescription is shared between runs and must not be modified.
-_model_description = FileMemo(lambda path: read_model_description(str(path), validate=False))
+_model_description = FileMemo(lambda path: ssp_view(read_model_description(str(path), validate=False)))
 
 
 def _check_archive_once(fmu: Path) -> bool:
@@ -192,9 +230,9 @@ def _check_component(scn: Scenario, comp: Component, fmu: Path) -> BoundComponen
         md = _model_description(fmu)
     except Exception as exc:
         raise RockisoError(f"{fmu}: cannot read the modelDescription of component '{comp.name}': {exc}") from None
-    if md.fmiVersion != "2.0" or md.coSimulation is None:
-        raise RockisoError(f"{fmu}: component '{comp.name}' must be an FMI 2.0 co-simulation FMU "
-                           f"(fmiVersion {md.fmiVersion})")
+    if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
+        raise RockisoError(f"{fmu}: component '{comp.name}' must be an FMI 2.0 or 3.0 co-simulation FMU "
+                           f"(fmiVersion {md.fmiVersion}{'' if md.coSimulation else ', no CoSimulation'})")
     variables = {v.name: v for v in md.modelVariables}
     where = f"{scn.ssd_path}: <ssd:Component name=\"{comp.name}\">"
     ssv = (scn.root / comp.parameter_file) if comp.parameter_file and scn.root else f"component '{comp.name}'"
@@ -376,8 +414,9 @@ def _pack_data_files(bound: BoundScenario, fmu_dir: str | os.PathLike | None) ->
             continue
         base = Path(fmu_dir) if fmu_dir else scenario_fmu_dir()
         try:
-            folder = base / f"{model}-data-{content_hash(model, data)[:16]}"
-            fmu = build_fmu(model, folder, data=data)
+            fmi = fmi_version(bc.md)  # an FMI 3.0 component gets an FMI 3.0 build with its data
+            folder = base / f"{model}-{'fmi3-' if fmi == 3 else ''}data-{content_hash(model, data, fmi)[:16]}"
+            fmu = build_fmu(model, folder, data=data, fmi=fmi)
         except BuildError as exc:
             raise RockisoError(f"component '{bc.name}': {exc}") from None
         bound.components[i] = _check_component(scn, bc.component, fmu)

@@ -239,3 +239,57 @@ def test_cli_build_fmi3_writes_the_fmi3_set(built_fmus_fmi3, tmp_path):
     bad = subprocess.run([sys.executable, "-m", "rockiso", "build", "--fmi", "4", "--out", str(out)],
                          capture_output=True, text=True, timeout=600)
     assert bad.returncode == 2 and "--fmi: invalid choice: 4 (choose from 2, 3)" in bad.stderr
+
+
+# ------------------------------------------------------------------ scenarios of FMI 3.0 FMUs (step 2)
+def _max_difference(a, b) -> float:
+    assert a.dtype.names == b.dtype.names and len(a) == len(b)
+    return max(float(np.max(np.abs(a[n] - b[n]))) for n in a.dtype.names)
+
+
+@pytest.mark.parametrize("scenario, kw", [
+    ("paper-T3-A15", {}),
+    ("sea-state-5", {"algorithm": "gauss-seidel"}),
+    ("sea-state-5-barge", {}),  # SeaWave's RAO table packed into an FMI 3.0 build of its own
+    # an adaptive step tight enough to reject steps: fmi3GetFMUState/fmi3SetFMUState roll back
+    ("chirp", {"step": "auto", "tolerance": 1e-5, "output_interval": 0.5, "stop_time": 40.0}),
+])
+def test_fmi3_scenario_equals_the_fmi2_scenario(built_fmus, built_fmus_fmi3, scenario, kw):
+    from rockiso.run import run_scenario
+
+    kw = {"stop_time": 10.0, **kw}
+    r2 = run_scenario(scenario, fmus=built_fmus, **kw)
+    r3 = run_scenario(scenario, fmus=built_fmus_fmi3, **kw)
+    assert np.max(np.abs(r2.array["isolator.phi"])) > 1e-3
+    assert _max_difference(r2.array, r3.array) <= 1e-12
+    if kw.get("step") == "auto":
+        assert r3.adaptive == r2.adaptive and r3.adaptive["rejected"] > 0, r3.adaptive
+
+
+def test_fmi3_components_mix_with_fmi2_ones_and_take_sets(built_fmus, built_fmus_fmi3):
+    """An FMI 3.0 isolator between FMI 2.0 wave and sensor; an Integer (Int32) and a Real (Float64)
+    --set reach the FMI 3.0 sensor."""
+    from rockiso.binding import bind
+    from rockiso.run import load, run_scenario
+
+    mixed = {**built_fmus, "QzsIsolator": built_fmus_fmi3["QzsIsolator"]}
+    sets = ("sensor.seed=11", "sensor.noise_density=2e-4")
+    r2 = run_scenario("sea-state-5", stop_time=5.0, fmus=built_fmus, sets=sets)
+    r3 = run_scenario("sea-state-5", stop_time=5.0, fmus={**mixed, "TiltSensor": built_fmus_fmi3["TiltSensor"]},
+                      sets=sets)
+    plain = run_scenario("sea-state-5", stop_time=5.0, fmus=built_fmus_fmi3)
+    assert _max_difference(r2.array, r3.array) <= 1e-12
+    assert np.max(np.abs(plain.array["sensor.phi_measured"] - r3.array["sensor.phi_measured"])) > 1e-6
+    bound = bind(load("sea-state-5"), fmus=mixed)
+    assert [bc.md.fmiVersion for bc in bound.components] == ["2.0", "3.0", "2.0"]
+    iso = bound.component("isolator")
+    assert iso.variables["theta"].type == "Real"  # SSP's name for the FMU's Float64
+
+
+def test_fmi3_scenario_refused_by_libcosim_in_one_line(built_fmus_fmi3):
+    from rockiso.errors import RockisoError
+    from rockiso.run import run_scenario
+
+    with pytest.raises(RockisoError, match=r"^the libcosim engine runs FMI 2.0 FMUs only; wave, isolator, "
+                                           r"sensor are FMI 3.0: use the fmpy engine$"):
+        run_scenario("paper-T3-A15", stop_time=1.0, fmus=built_fmus_fmi3, engine="libcosim")

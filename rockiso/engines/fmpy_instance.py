@@ -1,4 +1,10 @@
-"""One FMU instance driven through fmpy's low-level FMI 2.0 API, for the fmpy master.
+"""One FMU instance driven through fmpy's low-level FMI 2.0 or 3.0 API, for the fmpy master.
+
+An FMI 3.0 FMU (``fmiVersion="3.0"``) gets ``fmpy.fmi3.FMU3Slave`` under the FMI 2.0 names the
+engines call (:class:`FMU3SlaveAs2`: ``setReal`` is fmi3SetFloat64, ``getFMUstate`` fmi3GetFMUState,
+``setupExperiment`` + ``enterInitializationMode`` fmi3EnterInitializationMode), and raw entry points
+with the FMI 2.0 signatures the step loop uses (fmi3DoStep's extra out-arguments and fmi3GetFloat64's
+nValues filled in here), so the master runs FMI 2.0 and 3.0 components alike.
 
 It adds to ``fmpy.fmi2.FMU2Slave``: a log that errors can quote, RFC 3986 resource URIs (a plain
 path for an FMU built without the native loader: rockiso.fmu_src.pythonfmu_compat, 9), parameters set one call each (so that a rejected
@@ -7,6 +13,7 @@ one is named exactly), raw entry points for the step loop, and a ``free`` that n
 from __future__ import annotations
 
 import ctypes
+import os
 import re
 from pathlib import Path
 
@@ -14,7 +21,9 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
-from ..binding import BoundComponent
+from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback, fmi3LogMessageCallback
+
+from ..binding import BoundComponent, fmi_version
 from ..errors import RockisoError
 from ..native_loader import has_loader
 from ..paths import unpacked_fmu_cache
@@ -29,6 +38,74 @@ PROTO_DOSTEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, 
                                 ctypes.c_int)
 PROTO_GETSET = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
                                 ctypes.c_void_p)
+
+
+# FMI 3.0: fmi3DoStep(instance, t, h, noSetFMUStatePriorToCurrentPoint, *eventHandlingNeeded,
+# *terminateSimulation, *earlyReturn, *lastSuccessfulTime); fmi3GetFloat64(instance, vr, nvr, values,
+# nValues)
+PROTO_DOSTEP3 = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                                 ctypes.c_bool, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
+                                 ctypes.c_void_p)
+PROTO_GETSET3 = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
+                                 ctypes.c_void_p, ctypes.c_size_t)
+
+
+class FMU3SlaveAs2(FMU3Slave):
+    """fmpy's FMI 3.0 co-simulation slave under the FMI 2.0 names of the same calls, as the engines
+    make them (scalar variables only: nValues = nvr)."""
+
+    def setReal(self, vr, values):
+        return self.setFloat64(vr, values)
+
+    def getReal(self, vr):
+        return self.getFloat64(vr)
+
+    def setInteger(self, vr, values):
+        return self.setInt32(vr, values)
+
+    def getInteger(self, vr):
+        return self.getInt32(vr)
+
+    def setupExperiment(self, tolerance=None, startTime=0.0, stopTime=None):
+        # FMI 3.0 has no fmi3SetupExperiment: the times go to fmi3EnterInitializationMode
+        self._experiment = (tolerance, startTime, stopTime)
+
+    def enterInitializationMode(self, tolerance=None, startTime=0.0, stopTime=None):
+        tolerance, startTime, stopTime = getattr(self, "_experiment", (tolerance, startTime, stopTime))
+        return super().enterInitializationMode(tolerance, startTime, stopTime)
+
+    def getFMUstate(self):
+        return self.getFMUState()
+
+    def setFMUstate(self, state):
+        return self.setFMUState(state)
+
+    def freeFMUstate(self, state):
+        return self.freeFMUState(state)
+
+
+def _raw_fmi3(dll):
+    """(do_step, get_real, set_real) of an FMI 3.0 library with the FMI 2.0 raw signatures."""
+    do_step3 = PROTO_DOSTEP3(("fmi3DoStep", dll))
+    get3 = PROTO_GETSET3(("fmi3GetFloat64", dll))
+    set3 = PROTO_GETSET3(("fmi3SetFloat64", dll))
+    flags = (ctypes.c_bool * 3)()  # eventHandlingNeeded, terminateSimulation, earlyReturn
+    last = ctypes.c_double()  # lastSuccessfulTime
+    size = ctypes.sizeof(ctypes.c_bool)
+    out = (ctypes.addressof(flags), ctypes.addressof(flags) + size, ctypes.addressof(flags) + 2 * size,
+           ctypes.addressof(last))
+
+    def do_step(addr, t, h, no_set_prior):
+        return do_step3(addr, t, h, bool(no_set_prior), *out)
+
+    def get_real(addr, vrs, n, values):
+        return get3(addr, vrs, n, values, n)
+
+    def set_real(addr, vrs, n, values):
+        return set3(addr, vrs, n, values, n)
+
+    do_step.keep = (do_step3, flags, last)  # alive as long as the function
+    return do_step, get_real, set_real
 
 
 class FmuLog:
@@ -104,11 +181,14 @@ class FmpyInstance:
     def __init__(self, bc: BoundComponent, unzip_dir: Path, callbacks=None, log: FmuLog | None = None):
         log = log if log is not None else FmuLog()
         self.bc, self.name, self.log = bc, bc.name, log
-        self.fmu = FMU2Slave(guid=bc.md.guid, unzipDirectory=str(unzip_dir),
-                             modelIdentifier=bc.md.coSimulation.modelIdentifier, instanceName=bc.name)
+        self.fmi = fmi_version(bc.md)
+        cls = FMU3SlaveAs2 if self.fmi == 3 else FMU2Slave
+        self.fmu = cls(guid=bc.md.guid, unzipDirectory=str(unzip_dir),
+                       modelIdentifier=bc.md.coSimulation.modelIdentifier, instanceName=bc.name)
         self.instantiated = False
         self.initialized = False
-        self._target = _LogTarget(log) if callbacks is None else None
+        # an FMI 3.0 instance logs through fmi3LogMessageCallback, always its own (into ``log``)
+        self._target = _LogTarget(log) if callbacks is None or self.fmi == 3 else None
         self._callbacks = make_callbacks(self._target) if callbacks is None else callbacks
         self._unzip = unzip_dir
         self.addr = 0
@@ -146,7 +226,36 @@ class FmpyInstance:
         except FMICallException as exc:
             raise self.fail(what, exc.status) from None
 
+    def _log3(self, env, status, category, message) -> None:
+        self._target(None, self.name.encode(), status, category, message)
+
+    def _instantiate3(self) -> None:
+        """fmi3InstantiateCoSimulation: the resources as a plain path ending in a separator (FMI 3.0
+        names no URI). pythonfmu3's binary decodes "%20" in it into a space, so a path holding "%20"
+        is refused here rather than left to miss its folder."""
+        resources = str(Path(self._unzip, "resources").resolve()) + os.sep
+        if "%20" in resources:
+            where = "ROCKISO_CACHE" if reuse_root_of(self._unzip) else "TMPDIR"
+            raise RockisoError(f"component '{self.name}': the FMU was unpacked into {resources}, whose name "
+                               f"holds '%20', which pythonfmu3's binary reads as a space; set {where} to a "
+                               f"folder without one")
+        f = self.fmu
+        f.logMessage = fmi3LogMessageCallback(self._log3)  # alive as long as the instance
+        f.intermediateUpdate = fmi3IntermediateUpdateCallback()
+        none = (ctypes.c_uint32 * 0)()
+        f.component = f.fmi3InstantiateCoSimulation(
+            self.name.encode(), f.guid.encode(), resources.encode(), False, True, False, False,
+            none, 0, None, f.logMessage, f.intermediateUpdate)
+        if not f.component:
+            raise self.fail("fmi3InstantiateCoSimulation")
+        self.instantiated = True
+        self.addr = f.component if isinstance(f.component, int) else \
+            ctypes.cast(f.component, ctypes.c_void_p).value
+        self.raw_do_step, self.raw_get_real, self.raw_set_real = _raw_fmi3(f.dll)
+
     def instantiate(self) -> None:
+        if self.fmi == 3:
+            return self._instantiate3()
         resources = Path(self._unzip, "resources").resolve()
         if has_loader(self._unzip):
             uri = resources.as_uri()  # RFC 3986, percent-encoded: the loader decodes any of it
@@ -182,6 +291,11 @@ class FmpyInstance:
                       setters[p.type], [vr], [p.value])
 
     def setup(self, start_time: float, stop_time: float) -> None:
+        if self.fmi == 3:
+            self.call("fmi3EnterInitializationMode", self.fmu.enterInitializationMode, None, start_time,
+                      stop_time)
+            self.initialized = True
+            return
         self.call("fmi2SetupExperiment", self.fmu.setupExperiment, None, start_time, stop_time)
         self.call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
         self.initialized = True
@@ -190,13 +304,14 @@ class FmpyInstance:
         """Terminate (if initialized), free the instance and unload the library; never raises."""
         f = self.fmu
         if self.instantiated:
+            v3 = self.fmi == 3
             try:
                 if self.initialized:
-                    f.fmi2Terminate(f.component)
+                    (f.fmi3Terminate if v3 else f.fmi2Terminate)(f.component)
             except Exception:
                 pass
             try:
-                f.fmi2FreeInstance(f.component)
+                (f.fmi3FreeInstance if v3 else f.fmi2FreeInstance)(f.component)
             except Exception:
                 pass
             self.instantiated = False

@@ -54,6 +54,10 @@ class LibcosimEngine(Engine):
                                f"(libcosim's clock)")
         if scn.start_time != 0.0:
             raise RockisoError("the libcosim engine runs from t = 0 only")
+        v3 = [bc.name for bc in bound.components if str(bc.md.fmiVersion).startswith("3")]
+        if v3:  # libcosimpy 0.0.6's libcosim: "Unsupported FMI version", after unpacking everything
+            raise RockisoError(f"the libcosim engine runs FMI 2.0 FMUs only; {', '.join(v3)} "
+                               f"{'is' if len(v3) == 1 else 'are'} FMI 3.0: use the fmpy engine")
         _check_temp_folder(bound)
         log_output_level(CosimLogLevel.WARNING)
         kept = ArraySink() if sink is None else None
