@@ -244,6 +244,12 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         return self.next_time if math.isfinite(self.next_time) else self.start_time
 
     def _set_time(self, value: Any) -> None:
+        # rockiso's native loader hands fmi3EnterInitializationMode's startTime over this way
+        # (pythonfmu3 drops it; fmu_src/native_fmi3.c refuses a host's own write of time)
+        if self._loader and self._fmi.state is FmiState.INSTANTIATED:
+            check_value("startTime", value, -MAX_START_TIME_ABS, MAX_START_TIME_ABS, unit="s")
+            self.start_time = float(value)
+            return
         raise UsageError(f"time cannot be set to {value!r} s: it is the independent variable")
 
     @property
@@ -563,7 +569,7 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
                 f"fmi2DoStep from currentCommunicationPoint = {current_time!r} s: the last step "
                 f"ended at {expected!r} s, and a step must start there (to go back, restore a state "
                 f"with fmi2SetFMUstate or call fmi2Reset)" + _FMI3_START_TIME * (
-                    fmi_layer.FMI_VERSION == 3 and expected == self.start_time))
+                    fmi_layer.FMI_VERSION == 3 and not self._loader and expected == self.start_time))
         if not self._checked_step(current_time, step_size):
             return False
         self.next_time = current_time + step_size

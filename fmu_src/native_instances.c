@@ -34,6 +34,10 @@ static int category_enabled(const Instance *in, const char *category) {
 
 /* Pass one message on to the host (or to stderr when the host gave no logger: never silent). */
 static void emit(Instance *in, fmi2Status status, const char *category, const char *message) {
+    if (in->log3) { /* FMI 3.0: text as it is */
+        in->log3(in->env3, (int)status, category, message);
+        return;
+    }
     if (!in->has_host_logger) {
         if (status >= fmi2Warning) fprintf(stderr, "[%s] %s: %s\n", in->name, category ? category : "", message);
         return;

@@ -1,8 +1,10 @@
 /* rockiso's native loading layer: what its parts share. The layer is binaries/linux64/<model>.so of
- * every rockiso FMU on Linux; rockiso.native_loader compiles these parts into it:
+ * every rockiso FMU on Linux (binaries/x86_64-linux/<model>.so of an FMI 3.0 build);
+ * rockiso.native_loader compiles these parts into it:
  *
  *   native_fmi2.c       the FMI 2.0 entry points: pythonfmu's binary and the forwarding to it (the
- *                       only FMI-version-specific part)
+ *                       only FMI-version-specific part) -- or, in an FMI 3.0 build, instead:
+ *   native_fmi3.c       the FMI 3.0 entry points: pythonfmu3's binary and the forwarding to it
  *   native_instances.c  the registry of live instances and their FMU states, logging, statuses
  *   native_python.c     finding a Python (every program it runs is bounded in time) and starting it
  *   native_text.c       growing text buffers, file URIs, paths, the path for a "%20" folder
@@ -32,6 +34,10 @@
 #define PRINTF(f, a) __attribute__((format(printf, f, a)))
 #define MODEL ROCKISO_MODEL_IDENTIFIER
 #define MAX_NVR (1u << 20) /* more value references in one call is a host bug, not a model */
+/* The FMU's binaries folder: linux64 (FMI 2.0), x86_64-linux (FMI 3.0; -DROCKISO_PLATFORM_DIR) */
+#ifndef ROCKISO_PLATFORM_DIR
+#define ROCKISO_PLATFORM_DIR "linux64"
+#endif
 
 /* Python versions: the FMUs' Python code runs from PY_MIN_MINOR on (tests/test_loader_advice.py runs
  * all three on 3.8; the README's platform line says the same); the start-up (PyStatus and the
@@ -94,6 +100,10 @@ typedef struct Instance {
     fmi2CallbackFunctions host;  /* the host's callbacks (copied: the host's struct may go away) */
     fmi2CallbackFunctions relay; /* what pythonfmu gets: our logger, environment = this */
     int has_host_logger;
+    /* FMI 3.0: the host's fmi3LogMessageCallback and its environment (the message is text, not a
+     * format, and names no instance); NULL in an FMI 2.0 instance, whose host.logger is used */
+    void (*log3)(void *env, int status, const char *category, const char *message);
+    void *env3;
     int debug_logging;
     char **categories;
     size_t n_categories;

@@ -355,7 +355,7 @@ pthread_mutex_t *start_lock(const char *self_dir, const char *resources) {
     if (!lock) {
         char path[PATH_MAX];
         snprintf(path, sizeof path, "%s/%s.startlock.so", self_dir, MODEL);
-        if (!is_file(path)) snprintf(path, sizeof path, "%s/../binaries/linux64/%s.startlock.so", resources, MODEL);
+        if (!is_file(path)) snprintf(path, sizeof path, "%s/../binaries/" ROCKISO_PLATFORM_DIR "/%s.startlock.so", resources, MODEL);
         if (dlopen(path, RTLD_NOW | RTLD_GLOBAL | RTLD_NODELETE))
             lock = (pthread_mutex_t *)dlsym(RTLD_DEFAULT, START_LOCK_SYMBOL);
     }

@@ -145,7 +145,10 @@ def native_loader_present(slave: Any) -> bool:
     resources = getattr(slave, "resources", None)
     if not resources or not sys.platform.startswith("linux"):
         return False
-    path = Path(resources).parent / "binaries" / "linux64" / f"{slave.modelName}.so"
+    from .fmi_layer import FMI_VERSION
+
+    platform = "x86_64-linux" if FMI_VERSION == 3 else "linux64"  # FMI 3.0's name of the folder
+    path = Path(resources).parent / "binaries" / platform / f"{slave.modelName}.so"
     try:  # RTLD_NOLOAD: the library already loaded (glibc matches it by file), never a new load
         return hasattr(ctypes.CDLL(str(path), mode=os.RTLD_NOLOAD), "rockiso_loader_abi")
     except OSError:

@@ -300,7 +300,7 @@ def _content_hash(model_identifier: str, data=None, fmi: int = 2) -> tuple[str, 
         h.update(key.encode() + b"\0")
     if fmi == 3:  # (FMI 2.0 hashes stay what they were)
         h.update(f"fmi 3 pythonfmu3 {_pythonfmu3_version()}".encode() + b"\0")
-    parts = (Path(__file__), Path(native_loader.__file__), *native_loader.sources(),
+    parts = (Path(__file__), Path(native_loader.__file__), *native_loader.sources(fmi),
              native_loader.lock_source())
     for part in parts:
         h.update(_source(part).data)
@@ -412,8 +412,7 @@ def _build_uncached(model_identifier: str, digest: str, target: Path, data=None,
         if proc.returncode != 0 or not out.is_file():
             raise _child_failure(model_identifier, proc.stderr, Path(tmp).parent)
         _check_identifier(out, model_identifier)
-        if fmi == 2:  # the native loader is FMI 2.0 only: an FMI 3.0 build has pythonfmu3's binary
-            native_loader.install(out, model_identifier)
+        native_loader.install(out, model_identifier, fmi)  # native_fmi2.c or native_fmi3.c
         atomic_copy(out, target)
 
 
@@ -445,7 +444,7 @@ def build_fmu(model_identifier: str, out_dir: str | os.PathLike, force: bool = F
     target = Path(out_dir) / f"{model_identifier}.fmu"
     if force or not _same_file_stats(cached, target):
         atomic_copy(cached, target, keep_mtime=True)
-    if fmi == 2 and not _has_loader(target):  # built or cached: the user must know (looked at once per file)
+    if not _has_loader(target):  # built or cached: the user must know (looked at once per file)
         native_loader.warn_if_plain(target, model_identifier)
     return target
 

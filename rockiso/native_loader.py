@@ -34,6 +34,8 @@ from .errors import RockisoWarning
 from .paths import package_folder
 
 PLATFORM = "binaries/linux64"
+#: FMI 3.0's name of the same platform folder (an FMI 3.0 build's loader is native_fmi3.c)
+PLATFORM_FMI3 = "binaries/x86_64-linux"
 COMPILERS = ("cc", "gcc", "clang")
 
 
@@ -45,11 +47,17 @@ class NoCompilerWarning(RockisoWarning):
 # included, are part of the FMU's content hash.
 PARTS = ("native_loader.h", "native_fmi2.c", "native_instances.c", "native_python.c",
          "native_text.c", "native_state.c")
+#: An FMI 3.0 build's: the same with native_fmi3.c for native_fmi2.c.
+PARTS_FMI3 = tuple("native_fmi3.c" if p == "native_fmi2.c" else p for p in PARTS)
 
 
-def sources() -> tuple[Path, ...]:
-    """The loader's C sources and header (:data:`PARTS`)."""
-    return tuple(package_folder("rockiso.fmu_src") / name for name in PARTS)
+def sources(fmi: int = 2) -> tuple[Path, ...]:
+    """The loader's C sources and header (:data:`PARTS`, or :data:`PARTS_FMI3` for ``fmi=3``)."""
+    return tuple(package_folder("rockiso.fmu_src") / name for name in (PARTS_FMI3 if fmi == 3 else PARTS))
+
+
+def platform_folder(fmi: int = 2) -> str:
+    return PLATFORM_FMI3 if fmi == 3 else PLATFORM
 
 
 def lock_source() -> Path:
@@ -101,7 +109,7 @@ def _include_dir() -> Path:
     return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
-def compile_loader(model_identifier: str, guid: str, out: Path, compiler: list[str]) -> None:
+def compile_loader(model_identifier: str, guid: str, out: Path, compiler: list[str], fmi: int = 2) -> None:
     """Compile the loader for one FMU into ``out`` (a shared library) with the command
     ``compiler`` (:func:`find_compiler`)."""
     from .errors import BuildError
@@ -109,7 +117,8 @@ def compile_loader(model_identifier: str, guid: str, out: Path, compiler: list[s
     common = [*compiler, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra"]
     for cmd in ([*common, "-Wno-unused-parameter", "-Wno-format-truncation", f"-I{_include_dir()}",
                  f'-DROCKISO_MODEL_IDENTIFIER="{model_identifier}"', f'-DROCKISO_GUID="{guid}"',
-                 "-o", str(out), *(str(p) for p in sources() if p.suffix == ".c"), "-ldl", "-lpthread"],
+                 *([f'-DROCKISO_PLATFORM_DIR="{PLATFORM_FMI3.rpartition("/")[2]}"'] if fmi == 3 else []),
+                 "-o", str(out), *(str(p) for p in sources(fmi) if p.suffix == ".c"), "-ldl", "-lpthread"],
                 [*common, "-o", str(lock_path(out)), str(lock_source()), "-lpthread"]):
         # the compiler's own temporary files beside ``out`` (a locked rockiso folder): a build
         # stopped by a signal kills the compiler, and they go with the folder
@@ -124,13 +133,14 @@ def lock_path(loader: Path) -> Path:
     return loader.with_name(f"{loader.stem}.startlock.so")
 
 
-def install(fmu: Path, model_identifier: str) -> bool:
-    """Put the loader into the pythonfmu FMU ``fmu`` (rewritten in place); False, leaving the FMU
-    as it is, when no C compiler is found."""
+def install(fmu: Path, model_identifier: str, fmi: int = 2) -> bool:
+    """Put the loader into the pythonfmu FMU ``fmu`` (rewritten in place; ``fmi=3``: the pythonfmu3
+    FMU, binaries/x86_64-linux); False, leaving the FMU as it is, when no C compiler is found."""
     compiler = find_compiler()
     if compiler is None:
         return False
-    binary = f"{PLATFORM}/{model_identifier}.so"
+    platform = platform_folder(fmi)
+    binary = f"{platform}/{model_identifier}.so"
     with zipfile.ZipFile(fmu) as z:
         root = ElementTree.fromstring(z.read("modelDescription.xml"))
         entries = [(info, z.read(info)) for info in z.infolist()]
@@ -138,19 +148,20 @@ def install(fmu: Path, model_identifier: str) -> bool:
 
     with temp_folder("rockiso_loader_") as tmp:  # locked: a killed build's goes at the next build
         loader = Path(tmp) / f"{model_identifier}.so"
-        compile_loader(model_identifier, root.get("guid"), loader, compiler)
+        token = root.get("instantiationToken") if fmi == 3 else root.get("guid")
+        compile_loader(model_identifier, token, loader, compiler, fmi)
         rewritten = Path(tmp) / "out.fmu"
         with zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as out:
             for info, data in entries:
                 if info.filename == binary:
                     for name, content in ((binary, loader.read_bytes()),
-                                          (f"{PLATFORM}/{model_identifier}.startlock.so",
+                                          (f"{platform}/{model_identifier}.startlock.so",
                                            lock_path(loader).read_bytes()),
-                                          (f"{PLATFORM}/{model_identifier}.pythonfmu.so", data)):
+                                          (f"{platform}/{model_identifier}.pythonfmu.so", data)):
                         copy = zipfile.ZipInfo(name, info.date_time)
                         copy.external_attr, copy.compress_type = info.external_attr, info.compress_type
                         out.writestr(copy, content)
-                    copy = zipfile.ZipInfo(f"{PLATFORM}/{model_identifier}.python", info.date_time)
+                    copy = zipfile.ZipInfo(f"{platform}/{model_identifier}.python", info.date_time)
                     copy.compress_type = info.compress_type
                     out.writestr(copy, sys.executable + "\n")
                 else:
@@ -166,9 +177,10 @@ def has_loader(fmu: Path) -> bool:
     rest (rockiso.fmu_src.pythonfmu_compat). Built without a C compiler, an FMU lacks it."""
     path = Path(fmu)
     if path.is_dir():
-        return any((path / PLATFORM).glob("*.pythonfmu.so"))
+        return any(any((path / p).glob("*.pythonfmu.so")) for p in (PLATFORM, PLATFORM_FMI3))
     with zipfile.ZipFile(path) as z:
-        return any(n.startswith(f"{PLATFORM}/") and n.endswith(".pythonfmu.so") for n in z.namelist())
+        return any(n.startswith((f"{PLATFORM}/", f"{PLATFORM_FMI3}/")) and n.endswith(".pythonfmu.so")
+                   for n in z.namelist())
 
 
 def warn_if_plain(fmu: Path, model_identifier: str) -> None:

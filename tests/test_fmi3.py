@@ -293,3 +293,150 @@ def test_fmi3_scenario_refused_by_libcosim_in_one_line(built_fmus_fmi3):
     with pytest.raises(RockisoError, match=r"^the libcosim engine runs FMI 2.0 FMUs only; wave, isolator, "
                                            r"sensor are FMI 3.0: use the fmpy engine$"):
         run_scenario("paper-T3-A15", stop_time=1.0, fmus=built_fmus_fmi3, engine="libcosim")
+
+
+# ------------------------------------------------------------------ statuses and the native loader (step 3)
+@pytest.mark.parametrize("name, parameter, bad", [("QzsIsolator", "m0", -1.0), ("TiltSensor", "sample_rate", 0.0),
+                                                   ("SeaWave", "Hs", float("nan"))])
+def test_fmi3_bad_value_is_error_with_a_message_and_the_instance_stays_usable(built_fmus_fmi3, tmp_path, name,
+                                                                             parameter, bad):
+    r = Runner(built_fmus_fmi3[name], tmp_path, "fmi3")
+    assert parameter in r.vr, sorted(r.vr)
+    try:
+        with pytest.raises(FMICallException) as err:
+            r.set(parameter, bad)
+        assert err.value.status == 3, r.log  # fmi3Error, not fmi3Fatal
+        assert any(st == 3 and parameter in m and repr(bad) in m for st, m in r.log), r.log
+        with pytest.raises(FMICallException) as err:  # an output is never set
+            r.set(r.outputs[0], 0.5)
+        assert err.value.status == 3
+        r.initialize(PARAMETERS[name])  # usable: initializes and steps with its valid values
+        rows = r.run(0, 20)
+        assert np.all(np.isfinite(rows))
+    finally:
+        r.free()
+
+
+# ------------------------------------------------------------------ a plain C host (native_fmi3.c)
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+@pytest.fixture(scope="module")
+def host3(tmp_path_factory):
+    import subprocess
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler on this machine")
+    include = os.path.join(os.path.dirname(fmpy.__file__), "c-code")
+    exe = tmp_path_factory.mktemp("host3") / "fmi3_host"
+    subprocess.run([cc, "-O2", "-Wall", "-o", str(exe), os.path.join(HERE, "native_host", "fmi3_host.c"),
+                    f"-I{include}", "-ldl", "-lm"], check=True, capture_output=True, text=True)
+    return exe
+
+
+@pytest.fixture(scope="module")
+def unpacked3(built_fmus_fmi3, tmp_path_factory):
+    """{name: folder}: every FMI 3.0 FMU unpacked under the native host test's awkward folder name
+    (a space, '+', '#', a non-ASCII letter and a literal '%41%20')."""
+    from test_native_host import AWKWARD
+
+    root = tmp_path_factory.mktemp("native3") / AWKWARD
+    out = {}
+    for name, fmu in built_fmus_fmi3.items():
+        with zipfile.ZipFile(fmu) as z:
+            z.extractall(root / name)
+        for so in (root / name / "binaries" / "x86_64-linux").glob("*.so"):
+            so.chmod(0o755)
+        out[name] = root / name
+    return out
+
+
+def _host3_args(folder, name, steps, *extra):
+    from test_native_host import A, H, PROTOCOL, T
+
+    md = read_model_description(str(folder))
+    vr = {v.name: v for v in md.modelVariables}
+    inputs, outputs, params = PROTOCOL[name]
+    args = [str(folder / "binaries" / "x86_64-linux" / f"{name}.so"), md.instantiationToken,
+            str(folder / "resources") + os.sep, str(steps), repr(H), repr(A), repr(T),
+            "out=" + ",".join(str(vr[o].valueReference) for o in outputs)]
+    if inputs:
+        args.append("in=" + ",".join(str(vr[i].valueReference) for i in inputs))
+    for p, value in params.items():
+        key = {"Float64": "real", "Int32": "int", "Boolean": "bool"}[vr[p].type]
+        args.append(f"{key}={vr[p].valueReference}:{float(value)!r}")
+    return [*args, *extra]
+
+
+def _run_host3(host3, args, tmp_path):
+    import subprocess
+
+    from test_native_host import no_python_env
+
+    return subprocess.run([str(host3), *args], capture_output=True, text=True, env=no_python_env(tmp_path),
+                          timeout=300)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmi3_native_host_equals_the_fmi2_twin(host3, unpacked3, built_fmus, tmp_path, name):
+    """No Python on PATH, nothing preloaded, an awkward path: outputs equal to the FMI 2.0 twin in
+    fmpy to 1e-12; a serialized state restored in the C host repeats the steps bit for bit."""
+    from test_native_host import STEPS, outputs, run_fmpy
+
+    twin = tmp_path / "twin"
+    with zipfile.ZipFile(built_fmus[name]) as z:
+        z.extractall(twin)
+    ref = run_fmpy(twin, name)
+    assert np.ptp(ref[:, 1]) > 1e-4
+    proc = _run_host3(host3, _host3_args(unpacked3[name], name, STEPS, "state=120"), tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines()[0] == "version 3.0"
+    got = outputs(proc)
+    assert got.shape == ref.shape
+    assert np.max(np.abs(got - ref)) <= 1e-12
+    assert "state-identical 1" in proc.stdout.splitlines()
+
+
+def test_fmi3_native_host_rejection_is_error_and_abuse_is_refused(host3, unpacked3, tmp_path):
+    folder = unpacked3["QzsIsolator"]
+    md = read_model_description(str(folder))
+    k = next(v.valueReference for v in md.modelVariables if v.name == "k")
+    proc = _run_host3(host3, _host3_args(folder, "QzsIsolator", 20, f"reject={k}:-5", "abuse=1"), tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert "rejected 3" in lines  # fmi3Error, and the same instance runs its 20 steps
+    assert "k = -5.0 N/m is out of range: valid is 0 N/m <= k <= 1e+08 N/m" in proc.stderr
+    abuse = dict(ln.split()[1:] for ln in lines if ln.startswith("abuse "))
+    for call in ("instantiate-wrong-token", "instantiate-null-path", "instantiate-missing-folder",
+                 "instantiate-event-mode", "instantiate-model-exchange"):
+        assert abuse.pop(call) == "0", call  # NULL
+    assert abuse == {k: "3" for k in abuse}, abuse  # every other one fmi3Error
+    assert len(abuse) == 11
+    assert "time (value reference 0) is the independent variable" in proc.stderr
+    assert "fmi3DoStep called before fmi3ExitInitializationMode" in proc.stderr
+    assert len([ln for ln in lines if ln[:1].isdigit()]) == 20
+
+
+def test_fmi3_start_time_reaches_the_fmu(built_fmus, built_fmus_fmi3, tmp_path):
+    """pythonfmu3 drops fmi3EnterInitializationMode's startTime; the native loader hands it over:
+    a run from t0 = 7.5 s equals the FMI 2.0 twin's from fmi2SetupExperiment(7.5)."""
+    t0, n = 7.5, 100
+    runs = []
+    for path, tag in ((built_fmus["SeaWave"], "fmi2"), (built_fmus_fmi3["SeaWave"], "fmi3")):
+        r = Runner(path, tmp_path, tag)
+        f = r.fmu
+        if r.v3:
+            f.enterInitializationMode(startTime=t0)
+        else:
+            f.setupExperiment(startTime=t0)
+            f.enterInitializationMode()
+        f.exitInitializationMode()
+        rows = []
+        for k in range(n):
+            f.doStep(t0 + k * H, H)
+            rows.append(r.get(r.outputs))
+        r.free()
+        runs.append(np.array(rows))
+    assert np.max(np.abs(runs[0])) > 1e-3
+    assert np.max(np.abs(runs[1] - runs[0])) <= 1e-12

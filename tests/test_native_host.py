@@ -436,18 +436,20 @@ def test_recorded_interpreter_must_be_an_absolute_path(host, unpacked, tmp_path)
 
 
 def test_every_loader_part_is_compiled_and_in_the_build_hash():
-    """native_loader.PARTS names every native_*.c and .h of fmu_src/ (a part left out would not be
-    compiled, or not rebuild the FMU when it changes), all are in each FMU's content hash, and no
-    part is over 600 lines."""
+    """native_loader.PARTS (FMI 2.0) and PARTS_FMI3 (FMI 3.0: native_fmi3.c for native_fmi2.c) name
+    every native_*.c and .h of fmu_src/ (a part left out would not be compiled, or not rebuild the
+    FMU when it changes), all are in each FMU's content hash, and no part is over 600 lines."""
     from rockiso import build, native_loader
 
     folder = native_loader.lock_source().parent
     on_disk = {p.name for p in (*folder.glob("native_*.c"), *folder.glob("native_*.h"))}
-    assert on_disk - {"native_start_lock.c"} == set(native_loader.PARTS)
-    _, paths = build._content_hash("SeaWave")
-    for part in (*native_loader.sources(), native_loader.lock_source()):
-        assert str(part) in paths
-        assert len(part.read_text().splitlines()) <= 600, part.name
+    assert on_disk - {"native_start_lock.c"} == set(native_loader.PARTS) | set(native_loader.PARTS_FMI3)
+    assert set(native_loader.PARTS) ^ set(native_loader.PARTS_FMI3) == {"native_fmi2.c", "native_fmi3.c"}
+    for fmi in (2, 3):
+        _, paths = build._content_hash("SeaWave", fmi=fmi)
+        for part in (*native_loader.sources(fmi), native_loader.lock_source()):
+            assert str(part) in paths
+            assert len(part.read_text().splitlines()) <= 600, part.name
 
 
 def test_a_signal_during_the_probe_does_not_lift_the_limit(host, unpacked, tmp_path):
