@@ -33,8 +33,9 @@
  *    checked in native_state.c, payload in fmu_src/fmu_state.py), a wrong fmuType or GUID, and
  *    resources that are not this FMU's own (resources/rockiso_guid.txt names another model or GUID).
  *
- * Everything FMI-2.0-specific is in this file: an FMI 3.0 variant would be a native_fmi3.c beside
- * it, forwarding to pythonfmu3's binary with the same registry, Python and text parts.
+ * Everything FMI-2.0-specific is in this file: its FMI 3.0 twin is native_fmi3.c beside it
+ * (rockiso build --fmi 3), forwarding to pythonfmu3's binary with the same registry, Python and
+ * text parts.
  */
 #include "native_loader.h"
 

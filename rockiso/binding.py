@@ -87,13 +87,16 @@ class BoundScenario:
         return None
 
 
-def built_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
-    """modelIdentifier -> .fmu of the project's FMUs, built (or found up to date) in ``fmu_dir``."""
+def built_fmus(fmu_dir: str | os.PathLike | None = None, fmi: int = 2) -> dict[str, Path]:
+    """modelIdentifier -> .fmu of the project's FMUs, built (or found up to date) in ``fmu_dir``
+    (``fmi=3``: the FMI 3.0 builds, in its subfolder ``fmi3/``)."""
     from .build import build_all
 
     out = Path(fmu_dir) if fmu_dir else scenario_fmu_dir()
+    if fmi == 3:
+        out = out / "fmi3"
     try:
-        return {k: Path(v) for k, v in build_all(out).items()}
+        return {k: Path(v) for k, v in build_all(out, fmi=fmi).items()}
     except RockisoError:
         raise
     except Exception as exc:

@@ -440,3 +440,30 @@ def test_fmi3_start_time_reaches_the_fmu(built_fmus, built_fmus_fmi3, tmp_path):
         runs.append(np.array(rows))
     assert np.max(np.abs(runs[0])) > 1e-3
     assert np.max(np.abs(runs[1] - runs[0])) <= 1e-12
+
+
+def test_cli_export_fmi3_writes_an_ssp_that_rockiso_runs_like_the_fmi2_one(built_fmus, built_fmus_fmi3, tmp_path):
+    """rockiso export --fmi 3: an .ssp holding the FMI 3.0 builds (the barge scenario: SeaWave with its
+    RAO table packed), which our master runs as written, equal to the FMI 2.0 run to 1e-12."""
+    import subprocess
+    import sys
+
+    from rockiso.run import run_scenario
+
+    ssp = tmp_path / "barge fmi3.ssp"
+    cmd = [sys.executable, "-m", "rockiso", "export", "sea-state-5-barge", "--fmi", "3", "--out", str(ssp),
+           "--fmu-dir", str(tmp_path / "fmus")]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    with zipfile.ZipFile(ssp) as z:
+        fmus = [n for n in z.namelist() if n.endswith(".fmu")]
+        assert len(fmus) == 3
+        for n in fmus:
+            with zipfile.ZipFile(z.open(n)) as inner:
+                assert ElementTree.fromstring(inner.read("modelDescription.xml")).get("fmiVersion") == "3.0", n
+    r3 = run_scenario(str(ssp), stop_time=10.0)
+    r2 = run_scenario("sea-state-5-barge", stop_time=10.0, fmus=built_fmus)
+    assert _max_difference(r2.array, r3.array) <= 1e-12
+    bad = subprocess.run([*cmd[:7], "--format", "osp", "--out", str(tmp_path / "osp")], capture_output=True,
+                         text=True, timeout=600)
+    assert bad.returncode != 0 and "libcosim (OSP's engine) runs FMI 2.0 FMUs only" in bad.stderr

@@ -18,6 +18,9 @@ def register(subparsers) -> None:
     p.add_argument("--format", choices=("ssp", "osp"), default="ssp",
                    help="ssp (default): an SSP 1.0 archive; osp: a folder with OspSystemStructure.xml, "
                         "the FMUs and their <Model>_OspModelDescription.xml (OSP-IS), for libcosim")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="the FMI version of the FMUs put inside: 2 (default) or 3 (the FMI 3.0 builds, "
+                        "--format ssp only; rockiso run runs such an .ssp with the fmpy engine)")
     add_scenario_options(p)
     p.set_defaults(func=run)
 
@@ -29,14 +32,22 @@ def run(args) -> int:
 
     out = Path(args.out)
     if args.format == "osp":
+        if args.fmi == 3:
+            raise RockisoError("--fmi 3 --format osp: libcosim (OSP's engine) runs FMI 2.0 FMUs only; "
+                               "--fmi 3 exports an .ssp")
         return _run_osp(args, out)
     if out.suffix != ".ssp":
         raise RockisoError(f"--out {out}: the file name must end in .ssp")
     if out.is_dir():
         raise RockisoError(f"--out {out}: is a folder")
     check_writable_folder(out.parent, f"--out {out}")
+    fmus = None
+    if args.fmi == 3:
+        from ..binding import built_fmus
+
+        fmus = built_fmus(args.fmu_dir, fmi=3)
     bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,
-                    fmu_dir=args.fmu_dir)
+                    fmus=fmus, fmu_dir=args.fmu_dir)
     try:
         write_ssp(bound, out)
     except OSError as exc:
