@@ -302,6 +302,8 @@ def _content_hash(model_identifier: str, data=None, fmi: int = 2) -> tuple[str, 
         h.update(f"fmi 3 pythonfmu3 {_pythonfmu3_version()}".encode() + b"\0")
     parts = (Path(__file__), Path(native_loader.__file__), *native_loader.sources(fmi),
              native_loader.lock_source())
+    if fmi == 3:  # what an FMI 3.0 build writes besides (its terminals)
+        parts += (_PACKAGE_ROOT / "terminals.py",)
     for part in parts:
         h.update(_source(part).data)
     for name in sorted(digests):
@@ -413,7 +415,23 @@ def _build_uncached(model_identifier: str, digest: str, target: Path, data=None,
             raise _child_failure(model_identifier, proc.stderr, Path(tmp).parent)
         _check_identifier(out, model_identifier)
         native_loader.install(out, model_identifier, fmi)  # native_fmi2.c or native_fmi3.c
+        if fmi == 3:
+            _add_terminals(out)
         atomic_copy(out, target)
+
+
+def _add_terminals(fmu: Path) -> None:
+    """FMI 3.0: the FMU's rocking-motion terminals (rockiso.terminals), when it has any."""
+    import zipfile
+
+    from fmpy import read_model_description
+
+    from . import terminals
+
+    md = read_model_description(str(fmu), validate=False)
+    if terminals.motion_terminals(md):
+        with zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as z:
+            z.writestr(terminals.PATH, terminals.terminals_bytes(md))
 
 
 def _check_identifier(fmu: Path, model_identifier: str) -> None:

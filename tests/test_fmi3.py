@@ -467,3 +467,73 @@ def test_cli_export_fmi3_writes_an_ssp_that_rockiso_runs_like_the_fmi2_one(built
     bad = subprocess.run([*cmd[:7], "--format", "osp", "--out", str(tmp_path / "osp")], capture_output=True,
                          text=True, timeout=600)
     assert bad.returncode != 0 and "libcosim (OSP's engine) runs FMI 2.0 FMUs only" in bad.stderr
+
+
+# ------------------------------------------------------------------ FMI 3.0 terminals (step 4)
+def _terminals(path):
+    with zipfile.ZipFile(path) as z:
+        return z.read("terminalsAndIcons/terminalsAndIcons.xml")
+
+
+def test_fmi3_terminals_validate_and_name_the_motion_triples(built_fmus_fmi3):
+    import xmlschema
+
+    xsd = xmlschema.XMLSchema(os.path.join(os.path.dirname(fmpy.__file__), "schema", "fmi3",
+                                           "fmi3TerminalsAndIcons.xsd"))
+    expected = {"QzsIsolator": {"theta_motion": "input", "phi_motion": "output"},
+                "SeaWave": {"theta_motion": "output"}, "TiltSensor": {"phi_motion": "input"}}
+    units = {"angle": "rad", "angular_velocity": "rad/s", "angular_acceleration": "rad/s2"}
+    for name, path in built_fmus_fmi3.items():
+        xml = _terminals(path)
+        xsd.validate(xml.decode())
+        md = read_model_description(str(path))
+        v = {x.name: x for x in md.modelVariables}
+        found = {}
+        for t in ElementTree.fromstring(xml).iter("Terminal"):
+            assert (t.get("matchingRule"), t.get("terminalKind")) == ("plug", "org.rockiso.RockingMotion")
+            members = [(m.get("memberName"), v[m.get("variableName")]) for m in t.iter("TerminalMemberVariable")]
+            assert [m for m, _ in members] == list(units)
+            assert all(x.unit == units[m] and x.type == "Float64" for m, x in members), t.get("name")
+            causalities = {x.causality for _, x in members}
+            assert len(causalities) == 1
+            found[t.get("name")] = causalities.pop()
+        assert found == expected[name]
+
+
+def _all_scenarios():
+    from cosim_helpers import SCENARIOS
+
+    return SCENARIOS
+
+
+@pytest.mark.parametrize("scenario", _all_scenarios())
+def test_the_scenarios_connections_are_whole_terminal_plugs(built_fmus_fmi3, scenario):
+    """The connections a scenario declares one by one are, between each pair of components, one
+    output terminal plugged into one input terminal of the same kind (member to member by name),
+    and every input terminal is plugged: what an FMI 3.0 tool joins in one connection."""
+    from rockiso.run import load
+
+    scn = load(scenario)
+    model = {c.name: c.model_identifier for c in scn.components}
+    terminals = {}  # component -> {terminal name: (causality, {member: variable})}
+    for comp, m in model.items():
+        root = ElementTree.fromstring(_terminals(built_fmus_fmi3[m]))
+        md = read_model_description(str(built_fmus_fmi3[m]))
+        causality = {x.name: x.causality for x in md.modelVariables}
+        terminals[comp] = {t.get("name"): (causality[t.find("TerminalMemberVariable").get("variableName")],
+                                           {x.get("memberName"): x.get("variableName")
+                                            for x in t.iter("TerminalMemberVariable")})
+                           for t in root.iter("Terminal")}
+    groups: dict = {}
+    for c in scn.connections:
+        groups.setdefault((c.start_element, c.end_element), set()).add((c.start_connector, c.end_connector))
+    plugged_inputs = set()
+    for (a, b), pairs in groups.items():
+        plugs = [(tb, {(ma[k], mb[k]) for k in ma})
+                 for ca, ma in terminals[a].values() if ca == "output"
+                 for tb, (cb, mb) in terminals[b].items() if cb == "input"]
+        match = [tb for tb, plug in plugs if plug == pairs]
+        assert len(match) == 1, (a, b, pairs, plugs)
+        plugged_inputs.add((b, match[0]))
+    assert plugged_inputs == {(comp, name) for comp, ts in terminals.items()
+                              for name, (cz, _) in ts.items() if cz == "input"}
