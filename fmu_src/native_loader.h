@@ -38,6 +38,11 @@
 #ifndef ROCKISO_PLATFORM_DIR
 #define ROCKISO_PLATFORM_DIR "linux64"
 #endif
+/* The tool whose "deploy -f <model>.fmu" installs the FMU's requirements: pythonfmu (FMI 2.0),
+ * pythonfmu3 (FMI 3.0; -DROCKISO_DEPLOY_TOOL) */
+#ifndef ROCKISO_DEPLOY_TOOL
+#define ROCKISO_DEPLOY_TOOL "pythonfmu"
+#endif
 
 /* Python versions: the FMUs' Python code runs from PY_MIN_MINOR on (tests/test_loader_advice.py runs
  * all three on 3.8; the README's platform line says the same); the start-up (PyStatus and the

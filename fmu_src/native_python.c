@@ -336,7 +336,7 @@ int ensure_python(const char *self_dir, Buffer *err) {
     if (result != 0)
         append(err, "no usable Python for %s (its Python code needs a Python 3.%d to 3.%d with numpy and scipy). "
                "Tried:%s\nFix: install numpy and scipy into a Python (python3 -m pip install numpy scipy, or "
-               "pythonfmu deploy -f %s.fmu run by that Python) and put it first on PATH, or set "
+               ROCKISO_DEPLOY_TOOL " deploy -f %s.fmu run by that Python) and put it first on PATH, or set "
                "ROCKISO_PYTHON to its executable.", MODEL, PY_MIN_MINOR, PY_MAX_MINOR, text_of(&tried), MODEL);
     buffer_free(&tried);
     return result;

@@ -117,7 +117,8 @@ def compile_loader(model_identifier: str, guid: str, out: Path, compiler: list[s
     common = [*compiler, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra"]
     for cmd in ([*common, "-Wno-unused-parameter", "-Wno-format-truncation", f"-I{_include_dir()}",
                  f'-DROCKISO_MODEL_IDENTIFIER="{model_identifier}"', f'-DROCKISO_GUID="{guid}"',
-                 *([f'-DROCKISO_PLATFORM_DIR="{PLATFORM_FMI3.rpartition("/")[2]}"'] if fmi == 3 else []),
+                 *([f'-DROCKISO_PLATFORM_DIR="{PLATFORM_FMI3.rpartition("/")[2]}"',
+                    '-DROCKISO_DEPLOY_TOOL="pythonfmu3"'] if fmi == 3 else []),
                  "-o", str(out), *(str(p) for p in sources(fmi) if p.suffix == ".c"), "-ldl", "-lpthread"],
                 [*common, "-o", str(lock_path(out)), str(lock_source()), "-lpthread"]):
         # the compiler's own temporary files beside ``out`` (a locked rockiso folder): a build

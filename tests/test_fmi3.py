@@ -537,3 +537,47 @@ def test_the_scenarios_connections_are_whole_terminal_plugs(built_fmus_fmi3, sce
         plugged_inputs.add((b, match[0]))
     assert plugged_inputs == {(comp, name) for comp, ts in terminals.items()
                               for name, (cz, _) in ts.items() if cz == "input"}
+
+
+@pytest.mark.slow
+def test_fmi3_loaders_advice_followed_literally_gives_a_working_fmu(host3, unpacked3, built_fmus, built_fmus_fmi3,
+                                                                   tmp_path):
+    """The FMI 3.0 loader's advice names pythonfmu3 (whose deploy installs the FMU's
+    requirements.txt); followed literally in a fresh venv it gives a working FMU in the C host."""
+    import subprocess
+    import sys
+
+    from test_loader_advice import _pip
+    from test_native_host import outputs, run_fmpy
+    from venv_cache import OFFLINE
+
+    name = "TiltSensor"
+    venv = tmp_path / "fresh venv"
+    subprocess.run([getattr(sys, "_base_executable", sys.executable), "-m", "venv", str(venv)], check=True,
+                   capture_output=True, timeout=300)
+    python = venv / "bin" / "python"
+    args = _host3_args(unpacked3[name], name, 100)
+    env_extra = {"ROCKISO_PYTHON": str(python)}
+
+    def run():
+        from test_native_host import no_python_env
+
+        return subprocess.run([str(host3), *args], capture_output=True, text=True,
+                              env=no_python_env(tmp_path, **env_extra), timeout=300)
+
+    proc = run()  # no numpy in the fresh venv: refused, with the advice
+    assert proc.returncode == 4, proc.stderr
+    assert f"pythonfmu3 deploy -f {name}.fmu" in proc.stderr and "No module named" in proc.stderr
+    _pip(python, "pythonfmu3==0.3.4")
+    deploy = subprocess.run([str(venv / "bin" / "pythonfmu3"), "deploy", "-f", str(built_fmus_fmi3[name])],
+                            capture_output=True, text=True, timeout=1200)
+    if deploy.returncode != 0 and any(word in deploy.stdout + deploy.stderr for word in OFFLINE):
+        pytest.skip(f"PyPI is unreachable (pythonfmu3 deploy): {deploy.stderr.strip().splitlines()[-1]}")
+    assert deploy.returncode == 0, deploy.stdout + deploy.stderr
+    proc = run()
+    assert proc.returncode == 0, proc.stderr
+    twin = tmp_path / "twin"
+    with zipfile.ZipFile(built_fmus[name]) as z:
+        z.extractall(twin)
+    ref = run_fmpy(twin, name)[:100]
+    assert np.max(np.abs(outputs(proc) - ref)) <= 1e-12
