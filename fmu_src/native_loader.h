@@ -47,8 +47,11 @@
 /* Python versions: the FMUs' Python code runs from PY_MIN_MINOR on (tests/test_loader_advice.py runs
  * all three on 3.8; the README's platform line says the same); the start-up (PyStatus and the
  * PyConfig calls of native_python.c) is verified up to PY_MAX_MINOR. Others are refused with a
- * message that names the versions known. */
+ * message that names the versions known. An FMI 3.0 build is compiled with -DPY_MIN_MINOR=9:
+ * pythonfmu3 0.3.4 does not import on 3.8 (a list[float] annotation, tests/test_fmi3.py). */
+#ifndef PY_MIN_MINOR
 #define PY_MIN_MINOR 8
+#endif
 #define PY_MAX_MINOR 13
 
 /* Every program the loader runs (the probe of a candidate Python) ends within this many seconds,

@@ -118,7 +118,7 @@ def compile_loader(model_identifier: str, guid: str, out: Path, compiler: list[s
     for cmd in ([*common, "-Wno-unused-parameter", "-Wno-format-truncation", f"-I{_include_dir()}",
                  f'-DROCKISO_MODEL_IDENTIFIER="{model_identifier}"', f'-DROCKISO_GUID="{guid}"',
                  *([f'-DROCKISO_PLATFORM_DIR="{PLATFORM_FMI3.rpartition("/")[2]}"',
-                    '-DROCKISO_DEPLOY_TOOL="pythonfmu3"'] if fmi == 3 else []),
+                    '-DROCKISO_DEPLOY_TOOL="pythonfmu3"', "-DPY_MIN_MINOR=9"] if fmi == 3 else []),
                  "-o", str(out), *(str(p) for p in sources(fmi) if p.suffix == ".c"), "-ldl", "-lpthread"],
                 [*common, "-o", str(lock_path(out)), str(lock_source()), "-lpthread"]):
         # the compiler's own temporary files beside ``out`` (a locked rockiso folder): a build

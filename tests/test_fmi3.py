@@ -581,3 +581,23 @@ def test_fmi3_loaders_advice_followed_literally_gives_a_working_fmu(host3, unpac
         z.extractall(twin)
     ref = run_fmpy(twin, name)[:100]
     assert np.max(np.abs(outputs(proc) - ref)) <= 1e-12
+
+
+def test_fmi3_loader_refuses_python_38_in_one_clear_line(host3, unpacked3, tmp_path):
+    """pythonfmu3 0.3.4 does not import on Python 3.8 ('type' object is not subscriptable in its
+    modelexchange.py): the FMI 3.0 loader refuses 3.8 up front and says 3.9 is needed."""
+    from test_loader_advice import python38
+
+    py38 = python38()
+    if py38 is None:
+        pytest.skip("no Python 3.8 on this machine")
+    args = _host3_args(unpacked3["TiltSensor"], "TiltSensor", 5)
+    import subprocess
+
+    from test_native_host import no_python_env
+
+    proc = subprocess.run([str(host3), *args], capture_output=True, text=True, timeout=300,
+                          env=no_python_env(tmp_path, ROCKISO_PYTHON=py38))
+    assert proc.returncode == 4
+    assert "Python 3.8; 3.9 or later is needed" in proc.stderr, proc.stderr
+    assert "a Python 3.9 to 3.13 with numpy and scipy" in proc.stderr
