@@ -601,3 +601,18 @@ def test_fmi3_loader_refuses_python_38_in_one_clear_line(host3, unpacked3, tmp_p
     assert proc.returncode == 4
     assert "Python 3.8; 3.9 or later is needed" in proc.stderr, proc.stderr
     assert "a Python 3.9 to 3.13 with numpy and scipy" in proc.stderr
+
+
+def test_a_failed_fmi3_step_is_named_as_fmi3_calls_it(built_fmus, built_fmus_fmi3):
+    # the master's messages name the FMI version's own function (was fmi2DoStep for every component)
+    from rockiso.errors import RockisoError
+    from rockiso.run import run_scenario
+
+    sets = ["isolator.c_t=1e4", "isolator.integrator=2", "isolator.max_substep=0.01"]
+    messages = {}
+    for fmi, fmus in ((2, built_fmus), (3, built_fmus_fmi3)):
+        with pytest.raises(RockisoError) as exc:
+            run_scenario("paper-T3-A15", stop_time=5.0, sets=sets, fmus=fmus)
+        messages[fmi] = str(exc.value)
+    assert "fmi2DoStep from t = " in messages[2] and "fmi3DoStep from t = " in messages[3], messages
+    assert messages[3].split(" from t = ")[1].split(" s")[0] == messages[2].split(" from t = ")[1].split(" s")[0]

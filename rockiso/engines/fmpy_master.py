@@ -173,7 +173,7 @@ class _Ports:
         if self.getter is not None:
             fn, addr, vrs, n, off = self.getter
             if fn(addr, vrs, n, self.base + row * self.row_bytes + off) > 1:
-                raise self.inst.fail(f"fmi2GetReal at t = {t:.6g} s")
+                raise self.inst.fail(f"{_call(self.inst, 'GetReal')} at t = {t:.6g} s")
 
     def write(self, row: int, t: float) -> None:
         if not self.n_in:
@@ -190,12 +190,20 @@ class _Ports:
                 self._in_buf += self._offset
             ptr = self._in_buf.ctypes.data
         if fn(addr, vrs, n, ptr) > 1:
-            raise self.inst.fail(f"fmi2SetReal at t = {t:.6g} s")
+            raise self.inst.fail(f"{_call(self.inst, 'SetReal')} at t = {t:.6g} s")
+
+
+_FMI3_NAMES = {"GetReal": "fmi3GetFloat64", "SetReal": "fmi3SetFloat64", "DoStep": "fmi3DoStep"}
+
+
+def _call(inst: FmpyInstance, name: str) -> str:
+    """The FMI function ``name`` (FMI 2.0 spelling) as the instance's FMI version calls it."""
+    return _FMI3_NAMES[name] if getattr(inst, "fmi", 2) == 3 else f"fmi2{name}"
 
 
 def _step_failed(inst: FmpyInstance, t: float, h: float) -> RockisoError:
     msg = inst.log.last_for(inst.name)
-    return RockisoError(f"component '{inst.name}' ({inst.bc.fmu.name}): fmi2DoStep from t = {t:.6g} s "
+    return RockisoError(f"component '{inst.name}' ({inst.bc.fmu.name}): {_call(inst, 'DoStep')} from t = {t:.6g} s "
                         f"(h = {h:g} s) did not complete{': ' + msg if msg else ''}")
 
 
@@ -290,10 +298,10 @@ def run_jacobi(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress, in
         rowp = base + row * row_bytes
         for fn, addr, vrs, k, off, inst in gets:
             if fn(addr, vrs, k, rowp + off) > 1:
-                raise inst.fail(f"fmi2GetReal at t = {t:.6g} s")
+                raise inst.fail(f"{_call(inst, 'GetReal')} at t = {t:.6g} s")
         for fn, addr, vrs, k, off, inst in sets:
             if fn(addr, vrs, k, rowp + off) > 1:
-                raise inst.fail(f"fmi2SetReal at t = {t:.6g} s")
+                raise inst.fail(f"{_call(inst, 'SetReal')} at t = {t:.6g} s")
         for p in gathered:
             p.write(row, t)
 
@@ -341,7 +349,7 @@ def _run_jacobi_compiled(loop, plan: RunPlan, ports: list[_Ports], rows: RowBuff
                 p, t = ports[which.value], float(tn[failed])
                 if what.value == 0:
                     raise _step_failed(p.inst, t, float(tn[failed + 1]) - t)
-                raise p.inst.fail(f"{('fmi2GetReal', 'fmi2SetReal')[what.value - 1]} at t = {t:.6g} s")
+                raise p.inst.fail(f"{_call(p.inst, ('GetReal', 'SetReal')[what.value - 1])} at t = {t:.6g} s")
             i += m
             rows.row = i
             if interrupted[0]:
