@@ -112,3 +112,122 @@ def rockiso_run(scenario: str, out: Path, algorithm: str, stop: float,
     with open(out / "results.csv", newline="") as f:
         names = next(csv.reader(f))
     return names, np.loadtxt(out / "results.csv", delimiter=",", skiprows=1, ndmin=2)
+
+
+# ------------------------------------------------------------------ scenarios edited to be wrong
+# (issue 11, "no silent garbage": the binding, scenario, engine and run tests share them)
+
+def edit_text(path, old, new):
+    """Replace the first ``old`` in the file ``path`` by ``new`` (which must be there)."""
+    text = path.read_text()
+    assert old in text, f"{old!r} not in {path}"
+    path.write_text(text.replace(old, new, 1))
+
+
+def read_scenario_named(name):
+    """A committed scenario by name, as ``rockiso run NAME`` finds it."""
+    from rockiso.run import load
+
+    return load(name)
+
+
+def seawave_in_degrees(src, dest):
+    """SeaWave.fmu whose modelDescription says its outputs are in deg, deg/s, deg/s2: a third-party
+    FMU in other units (the binary is unchanged; only what it declares)."""
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                text = data.decode()
+                for old, new in (('description="deck rocking angle" causality="output" variability="continuous" '
+                                  'initial="calculated">\n\t\t\t<Real unit="rad"/>',
+                                  'description="deck rocking angle" causality="output" variability="continuous" '
+                                  'initial="calculated">\n\t\t\t<Real unit="deg"/>'),
+                                 ('<Real unit="rad/s"/>', '<Real unit="deg/s"/>'),
+                                 ('<Real unit="rad/s2"/>', '<Real unit="deg/s2"/>'),
+                                 ("<UnitDefinitions>", '<UnitDefinitions>\n\t\t<Unit name="deg">\n\t\t\t'
+                                  '<BaseUnit rad="1" factor="0.017453292519943295"/>\n\t\t</Unit>\n\t\t'
+                                  '<Unit name="deg/s">\n\t\t\t<BaseUnit s="-1" rad="1" '
+                                  'factor="0.017453292519943295"/>\n\t\t</Unit>\n\t\t<Unit name="deg/s2">'
+                                  '\n\t\t\t<BaseUnit s="-2" rad="1" factor="0.017453292519943295"/>\n\t\t'
+                                  '</Unit>')):
+                    assert old in text, old
+                    text = text.replace(old, new, 1)
+                data = text.encode()
+            zout.writestr(item, data)
+    return dest
+
+
+#: integers a C int cannot hold
+INT32_OUTSIDE = ["4294967297", "2147483648", "-2147483649", "99999999999999999999"]
+
+
+@pytest.fixture
+def degree_fmus(scenario_fmus, tmp_path):
+    return {**scenario_fmus, "SeaWave": seawave_in_degrees(scenario_fmus["SeaWave"], tmp_path / "SeaWave.fmu")}
+
+
+WAVE_LINKS = [("theta", "deg", "rad"), ("theta_dot", "deg/s", "rad/s"), ("theta_ddot", "deg/s2", "rad/s2")]
+
+
+def declare_conversions(folder, factor="0.017453292519943295", suppress=True):
+    """The wave -> isolator connections of ``folder`` with a declared deg -> rad LinearTransformation."""
+    for name, _, _ in WAVE_LINKS:
+        edit_text(folder / SSD_NAME, f'<ssd:Connection startElement="wave" startConnector="{name}" '
+                                 f'endElement="isolator" endConnector="{name}"/>',
+              f'<ssd:Connection startElement="wave" startConnector="{name}" endElement="isolator" '
+              f'endConnector="{name}"{" suppressUnitConversion=" + chr(34) + "true" + chr(34) if suppress else ""}>'
+              f'<ssc:LinearTransformation factor="{factor}" offset="0"/></ssd:Connection>')
+
+
+PROBE = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+
+
+class RockisoTestProbe(Fmi2Slave):
+    """A third-party FMU without rockiso's guard: y = 0.01 until t_bad, then NaN, with status OK."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.y = 0.01
+        self.t_bad = 0.05
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+        self.register_variable(Real("t_bad", causality=Fmi2Causality.parameter,
+                                    variability=Fmi2Variability.fixed))
+
+    def do_step(self, t, h):
+        self.y = float("nan") if t + h > self.t_bad + 1e-12 else 0.01
+        return True
+'''
+
+
+@pytest.fixture(scope="module")
+def probe_fmu(tmp_path_factory):
+    import subprocess
+    import sys
+
+    folder = tmp_path_factory.mktemp("probe")
+    script = folder / "rockiso_test_probe.py"
+    script.write_text(PROBE)
+    # in a child process, as rockiso.build does: in this one, 'pythonfmu' may be the copy an FMU's
+    # resources put on sys.path, which has no binaries to package
+    subprocess.run([sys.executable, "-c", "import sys; from pythonfmu.builder import FmuBuilder; "
+                    "FmuBuilder.build_FMU(sys.argv[1], dest=sys.argv[2])", str(script), str(folder)],
+                   check=True, capture_output=True)
+    return folder / "RockisoTestProbe.fmu"
+
+
+def with_probe(tmp_path, connected: bool):
+    """paper-T3-A3 with the probe FMU beside it (``connected``: the probe's y feeds the sensor's phi)."""
+    folder = copy_scenario("paper-T3-A3", tmp_path)
+    edit_text(folder / SSD_NAME, "</ssd:Elements>",
+          '<ssd:Component name="probe" type="application/x-fmu-sharedlibrary" '
+          'source="resources/RockisoTestProbe.fmu"><ssd:Connectors><ssd:Connector name="y" kind="output">'
+          '<ssc:Real/></ssd:Connector></ssd:Connectors></ssd:Component></ssd:Elements>')
+    if connected:
+        edit_text(folder / SSD_NAME, 'startElement="isolator" startConnector="phi" endElement="sensor"',
+              'startElement="probe" startConnector="y" endElement="sensor"')
+    return folder
+

@@ -14,6 +14,7 @@ from fmpy.util import read_csv
 
 from cosim_helpers import SCENARIOS, copy_scenario, fmu_env, scenario_fmus  # noqa: F401
 from rockiso.cli import main
+from rockiso.engines import ENGINES
 from rockiso.scenario import SSD_NAME, scenarios_dir
 
 REPO = Path(__file__).resolve().parent.parent
@@ -238,7 +239,7 @@ console()  # the console command's entry point, as `rockiso run` runs
 """
 
 
-@pytest.mark.parametrize("engine", ["fmpy", "libcosim"])
+@pytest.mark.parametrize("engine", sorted(ENGINES))  # every engine in the registry
 def test_ctrl_c_during_a_run_exits_cleanly(engine, tmp_path, fmu_env):
     """Ctrl-C in a run: 'interrupted', exit code 130, no result files, and no crash (a KeyboardInterrupt
     raised inside pythonfmu's Python code used to end in a segmentation fault at exit)."""

@@ -13,7 +13,8 @@ from fmpy.util import read_csv
 import rockiso.engines.fmpy_instance as fmpy_instance
 from rockiso.engines import ENGINES
 from rockiso.engines.fmpy_master import dependency_order
-from cosim_helpers import SCENARIOS, scenario_fmus  # noqa: F401
+from cosim_helpers import (SCENARIOS, copy_scenario, declare_conversions, degree_fmus, edit_text,  # noqa: F401
+                           probe_fmu, scenario_fmus, with_probe)
 from rockiso.run import prepare, run_bound, run_scenario
 from rockiso.errors import RockisoError
 from rockiso.results import Results, write_outputs
@@ -355,3 +356,43 @@ def test_results_plot_returns_a_figure_and_draws_into_a_given_axes(scenario_fmus
     # angles are drawn in degrees: the base amplitude is the scenario's 3 deg (after the ramp)
     assert max(abs(y) for y in ax.lines[0].get_ydata()) <= 3.0 + 1e-9
     assert res.plot_png().startswith(b"\x89PNG")
+
+
+@pytest.mark.parametrize("engine", sorted(ENGINES))  # every engine in the registry
+def test_a_declared_conversion_runs_as_the_same_motion_in_radians(engine, tmp_path, degree_fmus, scenario_fmus):
+    import math
+
+    import numpy as np
+
+    from rockiso.run import prepare, run_bound
+
+    folder = copy_scenario("paper-T3-A3", tmp_path)
+    declare_conversions(folder)
+    # 1.5 "deg": the FMU's amplitude is still declared in rad, with |amplitude| <= pi/2
+    edit_text(folder / "resources/wave.ssv", f'<ssv:Real value="{math.radians(3.0)!r}"/>', '<ssv:Real value="1.5"/>')
+    deg = run_bound(prepare(folder, stop_time=3.0, fmus=degree_fmus), engine=engine)
+    rad = run_bound(prepare("paper-T3-A3", stop_time=3.0, sets=[f"wave.amplitude={math.radians(1.5)!r}"],
+                            fmus=scenario_fmus), engine=engine)
+    assert np.max(np.abs(deg["wave.theta"] - np.degrees(rad["wave.theta"]))) < 1e-12  # deg in the results
+    for name in ("isolator.phi", "isolator.psi", "sensor.phi_measured"):
+        assert np.max(np.abs(deg[name] - rad[name])) <= 1e-12 * max(1.0, np.max(np.abs(rad[name]))), name
+    assert np.max(np.abs(rad["isolator.phi"])) > 1e-4
+
+
+@pytest.mark.parametrize("engine", sorted(ENGINES))  # every engine in the registry
+@pytest.mark.parametrize("connected", [False, True])
+def test_a_run_whose_output_becomes_nan_stops_naming_the_component_variable_and_time(
+        engine, connected, tmp_path, scenario_fmus, probe_fmu):
+    # issue 11: an output that became NaN ran on (or was blamed on the FMU it was fed to:
+    # wave.Tp=1e-300 was reported as the sensor's "cannot convert float NaN to integer")
+    from rockiso.run import prepare, run_bound
+
+    bound = prepare(with_probe(tmp_path, connected), stop_time=2.0,
+                    fmus={**scenario_fmus, "RockisoTestProbe": probe_fmu})
+    with pytest.raises(RockisoError) as exc:
+        run_bound(bound, engine=engine)
+    msg = str(exc.value)
+    assert msg.startswith("component 'probe': output y became nan at t = 0.06 s; the run is stopped"), msg
+    if connected and engine == "fmpy":  # the sensor refused the NaN it was fed: said after the cause
+        assert "(then component 'sensor'" in msg and "phi = nan" in msg
+    # (libcosim steps in chunks of 1 % of the run here: the NaN is found before the sensor's refusal)

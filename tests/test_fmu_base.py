@@ -228,3 +228,64 @@ def test_outputs_declare_no_direct_feedthrough(built_fmus, name):
     assert md.outputs and all(u.dependencies == [] for u in md.outputs)
     # initialization mode: outputs follow the inputs, so InitialUnknowns keep "depends on all"
     assert {u.variable.name for u in md.initialUnknowns} == {u.variable.name for u in md.outputs}
+
+
+def _blowup_slave(**params):
+    """A slave of the base class whose output is 4 gain at the start and grows by ``gain`` each
+    step (mode 1: to inf), or whose step raises a math domain error (mode 2): what the base slave
+    must catch, for any FMU built on it."""
+    from rockiso.fmu_src.base import RockisoSlave
+
+    class Blowup(RockisoSlave):
+        def __init__(self, **kw):
+            super().__init__(**kw)
+            # (an angle without the motion limit of +-pi: only its overflow is to be caught here)
+            self.declare_output("y", "rad", "an output that overflows", limit=math.inf)
+            self.declare_parameter("gain", 1.0, "1", "growth per step", 0.0, None)
+            self.declare_parameter("mode", 1, "", "1 overflow, 2 math domain error", 1, 2, kind="integer")
+
+        def initialize(self):
+            self.y = 4.0 * self.gain
+
+        def step(self, t, h):
+            if self.mode == 2:
+                math.sqrt(-self.y)
+            self.y = self.y * self.gain
+            return True
+
+    s = Blowup(instance_name="guard")
+    s.setup_experiment(0.0)
+    s.enter_initialization_mode()
+    for k, v in params.items():
+        setattr(s, k, v)
+    return s
+
+
+def test_a_step_that_overflows_is_discarded_and_keeps_the_last_finite_output():
+    s = _blowup_slave(gain=1e150)
+    s.exit_initialization_mode()
+    assert s.do_step(0.0, 0.5) is True and s.y == 4e150 * 1e150
+    assert s.do_step(0.5, 0.5) is False  # 4e300 * 1e150 = inf
+    assert s.y == 4e150 * 1e150  # never a non-finite output with OK: the last finite one is kept
+    last = s.log_queue[-1]
+    assert last.status == 2  # fmi2Discard
+    assert "the step from t = 0.5 s (h = 0.5 s) gave y = inf rad, not a finite value" in last.msg
+    assert "parameters set away from their defaults: gain = 1e+150" in last.msg
+
+
+def test_a_step_that_raises_a_math_error_is_discarded_in_words():
+    s = _blowup_slave(mode=2)
+    s.exit_initialization_mode()
+    assert s.do_step(0.0, 0.1) is False
+    msg = s.log_queue[-1].msg
+    assert "failed: a math function got an argument outside its domain" in msg
+    assert "math domain error" not in msg and "mode = 2" in msg
+
+
+def test_a_non_finite_start_value_is_refused_naming_the_output():
+    from rockiso.models.validation import ParameterError
+
+    s = _blowup_slave(gain=1e308)
+    with pytest.raises(ParameterError, match=r"y cannot be derived from the parameters; given gain = 1e\+308: "
+                                             r"it is inf at the start time, not a finite value"):
+        s.exit_initialization_mode()

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from cosim_helpers import fmu_env, scenario_fmus  # noqa: F401
+from cosim_helpers import fmu_env, probe_fmu, scenario_fmus, with_probe  # noqa: F401
 from rockiso import files
+from rockiso.engines import ENGINES
 from rockiso.errors import RockisoError
 from rockiso.run import prepare, run_to_folder
 
@@ -138,7 +139,7 @@ def test_sigterm_cleans_up_as_sigint_does(sig, code, word, reuse, tmp_path, fmu_
     assert not out.exists() and _leftovers(tmp_path) == []
 
 
-@pytest.mark.parametrize("engine", ["fmpy", "libcosim"])
+@pytest.mark.parametrize("engine", sorted(ENGINES))  # every engine in the registry
 def test_a_second_and_third_ctrl_c_during_cleanup_do_not_end_in_a_traceback(engine, tmp_path, fmu_env):
     # issue 11: a double Ctrl-C was clean in 7 of 16 runs (measured for issue 11: 10 of 16 with
     # libcosim, where the second one landed inside FMU code); later signals are now ignored
@@ -268,3 +269,17 @@ def test_a_build_in_a_full_tmpdir_is_one_line(small_disk, tmp_path):
     assert "Traceback" not in proc.stderr
     assert not (tmp_path / "out" / "QzsIsolator.fmu").exists()
     assert list(small_disk.iterdir()) == []  # the build's temporary folder went with the failure
+
+
+def test_a_nan_run_leaves_the_out_folder_as_it_was(tmp_path, scenario_fmus, probe_fmu, fmu_env):
+    from rockiso.run import prepare, run_to_folder
+
+    out = tmp_path / "out"
+    run_to_folder(prepare("paper-T3-A3", stop_time=1.0, fmus=scenario_fmus), out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    bound = prepare(with_probe(tmp_path, True), stop_time=2.0,
+                    fmus={**scenario_fmus, "RockisoTestProbe": probe_fmu})
+    with pytest.raises(RockisoError, match="output y became nan"):
+        run_to_folder(bound, out)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "paper-T3-A3"]  # no staging left

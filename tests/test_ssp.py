@@ -12,7 +12,7 @@ import fmpy
 import pytest
 import xmlschema
 
-from cosim_helpers import SCENARIOS, copy_scenario, scenario_fmus  # noqa: F401
+from cosim_helpers import INT32_OUTSIDE, SCENARIOS, copy_scenario, declare_conversions, scenario_fmus  # noqa: F401
 from rockiso.binding import bind
 from rockiso.run import DEFAULT_SCENARIO, prepare
 from rockiso.errors import RockisoError
@@ -308,3 +308,52 @@ def test_errors_in_an_ssp_name_the_archive_not_its_unpacked_copy(tmp_path, scena
     with pytest.raises(RockisoError) as exc:
         bind(read_scenario(ssp2))
     assert str(exc.value).startswith(f"{ssp2}{os.sep}{SSD_NAME}: <ssd:Component name=\"sensor\">"), str(exc.value)
+
+
+@pytest.mark.parametrize("text", INT32_OUTSIDE)
+def test_an_integer_outside_32_bits_in_an_ssv_is_refused(text, tmp_path):
+    # sensor.seed = 4294967297 ran as seed 1 (fmi2SetInteger takes a C int)
+    folder = copy_scenario("sea-state-5", tmp_path)
+    _edit(folder / "resources/sensor.ssv", '<ssv:Integer value="1"/>', f'<ssv:Integer value="{text}"/>')
+    with pytest.raises(RockisoError) as exc:
+        read_scenario(folder)
+    msg = str(exc.value)
+    assert "sensor.ssv" in msg and '<ssv:Parameter name="seed">' in msg and text in msg
+    assert "-2147483648..2147483647" in msg and "32-bit" in msg
+
+
+def test_the_edges_of_32_bits_pass():
+    from rockiso.scenario import parse_value
+
+    assert parse_value("Integer", "2147483647") == 2 ** 31 - 1
+    assert parse_value("Integer", "-2147483648") == -2 ** 31
+
+
+def test_units_and_conversions_are_written_back_valid_and_unchanged(tmp_path):
+    from pathlib import Path
+
+    import fmpy
+    import xmlschema
+
+    from rockiso.scenario import Unit, scenario_files
+
+    folder = copy_scenario("paper-T3-A3", tmp_path)
+    declare_conversions(folder)
+    _edit(folder / SSD_NAME, '<ssd:Connector name="phi" kind="input">\n            <ssc:Real/>',
+          '<ssd:Connector name="phi" kind="input">\n            <ssc:Real unit="rad"/>')
+    scn = read_scenario(folder)
+    scn.units = {"deg": Unit("deg", (0, 0, 0, 0, 0, 0, 0, 1), 0.017453292519943295),
+                 "rad": Unit("rad", (0, 0, 0, 0, 0, 0, 0, 1))}
+    files = scenario_files(scn)
+    schema = xmlschema.XMLSchema(str(Path(fmpy.__file__).parent / "ssp" / "schema" / "SystemStructureDescription.xsd"))
+    out = tmp_path / "written"
+    out.mkdir()
+    for rel, data in files.items():
+        (out / rel).parent.mkdir(parents=True, exist_ok=True)
+        (out / rel).write_bytes(data)
+    schema.validate(str(out / SSD_NAME))
+    again = read_scenario(out)
+    assert again.connections == scn.connections and again.units == scn.units
+    assert again.component("sensor").connector("phi").unit == "rad"
+    assert [c.factor for c in again.connections[:3]] == [0.017453292519943295] * 3
+    assert all(c.suppress_unit_conversion for c in again.connections[:3])
