@@ -396,3 +396,31 @@ def test_a_run_whose_output_becomes_nan_stops_naming_the_component_variable_and_
     if connected and engine == "fmpy":  # the sensor refused the NaN it was fed: said after the cause
         assert "(then component 'sensor'" in msg and "phi = nan" in msg
     # (libcosim steps in chunks of 1 % of the run here: the NaN is found before the sensor's refusal)
+
+
+@pytest.mark.parametrize("restart", [False, True])
+def test_a_session_steps_as_the_fmpy_engine_runs(scenario_fmus, restart):
+    # rockiso.engines.session: the fmpy master held open and stepped by its caller (the frequency
+    # response's sweeps) gives the very rows of FmpyEngine.run on the same grid; restarting the
+    # stateless harmonic wave halfway (fmi2Reset, set up at that time) changes none of them, so the
+    # other FMUs carried their state through the restart
+    from rockiso.engines.common import time_grid
+    from rockiso.engines.session import FmpySession
+
+    bound = prepare("paper-T3-A3", stop_time=1.0, fmus=scenario_fmus)
+    ref = run_bound(bound, engine="fmpy")
+    scn = bound.scenario
+    times = time_grid(float(scn.start_time), float(scn.step_size), scn.n_steps)
+    with FmpySession(bound, chunk=37) as s:  # blocks of 37 rows: the chunking changes nothing
+        assert s.columns == ref.columns
+        row0 = s.initialize(times[0], float(scn.stop_time)).copy()
+        if restart:
+            first = s.advance(times[:51])
+            s.restart("wave", {}, times[50])
+            rows = np.vstack([first, s.advance(times[50:])])
+        else:
+            rows = s.advance(times)
+        s.completed = True
+    got = np.vstack([row0, rows])
+    assert got.shape == ref.matrix().shape and np.array_equal(got, ref.matrix())
+    assert np.ptp(ref["isolator.phi"]) > 0

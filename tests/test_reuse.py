@@ -184,3 +184,31 @@ def test_an_up_to_date_fmu_is_not_copied_again(tmp_path):
     build.build_fmu("SeaWave", tmp_path)
     with zipfile.ZipFile(target) as z:  # replaced by the cached build
         assert "modelDescription.xml" in z.namelist()
+
+
+def test_the_frequency_response_steps_the_engines_reused_instances(scenario_fmus, private_cache, monkeypatch):
+    # issue 15: frf used to unpack and instantiate its FMUs itself beside the engine; now its sweeps
+    # run on the fmpy engine's session, whose instances come from (and go back to) the reuse pool.
+    # The reference is the same sweep on fresh instances in a fresh folder (ROCKISO_REUSE_FMUS=0).
+    import math
+
+    from rockiso.analysis.frf import eq18_sets, run_frf
+
+    fmus = {k: str(scenario_fmus[k]) for k in ("QzsIsolator", "SeaWave")}
+
+    def sweep():
+        r = run_frf(math.radians(5.0), model="reduced", f_min=0.3, f_max=1.2, points=3, sets=eq18_sets(0.3),
+                    fmus=fmus, parallel=False)
+        return np.concatenate([r.up.response, r.down.response])
+
+    monkeypatch.setenv("ROCKISO_REUSE_FMUS", "0")
+    fresh = sweep()
+    assert POOL.idle_count() == 0 and not (private_cache / "unpacked").exists()
+    monkeypatch.setenv("ROCKISO_REUSE_FMUS", "1")
+    created, reused = POOL.created, POOL.reused
+    first = sweep()  # up: two new instances; down: the same two again, reset
+    assert POOL.created - created == 2 and POOL.reused - reused == 2 and POOL.idle_count() == 2
+    again = sweep()
+    assert POOL.created - created == 2 and POOL.reused - reused == 6
+    assert np.array_equal(first, fresh) and np.array_equal(again, fresh)
+    assert len(list((private_cache / "unpacked").iterdir())) == 2

@@ -96,10 +96,21 @@ def _start(tmp_path: Path, argv: list[str], tmpdir: Path, script: str | None = N
     return p
 
 
-def _busy(command: str, tmpdir: Path, out: Path):
+def _fmu_loaded(pid: int, model: str = "QzsIsolator") -> bool:
+    """Whether a worker under ``pid`` has loaded ``model``'s FMU binary (it is stepping it)."""
+    for w in _workers(pid):
+        try:
+            if any(model in m.path for m in w.memory_maps()):
+                return True
+        except psutil.Error:
+            continue
+    return False
+
+
+def _busy(command: str, tmpdir: Path, out: Path, pid: int):
     """A condition that holds once the command's workers are doing its work (not just starting)."""
-    if command == "frf":
-        return lambda: any(p.name.startswith("rockiso-frf-") for p in tmpdir.iterdir())
+    if command == "frf":  # its FMUs come from the engine's reuse (the cache): nothing in TMPDIR
+        return lambda: _fmu_loaded(pid)
     if command == "sweep":
         return lambda: (out / "sweep.csv").is_file() and len((out / "sweep.csv").read_text().splitlines()) >= 2
     return None  # calibrate: its workers hold no file; started is all a test can see
@@ -130,7 +141,7 @@ def test_a_parent_killed_with_sigkill_leaves_no_process_and_the_next_run_no_temp
     long, short = _commands(fmu_dir, out)[command]
     p = _start(tmp_path, long, tmpdir)
     _wait_for(lambda: len(_workers(p.pid)) >= 2, "two worker processes")
-    busy = _busy(command, tmpdir, out)
+    busy = _busy(command, tmpdir, out, p.pid)
     if busy is not None:
         _wait_for(busy, "the workers at work")
     procs = _descendants(p.pid)  # the workers and multiprocessing's resource tracker
@@ -161,7 +172,7 @@ def test_a_signal_at_any_moment_stops_cleanly_with_its_exit_code(command, moment
     p = _start(tmp_path, long, tmpdir)
     _wait_for(lambda: _workers(p.pid), "a worker process")
     if moment == "busy":
-        _wait_for(_busy(command, tmpdir, out), "the workers at work")
+        _wait_for(_busy(command, tmpdir, out, p.pid), "the workers at work")
     procs = _descendants(p.pid)
     if sig == signal.SIGINT:
         os.killpg(p.pid, signal.SIGINT)
