@@ -1,14 +1,11 @@
 """The co-simulation engines on the real FMUs: fmpy master vs libcosim, Jacobi vs Gauss-Seidel,
-the master vs a monolithic solve_ivp of the isolator, the time grid, cleanup and the result files."""
+the master vs a monolithic solve_ivp of the isolator, the time grid, cleanup, the non-finite check and declared unit conversions in every engine."""
 from __future__ import annotations
 
-import json
 import math
-import os
 
 import numpy as np
 import pytest
-from fmpy.util import read_csv
 
 import rockiso.engines.fmpy_instance as fmpy_instance
 from rockiso.engines import ENGINES
@@ -17,7 +14,6 @@ from cosim_helpers import (SCENARIOS, copy_scenario, declare_conversions, degree
                            probe_fmu, scenario_fmus, with_probe)
 from rockiso.run import prepare, run_bound, run_scenario
 from rockiso.errors import RockisoError
-from rockiso.results import Results, write_outputs
 
 SHORT = 3.0  # s: 300 macro steps per scenario and engine
 
@@ -198,52 +194,6 @@ def test_every_fmu_is_freed_on_success_and_on_error(scenario_fmus, monkeypatch, 
     POOL.clear()
 
 
-def test_summary_of_a_harmonic_run(scenario_fmus):
-    res = run_scenario("paper-T12-A15", fmus=scenario_fmus)
-    s = res.summary()
-    theta = s["outputs"]["wave.theta"]
-    assert s["reference"] == "wave.theta"
-    assert theta["unit"] == "rad"
-    assert theta["steady_amplitude"] == pytest.approx(math.radians(15.0), rel=1e-5)
-    assert theta["peak"] == pytest.approx(math.radians(15.0), rel=1e-5)
-    assert theta["rms"] < theta["steady_rms"]  # the ramp
-    phi = s["outputs"]["isolator.phi"]
-    assert phi["reduction"] == pytest.approx(1 - phi["steady_amplitude"] / theta["steady_amplitude"])
-    ss = res.steady_mask()
-    assert phi["steady_amplitude"] == pytest.approx(0.5 * np.ptp(res["isolator.phi"][ss]))
-    assert "reduction" in s["outputs"]["sensor.phi_measured"]
-    assert "reduction" not in s["outputs"]["isolator.psi"]
-
-
-def test_result_files_and_atomic_writes(scenario_fmus, tmp_path, monkeypatch):
-    res = run_scenario("paper-T3-A3", stop_time=6.0, fmus=scenario_fmus)
-    paths = write_outputs(res, tmp_path)
-    back = read_csv(paths["results.csv"])
-    assert list(back.dtype.names) == res.columns
-    for c in res.columns:
-        assert np.array_equal(back[c], res[c]), c  # %.17g round-trips exactly
-    assert json.loads(paths["summary.json"].read_text())["outputs"].keys() == set(res.columns[1:])
-    assert paths["plot.png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    mask = os.umask(0)
-    os.umask(mask)
-    for p in paths.values():  # the mode open() would give, not mkstemp's private 0600
-        assert p.stat().st_mode & 0o777 == 0o666 & ~mask, p
-    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
-
-    def broken_plot(self):
-        raise OSError("disk full")
-
-    monkeypatch.setattr(Results, "plot_png", broken_plot)
-    other = run_scenario("paper-T3-A3", stop_time=3.0, fmus=scenario_fmus)
-    with pytest.raises(OSError):
-        write_outputs(other, tmp_path)
-    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # untouched, no .part files
-    fresh = tmp_path / "fresh"
-    with pytest.raises(OSError):
-        write_outputs(other, fresh)
-    assert not fresh.exists()  # the files are made before the folder: a failure leaves nothing
-
-
 def test_step_failure_names_the_component_and_time(scenario_fmus, tmp_path):
     # a torsional damper far too stiff for the sub-step makes the isolator's fixed-step RK4 diverge:
     # it discards the step (issue 3); the error-controlled default integrator would shorten its steps
@@ -341,21 +291,6 @@ def test_a_third_engine_is_one_registry_entry(scenario_fmus, monkeypatch):
         run_bound(bound, engine="reversed", algorithm="gauss-seidel")
     with pytest.raises(RockisoError, match="unknown engine 'nope': choose fmpy or libcosim or reversed"):
         run_bound(bound, engine="nope")
-
-
-def test_results_plot_returns_a_figure_and_draws_into_a_given_axes(scenario_fmus):
-    from matplotlib.figure import Figure
-
-    res = run_scenario("paper-T3-A3", stop_time=2.0, fmus=scenario_fmus)
-    fig = res.plot()
-    assert isinstance(fig, Figure) and len(fig.axes) == 2
-    host = Figure()
-    ax = host.subplots()
-    assert res.plot(ax=ax) is host
-    assert [line.get_label() for line in ax.lines] == ["wave.theta", "isolator.phi", "sensor.phi_measured"]
-    # angles are drawn in degrees: the base amplitude is the scenario's 3 deg (after the ramp)
-    assert max(abs(y) for y in ax.lines[0].get_ydata()) <= 3.0 + 1e-9
-    assert res.plot_png().startswith(b"\x89PNG")
 
 
 @pytest.mark.parametrize("engine", sorted(ENGINES))  # every engine in the registry

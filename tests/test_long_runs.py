@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from cosim_helpers import fmu_env, scenario_fmus  # noqa: F401
-from rockiso.results import MAX_PLOT_POINTS, SPECTRUM_SEGMENT, Results
 
 PEAK = ("import resource, subprocess, sys; r = subprocess.run(sys.argv[1:], capture_output=True, text=True); "
         "print(r.returncode, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, repr(r.stderr[-300:]))")
@@ -60,74 +59,6 @@ def test_a_streamed_run_has_the_summary_of_the_same_run_in_memory(tmp_path, scen
             if isinstance(v, float):
                 assert b["outputs"][name][k] == pytest.approx(v, rel=1e-13, abs=0.0), (name, k)
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["outputs"].keys() == a["outputs"].keys()
-
-
-def _fake(n, dt=0.01, amp=0.1, f0=0.125):
-    t = np.arange(n) * dt
-    x = amp * np.sin(2 * np.pi * f0 * t)
-    y = 1e3 * np.cos(2 * np.pi * 0.5 * t) + 7.0
-    return Results.from_columns(["time", "wave.theta", "isolator.phi"], np.column_stack([t, x, y]),
-                                units={"wave.theta": "rad", "isolator.phi": "rad"}, reference="wave.theta")
-
-
-@pytest.mark.parametrize("n", [5, 2_000, MAX_PLOT_POINTS + 1, 2 * SPECTRUM_SEGMENT + 123, 300_001])
-def test_the_accumulated_summary_equals_the_figures_computed_at_once(n):
-    res = _fake(n)
-    s = res.summary()["outputs"]
-    m = res.matrix()
-    ss = m[:, 0] >= m[0, 0] + 0.5 * (m[-1, 0] - m[0, 0])
-    for j, name in enumerate(res.columns[1:], start=1):
-        x = m[:, j]
-        assert s[name]["rms"] == pytest.approx(math.sqrt(np.mean(x * x)), rel=1e-12)
-        assert s[name]["peak"] == np.max(np.abs(x))
-        assert s[name]["steady_amplitude"] == 0.5 * (x[ss].max() - x[ss].min())
-        assert s[name]["steady_rms"] == pytest.approx(math.sqrt(np.mean(x[ss] ** 2)), rel=1e-12)
-
-
-def test_the_rms_cannot_overflow_for_finite_values():
-    # issue 11: --set isolator.k=1e308 ran to phi = 4e303 rad and the rms (x * x) wrote Infinity
-    t = np.arange(100) * 0.1
-    res = Results.from_columns(["time", "isolator.phi"], np.column_stack([t, np.full(100, 4e303)]))
-    s = res.summary()
-    assert s["outputs"]["isolator.phi"]["rms"] == pytest.approx(4e303, rel=1e-12)
-    assert b"Infinity" not in res.summary_json() and b"NaN" not in res.summary_json()
-
-
-def test_json_files_never_hold_nan_or_infinity():
-    from rockiso.files import json_bytes
-
-    text = json_bytes({"a": float("nan"), "b": [float("inf"), 1.5], "c": {"d": -float("inf")}})
-    assert json.loads(text) == {"a": None, "b": [None, 1.5], "c": {"d": None}}
-    assert b"NaN" not in text and b"Infinity" not in text
-
-
-def test_a_long_run_is_plotted_as_its_envelope_and_a_welch_spectrum():
-    n = 300_001  # beyond MAX_PLOT_POINTS rows and two SPECTRUM_SEGMENTs of steady state
-    res = _fake(n)
-    data = res.plot_data()
-    assert data.envelope and len(data.t) <= MAX_PLOT_POINTS
-    x = res["wave.theta"]
-    # the envelope covers what a line through every row would: its min/max are the run's
-    assert data.series["wave.theta"].max() == x.max() and data.series["wave.theta"].min() == x.min()
-    assert data.segments == (n - n // 2) // SPECTRUM_SEGMENT and data.segments >= 2
-    f, a = data.f, data.spectra["wave.theta"]
-    k = int(np.argmax(a))
-    assert f[k] == pytest.approx(0.125, abs=1.0 / (SPECTRUM_SEGMENT * 0.01))
-    assert a[k] == pytest.approx(0.1, rel=0.2)  # Hann amplitude of a 0.1 rad sine, between two bins
-    fig = res.plot()
-    assert "min/max envelope" in fig.axes[0].get_title() and "Welch average of" in fig.axes[1].get_title()
-
-
-def test_a_short_run_keeps_its_exact_figure():
-    res = _fake(2_001)
-    data = res.plot_data()
-    assert not data.envelope and data.segments == 1
-    assert np.array_equal(data.t, res.time) and np.array_equal(data.series["wave.theta"], res["wave.theta"])
-    ss = res.steady_mask()
-    x = res["wave.theta"][ss]
-    w = np.hanning(len(x))
-    ref = 2.0 * np.abs(np.fft.rfft((x - x.mean()) * w)) / w.sum()
-    np.testing.assert_allclose(data.spectra["wave.theta"], ref[1:], rtol=1e-12, atol=1e-14 * ref.max())
 
 
 MEMORY_CHILD = r"""

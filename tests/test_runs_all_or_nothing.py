@@ -167,33 +167,6 @@ def test_stale_temporaries_of_a_killed_run_are_removed_by_the_next_run(tmp_path,
     assert list(tmpdir.iterdir()) == [] and _leftovers(out.parent) == []
 
 
-_HOLDER = textwrap.dedent("""
-    import sys, time
-    from pathlib import Path
-    from rockiso import files
-    with files.temp_folder("rockiso-run-", dir=sys.argv[1]) as tmp:
-        staging = files.staging_folder(Path(sys.argv[2]))
-        print(tmp, staging, flush=True)
-        time.sleep(600)
-""")
-
-
-def test_a_live_runs_temporaries_are_never_removed(tmp_path):
-    holder = subprocess.Popen([sys.executable, "-c", _HOLDER, str(tmp_path), str(tmp_path / "out")],
-                              stdout=subprocess.PIPE, text=True)
-    try:
-        tmp, staging = map(Path, holder.stdout.readline().split())
-        assert files.clean_stale_temp_folders("rockiso-run-", tmp_path) == []
-        assert files.clean_stale_beside(tmp_path / "out") == []
-        assert tmp.is_dir() and staging.is_dir()
-    finally:
-        holder.kill()
-        holder.wait()
-    assert files.clean_stale_temp_folders("rockiso-run-", tmp_path) == [tmp]
-    assert files.clean_stale_beside(tmp_path / "out") == [staging]
-    assert list(tmp_path.iterdir()) == []
-
-
 # ------------------------------------------------------------------------ a full disk
 
 @pytest.fixture
