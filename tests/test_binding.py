@@ -84,3 +84,32 @@ def test_convertible_units_are_refused_unless_the_conversion_is_declared(tmp_pat
     with pytest.raises(RockisoError, match=r'the declared conversion factor="0.01745" offset="0.0" is not '
                                            r'1 deg = 0.0174533 rad'):
         bind(read_scenario(wrong), fmus=degree_fmus)
+
+
+BINDING = {
+    # the scenario is well-formed SSP but does not fit the FMUs
+    "unknown-variable": (SSD_NAME, '<ssd:Connector name="phi_measured" kind="output">',
+                         '<ssd:Connector name="phi_measure" kind="output">',
+                         ["SystemStructure.ssd", "<ssd:Component name=\"sensor\">", "'phi_measure'",
+                          "its outputs are phi_measured"]),
+    "unknown-parameter": (None, None, None, ["isolator.ssv", "no parameter 'stiffness'"]),
+    "missing-fmu": (SSD_NAME, 'source="resources/TiltSensor.fmu"', 'source="resources/TiltSensr.fmu"',
+                    ["SystemStructure.ssd", "<ssd:Component name=\"sensor\"", "missing FMU", "TiltSensr"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BINDING))
+def test_scenario_that_does_not_fit_the_fmus_is_rejected(case, tmp_path, scenario_fmus):
+    rel, old, new, fragments = BINDING[case]
+    folder = copy_scenario("paper-fig12", tmp_path)
+    if case == "unknown-parameter":
+        edit_text(folder / "resources/isolator.ssv", '<ssv:Parameter name="k">', '<ssv:Parameter name="stiffness">')
+        edit_text(folder / SSD_NAME, '<ssd:Connector name="k" kind="parameter">',
+              '<ssd:Connector name="stiffness" kind="parameter">')
+    else:
+        edit_text(folder / rel, old, new)
+    with pytest.raises(RockisoError) as exc:
+        bind(read_scenario(folder), fmus=scenario_fmus)
+    msg = str(exc.value)
+    for f in fragments:
+        assert f in msg, f"{f!r} not in {msg!r}"

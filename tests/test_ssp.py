@@ -1,5 +1,5 @@
 """The SSP scenarios: schema validity, consistency with their generator, structure, the .ssp export and
-located errors for malformed scenarios."""
+located errors for malformed scenarios, integers within 32 bits, units written back."""
 from __future__ import annotations
 
 import os
@@ -185,35 +185,6 @@ def test_malformed_scenario_is_rejected_with_a_located_message(case, tmp_path):
         read_scenario(folder)
     msg = str(exc.value)
     assert "\n" not in msg
-    for f in fragments:
-        assert f in msg, f"{f!r} not in {msg!r}"
-
-
-BINDING = {
-    # the scenario is well-formed SSP but does not fit the FMUs
-    "unknown-variable": (SSD_NAME, '<ssd:Connector name="phi_measured" kind="output">',
-                         '<ssd:Connector name="phi_measure" kind="output">',
-                         ["SystemStructure.ssd", "<ssd:Component name=\"sensor\">", "'phi_measure'",
-                          "its outputs are phi_measured"]),
-    "unknown-parameter": (None, None, None, ["isolator.ssv", "no parameter 'stiffness'"]),
-    "missing-fmu": (SSD_NAME, 'source="resources/TiltSensor.fmu"', 'source="resources/TiltSensr.fmu"',
-                    ["SystemStructure.ssd", "<ssd:Component name=\"sensor\"", "missing FMU", "TiltSensr"]),
-}
-
-
-@pytest.mark.parametrize("case", sorted(BINDING))
-def test_scenario_that_does_not_fit_the_fmus_is_rejected(case, tmp_path, scenario_fmus):
-    rel, old, new, fragments = BINDING[case]
-    folder = copy_scenario("paper-fig12", tmp_path)
-    if case == "unknown-parameter":
-        _edit(folder / "resources/isolator.ssv", '<ssv:Parameter name="k">', '<ssv:Parameter name="stiffness">')
-        _edit(folder / SSD_NAME, '<ssd:Connector name="k" kind="parameter">',
-              '<ssd:Connector name="stiffness" kind="parameter">')
-    else:
-        _edit(folder / rel, old, new)
-    with pytest.raises(RockisoError) as exc:
-        bind(read_scenario(folder), fmus=scenario_fmus)
-    msg = str(exc.value)
     for f in fragments:
         assert f in msg, f"{f!r} not in {msg!r}"
 
