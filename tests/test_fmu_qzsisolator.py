@@ -18,7 +18,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from rockiso.models.excitation import Harmonic
+from rockiso.fmu_src.make_reference import ISOLATOR_CASE, isolator_excitation
 from rockiso.models.qzs_dynamics import FullMechanism, ReducedModel, simulate
 from rockiso.models.qzs_params import IsolatorParameters
 
@@ -27,9 +27,10 @@ from fmu_harness import FmuInstance, is_finite, run_isolator  # noqa: E402
 
 FOLDER = Path(__file__).resolve().parents[1] / "fmu_src" / "QzsIsolator"
 REFERENCE_CSV = FOLDER / "QzsIsolator_out.csv"
-# The accuracy case of issue 3: 15 deg, 12 s period, smooth 3-period ramp, 120 s, full mechanism.
-CASE = Harmonic(math.radians(15.0), 12.0, ramp_time=36.0)
-T_END = 120.0
+# The accuracy case of issue 3: 15 deg, 12 s period, smooth 3-period ramp, 120 s, full mechanism
+# (the case of the reference result fmu_src/make_reference.py writes)
+CASE = isolator_excitation()
+T_END = ISOLATOR_CASE["t_end"]
 FMI_DISCARD, FMI_ERROR = 2, 3
 
 
@@ -504,18 +505,3 @@ def test_libcosim_agrees_with_fmpy(fmu_path):
     # not bit-identical: libcosim passes times as integer nanoseconds converted to double
     assert np.max(np.abs(np.array(cosim) - out[1:])) <= 1e-12
     assert CosimVariableType.REAL  # the enum used by time-series observers exists
-
-
-# ----------------------------------------------------------------------------- reference file
-def write_reference(path: Path = REFERENCE_CSV) -> None:
-    t = np.arange(241) * 0.5
-    ref = simulate(FullMechanism(IsolatorParameters()), CASE, T_END, t_eval=t, rtol=1e-11, atol=1e-13)
-    rows = np.column_stack([ref.t, ref.theta, ref.phi, ref.phi_dot, ref.psi])
-    header = "time,theta,phi,phi_dot,psi"
-    np.savetxt(path, rows, delimiter=",", header=header, comments="", fmt="%.17g")
-
-
-if __name__ == "__main__":
-    if "--write-reference" in sys.argv:
-        write_reference()
-        print(f"wrote {REFERENCE_CSV}")

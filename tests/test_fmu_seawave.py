@@ -1,8 +1,8 @@
 """SeaWave.fmu run with fmpy: validation, variables, outputs vs the pure model and the reference CSV,
 step-grid independence, bad parameters, state save/restore.
 
-Regenerate the reference result (after a deliberate change of the model) with
-``/work/venv/bin/python tests/test_fmu_seawave.py``.
+The reference result is written by ``python fmu_src/make_reference.py SeaWave`` (after a deliberate
+change of the model; tests/test_make_reference.py checks it against ``rockiso run``).
 """
 from __future__ import annotations
 
@@ -15,10 +15,11 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from fmu_harness import FmuInstance
-from rockiso.models.sea_wave import SeaWaveParameters, make_excitation
+from rockiso.fmu_src.make_reference import SEA_WAVE_CASE, sea_wave_reference
+from rockiso.models.sea_wave import make_excitation
 
 REFERENCE = Path(__file__).resolve().parents[1] / "fmu_src" / "SeaWave" / "SeaWave_out.csv"
-REFERENCE_STEP, REFERENCE_END = 0.05, 60.0  # mode 3, default parameters
+REFERENCE_STEP, REFERENCE_END = SEA_WAVE_CASE["step"], SEA_WAVE_CASE["t_end"]  # mode 3, default parameters
 OUTPUTS = ("theta", "theta_dot", "theta_ddot")
 
 
@@ -91,19 +92,12 @@ def test_same_values_for_steps_1ms_10ms_250ms(fmu):
         np.testing.assert_allclose(common[h][:, 1:], common[0.25][:, 1:], rtol=0, atol=1e-12)
 
 
-def reference_run() -> np.ndarray:
-    """The reference result from the pure model: mode 3 with every default, t = k * 0.05 s."""
-    e = SeaWaveParameters().excitation()
-    t = np.arange(int(round(REFERENCE_END / REFERENCE_STEP)) + 1) * REFERENCE_STEP
-    return np.array([[tk, *e(float(tk))] for tk in t])
-
-
 def test_reference_result(fmu):
     ref = np.loadtxt(REFERENCE, delimiter=",", skiprows=1)
     out = run(fmu, REFERENCE_STEP, REFERENCE_END)
     assert out.shape == ref.shape
     np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(reference_run(), ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sea_wave_reference()[1], ref, rtol=0, atol=1e-12)
     # Not a flat line: the default sea state-5 roll of a few degrees.
     assert 0.02 < np.std(ref[:, 1]) < 0.3
 
@@ -157,12 +151,3 @@ def test_state_restore_continues_bit_identically(fmu):
     f.slave.freeFMUstate(state)
     f.free()
     g.free()
-
-
-if __name__ == "__main__":
-    rows = reference_run()
-    with open(REFERENCE, "w") as fh:
-        fh.write("time,theta,theta_dot,theta_ddot\n")
-        for r in rows:
-            fh.write(",".join(repr(float(x)) for x in r) + "\n")
-    print(f"wrote {REFERENCE} ({len(rows)} rows)")

@@ -1,8 +1,8 @@
 """TiltSensor.fmu run with fmpy: validation, variables, output vs the pure model and the reference CSV,
 step-size independence, bad parameters, state save/restore.
 
-Regenerate the reference result (after a deliberate change of the model) with
-``/work/venv/bin/python tests/test_fmu_tiltsensor.py``.
+The reference result is written by ``python fmu_src/make_reference.py TiltSensor`` (after a
+deliberate change of the model; tests/test_make_reference.py checks it against ``rockiso run``).
 """
 from __future__ import annotations
 
@@ -15,10 +15,11 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from fmu_harness import FmuInstance
+from rockiso.fmu_src.make_reference import TILT_SENSOR_CASE, tilt_sensor_motion, tilt_sensor_reference
 from rockiso.models.tilt_sensor import TiltSensorParameters, TiltSensorStepper, measure_samples
 
 REFERENCE = Path(__file__).resolve().parents[1] / "fmu_src" / "TiltSensor" / "TiltSensor_out.csv"
-REFERENCE_STEP, REFERENCE_END = 0.01, 20.0
+REFERENCE_STEP, REFERENCE_END = TILT_SENSOR_CASE["step"], TILT_SENSOR_CASE["t_end"]
 INPUTS = ("phi", "phi_dot", "phi_ddot")
 NOISY = dict(bias_instability=1e-4, bias_tau=5.0, random_walk=1e-5, bias=2e-3, seed=21)
 
@@ -28,10 +29,7 @@ def fmu(built_fmus):
     return built_fmus["TiltSensor"]
 
 
-def reference_motion(t: float) -> tuple[float, float, float]:
-    """The platform motion of the reference run: 5 deg at 8 s."""
-    a, w = math.radians(5.0), 2 * math.pi / 8.0
-    return a * math.sin(w * t), a * w * math.cos(w * t), -a * w * w * math.sin(w * t)
+reference_motion = tilt_sensor_motion  # the reference run's platform motion: 5 deg at 8 s
 
 
 def run(path, step, t_end, motion=lambda t: (0.0, 0.0, 0.0), **params):
@@ -106,19 +104,6 @@ def test_output_equals_the_stepper_and_the_batch_model(fmu):
     assert np.max(np.abs(out[:, 1] - batch)) > 0.0  # (the placement is not exact, as said)
 
 
-def reference_run() -> np.ndarray:
-    """The reference result from the pure model: default sensor, 5 deg at 8 s, step 10 ms."""
-    s = TiltSensorStepper(TiltSensorParameters())
-    rows = [[0.0, *reference_motion(0.0), s.start(0.0, *reference_motion(0.0))]]
-    n = int(round(REFERENCE_END / REFERENCE_STEP))
-    for i in range(n):
-        t = i * REFERENCE_STEP
-        m = reference_motion(t)
-        y = s.advance_to(t + REFERENCE_STEP, *m)
-        rows.append([t + REFERENCE_STEP, *reference_motion(t + REFERENCE_STEP), y])
-    return np.array(rows)
-
-
 def test_reference_result(fmu):
     ref = np.loadtxt(REFERENCE, delimiter=",", skiprows=1)
     # Inputs from the file's columns, set at t_k before the step t_k -> t_k + H.
@@ -126,7 +111,7 @@ def test_reference_result(fmu):
     out = run(fmu, REFERENCE_STEP, REFERENCE_END, from_file)
     np.testing.assert_allclose(out[:, 0], ref[:, 0], rtol=0, atol=1e-12)
     np.testing.assert_allclose(out[:, 1], ref[:, 4], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(reference_run(), ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tilt_sensor_reference()[1], ref, rtol=0, atol=1e-12)
     # It measures the motion: the first-order filter's response plus white noise (0.0071 deg rms)
     # and quantisation (0.0016 deg rms).
     a, w, fc = math.radians(5.0), 2 * math.pi / 8.0, 10.0
@@ -193,12 +178,3 @@ def test_state_restore_continues_bit_identically(fmu):
     f.slave.freeFMUstate(state)
     f.free()
     g.free()
-
-
-if __name__ == "__main__":
-    rows = reference_run()
-    with open(REFERENCE, "w") as fh:
-        fh.write("time,phi,phi_dot,phi_ddot,phi_measured\n")
-        for r in rows:
-            fh.write(",".join(repr(float(x)) for x in r) + "\n")
-    print(f"wrote {REFERENCE} ({len(rows)} rows)")
