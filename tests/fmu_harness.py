@@ -101,3 +101,17 @@ def run_isolator(fmu: FmuInstance, excitation, t_end: float, step: float, rate_i
 
 def is_finite(values) -> bool:
     return all(math.isfinite(v) for v in values)
+
+
+def rejected_messages(path, **params) -> str:
+    """The log of an instance given ``params`` in initialization mode, which must refuse them (at the
+    set or at fmi2ExitInitializationMode): the messages joined by newlines."""
+    import pytest
+
+    f = FmuInstance(path)
+    f.slave.setupExperiment(startTime=0.0)
+    f.slave.enterInitializationMode()
+    with pytest.raises(Exception):
+        f.set(**params)
+        f.slave.exitInitializationMode()
+    return "\n".join(m for _, m in f.messages)

@@ -2,21 +2,19 @@
 
 Accuracy is measured against an independent monolithic reference: scipy's DOP853 on the same model
 with the exact base motion (rockiso.models.qzs_dynamics.simulate), at a tolerance far below the
-figures checked.
+figures checked. What every FMU keeps (validation, units, ranges, state round trip, refused bad
+values, reset) is tests/test_fmu_contract.py.
 """
 from __future__ import annotations
 
 import gc
 import math
 import sys
-import zipfile
 from pathlib import Path
-from xml.etree import ElementTree
 
 import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
-from fmpy.validation import validate_fmu
 
 from rockiso.fmu_src.make_reference import ISOLATOR_CASE, isolator_excitation
 from rockiso.models.qzs_dynamics import FullMechanism, ReducedModel, simulate
@@ -64,8 +62,6 @@ def max_phi_error(fmu_path, reference, step, rate_inputs, **params) -> float:
 
 
 # ----------------------------------------------------------------------------- modelDescription
-def test_fmpy_validate_reports_no_problems(fmu_path):
-    assert validate_fmu(str(fmu_path)) == []
 
 
 # The contract (issue 3): name -> (causality, unit). Units as written in the modelDescription.
@@ -139,11 +135,6 @@ def test_outputs_are_calculated_and_every_real_has_a_defined_unit(variables):
              and x.name not in ("mu", "rtol", "stop_contacts")]
     assert all(x.unit for x in reals), [x.name for x in reals if not x.unit]
     assert {u.name for u in md.unitDefinitions} >= {x.unit for x in reals}
-
-
-def test_state_capabilities_are_declared(variables):
-    md, _ = variables
-    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
 
 
 # ----------------------------------------------------------------------------- accuracy

@@ -1,5 +1,6 @@
-"""SeaWave.fmu run with fmpy: validation, variables, outputs vs the pure model and the reference CSV,
-step-grid independence, bad parameters, state save/restore.
+"""SeaWave.fmu run with fmpy: variables, outputs vs the pure model and the reference CSV, step-grid
+independence, bad parameters (validation, units, ranges, state save/restore, reset: the contract every
+FMU keeps, tests/test_fmu_contract.py).
 
 The reference result is written by ``python fmu_src/make_reference.py SeaWave`` (after a deliberate
 change of the model; tests/test_make_reference.py checks it against ``rockiso run``).
@@ -12,9 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description
-from fmpy.validation import validate_fmu
 
-from fmu_harness import FmuInstance
+from fmu_harness import FmuInstance, rejected_messages
 from rockiso.fmu_src.make_reference import SEA_WAVE_CASE, sea_wave_reference
 from rockiso.models.sea_wave import make_excitation
 
@@ -35,10 +35,6 @@ def run(path, step, t_end, t0=0.0, **params):
         return f.run_grid(OUTPUTS, step, t_end, t0)
     finally:
         f.free()
-
-
-def test_fmpy_validate_is_clean(fmu):
-    assert validate_fmu(str(fmu)) == []
 
 
 def test_variables_are_the_contract(fmu):
@@ -102,16 +98,6 @@ def test_reference_result(fmu):
     assert 0.02 < np.std(ref[:, 1]) < 0.3
 
 
-def rejected(path, **params):
-    f = FmuInstance(path)
-    f.slave.setupExperiment(startTime=0.0)
-    f.slave.enterInitializationMode()
-    with pytest.raises(Exception):
-        f.set(**params)
-        f.slave.exitInitializationMode()
-    return "\n".join(m for _, m in f.messages)
-
-
 @pytest.mark.parametrize("params, text", [
     (dict(period=0.0), "period = 0.0 s is out of range: valid is period >= 0.1 s"),
     (dict(period=-3.0), "period = -3.0 s is out of range: valid is period >= 0.1 s"),
@@ -123,31 +109,6 @@ def rejected(path, **params):
     (dict(f_start=0.0), "f_start = 0.0 Hz is out of range: valid is 0 Hz < f_start <= 10 Hz"),
 ])
 def test_bad_parameters_rejected_with_message(fmu, params, text):
-    assert text in rejected(fmu, **params)
+    assert text in rejected_messages(fmu, **params)
 
 
-def test_state_restore_continues_bit_identically(fmu):
-    f = FmuInstance(fmu).initialize(0.0, seed=8, random_amplitudes=True)
-    vr = [f.vr[n] for n in OUTPUTS]
-    h = 0.02
-    for i in range(500):
-        f.slave.doStep(i * h, h)
-    state = f.slave.getFMUstate()
-    blob = f.slave.serializeFMUstate(state)
-
-    def cont(inst):
-        rows = []
-        for i in range(500, 800):
-            inst.slave.doStep(i * h, h)
-            rows.append(inst.slave.getReal(vr))
-        return rows
-
-    first = cont(f)
-    f.slave.setFMUstate(state)
-    assert cont(f) == first
-    g = FmuInstance(fmu, "restored").initialize(0.0)  # defaults: another seed until restored
-    g.slave.setFMUstate(g.slave.deSerializeFMUstate(blob))
-    assert cont(g) == first
-    f.slave.freeFMUstate(state)
-    f.free()
-    g.free()

@@ -1,5 +1,6 @@
-"""TiltSensor.fmu run with fmpy: validation, variables, output vs the pure model and the reference CSV,
-step-size independence, bad parameters, state save/restore.
+"""TiltSensor.fmu run with fmpy: variables, output vs the pure model and the reference CSV, step-size
+independence, bad parameters (validation, units, ranges, state save/restore, reset: the contract every
+FMU keeps, tests/test_fmu_contract.py).
 
 The reference result is written by ``python fmu_src/make_reference.py TiltSensor`` (after a
 deliberate change of the model; tests/test_make_reference.py checks it against ``rockiso run``).
@@ -12,9 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description
-from fmpy.validation import validate_fmu
 
-from fmu_harness import FmuInstance
+from fmu_harness import FmuInstance, rejected_messages
 from rockiso.fmu_src.make_reference import TILT_SENSOR_CASE, tilt_sensor_motion, tilt_sensor_reference
 from rockiso.models.tilt_sensor import TiltSensorParameters, TiltSensorStepper, measure_samples
 
@@ -40,10 +40,6 @@ def run(path, step, t_end, motion=lambda t: (0.0, 0.0, 0.0), **params):
         return f.run_grid(["phi_measured"], step, t_end, inputs=INPUTS, motion=motion)
     finally:
         f.free()
-
-
-def test_fmpy_validate_is_clean(fmu):
-    assert validate_fmu(str(fmu)) == []
 
 
 def test_variables_are_the_contract(fmu):
@@ -121,16 +117,6 @@ def test_reference_result(fmu):
     assert np.std(err) < math.radians(0.01) and np.std(ref[:, 4]) > math.radians(3.0)
 
 
-def rejected(path, **params):
-    f = FmuInstance(path)
-    f.slave.setupExperiment(startTime=0.0)
-    f.slave.enterInitializationMode()
-    with pytest.raises(Exception):
-        f.set(**params)
-        f.slave.exitInitializationMode()
-    return "\n".join(m for _, m in f.messages)
-
-
 @pytest.mark.parametrize("params, text", [
     (dict(sample_rate=0.0), "sample_rate = 0.0 Hz is out of range: valid is 0 Hz < sample_rate <= 100000 Hz"),
     (dict(sample_rate=-100.0), "sample_rate = -100.0 Hz is out of range"),
@@ -145,36 +131,6 @@ def rejected(path, **params):
     (dict(seed=-5), "seed = -5 is out of range: valid is 0 <= seed <= 2147483647"),
 ])
 def test_bad_parameters_rejected_with_message(fmu, params, text):
-    assert text in rejected(fmu, **params)
+    assert text in rejected_messages(fmu, **params)
 
 
-def test_state_restore_continues_bit_identically(fmu):
-    f = FmuInstance(fmu)
-    f.slave.setupExperiment(startTime=0.0)
-    f.slave.enterInitializationMode()
-    f.set(lever_arm=0.4, **NOISY)
-    f.slave.exitInitializationMode()
-    in_vr, out_vr = [f.vr[n] for n in INPUTS], [f.vr["phi_measured"]]
-    h = 0.03  # not a multiple of the sample period
-
-    def steps(inst, i0, i1):
-        rows = []
-        for i in range(i0, i1):
-            inst.slave.setReal(in_vr, list(reference_motion(i * h)))
-            inst.slave.doStep(i * h, h)
-            rows.append(inst.slave.getReal(out_vr)[0])
-        return rows
-
-    steps(f, 0, 400)  # 12 s: past the first random block
-    state = f.slave.getFMUstate()
-    blob = f.slave.serializeFMUstate(state)
-    first = steps(f, 400, 900)
-    f.slave.setFMUstate(state)
-    assert steps(f, 400, 900) == first
-    g = FmuInstance(fmu, "restored").initialize(0.0)  # default parameters until restored
-    g.slave.setFMUstate(g.slave.deSerializeFMUstate(blob))
-    assert steps(g, 400, 900) == first
-    assert len(blob) < 5000  # parameters + a few numbers, not the random block
-    f.slave.freeFMUstate(state)
-    f.free()
-    g.free()
