@@ -333,14 +333,20 @@ def test_a_run_whose_output_becomes_nan_stops_naming_the_component_variable_and_
     # (libcosim steps in chunks of 1 % of the run here: the NaN is found before the sensor's refusal)
 
 
+@pytest.mark.parametrize("loop", ["compiled", "python"])
 @pytest.mark.parametrize("restart", [False, True])
-def test_a_session_steps_as_the_fmpy_engine_runs(scenario_fmus, restart):
+def test_a_session_steps_as_the_fmpy_engine_runs(scenario_fmus, restart, loop, monkeypatch):
     # rockiso.engines.session: the fmpy master held open and stepped by its caller (the frequency
-    # response's sweeps) gives the very rows of FmpyEngine.run on the same grid; restarting the
-    # stateless harmonic wave halfway (fmi2Reset, set up at that time) changes none of them, so the
-    # other FMUs carried their state through the restart
+    # response's sweeps) gives the very rows of FmpyEngine.run on the same grid, in the compiled
+    # step loop and in Python; restarting the stateless harmonic wave halfway (fmi2Reset, set up at
+    # that time) changes none of them, so the other FMUs carried their state through the restart
+    from rockiso.engines import step_loop
     from rockiso.engines.common import time_grid
     from rockiso.engines.session import FmpySession
+
+    monkeypatch.setenv("ROCKISO_STEP_LOOP", "python" if loop == "python" else "")
+    if loop == "compiled" and step_loop.library() is None:
+        pytest.skip(f"no compiled step loop here: {step_loop.why_not()}")
 
     bound = prepare("paper-T3-A3", stop_time=1.0, fmus=scenario_fmus)
     ref = run_bound(bound, engine="fmpy")
@@ -355,6 +361,7 @@ def test_a_session_steps_as_the_fmpy_engine_runs(scenario_fmus, restart):
             rows = np.vstack([first, s.advance(times[50:])])
         else:
             rows = s.advance(times)
+        assert (s._compiled() is not None) == (loop == "compiled")
         s.completed = True
     got = np.vstack([row0, rows])
     assert got.shape == ref.matrix().shape and np.array_equal(got, ref.matrix())

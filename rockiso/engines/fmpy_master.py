@@ -314,11 +314,10 @@ def _compilable(p: _Ports) -> bool:
     return not p.gathers and all(isinstance(f, ctypes._CFuncPtr) for f in fns)
 
 
-def _run_jacobi_compiled(loop, plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress,
-                         interrupted) -> None:
-    """:func:`run_jacobi` with the step loop in C: slices of step_loop.SLICE_STEPS steps, with
-    Ctrl-C, progress and the chunk flushes between them, as the Python loop has them between steps."""
-    from .step_loop import SLICE_STEPS, Port
+def port_table(ports: list[_Ports]):
+    """The ports as step_loop.c's ``rk_port`` array (every port :func:`_compilable`); it refers to the
+    ports' value-reference arrays, which must outlive it."""
+    from .step_loop import Port
 
     def address(fn) -> int:
         return ctypes.cast(fn, ctypes.c_void_p).value
@@ -332,6 +331,16 @@ def _run_jacobi_compiled(loop, plan: RunPlan, ports: list[_Ports], rows: RowBuff
         if p.setter is not None:
             fn, _, vrs, n, off = p.setter
             entry.set, entry.in_vrs, entry.n_in, entry.in_column = address(fn), vrs, n, off // 8
+    return table
+
+
+def _run_jacobi_compiled(loop, plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress,
+                         interrupted) -> None:
+    """:func:`run_jacobi` with the step loop in C: slices of step_loop.SLICE_STEPS steps, with
+    Ctrl-C, progress and the chunk flushes between them, as the Python loop has them between steps."""
+    from .step_loop import SLICE_STEPS
+
+    table = port_table(ports)
     data, width = rows.data, rows.data.shape[1]
     which, what = ctypes.c_int(), ctypes.c_int()
     n_steps, n = plan.n_steps, 0

@@ -14,7 +14,8 @@ they are computed. :class:`FmpySession` gives exactly that, on the master's own 
   Real output, connections and their LinearTransformations as in a run), the initialization is the
   master's (N rounds of propagation, then row 0), and every step is the master's Jacobi step
   (module docstring of :mod:`.fmpy_master`, point 3): every FMU steps from t_k with the inputs of
-  t_k, then all outputs are read and transferred;
+  t_k, then all outputs are read and transferred, in the engine's compiled loop
+  (:mod:`.step_loop`) where it runs, else in Python with the same calls;
 * every block of rows is checked for non-finite values (the error names the component, the output
   and the time), a failed step names the component (and blames a non-finite value it was fed on its
   producer), and the instances are freed, or reset into the pool after :meth:`FmpySession.close`
@@ -32,6 +33,7 @@ Example (what rockiso.analysis.frf does per frequency)::
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import sys
 from pathlib import Path
 
@@ -42,7 +44,8 @@ from ..errors import RockisoError
 from ..files import clean_stale_temp_folders, temp_folder
 from .common import CHUNK_ROWS, check_finite
 from .fmpy_instance import FmpyInstance, FmuLog
-from .fmpy_master import _initialize, _Ports, _step_failed, _temp_error, _unpack, _unpacked, plan_run
+from .fmpy_master import (_compilable, _initialize, _Ports, _step_failed, _temp_error, _unpack, _unpacked,
+                          plan_run, port_table)
 from .reuse import POOL, reuse_enabled
 
 __all__ = ["FmpySession"]
@@ -69,6 +72,7 @@ class FmpySession:
         self._tmp: Path | None = None
         self._stack = contextlib.ExitStack()
         self._closed = False
+        self._loop = None  # the compiled loop and its table, False: the Python loop
         self.chunk = max(1, int(chunk))
         # row 0: the values now (outputs and the inputs they feed); rows 1..chunk: a block of steps
         self.data = np.zeros((self.chunk + 1, len(self.columns)))
@@ -159,9 +163,35 @@ class FmpySession:
             done += k
         return out
 
+    def _compiled(self):
+        """(the compiled Jacobi loop, the ports' table) when every port can take it, else None
+        (rockiso.engines.step_loop: the same calls in C, bit-identical rows)."""
+        if self._loop is None:
+            from . import step_loop
+
+            loop = step_loop.library()
+            self._loop = (loop, port_table(self.ports)) \
+                if loop is not None and all(_compilable(p) for p in self.ports) else False
+        return self._loop or None
+
     def _block(self, times, first: int, k: int) -> None:
         """Steps first .. first + k - 1 into rows 1..k, checked for non-finite values."""
         data = self.data
+        compiled = self._compiled()
+        if compiled is not None:
+            loop, table = compiled
+            tn = np.array(times[first:first + k + 1], dtype=float)
+            data[1:k + 1, 0] = tn[1:]
+            which, what = ctypes.c_int(), ctypes.c_int()
+            failed = loop(ctypes.addressof(table), len(self.ports), data.ctypes.data, data.shape[1],
+                          tn.ctypes.data, 0, k, ctypes.byref(which), ctypes.byref(what))
+            if failed >= 0:
+                inst, t = self.ports[which.value].inst, float(tn[failed])
+                exc = _step_failed(inst, t, float(tn[failed + 1]) - t) if what.value == 0 else \
+                    inst.fail(f"{('fmi2GetReal', 'fmi2SetReal')[what.value - 1]} at t = {t:.6g} s")
+                self._blame(exc, failed + 1)
+            check_finite(data[1:k + 1], self.columns)
+            return
         do_steps = [(p.inst.raw_do_step, p.inst.addr, p.inst) for p in self.ports]
         base, row_bytes = self.ports[0].base, self.ports[0].row_bytes
         gets = [p.getter + (p.inst,) for p in self.ports if p.getter is not None]
@@ -186,13 +216,15 @@ class FmpySession:
                         raise inst.fail(f"fmi2SetReal at t = {t:.6g} s")
                 for p in gathered:
                     p.write(row, t)
-        except RockisoError as exc:  # a non-finite value fed to the failing FMU: blame its producer
-            try:
-                check_finite(data[:row + 1], self.columns, then=f"then {exc}")
-            except RockisoError as blamed:
-                raise blamed from None
-            raise
+        except RockisoError as exc:
+            self._blame(exc, row)
         check_finite(data[1:k + 1], self.columns)
+
+    def _blame(self, exc: RockisoError, row: int) -> None:
+        """Raise ``exc``, or, when rows up to ``row`` hold a non-finite value (fed to the failing
+        FMU), the error naming the component that produced it."""
+        check_finite(self.data[:row + 1], self.columns, then=f"then {exc}")
+        raise exc
 
     # ------------------------------------------------------------------ the end
     def close(self) -> None:
