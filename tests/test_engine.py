@@ -366,3 +366,22 @@ def test_a_session_steps_as_the_fmpy_engine_runs(scenario_fmus, restart, loop, m
     got = np.vstack([row0, rows])
     assert got.shape == ref.matrix().shape and np.array_equal(got, ref.matrix())
     assert np.ptp(ref["isolator.phi"]) > 0
+
+
+@pytest.mark.parametrize("loop", ["compiled", "python"])
+def test_a_failed_step_in_a_session_names_the_component_and_time(scenario_fmus, loop, monkeypatch):
+    # as test_step_failure_names_the_component_and_time for a run: the isolator's fixed-step RK4
+    # diverges with a far too stiff torsional damper and discards the step
+    from rockiso.engines.common import time_grid
+    from rockiso.engines.session import FmpySession
+
+    monkeypatch.setenv("ROCKISO_STEP_LOOP", "python" if loop == "python" else "")
+    bound = prepare("paper-T3-A15", stop_time=5.0, sets=["isolator.c_t=1e4", "isolator.integrator=2",
+                                                         "isolator.max_substep=0.01"], fmus=scenario_fmus)
+    scn = bound.scenario
+    with FmpySession(bound) as s:
+        s.initialize(float(scn.start_time), float(scn.stop_time))
+        with pytest.raises(RockisoError) as exc:
+            s.advance(time_grid(float(scn.start_time), float(scn.step_size), scn.n_steps))
+    msg = str(exc.value)
+    assert "component 'isolator'" in msg and "fmi2DoStep from t = " in msg, msg
