@@ -54,7 +54,7 @@ import numpy as np
 
 from . import qzs_mechanism as mech
 from .qzs_params import STOP_HUNT_CROSSLEY, STOP_NONE, IsolatorParameters
-from .validation import ParameterError
+from .validation import LimitError, ParameterError, numerical_reason
 
 Excitation = Callable[[float], "tuple[float, float, float]"]
 
@@ -340,6 +340,53 @@ def make_rhs(model, excitation: Excitation):
     return rhs
 
 
+#: Evaluations of the equations of motion one monolithic run may take (about two minutes here): the cost
+#: of the explicit DOP853 integration grows with the damping (stiffness) and with the run's length, so
+#: a run past this is stopped with the figures rather than left to run for hours. The paper's
+#: experiments take about 7,400 (40 periods), c_t = 100 N m s/rad about 670,000.
+MAX_EVALUATIONS = 2_000_000
+
+
+class _OverBudget(Exception):
+    def __init__(self, t: float):
+        self.t = t
+
+
+class _Diverged(Exception):
+    def __init__(self, t: float, exc: BaseException):
+        self.t, self.exc = t, exc
+
+
+class _Budget:
+    """Counts the evaluations of right-hand sides against ``limit`` and turns a numerical exception
+    inside one (an overflowed state) into :class:`_Diverged` with the time it happened."""
+
+    def __init__(self, limit: int):
+        self.limit, self.used = int(limit), 0
+
+    def wrap(self, rhs):
+        def counted(t, y):
+            self.used += 1
+            if self.used > self.limit:
+                raise _OverBudget(t)
+            try:
+                out = rhs(t, y)
+            except (ArithmeticError, ValueError) as exc:
+                raise _Diverged(t, exc) from None
+            if not (math.isfinite(out[0]) and math.isfinite(out[1])):
+                raise _Diverged(t, OverflowError("the state is no longer finite"))
+            return out
+        return counted
+
+    def error(self, exc: BaseException, t_end: float) -> LimitError:
+        if isinstance(exc, _OverBudget):
+            return LimitError("evaluations", f"the monolithic run needs more than {self.limit:,} evaluations of "
+                              f"the equations of motion (the limit; stopped at t = {exc.t:.4g} s of {t_end:g} s): "
+                              f"a damping this strong makes them stiff, or the run is too long; lower the "
+                              f"damping or shorten the run")
+        return LimitError("phi", f"the monolithic run diverged at t = {exc.t:.4g} s: {numerical_reason(exc.exc)}")
+
+
 @dataclass
 class SimulationResult:
     """Time histories of a simulation [s, rad, rad/s, rad/s^2] and what produced them."""
@@ -390,8 +437,12 @@ def output_times(t_end: float, dt_out: float) -> np.ndarray:
 
 def simulate(model, excitation: Excitation, t_end: float, *, phi0: float = 0.0,
              phi_dot0: float = 0.0, dt_out: float = 0.01, t_eval=None, method: str = "DOP853",
-             rtol: float = 1e-10, atol: float = 1e-12, max_step: float = np.inf) -> SimulationResult:
+             rtol: float = 1e-10, atol: float = 1e-12, max_step: float = np.inf,
+             max_evaluations: int = MAX_EVALUATIONS) -> SimulationResult:
     """Integrate ``model`` under ``excitation`` with scipy's solve_ivp (the monolithic reference).
+
+    At most ``max_evaluations`` evaluations of the equations of motion (:data:`MAX_EVALUATIONS`):
+    past them, or when the state overflows, :class:`LimitError` with the figures.
 
     Outputs at ``t_eval`` (default: every ``dt_out`` from 0 to t_end) through the solver's dense
     output. Raises RuntimeError if the integration fails.
@@ -406,11 +457,15 @@ def simulate(model, excitation: Excitation, t_end: float, *, phi0: float = 0.0,
     outside = t_eval[(t_eval < 0.0) | (t_eval > t_end) | ~np.isfinite(t_eval)]
     if outside.size:
         raise ParameterError("t_eval", float(outside[0]), f"0 s <= t_eval <= {t_end:g} s", "s")
-    if getattr(model, "stop", None) is not None:
-        return _simulate_with_stop(model, excitation, float(t_end), phi0, phi_dot0, t_eval,
-                                   method, rtol, atol, max_step)
-    sol = solve_ivp(make_rhs(model, excitation), (0.0, float(t_end)), [phi0, phi_dot0],
-                    method=method, t_eval=t_eval, rtol=rtol, atol=atol, max_step=max_step)
+    budget = _Budget(max_evaluations)
+    try:
+        if getattr(model, "stop", None) is not None:
+            return _simulate_with_stop(model, excitation, float(t_end), phi0, phi_dot0, t_eval,
+                                       method, rtol, atol, max_step, budget)
+        sol = solve_ivp(budget.wrap(make_rhs(model, excitation)), (0.0, float(t_end)), [phi0, phi_dot0],
+                        method=method, t_eval=t_eval, rtol=rtol, atol=atol, max_step=max_step)
+    except (_OverBudget, _Diverged) as exc:
+        raise budget.error(exc, float(t_end)) from None
     if not sol.success:
         raise RuntimeError(f"solve_ivp failed: {sol.message}")
     ex = np.array([excitation(t) for t in sol.t]).reshape(-1, 3)
@@ -422,7 +477,7 @@ def simulate(model, excitation: Excitation, t_end: float, *, phi0: float = 0.0,
 
 def _simulate_with_stop(model, excitation: Excitation, t_end: float, phi0: float, phi_dot0: float,
                         t_eval: np.ndarray, method: str, rtol: float, atol: float,
-                        max_step: float) -> SimulationResult:
+                        max_step: float, budget: "_Budget | None" = None) -> SimulationResult:
     """:func:`simulate` of a model with an end stop: solve_ivp mode by mode, each segment ended by
     a terminal event where psi reaches the limit (located by scipy on its dense output), the next
     started there in the other mode. ``info`` adds ``stop_mode``, ``stop_contacts`` and
@@ -453,7 +508,7 @@ def _simulate_with_stop(model, excitation: Excitation, t_end: float, phi0: float
         def rhs(t, yy, acc=acc):
             return [yy[1], acc(yy[0], yy[1], *excitation(t))]
 
-        sol = solve_ivp(rhs, (t0, t_end), y, method=method, rtol=rtol, atol=atol,
+        sol = solve_ivp(budget.wrap(rhs) if budget else rhs, (t0, t_end), y, method=method, rtol=rtol, atol=atol,
                         max_step=max_step, events=events[mode], dense_output=True)
         if sol.status == -1:
             raise RuntimeError(f"solve_ivp failed: {sol.message}")

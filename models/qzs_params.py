@@ -42,6 +42,11 @@ STOP_LAWS = {STOP_NONE: "none", STOP_LINEAR: "linear spring-dashpot",
 #: The stiffest stop accepted: 1e6 N m/rad on I_eff = 0.64 kg m2 is a contact period of 5 ms,
 #: which the error control resolves in tens of steps per contact; far stiffer stops only make every
 #: contact cost more steps than an fmi2DoStep may take (qzs_stepper.MAX_STEPS).
+#: N.s/m, N.m.s/rad: the largest damping coefficient (c, c_t, c_paper) a model takes. Far beyond any
+#: damper of this isolator (its defaults are 10 and 0; c_t = 100 makes the platform follow the base
+#: within a millisecond), and where a run's cost is still bounded: the cost of an explicit
+#: integration grows with the damping (see qzs_dynamics.MAX_EVALUATIONS).
+MAX_DAMPING = 1e6
 MAX_STOP_STIFFNESS = 1e6  # N.m/rad
 MAX_STOP_DAMPING = 1e6  # N.m.s/rad
 MAX_STOP_ALPHA = 1e3  # s/rad
@@ -104,10 +109,11 @@ class IsolatorParameters:
     h: float = spec(None, "m", "load centre of mass below o2 (h > 0: below; default: critical height)",
                     lo=-0.5, hi=0.5)
     k: float = spec(200.0, "N/m", "spring stiffness", lo=0.0, hi=MAX_STIFFNESS)
-    c: float = spec(10.0, "N.s/m", "viscous damper along the spring axis", **NONNEG)
-    c_t: float = spec(0.0, "N.m.s/rad", "torsional viscous damping on the relative rate psi'", **NONNEG)
+    c: float = spec(10.0, "N.s/m", "viscous damper along the spring axis", lo=0.0, hi=MAX_DAMPING)
+    c_t: float = spec(0.0, "N.m.s/rad", "torsional viscous damping on the relative rate psi'", lo=0.0,
+                      hi=MAX_DAMPING)
     c_paper: float = spec(0.0, "N.s/m", "the paper's literal damper on |d(M - N)/dt|^2 (Eq. 14)",
-                          **NONNEG)
+                          lo=0.0, hi=MAX_DAMPING)
     mu: float = spec(0.0, "1", "joint (bearing) friction coefficient (the paper: 8e-4)", lo=0.0, hi=1.0)
     r_b: float = spec(0.005, "m", "bearing radius for joint friction (assumed; not in the paper)",
                       **POSITIVE)

@@ -36,6 +36,16 @@ class DerivedValueError(ParameterError):
                                   f"{f'; given {given}' if given else ''}: {why}")
 
 
+class LimitError(ParameterError):
+    """A computation refused, or stopped, at one of the documented limits that keep every run bounded
+    in time and memory (a number of steps, samples, periods or evaluations); the message gives the
+    figure and the limit."""
+
+    def __init__(self, name: str, message: str):
+        self.name, self.value, self.valid, self.unit = name, None, message, ""
+        ValueError.__init__(self, message)
+
+
 def numerical_reason(exc: BaseException) -> str:
     """What a numerical exception means, in words (not the library's internal text)."""
     name = type(exc).__name__

@@ -334,6 +334,9 @@ def auto_tolerance(bound: BoundScenario, tolerance: float | None) -> float:
     """--tolerance if given, else the scenario's (its DefaultExperiment's rockisostep:AdaptiveStep
     annotation), else :data:`DEFAULT_TOLERANCE`."""
     if tolerance is not None:
+        if not 0 < tolerance <= 1:
+            raise RockisoError(f"--tolerance {tolerance!r}: valid is 0 < TOL <= 1 (the coupling error allowed, "
+                               f"absolute in each connection's unit)")
         return tolerance
     given = bound.scenario.step_tolerance
     return DEFAULT_TOLERANCE if given is None else float(given)

@@ -91,7 +91,7 @@ def test_cli_calibrate_one_parameter_to_the_paper(tmp_path, capsys):
     (["--params", "h", "--bounds", "h=0.05:0.01"], "valid is finite LO < HI"),
     (["--params", "h", "--set", "wave.period=3"], "only isolator parameters"),
     (["--params", "k", "--set", "isolator.k=300"], "a parameter is fitted or fixed, not both"),
-    (["--params", "h", "--periods", "3"], "--periods = 3: valid is a whole number >= 8"),
+    (["--params", "h", "--periods", "3"], "--periods = 3 is out of range: valid is 8 <= periods <= 2000"),
     (["--params", "h", "--set", "isolator.c=-1"], "c = -1.0 N.s/m is out of range"),
 ])
 def test_cli_calibrate_errors_are_one_line(tmp_path, capsys, args, message):

@@ -98,8 +98,8 @@ def test_cli_frf_json_contract_and_files(fmu_env, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--amplitude", "0"], "--amplitude = 0 deg is out of range: valid is amplitude > 0 deg"),
-    (["--amplitude", "5", "--f-min", "-1"], "--f-min = -1.0 Hz is out of range"),
+    (["--amplitude", "0"], "--amplitude = 0 deg is out of range: valid is 0 deg < amplitude <= 90 deg"),
+    (["--amplitude", "5", "--f-min", "-1"], "--f-min = -1 Hz is out of range"),
     (["--amplitude", "5", "--f-min", "1", "--f-max", "0.5"], "--f-max = 0.5 Hz is out of range: valid is f_max > f_min"),
     (["--amplitude", "5", "--points", "1"], "--points = 1 is out of range"),
     (["--amplitude", "5", "--set", "wave.period=3"], "only the isolator's parameters"),

@@ -54,4 +54,4 @@ def test_figures_match_the_derivation(report):
 def test_bad_arguments():
     r = subprocess.run([sys.executable, "-m", "rockiso", "paper", "--periods", "3"], capture_output=True,
                        text=True, timeout=60)
-    assert r.returncode == 2 and "--periods = 3 is out of range: valid is periods >= 8" in r.stderr
+    assert r.returncode == 2 and "--periods = 3 is out of range: valid is 8 <= periods <= 2000" in r.stderr

@@ -92,7 +92,7 @@ def test_bad_out_and_metric_are_refused_before_any_case_runs(fmu_dir, tmp_path):
         "output": (dict(metric="isolator.theta:rms"), "'isolator.theta' is not an output of the scenario"),
         "no-reduction": (dict(metric="wave.theta:reduction"), "'reduction' is not a figure of wave.theta"),
         "no-colon": (dict(metric="reduction"), "a metric is OUTPUT:FIGURE, e.g. wave.theta:steady_amplitude"),
-        "timeout": (dict(worker_timeout=0), "--worker-timeout 0: valid is a positive number of seconds"),
+        "timeout": (dict(worker_timeout=0), "--worker-timeout 0: valid is a number of seconds, 0 < S <= 86400"),
     }
     for case, (kw, message) in bad.items():
         kw = {"out": tmp_path / f"out-{case}", **kw}
@@ -252,7 +252,7 @@ def test_resume_runs_only_missing_or_failed_cases_and_refuses_another_sweep(fmu_
     assert not list(out.glob("*.part")) and not list(out.glob(".*.part"))
     # a sweep.csv without its sweep.json cannot be told apart: refused
     (out / "sweep.json").unlink()
-    with pytest.raises(RockisoError, match="without the sweep.json that says which sweep it is"):
+    with pytest.raises(RockisoError, match="not a sweep's folder: it holds sweep.csv, sweep.png but no sweep.json of a sweep"):
         run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], **kw)
 
 

@@ -524,6 +524,11 @@ def prepare_assessment(scenario, duration: float, seeds: int, sets=(), step: flo
     duration = parse_duration(duration)
     if step is not None and not (math.isfinite(step) and step > 0):
         raise RockisoError(f"--step {step!r}: valid is a positive number of seconds")
+    from ..scenario.model import MAX_STEPS
+
+    if step is not None and not duration / step <= MAX_STEPS:
+        raise RockisoError(f"--duration {duration:g} s in steps of {step:g} s (--step) is {duration / step:.4g} "
+                           f"steps, more than the limit of {MAX_STEPS:.0e} steps a run")
     bound = prepare(scenario, stop_time=duration, step=step, sets=list(sets), fmu_dir=fmu_dir)
     lay = layout(bound)
     mode = parameter_value(bound, lay.wave, "mode") if "mode" in bound.component(lay.wave).variables else 3
@@ -563,6 +568,7 @@ def assess(scenario, *, duration: float | str = DEFAULT_DURATION, seeds: int = D
     res = _sweep.run_sweep(bound.scenario, axes, mode="zip", sets=list(sets), executor=executor,
                            workers=workers, scheduler=scheduler, fmu_dir=fmu_dir, progress=progress,
                            out=out, restart=restart, on_event=on_event, case_function=CASE_FUNCTION,
+                           own_files=ASSESS_FILES,
                            **({} if worker_timeout is None else {"worker_timeout": worker_timeout}))
     rows = sorted(res.rows, key=lambda r: r["case"])
     a = Assessment(bound.scenario.name, duration, bound.scenario.step_size, seed_values, list(sets), rows,
@@ -584,8 +590,12 @@ def check_travel_limit(value) -> None:
         raise RockisoError(f"--travel-limit {value!r}: valid is 0 < limit <= 180 deg (the largest |psi|)")
 
 
+#: what an assessment keeps in its --out folder besides the sweep's files
+ASSESS_FILES = ("assess.json", "assess.csv", "assess.md", "assess.png")
+
+
 def _check_out(out: Path) -> None:
-    for name in ("assess.json", "assess.csv", "assess.md", "assess.png"):
+    for name in ASSESS_FILES:
         if (out / name).is_dir():
             raise RockisoError(f"--out {out}: {out / name} is a folder")
 

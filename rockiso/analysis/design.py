@@ -276,6 +276,10 @@ def _margins(axes, grid_inside: np.ndarray, best: tuple) -> dict:
     return out
 
 
+#: what a design keeps in its --out folder besides the sweep's files (scenario/: the recommended one)
+DESIGN_FILES = ("design.json", "design.csv", "design.md", "design.png", "recommended.ssv", "scenario")
+
+
 def design(scenario, vary: list[str], *, duration: float | str = DEFAULT_DURATION, seeds: int = 3,
            sets=(), step: float | None = DEFAULT_STEP, threshold: float = DEFAULT_THRESHOLD,
            travel_limit_deg: float = DEFAULT_TRAVEL_LIMIT_DEG, executor: str = "local", workers: int | None = None,
@@ -297,12 +301,12 @@ def design(scenario, vary: list[str], *, duration: float | str = DEFAULT_DURATIO
     sweep_axes = [_sweep.SweepAxis(f"{lay.isolator}.{'h' if a.par == DH else a.par}", tuple(a.fmu_values))
                   for a in axes] + [_sweep.SweepAxis(f"{lay.wave}.seed", tuple(str(s) for s in seed_values))]
     if out is not None:
-        for name in ("design.json", "design.csv", "design.md", "design.png", "recommended.ssv"):
+        for name in DESIGN_FILES[:-1]:
             if (Path(out) / name).is_dir():
                 raise RockisoError(f"--out {out}: {Path(out) / name} is a folder")
     res = _sweep.run_sweep(bound.scenario, sweep_axes, mode="grid", sets=list(sets), executor=executor,
                            workers=workers, scheduler=scheduler, fmu_dir=fmu_dir, progress=progress, out=out,
-                           restart=restart, on_event=on_event, case_function=CASE_FUNCTION,
+                           restart=restart, on_event=on_event, case_function=CASE_FUNCTION, own_files=DESIGN_FILES,
                            **({} if worker_timeout is None else {"worker_timeout": worker_timeout}))
     rows = sorted(res.rows, key=lambda r: r["case"])
     deg = 180.0 / math.pi

@@ -143,6 +143,25 @@ def _steady(t: np.ndarray) -> np.ndarray:
     return t >= t[0] + 0.5 * (t[-1] - t[0])
 
 
+#: the fewest periods of the base's motion (zero up-crossings of theta about its mean) the steady half
+#: of the run must hold: Welch's transfer estimate averages segments of a third to a sixth of it, each
+#: of which must span a period of the motion, and a verdict from less is no verdict
+MIN_STEADY_PERIODS = 8
+
+
+def check_steady_periods(t: np.ndarray, theta: np.ndarray, theta_name: str = "theta") -> int:
+    """The periods of theta in the steady half of the run; RockisoError below :data:`MIN_STEADY_PERIODS`."""
+    ss = _steady(t)
+    x = theta[ss] - float(np.mean(theta[ss])) if ss.any() else np.zeros(0)
+    n = int(np.count_nonzero((x[:-1] < 0) & (x[1:] >= 0)))
+    if n < MIN_STEADY_PERIODS:
+        span = float(t[-1] - t[0]) if len(t) else 0.0
+        raise RockisoError(f"--stop-time: the steady half of the run ({0.5 * span:g} s of {span:g} s) holds {n} "
+                           f"period{'' if n == 1 else 's'} of {theta_name} (upward crossings of its mean); comparing with the linear models "
+                           f"needs at least {MIN_STEADY_PERIODS}: lengthen the run")
+    return n
+
+
 def _amplitude(x: np.ndarray) -> float:
     return 0.5 * float(x.max() - x.min())
 
@@ -337,6 +356,7 @@ def compare(t, theta, phi, params: IsolatorParameters, model: str = "full", psi_
 
     t, theta, phi = (np.asarray(a, dtype=float) for a in (t, theta, phi))
     ss = _steady(t)
+    check_steady_periods(t, theta, theta_name)
     psi = phi - theta
     rho = math.sqrt(2.0) * float(np.std(psi[ss]))
     if psi_dot is None:

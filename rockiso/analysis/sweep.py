@@ -32,6 +32,7 @@ Example::
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import io
@@ -83,6 +84,10 @@ class SweepInterrupted(KeyboardInterrupt):
 #: The most cases one sweep runs (at a second a case, more than a day on one core): a larger grid
 #: is refused before anything is built.
 MAX_CASES = 100_000
+#: the most worker processes (or Dask workers of a local cluster) one sweep starts
+MAX_WORKERS = 1024
+#: s: the longest --worker-timeout (a day)
+MAX_WORKER_TIMEOUT = 86400.0
 
 
 def _number(axis: str, text: str) -> float:
@@ -341,7 +346,15 @@ def _check_metric(metric: str | None, bound) -> None:
         raise RockisoError(f"--metric {metric!r}: {why}; a metric is OUTPUT:FIGURE, e.g. {valid[0]}")
 
 
-def _check_out(out: Path) -> None:
+#: what a sweep keeps in its --out folder
+SWEEP_FILES = ("sweep.csv", "sweep.json", "sweep.png", ".sweep.lock")
+
+
+def _check_out(out: Path, own_files: tuple[str, ...] = ()) -> None:
+    """``out`` must be new, empty, or a folder of an earlier run of a sweep (its sweep.json a sweep's
+    and nothing in it but the files of a sweep and ``own_files``, those of the command that runs the
+    sweep: assess, design), and writable with room: a sweep overwrites its sweep.json and sweep.png,
+    which must not be someone else's."""
     from ..files import check_writable_folder
 
     if out.exists() and not out.is_dir():
@@ -349,7 +362,38 @@ def _check_out(out: Path) -> None:
     for name in ("sweep.csv", "sweep.json", "sweep.png"):
         if (out / name).is_dir():
             raise RockisoError(f"--out {out}: {out / name} is a folder")
+    if out.is_dir():
+        own = set(SWEEP_FILES) | set(own_files)
+        entries = [p.name for p in out.iterdir()]
+        others = sorted(n for n in entries if n not in own and not _temporary_of(n, own))
+        mine = [n for n in entries if n in own and n != ".sweep.lock"]
+        why = ""
+        if others:
+            why = f"it holds other files than a sweep's ({', '.join(others[:5])}{', ...' if len(others) > 5 else ''})"
+        elif mine and not _is_sweep_json(out / "sweep.json"):
+            why = "its sweep.json is not a sweep's" if (out / "sweep.json").exists() else \
+                f"it holds {', '.join(sorted(mine)[:3])} but no sweep.json of a sweep"
+        if why:
+            raise RockisoError(f"--out {out}: not a sweep's folder: {why}; a sweep writes into a new folder or "
+                               f"one of its own earlier runs: choose another --out")
     check_writable_folder(out, f"--out {out}")
+
+
+def _temporary_of(name: str, own: set[str]) -> bool:
+    """``.<own name>.<random>.part`` or ``.lock``: a temporary item of an atomic write of one of ours."""
+    from ..files import LOCK_SUFFIX, TEMP_SUFFIX
+
+    if not (name.startswith(".") and name.endswith((TEMP_SUFFIX, LOCK_SUFFIX))):
+        return False
+    return any(name.startswith(f".{o}.") for o in own)
+
+
+def _is_sweep_json(path: Path) -> bool:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError, UnicodeDecodeError):
+        return False
+    return isinstance(data, dict) and isinstance(data.get("definition"), dict) and "fingerprint" in data["definition"]
 
 
 def _differences(old: dict, new: dict) -> list[str]:
@@ -455,7 +499,7 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
               progress: Callable[[int, int], None] | None = None, out=None, restart: bool = False,
               metric: str | None = None, worker_timeout: float = DEFAULT_WORKER_TIMEOUT,
               on_event: Callable[[SweepEvent], None] | None = None,
-              case_function: str | None = None) -> SweepResult:
+              case_function: str | None = None, own_files: tuple[str, ...] = ()) -> SweepResult:
     """Run every case of a sweep; see the module docstring.
 
     ============== =================================================================================
@@ -486,10 +530,18 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
 
     if executor not in ("local", "dask"):
         raise RockisoError(f"executor {executor!r}: valid is 'local' or 'dask'")
-    if workers is not None and workers < 1:
-        raise RockisoError(f"--workers = {workers} is invalid: valid is a whole number >= 1")
-    if not (isinstance(worker_timeout, (int, float)) and worker_timeout > 0 and math.isfinite(worker_timeout)):
-        raise RockisoError(f"--worker-timeout {worker_timeout!r}: valid is a positive number of seconds")
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise RockisoError(f"--workers = {workers} is invalid: valid is a whole number 1 <= N <= {MAX_WORKERS}")
+    if not (isinstance(worker_timeout, (int, float)) and 0 < worker_timeout <= MAX_WORKER_TIMEOUT):
+        raise RockisoError(f"--worker-timeout {worker_timeout!r}: valid is a number of seconds, 0 < S <= "
+                           f"{MAX_WORKER_TIMEOUT:g} (a day)")
+    if executor == "dask" and scheduler:
+        from .sweep_workers import check_scheduler_address
+
+        check_scheduler_address(scheduler)
+    out = Path(out) if out is not None else None
+    if out is not None:  # first: a folder that is not the sweep's is refused before any work
+        _check_out(out, own_files)
     cases = make_cases(axes, mode)
     scn = load(scenario).with_experiment(stop_time, step)
     fmus = None if scn.is_archive else {k: str(v) for k, v in built_fmus(fmu_dir).items()}
@@ -497,9 +549,6 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
     for case in cases:  # every case bound here: all scenario and --param errors before any run
         bind(scn, _sets(case, sets), fmus=fmus)
     _check_metric(metric, base)
-    out = Path(out) if out is not None else None
-    if out is not None:
-        _check_out(out)
 
     members = ssp_members(base)
     digest = _fingerprint(members)
@@ -539,6 +588,7 @@ class _SweepRun:
     progress: Callable[[int, int], None] | None
     emit: Callable[[SweepEvent], None]
     lock: object = None  # the open out/.sweep.lock while this sweep holds the folder
+    made_out: bool = False  # this sweep made the folder out
     done: dict = field(default_factory=dict)  # case index -> row
     result: SweepResult | None = None
     _lines: dict = field(default_factory=dict)  # sweep.csv lines kept between saves
@@ -550,6 +600,13 @@ class _SweepRun:
 
     def unlock(self) -> None:
         if self.lock is not None:
+            if not (self.out / "sweep.json").exists():
+                # nothing of the sweep was written (a full disk, an error before the first case): the
+                # lock is all it would leave, and the folder if it made it
+                (self.out / ".sweep.lock").unlink(missing_ok=True)
+                if self.made_out:
+                    with contextlib.suppress(OSError):
+                        self.out.rmdir()  # only if empty
             self.lock.close()
             self.lock = None
 
@@ -616,6 +673,7 @@ class _SweepRun:
 
         out = self.out
         if self.lock is None:
+            self.made_out = not out.exists()
             self.lock = _lock_out(out)
         try:
             atomic_write_bytes(out / "sweep.json", self.result.summary_bytes())

@@ -4,6 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .params import finite_float, folder, whole_number
 from ..errors import RockisoError
 
 
@@ -15,22 +16,22 @@ def add_ensemble_options(p, seeds_default: int, what: str) -> None:
     p.add_argument("--duration", default="3h", metavar="T",
                    help="length of each run: seconds, or with a unit (10800, 180min, 3h; default 3h, one "
                         "short-term sea state); at least the sea's peak period")
-    p.add_argument("--seeds", type=int, default=seeds_default, metavar="N",
+    p.add_argument("--seeds", type=whole_number, default=seeds_default, metavar="N",
                    help=f"independent sea realisations (the SeaWave's seed: the scenario's own, then the "
                         f"next ones; default {seeds_default}{what})")
-    p.add_argument("--step", type=float, default=DEFAULT_STEP, metavar="H",
+    p.add_argument("--step", type=finite_float, default=DEFAULT_STEP, metavar="H",
                    help=f"communication step [s] (default {DEFAULT_STEP:g}: ten times fewer steps than the "
                         f"scenarios' 10 ms, the reduction within 1e-3 points of 0.05 s)")
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a parameter, e.g. --set isolator.c_t=0.01 (repeatable)")
-    p.add_argument("--fmu-dir", metavar="DIR", help="folder the FMUs are built into (see rockiso run)")
+    p.add_argument("--fmu-dir", type=folder, metavar="DIR", help="folder the FMUs are built into (see rockiso run)")
     p.add_argument("--executor", choices=("local", "dask"), default="local",
                    help="local worker processes (default) or a Dask cluster")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (default: a local cluster)")
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
+    p.add_argument("--workers", type=whole_number, metavar="N", help="worker processes (default: the cores)")
     p.add_argument("--restart", action="store_true",
                    help="run every case again instead of resuming the sweep.csv in DIR")
-    p.add_argument("--worker-timeout", type=float, metavar="S", default=DEFAULT_WORKER_TIMEOUT,
+    p.add_argument("--worker-timeout", type=finite_float, metavar="S", default=DEFAULT_WORKER_TIMEOUT,
                    help=f"stop when no worker has been alive for S seconds (default {DEFAULT_WORKER_TIMEOUT:g})")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
 
@@ -54,10 +55,10 @@ def register(subparsers) -> None:
     add_ensemble_options(p, DEFAULT_SEEDS, ": enough for a stable median and a P10/P90 inside the seeds' range")
     from ..analysis.assess import DEFAULT_TRAVEL_LIMIT_DEG
 
-    p.add_argument("--travel-limit", type=float, default=DEFAULT_TRAVEL_LIMIT_DEG, metavar="DEG",
+    p.add_argument("--travel-limit", type=finite_float, default=DEFAULT_TRAVEL_LIMIT_DEG, metavar="DEG",
                    help=f"the mechanism's travel [deg]: how many seeds take max |psi| beyond it, and the "
                         f"fitted probability that one sea state does (default {DEFAULT_TRAVEL_LIMIT_DEG:g})")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: results/assess-<scenario>)")
+    p.add_argument("--out", type=folder, metavar="DIR", help="output folder (default: results/assess-<scenario>)")
     p.set_defaults(func=run)
 
 

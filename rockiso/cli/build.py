@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 
+from .params import check_out_folder, folder
 from ..errors import RockisoError
 
 
@@ -13,7 +14,7 @@ def register(subparsers) -> None:
                     "with pythonfmu, with its OSP-IS description DIR/<ModelIdentifier>_OspModelDescription.xml "
                     "beside it (where libcosim looks for it). Builds are cached by the content of their "
                     "sources ($ROCKISO_CACHE, default ~/.cache/rockiso).")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    p.add_argument("--out", type=folder, required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--force", action="store_true", help="rebuild even if the cache holds the build")
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
                    help="FMI version: 2 (default, pythonfmu) or 3 (FMI 3.0, pythonfmu3), built from the "
@@ -30,6 +31,7 @@ def run(args: argparse.Namespace) -> int:
     from ..files import atomic_write_bytes
     from ..osp import model_description_bytes
 
+    check_out_folder(args.out)
     known = fmu_names()
     names = args.names or known
     unknown = [n for n in names if n not in known]

@@ -6,7 +6,7 @@ import os
 import sys
 from pathlib import Path
 
-from .params import whole_number
+from .params import check_count, check_out_folder, check_periods, folder, whole_number
 from ..errors import RockisoError
 
 
@@ -35,17 +35,19 @@ def register(sub) -> None:
     p.add_argument("--workers", type=whole_number, default=None, metavar="N",
                    help="processes for the four experiments of an evaluation (default: min(4, cores))")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--out", metavar="DIR", help="write the parameter sets, scenarios and report into DIR")
+    p.add_argument("--out", type=folder, metavar="DIR", help="write the parameter sets, scenarios and report into DIR")
     p.set_defaults(func=run)
 
 
 def _bounds(items) -> dict:
+    from ..scenario.values import parse_double
+
     out = {}
     for text in items:
         name, sep, rng = text.partition("=")
         parts = rng.split(":")
         try:
-            lo, hi = (float(x) for x in parts)
+            lo, hi = (parse_double(x) for x in parts)
         except ValueError:
             raise RockisoError(f"--bounds {text!r}: expected NAME=LO:HI with numbers, e.g. --bounds h=-0.05:0.01") from None
         if not sep or not name.strip():
@@ -86,18 +88,15 @@ class _Progress:
 
 def run(args) -> int:
     from ..analysis.calibrate import calibrate, paper_targets, write_fits
-    from ..files import check_writable_folder
 
     names = [n.strip() for n in args.params.split(",") if n.strip()]
     bounds, fixed = _bounds(args.bounds), _fixed(args.set)
-    if args.workers is not None and args.workers < 1:
-        raise RockisoError(f"--workers = {args.workers}: valid is a whole number >= 1")
+    check_count(args.workers, "--workers", 1, 64, "processes for the four experiments")
+    check_periods(args.periods)
     workers = args.workers or min(4, os.cpu_count() or 1)
     out = Path(args.out) if args.out else None
     if out is not None:
-        if out.exists() and not out.is_dir():
-            raise RockisoError(f"--out {out}: exists and is not a folder")
-        check_writable_folder(out, f"--out {out}")
+        check_out_folder(out)
     which = ("experiment", "theory") if args.target == "both" else (args.target,)
     fits = {}
     for w in which:

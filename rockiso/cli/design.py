@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import sys
 
+from .params import finite_float, folder
+
 
 def register(subparsers) -> None:
     from ..analysis.design import DEFAULT_DESIGN_SEEDS, DEFAULT_THRESHOLD, DEFAULT_TRAVEL_LIMIT_DEG
@@ -26,13 +28,13 @@ def register(subparsers) -> None:
                    metavar="isolator.PARAMETER=V1,V2,...|START:STOP:COUNT",
                    help="a varied isolator parameter, e.g. --vary isolator.dh=0:1e-4:5 --vary "
                         "isolator.c_t=0,0.003,0.01 (repeatable: the grid of all combinations)")
-    p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, metavar="R",
+    p.add_argument("--threshold", type=finite_float, default=DEFAULT_THRESHOLD, metavar="R",
                    help=f"the reduction (a fraction) both figures must reach for every seed (default {DEFAULT_THRESHOLD:g})")
-    p.add_argument("--travel-limit", type=float, default=DEFAULT_TRAVEL_LIMIT_DEG, metavar="DEG",
+    p.add_argument("--travel-limit", type=finite_float, default=DEFAULT_TRAVEL_LIMIT_DEG, metavar="DEG",
                    help=f"largest |psi| allowed [deg] (default {DEFAULT_TRAVEL_LIMIT_DEG:g})")
     add_ensemble_options(p, DEFAULT_DESIGN_SEEDS, " per design point: a grid multiplies the cost; check the "
                                                   "recommendation with rockiso assess")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: results/design-<scenario>)")
+    p.add_argument("--out", type=folder, metavar="DIR", help="output folder (default: results/design-<scenario>)")
     p.set_defaults(func=run)
 
 

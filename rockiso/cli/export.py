@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .params import folder
 from ..errors import RockisoError
 
 
@@ -13,7 +14,7 @@ def register(subparsers) -> None:
         description="Write SCENARIO (with any --set/--stop-time/--step applied) as an SSP 1.0 archive "
                     "that other SSP tools (libcosim, OMSimulator, Ecos) can open.")
     p.add_argument("scenario", metavar="SCENARIO", help="scenario name, folder or .ssp")
-    p.add_argument("--out", required=True, metavar="FILE.ssp|DIR",
+    p.add_argument("--out", type=folder, required=True, metavar="FILE.ssp|DIR",
                    help="the .ssp file to write (--format ssp), or the folder (--format osp)")
     p.add_argument("--format", choices=("ssp", "osp"), default="ssp",
                    help="ssp (default): an SSP 1.0 archive; osp: a folder with OspSystemStructure.xml, "

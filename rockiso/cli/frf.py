@@ -5,7 +5,7 @@ import math
 import sys
 from pathlib import Path
 
-from .params import finite_float, whole_number
+from .params import check_out_folder, folder, finite_float, whole_number
 from ..errors import RockisoError
 
 
@@ -58,8 +58,8 @@ def register(sub) -> None:
                    help="steady state: relative change of the first harmonic per period "
                         "(default 1e-4)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--out", metavar="DIR", help="write frf.json, frf.csv and frf.png into DIR")
-    p.add_argument("--fmu-dir", metavar="DIR", help="folder the FMUs are built into (as for 'rockiso run')")
+    p.add_argument("--out", type=folder, metavar="DIR", help="write frf.json, frf.csv and frf.png into DIR")
+    p.add_argument("--fmu-dir", type=folder, metavar="DIR", help="folder the FMUs are built into (as for 'rockiso run')")
     p.set_defaults(func=run)
 
 
@@ -86,7 +86,6 @@ class _Progress:
 
 
 def run(args) -> int:
-    from ..files import check_writable_folder
     from ..analysis.frf import run_frf
     from ..models.stepped_sine import SweepProtocol
     from ..models.validation import ParameterError
@@ -97,18 +96,32 @@ def run(args) -> int:
 
         if args.model != "reduced":
             raise RockisoError("--eq18 makes the reduced model Eq. (18): it needs --model reduced")
-        if not args.eq18 >= 0:
-            raise RockisoError(f"--eq18 = {args.eq18:g} is out of range: valid is a damping ratio >= 0")
+        if not 0 <= args.eq18 <= 10:
+            raise RockisoError(f"--eq18 = {args.eq18:g} is out of range: valid is a damping ratio 0 <= zeta <= 10")
         sets = eq18_sets(args.eq18) + sets
         label = (f"Eq. (18): zeta = {args.eq18:g}, lambda_bar = (2.2, -0.18, 0.08), w0 = 2 pi rad/s "
                  f"(f [Hz] = Omega), Theta = {math.radians(args.amplitude):.4g} rad"
                  + (f"; {' '.join(args.set)}" if args.set else ""))
     else:
         label = ""
-    if not args.amplitude > 0:
-        raise RockisoError(f"--amplitude = {args.amplitude:g} deg is out of range: valid is amplitude > 0 deg")
+    from ..models.excitation import MAX_ANGLE, MAX_FREQUENCY
+    from ..models.harmonic_experiment import MAX_PERIOD
+    from ..scenario.model import MAX_STEPS
+
+    if not 0 < args.amplitude <= math.degrees(MAX_ANGLE):
+        raise RockisoError(f"--amplitude = {args.amplitude:g} deg is out of range: valid is 0 deg < amplitude <= "
+                           f"{math.degrees(MAX_ANGLE):g} deg")
+    for option, f in (("--f-min", args.f_min), ("--f-max", args.f_max)):
+        if not 1.0 / MAX_PERIOD <= f <= MAX_FREQUENCY:
+            raise RockisoError(f"{option} = {f:g} Hz is out of range: valid is {1.0 / MAX_PERIOD:g} Hz <= f <= "
+                               f"{MAX_FREQUENCY:g} Hz (rocking periods {1.0 / MAX_FREQUENCY:g} s to {MAX_PERIOD:g} s)")
     if args.steps_per_period < 8:
         raise RockisoError(f"--steps-per-period = {args.steps_per_period}: valid is a whole number >= 8")
+    most = args.points * args.max_periods * args.steps_per_period
+    if most > MAX_STEPS:
+        raise RockisoError(f"--points {args.points} x --max-periods {args.max_periods} x --steps-per-period "
+                           f"{args.steps_per_period} = {most:.4g} steps at most per sweep, more than the limit "
+                           f"of {MAX_STEPS:.0e} steps a run")
     try:
         proto = SweepProtocol(steps_per_period=args.steps_per_period, max_periods=args.max_periods,
                               tolerance=args.tolerance)
@@ -116,9 +129,7 @@ def run(args) -> int:
         raise RockisoError(f"--{exc.name.replace('_', '-')}: {exc}") from None
     out = Path(args.out) if args.out else None
     if out is not None:
-        if out.exists() and not out.is_dir():
-            raise RockisoError(f"--out {out}: exists and is not a folder")
-        check_writable_folder(out, f"--out {out}")
+        check_out_folder(out)
     progress = _Progress()
     try:
         res = run_frf(math.radians(args.amplitude), model=args.model, f_min=args.f_min, f_max=args.f_max,

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .params import finite_float
+from .params import check_out_folder, folder, finite_float
 from ..errors import RockisoError
 
 
@@ -23,21 +23,18 @@ def register(sub) -> None:
     p.add_argument("--stop-time", type=finite_float, metavar="S", help="stop time [s] (default: the scenario's)")
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a parameter, e.g. --set isolator.c_t=0.3 (repeatable)")
-    p.add_argument("--fmu-dir", metavar="DIR", help="folder the FMUs are built into (as for 'rockiso run')")
+    p.add_argument("--fmu-dir", type=folder, metavar="DIR", help="folder the FMUs are built into (as for 'rockiso run')")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--out", metavar="DIR", help="write linear.json, time_series.png, transfer.png, verdict.md")
+    p.add_argument("--out", type=folder, metavar="DIR", help="write linear.json, time_series.png, transfer.png, verdict.md")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from ..files import check_writable_folder
     from ..analysis.linear_compare import run_linear
 
     out = Path(args.out) if args.out else None
     if out is not None:
-        if out.exists() and not out.is_dir():
-            raise RockisoError(f"--out {out}: exists and is not a folder")
-        check_writable_folder(out, f"--out {out}")
+        check_out_folder(out)
     cmp = run_linear(args.scenario, stop_time=args.stop_time, sets=args.set, fmu_dir=args.fmu_dir,
                      progress=True)
     if out is not None:

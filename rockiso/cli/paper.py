@@ -3,8 +3,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .params import finite_float, whole_number
+from .params import check_out_folder, check_periods, finite_float, folder, whole_number
 from ..errors import RockisoError
+
+#: the largest damping ratio of the frequency-response figure: far overdamped (the curve is flat by 10)
+MAX_ZETA = 10.0
 
 
 def register(subparsers) -> None:
@@ -18,7 +21,7 @@ def register(subparsers) -> None:
                    help="damping ratio of the frequency-response figure (default 0.17)")
     p.add_argument("--periods", type=whole_number, default=40,
                    help="periods simulated per experiment; the last 5 are measured (default 40)")
-    p.add_argument("--out", metavar="DIR", default="results/paper", help="output folder (default results/paper)")
+    p.add_argument("--out", type=folder, metavar="DIR", default="results/paper", help="output folder (default results/paper)")
     p.set_defaults(func=run)
 
 
@@ -26,13 +29,17 @@ def run(args) -> int:
     from ..analysis.paper import report_markdown, reproduce
     from ..files import atomic_write_files
 
-    if not args.zeta > 0:
-        raise RockisoError(f"--zeta = {args.zeta} is out of range: valid is zeta > 0")
-    if args.periods < 8:
-        raise RockisoError(f"--periods = {args.periods} is out of range: valid is periods >= 8 "
-                           "(3 ramp periods, then the last 5 measured)")
+    if not 0 < args.zeta <= MAX_ZETA:
+        raise RockisoError(f"--zeta = {args.zeta:g} is out of range: valid is 0 < zeta <= {MAX_ZETA:g} (a damping "
+                           f"ratio; the paper's figures take 0.02-0.4)")
+    check_periods(args.periods)
+    out = Path(args.out)
+    check_out_folder(out)
     report, files = reproduce(zeta=args.zeta, periods=args.periods)
-    paths = atomic_write_files(Path(args.out), files)
+    try:
+        paths = atomic_write_files(out, files)
+    except OSError as exc:
+        raise RockisoError(f"--out {out}: cannot write the results: {exc.strerror or exc}") from None
     print(report_markdown(report))
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return 0

@@ -67,3 +67,41 @@ def isolator_params(args: argparse.Namespace) -> IsolatorParameters:
         return IsolatorParameters(**kw)
     except ParameterError as exc:
         raise RockisoError(f"--{exc.name.replace('_', '-')}: {exc}") from None
+
+
+def folder(text: str) -> str:
+    """An option's folder or file name: not empty (``--out ""`` is no folder, not the default one)."""
+    if not text.strip() or "\0" in text:
+        raise argparse.ArgumentTypeError(f"{text!r} is no folder name: give a path, or leave the option out "
+                                         f"for its default")
+    return text
+
+
+def check_out_folder(out, option: str = "--out") -> None:
+    """Refuse, before any work, an output folder that is a file or cannot be created or written (its
+    nearest existing ancestor is not writable, or its disk is full)."""
+    from pathlib import Path
+
+    from ..files import check_writable_folder
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise RockisoError(f"{option} {out}: exists and is not a folder")
+    check_writable_folder(out, f"{option} {out}")
+
+
+def check_periods(periods: int, option: str = "--periods") -> None:
+    """A number of periods of the paper's harmonic protocol: 8 (3 ramp periods, the last 5 measured)
+    to the monolithic run's limit."""
+    from ..models.harmonic_experiment import MAX_RUN_PERIODS
+
+    if not 8 <= periods <= MAX_RUN_PERIODS:
+        raise RockisoError(f"{option} = {periods} is out of range: valid is 8 <= periods <= {MAX_RUN_PERIODS} "
+                           f"(3 ramp periods, then the last 5 measured; at most the monolithic run's limit)")
+
+
+def check_count(value: int | None, option: str, lo: int, hi: int, what: str = "") -> None:
+    """A whole-number option within [lo, hi] (None: its default)."""
+    if value is not None and not lo <= value <= hi:
+        raise RockisoError(f"{option} = {value} is out of range: valid is a whole number {lo} <= N <= {hi}"
+                           + (f" ({what})" if what else ""))

@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .params import finite_float
+from .params import folder, finite_float
 from ..errors import RockisoError
 from ..files import check_writable_folder
 
@@ -31,7 +31,7 @@ def add_scenario_options(p: argparse.ArgumentParser, auto_step: bool = False) ->
         p.add_argument("--step", type=finite_float, metavar="H", help="communication step [s] (default: the scenario's)")
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a parameter, e.g. --set isolator.k=150 (repeatable)")
-    p.add_argument("--fmu-dir", metavar="DIR",
+    p.add_argument("--fmu-dir", type=folder, metavar="DIR",
                    help="folder the FMUs are built into, from the build cache (default: $ROCKISO_FMU_DIR, else "
                         "$ROCKISO_CACHE/scenario-fmus or ~/.cache/rockiso/scenario-fmus)")
 
@@ -61,7 +61,7 @@ def register(subparsers) -> None:
     g.add_argument("--gauss-seidel", dest="algorithm", action="store_const", const="gauss-seidel",
                    help="FMUs step one after the other in dependency order (fmpy engine)")
     p.set_defaults(algorithm="jacobi")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: results/<scenario>)")
+    p.add_argument("--out", type=folder, metavar="DIR", help="output folder (default: results/<scenario>)")
     p.set_defaults(func=run)
 
 

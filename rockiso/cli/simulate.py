@@ -6,7 +6,8 @@ import math
 
 from .params import add_isolator_arguments, finite_float, isolator_params
 from ..errors import RockisoError
-from ..models.harmonic_experiment import DEFAULT_PERIODS, RAMP_PERIODS, harmonic_response
+from ..models.harmonic_experiment import (DEFAULT_PERIODS, MAX_ANGLE, MAX_PERIOD, MAX_RUN_PERIODS, MIN_PERIOD,
+                                          RAMP_PERIODS, harmonic_response)
 from ..models.qzs_dynamics import make_model
 
 
@@ -29,14 +30,19 @@ def register(sub) -> None:
 
 def run_harmonic(params, model: str, period: float, amplitude_deg: float,
                  stop_time: float | None = None) -> dict:
-    if not period > 0:
-        raise RockisoError(f"--period = {period} s is out of range: valid is period > 0 s")
-    if not amplitude_deg > 0:
-        raise RockisoError(f"--amplitude = {amplitude_deg} deg is out of range: valid is amplitude > 0 deg")
+    if not MIN_PERIOD <= period <= MAX_PERIOD:
+        raise RockisoError(f"--period = {period} s is out of range: valid is {MIN_PERIOD:g} s <= period <= "
+                           f"{MAX_PERIOD:g} s (rocking slower than 10 Hz)")
+    if not 0 < amplitude_deg <= math.degrees(MAX_ANGLE):
+        raise RockisoError(f"--amplitude = {amplitude_deg:g} deg is out of range: valid is 0 deg < amplitude "
+                           f"<= {math.degrees(MAX_ANGLE):g} deg")
     stop = DEFAULT_PERIODS * period if stop_time is None else stop_time
     if not stop > RAMP_PERIODS * period:
         raise RockisoError(f"--stop-time = {stop} s is out of range: valid is more than the "
                            f"{RAMP_PERIODS}-period ramp, > {RAMP_PERIODS * period:g} s")
+    if not stop <= MAX_RUN_PERIODS * period:
+        raise RockisoError(f"--stop-time = {stop:g} s is {stop / period:.4g} periods of {period:g} s: more than the "
+                           f"limit of {MAX_RUN_PERIODS} periods, <= {MAX_RUN_PERIODS * period:g} s")
     r = harmonic_response(make_model(model, params), math.radians(amplitude_deg), period,
                           stop_time=stop)
     return {"model": model, "period": period, "amplitude_in": r.amplitude_in, "amplitude": r.amplitude,

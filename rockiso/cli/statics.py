@@ -5,6 +5,7 @@ import json
 import math
 
 from .params import add_isolator_arguments, finite_float, isolator_params
+from ..errors import RockisoError
 from ..models import qzs_mechanism as mech
 
 
@@ -57,6 +58,11 @@ LABELS = {"h": "load height h", "k": "spring k", "phi": "angle phi", "h_crit": "
 
 
 def run(args) -> int:
+    from ..models.validation import MAX_ANGLE_ABS
+
+    if not abs(args.phi) <= MAX_ANGLE_ABS:
+        raise RockisoError(f"--phi = {args.phi:g} rad is out of range: valid is -pi rad <= phi <= pi rad "
+                           f"(an angle of the platform, as the FMUs take it)")
     out = statics(isolator_params(args), args.phi)
     if args.json:
         print(json.dumps(out))

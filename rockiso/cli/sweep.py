@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 
 from .run import add_scenario_options
-from .params import finite_float, whole_number
+from .params import folder, finite_float, whole_number
 from ..errors import RockisoError
 from ..progress import progress_bar
 from ..quantities import display, is_angle
@@ -37,7 +37,7 @@ def register(subparsers) -> None:
     p.add_argument("--metric", metavar="OUTPUT:FIGURE",
                    help="what sweep.png shows, e.g. isolator.phi:steady_amplitude "
                         "(default: isolator.phi:reduction)")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: results/sweep-<scenario>)")
+    p.add_argument("--out", type=folder, metavar="DIR", help="output folder (default: results/sweep-<scenario>)")
     p.add_argument("--restart", action="store_true",
                    help="start over: run every case, replacing an earlier sweep.csv in DIR (default: resume it)")
     p.add_argument("--worker-timeout", type=finite_float, metavar="S", default=DEFAULT_WORKER_TIMEOUT,

@@ -184,8 +184,30 @@ def check_fmu_archive(fmu: str | os.PathLike, limit: int | None = None) -> None:
     try:
         with zipfile.ZipFile(fmu) as z:
             check_archive(fmu, z, limit)
+            names = z.namelist()
     except (zipfile.BadZipFile, OSError):
         return
+    check_fmu_binary(fmu, names)
+
+
+def _platforms() -> tuple[tuple[str, ...], str]:
+    """This machine's platform folders under binaries/ (FMI 2's ``linux64``, FMI 3's ``x86_64-linux``)
+    and its shared-library suffix, as fmpy loads them."""
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
+
+    return (platform, platform_tuple), sharedLibraryExtension
+
+
+def check_fmu_binary(fmu: Path, names: list[str]) -> None:
+    """Refuse, before an engine tries to load it, an FMU archive without a shared library for this
+    platform (fmpy would fail with a traceback, libcosim with 'Error loading dynamic library')."""
+    folders, ext = _platforms()
+    if any(posixpath.dirname(n).removeprefix("binaries/") in folders and n.endswith(ext)
+           for n in names if n.startswith("binaries/")):
+        return
+    has = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2 and n.split("/")[1]})
+    raise RockisoError(f"{fmu}: the FMU has no binary for this platform (binaries/{folders[0]}/*{ext}); it has "
+                       + (f"binaries for {', '.join(has)}" if has else "no binaries at all"))
 
 
 def extract_archive(path: str | os.PathLike, dest: str | os.PathLike, limit: int | None = None) -> None:

@@ -163,9 +163,23 @@ class Scenario:
         return new
 
 
+#: The most communication steps one run may take: a 3-hour sea state at 0.1 ms, or about an hour of
+#: computing at this machine's 30-40 us a step; a run past it is refused before it starts.
+MAX_STEPS = 10 ** 8
+
+
 def steps_for(start: float, stop: float, step: float) -> int:
-    """Number of macro steps; the stop time must sit on the grid start + n*step (to 1e-9 relative)."""
-    n = round((stop - start) / step)
+    """Number of macro steps; the stop time must sit on the grid start + n*step (to 1e-9 relative),
+    and there are at most :data:`MAX_STEPS` of them."""
+    if not (math.isfinite(step) and step > 0):
+        raise RockisoError(f"the step {step!r} s must be a positive, finite number of seconds")
+    if not (math.isfinite(start) and math.isfinite(stop) and stop > start):
+        raise RockisoError(f"the stop time {stop!r} s must be a finite time after the start time {start!r} s")
+    ratio = (stop - start) / step
+    if not ratio <= MAX_STEPS:
+        raise RockisoError(f"{start:g} s to {stop:g} s in steps of {step:g} s is {ratio:.4g} steps, more than "
+                           f"the limit of {MAX_STEPS:.0e} steps a run: lengthen the step or shorten the run")
+    n = round(ratio)
     if n < 1 or abs(start + n * step - stop) > 1e-9 * max(1.0, abs(stop)):
         raise RockisoError(f"stop time {stop:g} s is not start time {start:g} s plus a whole number of "
                            f"steps of {step:g} s")
