@@ -40,7 +40,8 @@ from .errors import RockisoError
 
 __all__ = ["temp_beside", "atomic_write_bytes", "atomic_write_files", "atomic_copy", "json_bytes",
            "staging_folder", "swap_in", "temp_folder", "TempFolder", "clean_stale_beside", "clean_stale_temp_folders",
-           "remove_live_temporaries", "check_writable_folder", "TEMP_SUFFIX", "STALE_AGE"]
+           "remove_live_temporaries", "check_writable_folder", "check_temp_dir", "TEMP_SUFFIX", "STALE_AGE",
+           "PROBE_BYTES"]
 
 TEMP_SUFFIX = ".part"
 LOCK_SUFFIX = ".lock"
@@ -382,13 +383,64 @@ def remove_live_temporaries() -> None:
         _release(item)
 
 
-def check_writable_folder(folder: Path, option: str) -> None:
+#: bytes a folder must take before a command starts writing into it: the probe written (and removed)
+#: by :func:`check_writable_folder`, so that a full disk is found before the work, not after it.
+PROBE_BYTES = 64 * 1024
+
+
+def _probe(folder: Path, size: int) -> None:
+    """Create, fill with ``size`` bytes and remove a file in ``folder``: OSError if it cannot be
+    done (read-only file system, no permission, a full disk). The one true test: os.access says
+    nothing of a full disk, nor, for root, of a read-only folder."""
+    name = folder / f".rockiso-probe-{os.getpid()}-{secrets.token_hex(4)}"
+    fd = os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    try:
+        block = b"\0" * min(size, 1 << 16)
+        left = size
+        while left > 0:
+            left -= os.write(fd, block[:left])
+    finally:
+        os.close(fd)
+        os.unlink(name)
+
+
+def check_writable_folder(folder: Path, option: str, need: int = PROBE_BYTES) -> None:
     """Fail before a run (not after it) if the folder ``option`` names, or holds, cannot be created or
-    written: its nearest existing ancestor must be a writable folder."""
-    p = folder
+    written: its nearest existing ancestor must be a writable folder that takes ``need`` bytes (a
+    probe file of that size is written there and removed)."""
+    p = Path(folder)
     while not p.exists() and p != p.parent:
         p = p.parent
     if not p.is_dir():
         raise RockisoError(f"{option}: {p} exists and is not a folder")
-    if not os.access(p, os.W_OK | os.X_OK):
-        raise RockisoError(f"{option}: {p} is not writable")
+    try:
+        _probe(p, need)
+    except OSError as exc:
+        raise RockisoError(f"{option}: cannot write into {p}: {exc.strerror or exc}") from None
+
+
+#: the variables Python's tempfile reads, in its order
+TEMP_VARIABLES = ("TMPDIR", "TEMP", "TMP")
+
+
+def check_temp_dir() -> Path:
+    """The temporary folder, checked: the first of $TMPDIR, $TEMP, $TMP that is set must be a
+    writable folder with room (:func:`check_writable_folder`'s probe), else RockisoError naming it.
+    Python's tempfile would silently fall back to /tmp (or the working folder) instead, so that a
+    run succeeds writing outside the TMPDIR it was given."""
+    for var in TEMP_VARIABLES:
+        value = os.environ.get(var)
+        if value:
+            where = Path(value)
+            break
+    else:
+        var, where = None, Path(tempfile.gettempdir())
+    named = f"{var}={where}" if var else f"the temporary folder {where}"
+    advice = f": set {var or 'TMPDIR'} to a writable folder with room"
+    if not where.is_dir():
+        raise RockisoError(f"{named} is not a folder{advice}")
+    try:
+        _probe(where, PROBE_BYTES)
+    except OSError as exc:
+        raise RockisoError(f"{named} cannot be written ({exc.strerror or exc}){advice}") from None
+    return where

@@ -76,8 +76,16 @@ def main(argv: list[str] | None = None, *, keep_signal_handlers: bool = False) -
             restore()
 
 
+#: the commands that write no file, not even a temporary one: the others check $TMPDIR up front
+WRITES_NOTHING = ("statics", "simulate", "list")
+
+
 def _run(args) -> int:
     try:
+        if args.command not in WRITES_NOTHING:
+            from ..files import check_temp_dir
+
+            check_temp_dir()
         with warnings.catch_warnings():
             warnings.showwarning = _one_line_warnings(args.command, warnings.showwarning)
             return int(args.func(args) or 0)

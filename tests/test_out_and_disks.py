@@ -1,0 +1,219 @@
+"""issue 20, classes 2 and 3: where commands write.
+
+Sweeps (and assess, design, which run on them) write only into a new folder or one of their own
+earlier runs, and leave nothing (no .sweep.lock) when they cannot write at all. Every command that
+writes checks its output folder and the temporary folder before it works: a full disk or a
+read-only one is one line naming the path at once (the work is not started: the function that does
+it is replaced by one that fails the test), and a $TMPDIR that cannot be written is an error naming
+it, not Python's silent fall-back to /tmp.
+
+Full and read-only disks are small tmpfs mounts (root and mount(8) needed; skipped elsewhere): a
+folder made read-only with chmod stops no one here, since the tests run as root.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from cosim_helpers import fmu_env, scenario_fmus  # noqa: F401
+from rockiso.cli import main
+
+
+def _mount(path, *options):
+    path.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", ",".join(("size=256k",) + options), "tmpfs", str(path)],
+                       capture_output=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs here: {r.stderr.decode().strip()}")
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 256 kB tmpfs, filled to the last byte."""
+    mnt = tmp_path / "full"
+    _mount(mnt)
+    try:
+        fd = os.open(mnt / "filler", os.O_WRONLY | os.O_CREAT)
+        try:
+            while True:
+                os.write(fd, b"x" * 4096)
+        except OSError:
+            pass
+        finally:
+            os.close(fd)
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+@pytest.fixture
+def read_only_disk(tmp_path):
+    mnt = tmp_path / "ro"
+    _mount(mnt, "ro")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def _one_line(argv, capsys) -> str:
+    try:
+        code = main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, (code, err[-10:])
+    return err[0]
+
+
+# ---------------------------------------------------------------------------- class 2: sweeps' --out
+
+SWEEP = ["sweep", "paper-T3-A3", "--param", "isolator.k=150,250", "--stop-time", "0.2", "--workers", "1"]
+
+
+def _foreign(folder, files):
+    folder.mkdir()
+    for name, text in files.items():
+        (folder / name).write_text(text)
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+@pytest.mark.parametrize("files, why", [
+    # the issue's case: a sweep.png and a sweep.json that were no sweep's were overwritten
+    ({"sweep.json": '{"my": "data"}', "sweep.png": "not a plot"}, "its sweep.json is not a sweep's"),
+    ({"sweep.json": "garbage"}, "its sweep.json is not a sweep's"),
+    ({"sweep.png": "mine"}, "it holds sweep.png but no sweep.json of a sweep"),
+    ({"sweep.csv": "a,b\n1,2\n"}, "it holds sweep.csv but no sweep.json of a sweep"),
+    ({"notes.txt": "keep me"}, "it holds other files than a sweep's (notes.txt)"),
+    ({"results.csv": "time\n0\n", "summary.json": "{}"}, "it holds other files than a sweep's (results.csv, summary.json)"),
+])
+def test_a_sweep_refuses_a_folder_that_is_not_a_sweeps(files, why, tmp_path, capsys, fmu_env):
+    out = tmp_path / "out"
+    before = _foreign(out, files)
+    line = _one_line([*SWEEP, "--out", str(out)], capsys)
+    assert f"--out {out}: not a sweep's folder: {why}" in line, line
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # untouched, no .sweep.lock
+
+
+@pytest.mark.parametrize("command, extra", [
+    ("assess", ["--duration", "20", "--seeds", "1"]),
+    ("design", ["--vary", "isolator.dh=0,1e-4", "--duration", "20", "--seeds", "1"]),
+])
+def test_assess_and_design_refuse_a_folder_that_is_not_theirs(command, extra, tmp_path, capsys, fmu_env):
+    out = tmp_path / "out"
+    before = _foreign(out, {"sweep.json": '{"x": 1}', "report.md": "mine"})
+    line = _one_line([command, *extra, "--out", str(out)], capsys)
+    assert "not a sweep's folder: it holds other files than a sweep's (report.md)" in line, line
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+@pytest.mark.slow
+def test_a_sweep_still_resumes_in_its_own_folder(tmp_path, capsys, fmu_env):
+    out = tmp_path / "out"
+    assert main([*SWEEP, "--out", str(out)]) == 0
+    summary = json.loads((out / "sweep.json").read_text())
+    assert summary["n_cases"] == 2
+    capsys.readouterr()
+    assert main([*SWEEP, "--out", str(out)]) == 0  # its own folder: resumed, nothing to run
+    assert "nothing to run" in capsys.readouterr().err
+
+
+def test_a_sweep_on_a_full_disk_leaves_nothing(full_disk, capsys, fmu_env):
+    before = sorted(p.name for p in full_disk.iterdir())
+    line = _one_line([*SWEEP, "--out", str(full_disk / "new")], capsys)
+    assert f"cannot write into {full_disk}: No space left on device" in line, line
+    assert sorted(p.name for p in full_disk.iterdir()) == before  # no .sweep.lock, no folder
+
+
+def test_a_sweep_that_cannot_write_its_definition_leaves_no_lock(tmp_path, capsys, fmu_env, monkeypatch):
+    # the disk fills between the check and the first write: the lock was the only thing left behind
+    import rockiso.files as files
+
+    def full(path, data):
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(files, "atomic_write_bytes", full)
+    out = tmp_path / "out"
+    line = _one_line([*SWEEP, "--out", str(out)], capsys)
+    assert "No space left on device" in line, line
+    assert not out.exists()
+
+
+# ---------------------------------------------------------------- class 3: every writer checks first
+
+def _never(*args, **kwargs):
+    raise AssertionError("the work started although its output folder cannot be written")
+
+
+WRITERS = [
+    (["calibrate", "--periods", "8"], "rockiso.analysis.calibrate", "calibrate"),
+    (["paper"], "rockiso.analysis.paper", "reproduce"),
+    (["frf", "--amplitude", "3", "--points", "2"], "rockiso.analysis.frf", "run_frf"),
+    (["linear", "paper-T3-A3"], "rockiso.analysis.linear_compare", "run_linear"),
+    (["run", "paper-T3-A3", "--stop-time", "0.1"], "rockiso.run", "run_to_folder"),
+    (["assess", "--duration", "20", "--seeds", "1"], "rockiso.analysis.assess", "assess"),
+    (["design", "--vary", "isolator.dh=0,1e-4", "--duration", "20", "--seeds", "1"], "rockiso.analysis.design", "design"),
+    ([*SWEEP], "rockiso.analysis.sweep", "make_cases"),
+    (["build"], "rockiso.build", "build_fmu"),
+]
+
+
+@pytest.mark.parametrize("argv, module, function", WRITERS, ids=[w[0][0] for w in WRITERS])
+@pytest.mark.parametrize("disk", ["full_disk", "read_only_disk"])
+def test_every_writer_checks_its_out_before_it_works(argv, module, function, disk, request, capsys, fmu_env,
+                                                     monkeypatch):
+    import importlib
+
+    mnt = request.getfixturevalue(disk)
+    monkeypatch.setattr(importlib.import_module(module), function, _never)
+    before = sorted(p.name for p in mnt.iterdir())
+    line = _one_line([*argv, "--out", str(mnt / "out")], capsys)
+    why = "No space left on device" if disk == "full_disk" else "Read-only file system"
+    assert str(mnt) in line and why in line, line
+    assert sorted(p.name for p in mnt.iterdir()) == before
+
+
+def test_export_checks_its_file_before_it_works(full_disk, capsys, fmu_env, monkeypatch):
+    import rockiso.export as export
+
+    monkeypatch.setattr(export, "write_ssp", _never)
+    line = _one_line(["export", "paper-T3-A3", "--out", str(full_disk / "x.ssp")], capsys)
+    assert f"--out {full_disk / 'x.ssp'}: cannot write into {full_disk}: No space left on device" in line, line
+
+
+# ----------------------------------------------------------------------------- class 3: $TMPDIR
+
+def rockiso(*args, env):
+    return subprocess.run([sys.executable, "-m", "rockiso", *args], capture_output=True, text=True,
+                          timeout=300, env=env)
+
+
+@pytest.mark.parametrize("case", ["missing", "a_file", "full", "read_only"])
+def test_a_tmpdir_that_cannot_be_written_is_an_error_naming_it(case, tmp_path, request, fmu_env):
+    if case == "missing":
+        tmp = tmp_path / "nowhere"
+    elif case == "a_file":
+        tmp = tmp_path / "file"
+        tmp.write_text("")
+    else:
+        tmp = request.getfixturevalue("full_disk" if case == "full" else "read_only_disk")
+    out = tmp_path / "out"
+    for var in ("TMPDIR", "TEMP"):
+        env = {k: v for k, v in os.environ.items() if k not in ("TMPDIR", "TEMP", "TMP")}
+        env[var] = str(tmp)
+        r = rockiso("run", "paper-T3-A3", "--stop-time", "0.1", "--out", str(out), env=env)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1, r.stderr[-2000:]
+        assert f"{var}={tmp}" in lines[0] and f"set {var} to a writable folder" in lines[0], lines
+        assert not out.exists()
+
+
+def test_commands_that_write_nothing_do_not_need_a_tmpdir(tmp_path):
+    env = dict(os.environ, TMPDIR=str(tmp_path / "nowhere"))
+    r = rockiso("statics", "--json", env=env)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["k"] == 200.0
