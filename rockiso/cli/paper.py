@@ -8,6 +8,8 @@ from ..errors import RockisoError
 
 #: the largest damping ratio of the frequency-response figure: far overdamped (the curve is flat by 10)
 MAX_ZETA = 10.0
+#: bytes the result set needs on its disk: 241 kB measured (four PNGs, report.md, report.json), times 4
+PAPER_BYTES = 1 << 20
 
 
 def register(subparsers) -> None:
@@ -34,7 +36,7 @@ def run(args) -> int:
                            f"ratio; the paper's figures take 0.02-0.4)")
     check_periods(args.periods)
     out = Path(args.out)
-    check_out_folder(out)
+    check_out_folder(out, need=PAPER_BYTES)
     report, files = reproduce(zeta=args.zeta, periods=args.periods)
     try:
         paths = atomic_write_files(out, files)

@@ -77,17 +77,17 @@ def folder(text: str) -> str:
     return text
 
 
-def check_out_folder(out, option: str = "--out") -> None:
+def check_out_folder(out, option: str = "--out", need: int | None = None) -> None:
     """Refuse, before any work, an output folder that is a file or cannot be created or written (its
     nearest existing ancestor is not writable, or its disk is full)."""
     from pathlib import Path
 
-    from ..files import check_writable_folder
+    from ..files import PROBE_BYTES, check_writable_folder
 
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RockisoError(f"{option} {out}: exists and is not a folder")
-    check_writable_folder(out, f"{option} {out}")
+    check_writable_folder(out, f"{option} {out}", need or PROBE_BYTES)
 
 
 def check_periods(periods: int, option: str = "--periods") -> None:
