@@ -335,8 +335,8 @@ def auto_tolerance(bound: BoundScenario, tolerance: float | None) -> float:
     annotation), else :data:`DEFAULT_TOLERANCE`."""
     if tolerance is not None:
         if not 0 < tolerance <= 1:
-            raise RockisoError(f"--tolerance {tolerance!r}: valid is 0 < TOL <= 1 (the coupling error allowed, "
-                               f"absolute in each connection's unit)")
+            raise RockisoError(f"--tolerance {tolerance!r}: must be a positive number, at most 1 (the coupling "
+                               f"error allowed, absolute in each connection's unit)")
         return tolerance
     given = bound.scenario.step_tolerance
     return DEFAULT_TOLERANCE if given is None else float(given)

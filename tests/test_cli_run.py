@@ -106,7 +106,7 @@ ERRORS = {
     "rejected-by-fmu": (["run", "paper-T3-A3", "--set", "isolator.Iz4=0"],
                         ["component 'isolator'", "Iz4 = 0.0 (--set isolator.Iz4=0)", "out of range"]),
     "off-grid-stop": (["run", "paper-T3-A3", "--stop-time", "1.234567"], ["not start time 0 s plus a whole number"]),
-    "results-too-large": (["run", "paper-T3-A3", "--stop-time", "1e9"], ["GiB for the results", "--stop-time"]),
+    "results-too-large": (["run", "paper-T3-A3", "--stop-time", "1e9"], ["--stop-time", "1e+11 steps, more than the limit of 1e+08 steps a run"]),
     "bad-step": (["run", "paper-T3-A3", "--step", "-1"], ["--step -1.0"]),
     "gauss-seidel-in-libcosim": (["run", "paper-T3-A3", "--engine", "libcosim", "--gauss-seidel"], ["Jacobi"]),
     "export-suffix": (["export", "paper-T3-A3", "--out", "x.zip"], ["must end in .ssp"]),
@@ -115,7 +115,7 @@ ERRORS = {
     "auto-on-libcosim": (["run", "paper-T3-A3", "--step", "auto", "--engine", "libcosim"],
                          ["--step auto runs on our master's Jacobi algorithm only"]),
     "bad-tolerance": (["run", "paper-T3-A3", "--step", "auto", "--tolerance", "0"],
-                      ["--tolerance 0.0: must be a positive number"]),
+                      ["--tolerance 0.0: must be a positive number, at most 1"]),
     "bad-output-interval": (["run", "paper-T3-A3", "--output-interval", "0.015"],
                             ["--output-interval 0.015: must be a whole number of communication steps"]),
 }

@@ -81,7 +81,7 @@ def test_exit_initialization_checks_every_parameter_again():
     slave = _slave_class()(instance_name="inproc")
     slave.enter_initialization_mode()
     slave.c = -3.0  # not through fmi2SetReal
-    with pytest.raises(ParameterError, match=r"c = -3.0 N.s/m is out of range: valid is c >= 0"):
+    with pytest.raises(ParameterError, match=r"c = -3.0 N.s/m is out of range: valid is 0 N.s/m <= c <= 1e\+06 N.s/m"):
         slave.exit_initialization_mode()
     assert any("c = -3.0 N.s/m" in m.msg and m.status == 3 for m in slave.log_queue)
 

@@ -5,6 +5,16 @@ alive (rockiso.fmu_src.pythonfmu_compat, 14), and inserts the resources folder i
 time (12): 40 kB and one sys.path entry per cycle before the fix (main after issue 9, 1000 cycles:
 39.4 MB). What is left is pythonfmu's own: the MRO lists and repr strings its findClass leaks for
 every class-valued name of the slave's module (about 7 kB a cycle).
+
+Issue 20, what the RSS growth is (measured with this child script plus glibc's malloc_trim(0) before
+the last reading, 17 December, on a loaded machine): QzsIsolator's 1.8 MB per 1000 cycles all goes
+back to the system with malloc_trim (0 after trimming): free heap kept by malloc, not a leak.
+SeaWave keeps 2.4 MB after trimming for 1000 cycles, 2.7 MB for 2000 and 3.1 MB for 4000: a one-time
+growth over the first thousand or so cycles, then about 0.16 MB per 1000 (Python's live blocks
+about 0.22 MB per 1000 of it). TiltSensor keeps 2.9 MB for 1000 and 5.7 MB for 4000: about 0.9 MB
+per 1000 cycles after the first thousand, of which Python's live blocks are about 0.24 MB; the rest
+is outside Python's object heap and tracemalloc (C allocations of pythonfmu's wrapper or ours,
+not found yet). The bound of issue 20 (< 1 MB per 1000 cycles from the start) is not met.
 """
 from __future__ import annotations
 
