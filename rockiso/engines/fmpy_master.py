@@ -286,12 +286,21 @@ def run_jacobi(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress, in
     loop = step_loop.library()
     if loop is not None and all(_compilable(p) for p in ports):
         return _run_jacobi_compiled(loop, plan, ports, rows, progress, interrupted)
+    step = jacobi_step(ports)
+    for row, t, h in _steps(plan, rows, progress, interrupted):
+        step(row, t, h)
+
+
+def jacobi_step(ports: list[_Ports]) -> Callable[[int, float, float], None]:
+    """One Jacobi macro step in Python, ``step(row, t, h)``: every FMU steps from t, then its
+    outputs are read into ``row`` and the inputs set from it (the calls flattened once, here)."""
     do_steps = [(p.inst.raw_do_step, p.inst.addr, p.inst) for p in ports]
     gets = [p.getter + (p.inst,) for p in ports if p.getter is not None]
     sets = [p.setter + (p.inst,) for p in ports if p.setter is not None]
     gathered = [p for p in ports if p.gathers]
     base, row_bytes = ports[0].base, ports[0].row_bytes
-    for row, t, h in _steps(plan, rows, progress, interrupted):
+
+    def step(row: int, t: float, h: float) -> None:
         for fn, addr, inst in do_steps:
             if fn(addr, t, h, 1) != 0:
                 raise _step_failed(inst, t, h)
@@ -305,6 +314,8 @@ def run_jacobi(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress, in
         for p in gathered:
             p.write(row, t)
 
+    return step
+
 
 def _compilable(p: _Ports) -> bool:
     """Whether the compiled loop can make this port's calls: its inputs need no gathering and its
@@ -312,6 +323,15 @@ def _compilable(p: _Ports) -> bool:
     instance's are Python adapters of other signatures)."""
     fns = [p.inst.raw_do_step] + [x[0] for x in (p.getter, p.setter) if x is not None]
     return not p.gathers and all(isinstance(f, ctypes._CFuncPtr) for f in fns)
+
+
+def compiled_failure(ports: list[_Ports], tn, failed: int, which: int, what: int) -> RockisoError:
+    """The error of step_loop.c's failure report: step ``failed`` (from tn[failed]), port ``which``,
+    call ``what`` (0 fmi2DoStep, 1 fmi2GetReal, 2 fmi2SetReal), named as the Python loop names it."""
+    inst, t = ports[which].inst, float(tn[failed])
+    if what == 0:
+        return _step_failed(inst, t, float(tn[failed + 1]) - t)
+    return inst.fail(f"{_call(inst, ('GetReal', 'SetReal')[what - 1])} at t = {t:.6g} s")
 
 
 def port_table(ports: list[_Ports]):
@@ -355,10 +375,7 @@ def _run_jacobi_compiled(loop, plan: RunPlan, ports: list[_Ports], rows: RowBuff
                           i, m, ctypes.byref(which), ctypes.byref(what))
             if failed >= 0:
                 rows.row = failed + 1
-                p, t = ports[which.value], float(tn[failed])
-                if what.value == 0:
-                    raise _step_failed(p.inst, t, float(tn[failed + 1]) - t)
-                raise p.inst.fail(f"{_call(p.inst, ('GetReal', 'SetReal')[what.value - 1])} at t = {t:.6g} s")
+                raise compiled_failure(ports, tn, failed, which.value, what.value)
             i += m
             rows.row = i
             if interrupted[0]:

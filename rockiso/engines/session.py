@@ -44,8 +44,8 @@ from ..errors import RockisoError
 from ..files import clean_stale_temp_folders, temp_folder
 from .common import CHUNK_ROWS, check_finite
 from .fmpy_instance import FmpyInstance, FmuLog
-from .fmpy_master import (_compilable, _initialize, _Ports, _step_failed, _temp_error, _unpack, _unpacked,
-                          plan_run, port_table)
+from .fmpy_master import (_compilable, _initialize, _Ports, _temp_error, _unpack, _unpacked, compiled_failure,
+                          jacobi_step, plan_run, port_table)
 from .reuse import POOL, reuse_enabled
 
 __all__ = ["FmpySession"]
@@ -186,36 +186,17 @@ class FmpySession:
             failed = loop(ctypes.addressof(table), len(self.ports), data.ctypes.data, data.shape[1],
                           tn.ctypes.data, 0, k, ctypes.byref(which), ctypes.byref(what))
             if failed >= 0:
-                inst, t = self.ports[which.value].inst, float(tn[failed])
-                exc = _step_failed(inst, t, float(tn[failed + 1]) - t) if what.value == 0 else \
-                    inst.fail(f"{('fmi2GetReal', 'fmi2SetReal')[what.value - 1]} at t = {t:.6g} s")
-                self._blame(exc, failed + 1)
+                self._blame(compiled_failure(self.ports, tn, failed, which.value, what.value), failed + 1)
             check_finite(data[1:k + 1], self.columns)
             return
-        do_steps = [(p.inst.raw_do_step, p.inst.addr, p.inst) for p in self.ports]
-        base, row_bytes = self.ports[0].base, self.ports[0].row_bytes
-        gets = [p.getter + (p.inst,) for p in self.ports if p.getter is not None]
-        sets = [p.setter + (p.inst,) for p in self.ports if p.setter is not None]
-        gathered = [p for p in self.ports if p.gathers]
+        step = jacobi_step(self.ports)  # the master's own macro step
         row = 0
         try:
             for row in range(1, k + 1):
                 t = times[first + row - 1]
                 t1 = times[first + row]
-                h = t1 - t
                 data[row, 0] = t1
-                for fn, addr, inst in do_steps:
-                    if fn(addr, t, h, 1) != 0:
-                        raise _step_failed(inst, t, h)
-                rowp = base + row * row_bytes
-                for fn, addr, vrs, m, off, inst in gets:
-                    if fn(addr, vrs, m, rowp + off) > 1:
-                        raise inst.fail(f"fmi2GetReal at t = {t:.6g} s")
-                for fn, addr, vrs, m, off, inst in sets:
-                    if fn(addr, vrs, m, rowp + off) > 1:
-                        raise inst.fail(f"fmi2SetReal at t = {t:.6g} s")
-                for p in gathered:
-                    p.write(row, t)
+                step(row, t, t1 - t)
         except RockisoError as exc:
             self._blame(exc, row)
         check_finite(data[1:k + 1], self.columns)
