@@ -19,6 +19,7 @@ from cosim_helpers import scenario_fmus  # noqa: F401
 from rockiso import build
 from rockiso.engines.reuse import COMPLETE, POOL, unpacked
 from rockiso.memo import FileMemo
+from fmpy.fmi2 import FMU2Slave
 from rockiso.run import prepare, run_bound
 
 CASES = ["isolator.k=150", "isolator.k=400", "isolator.use_rate_inputs=false"]
@@ -212,3 +213,45 @@ def test_the_frequency_response_steps_the_engines_reused_instances(scenario_fmus
     assert POOL.created - created == 2 and POOL.reused - reused == 6
     assert np.array_equal(first, fresh) and np.array_equal(again, fresh)
     assert len(list((private_cache / "unpacked").iterdir())) == 2
+
+
+def test_a_kept_instance_is_reset_by_restoring_its_state_after_instantiation(
+        scenario_fmus, private_cache, monkeypatch):
+    # issue 17: fmi2Reset made pythonfmu read, compile and run the slave's module again and make a
+    # new instance (about 1.8 ms a FMU, a third of a short run's cost); the pool's instances of
+    # rockiso's FMUs are reset by fmi2SetFMUstate to the state taken right after fmi2Instantiate.
+    # Each run changes what the next does not set (the sensor's seed and noise, the isolator's
+    # rate inputs and stiffness): a reset that missed any of it would show in the plain run after.
+    plain = prepare("sea-state-5", stop_time=3.0, fmus=scenario_fmus)
+    changed = prepare("sea-state-5", stop_time=3.0, fmus=scenario_fmus,
+                      sets=["sensor.seed=11", "sensor.noise_density=0.002", "isolator.k=300",
+                            "isolator.use_rate_inputs=false", "wave.Hs=2.5"])
+    monkeypatch.setenv("ROCKISO_REUSE_FMUS", "0")
+    ref_plain, ref_changed = _run(plain), _run(changed)
+    assert not np.array_equal(ref_plain, ref_changed)
+    monkeypatch.setenv("ROCKISO_REUSE_FMUS", "1")
+    resets = []
+    real_reset = FMU2Slave.reset
+    monkeypatch.setattr(FMU2Slave, "reset", lambda self: resets.append(self) or real_reset(self))
+    for _ in range(2):
+        assert np.array_equal(_run(changed), ref_changed)
+        assert np.array_equal(_run(plain), ref_plain)
+    assert resets == []  # every reset was a state restore
+    kept = [i for v in POOL._idle.values() for i in v]
+    assert len(kept) == 3 and all(i._fresh is not None for i in kept)
+
+
+def test_only_rockiso_s_own_fmus_are_reset_through_a_state(scenario_fmus, private_cache, tmp_path):
+    # a state taken right after instantiation is the contract of rockiso's FMUs (their resources
+    # name them), not FMI's: any other FMU is reset by fmi2Reset
+    import shutil
+
+    bound = prepare("paper-T3-A15", stop_time=0.5, fmus=scenario_fmus)
+    _run(bound)
+    inst = next(i for v in POOL._idle.values() for i in v)
+    assert inst.own_fmu()
+    copy = tmp_path / "foreign"
+    shutil.copytree(inst._unzip, copy)
+    (copy / "resources" / "rockiso_guid.txt").unlink()
+    inst._unzip = copy
+    assert not inst.own_fmu()

@@ -192,6 +192,8 @@ class FmpyInstance:
         self._callbacks = make_callbacks(self._target) if callbacks is None else callbacks
         self._unzip = unzip_dir
         self.addr = 0
+        # an FMU state taken right after fmi2Instantiate (keep_fresh_state), restored by reset
+        self._fresh = None
 
     def use_log(self, bc: BoundComponent, log: FmuLog) -> None:
         """Serve another run: its bound component (same FMU, same name) and its log (an instance
@@ -201,14 +203,33 @@ class FmpyInstance:
         self.bc, self.log = bc, log
         self._target.log = log
 
+    def own_fmu(self) -> bool:
+        """Whether this is an FMU of rockiso's (its resources name it: rockiso_guid.txt), whose FMU
+        state holds every variable, the FMI state machine and the slave's dynamic state, and may be
+        taken right after fmi2Instantiate (rockiso.fmu_src.base, fmu_state)."""
+        return self.fmi == 2 and bool(self.bc.md.coSimulation.canGetAndSetFMUstate) and \
+            Path(self._unzip, "resources", "rockiso_guid.txt").is_file()
+
+    def keep_fresh_state(self) -> None:
+        """Take the state of the instance just instantiated, for :meth:`reset` to restore (an
+        instance of rockiso's own FMUs only: see :meth:`own_fmu`)."""
+        if self.instantiated and self._fresh is None and self.own_fmu():
+            self._fresh = self.call("fmi2GetFMUstate", self.fmu.getFMUstate)
+
     def reset(self) -> None:
-        """fmi2Terminate (if initialized) and fmi2Reset: the instance is as after fmi2Instantiate,
-        with every variable at its start value (pythonfmu makes a new instance of the slave class).
-        Raises RockisoError if either call fails."""
+        """fmi2Terminate (if initialized), then the instance as after fmi2Instantiate, with every
+        variable at its start value. With a state kept by :meth:`keep_fresh_state` that state is set
+        (fmi2SetFMUstate: 0.1 ms), else fmi2Reset (pythonfmu reads, compiles and runs the slave's
+        module again and makes a new instance of its class: 1.5-2 ms a FMU). tests/test_reuse.py
+        checks that runs on instances reset either way equal those on fresh instances, bit for bit.
+        Raises RockisoError if a call fails."""
         f = self.fmu
         if self.initialized:
             self.call("fmi2Terminate", f.terminate)
             self.initialized = False
+        if self._fresh is not None:
+            self.call("fmi2SetFMUstate", f.setFMUstate, self._fresh)
+            return
         self.call("fmi2Reset", f.reset)
 
     def fail(self, what: str, status: int | None = None) -> RockisoError:

@@ -11,9 +11,11 @@ first run of a process:
   private temporary folder and renames it into place, so two processes unpacking the same FMU at
   once both end up with one complete folder (the second rename fails and its copy is deleted).
 * :class:`InstancePool` keeps the instances of a run that completed: each is terminated and reset
-  (fmi2Reset: pythonfmu makes a new instance of the slave class, every variable back at its start
-  value) and handed to the next run of the same FMU under the same instance name, which then sets
-  its parameters and initializes it as it would a new one (fmi2Reset costs about 0.8 ms). An
+  (every variable back at its start value) and handed to the next run of the same FMU under the
+  same instance name, which then sets its parameters and initializes it as it would a new one. An
+  instance of rockiso's own FMUs is reset by restoring the FMU state taken right after its
+  fmi2Instantiate (fmi2SetFMUstate, about 0.3 ms); any other by fmi2Reset (for pythonfmu, a new
+  instance of the slave class after its module is compiled and run again: 1.5-2 ms a FMU). An
   instance of a run that failed is freed, never reused (after an exception pythonfmu's state is not
   to be trusted: rockiso.fmu_src.pythonfmu_compat, 1). Idle instances are freed at exit.
 
@@ -134,6 +136,7 @@ class InstancePool:
         inst = FmpyInstance(bc, unzip_dir, log=log)
         try:
             inst.instantiate()
+            inst.keep_fresh_state()  # its reset at release is then a state restore
         except BaseException:
             inst.free()
             raise
