@@ -29,6 +29,7 @@ apart from ``generationDateAndTime``.
 from __future__ import annotations
 
 import ast
+import fnmatch
 import functools
 import hashlib
 import os
@@ -83,10 +84,26 @@ def models_dir() -> Path:
     return package_folder("rockiso.models")  # -> models/
 
 
+_FMU_NAMES: dict = {}
+
+
 def fmu_names() -> list[str]:
-    """Model identifiers of all FMU folders under ``fmu_src/`` (sorted)."""
-    return sorted(p.name for p in fmu_src_dir().iterdir()
-                  if p.is_dir() and any(p.glob(SLAVE_PATTERN)))
+    """Model identifiers of all FMU folders under ``fmu_src/`` (sorted): those holding a slave file.
+
+    Asked twice by every run's binding. The folders' listings are read again only when a folder's
+    mtime changes (it changes when an entry is added, removed or renamed in it): one scandir and a
+    stat per folder instead of pathlib's glob of each (0.5 of a reusing run's 5 ms)."""
+    root = fmu_src_dir()
+    with os.scandir(root) as entries:
+        folders = sorted((e.name, e.path) for e in entries if e.is_dir())
+    key = (str(root),) + tuple((name, os.stat(path).st_mtime_ns) for name, path in folders)
+    names = _FMU_NAMES.get(key)
+    if names is None:
+        names = [name for name, path in folders
+                 if any(fnmatch.fnmatchcase(f, SLAVE_PATTERN) for f in os.listdir(path))]
+        _FMU_NAMES.clear()
+        _FMU_NAMES[key] = names
+    return list(names)
 
 
 def slave_file(folder: Path) -> Path:

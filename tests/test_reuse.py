@@ -255,3 +255,43 @@ def test_only_rockiso_s_own_fmus_are_reset_through_a_state(scenario_fmus, privat
     (copy / "resources" / "rockiso_guid.txt").unlink()
     inst._unzip = copy
     assert not inst.own_fmu()
+
+
+def test_a_scenario_folder_is_read_again_only_when_a_file_it_read_changed(tmp_path, monkeypatch):
+    # issue 17: every run read its scenario's XML again (0.8 of a reusing run's 5 ms of CPU)
+    import shutil
+
+    from rockiso.scenario import find_scenario, read_scenario
+    from rockiso.scenario import reader
+
+    folder = tmp_path / "scn"
+    shutil.copytree(find_scenario("paper-T3-A15"), folder)
+    old = time.time() - 60  # aged: not racy (rockiso.memo.RACY_SECONDS)
+    for p in folder.rglob("*"):
+        os.utime(p, (old, old))
+    parsed = []
+    real = reader._parse_xml
+    monkeypatch.setattr(reader, "_parse_xml", lambda path, what: parsed.append(path) or real(path, what))
+    first = read_scenario(folder)
+    n = len(parsed)
+    assert n >= 2  # the .ssd and at least one .ssv
+    second = read_scenario(folder)
+    assert len(parsed) == n  # nothing parsed again
+    assert second == first and second is not first
+    second.component("isolator").parameters.clear()  # a copy: the kept one is not changed
+    second.components.pop()
+    assert read_scenario(folder) == first
+    ssv = next(p for p in folder.rglob("*.ssv") if "isolator" in p.name)
+    text = ssv.read_text()
+    assert 'name="k"' in text
+    ssv.write_text(text.replace('name="k"', 'name="k" ') + " ")  # same meaning, another file
+    os.utime(ssv, (old + 1, old + 1))
+    third = read_scenario(folder)
+    assert len(parsed) > n and third == first
+    bad = folder / "SystemStructure.ssd"
+    bad.write_text("<not-ssd/>")
+    os.utime(bad, (old + 2, old + 2))
+    with pytest.raises(Exception, match="root element"):
+        read_scenario(folder)
+    with pytest.raises(Exception, match="root element"):  # a failed read is not kept
+        read_scenario(folder)

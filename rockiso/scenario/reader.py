@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 from dataclasses import replace
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from lxml import etree
 
 from ..errors import RockisoError
 from ..files import TempFolder
+from ..memo import all_trusted, signatures
 from .archive import extract_archive, resolve_source
 from .model import (BASE_UNITS, Component, Connection, Connector, Parameter, Scenario, Unit, in_archive,
                     steps_for)
@@ -42,7 +44,18 @@ def _where(path: Path, el) -> str:
     return f"{path}: line {el.sourceline}: <{prefix}:{tag}{' ' + attrs if attrs else ''}>"
 
 
+# Every run reads its scenario again (0.8 of a reusing run's 5 ms of CPU): a folder's scenario is
+# kept per process and handed out as a copy while every file it was read from keeps its signature
+# (rockiso.memo: mtime, size, inode, device; a file written in the last RACY_SECONDS is read again).
+_READ: dict = {}
+_READ_LOCK = threading.Lock()
+_parsed = threading.local()  # the files a read in progress on this thread parsed
+
+
 def _parse_xml(path: Path, what: str):
+    files = getattr(_parsed, "files", None)
+    if files is not None:
+        files.append(str(path))
     try:
         return etree.parse(str(path)).getroot()
     except OSError:
@@ -333,6 +346,37 @@ def _read_connection(path: Path, el, comps: dict[str, Component]) -> Connection:
                       factor, offset, suppress_text in ("true", "1"), bool(transforms))
 
 
+def _copy(scn: Scenario) -> Scenario:
+    new = scn.copy()
+    new.units = dict(scn.units)
+    return new
+
+
+def _read_kept(root_dir: Path, name_hint: str) -> Scenario:
+    """:func:`_read_ssd` of a folder, read again only when a file it read changed (see _READ).
+    A scenario that fails to read is never kept: its error comes again from a new read."""
+    key = (os.path.abspath(root_dir), name_hint)
+    with _READ_LOCK:
+        kept = _READ.get(key)
+    if kept is not None:
+        files, sigs, scn = kept
+        if signatures(files) == sigs:
+            return _copy(scn)
+    _parsed.files = []
+    try:
+        scn = _read_ssd(root_dir, name_hint)
+        files = tuple(_parsed.files)
+    finally:
+        _parsed.files = None
+    sigs = signatures(files)
+    if all_trusted(sigs):
+        with _READ_LOCK:
+            _READ[key] = (files, sigs, _copy(scn))
+            while len(_READ) > 64:
+                del _READ[next(iter(_READ))]
+    return scn
+
+
 def read_scenario(path: str | os.PathLike) -> Scenario:
     """Read a scenario folder (with SystemStructure.ssd), an .ssd file, or an .ssp archive.
 
@@ -355,11 +399,11 @@ def read_scenario(path: str | os.PathLike) -> Scenario:
             raise
         scn.unpacked = tmp
     elif path.is_file() and path.suffix == ".ssd":
-        scn = _read_ssd(path.parent, path.parent.name)
+        scn = _read_kept(path.parent, path.parent.name)
     elif path.is_dir():
         if not (path / SSD_NAME).is_file():
             raise RockisoError(f"{path}: not a scenario folder: it has no {SSD_NAME}")
-        scn = _read_ssd(path, path.name)
+        scn = _read_kept(path, path.name)
     else:
         raise RockisoError(f"{path}: no such scenario folder, .ssd or .ssp file")
     scn.origin = path
