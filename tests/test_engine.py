@@ -385,3 +385,18 @@ def test_a_failed_step_in_a_session_names_the_component_and_time(scenario_fmus, 
             s.advance(time_grid(float(scn.start_time), float(scn.step_size), scn.n_steps))
     msg = str(exc.value)
     assert "component 'isolator'" in msg and "fmi2DoStep from t = " in msg, msg
+
+
+def test_a_parameter_the_fmu_refuses_is_named_though_the_parameters_are_set_in_one_call(scenario_fmus):
+    # issue 17: the parameters go in one fmi2SetReal per type; when the FMU refuses that call, they
+    # are set again one by one, so the message names the one refused (here past the binding's
+    # range check, as a value a scenario's FMU could refuse for its own reasons)
+    from dataclasses import replace
+
+    bound = prepare("paper-T3-A15", stop_time=SHORT, fmus=scenario_fmus)
+    iso = next(bc for bc in bound.components if bc.name == "isolator").component
+    iso.parameters["k"] = replace(iso.parameters["k"], value=-5.0, origin="test")
+    with pytest.raises(RockisoError, match=r"component 'isolator'.*setting parameter k = -5\.0 \(test\) failed"):
+        run_bound(bound)
+    ok = prepare("paper-T3-A15", stop_time=SHORT, fmus=scenario_fmus)  # the kept instances still run
+    assert np.isfinite(run_bound(ok).matrix()).all()

@@ -303,9 +303,22 @@ class FmpyInstance:
         self.raw_set_real = PROTO_GETSET(("fmi2SetReal", f.dll))
 
     def set_parameters(self) -> None:
-        """The scenario's values, one call per parameter so that a rejected one is named exactly."""
+        """The scenario's values: one call per type (a run of 30 parameters made 30 calls, 0.2 ms);
+        when the FMU refuses one, again one call per parameter so that the rejected one is named
+        exactly (each value set again is the one already set: the result is the same)."""
         setters = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger,
                    "Boolean": self.fmu.setBoolean, "String": self.fmu.setString}
+        by_type: dict[str, tuple[list, list]] = {}
+        for p in self.bc.component.parameters.values():
+            vrs, values = by_type.setdefault(p.type, ([], []))
+            vrs.append(self.bc.variables[p.name].valueReference)
+            values.append(p.value)
+        try:
+            for kind, (vrs, values) in by_type.items():
+                setters[kind](vrs, values)
+            return
+        except FMICallException:
+            pass
         for p in self.bc.component.parameters.values():
             vr = self.bc.variables[p.name].valueReference
             self.call(f"setting parameter {p.name} = {p.value!r}{' (' + p.origin + ')' if p.origin else ''}",
