@@ -127,21 +127,24 @@ def describe_range(name: str, lo: float | None, hi: float | None, lo_open: bool 
 def check_value(name: str, value: Any, lo: float | None = None, hi: float | None = None,
                 lo_open: bool = False, hi_open: bool = False, unit: str = "",
                 integer: bool = False) -> None:
-    """Raise :class:`ParameterError` unless ``value`` is a finite number inside the range."""
-    valid = describe_range(name, lo, hi, lo_open, hi_open, unit, integer)
+    """Raise :class:`ParameterError` unless ``value`` is a finite number inside the range. (The
+    range is put in words only for an error: a run checks a few hundred values.)"""
+    def valid() -> str:
+        return describe_range(name, lo, hi, lo_open, hi_open, unit, integer)
+
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         try:
             value = float(value)  # numpy scalars
         except (TypeError, ValueError):
-            raise ParameterError(name, value, "a number: " + valid, unit) from None
+            raise ParameterError(name, value, "a number: " + valid(), unit) from None
     if integer and value != int(value):
-        raise ParameterError(name, value, "an integer: " + valid, unit)
+        raise ParameterError(name, value, "an integer: " + valid(), unit)
     if not math.isfinite(value):
-        raise ParameterError(name, value, valid, unit)
+        raise ParameterError(name, value, valid(), unit)
     if lo is not None and (value < lo or (lo_open and value == lo)):
-        raise ParameterError(name, value, valid, unit)
+        raise ParameterError(name, value, valid(), unit)
     if hi is not None and (value > hi or (hi_open and value == hi)):
-        raise ParameterError(name, value, valid, unit)
+        raise ParameterError(name, value, valid(), unit)
 
 
 #: What an angle, an angular rate and an angular acceleration of the rocking motion may be wherever

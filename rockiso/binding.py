@@ -87,20 +87,26 @@ class BoundScenario:
         return None
 
 
-def built_fmus(fmu_dir: str | os.PathLike | None = None, fmi: int = 2) -> dict[str, Path]:
-    """modelIdentifier -> .fmu of the project's FMUs, built (or found up to date) in ``fmu_dir``
-    (``fmi=3``: the FMI 3.0 builds, in its subfolder ``fmi3/``)."""
+def built_fmus(fmu_dir: str | os.PathLike | None = None, fmi: int = 2, names=None) -> dict[str, Path]:
+    """modelIdentifier -> .fmu of the project's FMUs (or of those in ``names``), built (or found up
+    to date) in ``fmu_dir`` (``fmi=3``: the FMI 3.0 builds, in its subfolder ``fmi3/``)."""
     from .build import build_all
 
     out = Path(fmu_dir) if fmu_dir else scenario_fmu_dir()
     if fmi == 3:
         out = out / "fmi3"
     try:
-        return {k: Path(v) for k, v in build_all(out, fmi=fmi).items()}
+        return {k: Path(v) for k, v in build_all(out, fmi=fmi, names=names).items()}
     except RockisoError:
         raise
     except Exception as exc:
         raise RockisoError(f"building the FMUs into {out} failed: {type(exc).__name__}: {exc}") from exc
+
+
+def _project_fmus() -> list[str]:
+    from .build import fmu_names
+
+    return fmu_names()
 
 
 def resolve_fmus(scn: Scenario, fmus: Mapping[str, os.PathLike] | None = None,
@@ -117,14 +123,14 @@ def resolve_fmus(scn: Scenario, fmus: Mapping[str, os.PathLike] | None = None,
                                    f"{comp.source} (missing FMU)")
             result[comp.name] = local
             continue
-        if built is None:
-            built = built_fmus(fmu_dir)
+        if built is None:  # the project's FMUs this scenario names (a run checks those only)
+            built = built_fmus(fmu_dir, names={c.model_identifier for c in scn.components})
         if comp.model_identifier in built and Path(built[comp.model_identifier]).is_file():
             result[comp.name] = Path(built[comp.model_identifier])
         elif local is not None and local.is_file():
             result[comp.name] = local
         else:
-            have = ", ".join(sorted(built)) or "none"
+            have = ", ".join(sorted(built) if fmus is not None else _project_fmus()) or "none"
             raise RockisoError(f"{scn.ssd_path}: <ssd:Component name=\"{comp.name}\" source=\"{comp.source}\">: "
                                f"missing FMU: no built FMU with modelIdentifier '{comp.model_identifier}' "
                                f"(built: {have}) and no file {local}")

@@ -494,10 +494,13 @@ def _same_file_stats(a: Path, b: Path) -> bool:
     return sa.st_size == sb.st_size and sa.st_mtime_ns == sb.st_mtime_ns
 
 
-def build_all(out_dir: str | os.PathLike, force: bool = False, fmi: int = 2) -> dict[str, Path]:
-    """Build every FMU of ``fmu_src/`` into ``out_dir`` (FMI 2.0, or 3.0 with ``fmi=3``); returns
-    ``{model_identifier: path}``."""
-    return {name: build_fmu(name, out_dir, force, fmi=fmi) for name in fmu_names()}
+def build_all(out_dir: str | os.PathLike, force: bool = False, fmi: int = 2,
+              names=None) -> dict[str, Path]:
+    """Build every FMU of ``fmu_src/`` (or those of them in ``names``) into ``out_dir`` (FMI 2.0,
+    or 3.0 with ``fmi=3``); returns ``{model_identifier: path}``."""
+    wanted = None if names is None else set(names)
+    return {name: build_fmu(name, out_dir, force, fmi=fmi) for name in fmu_names()
+            if wanted is None or name in wanted}
 
 
 def is_cached(model_identifier: str, fmi: int = 2) -> bool:
