@@ -160,6 +160,8 @@ def finding_class(cls: type) -> None:
 # of a short run's cost. The lists are small (one pointer per class of the MRO): leaving up to 64 of
 # them between searches costs a few kB, and every search frees all of those found.
 RELEASE_MRO_EVERY = 64
+#: States an instance wrote (fmi2GetFMUstate) that it restores without decoding them (_restore).
+OWN_STATES_KEPT = 8
 _found_count: dict = {}
 
 
@@ -673,7 +675,19 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
 
     def _get_fmu_state(self) -> bytes:
         # the state is its own serialization: bytes, immutable, restorable any number of times
-        return self._guarded(lambda: fmu_state.encode(self.modelName, self._guid(), self._state_values()))
+        return self._guarded(self._encode_state)
+
+    def _encode_state(self) -> bytes:
+        values = self._state_values()
+        state = fmu_state.encode(self.modelName, self._guid(), values)
+        # A state this instance wrote holds values it held, so restoring the very same bytes needs
+        # neither decoding nor checking (a kept instance's reset is such a restore: rockiso.engines.
+        # fmpy_instance, issue 17). The last few are kept; any other bytes are decoded and checked.
+        own = self.__dict__.setdefault("_own_states", {})
+        own[state] = values
+        while len(own) > OWN_STATES_KEPT:
+            del own[next(iter(own))]
+        return state
 
     def _set_fmu_state(self, state: bytes) -> None:
         self._guarded(self._restore, state)
@@ -682,9 +696,11 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         """Set the instance to the state ``state``: its bytes decoded, every entry checked (a state
         is an input like any other: anyone can recompute its CRC-32), then applied as a whole; a
         state refused half-way leaves the instance as it was."""
-        values = fmu_state.decode(state, self.modelName, self._guid(), like=self._state_values())
-        self._check_state(values)
         saved = self._state_values()
+        values = self.__dict__.get("_own_states", {}).get(state)
+        if values is None:
+            values = fmu_state.decode(state, self.modelName, self._guid(), like=saved)
+            self._check_state(values)
         try:
             self._apply_state(values)
         except BaseException as exc:

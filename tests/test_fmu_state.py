@@ -189,3 +189,44 @@ def test_huge_step_is_refused_with_a_bounded_cost(built_fmus, name, status, text
         assert any(text in m for _, m in fmu.messages[before:]), fmu.messages[before:]
         fmu.slave.doStep(0.03, 0.01)  # the discarded step committed nothing
     fmu.free()
+
+
+def _bundled_state_module(fmu) -> object:
+    """The fmu_state module the FMU's slave runs (pythonfmu imports the FMU's own copy)."""
+    resources = str(Path(fmu.slave.unzipDirectory, "resources").resolve())
+    return next(m for k, m in list(sys.modules.items()) if k.endswith(".fmu_src.fmu_state")
+                and str(Path(getattr(m, "__file__", "")).resolve()).startswith(resources))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_state_the_instance_wrote_is_restored_without_decoding_others_are_checked(
+        built_fmus, name, monkeypatch):
+    # issue 17: a kept instance is reset by restoring its state after fmi2Instantiate; the bytes an
+    # instance wrote itself hold values it held, so the base slave restores them without decoding
+    # and checking them again. Any other bytes (a state with a valid CRC-32 but an altered value)
+    # still go through fmu_state.decode and the checks of issue 20.
+    fmu = _stepped(built_fmus[name], "own")
+    module = _bundled_state_module(fmu)
+    decoded = []
+    real = module.decode
+    monkeypatch.setattr(module, "decode", lambda *a, **k: decoded.append(1) or real(*a, **k))
+    outputs = [v.valueReference for v in fmu.md.modelVariables if v.causality == "output"]
+    state = fmu.slave.getFMUstate()
+    at_state = fmu.slave.getReal(outputs)
+    blob = bytes(fmu.slave.serializeFMUstate(state))
+    t = fmu_state.decode(blob, name, fmu.md.guid)["fmi.next_time"]
+    fmu.slave.doStep(t, 0.05)
+    assert fmu.slave.getReal(outputs) != at_state
+    fmu.slave.setFMUstate(state)
+    assert fmu.slave.getReal(outputs) == at_state and decoded == []
+    copy = fmu.slave.deSerializeFMUstate(blob)  # the same bytes, from outside: the same values
+    fmu.slave.setFMUstate(copy)
+    assert fmu.slave.getReal(outputs) == at_state and decoded == []
+    values = fmu_state.decode(blob, name, fmu.md.guid)
+    key = next(k for k, v in values.items() if k.startswith("var.") and type(v) is float
+               and fmu.vars[k[4:]].causality == "output")
+    altered = fmu_state.encode(name, fmu.md.guid, dict(values, **{key: float("nan")}))
+    assert _status(lambda: fmu.slave.setFMUstate(fmu.slave.deSerializeFMUstate(altered))) == FMI_ERROR
+    assert decoded == [1]
+    assert fmu.slave.getReal(outputs) == at_state  # refused: the instance is as it was
+    fmu.free()
