@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import datetime
+import gc
 import json
 import math
 import os
@@ -162,6 +163,9 @@ def interleaved(runs: dict, repeat: int, cpu: dict | None = None) -> dict:
     cpu_samples: dict = {k: [] for k in runs}
     for _ in range(repeat):
         for k, fn in runs.items():
+            # a collection owed by the run before is not billed to this one (the same monolithic
+            # solve measured 13.8 and 21.0 ms in two rows of one run without this)
+            gc.collect()
             c0, t0 = time.process_time(), time.perf_counter()
             fn()
             samples[k].append(time.perf_counter() - t0)
