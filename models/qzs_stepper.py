@@ -40,7 +40,8 @@ def numpy_nextafter(x: float, toward: float) -> float:
     ``math`` has none (``math.nextafter`` is 3.9+; the two agree bit for bit: tests/test_qzs_stepper.py)."""
     import numpy
 
-    return float(numpy.nextafter(x, toward))
+    with numpy.errstate(over="ignore"):  # the float after the largest is inf, silently, as in math
+        return float(numpy.nextafter(x, toward))
 
 
 _nextafter = getattr(math, "nextafter", numpy_nextafter)

@@ -583,12 +583,28 @@ def test_fmi3_loaders_advice_followed_literally_gives_a_working_fmu(host3, unpac
     assert np.max(np.abs(outputs(proc) - ref)) <= 1e-12
 
 
+def _any_python38() -> str | None:
+    """A Python 3.8 executable: on PATH or $ROCKISO_PYTHON38 (test_loader_advice.python38), else one
+    pyenv installed but did not activate (CI's environment has pyenv's shim for python3.8 on PATH,
+    which refuses to run it). The refusal needs only the interpreter, not numpy."""
+    from test_loader_advice import python38
+
+    found = python38()
+    if found:
+        return found
+    import glob
+
+    root = os.environ.get("PYENV_ROOT") or os.path.expanduser("~/.pyenv")
+    for exe in sorted(glob.glob(os.path.join(root, "versions", "3.8*", "bin", "python3.8"))):
+        if os.access(exe, os.X_OK):
+            return exe
+    return None
+
+
 def test_fmi3_loader_refuses_python_38_in_one_clear_line(host3, unpacked3, tmp_path):
     """pythonfmu3 0.3.4 does not import on Python 3.8 ('type' object is not subscriptable in its
     modelexchange.py): the FMI 3.0 loader refuses 3.8 up front and says 3.9 is needed."""
-    from test_loader_advice import python38
-
-    py38 = python38()
+    py38 = _any_python38()
     if py38 is None:
         pytest.skip("no Python 3.8 on this machine")
     args = _host3_args(unpacked3["TiltSensor"], "TiltSensor", 5)
