@@ -632,3 +632,35 @@ def test_a_failed_fmi3_step_is_named_as_fmi3_calls_it(built_fmus, built_fmus_fmi
         messages[fmi] = str(exc.value)
     assert "fmi2DoStep from t = " in messages[2] and "fmi3DoStep from t = " in messages[3], messages
     assert messages[3].split(" from t = ")[1].split(" s")[0] == messages[2].split(" from t = ")[1].split(" s")[0]
+
+
+def test_rockiso_run_with_fmi_3_equals_the_fmi_2_run(built_fmus_fmi3, built_fmus, tmp_path, capsys,
+                                                     monkeypatch):
+    # `rockiso run --fmi 3` runs a scenario folder on the project's FMI 3.0 builds (built into
+    # FMU_DIR/fmi3, from the cache the fixture filled); its results equal the FMI 2.0 run's
+    from pathlib import Path
+
+    from fmpy.util import read_csv
+
+    from rockiso.cli import main
+
+    fmu_dir = tmp_path / "fmus"
+    monkeypatch.setenv("ROCKISO_FMU_DIR", str(Path(next(iter(built_fmus.values()))).parent))
+    runs = {}
+    for fmi in (2, 3):
+        out = tmp_path / f"fmi{fmi}"
+        argv = ["run", "paper-T3-A15", "--stop-time", "2", "--out", str(out), "--fmi", str(fmi)]
+        if fmi == 3:
+            argv += ["--fmu-dir", str(fmu_dir)]
+        assert main(argv) == 0, capsys.readouterr()
+        runs[fmi] = read_csv(out / "results.csv")
+    assert sorted(p.name for p in (fmu_dir / "fmi3").glob("*.fmu")) == ["QzsIsolator.fmu", "SeaWave.fmu",
+                                                                        "TiltSensor.fmu"]
+    for name in runs[2].dtype.names:
+        assert np.array_equal(runs[2][name], runs[3][name]), name
+    capsys.readouterr()
+    assert main(["run", "paper-T3-A15", "--stop-time", "2", "--fmi", "3", "--engine", "libcosim",
+                 "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--fmi 3 --engine libcosim" in err[0] and "fmpy" in err[0]
+    assert not (tmp_path / "x").exists()

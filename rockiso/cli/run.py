@@ -49,6 +49,9 @@ def register(subparsers) -> None:
                    help="co-simulation engine: " + "; ".join(f"{e.name}: {e.description}" for e in ENGINES.values())
                         + f" (default: {DEFAULT_ENGINE})")
     add_scenario_options(p, auto_step=True)
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="run the project's FMUs as their FMI 2.0 builds (default) or their FMI 3.0 "
+                        "builds (rockiso build --fmi 3; fmpy engine only); an .ssp runs the FMUs it holds")
     p.add_argument("--tolerance", type=finite_float, metavar="TOL",
                    help="with --step auto: the coupling error allowed, absolute in each connection's "
                         "unit (default: the scenario's rockisostep:AdaptiveStep annotation, else 1e-5)")
@@ -78,9 +81,20 @@ def run(args) -> int:
     auto = wants_auto_step(scenario, args.step)
     if args.tolerance is not None and not auto:
         raise RockisoError(f"--tolerance {args.tolerance!r}: only with --step auto")
+    fmus = None
+    if args.fmi == 3:
+        if args.engine != "fmpy":
+            raise RockisoError(f"--fmi 3 --engine {args.engine}: the {args.engine} engine runs FMI 2.0 "
+                               f"FMUs only; use --engine fmpy")
+        if scenario.is_archive:
+            raise RockisoError(f"--fmi 3: {args.scenario} is an .ssp, which runs the FMUs it holds; "
+                               f"export it with 'rockiso export --fmi 3' for FMI 3.0 ones")
+        from ..binding import built_fmus
+
+        fmus = built_fmus(args.fmu_dir, fmi=3, names={c.model_identifier for c in scenario.components})
     bound = prepare(scenario, stop_time=args.stop_time,
                     step=args.output_interval if auto else args.step, sets=args.set,
-                    fmu_dir=args.fmu_dir)
+                    fmus=fmus, fmu_dir=args.fmu_dir)
     tolerance = auto_tolerance(bound, args.tolerance) if auto else None
     output_interval = None if auto else args.output_interval
     out = Path(args.out) if args.out else Path("results") / safe_file_name(bound.scenario.name)
