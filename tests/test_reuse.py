@@ -295,3 +295,25 @@ def test_a_scenario_folder_is_read_again_only_when_a_file_it_read_changed(tmp_pa
         read_scenario(folder)
     with pytest.raises(Exception, match="root element"):  # a failed read is not kept
         read_scenario(folder)
+
+
+def test_a_kept_instance_logs_into_its_own_runs_log_whatever_was_made_since(scenario_fmus, private_cache,
+                                                                           monkeypatch):
+    # fmpy's logger proxy keeps one Python logger per process, the last one it was given: a kept
+    # instance's messages went to the log of whichever instance was made last (after an FMI 3.0 run,
+    # a reused isolator's error came without its message). Each instance's callbacks now carry
+    # their own componentEnvironment, by which one dispatcher finds the instance's log.
+    from rockiso.engines.fmpy_instance import FmuLog, make_callbacks
+    from rockiso.errors import RockisoError
+
+    monkeypatch.setenv("ROCKISO_REUSE_FMUS", "1")
+    _run(prepare("paper-T3-A15", stop_time=0.5, fmus=scenario_fmus))  # its instances are kept
+    other = FmuLog()
+    kept_alive = make_callbacks(other)  # made after them: fmpy's proxy was given this log last
+    failing = prepare("paper-T3-A15", stop_time=5.0, fmus=scenario_fmus,
+                      sets=["isolator.c_t=1e4", "isolator.integrator=2", "isolator.max_substep=0.01"])
+    reused = POOL.reused
+    with pytest.raises(RockisoError, match=r"did not complete: QzsIsolator 'isolator': the step from t ="):
+        _run(failing)
+    assert POOL.reused > reused and other.messages == []
+    del kept_alive

@@ -13,9 +13,13 @@ one is named exactly), raw entry points for the step loop, and a ``free`` that n
 from __future__ import annotations
 
 import ctypes
+import itertools
 import os
 import re
+import threading
+import weakref
 from pathlib import Path
+from typing import Callable
 
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
@@ -105,6 +109,8 @@ def _raw_fmi3(dll):
         return set3(addr, vrs, n, values, n)
 
     do_step.keep = (do_step3, flags, last)  # alive as long as the function
+    # the library's own entry points, for the compiled step loop (rockiso.engines.step_loop)
+    do_step.native, get_real.native, set_real.native = do_step3, get3, set3
     return do_step, get_real, set_real
 
 
@@ -134,16 +140,48 @@ class FmuLog:
         return mine[-1][1].splitlines()[-1] if mine else ""
 
 
+# fmpy's logger proxy (fmpy.logging.addLoggerProxy: the C function that formats an FMU's variadic
+# message) keeps ONE Python logger for the whole process, the one it was given last: every FMU
+# instance's messages went to the logger of the instance created most recently, so an instance kept
+# for reuse logged into another run's log (its error message was missing from its own run's error
+# after an FMI 3.0 run, found in issue 17). So the proxy is always given the same dispatcher, and
+# each instance's callbacks carry their own componentEnvironment (FMI 2.0 passes it back as the
+# logger's first argument), by which the dispatcher finds the instance's log.
+_LOGS: dict[int, Callable] = {}
+_LOGS_LOCK = threading.Lock()
+_next_environment = itertools.count(1)
+
+
+def _dispatch(environment, instance_name, status, category, message) -> None:
+    log = _LOGS.get(environment or 0)
+    if log is not None:
+        log(environment, instance_name, status, category, message)
+
+
+_DISPATCH = fmi2CallbackLoggerTYPE(_dispatch)
+
+
+def _forget(environment: int) -> None:
+    with _LOGS_LOCK:
+        _LOGS.pop(environment, None)
+
+
 def make_callbacks(log) -> fmi2CallbackFunctions:
-    """FMI callbacks logging into ``log`` (keep the returned object alive while FMUs use it)."""
+    """FMI callbacks logging into ``log`` (keep the returned object alive while FMUs use it; ``log``
+    gets the messages of the instances made with them, and only theirs)."""
     from fmpy.fmi2 import calloc, free
     cb = fmi2CallbackFunctions()
-    cb.logger = fmi2CallbackLoggerTYPE(log)
+    environment = next(_next_environment)
+    with _LOGS_LOCK:
+        _LOGS[environment] = log
+    weakref.finalize(cb, _forget, environment)
+    cb.componentEnvironment = environment
+    cb.logger = _DISPATCH
     cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
     try:
         from fmpy.logging import addLoggerProxy  # formats the variadic message in C
-        addLoggerProxy(ctypes.byref(cb))
+        addLoggerProxy(ctypes.byref(cb))  # its one logger: always _DISPATCH
     except Exception:  # pragma: no cover
         pass
     return cb
