@@ -664,3 +664,28 @@ def test_rockiso_run_with_fmi_3_equals_the_fmi_2_run(built_fmus_fmi3, built_fmus
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--fmi 3 --engine libcosim" in err[0] and "fmpy" in err[0]
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("mixed", [False, True])
+def test_fmi3_components_run_in_the_compiled_step_loop_bit_for_bit(built_fmus, built_fmus_fmi3,
+                                                                   monkeypatch, mixed):
+    # step_loop.c calls fmi3DoStep, fmi3GetFloat64 and fmi3SetFloat64 with their own signatures (FMI
+    # 3.0 components used to take the Python loop); alone or mixed with FMI 2.0 ones, the results
+    # equal the Python loop's and the FMI 2.0 run's
+    from rockiso.engines import fmpy_master, step_loop
+    from rockiso.run import prepare, run_bound
+
+    fmus = dict(built_fmus_fmi3, SeaWave=built_fmus["SeaWave"]) if mixed else built_fmus_fmi3
+    bound = prepare("paper-T3-A15", stop_time=20.0, step=0.05, fmus=fmus)
+    assert bound.scenario.n_steps > step_loop.SLICE_STEPS
+    monkeypatch.setenv("ROCKISO_STEP_LOOP", "python")
+    python = run_bound(bound).matrix()
+    monkeypatch.setenv("ROCKISO_STEP_LOOP", "")
+    calls = []
+    compiled_loop = fmpy_master._run_jacobi_compiled
+    monkeypatch.setattr(fmpy_master, "_run_jacobi_compiled", lambda *a: calls.append(1) or compiled_loop(*a))
+    compiled = run_bound(bound).matrix()
+    assert calls == [1]
+    np.testing.assert_array_equal(compiled, python)
+    fmi2 = run_bound(prepare("paper-T3-A15", stop_time=20.0, step=0.05, fmus=built_fmus)).matrix()
+    np.testing.assert_array_equal(compiled, fmi2)

@@ -48,7 +48,7 @@ def test_a_failed_step_gives_the_same_error_from_both_loops(scenario_fmus, monke
             _run(bound, monkeypatch, loop)
         messages.append(str(exc.value))
     assert "component 'isolator'" in messages[1] and "fmi2DoStep from t = " in messages[1]
-    assert messages[0] == messages[1]
+    assert messages[0] == messages[1], messages
 
 
 def test_progress_reaches_the_last_step_and_ctrl_c_stops_between_slices(scenario_fmus, monkeypatch):

@@ -317,12 +317,21 @@ def jacobi_step(ports: list[_Ports]) -> Callable[[int, float, float], None]:
     return step
 
 
+def _native(fn):
+    """The library's own entry point behind ``fn``: ``fn`` itself (an FMI 2.0 ctypes function
+    pointer), or the FMI 3.0 function an adapter of fmpy_instance._raw_fmi3 calls; else None."""
+    if isinstance(fn, ctypes._CFuncPtr):
+        return fn
+    native = getattr(fn, "native", None)
+    return native if isinstance(native, ctypes._CFuncPtr) else None
+
+
 def _compilable(p: _Ports) -> bool:
     """Whether the compiled loop can make this port's calls: its inputs need no gathering and its
-    entry points are the library's own FMI 2.0 functions (ctypes function pointers; an FMI 3.0
-    instance's are Python adapters of other signatures)."""
+    entry points are the library's own functions (FMI 2.0 ctypes function pointers, or the FMI 3.0
+    ones behind an instance's adapters: step_loop.c calls those with their own signatures)."""
     fns = [p.inst.raw_do_step] + [x[0] for x in (p.getter, p.setter) if x is not None]
-    return not p.gathers and all(isinstance(f, ctypes._CFuncPtr) for f in fns)
+    return not p.gathers and all(_native(f) is not None for f in fns)
 
 
 def compiled_failure(ports: list[_Ports], tn, failed: int, which: int, what: int) -> RockisoError:
@@ -344,13 +353,14 @@ def port_table(ports: list[_Ports]):
 
     table = (Port * len(ports))()
     for entry, p in zip(table, ports):
-        entry.do_step, entry.component = address(p.inst.raw_do_step), p.inst.addr
+        entry.do_step, entry.component = address(_native(p.inst.raw_do_step)), p.inst.addr
+        entry.fmi3 = int(getattr(p.inst, "fmi", 2) == 3)
         if p.getter is not None:
             fn, _, vrs, n, off = p.getter
-            entry.get, entry.out_vrs, entry.n_out, entry.out_column = address(fn), vrs, n, off // 8
+            entry.get, entry.out_vrs, entry.n_out, entry.out_column = address(_native(fn)), vrs, n, off // 8
         if p.setter is not None:
             fn, _, vrs, n, off = p.setter
-            entry.set, entry.in_vrs, entry.n_in, entry.in_column = address(fn), vrs, n, off // 8
+            entry.set, entry.in_vrs, entry.n_in, entry.in_column = address(_native(fn)), vrs, n, off // 8
     return table
 
 

@@ -37,7 +37,7 @@ class Port(ctypes.Structure):
                 ("get", ctypes.c_void_p), ("out_vrs", ctypes.c_void_p), ("n_out", ctypes.c_size_t),
                 ("out_column", ctypes.c_size_t),
                 ("set", ctypes.c_void_p), ("in_vrs", ctypes.c_void_p), ("n_in", ctypes.c_size_t),
-                ("in_column", ctypes.c_size_t)]
+                ("in_column", ctypes.c_size_t), ("fmi3", ctypes.c_int)]
 
 
 _lock = threading.Lock()
