@@ -193,9 +193,11 @@ def test_huge_step_is_refused_with_a_bounded_cost(built_fmus, name, status, text
 
 def _bundled_state_module(fmu) -> object:
     """The fmu_state module the FMU's slave runs (pythonfmu imports the FMU's own copy)."""
-    resources = str(Path(fmu.slave.unzipDirectory, "resources").resolve())
-    return next(m for k, m in list(sys.modules.items()) if k.endswith(".fmu_src.fmu_state")
-                and str(Path(getattr(m, "__file__", "")).resolve()).startswith(resources))
+    # its package is resources/rockiso_<hash>/, imported under that name (by whichever copy of
+    # the same build this process unpacked first)
+    resources = Path(fmu.slave.unzipDirectory, "resources")
+    package = next(p.name for p in resources.iterdir() if p.is_dir() and (p / "fmu_src").is_dir())
+    return sys.modules[f"{package}.fmu_src.fmu_state"]
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -36,11 +36,22 @@ class SeaWave(_base.RockisoSlave):
         self.declare_output("theta_ddot", "rad/s2", "deck angular acceleration")
         self.declare_parameters(_sea_wave.SeaWaveParameters)
         self.excitation = None
+        self._built = None  # (the parameters, the excitation built from them)
 
     def _excitation(self):
         # The dataclass repeats the range checks and adds the cross-field ones (omega_min < omega_max).
-        # rao_file is relative to the resources folder fmi2Instantiate named (pythonfmu's kwarg)
-        return _sea_wave.SeaWaveParameters(**self.parameter_values(PARAMETER_NAMES)).excitation(self.resources)
+        # rao_file is relative to the resources folder fmi2Instantiate named (pythonfmu's kwarg).
+        # An irregular sea takes about 0.9 ms to build and a run asked for it three times (each
+        # read of the outputs in initialization mode, then fmi2ExitInitializationMode), a kept
+        # instance's next run again: the last one is reused while the parameters are the same (it
+        # is a closed form of t and the parameters, seed included; the resources are the FMU's own).
+        values = self.parameter_values(PARAMETER_NAMES)
+        key = tuple((k, repr(v)) for k, v in values.items())  # repr: -0.0 is not 0.0
+        if self._built is not None and self._built[0] == key:
+            return self._built[1]
+        excitation = _sea_wave.SeaWaveParameters(**values).excitation(self.resources)
+        self._built = (key, excitation)
+        return excitation
 
     def initialize(self) -> None:
         self.excitation = self._excitation()
