@@ -204,42 +204,7 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
 EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                       const fmi2String categories[]) {
     ENTER("fmi2SetDebugLogging");
-    if (nCategories > 0 && !categories) {
-        say(in, fmi2Error, "fmi2SetDebugLogging: nCategories = %zu with a NULL array", nCategories);
-        return fmi2Error;
-    }
-    static const char *known[] = {"logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"};
-    if (nCategories > MAX_NVR) {
-        say(in, fmi2Error, "fmi2SetDebugLogging: nCategories = %zu; at most %u", nCategories, MAX_NVR);
-        return fmi2Error;
-    }
-    char **copy = calloc(nCategories ? nCategories : 1, sizeof *copy);
-    size_t n = 0;
-    if (!copy) goto out_of_memory;
-    fmi2Status status = fmi2OK;
-    for (size_t i = 0; i < nCategories; i++) {
-        int ok = 0;
-        for (size_t k = 0; categories[i] && k < sizeof known / sizeof *known; k++) ok |= strcmp(categories[i], known[k]) == 0;
-        if (!ok) {
-            say(in, fmi2Warning, "fmi2SetDebugLogging: unknown log category %s ignored (known: logStatusWarning, "
-                "logStatusDiscard, logStatusError, logStatusFatal, logAll)", categories[i] ? categories[i] : "NULL");
-            status = fmi2Warning;
-            continue;
-        }
-        if (!(copy[n] = strdup(categories[i]))) goto out_of_memory;
-        n++;
-    }
-    for (size_t i = 0; i < in->n_categories; i++) free(in->categories[i]);
-    free(in->categories);
-    in->categories = copy;
-    in->n_categories = n;
-    in->debug_logging = loggingOn == fmi2True;
-    return status;
-out_of_memory: /* the categories set before stay as they were */
-    for (size_t k = 0; k < n; k++) free(copy[k]);
-    free(copy);
-    say(in, fmi2Error, "fmi2SetDebugLogging: out of memory");
-    return fmi2Error;
+    return set_debug_logging(in, "fmi2SetDebugLogging", loggingOn == fmi2True, nCategories, categories);
 }
 
 EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,

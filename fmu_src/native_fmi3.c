@@ -248,42 +248,7 @@ EXPORT void fmi3FreeInstance(fmi3Instance c) {
 EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t nCategories,
                                       const fmi3String categories[]) {
     ENTER("fmi3SetDebugLogging");
-    if (nCategories > 0 && !categories) {
-        say(in, fmi2Error, "fmi3SetDebugLogging: nCategories = %zu with a NULL array", nCategories);
-        return fmi3Error;
-    }
-    static const char *known[] = {"logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"};
-    if (nCategories > MAX_NVR) {
-        say(in, fmi2Error, "fmi3SetDebugLogging: nCategories = %zu; at most %u", nCategories, MAX_NVR);
-        return fmi3Error;
-    }
-    char **copy = calloc(nCategories ? nCategories : 1, sizeof *copy);
-    size_t n = 0;
-    if (!copy) goto out_of_memory;
-    fmi3Status status = fmi3OK;
-    for (size_t i = 0; i < nCategories; i++) {
-        int ok = 0;
-        for (size_t k = 0; categories[i] && k < sizeof known / sizeof *known; k++) ok |= strcmp(categories[i], known[k]) == 0;
-        if (!ok) {
-            say(in, fmi2Warning, "fmi3SetDebugLogging: unknown log category %s ignored (known: logStatusWarning, "
-                "logStatusDiscard, logStatusError, logStatusFatal, logAll)", categories[i] ? categories[i] : "NULL");
-            status = fmi3Warning;
-            continue;
-        }
-        if (!(copy[n] = strdup(categories[i]))) goto out_of_memory;
-        n++;
-    }
-    for (size_t i = 0; i < in->n_categories; i++) free(in->categories[i]);
-    free(in->categories);
-    in->categories = copy;
-    in->n_categories = n;
-    in->debug_logging = loggingOn ? 1 : 0;
-    return status;
-out_of_memory:
-    for (size_t k = 0; k < n; k++) free(copy[k]);
-    free(copy);
-    say(in, fmi2Error, "fmi3SetDebugLogging: out of memory");
-    return fmi3Error;
+    return (fmi3Status)set_debug_logging(in, "fmi3SetDebugLogging", loggingOn ? 1 : 0, nCategories, categories);
 }
 
 #define LEAVE(call) return (fmi3Status)leave(in, (fmi2Status)(call))

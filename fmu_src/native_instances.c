@@ -201,3 +201,44 @@ StateBox *unlink_box(Instance *in, fmi2FMUstate state) {
         }
     return NULL;
 }
+
+/* ----------------------------------------------------------------------------- debug logging */
+fmi2Status set_debug_logging(Instance *in, const char *call, int logging_on, size_t n_categories,
+                             const char *const categories[]) {
+    if (n_categories > 0 && !categories) {
+        say(in, fmi2Error, "%s: nCategories = %zu with a NULL array", call, n_categories);
+        return fmi2Error;
+    }
+    static const char *known[] = {"logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"};
+    if (n_categories > MAX_NVR) {
+        say(in, fmi2Error, "%s: nCategories = %zu; at most %u", call, n_categories, MAX_NVR);
+        return fmi2Error;
+    }
+    char **copy = calloc(n_categories ? n_categories : 1, sizeof *copy);
+    size_t n = 0;
+    if (!copy) goto out_of_memory;
+    fmi2Status status = fmi2OK;
+    for (size_t i = 0; i < n_categories; i++) {
+        int ok = 0;
+        for (size_t k = 0; categories[i] && k < sizeof known / sizeof *known; k++) ok |= strcmp(categories[i], known[k]) == 0;
+        if (!ok) {
+            say(in, fmi2Warning, "%s: unknown log category %s ignored (known: logStatusWarning, "
+                "logStatusDiscard, logStatusError, logStatusFatal, logAll)", call, categories[i] ? categories[i] : "NULL");
+            status = fmi2Warning;
+            continue;
+        }
+        if (!(copy[n] = strdup(categories[i]))) goto out_of_memory;
+        n++;
+    }
+    for (size_t i = 0; i < in->n_categories; i++) free(in->categories[i]);
+    free(in->categories);
+    in->categories = copy;
+    in->n_categories = n;
+    in->debug_logging = logging_on;
+    return status;
+out_of_memory: /* the categories set before stay as they were */
+    for (size_t k = 0; k < n; k++) free(copy[k]);
+    free(copy);
+    say(in, fmi2Error, "%s: out of memory", call);
+    return fmi2Error;
+}

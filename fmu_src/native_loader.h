@@ -134,6 +134,10 @@ fmi2Status leave(Instance *in, fmi2Status status);
 void say(Instance *in, fmi2Status status, const char *fmt, ...) PRINTF(3, 4);
 void relay_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                   fmi2String category, fmi2String message, ...);
+/* fmi2SetDebugLogging and fmi3SetDebugLogging (named ``call`` in messages): the categories kept
+ * (an unknown one is ignored with a warning), ``logging_on`` as the caller's FMI version reads it */
+fmi2Status set_debug_logging(Instance *in, const char *call, int logging_on, size_t n_categories,
+                             const char *const categories[]);
 StateBox *find_box(Instance *in, fmi2FMUstate state);
 fmi2FMUstate add_box(Instance *in, fmi2FMUstate inner_state); /* NULL: out of memory */
 StateBox *unlink_box(Instance *in, fmi2FMUstate state);

@@ -689,3 +689,25 @@ def test_fmi3_components_run_in_the_compiled_step_loop_bit_for_bit(built_fmus, b
     np.testing.assert_array_equal(compiled, python)
     fmi2 = run_bound(prepare("paper-T3-A15", stop_time=20.0, step=0.05, fmus=built_fmus)).matrix()
     np.testing.assert_array_equal(compiled, fmi2)
+
+
+def test_fmi3_set_debug_logging_keeps_known_categories_and_names_an_unknown_one(built_fmus_fmi3, tmp_path):
+    # fmi3SetDebugLogging shares its category handling with fmi2SetDebugLogging (native_instances.c):
+    # an unknown category is ignored with fmi3Warning and a message naming it, a NULL array with
+    # nCategories > 0 is fmi3Error, and the instance goes on
+    import ctypes
+
+    r = Runner(built_fmus_fmi3["QzsIsolator"], tmp_path, "log")
+    f = r.fmu
+    status = f.fmi3SetDebugLogging(f.component, True, 2, (ctypes.c_char_p * 2)(b"logAll", b"nonsense"))
+    assert status == 1  # fmi3Warning
+    assert any("fmi3SetDebugLogging: unknown log category nonsense ignored" in m for _, m in r.log), r.log
+    from fmpy.fmi1 import FMICallException
+
+    with pytest.raises(FMICallException, match="status 3"):  # fmi3Error
+        f.fmi3SetDebugLogging(f.component, True, 1, None)
+    assert any("fmi3SetDebugLogging: nCategories = 1 with a NULL array" in m for _, m in r.log), r.log
+    assert f.fmi3SetDebugLogging(f.component, False, 0, None) == 0
+    r.initialize(PARAMETERS["QzsIsolator"])
+    assert np.isfinite(r.run(0, 3)).all()
+    r.free()
