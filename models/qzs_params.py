@@ -24,12 +24,45 @@ from dataclasses import dataclass
 from .validation import ParameterError, derive, describe_values, spec, validate_dataclass
 
 POSITIVE = dict(lo=0.0, lo_open=True)
-NONNEG = dict(lo=0.0)
+# Every field has a physical range, both ends (issue 20): a value a field can never take in a
+# rocking isolator on a ship is refused where it enters (IsolatorParameters, the FMU's fmi2SetReal and
+# its modelDescription's min/max, --set, sweeps' --param), not after it overflowed a derivation or
+# stalled an integration (g = 1e300, r_b = 1e300 were taken). The ranges are generous: they only
+# exclude what is no isolator.
 # Physically meaningful floors instead of "> 0": a link or a body of this mechanism is not shorter
 # than 1 mm or lighter than 1 g, and values near 0 (l1 = 5e-324 m, m0 = 1e-300 kg) only made the
 # statics singular or overflow.
 MIN_LENGTH = 1e-3  # m
 MIN_MASS = 1e-3  # kg
+#: The longest link: 10 m, a mechanism 50 times Table 1's (whose links are 0.2-0.36 m).
+MAX_LENGTH = 10.0  # m
+#: The heaviest body: 100 t, a payload beyond any a deck-mounted isolator carries (Table 1's is 30 kg).
+MAX_MASS = 1e5  # kg
+#: The largest centroidal inertia of one body: MAX_MASS at a radius of gyration of MAX_LENGTH. No
+#: floor above 0: a body's centroidal inertia may be as small as a point mass's (I_eff is dominated
+#: by the m d^2 terms), so Iz > 0 stays open.
+MAX_INERTIA = MAX_MASS * MAX_LENGTH ** 2  # kg.m2
+#: The reduced model's inertia I_phi about the rotation point (Eq. 17: I1 - I3): eight bodies of
+#: MAX_MASS at up to 2 MAX_LENGTH from it plus their own inertias stay below 1e9 kg.m2; its floor,
+#: 1e-6 kg.m2 (1 g at 3 cm), since the reduced model divides its torque by I_phi.
+MIN_REDUCED_INERTIA, MAX_REDUCED_INERTIA = 1e-6, 1e9  # kg.m2
+#: Bearing radius for joint friction: from a 0.1 mm pin to a 1 m slewing ring.
+MIN_BEARING_RADIUS, MAX_BEARING_RADIUS = 1e-4, 1.0  # m
+#: The sum of the joints' static reactions: 8 MAX_MASS bodies under MAX_GRAVITY give 8e7 N, and the
+#: linkage's statics multiply the weight by about 4 (1533 N for Table 1's 39 kg): 1e10 N leaves room.
+MAX_JOINT_LOAD = 1e10  # N
+#: Coulomb friction's regularisation rate: from 1e-6 rad/s (practically the sign function: below, the
+#: tanh's slope T_f/rate only makes the equations stiff) to 10 rad/s (beyond any rocking rate, where
+#: the "friction" is a viscous damper).
+MIN_FRICTION_RATE, MAX_FRICTION_RATE = 1e-6, 10.0  # rad/s
+#: Gravity: 0.1 to 100 m/s2 covers every body a ship could sail on (Titan's 1.35 m/s2, Earth's
+#: 9.81, Jupiter's cloud tops 24.8) and a test rig's reduced gravity; g = 0 leaves the critical height
+#: undefined.
+MIN_GRAVITY, MAX_GRAVITY = 0.1, 100.0  # m/s2
+#: The reduced model's torque coefficients lambda1..3 (of psi^3, psi^5, psi^7; either sign): their
+#: Taylor values are 0.026, -0.0055, 3.5e-4 N.m for Table 1 and 1.3e4, -2.7e3, 174 N.m with the
+#: stiffest spring (MAX_STIFFNESS); 1e9 N.m bounds them with the longest links too.
+MAX_TORQUE_COEFFICIENT = 1e9  # N.m
 #: The stiffest spring accepted: springs of this size are below 1e6 N/m, and 1e8 N/m leaves room
 #: (measured for issue 11: up to 1e8 N/m the fixed 10 ms RK4 stayed within 3e-7 rad of a 1 ms one
 #: over a sea-state-5 minute, and the error-controlled default runs it), while k = 1e308 ran to
@@ -54,15 +87,16 @@ MAX_STOP_ALPHA = 1e3  # s/rad
 
 def _length(default_mm: float, what: str):
     # via the decimal string, so that 159.7 mm is the double nearest 0.1597 m
-    return spec(float(f"{default_mm!r}e-3"), "m", what, lo=MIN_LENGTH)
+    return spec(float(f"{default_mm!r}e-3"), "m", what, lo=MIN_LENGTH, hi=MAX_LENGTH)
 
 
 def _mass(default: float, what: str):
-    return spec(default, "kg", what, lo=MIN_MASS)
+    return spec(default, "kg", what, lo=MIN_MASS, hi=MAX_MASS)
 
 
 def _inertia(default: float, what: str):
-    return spec(default, "kg.m2", f"centroidal moment of inertia of {what}", **POSITIVE)
+    return spec(default, "kg.m2", f"centroidal moment of inertia of {what}", hi=MAX_INERTIA,
+                **POSITIVE)
 
 
 @dataclass(frozen=True)
@@ -87,7 +121,7 @@ class IsolatorParameters:
     d2: float = _length(159.7, "distance from o2 to the T-frame centre of mass along the stem")
     d3: float = _length(12.125, "spring attachment offset from C1, C2 along the T-stems (l3/20)")
     l5: float = spec(None, "m", "spring free length (default: l4 + sqrt(2) d3, unstressed at psi = 0)",
-                     lo=MIN_LENGTH)
+                     lo=MIN_LENGTH, hi=MAX_LENGTH)
     # masses (Table 1): 0 load, 1 3 5 7 rods, 2 6 T-frames, 4 platform
     m0: float = _mass(30.0, "load mass")
     m1: float = _mass(0.72, "rod A1A2 mass")
@@ -116,17 +150,23 @@ class IsolatorParameters:
                           lo=0.0, hi=MAX_DAMPING)
     mu: float = spec(0.0, "1", "joint (bearing) friction coefficient (the paper: 8e-4)", lo=0.0, hi=1.0)
     r_b: float = spec(0.005, "m", "bearing radius for joint friction (assumed; not in the paper)",
-                      **POSITIVE)
+                      lo=MIN_BEARING_RADIUS, hi=MAX_BEARING_RADIUS)
     joint_load: float = spec(None, "N", "sum of the static reaction magnitudes over the 10 joints "
-                             "(default: from the statics of the linkage, 1533 N)", **NONNEG)
+                             "(default: from the statics of the linkage, 1533 N)", lo=0.0,
+                             hi=MAX_JOINT_LOAD)
     friction_rate: float = spec(1e-3, "rad/s", "regularisation rate of Coulomb friction "
-                                "(torque = T_f tanh(psi'/friction_rate))", **POSITIVE)
-    g: float = spec(9.81, "m/s2", "gravitational acceleration", **POSITIVE)
+                                "(torque = T_f tanh(psi'/friction_rate))", lo=MIN_FRICTION_RATE,
+                                hi=MAX_FRICTION_RATE)
+    g: float = spec(9.81, "m/s2", "gravitational acceleration", lo=MIN_GRAVITY, hi=MAX_GRAVITY)
     # reduced model, Eq. (17)
-    I_phi: float = spec(None, "kg.m2", "reduced-model inertia (default: I1 - I3 = 0.358)", **POSITIVE)
-    lambda1: float = spec(None, "N.m", "reduced-model torque coefficient of psi^3 (default: Taylor)")
-    lambda2: float = spec(None, "N.m", "reduced-model torque coefficient of psi^5 (default: Taylor)")
-    lambda3: float = spec(None, "N.m", "reduced-model torque coefficient of psi^7 (default: Taylor)")
+    I_phi: float = spec(None, "kg.m2", "reduced-model inertia (default: I1 - I3 = 0.358)",
+                          lo=MIN_REDUCED_INERTIA, hi=MAX_REDUCED_INERTIA)
+    lambda1: float = spec(None, "N.m", "reduced-model torque coefficient of psi^3 (default: Taylor)",
+                           lo=-MAX_TORQUE_COEFFICIENT, hi=MAX_TORQUE_COEFFICIENT)
+    lambda2: float = spec(None, "N.m", "reduced-model torque coefficient of psi^5 (default: Taylor)",
+                           lo=-MAX_TORQUE_COEFFICIENT, hi=MAX_TORQUE_COEFFICIENT)
+    lambda3: float = spec(None, "N.m", "reduced-model torque coefficient of psi^7 (default: Taylor)",
+                           lo=-MAX_TORQUE_COEFFICIENT, hi=MAX_TORQUE_COEFFICIENT)
     # end stop: a travel limit on psi (issue 16), off by default (stop_law = 0); see docs/physics.md
     # "End stops". "Off" is its own switch, not a special psi_limit (0 or infinity): a limit of 0 is
     # an error, and every limit stays a finite number that modelDescriptions, .ssv files and sweeps

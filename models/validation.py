@@ -137,10 +137,10 @@ def check_value(name: str, value: Any, lo: float | None = None, hi: float | None
             value = float(value)  # numpy scalars
         except (TypeError, ValueError):
             raise ParameterError(name, value, "a number: " + valid(), unit) from None
+    if not math.isfinite(value):  # first: int(nan) would raise a bare ValueError (stop_law = nan)
+        raise ParameterError(name, value, valid(), unit)
     if integer and value != int(value):
         raise ParameterError(name, value, "an integer: " + valid(), unit)
-    if not math.isfinite(value):
-        raise ParameterError(name, value, valid(), unit)
     if lo is not None and (value < lo or (lo_open and value == lo)):
         raise ParameterError(name, value, valid(), unit)
     if hi is not None and (value > hi or (hi_open and value == hi)):

@@ -31,10 +31,10 @@ def test_derived_fields_follow_replace():
 
 
 @pytest.mark.parametrize("field, value, fragment", [
-    ("m0", 0.0, "m0 = 0.0 kg is out of range: valid is m0 >= 0.001 kg"),
-    ("m3", -1.0, "m3 = -1.0 kg is out of range: valid is m3 >= 0.001 kg"),
-    ("l1", -0.2, "l1 = -0.2 m is out of range: valid is l1 >= 0.001 m"),
-    ("Iz4", 0.0, "Iz4 = 0.0 kg.m2 is out of range: valid is Iz4 > 0 kg.m2"),
+    ("m0", 0.0, "m0 = 0.0 kg is out of range: valid is 0.001 kg <= m0 <= 100000 kg"),
+    ("m3", -1.0, "m3 = -1.0 kg is out of range: valid is 0.001 kg <= m3 <= 100000 kg"),
+    ("l1", -0.2, "l1 = -0.2 m is out of range: valid is 0.001 m <= l1 <= 10 m"),
+    ("Iz4", 0.0, "Iz4 = 0.0 kg.m2 is out of range: valid is 0 kg.m2 < Iz4 <= 1e+07 kg.m2"),
     ("k", -5.0, "k = -5.0 N/m is out of range: valid is 0 N/m <= k <= 1e+08 N/m"),
     ("c", -1.0, "c = -1.0 N.s/m is out of range: valid is 0 N.s/m <= c <= 1e+06 N.s/m"),
     ("c", 2e6, "c = 2000000.0 N.s/m is out of range: valid is 0 N.s/m <= c <= 1e+06 N.s/m"),

@@ -55,8 +55,12 @@ class QzsIsolator(_base.RockisoSlave):
                                1, 2, kind="integer")
         self.declare_parameters(_stepper.StepperSettings)
         self.declare_parameters(_params.IsolatorParameters, defaults={n: getattr(defaults, n) for n in DERIVED})
-        self.declare_parameter("phi0", 0.0, "rad", "initial platform angle")
-        self.declare_parameter("phi_dot0", 0.0, "rad/s", "initial platform rate")
+        # the initial state within the motion limits every angle and rate of the FMU keeps (a state
+        # restored, an input): half a turn, 1e4 rad/s
+        self.declare_parameter("phi0", 0.0, "rad", "initial platform angle", -_validation.MAX_ANGLE_ABS,
+                               _validation.MAX_ANGLE_ABS)
+        self.declare_parameter("phi_dot0", 0.0, "rad/s", "initial platform rate", -_validation.MAX_RATE_ABS,
+                               _validation.MAX_RATE_ABS)
         self.given: set[str] = set()
         # Importers that write every parameter's start value (some do) would freeze the derived
         # defaults: a derived parameter set to its declared start value counts as not given.
