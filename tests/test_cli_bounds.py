@@ -206,15 +206,61 @@ def test_an_fmu_without_a_binary_for_this_platform_is_one_line(engine, tmp_path,
     assert not (tmp_path / "out").exists()
 
 
-def test_linear_refuses_a_run_too_short_for_a_verdict(tmp_path, capsys, fmu_env):
-    # 0.05 s of a 3 s rocking gave "usable over 33.3-33.3 Hz" with library warnings and exit 0
+def _no_cosimulation(*args, **kwargs):
+    raise AssertionError("the co-simulation ran although its --stop-time was known to be too short")
+
+
+def test_linear_refuses_a_run_too_short_for_a_verdict(tmp_path, capsys, fmu_env, monkeypatch):
+    # 0.05 s of a 3 s rocking gave "usable over 33.3-33.3 Hz" with library warnings and exit 0; the
+    # check ran after the co-simulation: it runs before it now, from the stop time and the excitation
+    import rockiso.run
+
+    monkeypatch.setattr(rockiso.run, "run_bound", _no_cosimulation)
     line = _one_line_refusal(["linear", "paper-T3-A3", "--stop-time", "0.05", "--out", str(tmp_path / "o")], capsys)
-    assert "--stop-time: the steady half of the run (0.025 s of 0.05 s)" in line
+    assert "--stop-time: the steady half of the run (0.025 s of 0.05 s) holds at most 1 period of wave.theta " \
+           "(a harmonic of period 3 s)" in line, line
     assert "needs at least 8" in line
-    # 20 s of it: 10 s of steady state, 3 periods of 3 s: still too few
+    # 20 s of it: 10 s of steady state, at most 4 periods of 3 s: still too few
     line = _one_line_refusal(["linear", "paper-T3-A3", "--stop-time", "20"], capsys)
-    assert "holds 3 periods" in line, line
+    assert "holds at most 4 periods" in line, line
+    # the chirp and the irregular sea by their highest frequency
+    line = _one_line_refusal(["linear", "chirp", "--stop-time", "5"], capsys)
+    assert "holds at most 1 period of wave.theta (a chirp of 0.02 to 0.5 Hz over 400 s)" in line, line
+    line = _one_line_refusal(["linear", "sea-state-5", "--stop-time", "10"], capsys)
+    assert "(an irregular sea of components up to omega_max = 3 rad/s)" in line, line
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("mode, stop", [(1, 48.0), (2, 120.0), (3, 600.0)])
+def test_the_up_front_period_count_is_an_upper_bound(mode, stop, scenario_fmus):
+    # the count made before the run never refuses a run the count after it would take: checked on the
+    # base angle of the pure model of each SeaWave mode, counted as the check after the run counts it
+    import numpy as np
+
+    from rockiso.analysis.linear_compare import _steady, most_steady_periods
+    from rockiso.models.sea_wave import SeaWaveParameters
+    from rockiso.run import prepare
+
+    name = {1: "paper-T3-A3", 2: "chirp", 3: "sea-state-5"}[mode]
+    bound = prepare(name, stop_time=stop, fmus=scenario_fmus)
+    wave = bound.component("wave")
+    assert wave.md.coSimulation.modelIdentifier == "SeaWave"
+    given = {n: p.value for n, p in wave.component.parameters.items()}
+    params = SeaWaveParameters(**{n: v for n, v in given.items() if n != "rao_file"})
+    assert params.mode == mode
+    e = params.excitation()
+    t = np.arange(0.0, stop + 1e-9, bound.scenario.step_size)
+    theta = np.array([e(x)[0] for x in t])
+    ss = _steady(t)
+    x = theta[ss] - theta[ss].mean()
+    counted = int(np.count_nonzero((x[:-1] < 0) & (x[1:] >= 0)))
+    most, _ = most_steady_periods(bound, "wave.theta")
+    assert counted <= most, (counted, most)
+    if mode in (1, 2):  # exact but for the one crossing a window's ends may cut
+        assert counted >= most - 1, (counted, most)
+    else:  # a guarantee, not an estimate: omega_max bounds the sea's frequencies (here 4 times its
+        # crossings: 36 of at most 144); the check after the run counts them
+        assert 0.1 * most <= counted, (counted, most)
 
 
 def test_a_stiff_monolithic_run_stops_at_its_evaluation_limit():

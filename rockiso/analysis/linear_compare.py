@@ -162,6 +162,56 @@ def check_steady_periods(t: np.ndarray, theta: np.ndarray, theta_name: str = "th
     return n
 
 
+def most_steady_periods(bound, source: str) -> tuple[int, str] | None:
+    """The most periods (upward crossings of its mean) the base angle from output ``source``
+    (``component.output``) can have in the steady half of ``bound``'s run, and what bounds them, known
+    before the run from the scenario's stop time and its excitation: a SeaWave's harmonic period, the
+    chirp's highest frequency, the irregular sea's highest component frequency omega_max (a signal of
+    no frequency above f_max crosses its mean upwards at most f_max L + 1 times in a time L). None where
+    the source is no SeaWave (the check after the run counts the crossings)."""
+    from ..models.sea_wave import CHIRP, HARMONIC, SeaWaveParameters
+
+    name = source.split(".", 1)[0]
+    comp = next((c for c in bound.components if c.name == name), None)
+    if comp is None or comp.md.coSimulation.modelIdentifier != "SeaWave":
+        return None
+    given = {n: p.value for n, p in comp.component.parameters.items()}
+    defaults = SeaWaveParameters()
+
+    def value(n):
+        return float(given.get(n, getattr(defaults, n)))
+
+    scn = bound.scenario
+    mid, half = 0.5 * (scn.start_time + scn.stop_time), 0.5 * (scn.stop_time - scn.start_time)
+    mode = int(value("mode"))
+    if mode == HARMONIC:
+        cycles, why = half / value("period"), f"a harmonic of period {value('period'):g} s"
+    elif mode == CHIRP:  # the cycles of its phase over the steady half
+        from ..models.excitation import Chirp
+
+        chirp = Chirp(f_start=value("f_start"), f_end=value("f_end"), sweep_time=value("sweep_time"))
+        cycles = abs(chirp.phase_and_rates(scn.stop_time)[0] - chirp.phase_and_rates(mid)[0]) / (2.0 * math.pi)
+        why = f"a chirp of {chirp.f_start:g} to {chirp.f_end:g} Hz over {chirp.sweep_time:g} s"
+    else:
+        cycles = half * value("omega_max") / (2.0 * math.pi)
+        why = f"an irregular sea of components up to omega_max = {value('omega_max'):g} rad/s"
+    return int(math.floor(cycles)) + 1, why
+
+
+def check_run_length(bound, source: str, theta_name: str = "theta") -> None:
+    """Refuse, before the run, a run whose steady half cannot hold :data:`MIN_STEADY_PERIODS` periods
+    of the base angle (see :func:`most_steady_periods`); the count itself is checked after the run."""
+    most = most_steady_periods(bound, source)
+    if most is None or most[0] >= MIN_STEADY_PERIODS:
+        return
+    n, why = most
+    scn = bound.scenario
+    span = scn.stop_time - scn.start_time
+    raise RockisoError(f"--stop-time: the steady half of the run ({0.5 * span:g} s of {span:g} s) holds at most "
+                       f"{n} period{'' if n == 1 else 's'} of {theta_name} ({why}); comparing with the linear "
+                       f"models needs at least {MIN_STEADY_PERIODS}: lengthen the run")
+
+
 def _amplitude(x: np.ndarray) -> float:
     return 0.5 * float(x.max() - x.min())
 
@@ -393,6 +443,7 @@ def run_linear(scenario, *, stop_time: float | None = None, sets=(), fmus=None, 
     values = {n: p.value for n, p in iso.component.parameters.items()}
     params = isolator_params(values, {n: p.origin for n, p in iso.component.parameters.items()})
     model = "reduced" if int(values.get("model", 1)) == 2 else "full"
+    check_run_length(bound, feed["theta"], feed["theta"])  # before the run: a bad --stop-time costs nothing
     res = run_bound(bound, progress=progress)
     theta, phi = res[feed["theta"]], res[f"{iso.name}.phi"]
     psi_dot = None
