@@ -340,11 +340,47 @@ def make_rhs(model, excitation: Excitation):
     return rhs
 
 
-#: Evaluations of the equations of motion one monolithic run may take (about two minutes here): the cost
-#: of the explicit DOP853 integration grows with the damping (stiffness) and with the run's length, so
-#: a run past this is stopped with the figures rather than left to run for hours. The paper's
-#: experiments take about 7,400 (40 periods), c_t = 100 N m s/rad about 670,000.
+#: Evaluations of the equations of motion one monolithic run may take (about two minutes here): a run
+#: past this is stopped with the figures rather than left to run for hours. The paper's experiments
+#: take about 7,400 (40 periods); a stiff damper no longer comes near it (see :func:`choose_method`).
 MAX_EVALUATIONS = 2_000_000
+
+#: Evaluations of the explicit DOP853 per unit of (damping rate x simulated time) once the damping
+#: limits its step (measured for issue 20: 396,053 evaluations for c_t = 1e3 N m s/rad, a rate of
+#: 1,563 /s, over 48 s: 5.28), and the most :func:`choose_method` lets it take before it picks the
+#: implicit Radau instead (about 1.5 s of DOP853 here).
+EXPLICIT_EVALUATIONS_PER_RATE_SECOND = 5.3
+EXPLICIT_BUDGET = 100_000
+
+
+def damping_rate(model, excitation: Excitation, phi0: float = 0.0, phi_dot0: float = 0.0) -> float:
+    """The stiffness of the equations of motion: |d phi'' / d phi'| [1/s] at the start (psi' = 0,
+    where Coulomb friction's tanh is steepest), by a central difference: (c_t + the linkage's
+    dampers + friction's T_f / friction_rate) / I_eff, whatever makes it. An explicit method's step
+    must stay below about 3/rate to be stable, whatever the accuracy asks."""
+    th, thd, thdd = excitation(0.0)
+    rate = getattr(getattr(model, "params", None), "friction_rate", 1e-3)
+    delta = 1e-3 * min(rate, 1.0)
+    acc = model.acceleration
+    with np.errstate(all="ignore"):
+        hi = acc(th, thd + delta, th, thd, thdd)  # psi = 0, psi' = +-delta
+        lo = acc(th, thd - delta, th, thd, thdd)
+    d = abs(hi - lo) / (2.0 * delta)
+    return float(d) if math.isfinite(d) else math.inf
+
+
+def choose_method(model, excitation: Excitation, t_end: float, phi0: float = 0.0,
+                  phi_dot0: float = 0.0) -> tuple[str, float]:
+    """The solve_ivp method for a run, and the damping rate it was chosen by: DOP853 (the reference of
+    every accuracy test) unless the damping would hold its step below what the accuracy needs for
+    more than :data:`EXPLICIT_BUDGET` evaluations; then Radau (implicit, L-stable: its cost does not
+    grow with the damping). Measured for issue 20 on the paper's T = 12 s, 3 deg rocking over 480 s:
+    Radau takes 135,000 evaluations (9-11 s) for c_t = 1e5 and 1e6 alike, within 2e-12 rad of DOP853
+    at c_t = 1e3, where DOP853 needs 396,000 evaluations for 48 s and reaches MAX_EVALUATIONS at
+    c_t = 1e4 within 60 s."""
+    rate = damping_rate(model, excitation, phi0, phi_dot0)
+    explicit = EXPLICIT_EVALUATIONS_PER_RATE_SECOND * rate * t_end
+    return ("Radau" if explicit > EXPLICIT_BUDGET else "DOP853"), rate
 
 
 class _OverBudget(Exception):
@@ -382,8 +418,7 @@ class _Budget:
         if isinstance(exc, _OverBudget):
             return LimitError("evaluations", f"the monolithic run needs more than {self.limit:,} evaluations of "
                               f"the equations of motion (the limit; stopped at t = {exc.t:.4g} s of {t_end:g} s): "
-                              f"a damping this strong makes them stiff, or the run is too long; lower the "
-                              f"damping or shorten the run")
+                              f"the run is too long, or too stiff for its method; shorten the run")
         return LimitError("phi", f"the monolithic run diverged at t = {exc.t:.4g} s: {numerical_reason(exc.exc)}")
 
 
@@ -436,13 +471,15 @@ def output_times(t_end: float, dt_out: float) -> np.ndarray:
 
 
 def simulate(model, excitation: Excitation, t_end: float, *, phi0: float = 0.0,
-             phi_dot0: float = 0.0, dt_out: float = 0.01, t_eval=None, method: str = "DOP853",
+             phi_dot0: float = 0.0, dt_out: float = 0.01, t_eval=None, method: str = "auto",
              rtol: float = 1e-10, atol: float = 1e-12, max_step: float = np.inf,
              max_evaluations: int = MAX_EVALUATIONS) -> SimulationResult:
     """Integrate ``model`` under ``excitation`` with scipy's solve_ivp (the monolithic reference).
 
     At most ``max_evaluations`` evaluations of the equations of motion (:data:`MAX_EVALUATIONS`):
-    past them, or when the state overflows, :class:`LimitError` with the figures.
+    past them, or when the state overflows, :class:`LimitError` with the figures. ``method`` "auto":
+    DOP853, or Radau for a stiff damper (:func:`choose_method`; ``info`` records which, and the
+    damping rate).
 
     Outputs at ``t_eval`` (default: every ``dt_out`` from 0 to t_end) through the solver's dense
     output. Raises RuntimeError if the integration fails.
@@ -457,6 +494,9 @@ def simulate(model, excitation: Excitation, t_end: float, *, phi0: float = 0.0,
     outside = t_eval[(t_eval < 0.0) | (t_eval > t_end) | ~np.isfinite(t_eval)]
     if outside.size:
         raise ParameterError("t_eval", float(outside[0]), f"0 s <= t_eval <= {t_end:g} s", "s")
+    rate = None
+    if method == "auto":
+        method, rate = choose_method(model, excitation, float(t_end), phi0, phi_dot0)
     budget = _Budget(max_evaluations)
     try:
         if getattr(model, "stop", None) is not None:
@@ -472,7 +512,7 @@ def simulate(model, excitation: Excitation, t_end: float, *, phi0: float = 0.0,
     acc = np.array([model.acceleration(a, b, *e) for a, b, e in zip(sol.y[0], sol.y[1], ex)])
     return SimulationResult(sol.t, ex[:, 0], ex[:, 1], ex[:, 2], sol.y[0], sol.y[1], acc,
                             getattr(model, "name", ""), {"nfev": int(sol.nfev), "method": method,
-                                                         "rtol": rtol, "atol": atol})
+                                                         "rtol": rtol, "atol": atol, "damping_rate": rate})
 
 
 def _simulate_with_stop(model, excitation: Excitation, t_end: float, phi0: float, phi_dot0: float,

@@ -123,9 +123,69 @@ def check_disk(bound: BoundScenario, folder: Path, option: str = "--out") -> Non
                            f"there: shorten --stop-time or lengthen --step")
 
 
+#: Evaluations of the equations of motion the isolator FMU's explicit integrator may take over a
+#: run because of a stiff damper: about two minutes at the 2 us an evaluation measured here (issue
+#: 20). Measured in the FMU's own stepper (models.qzs_stepper, 10 ms steps): 0.044 x the damping rate
+#: |d phi''/d phi'| evaluations a step once the damper limits the step (the correct-then-predict
+#: integrates each step twice), i.e. 6,566 a step (13 ms) at c_t = 1e5 N m s/rad and 68,618 (131 ms)
+#: at c_t = 1e6: 27 minutes for the 120 s of paper-T3-A3.
+MAX_ISOLATOR_EVALUATIONS = 60_000_000
+#: evaluations per second of simulated time per unit of damping rate (measured, above)
+STIFF_EVALUATIONS_PER_RATE = 4.4
+US_PER_EVALUATION = 2.0  # measured: 1.9-3.2 us
+
+
+def isolator_cost(bound: BoundScenario) -> list[tuple[str, float, float]]:
+    """(component, damping rate [1/s], estimated evaluations over the run) of every QzsIsolator of
+    ``bound`` integrated by its error-controlled DOPRI5 (integrator 1), from its parameters through
+    the pure model (qzs_dynamics.damping_rate): the part of the cost a stiff damper adds."""
+    from .models.qzs_dynamics import damping_rate, make_model
+    from .models.qzs_params import IsolatorParameters
+    from .models.validation import ParameterError, parameter_names
+
+    names = set(parameter_names(IsolatorParameters))
+    duration = float(bound.scenario.stop_time - bound.scenario.start_time)
+    found = []
+    for comp in bound.components:
+        if comp.md.coSimulation.modelIdentifier != "QzsIsolator":
+            continue
+        values = {n: p.value for n, p in comp.component.parameters.items()}
+        if int(values.get("integrator", 1)) != 1:
+            continue
+        try:
+            params = IsolatorParameters(**{n: float(v) if n != "stop_law" else int(v)
+                                           for n, v in values.items() if n in names})
+            model = make_model("reduced" if int(values.get("model", 1)) == 2 else "full", params)
+            rate = damping_rate(model, lambda t: (0.0, 0.0, 0.0))
+        except (ParameterError, ArithmeticError, ValueError, TypeError):
+            continue  # the FMU itself says what is wrong with its parameters
+        found.append((comp.name, rate, STIFF_EVALUATIONS_PER_RATE * rate * duration))
+    return found
+
+
+def check_isolator_cost(bound: BoundScenario) -> None:
+    """Refuse, before it starts, a run whose isolator's damper would make its explicit integrator
+    take more than :data:`MAX_ISOLATOR_EVALUATIONS` evaluations, with the figures."""
+    for name, rate, evaluations in isolator_cost(bound):
+        if evaluations <= MAX_ISOLATOR_EVALUATIONS:
+            continue
+        scn = bound.scenario
+        duration = float(scn.stop_time - scn.start_time)
+        longest = MAX_ISOLATOR_EVALUATIONS / (STIFF_EVALUATIONS_PER_RATE * rate)
+        minutes = evaluations * US_PER_EVALUATION * 1e-6 / 60.0
+        raise RockisoError(
+            f"component '{name}': its damping makes the equations of motion stiff (damping rate "
+            f"|d phi''/d phi'| = {rate:.3g} /s): its explicit integrator needs about {evaluations:.2g} "
+            f"evaluations for the {duration:g} s of the run (about {minutes:.0f} min), more than the limit "
+            f"of {MAX_ISOLATOR_EVALUATIONS:.0e}: shorten the run to at most {longest:.3g} s, or lower "
+            f"the damping (the platform follows the deck within a millisecond from c_t = 1e3 N m s/rad "
+            f"on); 'rockiso simulate' runs any damping up to the limits (implicit Radau)")
+
+
 def _engine_and_progress(bound: BoundScenario, engine: str, algorithm: str, progress):
     eng = get_engine(engine)
     eng.check(algorithm)
+    check_isolator_cost(bound)  # every run starts here: refused before any FMU is instantiated
     if progress is True:
         progress = _progress.progress_bar(bound.scenario.n_steps)
     return eng, progress or None

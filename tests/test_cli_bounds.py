@@ -271,9 +271,10 @@ def test_a_stiff_monolithic_run_stops_at_its_evaluation_limit():
     from rockiso.models.qzs_params import IsolatorParameters
     from rockiso.models.validation import LimitError
 
+    # (the explicit DOP853 forced: the default now takes Radau for it, tests/test_stiff_damping.py)
     with pytest.raises(LimitError, match=r"needs more than 20,000 evaluations .* stopped at t = "):
         simulate(make_model("full", IsolatorParameters(c_t=1e5)), Harmonic(math.radians(3), 12.0), 120.0,
-                 max_evaluations=20_000)
+                 max_evaluations=20_000, method="DOP853")
     # the same run without the stiff damper takes fewer (about 7,400 for 40 periods): not stopped
     r = simulate(make_model("full", IsolatorParameters()), Harmonic(math.radians(3), 12.0), 120.0,
                  max_evaluations=20_000)

@@ -526,7 +526,7 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
     """
     from ..binding import bind, built_fmus
     from ..export import ssp_members
-    from ..run import load
+    from ..run import check_isolator_cost, load
 
     if executor not in ("local", "dask"):
         raise RockisoError(f"executor {executor!r}: valid is 'local' or 'dask'")
@@ -547,7 +547,11 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
     fmus = None if scn.is_archive else {k: str(v) for k, v in built_fmus(fmu_dir).items()}
     base = bind(scn, list(sets), fmus=fmus)
     for case in cases:  # every case bound here: all scenario and --param errors before any run
-        bind(scn, _sets(case, sets), fmus=fmus)
+        bound_case = bind(scn, _sets(case, sets), fmus=fmus)
+        try:  # and a damper too stiff to run
+            check_isolator_cost(bound_case)
+        except RockisoError as exc:
+            raise RockisoError(f"the case {', '.join(_sets(case, []))}: {exc}") from None
     _check_metric(metric, base)
 
     members = ssp_members(base)
