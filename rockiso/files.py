@@ -404,19 +404,38 @@ def _probe(folder: Path, size: int) -> None:
         os.unlink(name)
 
 
-def check_writable_folder(folder: Path, option: str, need: int = PROBE_BYTES) -> None:
+def human_size(n: float) -> str:
+    """``"1.5 MiB"``, ``"640.0 kiB"``, ``"512 bytes"``."""
+    for unit, scale in (("GiB", 2**30), ("MiB", 2**20), ("kiB", 2**10)):
+        if n >= scale:
+            return f"{n / scale:.1f} {unit}"
+    return f"{n:.0f} bytes"
+
+
+def check_writable_folder(folder: Path, option: str, need: int = PROBE_BYTES,
+                          what: str = "the results") -> None:
     """Fail before a run (not after it) if the folder ``option`` names, or holds, cannot be created or
     written: its nearest existing ancestor must be a writable folder that takes ``need`` bytes (a
-    probe file of that size is written there and removed)."""
+    probe file of up to :data:`PROBE_BYTES` is written there and removed: a full or read-only disk is
+    found by the write itself; beyond it the disk's free space, shutil.disk_usage, must hold ``need``:
+    ``what`` is what needs it, named in the error with the figures)."""
     p = Path(folder)
     while not p.exists() and p != p.parent:
         p = p.parent
     if not p.is_dir():
         raise RockisoError(f"{option}: {p} exists and is not a folder")
     try:
-        _probe(p, need)
+        _probe(p, min(need, PROBE_BYTES))
     except OSError as exc:
         raise RockisoError(f"{option}: cannot write into {p}: {exc.strerror or exc}") from None
+    if need > PROBE_BYTES:
+        try:
+            free = shutil.disk_usage(p).free
+        except OSError as exc:
+            raise RockisoError(f"{option}: cannot tell the free space of {p}: {exc.strerror or exc}") from None
+        if free < need:
+            raise RockisoError(f"{option}: {p} has {human_size(free)} free; {what} need up to "
+                               f"{human_size(need)}: free some space or choose another folder")
 
 
 #: the variables Python's tempfile reads, in its order

@@ -217,3 +217,82 @@ def test_commands_that_write_nothing_do_not_need_a_tmpdir(tmp_path):
     r = rockiso("statics", "--json", env=env)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["k"] == 200.0
+
+
+# ------------------------------------------------------- class 3: every writer checks for its room
+
+@pytest.fixture
+def small_empty_disk(tmp_path):
+    """A 256 kB tmpfs with nothing on it: room for a probe, not for most result sets."""
+    mnt = tmp_path / "small"
+    _mount(mnt)
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def test_the_space_check_compares_the_need_with_the_free_bytes(small_empty_disk):
+    from rockiso.errors import RockisoError
+    from rockiso.files import check_writable_folder
+
+    free = __import__("shutil").disk_usage(small_empty_disk).free
+    assert 200_000 < free <= 256 * 1024
+    check_writable_folder(small_empty_disk / "new", "--out x", free - 4096, "the test's files")  # fits
+    with pytest.raises(RockisoError) as exc:
+        check_writable_folder(small_empty_disk / "new", "--out x", free + 4096, "the test's files")
+    assert str(exc.value) == (f"--out x: {small_empty_disk} has 256.0 kiB free; the test's files need up to "
+                              f"{(free + 4096) / 1024:.1f} kiB: free some space or choose another folder")
+    assert list(small_empty_disk.iterdir()) == []  # the probe is gone
+
+
+# each writer's estimate of what it writes (measured sizes in the comments where they are set), and
+# what it names
+ROOM = [
+    (["build"], "rockiso.build", "build_fmu", "3 FMUs need up to 6.0 MiB"),
+    (["linear", "paper-T3-A3"], "rockiso.analysis.linear_compare", "run_linear",
+     "linear.json and its plots need up to 1.0 MiB"),
+    (["calibrate", "--periods", "8"], "rockiso.analysis.calibrate", "calibrate",
+     "the calibration's files and scenarios need up to 2.0 MiB"),
+    (["frf", "--amplitude", "3", "--points", "100"], "rockiso.analysis.frf", "run_frf",
+     "frf.json, frf.csv and frf.png of 100 frequencies need up to 1.4 MiB"),
+    (["paper"], "rockiso.analysis.paper", "reproduce", "the figures and the report need up to 1.0 MiB"),
+    ([*SWEEP], "rockiso.analysis.sweep._SweepRun", "run", "the plots of 2 cases need up to 2.0 MiB"),
+    (["assess", "--duration", "20", "--seeds", "1"], "rockiso.analysis.sweep._SweepRun", "run",
+     "the plots of 1 case need up to 2.0 MiB"),
+    (["design", "--vary", "isolator.dh=0,1e-4", "--duration", "20", "--seeds", "1"],
+     "rockiso.analysis.sweep._SweepRun", "run", "the plots of 2 cases need up to 2.0 MiB"),
+]
+
+
+@pytest.mark.parametrize("argv, where, function, need", ROOM, ids=[r[0][0] for r in ROOM])
+def test_every_writer_checks_for_the_room_its_results_take(argv, where, function, need, small_empty_disk,
+                                                          capsys, fmu_env, monkeypatch):
+    import importlib
+
+    module, _, cls = where.partition("._")
+    target = importlib.import_module(module)
+    if cls:
+        target = getattr(target, "_" + cls)
+    monkeypatch.setattr(target, function, _never)
+    line = _one_line([*argv, "--out", str(small_empty_disk / "out")], capsys)
+    assert f"--out {small_empty_disk / 'out'}: {small_empty_disk} has 256.0 kiB free; " in line, line
+    assert need in line, line
+    assert list(small_empty_disk.iterdir()) == []
+
+
+def test_export_checks_for_the_room_of_its_fmus(small_empty_disk, capsys, fmu_env, monkeypatch, scenario_fmus):
+    import rockiso.export as export
+
+    monkeypatch.setattr(export, "write_ssp", _never)
+    need = sum(p.stat().st_size for p in scenario_fmus.values()) + (1 << 20)  # the three FMUs, and 1 MiB
+    out = small_empty_disk / "x.ssp"
+    line = _one_line(["export", "paper-T3-A3", "--out", str(out)], capsys)
+    assert line.endswith(f"--out {out}: {small_empty_disk} has 256.0 kiB free; the archive and its FMUs need up "
+                         f"to {need / 2**20:.1f} MiB: free some space or choose another folder"), line
+
+
+def test_a_writer_whose_results_fit_goes_on(small_empty_disk, capsys, fmu_env):
+    # a short run's results (a few kB) fit in the 256 kB: the check refuses only what cannot fit
+    assert main(["run", "paper-T3-A3", "--stop-time", "0.1", "--out", str(small_empty_disk / "out")]) == 0
+    assert (small_empty_disk / "out" / "results.csv").exists()

@@ -350,6 +350,20 @@ def _check_metric(metric: str | None, bound) -> None:
 SWEEP_FILES = ("sweep.csv", "sweep.json", "sweep.png", ".sweep.lock")
 
 
+#: The room a sweep's files take: the plots and reports (sweep.png 35 kB measured; assess's and
+#: design's own files are of the same kind) and, per case and per Real output of the scenario, its
+#: figures in sweep.csv and sweep.json (measured: 3.9 kB a case for paper-T3-A3's 11 outputs, 360
+#: bytes an output; twice that here).
+SWEEP_FIXED_BYTES = 2 << 20
+SWEEP_BYTES_PER_CASE_OUTPUT = 800
+
+
+def sweep_bytes(n_cases: int, base) -> int:
+    """The bytes a sweep of ``n_cases`` over the bound scenario ``base`` writes, at most."""
+    outputs = sum(1 for c in base.components for v in c.outputs() if v.type == "Real")
+    return SWEEP_FIXED_BYTES + n_cases * SWEEP_BYTES_PER_CASE_OUTPUT * max(outputs, 1)
+
+
 def _check_out(out: Path, own_files: tuple[str, ...] = ()) -> None:
     """``out`` must be new, empty, or a folder of an earlier run of a sweep (its sweep.json a sweep's
     and nothing in it but the files of a sweep and ``own_files``, those of the command that runs the
@@ -553,6 +567,11 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
         except RockisoError as exc:
             raise RockisoError(f"the case {', '.join(_sets(case, []))}: {exc}") from None
     _check_metric(metric, base)
+    if out is not None:  # the room its files take, now that the cases and the outputs are known
+        from ..files import check_writable_folder
+
+        check_writable_folder(out, f"--out {out}", sweep_bytes(len(cases), base),
+                              f"sweep.csv, sweep.json and the plots of {len(cases)} case{'' if len(cases) == 1 else 's'}")
 
     members = ssp_members(base)
     digest = _fingerprint(members)

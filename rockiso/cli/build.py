@@ -24,6 +24,11 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+#: the room one FMU takes on disk, with its OSP-IS description: about twice the 0.85-0.96 MB the
+#: three measured (FMI 2.0)
+FMU_BYTES = 2 << 20
+
+
 def run(args: argparse.Namespace) -> int:
     from fmpy import read_model_description
 
@@ -31,12 +36,12 @@ def run(args: argparse.Namespace) -> int:
     from ..files import atomic_write_bytes
     from ..osp import model_description_bytes
 
-    check_out_folder(args.out)
     known = fmu_names()
     names = args.names or known
     unknown = [n for n in names if n not in known]
     if unknown:
         raise RockisoError(f"unknown FMU {', '.join(unknown)}: known are {', '.join(known)}")
+    check_out_folder(args.out, need=len(names) * FMU_BYTES, what=f"{len(names)} FMUs")
     for name in names:
         cached = not args.force and is_cached(name, fmi=args.fmi)
         path = build_fmu(name, args.out, force=args.force, fmi=args.fmi)

@@ -86,6 +86,11 @@ class _Progress:
             sys.stderr.flush()
 
 
+#: calibrate's result set: per target an .ssv and a scenario folder (16 kB each), calibration.json,
+#: .md and .png (a plot like paper's, whose whole set is 241 kB): 2 MiB leaves room
+CALIBRATE_BYTES = 2 << 20
+
+
 def run(args) -> int:
     from ..analysis.calibrate import calibrate, paper_targets, write_fits
 
@@ -96,7 +101,7 @@ def run(args) -> int:
     workers = args.workers or min(4, os.cpu_count() or 1)
     out = Path(args.out) if args.out else None
     if out is not None:
-        check_out_folder(out)
+        check_out_folder(out, need=CALIBRATE_BYTES, what="the calibration's files and scenarios")
     which = ("experiment", "theory") if args.target == "both" else (args.target,)
     fits = {}
     for w in which:

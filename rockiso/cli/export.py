@@ -26,6 +26,12 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def exported_bytes(bound) -> int:
+    """What an export of ``bound`` takes: its FMUs' files (stored whole: an FMU is a zip already)
+    and 1 MiB for the scenario's own files (16-26 kB measured)."""
+    return sum(Path(c.fmu).stat().st_size for c in bound.components) + (1 << 20)
+
+
 def run(args) -> int:
     from ..files import check_writable_folder
     from ..run import prepare
@@ -49,6 +55,7 @@ def run(args) -> int:
         fmus = built_fmus(args.fmu_dir, fmi=3)
     bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,
                     fmus=fmus, fmu_dir=args.fmu_dir)
+    check_writable_folder(out.parent, f"--out {out}", exported_bytes(bound), "the archive and its FMUs")
     try:
         write_ssp(bound, out)
     except OSError as exc:
@@ -67,6 +74,7 @@ def _run_osp(args, out: Path) -> int:
     check_writable_folder(out.parent, f"--out {out}")
     bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,
                     fmu_dir=args.fmu_dir)
+    check_writable_folder(out.parent, f"--out {out}", exported_bytes(bound), "the folder and its FMUs")
     try:
         write_osp_folder(bound, out)
     except OSError as exc:

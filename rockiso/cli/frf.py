@@ -85,6 +85,11 @@ class _Progress:
             sys.stderr.flush()
 
 
+#: frf's result set: the plot and the files' fixed part, and per frequency its rows in frf.json and
+#: frf.csv (two directions, a few hundred bytes each)
+FRF_BYTES, FRF_POINT_BYTES = 1 << 20, 4096
+
+
 def run(args) -> int:
     from ..analysis.frf import run_frf
     from ..models.stepped_sine import SweepProtocol
@@ -129,7 +134,8 @@ def run(args) -> int:
         raise RockisoError(f"--{exc.name.replace('_', '-')}: {exc}") from None
     out = Path(args.out) if args.out else None
     if out is not None:
-        check_out_folder(out)
+        check_out_folder(out, need=FRF_BYTES + args.points * FRF_POINT_BYTES,
+                         what=f"frf.json, frf.csv and frf.png of {args.points} frequencies")
     progress = _Progress()
     try:
         res = run_frf(math.radians(args.amplitude), model=args.model, f_min=args.f_min, f_max=args.f_max,

@@ -8,6 +8,10 @@ from .params import check_out_folder, folder, finite_float
 from ..errors import RockisoError
 
 
+#: linear's result set: 235 kB measured (paper-T3-A3, two plots), with room
+LINEAR_BYTES = 1 << 20
+
+
 def register(sub) -> None:
     p = sub.add_parser(
         "linear", help="compare a scenario's co-simulated isolator with linear models (python-control)",
@@ -34,7 +38,7 @@ def run(args) -> int:
 
     out = Path(args.out) if args.out else None
     if out is not None:
-        check_out_folder(out)
+        check_out_folder(out, need=LINEAR_BYTES, what="linear.json and its plots")
     cmp = run_linear(args.scenario, stop_time=args.stop_time, sets=args.set, fmu_dir=args.fmu_dir,
                      progress=True)
     if out is not None:

@@ -36,7 +36,7 @@ def run(args) -> int:
                            f"ratio; the paper's figures take 0.02-0.4)")
     check_periods(args.periods)
     out = Path(args.out)
-    check_out_folder(out, need=PAPER_BYTES)
+    check_out_folder(out, need=PAPER_BYTES, what="the figures and the report")
     report, files = reproduce(zeta=args.zeta, periods=args.periods)
     try:
         paths = atomic_write_files(out, files)

@@ -77,9 +77,10 @@ def folder(text: str) -> str:
     return text
 
 
-def check_out_folder(out, option: str = "--out", need: int | None = None) -> None:
+def check_out_folder(out, option: str = "--out", need: int | None = None, what: str = "the results") -> None:
     """Refuse, before any work, an output folder that is a file or cannot be created or written (its
-    nearest existing ancestor is not writable, or its disk is full)."""
+    nearest existing ancestor is not writable, or its disk is full, or has less than ``need`` bytes
+    free for ``what``)."""
     from pathlib import Path
 
     from ..files import PROBE_BYTES, check_writable_folder
@@ -87,7 +88,7 @@ def check_out_folder(out, option: str = "--out", need: int | None = None) -> Non
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RockisoError(f"{option} {out}: exists and is not a folder")
-    check_writable_folder(out, f"{option} {out}", need or PROBE_BYTES)
+    check_writable_folder(out, f"{option} {out}", need or PROBE_BYTES, what)
 
 
 def check_periods(periods: int, option: str = "--periods") -> None:
