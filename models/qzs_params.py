@@ -76,9 +76,10 @@ STOP_LAWS = {STOP_NONE: "none", STOP_LINEAR: "linear spring-dashpot",
 #: which the error control resolves in tens of steps per contact; far stiffer stops only make every
 #: contact cost more steps than an fmi2DoStep may take (qzs_stepper.MAX_STEPS).
 #: N.s/m, N.m.s/rad: the largest damping coefficient (c, c_t, c_paper) a model takes. Far beyond any
-#: damper of this isolator (its defaults are 10 and 0; c_t = 100 makes the platform follow the base
-#: within a millisecond), and where a run's cost is still bounded: the cost of an explicit
-#: integration grows with the damping (see qzs_dynamics.MAX_EVALUATIONS).
+#: damper of this isolator (its defaults are 10 and 0; c_t = 1e3 makes the platform follow the base
+#: within a millisecond). The monolithic solve takes any of them in bounded time (Radau where stiff,
+#: qzs_dynamics.choose_method); a co-simulation, whose FMU integrates explicitly, is refused up front
+#: past rockiso.run.MAX_ISOLATOR_EVALUATIONS.
 MAX_DAMPING = 1e6
 MAX_STOP_STIFFNESS = 1e6  # N.m/rad
 MAX_STOP_DAMPING = 1e6  # N.m.s/rad
