@@ -135,16 +135,18 @@ STIFF_EVALUATIONS_PER_RATE = 4.4
 US_PER_EVALUATION = 2.0  # measured: 1.9-3.2 us
 
 
-def isolator_cost(bound: BoundScenario) -> list[tuple[str, float, float]]:
+def isolator_cost(bound: BoundScenario, duration: float | None = None) -> list[tuple[str, float, float]]:
     """(component, damping rate [1/s], estimated evaluations over the run) of every QzsIsolator of
     ``bound`` integrated by its error-controlled DOPRI5 (integrator 1), from its parameters through
-    the pure model (qzs_dynamics.damping_rate): the part of the cost a stiff damper adds."""
+    the pure model (qzs_dynamics.damping_rate): the part of the cost a stiff damper adds, over
+    ``duration`` seconds of simulated time (default: the scenario's run)."""
     from .models.qzs_dynamics import damping_rate, make_model
     from .models.qzs_params import IsolatorParameters
     from .models.validation import ParameterError, parameter_names
 
     names = set(parameter_names(IsolatorParameters))
-    duration = float(bound.scenario.stop_time - bound.scenario.start_time)
+    if duration is None:
+        duration = float(bound.scenario.stop_time - bound.scenario.start_time)
     found = []
     for comp in bound.components:
         if comp.md.coSimulation.modelIdentifier != "QzsIsolator":
@@ -163,21 +165,24 @@ def isolator_cost(bound: BoundScenario) -> list[tuple[str, float, float]]:
     return found
 
 
-def check_isolator_cost(bound: BoundScenario) -> None:
+def check_isolator_cost(bound: BoundScenario, duration: float | None = None, what: str = "of the run",
+                        shorten: str = "shorten the run to at most") -> None:
     """Refuse, before it starts, a run whose isolator's damper would make its explicit integrator
-    take more than :data:`MAX_ISOLATOR_EVALUATIONS` evaluations, with the figures."""
-    for name, rate, evaluations in isolator_cost(bound):
+    take more than :data:`MAX_ISOLATOR_EVALUATIONS` evaluations over ``duration`` seconds of
+    simulated time (default: the scenario's run), with the figures."""
+    for name, rate, evaluations in isolator_cost(bound, duration):
         if evaluations <= MAX_ISOLATOR_EVALUATIONS:
             continue
         scn = bound.scenario
-        duration = float(scn.stop_time - scn.start_time)
+        if duration is None:
+            duration = float(scn.stop_time - scn.start_time)
         longest = MAX_ISOLATOR_EVALUATIONS / (STIFF_EVALUATIONS_PER_RATE * rate)
         minutes = evaluations * US_PER_EVALUATION * 1e-6 / 60.0
         raise RockisoError(
             f"component '{name}': its damping makes the equations of motion stiff (damping rate "
             f"|d phi''/d phi'| = {rate:.3g} /s): its explicit integrator needs about {evaluations:.2g} "
-            f"evaluations for the {duration:g} s of the run (about {minutes:.0f} min), more than the limit "
-            f"of {MAX_ISOLATOR_EVALUATIONS:.0e}: shorten the run to at most {longest:.3g} s, or lower "
+            f"evaluations for the {duration:.4g} s {what} (about {minutes:.0f} min), more than the limit "
+            f"of {MAX_ISOLATOR_EVALUATIONS:.0e}: {shorten} {longest:.3g} s, or lower "
             f"the damping (the platform follows the deck within a millisecond from c_t = 1e3 N m s/rad "
             f"on); 'rockiso simulate' runs any damping up to the limits (implicit Radau)")
 

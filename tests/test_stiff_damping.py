@@ -154,3 +154,21 @@ def test_a_short_heavily_damped_run_runs(tmp_path, fmu_env):
     rows = list(csv.DictReader((out / "results.csv").open()))
     psi = [abs(float(r["isolator.phi"]) - float(r["wave.theta"])) for r in rows]
     assert max(psi) < 1e-5, max(psi)  # quasi-static: (I_eff + ...) theta' / c_t, about 1e-6 rad here
+
+
+def test_frf_refuses_a_damper_too_stiff_for_its_sweep_before_it_starts(capsys, fmu_env, monkeypatch):
+    # frf steps the FMU through a session of its own, not a run: its least simulated time is known
+    # from the frequencies (two measurement windows of 10 periods each)
+    import rockiso.analysis.frf as frf
+    from rockiso.cli import main
+
+    monkeypatch.setattr(frf, "_run_jobs", _never)
+    try:
+        code = main(["frf", "--amplitude", "3", "--points", "4", "--set", "isolator.c_t=1e5"])
+    except SystemExit as exc:
+        code = exc.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    # 20 periods at each of 0.05, 0.108, 0.232, 0.5 Hz (4 log-spaced, the defaults 0.05-0.5 Hz): 711.8 s
+    assert "about 4.9e+08 evaluations for the 711.8 s that a direction of the sweep simulates at least" in err[0]
+    assert "so that a direction simulates at most 87.4 s" in err[0], err[0]

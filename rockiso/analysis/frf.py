@@ -147,6 +147,13 @@ def run_frf(amplitude: float, *, model: str = "full", f_min: float = 0.05, f_max
     sets = list(sets)
     check_sets(sets)
     bound = bind_frf(model, sets, fmus, fmu_dir)
+    # the least a direction simulates: every frequency held for two measurement windows (the steady
+    # test) or min_periods; a damper too stiff for the FMU's integrator over that is refused now
+    from ..run import check_isolator_cost
+
+    least = float(sum(max(proto.min_periods, 2 * proto.measure_periods) / f for f in freqs))
+    check_isolator_cost(bound, least, "that a direction of the sweep simulates at least",
+                        "choose fewer or higher frequencies so that a direction simulates at most")
     iso = bound.component("isolator")
     values = {n: p.value for n, p in iso.component.parameters.items()}
     params = isolator_params(values, origin={n: p.origin for n, p in iso.component.parameters.items()})
