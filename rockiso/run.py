@@ -140,7 +140,7 @@ def isolator_cost(bound: BoundScenario, duration: float | None = None) -> list[t
     ``bound`` integrated by its error-controlled DOPRI5 (integrator 1), from its parameters through
     the pure model (qzs_dynamics.damping_rate): the part of the cost a stiff damper adds, over
     ``duration`` seconds of simulated time (default: the scenario's run)."""
-    from .models.qzs_dynamics import damping_rate, make_model
+    from .models.qzs_dynamics import damping_rate, model_for
     from .models.qzs_params import IsolatorParameters
     from .models.validation import ParameterError, parameter_names
 
@@ -155,9 +155,10 @@ def isolator_cost(bound: BoundScenario, duration: float | None = None) -> list[t
         if int(values.get("integrator", 1)) != 1:
             continue
         try:
-            params = IsolatorParameters(**{n: float(v) if n != "stop_law" else int(v)
-                                           for n, v in values.items() if n in names})
-            model = make_model("reduced" if int(values.get("model", 1)) == 2 else "full", params)
+            # model_for keeps the last parameter sets' models: building one took 1 ms of every run
+            fields = tuple(sorted((n, float(v) if n != "stop_law" else int(v))
+                                  for n, v in values.items() if n in names))
+            model = model_for("reduced" if int(values.get("model", 1)) == 2 else "full", fields)
             rate = damping_rate(model, lambda t: (0.0, 0.0, 0.0))
         except (ParameterError, ArithmeticError, ValueError, TypeError):
             continue  # the FMU itself says what is wrong with its parameters

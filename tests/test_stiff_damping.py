@@ -25,12 +25,12 @@ from rockiso.models.validation import LimitError
 ROCKING = Harmonic(math.radians(3.0), 12.0)
 
 
-@pytest.mark.parametrize("kind", ["full", "reduced"])
-@pytest.mark.parametrize("damping", [dict(c_t=1e3), dict(c_t=1e5), dict(c_t=1e6), dict(c_paper=1e6)],
-                         ids=["c_t=1e3", "c_t=1e5", "c_t=1e6", "c_paper=1e6"])
+# (the reduced model has no c_paper damper: that case is the full mechanism's only)
+@pytest.mark.parametrize("kind, damping", [(k, d) for k in ("full", "reduced")
+                                           for d in (dict(c_t=1e3), dict(c_t=1e5), dict(c_t=1e6), dict(c_paper=1e6))
+                                           if not (k == "reduced" and "c_paper" in d)],
+                         ids=lambda x: x if isinstance(x, str) else ",".join(f"{k}={v:g}" for k, v in x.items()))
 def test_a_heavily_damped_isolator_follows_the_deck_in_bounded_evaluations(kind, damping):
-    if kind == "reduced" and "c_paper" in damping:
-        pytest.skip("the reduced model has no c_paper damper")
     model = make_model(kind, IsolatorParameters(**damping))
     rate = damping_rate(model, ROCKING)
     assert rate > 100.0  # stiff: an explicit step would have to stay below 3 / rate
