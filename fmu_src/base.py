@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import sys
+import weakref
 from abc import ABCMeta, abstractmethod
 from typing import Any, Callable, Iterable, Mapping
 
@@ -46,7 +47,7 @@ from ..models.validation import (MAX_START_TIME_ABS, MOTION_LIMITS, DerivedValue
 from . import fmu_state, model_description
 from .fmi_states import FmiState, FmiStateMachine, UsageError
 from .fmu_state import StateFormatError, StateValue
-from .pythonfmu_compat import (keep_alive_after_exception, native_loader_present,
+from .pythonfmu_compat import (SlaveLogQueue, keep_alive_after_exception, native_loader_present,
                                reference_module_globals, release_mro_lists, release_path_entry,
                                report)
 from .units import DIMENSIONLESS
@@ -149,9 +150,23 @@ class _Fmi2SlaveForFindClass:
 _FMI2SLAVE_FOR_FIND_CLASS = _Fmi2SlaveForFindClass()
 
 
+# By slave module name: the code of its first run and the parts of the dotted names in it, interned
+# (pythonfmu_compat, 16).
+_MODULE_CODE: dict = {}
+
+
 def finding_class(cls: type) -> None:
-    """Called last in a slave's module: pythonfmu's findClass reads the slave's MRO next."""
+    """Called last in a slave's module: pythonfmu's findClass reads the slave's MRO next.
+
+    Also keeps the code of the module's first run (the import) alive: pythonfmu compiles the
+    module's text again at every fmi2Instantiate, and the names its parser interns (an import's
+    dotted module name, and each part of it) would otherwise be new interned strings each time,
+    freed again after the run; that churn makes Python's table of interned strings double once
+    (pythonfmu_compat, 16)."""
     _DefinedOnce._finding.add(cls)
+    if cls.__module__ not in _MODULE_CODE:
+        code = sys._getframe(1).f_code
+        _MODULE_CODE[cls.__module__] = (code, {sys.intern(p) for n in code.co_names for p in n.split(".")})
 
 
 # Instantiations between two searches for the MRO lists findClass leaked (pythonfmu_compat, 15).
@@ -240,6 +255,35 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
                                         variability=fmi_layer.Variability.continuous,
                                         description="simulation time", unit="s",
                                         getter=self._time, setter=self._set_time), nested=False)
+
+    # pythonfmu_compat, 16: the log queue pythonfmu's C++ holds is what frees the slave
+    @property
+    def log_queue(self) -> list:
+        """pythonfmu's queue of messages for the importer (its ``log`` appends to it)."""
+        d = self.__dict__
+        queue = d.get("_log_queue")
+        if queue is None:
+            ref = d.get("_log_queue_ref")
+            queue = ref() if ref is not None else None
+        if queue is None:  # not set yet (or released with the instance)
+            self.log_queue = []
+            queue = d["_log_queue"]
+        return queue
+
+    @log_queue.setter
+    def log_queue(self, value: list) -> None:  # pythonfmu's __init__: self.log_queue = []
+        queue = SlaveLogQueue(value)
+        queue.owner = weakref.ref(self)
+        self.__dict__["_log_queue"] = queue
+        self.__dict__.pop("_log_queue_ref", None)
+
+    def _get_log_queue(self) -> list:
+        """What pythonfmu's C++ calls once, right after ``__init__``, and holds until it lets the
+        instance go: from then on the slave refers to the queue only weakly (pythonfmu_compat, 16)."""
+        queue = self.log_queue
+        self.__dict__["_log_queue_ref"] = weakref.ref(queue)
+        self.__dict__.pop("_log_queue", None)
+        return queue
 
     def _time(self) -> float:
         """The independent variable of an FMI 3.0 build: the current communication point."""

@@ -45,7 +45,30 @@ In the FMU's Python code (this module, used by :mod:`.base`):
     can see); :func:`release_path_entry` frees the sys.path string. ``clearLogBuffer`` keeps a
     reference to the text and the category of every message it passes on: the base slave's
     ``log`` passes one category string per status and interns the text, so a repeated message
-    costs nothing more.
+    costs nothing more. The bytes copies (three a cycle, 0.2 MB per 1000) are what is left of
+    findClass's leaks; under the native loader (Linux) findClass runs once per instance name and
+    folder, as the loader reuses pythonfmu's instances (its "spares", 17).
+16. **Instantiate/free grew the process's memory** (issue 20: 1.7 to 4.0 MB of RSS per 1000
+    cycles, ``tests/test_leaks.py``), though nothing was lost for good:
+
+    - *Dead slaves waited for the garbage collector.* pythonfmu's getter of every variable closes
+      over the variable and the slave, so every slave is a reference cycle, freed only when the
+      collector comes to its generation, often hundreds of instantiations later; the pages the
+      dead slaves took meanwhile stay with the process. The base slave hands pythonfmu its log
+      queue as a :class:`SlaveLogQueue` and from then on refers to it only weakly: when pythonfmu
+      releases the queue (fmi2FreeInstance, fmi2Reset) the queue breaks the slave's cycles, and
+      the slave is freed there and then.
+    - *Python's table of interned strings doubled once* (0.5 MB, at about the 800th cycle): three
+      interned strings were made and freed at every instantiation (the parts of the FMU's path that
+      pathlib interns in :func:`native_loader_present`, and the names of the slave module's dotted
+      imports that the parser interns when findClass recompiles it); a dict that gains and loses
+      keys runs out of free slots and is rebuilt at three times its live keys, which had crossed
+      2**15 / 3. :func:`native_loader_present` uses ``os.path``, and ``base.finding_class`` keeps
+      the names of the module's first run alive.
+    - *A bounded cache:* a tuple built from a generator is grown by resizing and, freed, joins
+      Python's free list of its size (at most 2000 per size). The parameter tuples of
+      ``models.validation`` are built from lists; the stdlib's (``dataclasses.fields``) still fill
+      one or two such lists, 0.1 to 0.4 MB, once.
 
 In the native loader (``fmu_src/native_*.c``, Linux; ``native_fmi2.c``'s head comment has the details):
 
@@ -60,6 +83,9 @@ In the native loader (``fmu_src/native_*.c``, Linux; ``native_fmi2.c``'s head co
 11. **Calls that crash it**: NULL or foreign instance and state pointers, NULL arrays, a
     serialization buffer larger than the state, fmi2GetBooleanStatus(fmi2Terminated) true after a
     discarded step: checked or answered by the loader.
+17. **Every fmi2Instantiate rebuilds** what pythonfmu finds of the slave (15): the loader keeps the
+    instances freed as spares and takes one back with pythonfmu's fmi2Reset (a new Python slave)
+    for an instantiation with the same name, resources and visible flag (``native_fmi2.c``, 6).
 
 In the host (rockiso.engines):
 
@@ -71,12 +97,13 @@ In the host (rockiso.engines):
 """
 from __future__ import annotations
 
+import _ctypes
 import ctypes
 import gc
 import os
 import sys
 import traceback
-from pathlib import Path
+import weakref
 from typing import Any
 
 from .fmi_layer import Status as Fmi2Status  # Fmi3Status in an FMI 3.0 build (fmi_layer)
@@ -138,6 +165,28 @@ def release_path_entry(folder: str | None) -> None:
         ctypes.pythonapi.Py_DecRef(ctypes.py_object(newest))
 
 
+class SlaveLogQueue(list):
+    """The log queue of a slave once pythonfmu's C++ holds it (16): the slave refers to it only
+    weakly, so pythonfmu's reference is the last one, and when pythonfmu lets the instance go
+    (fmi2FreeInstance, fmi2Reset) the queue dies with it and breaks the reference cycles of the
+    slave: pythonfmu's getter of every variable closes over the variable and the slave, and the
+    base slave's setters over the slave. Unbroken, the collector frees a slave only at a later
+    collection (often of the oldest generation, hundreds of instantiations later), and the
+    memory of the dead instances piles up in between."""
+
+    __slots__ = ("owner", "__weakref__")
+
+    def __del__(self) -> None:
+        ref = getattr(self, "owner", None)
+        owner = ref() if ref is not None else None
+        if owner is None:
+            return
+        variables = owner.__dict__.get("vars")
+        for var in (variables.values() if isinstance(variables, dict) else ()):
+            var.__dict__.clear()  # its getter, setter, and the rest
+        owner.__dict__.clear()
+
+
 def native_loader_present(slave: Any) -> bool:
     """Whether this FMU instance runs under rockiso's native loader (2): its own
     ``binaries/linux64/<model>.so`` is loaded in this process and exports ``rockiso_loader_abi``.
@@ -148,11 +197,21 @@ def native_loader_present(slave: Any) -> bool:
     from .fmi_layer import FMI_VERSION
 
     platform = "x86_64-linux" if FMI_VERSION == 3 else "linux64"  # FMI 3.0's name of the folder
-    path = Path(resources).parent / "binaries" / platform / f"{slave.modelName}.so"
+    # os.path and _ctypes, not pathlib and ctypes.CDLL: pathlib interns every part of the path and
+    # CDLL makes a class per library, both new objects at every instantiation (16)
+    path = os.path.join(os.path.dirname(os.path.normpath(resources)), "binaries", platform, slave.modelName + ".so")
     try:  # RTLD_NOLOAD: the library already loaded (glibc matches it by file), never a new load
-        return hasattr(ctypes.CDLL(str(path), mode=os.RTLD_NOLOAD), "rockiso_loader_abi")
+        handle = _ctypes.dlopen(path, os.RTLD_NOLOAD)
     except OSError:
         return False
+    # the handle is never closed, as ctypes.CDLL never closed it: each instance holds one reference
+    # to the loaded library, and fmpy's FMU2Slave, whose freeInstance unloads the library it
+    # loaded once, can instantiate again only thanks to these references
+    try:
+        _ctypes.dlsym(handle, "rockiso_loader_abi")
+    except OSError:
+        return False
+    return True
 
 
 def report(slave: Any, exc: BaseException, status: Fmi2Status = Fmi2Status.error,

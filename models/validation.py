@@ -189,12 +189,15 @@ def spec(default: Any, unit: str, description: str, lo: float | None = None,
 def parameter_fields(cls_or_obj: Any) -> tuple[dataclasses.Field, ...]:
     """The fields of a dataclass that are parameters: those made with :func:`spec` (and passed to
     ``__init__``). The one rule for which fields become FMU parameters, CLI options and docs rows."""
-    return tuple(f for f in dataclasses.fields(cls_or_obj) if f.metadata and f.init)
+    # from a list, not a generator: a tuple built from a generator is grown by resizing, and freed
+    # it joins Python's free list of its final size, up to 2000 of them (0.7 MB for the FMUs, which
+    # build these at every initialization: tests/test_leaks.py)
+    return tuple([f for f in dataclasses.fields(cls_or_obj) if f.metadata and f.init])
 
 
 def parameter_names(cls_or_obj: Any) -> tuple[str, ...]:
     """The names of :func:`parameter_fields`, in declaration order."""
-    return tuple(f.name for f in parameter_fields(cls_or_obj))
+    return tuple([f.name for f in parameter_fields(cls_or_obj)])
 
 
 def validate_dataclass(obj: Any, skip: Any = ()) -> None:
