@@ -32,6 +32,11 @@
  *    serialization buffer of the wrong size, state bytes that are not a state of this FMU (header
  *    checked in native_state.c, payload in fmu_src/fmu_state.py), a wrong fmuType or GUID, and
  *    resources that are not this FMU's own (resources/rockiso_guid.txt names another model or GUID).
+ * 6. Memory (issue 20): fmi2FreeInstance keeps pythonfmu's instance as a spare (up to MAX_SPARES,
+ *    the oldest freed first) and an fmi2Instantiate with the same name, resources and visible flag
+ *    takes it back through pythonfmu's fmi2Reset, which makes a new Python slave: pythonfmu's
+ *    re-run of the slave's module, its class search (which leaks three bytes objects each time)
+ *    and its sys.path insertion happen once, not at every instantiation ("spares" below).
  *
  * Everything FMI-2.0-specific is in this file: its FMI 3.0 twin is native_fmi3.c beside it
  * (rockiso build --fmi 3), forwarding to pythonfmu3's binary with the same registry, Python and
@@ -102,9 +107,84 @@ static int load_inner(const char *self_dir, const char *resources, Buffer *err) 
     return 0;
 }
 
+/* ------------------------------------------------------------ spares: pythonfmu's instances reused */
+/* pythonfmu's fmi2Instantiate runs the slave's module again, looks for the class in it and inserts
+ * the resources folder into sys.path, and its findClass leaks three bytes objects each time
+ * (fmu_src/pythonfmu_compat.py, 15); the module's recompilation is also most of what an
+ * instantiation allocates for a moment. fmi2FreeInstance therefore keeps pythonfmu's instance
+ * (up to MAX_SPARES of them, the oldest really freed first) and an fmi2Instantiate with the same
+ * instance name, resources path and visible flag takes it back with pythonfmu's fmi2Reset, which
+ * makes a new Python slave of the class found before: the host gets a fresh instance, pythonfmu
+ * builds nothing else. Never an instance that was lost to an fmi2Fatal, nor one reached through a
+ * descriptor of the FMU's folder (pythonfmu_path's "%20" case). */
+#define MAX_SPARES 2
+typedef struct Spare {
+    fmi2CallbackFunctions relay; /* what pythonfmu's logger holds: lives as long as its instance */
+    fmi2Component inner;
+    char *name;
+    char given[PATH_MAX];
+    fmi2Boolean visible;
+    struct Spare *next;
+} Spare;
+static Spare *spares; /* guarded by global_lock, newest first */
+static int n_spares;
+
+static void free_spare(Spare *sp) {
+    inner.FreeInstance(sp->inner);
+    free(sp->name);
+    free(sp);
+}
+
+/* A new spare for the instance `in` is about to make (its relay is the one pythonfmu gets), or NULL. */
+static Spare *new_spare(const Instance *in, const char *given, fmi2Boolean visible) {
+    Spare *sp = calloc(1, sizeof *sp);
+    if (!sp || !(sp->name = strdup(in->name))) {
+        free(sp);
+        return NULL;
+    }
+    snprintf(sp->given, sizeof sp->given, "%s", given);
+    sp->visible = visible;
+    sp->relay = in->relay;
+    return sp;
+}
+
+/* A spare for (name, given, visible), taken out of the list, or NULL. */
+static Spare *take_spare(const char *name, const char *given, fmi2Boolean visible) {
+    pthread_mutex_lock(&global_lock);
+    Spare *found = NULL;
+    for (Spare **p = &spares; *p; p = &(*p)->next)
+        if (strcmp((*p)->name, name) == 0 && strcmp((*p)->given, given) == 0 && (*p)->visible == visible) {
+            found = *p;
+            *p = found->next;
+            n_spares--;
+            break;
+        }
+    pthread_mutex_unlock(&global_lock);
+    return found;
+}
+
+/* Keep `sp` (its host is gone: no messages reach anyone until it is reused); past MAX_SPARES the
+ * oldest is freed. */
+static void keep_spare(Spare *sp) {
+    sp->relay.componentEnvironment = NULL; /* relay_logger drops messages without an instance */
+    Spare *evicted = NULL;
+    pthread_mutex_lock(&global_lock);
+    sp->next = spares;
+    spares = sp;
+    if (++n_spares > MAX_SPARES) {
+        Spare **p = &spares;
+        while ((*p)->next) p = &(*p)->next;
+        evicted = *p;
+        *p = NULL;
+        n_spares--;
+    }
+    pthread_mutex_unlock(&global_lock);
+    if (evicted) free_spare(evicted);
+}
+
 __attribute__((destructor)) static void unload(void) {
-    /* never unload pythonfmu's code while an instance of it lives */
-    if (inner_lib && live_instances == 0) {
+    /* never unload pythonfmu's code while an instance of it lives, or is kept as a spare */
+    if (inner_lib && live_instances == 0 && n_spares == 0) {
         dlclose(inner_lib);
         inner_lib = NULL;
     }
@@ -161,14 +241,34 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
         say(in, fmi2Error, "fmi2Instantiate: %s", text_of(&err));
         goto fail;
     }
-    /* logging on: pythonfmu forwards a message only when it is, and this layer filters */
-    pthread_mutex_lock(&instantiate_lock);
-    in->inner = inner.Instantiate(in->name, fmuType, fmuGUID, given, &in->relay, visible, fmi2True);
-    pthread_mutex_unlock(&instantiate_lock);
-    if (!in->inner) {
-        say(in, fmi2Error, "fmi2Instantiate: pythonfmu could not create the instance (see the messages before)");
-        goto fail;
+    Spare *sp = in->root_fd < 0 ? take_spare(in->name, given, visible) : NULL;
+    if (sp) { /* a kept instance of pythonfmu's: a new Python slave in it (see "spares" above) */
+        sp->relay = in->relay;
+        if (inner.Reset(sp->inner) == fmi2OK) {
+            in->inner = sp->inner;
+        } else { /* cannot be (it was made with these arguments): free it, instantiate anew */
+            sp->relay.componentEnvironment = NULL;
+            free_spare(sp);
+            sp = NULL;
+        }
     }
+    if (!sp) {
+        sp = in->root_fd < 0 ? new_spare(in, given, visible) : NULL; /* NULL: not reusable, or no memory */
+        /* logging on: pythonfmu forwards a message only when it is, and this layer filters */
+        pthread_mutex_lock(&instantiate_lock);
+        in->inner = inner.Instantiate(in->name, fmuType, fmuGUID, given, sp ? &sp->relay : &in->relay, visible, fmi2True);
+        pthread_mutex_unlock(&instantiate_lock);
+        if (!in->inner) {
+            if (sp) {
+                free(sp->name);
+                free(sp);
+            }
+            say(in, fmi2Error, "fmi2Instantiate: pythonfmu could not create the instance (see the messages before)");
+            goto fail;
+        }
+        if (sp) sp->inner = in->inner;
+    }
+    in->spare = sp;
     buffer_free(&err);
     register_instance(in);
     return in;
@@ -196,8 +296,17 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
         free_box(in, in->states);
         in->states = next;
     }
-    inner.FreeInstance(in->inner); /* after a Fatal too: fmu_src keeps pythonfmu's objects alive */
-    free_shell(in);                /* and its descriptor of the FMU's folder, if it has one */
+    Spare *sp = in->spare;
+    if (sp && !in->lost) {
+        keep_spare(sp); /* see "spares" above */
+    } else {
+        inner.FreeInstance(in->inner); /* after a Fatal too: fmu_src keeps pythonfmu's objects alive */
+        if (sp) {
+            free(sp->name);
+            free(sp);
+        }
+    }
+    free_shell(in); /* and its descriptor of the FMU's folder, if it has one */
 }
 
 /* -------------------------------------------------------------------------- FMI: the rest */

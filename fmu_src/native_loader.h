@@ -120,6 +120,7 @@ typedef struct Instance {
     int stepped;      /* a doStep succeeded: last_time is meaningful */
     double last_time; /* end of the last successful step (fmi2LastSuccessfulTime) */
     StateBox *states;
+    void *spare; /* FMI 2.0: the reusable part of pythonfmu's instance (native_fmi2.c), or NULL */
 } Instance;
 
 extern pthread_mutex_t global_lock; /* this copy's statics */
