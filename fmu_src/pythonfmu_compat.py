@@ -67,8 +67,8 @@ In the FMU's Python code (this module, used by :mod:`.base`):
       the names of the module's first run alive.
     - *A bounded cache:* a tuple built from a generator is grown by resizing and, freed, joins
       Python's free list of its size (at most 2000 per size). The parameter tuples of
-      ``models.validation`` are built from lists; the stdlib's (``dataclasses.fields``) still fill
-      one or two such lists, 0.1 to 0.4 MB, once.
+      ``models.validation`` are built from lists; tuples of one other size per FMU, built
+      elsewhere (not traced further), still fill one such list, 0.1 to 0.4 MB, once.
 
 In the native loader (``fmu_src/native_*.c``, Linux; ``native_fmi2.c``'s head comment has the details):
 

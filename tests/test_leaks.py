@@ -33,8 +33,9 @@ TiltSensor 4.0 -> 0.42 MB (FMI 3.0: 0.16, 0.48, 0.39 MB). What it was:
   pythonfmu's instance and the next fmi2Instantiate of the same name and folder takes it back with
   fmi2Reset (fmu_src/native_fmi2.c, "spares"): findClass runs once ("alive" below: the spare's
   slave). pythonfmu3 (FMI 3.0) imports the module once and has no findClass.
-- What is left is bounded: Python's free list of tuples of one size (at most 2000, filled by the
-  tuples dataclasses.fields builds from a generator), 0.1 to 0.4 MB once.
+- What is left is bounded: Python's free list of tuples of one size (at most 2000; tuples built
+  from a generator, by resizing, join it when freed: 20-item ones for SeaWave, 11 for TiltSensor,
+  5 for QzsIsolator, their builder not traced further), 0.1 to 0.4 MB once.
 The first suspects were not it: the C layer's forwarding of fmi2ExitInitializationMode only ran the
 slave code that made the cycles; pythonfmu's log buffer keeps references to shared strings only
 (base.RockisoSlave.log); native_loader_present's dlopen reference costs a count, not memory.
