@@ -751,7 +751,8 @@ def main(argv=None) -> int:
 
     targets = {"equal_accuracy": lambda tmp: target_equal_accuracy(tmp, args.quick, repeat),
                "setup": lambda tmp: setup_cost(tmp, args.quick, repeat),
-               "engines": lambda tmp: target_engines(tmp, args.quick, max(1, repeat // 2)),
+               # (whole 600 s runs, but a median of 3 moved by 0.3 on this shared VM: the full count)
+               "engines": lambda tmp: target_engines(tmp, args.quick, repeat),
                "sweep": lambda tmp: target_sweep(args.quick, 1 if args.quick else 3),
                "fmus_alone": lambda tmp: target_fmus_alone(args.quick, repeat)}
     only = set(targets) if not args.only else {t.strip() for t in args.only.split(",")}
