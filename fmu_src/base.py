@@ -247,6 +247,7 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         self._fmi = FmiStateMachine()
         self.start_time = 0.0  # fmi2SetupExperiment's startTime
         self.next_time = math.nan  # where the next fmi2DoStep must start (after initialization)
+        self._own_states: dict[bytes, dict[str, StateValue]] = {}  # see _encode_state
         self._loader = native_loader_present(self)
         if fmi_layer.FMI_VERSION == 3:
             # FMI 3.0 requires one independent variable (fmpy's validation refuses an FMU without
@@ -727,7 +728,7 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         # A state this instance wrote holds values it held, so restoring the very same bytes needs
         # neither decoding nor checking (a kept instance's reset is such a restore: rockiso.engines.
         # fmpy_instance, issue 17). The last few are kept; any other bytes are decoded and checked.
-        own = self.__dict__.setdefault("_own_states", {})
+        own = self._own_states
         own[state] = values
         while len(own) > OWN_STATES_KEPT:
             del own[next(iter(own))]
@@ -741,7 +742,7 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         is an input like any other: anyone can recompute its CRC-32), then applied as a whole; a
         state refused half-way leaves the instance as it was."""
         saved = self._state_values()
-        values = self.__dict__.get("_own_states", {}).get(state)
+        values = self._own_states.get(state)
         if values is None:
             values = fmu_state.decode(state, self.modelName, self._guid(), like=saved)
             self._check_state(values)
