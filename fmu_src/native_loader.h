@@ -45,7 +45,7 @@
 #endif
 
 /* Python versions: the FMUs' Python code runs from PY_MIN_MINOR on (tests/test_loader_advice.py runs
- * all three on 3.8; the README's platform line says the same); the start-up (PyStatus and the
+ * all three on 3.8; docs/fmus-in-other-tools.md says the same); the start-up (PyStatus and the
  * PyConfig calls of native_python.c) is verified up to PY_MAX_MINOR. Others are refused with a
  * message that names the versions known. An FMI 3.0 build is compiled with -DPY_MIN_MINOR=9:
  * pythonfmu3 0.3.4 does not import on 3.8 (a list[float] annotation, tests/test_fmi3.py). */
