@@ -12,7 +12,7 @@ writes FILE (default ``benchmarks/README.md``) with the figures, the machine and
    three-FMU scenario), and 600 s of sea-state-5 against the isolator driven by the same sea.
 2. **Our fmpy master against libcosim**, whole runs of the exported sea-state-5 (600 s, 10 ms) with
    ``run_scenario``, with the compiled step loop and with the Python one: target <= 0.8 (issue 17).
-3. **Sweep throughput**: ``rockiso.analysis.sweep.run_sweep`` (what ``rockiso sweep`` runs) on 16 cases with 1
+3. **Sweep throughput**: ``rockiso.sweep.run_sweep`` (what ``rockiso sweep`` runs) on 16 cases with 1
    and 2 local workers and on a Dask cluster of 2 local workers: parallel efficiency T1 / (2 T2),
    target >= 95 % (issue 17).
 4. **Cost per simulated second of each FMU alone** (10 ms steps through fmpy's raw FMI calls, as the
@@ -360,7 +360,7 @@ def target_sweep(quick: bool, repeat: int) -> dict:
     start not timed, its workers cold as the local pool's are)."""
     from distributed import LocalCluster
 
-    from rockiso.analysis.sweep import parse_axis, run_sweep
+    from rockiso.sweep import parse_axis, run_sweep
 
     n_cases, t_end = (2, 0.2) if quick else (16, 120.0)
     axis = parse_axis(f"isolator.k=150:450:{n_cases}")

@@ -96,14 +96,14 @@ def test_an_ssv_value_with_an_underscore_or_foreign_digits_is_refused(tmp_path):
 @pytest.mark.parametrize("text", ["isolator.k=1,,2", "isolator.k=1,2,", "isolator.k=,1", "isolator.k=1, ,2",
                                   "isolator.k=1:2:1_0", "isolator.k=1:2:٣", "isolator.k=1_0:2:3"])
 def test_a_sweep_axis_with_an_empty_or_non_standard_value_is_an_error(text):
-    from rockiso.analysis.sweep import parse_axis
+    from rockiso.sweep import parse_axis
 
     with pytest.raises(RockisoError, match="--param"):
         parse_axis(text)
 
 
 def test_a_sweep_of_unbounded_size_is_refused_up_front_with_the_count_and_the_limit():
-    from rockiso.analysis.sweep import MAX_CASES, make_cases, parse_axis
+    from rockiso.sweep import MAX_CASES, make_cases, parse_axis
 
     with pytest.raises(RockisoError, match=r"1000000000 .*at most %d" % MAX_CASES):
         parse_axis("isolator.k=1:2:1000000000")

@@ -157,7 +157,7 @@ WRITERS = [
     (["run", "paper-T3-A3", "--stop-time", "0.1"], "rockiso.run", "run_to_folder"),
     (["assess", "--duration", "20", "--seeds", "1"], "rockiso.analysis.assess", "assess"),
     (["design", "--vary", "isolator.dh=0,1e-4", "--duration", "20", "--seeds", "1"], "rockiso.analysis.design", "design"),
-    ([*SWEEP], "rockiso.analysis.sweep", "make_cases"),
+    ([*SWEEP], "rockiso.sweep.runner", "make_cases"),
     (["build"], "rockiso.build", "build_fmu"),
 ]
 
@@ -257,11 +257,11 @@ ROOM = [
     (["frf", "--amplitude", "3", "--points", "100"], "rockiso.analysis.frf", "run_frf",
      "frf.json, frf.csv and frf.png of 100 frequencies need up to 1.4 MiB"),
     (["paper"], "rockiso.analysis.paper", "reproduce", "the figures and the report need up to 1.0 MiB"),
-    ([*SWEEP], "rockiso.analysis.sweep._SweepRun", "run", "the plots of 2 cases need up to 2.0 MiB"),
-    (["assess", "--duration", "20", "--seeds", "1"], "rockiso.analysis.sweep._SweepRun", "run",
+    ([*SWEEP], "rockiso.sweep.runner._SweepRun", "run", "the plots of 2 cases need up to 2.0 MiB"),
+    (["assess", "--duration", "20", "--seeds", "1"], "rockiso.sweep.runner._SweepRun", "run",
      "the plots of 1 case need up to 2.0 MiB"),
     (["design", "--vary", "isolator.dh=0,1e-4", "--duration", "20", "--seeds", "1"],
-     "rockiso.analysis.sweep._SweepRun", "run", "the plots of 2 cases need up to 2.0 MiB"),
+     "rockiso.sweep.runner._SweepRun", "run", "the plots of 2 cases need up to 2.0 MiB"),
 ]
 
 

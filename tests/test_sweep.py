@@ -12,7 +12,7 @@ from rockiso.errors import RockisoError
 from rockiso.models.excitation import Harmonic
 from rockiso.models.qzs_dynamics import FullMechanism, half_peak_to_peak, simulate
 from rockiso.models.qzs_params import IsolatorParameters
-from rockiso.analysis.sweep import make_cases, parse_axis, run_sweep
+from rockiso.sweep import make_cases, parse_axis, run_sweep
 
 STOP = 72.0  # 3 ramp periods + 3 periods of the paper-fig12 scenario (T = 12 s, 8 deg)
 KS = ("100", "400")

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from cosim_helpers import fmu_env, scenario_fmus  # noqa: F401
-from rockiso.analysis.sweep import parse_axis, run_sweep
+from rockiso.sweep import parse_axis, run_sweep
 from rockiso.errors import RockisoError
 
 STOP = 2.0
@@ -84,7 +84,7 @@ def test_a_resumed_row_counts_as_done_only_when_complete_and_finite(fmu_dir, tmp
 
 
 def test_an_integer_outside_32_bits_in_a_sweep_is_refused_before_any_case_runs(scenario_fmus, fmu_env):
-    from rockiso.analysis.sweep import parse_axis, run_sweep
+    from rockiso.sweep import parse_axis, run_sweep
 
     with pytest.raises(RockisoError, match=r"sensor\.seed=4294967297.*-2147483648\.\.2147483647"):
         run_sweep("sea-state-5", [parse_axis("sensor.seed=1,4294967297")], stop_time=0.1,

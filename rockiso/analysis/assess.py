@@ -554,7 +554,7 @@ def assess(scenario, *, duration: float | str = DEFAULT_DURATION, seeds: int = D
     """Assess ``scenario`` over ``seeds`` sea realisations of ``duration`` s each (module docstring).
     With ``out``, the sweep's table is kept there seed by seed (``sweep.csv``; run again, it resumes)
     and ``assess.json``, ``assess.csv``, ``assess.md``, ``assess.png`` are written at the end."""
-    from . import sweep as _sweep
+    from .. import sweep as _sweep
 
     duration = parse_duration(duration)
     check_travel_limit(travel_limit_deg)

@@ -73,7 +73,7 @@ def _isolator_values(bound, iso: str) -> dict:
 
 def _axes(bound, lay, vary: list[str]) -> tuple[list[_Axis], float]:
     from ..models.qzs_params import DERIVED_SOURCES
-    from .sweep import parse_axis
+    from ..sweep import parse_axis
 
     iso = lay.isolator
     bc = bound.component(iso)
@@ -288,7 +288,7 @@ def design(scenario, vary: list[str], *, duration: float | str = DEFAULT_DURATIO
            worker_timeout: float | None = None) -> Design:
     """Search the grid ``vary`` for the region where the assessment holds (module docstring)."""
     from ..run import load
-    from . import sweep as _sweep
+    from .. import sweep as _sweep
 
     if not (isinstance(threshold, (int, float)) and math.isfinite(threshold) and -1 < threshold < 1):
         raise RockisoError(f"--threshold {threshold!r}: valid is a reduction between -1 and 1 (a fraction, e.g. 0.5)")

@@ -9,7 +9,7 @@ from .params import folder, finite_float, whole_number
 from ..errors import RockisoError
 from ..progress import progress_bar
 from ..quantities import display, is_angle
-from ..analysis.sweep import DEFAULT_WORKER_TIMEOUT
+from ..sweep import DEFAULT_WORKER_TIMEOUT
 
 
 def register(subparsers) -> None:
@@ -69,7 +69,7 @@ def run(args) -> int:
     from .. import signals
     from ..run import load
     from ..scenario.archive import safe_file_name
-    from ..analysis.sweep import SweepInterrupted, parse_axis, run_sweep
+    from ..sweep import SweepInterrupted, parse_axis, run_sweep
 
     axes = [parse_axis(t) for t in args.param]
     if args.executor != "dask" and args.scheduler:

@@ -26,7 +26,7 @@ What a sweep guarantees (docs/sweeps.md):
 
 Example::
 
-    from rockiso.analysis.sweep import parse_axis, run_sweep
+    from rockiso.sweep import parse_axis, run_sweep
     res = run_sweep("paper-fig12", [parse_axis("isolator.k=100,200,300,400")], out="results/k")
     res.table["isolator.phi:steady_amplitude"]
 """
@@ -48,7 +48,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import RockisoError
-from .sweep_workers import METRICS, SweepEvent, _DaskCluster, _LocalPool, run_case
+from .executors import METRICS, SweepEvent, _DaskCluster, _LocalPool, run_case
 
 __all__ = ["SweepAxis", "SweepResult", "SweepEvent", "SweepInterrupted", "parse_axis", "make_cases",
            "run_sweep", "run_case", "valid_metrics", "METRICS", "DEFAULT_WORKER_TIMEOUT", "MAX_ATTEMPTS"]
@@ -550,7 +550,7 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
         raise RockisoError(f"--worker-timeout {worker_timeout!r}: valid is a number of seconds, 0 < S <= "
                            f"{MAX_WORKER_TIMEOUT:g} (a day)")
     if executor == "dask" and scheduler:
-        from .sweep_workers import check_scheduler_address
+        from .executors import check_scheduler_address
 
         check_scheduler_address(scheduler)
     out = Path(out) if out is not None else None

@@ -1,4 +1,4 @@
-"""Where a sweep's cases run (rockiso.analysis.sweep decides which, and keeps their rows): the worker side
+"""Where a sweep's cases run (rockiso.sweep.runner decides which, and keeps their rows): the worker side
 (:func:`run_case`, the scenario unpacked once per worker process) and the two executors, rockiso's own
 local worker processes and a Dask cluster. Each executor takes jobs (``submit``) and hands back
 outcomes: a case's row, or the job with why its worker was lost (``outcomes``)."""
@@ -62,13 +62,13 @@ def run_case(job: dict, archive: bytes) -> dict:
     """Run one case (in a worker process): its summary figures, or the error it raised.
 
     ``job`` holds ``index``, ``case`` (axis -> value text), ``sets`` (the case's own), ``digest`` and
-    ``origin``; ``archive`` is the sweep's self-contained .ssp (see rockiso.analysis.sweep)."""
+    ``origin``; ``archive`` is the sweep's self-contained .ssp (see rockiso.sweep.runner)."""
     from ..run import run_scenario
 
     row = {"case": job["index"], **job["case"], "error": ""}
     try:
         scn = _worker_scenario(job["digest"], archive, job["origin"])
-        if job.get("function"):  # a caller's own per-case figures (rockiso.analysis.sweep.run_sweep's case_function)
+        if job.get("function"):  # a caller's own per-case figures (rockiso.sweep.run_sweep's case_function)
             row.update(_case_function(job["function"])(scn, job["sets"]))
             return row
         summary = run_scenario(scn, sets=job["sets"]).summary()
