@@ -50,10 +50,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* The handshake: the Python base slave looks for this symbol in its own binaries/linux64/<model>.so
- * (ctypes, RTLD_NOLOAD) to know that recoverable rejections may be logged instead of raised. */
-EXPORT int rockiso_loader_abi(void) { return 1; }
-
 /* ---------------------------------------------------------------------------------- pythonfmu */
 #define INNER_FUNCTIONS(X)                                                                        \
     X(Instantiate) X(FreeInstance) X(SetupExperiment) X(EnterInitializationMode)                \
@@ -62,50 +58,22 @@ EXPORT int rockiso_loader_abi(void) { return 1; }
     X(SetFMUstate) X(FreeFMUstate) X(SerializedFMUstateSize) X(SerializeFMUstate)                \
     X(DeSerializeFMUstate) X(DoStep)
 
-static struct {
-#define DECLARE(name) fmi2##name##TYPE *name;
-    INNER_FUNCTIONS(DECLARE)
-#undef DECLARE
-} inner;
-static void *inner_lib; /* guarded by global_lock */
+#define FMI_TYPE(name) fmi2##name##TYPE
+#define FMI_NAME "fmi2"
+#include "native_inner.h"
 /* pythonfmu's fmi2Instantiate sets up static state of its binary on its first call, unguarded */
 static pthread_mutex_t instantiate_lock = PTHREAD_MUTEX_INITIALIZER;
 
-/* At exit pythonfmu's static shared_ptr<PyState> is destroyed by the exit handlers, and then its
- * destructor function resets it again: a use after free that corrupts the heap of a host that exits
- * with the library loaded (valgrind: "Invalid read ... in finalizePythonInterpreter"; glibc then
- * aborts in another library's destructor). Resetting it first, while it is alive, makes both later
- * steps no-ops. */
-static void release_pythonfmu(void) {
-    void (*finalize)(void) = inner_lib ? (void (*)(void))dlsym(inner_lib, "finalizePythonInterpreter") : NULL;
-    if (finalize) finalize();
-}
-
-static int load_inner(const char *self_dir, const char *resources, Buffer *err) {
-    if (inner_lib) return 0;
-    char path[PATH_MAX];
-    snprintf(path, sizeof path, "%s/%s.pythonfmu.so", self_dir, MODEL);
-    if (!is_file(path)) /* a host that copied only <model>.so elsewhere: the unpacked FMU has it */
-        snprintf(path, sizeof path, "%s/../binaries/linux64/%s.pythonfmu.so", resources, MODEL);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        append(err, "cannot load pythonfmu's binary: %s", dlerror());
-        return -1;
-    }
-    const char *missing = NULL;
-#define RESOLVE(name)                                                                             \
-    if (!missing && !(inner.name = (fmi2##name##TYPE *)dlsym(lib, "fmi2" #name))) missing = "fmi2" #name;
-    INNER_FUNCTIONS(RESOLVE)
-#undef RESOLVE
-    if (missing) {
-        append(err, "%s lacks %s", path, missing);
-        dlclose(lib);
-        return -1;
-    }
-    inner_lib = lib;
-    atexit(release_pythonfmu); /* registered after pythonfmu's static constructors: runs first */
-    return 0;
-}
+/* pythonfmu's FMU-state functions for native_forward.c */
+static fmi2Status get_state(void *c, void **s) { return inner.GetFMUstate(c, s); }
+static fmi2Status set_state(void *c, void *s) { return inner.SetFMUstate(c, s); }
+static fmi2Status free_state(void *c, void **s) { return inner.FreeFMUstate(c, s); }
+static fmi2Status state_bytes(void *c, void *s, size_t *n) { return inner.SerializedFMUstateSize(c, s, n); }
+static fmi2Status serialize(void *c, void *s, void *b, size_t n) { return inner.SerializeFMUstate(c, s, b, n); }
+static fmi2Status deserialize(void *c, const void *b, size_t n, void **s) { return inner.DeSerializeFMUstate(c, b, n, s); }
+static const StateCalls STATES = {"fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize",
+                                  "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate", "FMUstate", get_state, set_state,
+                                  free_state, state_bytes, serialize, deserialize};
 
 /* ------------------------------------------------------------ spares: pythonfmu's instances reused */
 /* pythonfmu's fmi2Instantiate runs the slave's module again, looks for the class in it and inserts
@@ -126,8 +94,7 @@ typedef struct Spare {
     fmi2Boolean visible;
     struct Spare *next;
 } Spare;
-static Spare *spares; /* guarded by global_lock, newest first */
-static int n_spares;
+static Spare *spares; /* guarded by global_lock, newest first; kept_instances counts them */
 
 static void free_spare(Spare *sp) {
     inner.FreeInstance(sp->inner);
@@ -156,7 +123,7 @@ static Spare *take_spare(const char *name, const char *given, fmi2Boolean visibl
         if (strcmp((*p)->name, name) == 0 && strcmp((*p)->given, given) == 0 && (*p)->visible == visible) {
             found = *p;
             *p = found->next;
-            n_spares--;
+            kept_instances--;
             break;
         }
     pthread_mutex_unlock(&global_lock);
@@ -171,23 +138,15 @@ static void keep_spare(Spare *sp) {
     pthread_mutex_lock(&global_lock);
     sp->next = spares;
     spares = sp;
-    if (++n_spares > MAX_SPARES) {
+    if (++kept_instances > MAX_SPARES) {
         Spare **p = &spares;
         while ((*p)->next) p = &(*p)->next;
         evicted = *p;
         *p = NULL;
-        n_spares--;
+        kept_instances--;
     }
     pthread_mutex_unlock(&global_lock);
     if (evicted) free_spare(evicted);
-}
-
-__attribute__((destructor)) static void unload(void) {
-    /* never unload pythonfmu's code while an instance of it lives, or is kept as a spare */
-    if (inner_lib && live_instances == 0 && n_spares == 0) {
-        dlclose(inner_lib);
-        inner_lib = NULL;
-    }
 }
 
 /* ------------------------------------------------------------------------ FMI: instantiation */
@@ -199,9 +158,8 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
                                      fmi2Boolean visible, fmi2Boolean loggingOn) {
     Instance *in = new_instance(instanceName, functions, loggingOn);
     if (!in) return NULL;
-    char resources[PATH_MAX], literal[PATH_MAX], given[PATH_MAX], dir[PATH_MAX];
+    char resources[PATH_MAX], literal[PATH_MAX], given[PATH_MAX];
     const char *why = NULL;
-    Buffer err = {0};
     if (fmuType != fmi2CoSimulation) {
         say(in, fmi2Error, "fmi2Instantiate: %s is a co-simulation FMU only (fmuType = %d)", MODEL, (int)fmuType);
         goto fail;
@@ -224,23 +182,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
         say(in, fmi2Error, "fmi2Instantiate: the resource location %s is not a folder (decoded: %s)", fmuResourceLocation, resources);
         goto fail;
     }
-    char not_own[PATH_MAX + 512];
-    if (own_resources(resources, not_own, sizeof not_own) != 0) {
-        say(in, fmi2Error, "fmi2Instantiate: %s", not_own);
-        goto fail;
-    }
-    self_dir(dir, sizeof dir);
-    pthread_mutex_t *start = start_lock(dir, resources); /* lock order: start, then global_lock */
-    if (start) pthread_mutex_lock(start);
-    pthread_mutex_lock(&global_lock);
-    int ready = ensure_python(dir, &err) == 0 && load_inner(dir, resources, &err) == 0 &&
-                pythonfmu_path(resources, given, sizeof given, &in->root_fd, &err) == 0;
-    pthread_mutex_unlock(&global_lock);
-    if (start) pthread_mutex_unlock(start);
-    if (!ready) {
-        say(in, fmi2Error, "fmi2Instantiate: %s", text_of(&err));
-        goto fail;
-    }
+    if (prepare_instance(in, "fmi2Instantiate", resources, load_inner, given, sizeof given) != 0) goto fail;
     Spare *sp = in->root_fd < 0 ? take_spare(in->name, given, visible) : NULL;
     if (sp) { /* a kept instance of pythonfmu's: a new Python slave in it (see "spares" above) */
         sp->relay = in->relay;
@@ -269,20 +211,11 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
         if (sp) sp->inner = in->inner;
     }
     in->spare = sp;
-    buffer_free(&err);
     register_instance(in);
     return in;
 fail:
-    buffer_free(&err);
     free_shell(in);
     return NULL;
-}
-
-static void free_box(Instance *in, StateBox *box) {
-    fmi2FMUstate s = box->inner;
-    if (!in->lost) inner.FreeFMUstate(in->inner, &s);
-    box->magic = 0;
-    free(box);
 }
 
 EXPORT void fmi2FreeInstance(fmi2Component c) {
@@ -291,11 +224,7 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
         if (c) fprintf(stderr, "fmi2FreeInstance (%s): %p is not a live instance of this FMU\n", MODEL, c);
         return;
     }
-    while (in->states) {
-        StateBox *next = in->states->next;
-        free_box(in, in->states);
-        in->states = next;
-    }
+    free_states(in, &STATES);
     Spare *sp = in->spare;
     if (sp && !in->lost) {
         keep_spare(sp); /* see "spares" above */
@@ -428,102 +357,33 @@ UNSUPPORTED(SetRealInputDerivatives, const fmi2ValueReference a[], size_t b, con
 UNSUPPORTED(GetRealOutputDerivatives, const fmi2ValueReference a[], size_t b, const fmi2Integer d[], fmi2Real e[])
 
 /* ------------------------------------------------------------------------------- FMU state */
-/* A new state of pythonfmu's, boxed for the host (fmi2GetFMUstate, fmi2DeSerializeFMUstate). */
-static fmi2Status hand_out(Instance *in, fmi2FMUstate got, fmi2FMUstate *state, fmi2Status s) {
-    fmi2FMUstate box = add_box(in, got);
-    if (!box) {
-        inner.FreeFMUstate(in->inner, &got);
-        say(in, fmi2Error, "out of memory for an FMU state");
-        return fmi2Error;
-    }
-    *state = box;
-    return s;
-}
-
 EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     ENTER("fmi2GetFMUstate");
-    if (!state) { say(in, fmi2Error, "fmi2GetFMUstate: NULL state pointer"); return fmi2Error; }
-    StateBox *box = *state ? find_box(in, *state) : NULL;
-    if (*state && !box) {
-        say(in, fmi2Error, "fmi2GetFMUstate: *FMUstate = %p is neither NULL nor a state of this instance", *state);
-        return fmi2Error;
-    }
-    fmi2FMUstate got = NULL;
-    fmi2Status s = leave(in, inner.GetFMUstate(in->inner, &got));
-    if (s > fmi2Warning || !got) return s > fmi2Warning ? s : fmi2Error;
-    if (box) { /* FMI: a given state is overwritten */
-        fmi2FMUstate old = box->inner;
-        inner.FreeFMUstate(in->inner, &old);
-        box->inner = got;
-        return s;
-    }
-    return hand_out(in, got, state, s);
+    return state_get(in, &STATES, state);
 }
-
-#define FIND_BOX(call)                                                                            \
-    StateBox *box = find_box(in, state);                                                          \
-    if (!box) {                                                                                   \
-        say(in, fmi2Error, "%s: %p is not a live FMU state of this instance", call, (void *)state); \
-        return fmi2Error;                                                                         \
-    }
 
 EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     ENTER("fmi2SetFMUstate");
-    FIND_BOX("fmi2SetFMUstate");
-    fmi2Status s = leave(in, inner.SetFMUstate(in->inner, box->inner));
-    if (s <= fmi2Warning) in->stepped = 0;
-    return s;
+    return state_set(in, &STATES, state);
 }
 
 EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
     ENTER("fmi2FreeFMUstate");
-    if (!state || !*state) return fmi2OK; /* FMI: freeing NULL does nothing */
-    StateBox *box = unlink_box(in, *state);
-    if (!box) {
-        say(in, fmi2Error, "fmi2FreeFMUstate: %p is not a live FMU state of this instance (freed twice?)", *state);
-        return fmi2Error;
-    }
-    free_box(in, box);
-    *state = NULL;
-    return fmi2OK;
+    return state_free(in, &STATES, state);
 }
 
 EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
     ENTER("fmi2SerializedFMUstateSize");
-    FIND_BOX("fmi2SerializedFMUstateSize");
-    if (!size) { say(in, fmi2Error, "fmi2SerializedFMUstateSize: NULL size pointer"); return fmi2Error; }
-    return leave(in, inner.SerializedFMUstateSize(in->inner, box->inner, size));
+    return state_size(in, &STATES, state, size);
 }
 
 EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
     ENTER("fmi2SerializeFMUstate");
-    FIND_BOX("fmi2SerializeFMUstate");
-    size_t need = 0;
-    fmi2Status s = leave(in, inner.SerializedFMUstateSize(in->inner, box->inner, &need));
-    if (s > fmi2Warning) return s;
-    if (!bytes || size != need) { /* pythonfmu would copy `size` bytes out of a `need`-byte buffer */
-        say(in, fmi2Error, "fmi2SerializeFMUstate: a buffer of %zu bytes%s; this state needs exactly %zu "
-            "(fmi2SerializedFMUstateSize)", size, bytes ? "" : " (NULL)", need);
-        return fmi2Error;
-    }
-    return leave(in, inner.SerializeFMUstate(in->inner, box->inner, bytes, size));
+    return state_serialize(in, &STATES, state, bytes, size);
 }
 
 EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                           fmi2FMUstate *state) {
     ENTER("fmi2DeSerializeFMUstate");
-    if (!state || (!serializedState && size > 0)) {
-        say(in, fmi2Error, "fmi2DeSerializeFMUstate: NULL %s", state ? "bytes" : "state pointer");
-        return fmi2Error;
-    }
-    char why[512];
-    const char *bad = check_envelope((const unsigned char *)serializedState, size, why, sizeof why);
-    if (bad) {
-        say(in, fmi2Error, "fmi2DeSerializeFMUstate: %zu bytes refused: %s", size, bad);
-        return fmi2Error;
-    }
-    fmi2FMUstate got = NULL;
-    fmi2Status s = leave(in, inner.DeSerializeFMUstate(in->inner, serializedState, size, &got));
-    if (s > fmi2Warning || !got) return s > fmi2Warning ? s : fmi2Error;
-    return hand_out(in, got, state, s);
+    return state_deserialize(in, &STATES, serializedState, size, state);
 }

@@ -32,9 +32,6 @@
 
 #include "fmi3Functions.h"
 
-/* The handshake with the Python base slave (fmu_src/pythonfmu_compat.py, native_loader_present). */
-EXPORT int rockiso_loader_abi(void) { return 1; }
-
 /* native_loader.h's ENTER and CHECK_ARRAYS, returning FMI 3.0's status type (same values) */
 #undef ENTER
 #define ENTER(call)                                                                               \
@@ -66,53 +63,23 @@ EXPORT int rockiso_loader_abi(void) { return 1; }
     X(SetBoolean) X(SetString) X(GetFMUState) X(SetFMUState) X(FreeFMUState)                     \
     X(SerializedFMUStateSize) X(SerializeFMUState) X(DeserializeFMUState) X(DoStep)
 
-static struct {
-#define DECLARE(name) fmi3##name##TYPE *name;
-    INNER_FUNCTIONS(DECLARE)
-#undef DECLARE
-} inner;
-static void *inner_lib; /* guarded by global_lock */
+#define FMI_TYPE(name) fmi3##name##TYPE
+#define FMI_NAME "fmi3"
+#include "native_inner.h"
 static pthread_mutex_t instantiate_lock = PTHREAD_MUTEX_INITIALIZER;
 
-/* pythonfmu3's static PyState is destroyed at exit like pythonfmu's (native_fmi2.c): reset it
- * first, while it is alive. */
-static void release_pythonfmu(void) {
-    void (*finalize)(void) = inner_lib ? (void (*)(void))dlsym(inner_lib, "finalizePythonInterpreter") : NULL;
-    if (finalize) finalize();
+/* pythonfmu3's FMU-state functions for native_forward.c */
+static fmi2Status get_state(void *c, void **s) { return (fmi2Status)inner.GetFMUState(c, s); }
+static fmi2Status set_state(void *c, void *s) { return (fmi2Status)inner.SetFMUState(c, s); }
+static fmi2Status free_state(void *c, void **s) { return (fmi2Status)inner.FreeFMUState(c, s); }
+static fmi2Status state_bytes(void *c, void *s, size_t *n) { return (fmi2Status)inner.SerializedFMUStateSize(c, s, n); }
+static fmi2Status serialize(void *c, void *s, void *b, size_t n) { return (fmi2Status)inner.SerializeFMUState(c, s, b, n); }
+static fmi2Status deserialize(void *c, const void *b, size_t n, void **s) {
+    return (fmi2Status)inner.DeserializeFMUState(c, b, n, s);
 }
-
-static int load_inner(const char *self_dir, const char *resources, Buffer *err) {
-    if (inner_lib) return 0;
-    char path[PATH_MAX];
-    snprintf(path, sizeof path, "%s/%s.pythonfmu.so", self_dir, MODEL);
-    if (!is_file(path))
-        snprintf(path, sizeof path, "%s/../binaries/" ROCKISO_PLATFORM_DIR "/%s.pythonfmu.so", resources, MODEL);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        append(err, "cannot load pythonfmu3's binary: %s", dlerror());
-        return -1;
-    }
-    const char *missing = NULL;
-#define RESOLVE(name)                                                                             \
-    if (!missing && !(inner.name = (fmi3##name##TYPE *)dlsym(lib, "fmi3" #name))) missing = "fmi3" #name;
-    INNER_FUNCTIONS(RESOLVE)
-#undef RESOLVE
-    if (missing) {
-        append(err, "%s lacks %s", path, missing);
-        dlclose(lib);
-        return -1;
-    }
-    inner_lib = lib;
-    atexit(release_pythonfmu);
-    return 0;
-}
-
-__attribute__((destructor)) static void unload(void) {
-    if (inner_lib && live_instances == 0) {
-        dlclose(inner_lib);
-        inner_lib = NULL;
-    }
-}
+static const StateCalls STATES = {"fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState", "fmi3SerializedFMUStateSize",
+                                  "fmi3SerializeFMUState", "fmi3DeserializeFMUState", "FMUState", get_state, set_state,
+                                  free_state, state_bytes, serialize, deserialize};
 
 /* pythonfmu3's messages to the instance that made the call (its environment is ours) */
 static void relay3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
@@ -137,8 +104,7 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3Str
     in->log3 = (void (*)(void *, int, const char *, const char *))logMessage;
     in->env3 = instanceEnvironment;
     in->has_host_logger = logMessage != NULL;
-    char resources[PATH_MAX], given[PATH_MAX], dir[PATH_MAX];
-    Buffer err = {0};
+    char resources[PATH_MAX], given[PATH_MAX];
     if (!instantiationToken || strcmp(instantiationToken, ROCKISO_GUID) != 0) {
         say(in, fmi2Error, "fmi3InstantiateCoSimulation: instantiationToken %s does not match this %s binary's %s "
             "(a modelDescription.xml of another build?)", instantiationToken ? instantiationToken : "NULL", MODEL, ROCKISO_GUID);
@@ -160,23 +126,7 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3Str
             "path, not a URI)", resourcePath);
         goto fail;
     }
-    char not_own[PATH_MAX + 512];
-    if (own_resources(resources, not_own, sizeof not_own) != 0) {
-        say(in, fmi2Error, "fmi3InstantiateCoSimulation: %s", not_own);
-        goto fail;
-    }
-    self_dir(dir, sizeof dir);
-    pthread_mutex_t *start = start_lock(dir, resources);
-    if (start) pthread_mutex_lock(start);
-    pthread_mutex_lock(&global_lock);
-    int ready = ensure_python(dir, &err) == 0 && load_inner(dir, resources, &err) == 0 &&
-                pythonfmu_path(resources, given, sizeof given, &in->root_fd, &err) == 0;
-    pthread_mutex_unlock(&global_lock);
-    if (start) pthread_mutex_unlock(start);
-    if (!ready) {
-        say(in, fmi2Error, "fmi3InstantiateCoSimulation: %s", text_of(&err));
-        goto fail;
-    }
+    if (prepare_instance(in, "fmi3InstantiateCoSimulation", resources, load_inner, given, sizeof given) != 0) goto fail;
     pthread_mutex_lock(&instantiate_lock);
     in->inner = inner.InstantiateCoSimulation(in->name, instantiationToken, given, visible, fmi3True, fmi3False,
                                               fmi3False, NULL, 0, (fmi3InstanceEnvironment)in, relay3, NULL);
@@ -185,11 +135,9 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3Str
         say(in, fmi2Error, "fmi3InstantiateCoSimulation: pythonfmu3 could not create the instance (see the messages before)");
         goto fail;
     }
-    buffer_free(&err);
     register_instance(in);
     return in;
 fail:
-    buffer_free(&err);
     free_shell(in);
     return NULL;
 }
@@ -222,24 +170,13 @@ EXPORT fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, f
     return NULL;
 }
 
-static void free_box(Instance *in, StateBox *box) {
-    fmi3FMUState s = box->inner;
-    if (!in->lost) inner.FreeFMUState(in->inner, &s);
-    box->magic = 0;
-    free(box);
-}
-
 EXPORT void fmi3FreeInstance(fmi3Instance c) {
     Instance *in = take_instance(c);
     if (!in) {
         if (c) fprintf(stderr, "fmi3FreeInstance (%s): %p is not a live instance of this FMU\n", MODEL, c);
         return;
     }
-    while (in->states) {
-        StateBox *next = in->states->next;
-        free_box(in, in->states);
-        in->states = next;
-    }
+    free_states(in, &STATES);
     inner.FreeInstance(in->inner);
     free_shell(in);
 }
@@ -462,101 +399,33 @@ UNSUPPORTED(GetOutputDerivatives, const fmi3ValueReference a[], size_t b, const 
 UNSUPPORTED(ActivateModelPartition, fmi3ValueReference a, fmi3Float64 b)
 
 /* ------------------------------------------------------------------------------- FMU state */
-static fmi3Status hand_out(Instance *in, fmi3FMUState got, fmi3FMUState *state, fmi3Status s) {
-    fmi3FMUState box = add_box(in, got);
-    if (!box) {
-        inner.FreeFMUState(in->inner, &got);
-        say(in, fmi2Error, "out of memory for an FMU state");
-        return fmi3Error;
-    }
-    *state = box;
-    return s;
-}
-
 EXPORT fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state) {
     ENTER("fmi3GetFMUState");
-    if (!state) { say(in, fmi2Error, "fmi3GetFMUState: NULL state pointer"); return fmi3Error; }
-    StateBox *box = *state ? find_box(in, *state) : NULL;
-    if (*state && !box) {
-        say(in, fmi2Error, "fmi3GetFMUState: *FMUState = %p is neither NULL nor a state of this instance", *state);
-        return fmi3Error;
-    }
-    fmi3FMUState got = NULL;
-    fmi3Status s = (fmi3Status)leave(in, (fmi2Status)inner.GetFMUState(in->inner, &got));
-    if (s > fmi3Warning || !got) return s > fmi3Warning ? s : fmi3Error;
-    if (box) {
-        fmi3FMUState old = box->inner;
-        inner.FreeFMUState(in->inner, &old);
-        box->inner = got;
-        return s;
-    }
-    return hand_out(in, got, state, s);
+    return (fmi3Status)state_get(in, &STATES, state);
 }
-
-#define FIND_BOX(call)                                                                            \
-    StateBox *box = find_box(in, state);                                                          \
-    if (!box) {                                                                                   \
-        say(in, fmi2Error, "%s: %p is not a live FMU state of this instance", call, (void *)state); \
-        return fmi3Error;                                                                         \
-    }
 
 EXPORT fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) {
     ENTER("fmi3SetFMUState");
-    FIND_BOX("fmi3SetFMUState");
-    fmi3Status s = (fmi3Status)leave(in, (fmi2Status)inner.SetFMUState(in->inner, box->inner));
-    if (s <= fmi3Warning) in->stepped = 0;
-    return s;
+    return (fmi3Status)state_set(in, &STATES, state);
 }
 
 EXPORT fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state) {
     ENTER("fmi3FreeFMUState");
-    if (!state || !*state) return fmi3OK;
-    StateBox *box = unlink_box(in, *state);
-    if (!box) {
-        say(in, fmi2Error, "fmi3FreeFMUState: %p is not a live FMU state of this instance (freed twice?)", *state);
-        return fmi3Error;
-    }
-    free_box(in, box);
-    *state = NULL;
-    return fmi3OK;
+    return (fmi3Status)state_free(in, &STATES, state);
 }
 
 EXPORT fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState state, size_t *size) {
     ENTER("fmi3SerializedFMUStateSize");
-    FIND_BOX("fmi3SerializedFMUStateSize");
-    if (!size) { say(in, fmi2Error, "fmi3SerializedFMUStateSize: NULL size pointer"); return fmi3Error; }
-    LEAVE(inner.SerializedFMUStateSize(in->inner, box->inner, size));
+    return (fmi3Status)state_size(in, &STATES, state, size);
 }
 
 EXPORT fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, fmi3Byte bytes[], size_t size) {
     ENTER("fmi3SerializeFMUState");
-    FIND_BOX("fmi3SerializeFMUState");
-    size_t need = 0;
-    fmi3Status s = (fmi3Status)leave(in, (fmi2Status)inner.SerializedFMUStateSize(in->inner, box->inner, &need));
-    if (s > fmi3Warning) return s;
-    if (!bytes || size != need) {
-        say(in, fmi2Error, "fmi3SerializeFMUState: a buffer of %zu bytes%s; this state needs exactly %zu "
-            "(fmi3SerializedFMUStateSize)", size, bytes ? "" : " (NULL)", need);
-        return fmi3Error;
-    }
-    LEAVE(inner.SerializeFMUState(in->inner, box->inner, bytes, size));
+    return (fmi3Status)state_serialize(in, &STATES, state, bytes, size);
 }
 
 EXPORT fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedState[], size_t size,
                                           fmi3FMUState *state) {
     ENTER("fmi3DeserializeFMUState");
-    if (!state || (!serializedState && size > 0)) {
-        say(in, fmi2Error, "fmi3DeserializeFMUState: NULL %s", state ? "bytes" : "state pointer");
-        return fmi3Error;
-    }
-    char why[512];
-    const char *bad = check_envelope((const unsigned char *)serializedState, size, why, sizeof why);
-    if (bad) {
-        say(in, fmi2Error, "fmi3DeserializeFMUState: %zu bytes refused: %s", size, bad);
-        return fmi3Error;
-    }
-    fmi3FMUState got = NULL;
-    fmi3Status s = (fmi3Status)leave(in, (fmi2Status)inner.DeserializeFMUState(in->inner, serializedState, size, &got));
-    if (s > fmi3Warning || !got) return s > fmi3Warning ? s : fmi3Error;
-    return hand_out(in, got, state, s);
+    return (fmi3Status)state_deserialize(in, &STATES, serializedState, size, state);
 }

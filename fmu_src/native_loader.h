@@ -9,6 +9,10 @@
  *   native_python.c     finding a Python (every program it runs is bounded in time) and starting it
  *   native_text.c       growing text buffers, file URIs, paths, the path for a "%20" folder
  *   native_state.c      the envelope of rockiso's FMU state bytes
+ *   native_inner.h      the table of pythonfmu's functions and their loading, included by both
+ *   native_forward.c    what the two versions' forwarding shares: the handshake with the base
+ *                       slave, loading pythonfmu's binary, starting Python for an instance, and
+ *                       the FMU-state calls (on a StateCalls table of each version's functions)
  *
  * What the layer does, and why, is in native_fmi2.c's head comment. Compiled with
  * -DROCKISO_MODEL_IDENTIFIER and -DROCKISO_GUID; everything but the fmi2 functions and
@@ -142,6 +146,39 @@ fmi2Status set_debug_logging(Instance *in, const char *call, int logging_on, siz
 StateBox *find_box(Instance *in, fmi2FMUstate state);
 fmi2FMUstate add_box(Instance *in, fmi2FMUstate inner_state); /* NULL: out of memory */
 StateBox *unlink_box(Instance *in, fmi2FMUstate state);
+
+/* --------------------------------------- native_forward.c: what both FMI versions' forwarding shares */
+extern int kept_instances; /* pythonfmu instances kept past their FreeInstance (guarded by global_lock) */
+/* dlopen <model>.pythonfmu.so (beside this library, else in the FMU's binaries folder next to
+ * `resources`), or the library opened before; NULL with the reason in err. The caller resolves
+ * its functions and hands the library to adopt_pythonfmu with the first one missing (or NULL). */
+void *open_pythonfmu(const char *self_dir, const char *resources, Buffer *err);
+int adopt_pythonfmu(void *lib, const char *missing, Buffer *err);
+/* For a new instance: its resources checked to be this FMU's own, Python started and pythonfmu's
+ * binary loaded (``load``), and the path to hand pythonfmu written into `given`; -1 after saying
+ * why (``call`` names the instantiation call in the message). */
+int prepare_instance(Instance *in, const char *call, const char *resources, int (*load)(const char *, const char *, Buffer *),
+                 char *given, size_t given_size);
+
+/* One FMI version's FMU-state functions of pythonfmu's binary, and their names for messages. */
+typedef struct {
+    const char *get_call, *set_call, *free_call, *size_call, *serialize_call, *deserialize_call;
+    const char *word; /* "FMUstate" (FMI 2.0) or "FMUState" (FMI 3.0) */
+    fmi2Status (*get)(void *inner, void **state);
+    fmi2Status (*set)(void *inner, void *state);
+    fmi2Status (*free)(void *inner, void **state);
+    fmi2Status (*size)(void *inner, void *state, size_t *size);
+    fmi2Status (*serialize)(void *inner, void *state, void *bytes, size_t size);
+    fmi2Status (*deserialize)(void *inner, const void *bytes, size_t size, void **state);
+} StateCalls;
+
+void free_states(Instance *in, const StateCalls *calls); /* every state the host did not free */
+fmi2Status state_get(Instance *in, const StateCalls *calls, void **state);
+fmi2Status state_set(Instance *in, const StateCalls *calls, void *state);
+fmi2Status state_free(Instance *in, const StateCalls *calls, void **state);
+fmi2Status state_size(Instance *in, const StateCalls *calls, void *state, size_t *size);
+fmi2Status state_serialize(Instance *in, const StateCalls *calls, void *state, void *bytes, size_t size);
+fmi2Status state_deserialize(Instance *in, const StateCalls *calls, const void *bytes, size_t size, void **state);
 
 #define ENTER(call)                                                                               \
     fmi2Status refusal_;                                                                          \

@@ -45,8 +45,8 @@ class NoCompilerWarning(RockisoWarning):
 
 # The loader's parts in fmu_src/ (native_loader.h names what each holds); all of them, header
 # included, are part of the FMU's content hash.
-PARTS = ("native_loader.h", "native_fmi2.c", "native_instances.c", "native_python.c",
-         "native_text.c", "native_state.c")
+PARTS = ("native_loader.h", "native_inner.h", "native_fmi2.c", "native_forward.c", "native_instances.c",
+         "native_python.c", "native_text.c", "native_state.c")
 #: An FMI 3.0 build's: the same with native_fmi3.c for native_fmi2.c.
 PARTS_FMI3 = tuple("native_fmi3.c" if p == "native_fmi2.c" else p for p in PARTS)
 
