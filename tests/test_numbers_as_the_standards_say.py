@@ -111,3 +111,127 @@ def test_a_sweep_of_unbounded_size_is_refused_up_front_with_the_count_and_the_li
     with pytest.raises(RockisoError, match=r"1000000 cases.*at most %d" % MAX_CASES):
         make_cases(axes)
     assert len(make_cases([parse_axis("isolator.k=1:2:10"), parse_axis("isolator.c=1:2:10")])) == 100
+
+
+# ----------------------------------------------------------------------------- one reader everywhere
+def test_the_scenario_package_reads_numbers_with_the_models_reader():
+    """One xs:double/xs:int reader: the .ssv values, --set and the options use the very functions
+    the models (and so the FMUs and the RAO tables) use."""
+    from rockiso.models import xsd_numbers
+    from rockiso.scenario import values
+
+    assert values.parse_double is xsd_numbers.parse_double
+    assert values.parse_int is xsd_numbers.parse_int
+
+
+@pytest.mark.parametrize("text", ["9" * 5000, "1" + "0" * 2000 + "e-1990"])
+def test_a_number_thousands_of_digits_long_is_refused_before_it_is_converted(text):
+    from rockiso.models.xsd_numbers import parse_double, parse_int
+
+    with pytest.raises(ValueError):
+        parse_double(text)
+    with pytest.raises(ValueError):
+        parse_int(text)
+
+
+def _every_option_action():
+    import argparse
+
+    from rockiso.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for command, p in sub.choices.items():
+        for action in p._actions:
+            yield command, action
+
+
+def test_no_option_reads_its_number_with_pythons_int_or_float():
+    """int("٣") is 3 and float("９０") is 90.0: an option typed int or float takes what no SSP tool
+    reads as a number. Every numeric option goes through the xs reader (cli.params)."""
+    bare = [(c, a.option_strings[-1]) for c, a in _every_option_action() if a.type in (int, float, complex)]
+    assert bare == []
+
+
+@pytest.mark.parametrize("command", ["run", "export", "build"])
+@pytest.mark.parametrize("value", ["٣", "３", "3_0", "\u00a03"])
+def test_fmi_with_foreign_digits_is_refused(command, value, tmp_path):
+    args = {"run": ["paper-T3-A3", "--stop-time", "0.1", "--out", str(tmp_path / "o")],
+            "export": ["paper-T3-A3", "--out", str(tmp_path / "o.ssp")],
+            "build": ["--out", str(tmp_path / "o")]}[command]
+    from rockiso.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main([command, *args, "--fmi", value])
+    assert exc.value.code == 2
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("text", ["٣h", "３h", "1_0h", "\u00a03h", "3h\u2003", "1e999s", "nan", "inf h"])
+def test_a_duration_with_non_standard_digits_is_refused(text):
+    from rockiso.analysis.assess import parse_duration
+
+    with pytest.raises(RockisoError, match="--duration"):
+        parse_duration(text)
+    assert parse_duration(" 3h\n") == 10800.0 and parse_duration("1.5e1min") == 900.0
+
+
+@pytest.mark.parametrize("attribute, bad", [('stopTime="60.0"', 'stopTime="6_0"'),
+                                            ('stopTime="60.0"', 'stopTime="٦٠"'),
+                                            ('baseStepSize="0.01"', 'baseStepSize="0.0１"')])
+def test_an_ssd_attribute_with_non_standard_digits_is_refused(attribute, bad, tmp_path):
+    import shutil
+
+    from rockiso.scenario import read_scenario, scenarios_dir
+
+    folder = tmp_path / "s"
+    shutil.copytree(scenarios_dir() / "paper-T3-A3", folder)
+    ssd = folder / "SystemStructure.ssd"
+    text = ssd.read_text()
+    assert attribute in text
+    ssd.write_text(text.replace(attribute, bad, 1), encoding="utf-8")
+    with pytest.raises(RockisoError, match="xs:double"):
+        read_scenario(folder)
+
+
+def test_a_unit_exponent_with_foreign_digits_is_refused(tmp_path):
+    import re
+    import shutil
+
+    from rockiso.scenario import BASE_UNITS, read_scenario, scenarios_dir
+
+    folder = tmp_path / "s"
+    shutil.copytree(scenarios_dir() / "paper-T3-A3", folder)
+    ssd = folder / "SystemStructure.ssd"
+    text, n = re.subn(r"(</ssd:System>)", r'\1<ssd:Units><ssc:Unit name="rad/s"><ssc:BaseUnit s="-١"/>'
+                      r"</ssc:Unit></ssd:Units>", ssd.read_text(), count=1)
+    assert n == 1
+    ssd.write_text(text, encoding="utf-8")
+    ok = text.replace('s="-١"', 's="-1"')
+    with pytest.raises(RockisoError, match="not an integer exponent"):
+        read_scenario(folder)
+    ssd.write_text(ok, encoding="utf-8")
+    assert read_scenario(folder).units["rad/s"].exponents[BASE_UNITS.index("s")] == -1
+
+
+@pytest.mark.parametrize("value", ["١G", "１G", "1_000", "\u0661\u0660k"])
+def test_the_unpacked_bytes_limit_takes_ascii_digits_only(value, monkeypatch):
+    from rockiso.scenario.archive import MAX_UNPACKED_ENV, max_unpacked_bytes
+
+    monkeypatch.setenv(MAX_UNPACKED_ENV, value)
+    with pytest.raises(RockisoError, match=MAX_UNPACKED_ENV):
+        max_unpacked_bytes()
+    monkeypatch.setenv(MAX_UNPACKED_ENV, "1G")
+    assert max_unpacked_bytes() == 2 ** 30
+
+
+@pytest.mark.parametrize("value", ["1_0e-4", "١e-4", "１e-4"])
+def test_a_design_axis_value_with_non_standard_digits_is_refused_before_any_work(value, tmp_path, capsys):
+    from rockiso.cli import main
+
+    out = tmp_path / "d"
+    code = main(["design", "--vary", f"isolator.dh=0,{value}", "--duration", "20", "--seeds", "1",
+                 "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--vary" in err[0] and "xs:double" in err[0], err
+    assert not out.exists()

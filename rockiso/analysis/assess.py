@@ -32,6 +32,7 @@ import numpy as np
 
 from ..errors import RockisoError
 from ..models.ensemble_stats import band_edge, drift_fraction, gumbel_mpm, percentiles, welch_psd
+from ..models.xsd_numbers import parse_double
 
 __all__ = ["AssessSink", "Assessment", "assess", "assess_case", "verdict", "parse_duration",
            "DEFAULT_DURATION", "DEFAULT_SEEDS", "DEFAULT_STEP", "SHORT_DURATION", "PERTURBATION",
@@ -75,7 +76,7 @@ VERDICT_RULES = (f"drifts: the median drift fraction >= {DRIFT_LIMIT:g}; degrade
                  f"median reduction more than {100 * DEGRADE_POINTS:g} points below the 10-minute one, or its "
                  f"P10 below 0; holds: otherwise")
 
-_DURATION = re.compile(r"^\s*([0-9.eE+-]+)\s*(s|min|h)?\s*$")
+_DURATION = re.compile(r"^[ \t\r\n]*([0-9.eE+-]+)[ \t\r\n]*(s|min|h)?[ \t\r\n]*$", re.ASCII)
 
 
 def parse_duration(text: str | float, option: str = "--duration") -> float:
@@ -85,7 +86,7 @@ def parse_duration(text: str | float, option: str = "--duration") -> float:
     else:
         m = _DURATION.match(str(text))
         try:
-            value = float(m.group(1)) * {"s": 1.0, None: 1.0, "min": 60.0, "h": 3600.0}[m.group(2)]
+            value = parse_double(m.group(1)) * {"s": 1.0, None: 1.0, "min": 60.0, "h": 3600.0}[m.group(2)]
         except (AttributeError, ValueError):
             raise RockisoError(f"{option} {text!r}: valid is a number of seconds, or with a unit: "
                                f"10800, 180min, 3h") from None

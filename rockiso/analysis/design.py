@@ -22,6 +22,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import RockisoError
+from ..models.xsd_numbers import parse_double
 from .assess import DEFAULT_TRAVEL_LIMIT_DEG as _DEFAULT_TRAVEL_LIMIT_DEG
 from .assess import (CASE_FUNCTION, DEFAULT_DURATION, DEFAULT_STEP, SHORT_DURATION, parameter_value,
                      parse_duration, prepare_assessment)
@@ -99,9 +100,9 @@ def _axes(bound, lay, vary: list[str]) -> tuple[list[_Axis], float]:
                                    f"{DH} (h - h_c, m) or one of {', '.join(reals)}")
             unit = getattr(v, "unit", None) or (v.declaredType.unit if v.declaredType else "") or ""
         try:
-            values = [float(x) for x in ax.values]
-        except ValueError:
-            raise RockisoError(f"--vary {text!r}: the values must be numbers") from None
+            values = [parse_double(x) for x in ax.values]
+        except ValueError as exc:
+            raise RockisoError(f"--vary {text!r}: a value is {exc}") from None
         axes.append(_Axis(ax.name, par, values, list(ax.values), unit))
     pars = [a.par for a in axes]
     if len(set(pars)) != len(pars):

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from .params import check_out_folder, folder
+from .params import check_out_folder, folder, whole_number
 from ..errors import RockisoError
 
 
@@ -16,7 +16,7 @@ def register(subparsers) -> None:
                     "sources ($ROCKISO_CACHE, default ~/.cache/rockiso).")
     p.add_argument("--out", type=folder, required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--force", action="store_true", help="rebuild even if the cache holds the build")
-    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+    p.add_argument("--fmi", type=whole_number, choices=(2, 3), default=2,
                    help="FMI version: 2 (default, pythonfmu) or 3 (FMI 3.0, pythonfmu3), built from the "
                         "same slaves; an FMI 3.0 set goes in a folder of its own")
     p.add_argument("names", nargs="*", metavar="MODEL",

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .params import folder
+from .params import folder, whole_number
 from ..errors import RockisoError
 
 
@@ -19,7 +19,7 @@ def register(subparsers) -> None:
     p.add_argument("--format", choices=("ssp", "osp"), default="ssp",
                    help="ssp (default): an SSP 1.0 archive; osp: a folder with OspSystemStructure.xml, "
                         "the FMUs and their <Model>_OspModelDescription.xml (OSP-IS), for libcosim")
-    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+    p.add_argument("--fmi", type=whole_number, choices=(2, 3), default=2,
                    help="the FMI version of the FMUs put inside: 2 (default) or 3 (the FMI 3.0 builds, "
                         "--format ssp only; rockiso run runs such an .ssp with the fmpy engine)")
     add_scenario_options(p)

@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .params import folder, finite_float
+from .params import folder, finite_float, whole_number
 from ..errors import RockisoError
 from ..files import check_writable_folder
 
@@ -49,7 +49,7 @@ def register(subparsers) -> None:
                    help="co-simulation engine: " + "; ".join(f"{e.name}: {e.description}" for e in ENGINES.values())
                         + f" (default: {DEFAULT_ENGINE})")
     add_scenario_options(p, auto_step=True)
-    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+    p.add_argument("--fmi", type=whole_number, choices=(2, 3), default=2,
                    help="run the project's FMUs as their FMI 2.0 builds (default) or their FMI 3.0 "
                         "builds (rockiso build --fmi 3; fmpy engine only); an .ssp runs the FMUs it holds")
     p.add_argument("--tolerance", type=finite_float, metavar="TOL",

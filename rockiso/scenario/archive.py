@@ -61,7 +61,7 @@ def max_unpacked_bytes() -> int:
     text = os.environ.get(MAX_UNPACKED_ENV, "").strip()
     if not text:
         return DEFAULT_MAX_UNPACKED
-    m = re.fullmatch(r"(\d+)\s*([kKmMgGtT]?)(i?[bB])?", text)
+    m = re.fullmatch(r"([0-9]+)[ \t]*([kKmMgGtT]?)(i?[bB])?", text, re.ASCII)
     if not m or int(m.group(1)) < 1:
         raise RockisoError(f"{MAX_UNPACKED_ENV}={text!r} is invalid: valid is a positive number of bytes, "
                            f"optionally with a suffix k, M, G or T (e.g. 1G)")

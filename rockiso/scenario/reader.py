@@ -11,7 +11,6 @@ names the file, the element (with its line) and the problem.
 """
 from __future__ import annotations
 
-import math
 import os
 import threading
 from dataclasses import replace
@@ -26,7 +25,7 @@ from .archive import extract_archive, resolve_source
 from .model import (BASE_UNITS, Component, Connection, Connector, Parameter, Scenario, Unit, in_archive,
                     steps_for)
 from .ssp_format import FMU_TYPE, KINDS, NAMES_ANNOTATION, NS, OSP_ANNOTATION, SSD_NAME, TYPES
-from .values import parse_value
+from .values import parse_double, parse_int, parse_value
 
 __all__ = ["read_scenario", "read_parameter_set"]
 
@@ -69,12 +68,9 @@ def _float_attr(path: Path, el, name: str, default: float | None = None) -> floa
     if text is None:
         return default
     try:
-        value = float(text)
-    except ValueError:
-        raise RockisoError(f"{_where(path, el)}: {name}=\"{text}\" is not a number") from None
-    if not math.isfinite(value):
-        raise RockisoError(f"{_where(path, el)}: {name}=\"{text}\" is not finite")
-    return value
+        return parse_double(text)
+    except ValueError as exc:
+        raise RockisoError(f"{_where(path, el)}: {name}=\"{text}\" is {exc}") from None
 
 
 def read_parameter_set(path: Path) -> dict[str, Parameter]:
@@ -226,7 +222,7 @@ def _read_units(path: Path, root) -> dict[str, Unit]:
         for b in BASE_UNITS:
             text = base.get(b, "0")
             try:
-                exps.append(int(text))
+                exps.append(parse_int(text))
             except ValueError:
                 raise RockisoError(f"{_where(path, base)}: {b}=\"{text}\" is not an integer exponent") from None
         factor = _float_attr(path, base, "factor", 1.0)

@@ -5,52 +5,14 @@ import math
 import re
 
 from ..errors import RockisoError
+from ..models.xsd_numbers import INT32_MAX, INT32_MIN, int32_problem, parse_double, parse_int
 
 __all__ = ["parse_value", "parse_double", "parse_int", "value_as_number", "format_value", "parse_set", "INT32_MIN",
            "INT32_MAX", "int32_problem"]
 
-#: An FMI 2 Integer is a C int: fmi2SetInteger would silently wrap anything outside (2**32 + 1 -> 1).
-INT32_MIN, INT32_MAX = -2 ** 31, 2 ** 31 - 1
-
-
-def int32_problem(value: int) -> str | None:
-    """Why ``value`` cannot be an FMI 2 Integer (outside 32 bits), or None."""
-    if INT32_MIN <= value <= INT32_MAX:
-        return None
-    return f"outside the 32-bit range of an FMI 2 Integer, {INT32_MIN}..{INT32_MAX}"
-
-
-# The lexical spaces of XML Schema 1.0 part 2 (what SSP's .ssv values are): xs:double (3.2.5; its
-# INF and NaN are refused below as not finite) and xs:int (3.3.17), digits [0-9] only, after
-# collapsing XML's four whitespace characters. Python's float() and int() also take "1_000",
-# non-ASCII digits ("٢٠٠") and Unicode spaces, which no SSP tool reads as a number.
+# The one number reader (rockiso.models.xsd_numbers: xs:double, xs:int), which the models and the
+# FMUs use too.
 _XML_SPACE = " \t\r\n"
-_DOUBLE_RE = re.compile(r"[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?", re.ASCII)
-_INT_RE = re.compile(r"[+-]?[0-9]+", re.ASCII)
-
-
-def parse_double(text: str) -> float:
-    """A finite xs:double; raises ValueError("not a finite number (xs:double) ...") otherwise."""
-    t = text.strip(_XML_SPACE)
-    if not _DOUBLE_RE.fullmatch(t):
-        raise ValueError("not a finite number (an xs:double such as 150, -1.5 or 2e-3: digits 0-9, "
-                         "no underscores)")
-    v = float(t)
-    if not math.isfinite(v):
-        raise ValueError("not a finite number (beyond the range of a double)")
-    return v
-
-
-def parse_int(text: str) -> int:
-    """An xs:int (32 bits); raises ValueError otherwise."""
-    t = text.strip(_XML_SPACE)
-    if not _INT_RE.fullmatch(t):
-        raise ValueError("not an integer (an xs:int such as 3 or -12: digits 0-9, no underscores)")
-    v = int(t)
-    why = int32_problem(v)
-    if why:
-        raise ValueError(why)
-    return v
 
 
 def parse_value(type_: str, text: str) -> float | int | bool | str:
