@@ -13,6 +13,10 @@ Dask; resumable: ``sweep.csv`` is kept seed by seed), and summarises them:
 - the maximum |psi| and |phi| per seed (median, P90) and the most probable maximum in ``duration``
   from a Gumbel fit to block maxima (``models/ensemble_stats.py``: method, standard error);
 - the drift fraction: the share of phi's variance below the sea's band, median over the seeds;
+- the short-term statistics of deck and payload (:mod:`rockiso.analysis.short_term_figures`): for
+  theta, phi, psi and phi_ddot the rms, the significant amplitude, the zero-up-crossing period and
+  the most probable maximum over ``duration``, and the payload rigidly mounted (phi = theta) in
+  the same terms;
 - the sensitivity: the first seed run twice, with phi0 1e-9 rad apart: how long the two agree (phi
   within a tenth of theta's rms);
 - a verdict, one of ``holds``, ``degrades``, ``drifts`` (:func:`verdict`).
@@ -33,6 +37,7 @@ import numpy as np
 from ..errors import RockisoError
 from ..models.ensemble_stats import band_edge, drift_fraction, gumbel_mpm, percentiles, welch_psd
 from ..models.xsd_numbers import parse_double
+from . import short_term_figures
 
 __all__ = ["AssessSink", "Assessment", "assess", "assess_case", "verdict", "parse_duration",
            "DEFAULT_DURATION", "DEFAULT_SEEDS", "DEFAULT_STEP", "SHORT_DURATION", "PERTURBATION",
@@ -105,8 +110,9 @@ class AssessSink:
     BLOCK = 10.0  # s
 
     def __init__(self, t0: float, t_end: float, theta: str, phi: str, psi: str,
-                 platform: list[str]):
+                 platform: list[str], short_term: short_term_figures.ShortTermFigures | None = None):
         self.t0, self.t_end = float(t0), float(t_end)
+        self.short_term = short_term  # the short-term statistics, streamed beside
         self.T = self.t_end - self.t0
         self.names = dict(theta=theta, phi=phi, psi=psi)
         self.platform = list(platform)
@@ -133,6 +139,8 @@ class AssessSink:
             self.i_plat = [columns.index(c) for c in self.platform]
         except ValueError as exc:  # pragma: no cover - checked before the run
             raise RockisoError(f"assess: the run has no column {exc}") from None
+        if self.short_term is not None:
+            self.short_term.begin(columns)
 
     def write(self, rows: np.ndarray) -> None:
         t = rows[:, 0] - self.t0
@@ -157,6 +165,8 @@ class AssessSink:
         self.slow_sum[1] += np.bincount(d, rows[:, self.i_phi], minlength=self.n_slow)
         self.slow_n += np.bincount(d, minlength=self.n_slow)
         self.n += len(rows)
+        if self.short_term is not None:
+            self.short_term.write(rows)
 
     def end(self) -> None:
         pass
@@ -209,6 +219,8 @@ class AssessSink:
         else:
             row["drift_fraction"] = float("nan")
             row["band_edge_hz"] = float("nan")
+        if self.short_term is not None:
+            row.update(self.short_term.figures())
         return row
 
 
@@ -262,8 +274,10 @@ def _run_figures(bound) -> AssessSink:
 
     lay = layout(bound)
     scn = bound.scenario
-    sink = AssessSink(scn.start_time, scn.start_time + scn.n_steps * scn.step_size, lay.theta, lay.phi,
-                      lay.psi, lay.platform)
+    t_end = scn.start_time + scn.n_steps * scn.step_size
+    columns, derive_from = short_term_figures.signal_columns(bound, lay)
+    sink = AssessSink(scn.start_time, t_end, lay.theta, lay.phi, lay.psi, lay.platform,
+                      short_term_figures.ShortTermFigures(scn.start_time, t_end, columns, derive_from))
     run_bound(bound, sink=sink)
     return sink
 
@@ -406,6 +420,8 @@ class Assessment:
                 "drift_fraction": drift,
                 "band_edge_hz": percentiles([r["band_edge_hz"] for r in ok])["median"],
                 "sensitivity": sensitivity, "verdict": word, "verdict_reason": why,
+                "short_term": short_term_figures.summary(
+                    [r for r in ok if f"{short_term_figures.PREFIX}window" in r], self.duration),
                 "outputs": outputs, "short_duration": min(SHORT_DURATION, self.duration),
                 "method": {"reduction": "1 - rms(phi)/rms(theta) over the second half of the run "
                                         "(rockiso run's rms_reduction); reduction_short: the same over "
@@ -427,14 +443,19 @@ class Assessment:
         cols = ["seed"]
         for name in self.platform:
             cols += [f"{name}:reduction", f"{name}:reduction_short"]
-        cols += ["max_psi_deg", "max_phi_deg", "drift_fraction", "band_edge_hz", "agree_time", "error"]
+        cols += ["max_psi_deg", "max_phi_deg", "drift_fraction", "band_edge_hz", "agree_time"]
+        short_cols = short_term_figures.csv_columns()
+        cols += short_cols + ["error"]
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(cols)
         for seed, r in zip(self.seeds, self.rows):
             vals = []
+            short = dict(zip(short_cols, short_term_figures.csv_values(r, self.duration)))
             for c in cols:
-                if c == "seed":
+                if c in short:
+                    vals.append(short[c])
+                elif c == "seed":
                     vals.append(seed)
                 elif c == "error":
                     vals.append(r.get("error", ""))
@@ -474,6 +495,8 @@ class Assessment:
             lines += ["", f"Travel: max |psi| beyond the {t['limit_deg']:g} deg travel limit {over}; the "
                           f"probability that one {self.duration:g} s sea state takes it there, from the fit: "
                           f"{p_txt} (conservative in the tail)."]
+        if s["short_term"]["seeds"]:
+            lines += [""] + short_term_figures.markdown_lines(s["short_term"])
         lines += ["", f"Drift fraction (median): {pct(s['drift_fraction'])} of phi's variance below "
                       f"{s['band_edge_hz']:.4f} Hz, the sea's band's lower edge."]
         sens = s["sensitivity"]
