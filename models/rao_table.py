@@ -245,12 +245,20 @@ def resolve_table_path(value: str, folder: str | os.PathLike | None, name: str =
     if folder is None:
         raise RaoTableError(name, value, "roll_model = 2 reads the table from a resources folder, and "
                             "none was given (the FMU's instantiation named none)")
-    root = Path(folder).resolve()
-    path = (root / Path(*pure.parts)).resolve()
-    if root != path and root not in path.parents:
+    try:  # a name the OS refuses (too long, a NUL) is the user's error, never an FMU's fatal one
+        root = Path(folder).resolve()
+        path = (root / Path(*pure.parts)).resolve()
+        inside = root == path or root in path.parents
+        found = inside and path.is_file()
+    except (OSError, ValueError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        shown = value if len(value) <= 80 else f"{value[:60]}... ({len(value)} characters)"
+        raise RaoTableError(name, shown, f"cannot be looked up in the resources folder ({reason}); valid is "
+                            f"{valid}") from None
+    if not inside:
         raise RaoTableError(name, value, f"leads outside the resources folder (through a link); "
                             f"valid is {valid}")
-    if not path.is_file():
+    if not found:
         raise RaoTableError(name, value, f"no such file in the resources folder {root}; valid is {valid}")
     return path
 
@@ -261,7 +269,10 @@ _LOADED: dict[tuple, RaoTable] = {}  # (path, size, mtime_ns) -> table: an FMU s
 def load_rao(value: str, folder: str | os.PathLike | None, name: str = "rao_file") -> RaoTable:
     """:func:`read_rao_csv` of the file ``value`` names inside ``folder``, read once while unchanged."""
     path = resolve_table_path(value, folder, name)
-    st = path.stat()
+    try:
+        st = path.stat()
+    except OSError as exc:  # gone since it was found
+        raise RaoTableError(name, value, f"cannot be read ({exc.strerror or exc})") from None
     key = (str(path), st.st_size, st.st_mtime_ns, name, value)
     table = _LOADED.get(key)
     if table is None:

@@ -312,3 +312,61 @@ def test_an_fmu_given_another_fmus_guid_refuses_with_a_message(built_fmus, tmp_p
     slave, messages, exc = _instantiate(own, md, own / "resources", sea.guid)
     assert slave is None
     assert any("GUID" in m for _, m in messages), messages
+
+
+# ----------------------------------------------------------------------------- an OS error on a user's name
+# A name the operating system refuses (longer than NAME_MAX or PATH_MAX, ENAMETOOLONG) is the user's
+# error like any other bad name: fmi2Error with the parameter named, and the instance goes on.
+LONG_NAMES = ["a" * 300 + ".csv", "d/" * 2100 + "t.csv"]
+
+
+@pytest.mark.parametrize("value", LONG_NAMES + ["x\x00y.csv"], ids=["300-chars", "4200-chars", "nul"])
+def test_a_table_name_the_os_refuses_is_a_refusal_naming_it(value, tmp_path):
+    from rockiso.models.rao_table import RaoTableError, resolve_table_path
+
+    with pytest.raises(RaoTableError, match=r"rao_file = .*cannot be looked up in the resources folder") as err:
+        resolve_table_path(value, tmp_path)
+    assert len(str(err.value)) < 400 and "\n" not in str(err.value)
+
+
+@pytest.fixture(scope="module")
+def table_seawave(tmp_path_factory):
+    from rockiso.build import build_fmu
+    from rockiso.scenario import scenarios_dir
+
+    return build_fmu("SeaWave", tmp_path_factory.mktemp("table"),
+                     data={"roll_rao.csv": scenarios_dir() / "sea-state-5-barge" / "resources" / "roll_rao.csv"})
+
+
+@pytest.mark.parametrize("value", LONG_NAMES, ids=["300-chars", "4200-chars"])
+def test_a_long_rao_file_through_fmi2setstring_is_fmi2error_and_the_instance_goes_on(table_seawave, value):
+    fmu = FmuInstance(table_seawave, "long")
+    fmu.slave.setupExperiment(startTime=0.0)
+    fmu.slave.enterInitializationMode()
+    fmu.set(roll_model=2, rao_file=value)
+    assert _status(fmu.slave.exitInitializationMode) == FMI_ERROR
+    assert any(s == FMI_ERROR and "rao_file" in m and "File name too long" in m for s, m in fmu.messages), fmu.messages
+    assert not any(s == FMI_FATAL for s, _ in fmu.messages)
+    fmu.set(rao_file="roll_rao.csv", heading=120.0)
+    fmu.slave.exitInitializationMode()
+    fmu.slave.doStep(0.0, 0.5)
+    assert math.isfinite(fmu.get("theta")[0])
+    fmu.free()
+
+
+@pytest.mark.parametrize("value", LONG_NAMES, ids=["300-chars", "4200-chars"])
+def test_a_crafted_state_with_a_long_rao_file_and_a_valid_crc_is_fmi2error(table_seawave, value):
+    fmu = FmuInstance(table_seawave, "state").initialize(roll_model=2, heading=120.0, rao_file="roll_rao.csv")
+    fmu.slave.doStep(0.0, 0.5)
+    own = bytes(fmu.slave.serializeFMUstate(fmu.slave.getFMUstate()))
+    values = fmu_state.decode(own, "SeaWave", fmu.md.guid)
+    assert values["var.rao_file"] == "roll_rao.csv"
+    blob = fmu_state.encode("SeaWave", fmu.md.guid, dict(values, **{"var.rao_file": value}))
+    state = fmu.slave.deSerializeFMUstate(blob)
+    before = len(fmu.messages)
+    assert _status(lambda: fmu.slave.setFMUstate(state)) == FMI_ERROR
+    new = fmu.messages[before:]
+    assert new and all(s == FMI_ERROR for s, _ in new) and any("rao_file" in m for _, m in new), new
+    assert bytes(fmu.slave.serializeFMUstate(fmu.slave.getFMUstate())) == own  # nothing changed
+    fmu.slave.doStep(0.5, 0.5)
+    fmu.free()
