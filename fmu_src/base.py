@@ -60,7 +60,8 @@ _FMI3_START_TIME = ("; an FMI 3.0 build of rockiso starts at 0 s: pythonfmu3's f
 REFUSALS = (ParameterError, UsageError, StateFormatError)
 _STATES = list(FmiState)
 # the value a refused getter reports, by FMI type
-_MISSING = {Real: math.nan, Integer: 0, Boolean: False, String: ""}
+_MISSING = {Real: math.nan, Integer: 0, Boolean: False, String: "", fmi_layer.Int64: 0,
+            fmi_layer.UInt64: fmi_layer.uint64_value(0)}
 # two communication points closer than this (relative to max(1 s, |t|)) are the same point
 _TIME_TOLERANCE = 1e-9
 
@@ -565,6 +566,22 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
 
     def get_string(self, vrs):
         return self._get("fmi2GetString", String, str, vrs)
+
+    # FMI 3.0's 64-bit integers, of which the slaves declare no variable: pythonfmu3's own methods
+    # raise a TypeError outside _guarded, which was fmi3Fatal for any value reference (and, by
+    # pythonfmu_compat 1, a host crash at fmi3FreeInstance after one more call). Each value reference
+    # is refused here with its variable's own type and calls, as fmi3GetInt32 of a Float64 is.
+    def get_int64(self, vrs):
+        return self._get("fmi3GetInt64", fmi_layer.Int64, int, vrs)
+
+    def get_uint64(self, vrs):
+        return self._get("fmi3GetUInt64", fmi_layer.UInt64, fmi_layer.uint64_value, vrs)
+
+    def set_int64(self, vrs, values):
+        self._set("fmi3SetInt64", fmi_layer.Int64, vrs, values)
+
+    def set_uint64(self, vrs, values):
+        self._set("fmi3SetUInt64", fmi_layer.UInt64, vrs, values)
 
     def _refresh_initial_outputs(self) -> None:
         # FMI 2 lets an importer read outputs in initialization mode after setting inputs (that is

@@ -13,6 +13,7 @@ name here              FMI 2.0 (pythonfmu)         FMI 3.0 (pythonfmu3)
 Slave                  Fmi2Slave                   Fmi3Slave
 Real, Integer          Real, Integer               Float64, Int32
 Boolean, String        Boolean, String             Boolean, String
+Int64, UInt64          (none: no variable is one)  Int64, UInt64
 Status, Causality ...  Fmi2Status, Fmi2Causality   Fmi3Status, Fmi3Causality
 =====================  ==========================  ==============================
 
@@ -35,6 +36,8 @@ if FMI_VERSION == 3:
     from pythonfmu3.enums import (Fmi3Causality as Causality, Fmi3Initial as Initial,  # noqa: F401
                                   Fmi3Status as Status, Fmi3Variability as Variability)
     from pythonfmu3.fmi3slave import Fmi3StepResult as StepResult  # noqa: F401
+    from pythonfmu3.variables import Int64, UInt64  # noqa: F401  (types the slaves declare none of)
+    from ctypes import c_uint64 as uint64_value  # noqa: F401  (pythonfmu3 reads a UInt64 as its .value)
 else:
     from pythonfmu import Boolean, Integer, Real, String  # noqa: F401
     from pythonfmu import Fmi2Slave as Slave  # noqa: F401
@@ -42,6 +45,14 @@ else:
     from pythonfmu.enums import (Fmi2Causality as Causality, Fmi2Initial as Initial,  # noqa: F401
                                  Fmi2Status as Status, Fmi2Variability as Variability)
     StepResult = None
+
+    class Int64:
+        """FMI 2.0 has no 64-bit integers: no variable is one."""
+
+    class UInt64:
+        """FMI 2.0 has no 64-bit integers: no variable is one."""
+
+    uint64_value = int
 
 #: FMI 2.0 call -> the FMI 3.0 call of the same meaning (the rest: fmi2X -> fmi3X).
 FMI3_CALLS = {

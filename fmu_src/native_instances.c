@@ -159,7 +159,8 @@ Instance *enter(fmi2Component c, const char *call, fmi2Status *refusal) {
     }
     in->worst = fmi2OK;
     if (in->lost) {
-        say(in, fmi2Fatal, "%s: the instance was lost by an earlier fmi2Fatal; only fmi2FreeInstance is allowed", call);
+        const char *v = strncmp(call, "fmi3", 4) == 0 ? "fmi3" : "fmi2"; /* the calls of the caller's version */
+        say(in, fmi2Fatal, "%s: the instance was lost by an earlier %sFatal; only %sFreeInstance is allowed", call, v, v);
         *refusal = fmi2Fatal;
         return NULL;
     }

@@ -711,3 +711,64 @@ def test_fmi3_set_debug_logging_keeps_known_categories_and_names_an_unknown_one(
     r.initialize(PARAMETERS["QzsIsolator"])
     assert np.isfinite(r.run(0, 3)).all()
     r.free()
+
+
+# ------------------------------------------------------------------ calls of types the FMUs have none of
+ABSENT_TYPES = r'''
+import sys
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi3 import FMU3Slave
+
+path, call = sys.argv[1], sys.argv[2]
+md = read_model_description(path)
+folder = extract(path)
+reals = [v for v in md.modelVariables if v.type == "Float64" and v.name != "time"]
+target = {"float64": reals[0].valueReference, "unknown": 99999}[sys.argv[3]]
+log = []
+f = FMU3Slave(guid=md.instantiationToken, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+              instanceName="absent")
+f.instantiate(loggingOn=True, logMessage=lambda env, status, category, message: log.append((status, message.decode())))
+calls = {"getInt64": lambda: f.getInt64([target]), "getUInt64": lambda: f.getUInt64([target]),
+         "setInt64": lambda: f.setInt64([target], [1]), "setUInt64": lambda: f.setUInt64([target], [1])}
+try:
+    calls[call]()
+    status = 0
+except FMICallException as exc:
+    status = exc.status
+after = f.getFloat64([reals[0].valueReference])  # the instance goes on
+f.enterInitializationMode(startTime=0.0)
+f.exitInitializationMode()
+f.doStep(0.0, 0.01)
+f.terminate()
+f.freeInstance()
+print(status)
+for s, m in log:
+    print(s, m.replace("\n", " "))
+'''
+
+
+@pytest.mark.parametrize("target", ["float64", "unknown"])
+@pytest.mark.parametrize("call", ["getInt64", "getUInt64", "setInt64", "setUInt64"])
+@pytest.mark.parametrize("name", NAMES)
+def test_a_call_of_a_type_the_fmu_lacks_is_fmi3error_and_the_instance_goes_on(built_fmus_fmi3, name, call, target,
+                                                                            tmp_path):
+    """fmi3GetInt64 and the other 64-bit calls went to pythonfmu3's own methods, whose TypeError was
+    fmi3Fatal; one more call and fmi3FreeInstance then crashed the host. In a process of its own, so
+    that a crash is a failure here, not the end of the test session."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "absent.py"
+    script.write_text(ABSENT_TYPES)
+    proc = subprocess.run([sys.executable, str(script), str(built_fmus_fmi3[name]), call, target],
+                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    status, *log = proc.stdout.strip().splitlines()
+    assert status == "3", proc.stdout  # fmi3Error, never fmi3Fatal
+    assert log and all(line.startswith("3 ") for line in log), log
+    assert f"fmi3{call[0].upper()}{call[1:]}" in log[0] and "fmi2" not in " ".join(log), log
+    if target == "unknown":
+        assert "no variable has value reference 99999" in log[0], log
+    else:
+        assert "is a Float64 variable (fmi3SetFloat64 and fmi3GetFloat64 are its calls)" in log[0], log
