@@ -108,6 +108,19 @@ def test_resuming_gives_the_same_table(pooled, fmu_dir):
     assert (out / "assess.csv").read_bytes() == table
 
 
+def test_resuming_a_finished_assessment_runs_nothing(pooled, fmu_dir):
+    # only the sensitivity pair's row has the agree_* cells; the other seeds' rows have none, by design,
+    # and must count as done (they were judged by every column of the table, and run again)
+    a, out = pooled
+    table = (out / "assess.csv").read_bytes()
+    events = []
+    again = assess("sea-state-5", duration=DURATION, seeds=2, step=STEP, workers=1, fmu_dir=fmu_dir, out=out,
+                   on_event=events.append)
+    assert again.info["resumed"] == 2
+    assert not [e for e in events if getattr(e, "kind", "") == "started"]
+    assert (out / "assess.csv").read_bytes() == table
+
+
 def _pure_reduction(c_t: float, duration: float) -> float:
     """The pure model (FullMechanism, solve_ivp; the paper's isolator with c_t) under sea state 5's
     theta(t) (seed 5, the SeaWave's parameters of scenarios/sea-state-5-bare): the rms reduction over

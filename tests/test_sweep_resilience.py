@@ -140,7 +140,7 @@ def test_no_worker_alive_stops_the_sweep_and_keeps_what_it_has(fmu_dir, tmp_path
                       scheduler=cluster.scheduler_address, fmu_dir=fmu_dir, out=out, worker_timeout=2)
     assert str(exc.value) == (f"no Dask worker alive for 2 s: stopped with 0 of 2 cases done "
                               f"({out / 'sweep.csv'}; run the same command again to resume)")
-    assert (out / "sweep.csv").read_text() == "case,isolator.k,error\n"
+    assert (out / "sweep.csv").read_text() == "case,isolator.k,figures,error\n"
     assert json.loads((out / "sweep.json").read_text())["definition"]["axes"] == {"isolator.k": ["100", "400"]}
 
 

@@ -192,6 +192,14 @@ def _finite(text: str | None) -> float | None:
     return v if math.isfinite(v) else None
 
 
+#: sweep.csv's column (before ``error``) that says how many figures each row holds.
+FIGURES_COLUMN = "figures"
+
+
+def _figure_count(row: dict, axes) -> int:
+    return sum(1 for k in row if k not in ("case", "error", FIGURES_COLUMN) and k not in axes)
+
+
 def _sets(case: dict[str, str], base_sets=()) -> list[str]:
     return list(base_sets) + [f"{k}={v}" for k, v in case.items()]
 
@@ -244,6 +252,10 @@ class SweepResult:
         current columns: a sweep rewrites the file after every case, and rows never change once done,
         so only new rows are formatted (1000 rows of 40 figures: 61 ms to format, a copy to reuse)."""
         cols = self.columns
+        # FIGURES_COLUMN (before error): how many figures the row holds. Cases need not have the same
+        # figures (assess's sensitivity pair has cells the other seeds lack), so a resumed row is judged
+        # by its own count, not by every column of the table: an emptied cell is still found.
+        cols = cols[:-1] + [FIGURES_COLUMN, cols[-1]]
         if cache is not None and cache.get(None) != cols:
             cache.clear()
             cache[None] = cols
@@ -254,6 +266,7 @@ class SweepResult:
             if hit is None or hit[0] is not r:
                 hit = (r, _csv_line([r["case"] if c == "case" else r.get(c, "") if c == "error"
                                      else _axis_text(r[c]) if c in axes
+                                     else _figure_count(r, axes) if c == FIGURES_COLUMN
                                      else repr(float(r[c])) if c in r else "" for c in cols]))
                 if cache is not None:
                     cache[r["case"]] = hit
@@ -457,14 +470,18 @@ def _resume_rows(out: Path, definition: dict, cases: list[dict], axes: list[Swee
                     raise ValueError(f"case {rec['case']} does not match this sweep's case")
                 row = {"case": i, **cases[i], "error": rec["error"] or ""}
                 complete = True
+                # the row's own figure count (files without it: every column is the row's)
+                declared = rec.get(FIGURES_COLUMN)
                 for k, v in rec.items():
-                    if k in ("case", "error", *names):
-                        continue
+                    if k in ("case", "error", FIGURES_COLUMN, *names) or (declared is not None and v == ""):
+                        continue  # an empty cell is a figure this case does not have, when the row says how many
                     number = _finite(v)
                     if number is None:
                         complete = False  # empty, cut off, nan, inf or 1e999: run it again
                     else:
                         row[k] = number
+                if declared is not None and declared != str(_figure_count(row, names)):
+                    complete = False  # a cell emptied (or a count edited): run it again
                 if complete or row["error"]:
                     rows[i] = row
     except (OSError, ValueError, KeyError, TypeError) as exc:
