@@ -242,7 +242,7 @@ def test_resume_runs_only_missing_or_failed_cases_and_refuses_another_sweep(fmu_
     new = run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], restart=True, **kw)
     assert not new.failed and [r["isolator.Iz4"] for r in _csv_rows(out / "sweep.csv")] == ["0.0196", "0.03"]
     # two sweeps never write into one folder at once; a killed sweep's temporary files are cleaned up
-    from rockiso.sweep.runner import _lock_out
+    from rockiso.sweep.store import lock_out as _lock_out
     held = _lock_out(out)
     with pytest.raises(RockisoError, match=f"--out {out}: another sweep is writing there"):
         run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], **kw)

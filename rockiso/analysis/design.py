@@ -74,7 +74,7 @@ def _isolator_values(bound, iso: str) -> dict:
 
 def _axes(bound, lay, vary: list[str]) -> tuple[list[_Axis], float]:
     from ..models.qzs_params import DERIVED_SOURCES
-    from ..sweep import parse_axis
+    from ..sweep.cases import parse_axis
 
     iso = lay.isolator
     bc = bound.component(iso)

@@ -11,7 +11,7 @@ from ..errors import RockisoError
 def add_ensemble_options(p, seeds_default: int, what: str) -> None:
     """The options ``assess`` and ``design`` share: duration, seeds, step, sets, executor, output."""
     from ..analysis.assess import DEFAULT_STEP
-    from ..sweep import DEFAULT_WORKER_TIMEOUT
+    from ..sweep.options import DEFAULT_WORKER_TIMEOUT
 
     p.add_argument("--duration", default="3h", metavar="T",
                    help="length of each run: seconds, or with a unit (10800, 180min, 3h; default 3h, one "
@@ -89,7 +89,7 @@ def scenario_and_out(args, command: str):
 
 def run(args) -> int:
     from ..analysis.assess import assess
-    from ..sweep import SweepInterrupted
+    from ..sweep.options import SweepInterrupted
     from ..files import json_bytes
     from . import INTERRUPTED
 

@@ -40,7 +40,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from ..analysis.design import design
-    from ..sweep import SweepInterrupted
+    from ..sweep.options import SweepInterrupted
     from ..files import json_bytes
     from . import INTERRUPTED
     from .assess import ensemble_kwargs, scenario_and_out

@@ -9,7 +9,7 @@ from .params import folder, finite_float, whole_number
 from ..errors import RockisoError
 from ..progress import progress_bar
 from ..quantities import display, is_angle
-from ..sweep import DEFAULT_WORKER_TIMEOUT
+from ..sweep.options import DEFAULT_WORKER_TIMEOUT
 
 
 def register(subparsers) -> None:
@@ -69,7 +69,9 @@ def run(args) -> int:
     from .. import signals
     from ..run import load
     from ..scenario.archive import safe_file_name
-    from ..sweep import SweepInterrupted, parse_axis, run_sweep
+    from ..sweep.cases import parse_axis
+    from ..sweep.options import SweepInterrupted
+    from ..sweep.runner import run_sweep
 
     axes = [parse_axis(t) for t in args.param]
     if args.executor != "dask" and args.scheduler:

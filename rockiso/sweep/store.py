@@ -1,0 +1,225 @@
+"""What a sweep keeps in its ``--out`` folder and reads back: ``sweep.csv`` (a row per finished case,
+rewritten atomically after each), ``sweep.json`` (the sweep's definition, from the start), the lock
+that keeps two sweeps out of one folder, and the resume of an earlier run's rows (docs/sweeps.md)."""
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+from pathlib import Path
+
+from ..errors import RockisoError
+from ..files import LOCK_SUFFIX, TEMP_SUFFIX, check_writable_folder
+from ..scenario.values import parse_double, value_as_number
+from .cases import SweepAxis
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not on Windows: no lock there
+    fcntl = None
+
+__all__ = ["SWEEP_FILES", "FIGURES_COLUMN", "sweep_bytes", "check_out", "resume_rows", "lock_out", "fingerprint",
+           "axis_text", "csv_line", "figure_count"]
+
+
+def axis_text(value: str) -> str:
+    """An axis value as sweep.csv holds it: a number as repr(float) (an Integer's 2 as 2.0, as
+    before), anything else (true, false) as given."""
+    try:
+        return repr(parse_double(value))
+    except ValueError:
+        return str(value).strip()
+
+
+def same_value(a: str | None, b: str) -> bool:
+    """Whether two texts of an axis value are the same value (150 and 150.0, true and TRUE)."""
+    if a is None:
+        return False
+    x, y = value_as_number(a), value_as_number(b)
+    if math.isnan(x) or math.isnan(y):
+        return a.strip() == b.strip()
+    return x == y
+
+
+def finite(text: str | None) -> float | None:
+    """A figure of sweep.csv as a finite float, None when it is missing or not finite."""
+    try:
+        v = float(text) if text not in ("", None) else math.nan
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+
+#: sweep.csv's column (before ``error``) that says how many figures each row holds.
+FIGURES_COLUMN = "figures"
+
+
+def figure_count(row: dict, axes) -> int:
+    return sum(1 for k in row if k not in ("case", "error", FIGURES_COLUMN) and k not in axes)
+
+
+def csv_line(fields) -> str:
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(fields)
+    return buf.getvalue()
+
+
+
+SWEEP_FILES = ("sweep.csv", "sweep.json", "sweep.png", ".sweep.lock")
+
+
+#: The room a sweep's files take: the plots and reports (sweep.png 35 kB measured; assess's and
+#: design's own files are of the same kind) and, per case and per Real output of the scenario, its
+#: figures in sweep.csv and sweep.json (measured: 3.9 kB a case for paper-T3-A3's 11 outputs, 360
+#: bytes an output; twice that here).
+SWEEP_FIXED_BYTES = 2 << 20
+SWEEP_BYTES_PER_CASE_OUTPUT = 800
+
+
+def sweep_bytes(n_cases: int, base) -> int:
+    """The bytes a sweep of ``n_cases`` over the bound scenario ``base`` writes, at most."""
+    outputs = sum(1 for c in base.components for v in c.outputs() if v.type == "Real")
+    return SWEEP_FIXED_BYTES + n_cases * SWEEP_BYTES_PER_CASE_OUTPUT * max(outputs, 1)
+
+
+def check_out(out: Path, own_files: tuple[str, ...] = ()) -> None:
+    """``out`` must be new, empty, or a folder of an earlier run of a sweep (its sweep.json a sweep's
+    and nothing in it but the files of a sweep and ``own_files``, those of the command that runs the
+    sweep: assess, design), and writable with room: a sweep overwrites its sweep.json and sweep.png,
+    which must not be someone else's."""
+    if out.exists() and not out.is_dir():
+        raise RockisoError(f"--out {out}: exists and is not a folder")
+    for name in ("sweep.csv", "sweep.json", "sweep.png"):
+        if (out / name).is_dir():
+            raise RockisoError(f"--out {out}: {out / name} is a folder")
+    if out.is_dir():
+        own = set(SWEEP_FILES) | set(own_files)
+        entries = [p.name for p in out.iterdir()]
+        others = sorted(n for n in entries if n not in own and not _temporary_of(n, own))
+        mine = [n for n in entries if n in own and n != ".sweep.lock"]
+        why = ""
+        if others:
+            why = f"it holds other files than a sweep's ({', '.join(others[:5])}{', ...' if len(others) > 5 else ''})"
+        elif mine and not _is_sweep_json(out / "sweep.json"):
+            why = "its sweep.json is not a sweep's" if (out / "sweep.json").exists() else \
+                f"it holds {', '.join(sorted(mine)[:3])} but no sweep.json of a sweep"
+        if why:
+            raise RockisoError(f"--out {out}: not a sweep's folder: {why}; a sweep writes into a new folder or "
+                               f"one of its own earlier runs: choose another --out")
+    check_writable_folder(out, f"--out {out}")
+
+
+def _temporary_of(name: str, own: set[str]) -> bool:
+    """``.<own name>.<random>.part`` or ``.lock``: a temporary item of an atomic write of one of ours."""
+    if not (name.startswith(".") and name.endswith((TEMP_SUFFIX, LOCK_SUFFIX))):
+        return False
+    return any(name.startswith(f".{o}.") for o in own)
+
+
+def _is_sweep_json(path: Path) -> bool:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError, UnicodeDecodeError):
+        return False
+    return isinstance(data, dict) and isinstance(data.get("definition"), dict) and "fingerprint" in data["definition"]
+
+
+def _differences(old: dict, new: dict) -> list[str]:
+    why = []
+    if old.get("axes") != new["axes"]:
+        fmt = lambda axes: "; ".join(f"{k}={','.join(v)}" for k, v in (axes or {}).items())  # noqa: E731
+        why.append(f"its axes are {fmt(old.get('axes'))}, this sweep's {fmt(new['axes'])}")
+    if old.get("mode") != new["mode"]:
+        why.append(f"it is a {old.get('mode')} sweep, this one {new['mode']}")
+    if old.get("case_function") != new.get("case_function"):
+        why.append(f"its cases computed {old.get('case_function') or 'run summaries'}, this sweep's "
+                   f"{new.get('case_function') or 'run summaries'}")
+    if old.get("fingerprint") != new["fingerprint"]:
+        why.append("its scenario differs (content, parameters, --set, --stop-time, --step or the FMUs)")
+    return why
+
+
+def resume_rows(out: Path, definition: dict, cases: list[dict], axes: list[SweepAxis]) -> dict[int, dict]:
+    """The finished rows of an earlier run of this sweep in ``out`` (index -> row), or {}."""
+    csv_path, json_path = out / "sweep.csv", out / "sweep.json"
+    if not csv_path.is_file():
+        return {}
+    hint = "use --restart to replace it, or another --out"
+    try:
+        old = json.loads(json_path.read_text()).get("definition")
+    except (OSError, ValueError, AttributeError):
+        old = None
+    if not isinstance(old, dict):
+        raise RockisoError(f"--out {out}: it holds a sweep.csv without the sweep.json that says which sweep "
+                           f"it is: {hint}")
+    why = _differences(old, definition)
+    if why:
+        raise RockisoError(f"--out {out}: its sweep.csv is of another sweep ({'; '.join(why)}): {hint}")
+    names = [a.name for a in axes]
+    rows: dict[int, dict] = {}
+    try:
+        with csv_path.open(newline="") as f:
+            reader = csv.DictReader(f)
+            head = reader.fieldnames or []
+            if head[:1 + len(names)] != ["case", *names] or head[-1:] != ["error"]:
+                raise ValueError(f"its columns are {', '.join(head)}")
+            for rec in reader:
+                if None in rec.values() or None in rec:  # a line cut short (or too long): run it again
+                    continue
+                i = int(rec["case"])
+                if not 0 <= i < len(cases) or any(not same_value(rec[n], cases[i][n]) for n in names):
+                    raise ValueError(f"case {rec['case']} does not match this sweep's case")
+                row = {"case": i, **cases[i], "error": rec["error"] or ""}
+                complete = True
+                # the row's own figure count (files without it: every column is the row's)
+                declared = rec.get(FIGURES_COLUMN)
+                for k, v in rec.items():
+                    if k in ("case", "error", FIGURES_COLUMN, *names) or (declared is not None and v == ""):
+                        continue  # an empty cell is a figure this case does not have, when the row says how many
+                    number = finite(v)
+                    if number is None:
+                        complete = False  # empty, cut off, nan, inf or 1e999: run it again
+                    else:
+                        row[k] = number
+                if declared is not None and declared != str(figure_count(row, names)):
+                    complete = False  # a cell emptied (or a count edited): run it again
+                if complete or row["error"]:
+                    rows[i] = row
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise RockisoError(f"--out {out}: cannot resume from its sweep.csv ({exc}): {hint}") from None
+    return rows
+
+
+def lock_out(out: Path):
+    """Hold ``out/.sweep.lock`` (an advisory lock the system drops when the process ends, however it
+    ends) so that two sweeps never write into one folder at once; remove the temporary files a killed
+    sweep left there. The open lock file is returned: the lock lasts as long as it is open."""
+    if fcntl is None:  # pragma: no cover - not on Windows
+        return None
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        f = open(out / ".sweep.lock", "a")
+    except OSError as exc:
+        raise RockisoError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.close()
+        raise RockisoError(f"--out {out}: another sweep is writing there; wait for it, or choose another "
+                           f"--out") from None
+    for name in ("sweep.csv", "sweep.json", "sweep.png"):
+        for stale in out.glob(f".{name}.*{TEMP_SUFFIX}"):
+            stale.unlink(missing_ok=True)
+    return f
+
+
+def fingerprint(members: list[tuple[str, bytes]]) -> str:
+    h = hashlib.sha256()
+    for name, data in members:
+        h.update(name.encode() + b"\0" + len(data).to_bytes(8, "little") + data)
+    return h.hexdigest()
+
+
