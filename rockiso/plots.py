@@ -8,6 +8,7 @@ its main panel into that Axes instead (and returns its figure), so users can com
 from __future__ import annotations
 
 import io
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -330,8 +331,8 @@ def frf_figure(frf, ax: "Axes | None" = None) -> "Figure":
 # ------------------------------------------------------------------- a run against linear models
 
 def linear_time_figure(cmp) -> "Figure":
-    """rockiso linear's time series: theta, the co-simulated phi and each linear model's phi, the
-    whole run and its last fifth."""
+    """rockiso linear's time series: theta, the co-simulated phi and each linear model's phi (labelled
+    with what it is), the whole run and its last fifth."""
     fig = _figure(figsize=(11, 7.5), layout="constrained")
     a1, a2 = fig.subplots(2, 1)
     t = cmp.t
@@ -340,8 +341,9 @@ def linear_time_figure(cmp) -> "Figure":
         ax.plot(t[m], np.degrees(cmp.theta[m]), color="0.6", lw=0.8, label=f"theta ({cmp.theta_name})")
         ax.plot(t[m], np.degrees(cmp.phi[m]), color="k", lw=1.4, label=f"phi, co-simulation ({cmp.phi_name})")
         for i, (name, y) in enumerate(cmp.outputs.items()):
-            ax.plot(t[m], np.degrees(y[m]), lw=0.9, ls=("--", "-.", ":")[i % 3], color=f"C{i}",
-                    label=f"phi, {name}")
+            ref = cmp.references[name]
+            ax.plot(t[m], np.degrees(y[m]), lw=0.9, ls=("--", "-.", ":", (0, (5, 1, 1, 1)))[i % 4], color=f"C{i}",
+                    label=f"phi, {name}: {ref.label or name}")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("angle [deg]")
         ax.grid(True, alpha=0.3)
@@ -352,48 +354,85 @@ def linear_time_figure(cmp) -> "Figure":
     return fig
 
 
+def _near(ref_deg: np.ndarray, deg) -> np.ndarray:
+    """Phases [deg] moved by whole turns to within 180 deg of ``ref_deg`` (drawn continuous)."""
+    deg = np.asarray(deg, dtype=float)
+    return ref_deg + (deg - ref_deg + 180.0) % 360.0 - 180.0
+
+
 def linear_transfer_figure(cmp) -> "Figure":
-    """rockiso linear's transfer estimate |Phi|/|Theta| (Welch) against each model's Bode magnitude,
-    with the coherence below."""
+    """rockiso linear's transfer: magnitude and phase of the co-simulation's estimate (Welch bins that
+    count, the others grey; or a tone's one point) against each reference's Bode, and the coherence
+    with its threshold below."""
     tol = cmp.verdict_tolerance
-    w = cmp.welch
-    f, H, coh, valid = w["f"], np.abs(w["H"]), w["coherence"], w["valid"]
-    fig = _figure(figsize=(10, 7.5), layout="constrained")
-    a1, a2 = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+    e = cmp.estimate
+    f, H, coh, valid = e.f, e.H, e.coherence, e.valid
+    fig = _figure(figsize=(10, 9.5), layout="constrained")
+    a1, a2, a3 = fig.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [3, 2, 1.2]})
     pos = f > 0
-    band = cmp.excited_band()
-    if band:
-        lo, hi = band[0] / 3, band[1] * 3
+    excited = cmp.excited_band()
+    if excited:
+        lo, hi = excited[0][0] / 3, excited[-1][1] * 3
     else:
         lo, hi = f[pos][0], f[pos][-1]
     fd = np.geomspace(max(lo, f[pos][0]), min(hi, f[-1]), 400)
-    a1.loglog(f[pos & ~valid], H[pos & ~valid], ".", color="0.75", ms=3,
-              label="|Phi|/|Theta| where theta has no coherent power")
-    a1.loglog(f[valid], H[valid], "o", color="k", ms=4, label="|Phi|/|Theta| (Welch), co-simulation")
-    if valid.any():
-        a1.fill_between(f[valid], H[valid] * (1 - tol), H[valid] * (1 + tol),
-                        color="0.85", step="mid", label=f"+-{100 * tol:.0f} %")
-    for i, (name, ref) in enumerate(cmp.references.items()):
-        g = np.abs(ref.response(fd))
-        a1.loglog(fd, np.where(g > 0, g, np.nan), lw=1.2, color=f"C{i}", ls=("--", "-.", ":")[i % 3],
-                  label=f"Bode: {name}")
-    # the limits hold the estimate and every Bode magnitude over the usable band (four decades at most)
-    vals = [H[valid]] + [np.abs(ref.response(f[valid])) for ref in cmp.references.values()]
-    vals = np.concatenate(vals) if valid.any() else H[pos]
+    bode = {name: ref.response(fd) for name, ref in cmp.references.items()}
+    ref_name = next(iter(bode))
+    ref_deg = np.degrees(np.unwrap(np.angle(bode[ref_name])))
+    near = lambda x, deg: _near(np.interp(np.log(x), np.log(fd), ref_deg), deg)  # noqa: E731
+    styles = ("--", "-.", ":", (0, (5, 1, 1, 1)))
+    for i, (name, G) in enumerate(bode.items()):
+        g = np.abs(G)
+        label = f"Bode: {name} ({cmp.references[name].label or name})"
+        a1.loglog(fd, np.where(g > 0, g, np.nan), lw=1.2, color=f"C{i}", ls=styles[i % 4], label=label)
+        a2.semilogx(fd, _near(ref_deg, np.degrees(np.unwrap(np.angle(G)))), lw=1.2, color=f"C{i}",
+                    ls=styles[i % 4])
+    vals = [np.abs(G) for G in bode.values()]
+    if cmp.tone is not None:
+        tn = cmp.tone
+        ft = np.array([tn.frequency_hz])
+        a1.loglog(ft, [abs(tn.cosim)], "o", color="k", ms=7, label=f"co-simulation at the tone {tn.frequency_hz:.4g} Hz")
+        a1.errorbar(ft, [abs(tn.cosim)], yerr=[[tol * abs(tn.cosim)], [tol * abs(tn.cosim)]], color="k",
+                    capsize=4, lw=0.8, label=f"+-{100 * tol:.0f} %")
+        a2.semilogx(ft, near(ft, [math.degrees(np.angle(tn.cosim))]), "o", color="k", ms=7)
+        for i, (name, Hm) in enumerate(tn.models.items()):
+            a1.loglog(ft, [abs(Hm)], "x", color=f"C{i}", ms=8,
+                      label="each reference's forced response at the tone" if i == 0 else None)
+        vals.append(np.array([abs(tn.cosim)]))
+    else:
+        Hm = np.abs(H)
+        a1.loglog(f[pos & ~valid], Hm[pos & ~valid], ".", color="0.75", ms=3,
+                  label="|Phi|/|Theta|: bins that do not count")
+        a1.loglog(f[valid], Hm[valid], "o", color="k", ms=4, label="|Phi|/|Theta| (Welch H1), co-simulation")
+        if valid.any():
+            a1.fill_between(f[valid], Hm[valid] * (1 - tol), Hm[valid] * (1 + tol), color="0.85", step="mid",
+                            label=f"+-{100 * tol:.0f} %")
+            a2.semilogx(f[valid], near(f[valid], np.degrees(np.angle(H[valid]))), "o", color="k", ms=4)
+            vals.append(Hm[valid])
+    vals = np.concatenate(vals)
     vals = vals[np.isfinite(vals) & (vals > 0)]
     if vals.size:
         a1.set_ylim(max(vals.min() / 2, 1e-4 * vals.max()), vals.max() * 2)
     a1.set_xlim(fd[0], fd[-1])
     a1.set_ylabel("|phi/theta|")
-    a1.set_title(f"{cmp.scenario}: transfer estimate against the Bode magnitudes", fontsize=10)
+    a1.set_title(f"{cmp.scenario}: transfer of the co-simulation against the linear references' Bode"
+                 + (" (a tone: compared at its one frequency)" if cmp.tone is not None else ""), fontsize=10)
     a1.grid(True, which="both", alpha=0.3)
-    a1.legend(fontsize=8)
-    a2.semilogx(f[pos], coh[pos], color="k", lw=0.8)
-    a2.axhline(0.9, color="0.5", ls=":", lw=0.8)
-    a2.set_ylim(0, 1.05)
-    a2.set_ylabel("coherence")
-    a2.set_xlabel("frequency [Hz]")
+    a1.legend(fontsize=7.5)
+    a2.set_ylabel("phase of phi against theta [deg]")
     a2.grid(True, which="both", alpha=0.3)
+    s = e.settings
+    a3.semilogx(f[pos], coh[pos], color="k", lw=0.8, label=f"coherence ({e.averages} Welch averages)"
+                + (": not used for a tone" if cmp.tone is not None else ""))
+    a3.axhline(s.coherence_threshold, color="C3", ls=":", lw=1.0,
+               label=f"threshold {s.coherence_threshold:g}")
+    a3.axvline(s.lowest_bin * e.resolution_hz, color="0.5", ls="--", lw=0.8,
+               label=f"lowest bin used ({s.lowest_bin * e.resolution_hz:.3g} Hz)")
+    a3.set_ylim(0, 1.05)
+    a3.set_ylabel("coherence")
+    a3.set_xlabel("frequency [Hz]")
+    a3.grid(True, which="both", alpha=0.3)
+    a3.legend(fontsize=7.5, loc="lower left")
     return fig
 
 

@@ -217,12 +217,12 @@ def test_linear_refuses_a_run_too_short_for_a_verdict(tmp_path, capsys, fmu_env,
 
     monkeypatch.setattr(rockiso.run, "run_bound", _no_cosimulation)
     line = _one_line_refusal(["linear", "paper-T3-A3", "--stop-time", "0.05", "--out", str(tmp_path / "o")], capsys)
-    assert "--stop-time: the steady half of the run (0.025 s of 0.05 s) holds at most 1 period of wave.theta " \
-           "(a harmonic of period 3 s)" in line, line
-    assert "needs at least 8" in line
-    # 20 s of it: 10 s of steady state, at most 4 periods of 3 s: still too few
+    assert "--stop-time 0.05: the steady half of the run (0.025 s of 0.05 s) holds at most 0 whole periods of " \
+           "wave.theta (a harmonic of period 3 s)" in line, line
+    assert "needs at least 4: the shortest stop time that works is 24 s" in line, line
+    # 20 s of it: 10 s of steady state, 3 whole periods of 3 s: still too few
     line = _one_line_refusal(["linear", "paper-T3-A3", "--stop-time", "20"], capsys)
-    assert "holds at most 4 periods" in line, line
+    assert "holds at most 3 whole periods" in line, line
     # the chirp and the irregular sea by their highest frequency
     line = _one_line_refusal(["linear", "chirp", "--stop-time", "5"], capsys)
     assert "holds at most 1 period of wave.theta (a chirp of 0.02 to 0.5 Hz over 400 s)" in line, line
@@ -237,7 +237,8 @@ def test_the_up_front_period_count_is_an_upper_bound(mode, stop, scenario_fmus):
     # base angle of the pure model of each SeaWave mode, counted as the check after the run counts it
     import numpy as np
 
-    from rockiso.analysis.linear_compare import _steady, most_steady_periods
+    from rockiso.analysis.linear_compare import most_steady_periods
+    from rockiso.analysis.linear_spectra import steady, whole_periods
     from rockiso.models.sea_wave import SeaWaveParameters
     from rockiso.run import prepare
 
@@ -251,9 +252,11 @@ def test_the_up_front_period_count_is_an_upper_bound(mode, stop, scenario_fmus):
     e = params.excitation()
     t = np.arange(0.0, stop + 1e-9, bound.scenario.step_size)
     theta = np.array([e(x)[0] for x in t])
-    ss = _steady(t)
+    ss = steady(t)
     x = theta[ss] - theta[ss].mean()
-    counted = int(np.count_nonzero((x[:-1] < 0) & (x[1:] >= 0)))
+    # a tone is counted in whole periods after the run, anything else by its upward crossings
+    counted = whole_periods(t, 1.0 / params.period) if mode == 1 else \
+        int(np.count_nonzero((x[:-1] < 0) & (x[1:] >= 0)))
     most, _ = most_steady_periods(bound, "wave.theta")
     assert counted <= most, (counted, most)
     if mode in (1, 2):  # exact but for the one crossing a window's ends may cut

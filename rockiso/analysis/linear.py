@@ -14,6 +14,12 @@
   of the derivation put it there too; see docs/physics.md). The high-frequency limit is the inertial
   floor -C/I_eff.
 * :func:`linearised_reduced_model` -- Eq. (17) linearised: (c s + K)/(I_phi s^2 + c s + K).
+* :func:`spring_damper` -- a conventional linear isolator, the platform of inertia I on a torsional
+  spring K and damper c to the base: (c s + K)/(I s^2 + c s + K). It has no inertial coupling, so it
+  isolates without bound above its resonance (|G| ~ c/(I omega) -> 0).
+* :func:`coupled_spring_damper` -- the same with the mechanism's inertial coupling C theta'' (the
+  T-frames and rods attached away from the platform's pivot): (-C s^2 + c s + K)/(I s^2 + c s + K),
+  whose high-frequency limit is the inertial floor -C/I (docs/physics.md section 4.1).
 
 This is analysis (python-control), not physics: the models themselves stay numpy/scipy in
 ``rockiso.models`` and the FMUs never import this.
@@ -86,6 +92,27 @@ def linearised_reduced_model(params: IsolatorParameters | None = None,
     K = 0.0 if spring_stiffness is None else spring_stiffness
     c = linear_damping(p) if damping is None else damping
     return control.tf([c, K], [p.I_phi, c, K], inputs="theta", outputs="phi")
+
+
+def spring_damper(inertia: float, stiffness: float, damping: float):
+    """The bare linear isolator theta -> phi: I phi'' + c (phi' - theta') + K (phi - theta) = 0 [SI]."""
+    return coupled_spring_damper(inertia, 0.0, stiffness, damping)
+
+
+def coupled_spring_damper(inertia: float, coupling: float, stiffness: float, damping: float):
+    """The linear isolator with inertial coupling theta -> phi [SI]::
+
+        I phi'' + C theta'' + c (phi' - theta') + K (phi - theta) = 0
+        =>  G(s) = (-C s^2 + c s + K)/(I s^2 + c s + K)
+
+    (the full mechanism's equation of motion with C(psi) = C(0), its torques replaced by one linear
+    spring K and damper c on the relative angle)."""
+    check_value("inertia", inertia, 0.0, None, lo_open=True, unit="kg.m2")
+    check_value("coupling", coupling, None, None, unit="kg.m2")
+    check_value("stiffness", stiffness, None, None, unit="N.m/rad")  # < 0: a design below h_c
+    check_value("damping", damping, 0.0, None, unit="N.m.s/rad")
+    return control.tf([-coupling, damping, stiffness], [inertia, damping, stiffness],
+                      inputs="theta", outputs="phi")
 
 
 def linear_damping(p: IsolatorParameters) -> float:

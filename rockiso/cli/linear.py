@@ -16,13 +16,17 @@ def register(sub) -> None:
     p = sub.add_parser(
         "linear", help="compare a scenario's co-simulated isolator with linear models (python-control)",
         description="Run SCENARIO (fmpy engine) and feed its recorded theta(t) through python-control's "
-        "forced_response of three linear references built from the scenario's own isolator parameters: "
-        "the linearised mechanism, the equivalent-linear (describing-function) model at the run's "
-        "amplitude, and a linear spring-damper isolator with the isolator's static stiffness over the "
-        "run's stroke. Prints, for the co-simulation and each model, the steady-state rms, reduction "
-        "and rms error, and where each Bode magnitude is within 10 %% of the co-simulation's transfer "
-        "estimate |Phi(f)|/|Theta(f)| (Welch). --out DIR writes linear.json, time_series.png, "
-        "transfer.png and verdict.md.")
+        "forced_response of linear references built from the scenario's own isolator parameters, each "
+        "labelled with what of the mechanism it keeps and drops: the linearised mechanism, the "
+        "equivalent-linear (describing-function) model at the run's amplitude, a spring-damper with the "
+        "mechanism's inertia and inertial coupling, and the bare spring-damper without the coupling (both "
+        "with the static secant stiffness over the run's stroke). Prints, for the co-simulation and each "
+        "model, the steady-state rms, reduction and rms error, and where each transfer is within 10 %% of "
+        "the co-simulation's: at the one frequency of a harmonic base motion, or over the Welch bins whose "
+        "coherence reaches 0.9 for a broadband one (bands never span a bin that does not). The steady half "
+        "of the run must hold 4 whole periods of a harmonic or 8 periods of a broadband motion; a run too "
+        "short is refused with the shortest stop time that works. --out DIR writes linear.json, "
+        "time_series.png, transfer.png (Bode magnitude and phase, the coherence) and verdict.md.")
     p.add_argument("scenario", metavar="SCENARIO", help="scenario name, folder or .ssp")
     p.add_argument("--stop-time", type=finite_float, metavar="S", help="stop time [s] (default: the scenario's)")
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
