@@ -19,7 +19,7 @@
   isolates without bound above its resonance (|G| ~ c/(I omega) -> 0).
 * :func:`coupled_spring_damper` -- the same with the mechanism's inertial coupling C theta'' (the
   T-frames and rods attached away from the platform's pivot): (-C s^2 + c s + K)/(I s^2 + c s + K),
-  whose high-frequency limit is the inertial floor -C/I (docs/physics.md section 4.1).
+  whose high-frequency limit is the inertial floor -C/I (docs/derivation.md section 4.1).
 
 This is analysis (python-control), not physics: the models themselves stay numpy/scipy in
 ``rockiso.models`` and the FMUs never import this.
