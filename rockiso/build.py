@@ -46,7 +46,7 @@ from . import memo
 from .memo import FileMemo
 from .paths import fmu_build_cache, package_folder
 
-__all__ = ["build_all", "build_fmu", "fmu_names", "is_cached", "content_hash", "fmu_src_dir", "models_dir", "slave_file", "BuildError"]
+__all__ = ["build_all", "build_fmu", "check_build_target", "fmu_names", "is_cached", "content_hash", "fmu_src_dir", "models_dir", "slave_file", "BuildError"]
 
 BUILDER_VERSION = "1"
 SLAVE_PATTERN = "rockiso_*.py"
@@ -478,9 +478,31 @@ def build_fmu(model_identifier: str, out_dir: str | os.PathLike, force: bool = F
         _build_uncached(model_identifier, digest, cached, data, fmi)
     target = Path(out_dir) / f"{model_identifier}.fmu"
     if force or not _same_file_stats(cached, target):
+        check_build_target(target)
         atomic_copy(cached, target, keep_mtime=True)
     if not _has_loader(target):  # built or cached: the user must know (looked at once per file)
         native_loader.warn_if_plain(target, model_identifier)
+    return target
+
+
+def check_build_target(target: str | os.PathLike) -> Path:
+    """``target`` if a build may be written there: nothing yet, or an FMU rockiso built (it holds
+    ``resources/rockiso_guid.txt``), which is replaced; BuildError otherwise, so that a folder given
+    to build into never loses an FMU of the user's (or another tool's) of the same name."""
+    import zipfile
+
+    target = Path(target)
+    if not (target.exists() or target.is_symlink()):
+        return target
+    try:
+        with zipfile.ZipFile(target) as z:
+            own = "resources/rockiso_guid.txt" in z.namelist()
+    except (OSError, zipfile.BadZipFile, ValueError):
+        own = False
+    if not (own and target.is_file() and not target.is_symlink()):
+        raise BuildError(f"{target}: exists and is not an FMU rockiso built (it has no "
+                         f"resources/rockiso_guid.txt); rockiso replaces only its own builds: move it or "
+                         f"build into another folder")
     return target
 
 

@@ -23,16 +23,20 @@ from .binding import BoundScenario
 from .errors import RockisoError
 from .files import release_temp, staging_folder, swap_in
 from .scenario import BASE_UNITS, format_value
-from .scenario.archive import safe_file_name
+from .scenario.archive import is_safe_file_name, safe_file_name
 from .scenario.writer import for_tools
 
-__all__ = ["MD_NS", "SYSTEM_NS", "GROUP_OF_UNIT", "variable_groups", "model_description_bytes",
-           "system_structure_bytes", "write_osp_folder"]
+__all__ = ["MD_NS", "SYSTEM_NS", "GROUP_OF_UNIT", "OSP_MARK", "variable_groups", "model_description_bytes",
+           "model_description_name", "system_structure_bytes", "is_own_osp_file", "check_osp_folder",
+           "write_osp_folder"]
 
 MD_NS = "https://open-simulation-platform.com/OspModelDescription/1.0.1"
 SYSTEM_NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 #: the OSP-IS variable group of a variable by its unit
 GROUP_OF_UNIT = {"rad": "AngularDisplacement", "rad/s": "AngularVelocity", "rad/s2": "AngularAcceleration"}
+#: the comment before the root element of every OSP file rockiso writes: what tells an export it
+#: may replace apart from a file or folder of the user's (or another tool's), which it never replaces
+OSP_MARK = " written by rockiso "
 # the schema's order of VariableGroups' children (a sequence in OspModelDescription-1.0.1.xsd)
 _SCHEMA_ORDER = ("AngularVelocity", "AngularDisplacement", "AngularAcceleration")
 
@@ -50,6 +54,35 @@ def variable_groups(md) -> dict[str, tuple[str, str, str]]:
         if v.type in ("Real", "Float64") and v.causality in ("input", "output") and unit in GROUP_OF_UNIT:
             out[v.name] = (GROUP_OF_UNIT[unit], v.causality, unit)
     return out
+
+
+def _marked(root) -> bytes:
+    root.addprevious(etree.Comment(OSP_MARK))
+    return etree.tostring(root.getroottree(), xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def is_own_osp_file(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is an OSP file rockiso wrote (its :data:`OSP_MARK` comment before the root)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(256)
+    except OSError:
+        return False
+    return f"<!--{OSP_MARK}-->".encode() in head
+
+
+def model_description_name(md) -> str:
+    """The file name libcosim looks for beside an FMU, ``<modelName>_OspModelDescription.xml``;
+    RockisoError when the FMU's modelName is not a file name as it is (``../../x``, an absolute
+    path, ``a/b``): a name made safe would be a file libcosim never reads, the name as it is a path
+    outside the folder."""
+    name = md.modelName
+    if not is_safe_file_name(name):
+        raise RockisoError(f"--format osp: the FMU {md.coSimulation.modelIdentifier!r} names its model {name!r}, "
+                           f"which is not a file name; libcosim reads <modelName>_OspModelDescription.xml "
+                           f"beside the FMU, so its modelName must be letters, digits and _ . - (export "
+                           f"an .ssp instead)")
+    return f"{name}_OspModelDescription.xml"
 
 
 def model_description_bytes(md) -> bytes:
@@ -79,7 +112,7 @@ def model_description_bytes(md) -> bytes:
             if k == kind:
                 group = etree.SubElement(vg, f"{{{MD_NS}}}{kind}", name=name)
                 etree.SubElement(group, f"{{{MD_NS}}}Variable", ref=name, unit=unit)
-    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+    return _marked(root)
 
 
 def _fmu_names(bound: BoundScenario) -> list[str]:
@@ -135,24 +168,52 @@ def system_structure_bytes(bound: BoundScenario) -> bytes:
             tag = "Variable"
         E(conn, q(tag), simulator=c.start_element, name=c.start_connector)
         E(conn, q(tag), simulator=c.end_element, name=c.end_connector)
-    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+    return _marked(root)
+
+
+_OSP_FILES = ("OspSystemStructure.xml",)
+
+
+def check_osp_folder(out: str | os.PathLike) -> Path:
+    """``out`` if an OSP export may be written as it: a new folder, an empty one, or one holding
+    nothing but an OSP export rockiso wrote (its OspSystemStructure.xml marked, the FMUs and their
+    descriptions beside it), which is replaced whole; RockisoError naming ``--out`` otherwise (a
+    folder of the user's or another tool's export is never replaced)."""
+    out = Path(out)
+    if not out.exists():
+        return out
+    if not out.is_dir():
+        raise RockisoError(f"--out {out}: exists and is not a folder; --format osp writes a folder")
+    entries = sorted(out.iterdir())
+    if not entries:
+        return out
+    if not is_own_osp_file(out / "OspSystemStructure.xml"):
+        raise RockisoError(f"--out {out}: holds files and no OSP export rockiso wrote (an "
+                           f"OspSystemStructure.xml marked '<!--{OSP_MARK}-->'); rockiso replaces only its "
+                           f"own exports: choose a new or empty folder")
+    others = [p.name for p in entries if not (p.is_file() and not p.is_symlink() and (
+        p.name in _OSP_FILES or p.suffix == ".fmu" or p.name.endswith("_OspModelDescription.xml")))]
+    if others:
+        shown = ", ".join(others[:5]) + (", ..." if len(others) > 5 else "")
+        raise RockisoError(f"--out {out}: holds other files than an OSP export ({shown}); the export "
+                           f"replaces the whole folder: choose a new or empty folder")
+    return out
 
 
 def write_osp_folder(bound: BoundScenario, out: str | os.PathLike) -> Path:
     """``out``/OspSystemStructure.xml with the FMUs and their ``<modelName>_OspModelDescription.xml``
-    beside it. ``out`` must be a new folder or one holding such an export, which is replaced whole
-    (written beside it, then swapped in: never a mix of two exports, nothing partial)."""
-    out = Path(out)
-    if out.exists() and not (out.is_dir() and (not any(out.iterdir()) or (out / "OspSystemStructure.xml").is_file())):
-        raise RockisoError(f"--out {out}: must be a new folder or one holding an OSP export "
-                           f"(OspSystemStructure.xml), which is replaced")
+    beside it. ``out`` must be a new folder, an empty one or one holding an OSP export rockiso wrote
+    (:func:`check_osp_folder`), which is replaced whole (written beside it, then swapped in: never a
+    mix of two exports, nothing partial)."""
+    out = check_osp_folder(out)
+    descriptions = [model_description_name(bc.md) for bc in bound.components]
     structure = system_structure_bytes(bound)
     stage = staging_folder(out)
     try:
-        for bc, name in zip(bound.components, _fmu_names(bound)):
+        for bc, name, description in zip(bound.components, _fmu_names(bound), descriptions):
             if not (stage / name).exists():
                 shutil.copyfile(bc.fmu, stage / name)
-            (stage / f"{bc.md.modelName}_OspModelDescription.xml").write_bytes(model_description_bytes(bc.md))
+            (stage / description).write_bytes(model_description_bytes(bc.md))
         (stage / "OspSystemStructure.xml").write_bytes(structure)
         swap_in(stage, out)
     except BaseException:

@@ -102,3 +102,106 @@ def test_a_converting_connection_is_refused_for_osp(scenario_fmus):  # noqa: F81
                                   for c in bound.scenario.connections]
     with pytest.raises(RockisoError, match=r"--format osp: connection wave.theta -> isolator.theta converts"):
         system_structure_bytes(bound)
+
+
+# ------------------------------------------------------------------ names that become paths, folders not ours
+def _fmu_with_model_name(src: Path, dest: Path, model_name: str) -> Path:
+    """A copy of the FMU ``src`` whose modelDescription names its model ``model_name``."""
+    import re
+    import zipfile
+
+    with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dest, "w") as zo:
+        for info in zi.infolist():
+            data = zi.read(info)
+            if info.filename == "modelDescription.xml":
+                data = re.sub(rb'modelName="[^"]*"', b'modelName="' + model_name.encode() + b'"', data, count=1)
+            zo.writestr(info, data)
+    return dest
+
+
+def _scenario_with_own_fmu(tmp_path: Path, scenario_fmus, model_name: str, as_ssp: bool) -> Path:
+    """paper-T3-A3 whose wave is the user's own FMU file (a SeaWave whose modelName is
+    ``model_name``), as a folder or as an .ssp carrying that FMU."""
+    import shutil
+    import zipfile
+
+    from cosim_helpers import copy_scenario, edit_text
+    from rockiso.scenario import SSD_NAME
+
+    folder = copy_scenario("paper-T3-A3", tmp_path / "scen")
+    edit_text(folder / SSD_NAME, 'source="resources/SeaWave.fmu"', 'source="resources/Own.fmu"')
+    _fmu_with_model_name(scenario_fmus["SeaWave"], folder / "resources" / "Own.fmu", model_name)
+    if not as_ssp:
+        return folder
+    archive = tmp_path / "own.ssp"
+    with zipfile.ZipFile(archive, "w") as z:
+        for p in sorted(folder.rglob("*")):
+            if p.is_file():
+                z.write(p, p.relative_to(folder).as_posix())
+    with zipfile.ZipFile(archive, "a") as z:  # an archive carries every FMU it names
+        for name in ("QzsIsolator", "TiltSensor"):
+            z.write(scenario_fmus[name], f"resources/{name}.fmu")
+    shutil.rmtree(folder)
+    return archive
+
+
+@pytest.mark.parametrize("as_ssp", [False, True], ids=["folder", "ssp"])
+@pytest.mark.parametrize("model_name", ["../../../x/ESCAPED", "{tmp}/abs/ESCAPED", "a/b", ".."])
+def test_an_fmus_model_name_never_leads_the_osp_export_outside_its_folder(model_name, as_ssp, fmu_env, scenario_fmus,  # noqa: F811
+                                                                        tmp_path, capsys):
+    from rockiso.cli import main
+
+    model_name = model_name.replace("{tmp}", str(tmp_path))  # an absolute name
+    scenario = _scenario_with_own_fmu(tmp_path, scenario_fmus, model_name, as_ssp)
+    work = tmp_path / "a" / "b" / "c"
+    work.mkdir(parents=True)
+    (tmp_path / "a" / "x").mkdir()  # where ../../../x/ leads from the export's staging folder
+    (tmp_path / "abs").mkdir()
+    before = sorted(p for p in tmp_path.rglob("*"))
+    code = main(["export", str(scenario), "--format", "osp", "--out", str(work / "d")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert repr(model_name) in err[0] and "not a file name" in err[0], err
+    assert sorted(p for p in tmp_path.rglob("*")) == before  # nothing written anywhere, no leftovers
+
+
+def test_an_fmu_whose_model_name_is_a_file_name_still_exports(fmu_env, scenario_fmus, tmp_path, capsys):  # noqa: F811
+    from rockiso.cli import main
+
+    scenario = _scenario_with_own_fmu(tmp_path, scenario_fmus, "My.Wave-2", as_ssp=True)
+    assert main(["export", str(scenario), "--format", "osp", "--out", str(tmp_path / "d")]) == 0
+    assert (tmp_path / "d" / "My.Wave-2_OspModelDescription.xml").is_file()
+
+
+@pytest.mark.parametrize("files", [
+    {"OspSystemStructure.xml": "<OspSystemStructure/>", "Other.fmu": "theirs"},  # another tool's export
+    {"OspSystemStructure.xml": "<OspSystemStructure/>"},
+    {"notes.txt": "keep me"},
+])
+def test_the_osp_export_replaces_only_a_folder_it_wrote(files, fmu_env, tmp_path, capsys):  # noqa: F811
+    from rockiso.cli import main
+
+    out = tmp_path / "osp"
+    out.mkdir()
+    for name, text in files.items():
+        (out / name).write_text(text)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    code = main(["export", SCENARIO, "--format", "osp", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and f"--out {out}" in err[0] and "rockiso replaces only its own" in err[0], err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["osp"]  # no staging folder left
+
+
+def test_the_osp_export_replaces_its_own_folder_but_not_a_file_added_to_it(fmu_env, tmp_path, capsys):  # noqa: F811
+    from rockiso.cli import main
+
+    out = tmp_path / "osp"
+    assert main(["export", SCENARIO, "--format", "osp", "--out", str(out)]) == 0
+    assert main(["export", SCENARIO, "--format", "osp", "--out", str(out), "--stop-time", "2"]) == 0
+    assert b"<EndTime>2.0</EndTime>" in (out / "OspSystemStructure.xml").read_bytes()
+    (out / "notes.txt").write_text("mine")
+    capsys.readouterr()
+    assert main(["export", SCENARIO, "--format", "osp", "--out", str(out)]) == 2
+    assert "holds other files than an OSP export (notes.txt)" in capsys.readouterr().err
+    assert (out / "notes.txt").read_text() == "mine"

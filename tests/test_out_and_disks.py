@@ -296,3 +296,46 @@ def test_a_writer_whose_results_fit_goes_on(small_empty_disk, capsys, fmu_env):
     # a short run's results (a few kB) fit in the 256 kB: the check refuses only what cannot fit
     assert main(["run", "paper-T3-A3", "--stop-time", "0.1", "--out", str(small_empty_disk / "out")]) == 0
     assert (small_empty_disk / "out" / "results.csv").exists()
+
+
+# ---------------------------------------------------------------------------- --out replaces only rockiso's own
+@pytest.mark.parametrize("content", [b"precious", b"PK\x05\x06" + b"\x00" * 18, None], ids=["text", "empty-zip", "folder-link"])
+def test_export_never_replaces_a_file_it_did_not_write(content, tmp_path, capsys, fmu_env, monkeypatch):
+    import rockiso.run
+
+    out = tmp_path / "precious.ssp"
+    if content is None:
+        (tmp_path / "elsewhere").write_bytes(b"theirs")
+        out.symlink_to(tmp_path / "elsewhere")
+    else:
+        out.write_bytes(content)
+    monkeypatch.setattr(rockiso.run, "prepare", lambda *a, **k: pytest.fail("prepared before refusing"))
+    line = _one_line(["export", "paper-T3-A3", "--out", str(out)], capsys)
+    assert f"--out {out}: exists and is not an .ssp rockiso exported" in line, line
+    assert out.read_bytes() == (content if content is not None else b"theirs")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["precious.ssp"] + (["elsewhere"] if content is None else []))
+
+
+def test_export_replaces_its_own_ssp(tmp_path, capsys, fmu_env):
+    out = tmp_path / "mine.ssp"
+    assert main(["export", "paper-T3-A3", "--out", str(out)]) == 0
+    first = out.read_bytes()
+    assert main(["export", "paper-T3-A3", "--out", str(out), "--stop-time", "2"]) == 0
+    assert out.read_bytes() != first
+
+
+def test_build_never_replaces_an_fmu_or_description_it_did_not_write(tmp_path, capsys, scenario_fmus):
+    out = tmp_path / "fmus"
+    out.mkdir()
+    (out / "SeaWave.fmu").write_bytes(b"someone else's FMU")
+    line = _one_line(["build", "--out", str(out), "QzsIsolator", "SeaWave"], capsys)
+    assert "SeaWave.fmu: exists and is not an FMU rockiso built" in line, line
+    assert sorted(p.name for p in out.iterdir()) == ["SeaWave.fmu"]  # QzsIsolator not built either
+    (out / "SeaWave.fmu").unlink()
+    (out / "SeaWave_OspModelDescription.xml").write_text("<mine/>")
+    line = _one_line(["build", "--out", str(out), "SeaWave"], capsys)
+    assert "SeaWave_OspModelDescription.xml exists and is not an OSP model description rockiso wrote" in line
+    assert (out / "SeaWave_OspModelDescription.xml").read_text() == "<mine/>"
+    (out / "SeaWave_OspModelDescription.xml").unlink()
+    assert main(["build", "--out", str(out), "SeaWave"]) == 0
+    assert main(["build", "--out", str(out), "SeaWave", "--force"]) == 0  # its own: replaced

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from .params import check_out_folder, folder, whole_number
 from ..errors import RockisoError
@@ -32,9 +33,10 @@ FMU_BYTES = 2 << 20
 def run(args: argparse.Namespace) -> int:
     from fmpy import read_model_description
 
-    from ..build import build_fmu, fmu_names, is_cached
+    from ..build import build_fmu, check_build_target, fmu_names, is_cached
+    from ..errors import BuildError
     from ..files import atomic_write_bytes
-    from ..osp import model_description_bytes
+    from ..osp import is_own_osp_file, model_description_bytes, model_description_name
 
     known = fmu_names()
     names = args.names or known
@@ -42,10 +44,20 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         raise RockisoError(f"unknown FMU {', '.join(unknown)}: known are {', '.join(known)}")
     check_out_folder(args.out, need=len(names) * FMU_BYTES, what=f"{len(names)} FMUs")
+    for name in names:  # nothing of the user's is replaced, and that is known before any build
+        try:
+            check_build_target(Path(args.out) / f"{name}.fmu")
+        except BuildError as exc:
+            raise RockisoError(f"--out {args.out}: {exc}") from None
+        description = Path(args.out) / f"{name}_OspModelDescription.xml"
+        if (description.exists() or description.is_symlink()) and not is_own_osp_file(description):
+            raise RockisoError(f"--out {args.out}: {description} exists and is not an OSP model description "
+                               f"rockiso wrote; rockiso replaces only its own files: move it or build into "
+                               f"another folder")
     for name in names:
         cached = not args.force and is_cached(name, fmi=args.fmi)
         path = build_fmu(name, args.out, force=args.force, fmi=args.fmi)
         md = read_model_description(str(path))
-        atomic_write_bytes(path.parent / f"{md.modelName}_OspModelDescription.xml", model_description_bytes(md))
+        atomic_write_bytes(path.parent / model_description_name(md), model_description_bytes(md))
         print(f"{path}{'  (cached)' if cached else ''}")
     return 0

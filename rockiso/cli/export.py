@@ -35,7 +35,7 @@ def exported_bytes(bound) -> int:
 def run(args) -> int:
     from ..files import check_writable_folder
     from ..run import prepare
-    from ..export import write_ssp
+    from ..export import check_ssp_target, write_ssp
 
     out = Path(args.out)
     if args.format == "osp":
@@ -45,8 +45,7 @@ def run(args) -> int:
         return _run_osp(args, out)
     if out.suffix != ".ssp":
         raise RockisoError(f"--out {out}: the file name must end in .ssp")
-    if out.is_dir():
-        raise RockisoError(f"--out {out}: is a folder")
+    check_ssp_target(out)
     check_writable_folder(out.parent, f"--out {out}")
     fmus = None
     if args.fmi == 3:
@@ -66,11 +65,12 @@ def run(args) -> int:
 
 def _run_osp(args, out: Path) -> int:
     from ..files import check_writable_folder
-    from ..osp import write_osp_folder
+    from ..osp import check_osp_folder, write_osp_folder
     from ..run import prepare
 
     if out.suffix == ".ssp":
         raise RockisoError(f"--out {out}: --format osp writes a folder, not an .ssp file")
+    check_osp_folder(out)
     check_writable_folder(out.parent, f"--out {out}")
     bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,
                     fmu_dir=args.fmu_dir)

@@ -45,6 +45,7 @@ from fmpy import extract
 from ..binding import BoundScenario
 from ..errors import RockisoError
 from ..files import clean_stale_temp_folders, temp_folder
+from ..scenario.archive import safe_file_name
 from .base import Engine
 from .common import (CHUNK_ROWS, ArraySink, DeferredInterrupt, RowSink, RunOutput, RunStats,
                      check_finite, time_slice)
@@ -592,7 +593,7 @@ class FmpyEngine(Engine):
                                if not (p.startswith(str(tmp)) if tmp is not None else p in resources)]
 
             for i, c in enumerate(bound.components):
-                folders.append(_unpacked(c) if reuse else _unpack(c, tmp / f"{i}_{c.name}"))
+                folders.append(_unpacked(c) if reuse else _unpack(c, tmp / f"{i}_{safe_file_name(c.name, 'component')}"))
             for c, folder in zip(bound.components, folders):
                 if reuse:
                     instances.append(POOL.acquire(c, folder, log))

@@ -42,6 +42,7 @@ import numpy as np
 from ..binding import BoundScenario
 from ..errors import RockisoError
 from ..files import clean_stale_temp_folders, temp_folder
+from ..scenario.archive import safe_file_name
 from .common import CHUNK_ROWS, check_finite
 from .fmpy_instance import FmpyInstance, FmuLog
 from .fmpy_master import (_compilable, _initialize, _Ports, _temp_error, _unpack, _unpacked, compiled_failure,
@@ -93,7 +94,7 @@ class FmpySession:
         else:  # a killed run's folder goes at the next run anyway
             clean_stale_temp_folders("rockiso-run-")
         for i, c in enumerate(self.bound.components):
-            self._folders.append(_unpacked(c) if self._reuse else _unpack(c, self._tmp / f"{i}_{c.name}"))
+            self._folders.append(_unpacked(c) if self._reuse else _unpack(c, self._tmp / f"{i}_{safe_file_name(c.name, 'component')}"))
         for c, folder in zip(self.bound.components, self._folders):
             if self._reuse:
                 self.instances.append(POOL.acquire(c, folder, self.log))

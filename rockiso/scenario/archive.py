@@ -33,7 +33,7 @@ from ..errors import RockisoError
 
 __all__ = ["MAX_UNPACKED_ENV", "DEFAULT_MAX_UNPACKED", "MAX_MEMBERS", "max_unpacked_bytes",
            "reference_problem", "resolve_source", "check_archive", "check_fmu_archive", "extract_archive",
-           "is_safe_member_name", "safe_file_name", "format_bytes"]
+           "is_safe_member_name", "safe_file_name", "is_safe_file_name", "format_bytes"]
 
 #: The environment variable that overrides the unpacked-size limit, e.g. ``2G``, ``500M``, ``1048576``.
 MAX_UNPACKED_ENV = "ROCKISO_SSP_MAX_UNPACKED"
@@ -116,6 +116,13 @@ def safe_file_name(text: str, default: str = "scenario") -> str:
     never ``.`` or ``..`` or a hidden name. For names taken from a scenario (its ``name=``, a
     component's name) that become file names."""
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("._") or default
+
+
+def is_safe_file_name(text: str) -> bool:
+    """Whether ``text`` is one portable file name as it is (what :func:`safe_file_name` leaves
+    unchanged): for names that must be kept as given (a file another tool looks up by that name),
+    which are refused when they are not."""
+    return isinstance(text, str) and bool(text) and safe_file_name(text, "") == text
 
 
 def is_safe_member_name(name: str) -> bool:
