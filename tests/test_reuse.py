@@ -181,10 +181,15 @@ def test_an_up_to_date_fmu_is_not_copied_again(tmp_path):
     st = target.stat()
     assert build.build_fmu("SeaWave", tmp_path) == target
     assert target.stat().st_ino == st.st_ino  # not replaced
-    target.write_bytes(b"not an FMU")
+    other = build.build_fmu("TiltSensor", tmp_path)
+    target.write_bytes(other.read_bytes())  # another build of rockiso's where SeaWave's belongs
     build.build_fmu("SeaWave", tmp_path)
     with zipfile.ZipFile(target) as z:  # replaced by the cached build
-        assert "modelDescription.xml" in z.namelist()
+        assert b'modelName="SeaWave"' in z.read("modelDescription.xml")
+    target.write_bytes(b"not an FMU")  # a file rockiso did not write is never replaced
+    with pytest.raises(build.BuildError, match="not an FMU rockiso built"):
+        build.build_fmu("SeaWave", tmp_path)
+    assert target.read_bytes() == b"not an FMU"
 
 
 def test_the_frequency_response_steps_the_engines_reused_instances(scenario_fmus, private_cache, monkeypatch):
