@@ -28,6 +28,8 @@ beside the target and swaps it in whole (rockiso.files.swap_in).
 """
 from __future__ import annotations
 
+import csv
+import io
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,8 +63,11 @@ def plot_columns(columns: list[str], reference: str | None) -> list[str]:
 # ------------------------------------------------------------------------------------------ CSV
 
 def csv_header(columns: list[str]) -> bytes:
-    """fmpy's CSV header: quoted names, ``time`` first."""
-    return (",".join(f'"{n}"' for n in columns) + "\n").encode()
+    """fmpy's CSV header: quoted names, ``time`` first, written by the csv module (a quote in a
+    component's name doubled, as RFC 4180 says, so that every reader finds the same columns)."""
+    buf = io.StringIO()
+    csv.writer(buf, quoting=csv.QUOTE_ALL, lineterminator="\n").writerow(columns)
+    return buf.getvalue().encode()
 
 
 def csv_rows(rows: np.ndarray) -> bytes:

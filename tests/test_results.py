@@ -136,3 +136,43 @@ def test_a_short_run_keeps_its_exact_figure():
     w = np.hanning(len(x))
     ref = 2.0 * np.abs(np.fft.rfft((x - x.mean()) * w)) / w.sum()
     np.testing.assert_allclose(data.spectra["wave.theta"], ref[1:], rtol=1e-12, atol=1e-14 * ref.max())
+
+
+# what XML's attributes carry and a CSV header must escape: a quote, a comma, markup, a dollar
+ODD_NAME = "w\"a,v&<>'$e"
+
+
+def _scenario_with_component_named(tmp_path, name):
+    from xml.sax.saxutils import quoteattr
+
+    from cosim_helpers import copy_scenario
+    from rockiso.scenario import SSD_NAME
+
+    folder = copy_scenario("paper-T3-A3", tmp_path)
+    ssd = folder / SSD_NAME
+    text = ssd.read_text()
+    for attribute in ("name", "startElement", "endElement"):
+        text = text.replace(f'{attribute}="wave"', f"{attribute}={quoteattr(name)}")
+    ssd.write_text(text)
+    return folder
+
+
+@pytest.mark.parametrize("engine", ["fmpy", "libcosim"])
+def test_results_csv_header_is_csv_for_any_component_name(engine, scenario_fmus, tmp_path):
+    """The header was written by hand, each name in quotes: a quote in a component's name ended its
+    field early, so csv readers (and fmpy's read_csv) split or mis-named the columns."""
+    import csv
+
+    from rockiso.run import run_to_folder, prepare
+
+    bound = prepare(_scenario_with_component_named(tmp_path, ODD_NAME), stop_time=0.1, fmus=scenario_fmus)
+    out = tmp_path / "out"
+    run_to_folder(bound, out, engine=engine)
+    with open(out / "results.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    header = rows[0]
+    assert header[0] == "time" and f"{ODD_NAME}.theta" in header, header
+    assert len({len(r) for r in rows}) == 1  # every row as wide as the header
+    assert np.allclose(np.array(rows[1:], dtype=float)[:, 0], np.linspace(0.0, 0.1, 11), atol=1e-12)
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(header[1:]) == set(summary["outputs"])
