@@ -43,7 +43,7 @@ from .quantities import display, is_angle, is_platform_angle
 
 __all__ = ["Results", "ResultsFile", "RunFigures", "ResultStream", "FiguresSink", "PlotData", "write_outputs",
            "check_result_folder", "fill_staging", "RESULT_FILES",
-           "format_summary", "coupling_warning", "plot_columns", "csv_header", "csv_rows", "MAX_PLOT_POINTS",
+           "format_summary", "coupling_warning", "adaptive_warning", "plot_columns", "csv_header", "csv_rows", "MAX_PLOT_POINTS",
            "SPECTRUM_SEGMENT"]
 
 #: Rows drawn one by one at most; longer runs are drawn as their min/max envelope.
@@ -634,15 +634,26 @@ def format_summary(summary: dict) -> str:
     if any(o.get("rms_reduction") is not None for o in s["outputs"].values()):
         lines.append(f"reductions: this one run's steady state, t = {s['steady_state_from']:g}..{s['stop_time']:g} s; "
                      f"a whole sea state (3 h, several seeds): rockiso assess")
-    warning = coupling_warning(s)
-    if warning:
-        lines.append(warning)
+    for warning in (coupling_warning(s), adaptive_warning(s)):
+        if warning:
+            lines.append(warning)
     for name, o in s["outputs"].items():
         d = o.get("drift_fraction")
         if d is not None and d >= DRIFT_FLAG:
             lines.append(f"{name}: {DRIFT_MESSAGE} ({100 * d:.0f} % of its variance is below the sea's band; "
                          f"rockiso assess runs a whole sea state)")
     return "\n".join(lines)
+
+
+def adaptive_warning(summary: dict) -> str | None:
+    """The line saying that ``--step auto`` did not meet its tolerance somewhere, or None."""
+    a = summary.get("adaptive_step")
+    if not a or a.get("tolerance_met", True):
+        return None
+    return (f"warning: --step auto did not meet --tolerance {a['tolerance']:g} in {a['intervals_over_tolerance']} "
+            f"of {a['intervals']} intervals: their coupling-error estimate stayed up to "
+            f"{a['largest_estimate_over_tolerance']:.3g} times the tolerance at the limit of "
+            f"{a['max_steps_per_interval']} steps an interval")
 
 
 def coupling_warning(summary: dict) -> str | None:

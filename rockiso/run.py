@@ -36,7 +36,8 @@ from .scenario import DEFAULT_SCENARIO, Scenario, find_scenario, read_scenario
 
 __all__ = ["DEFAULT_SCENARIO", "load", "prepare", "run_bound", "run_to_folder", "run_scenario",
            "check_memory", "check_disk", "result_bytes", "csv_bytes_bound", "output_every",
-           "auto_tolerance", "wants_auto_step", "DEFAULT_TOLERANCE"]
+           "auto_tolerance", "wants_auto_step", "DEFAULT_TOLERANCE", "MIN_TOLERANCE", "check_tolerance",
+           "adaptive_step_limit"]
 
 
 def load(spec: str | os.PathLike | Scenario) -> Scenario:
@@ -221,22 +222,39 @@ def output_every(bound: BoundScenario, output_interval: float | None, option: st
     return m
 
 
-def _adaptive(eng, algorithm: str, tolerance: float | None, output_interval: float | None):
+def _adaptive(eng, algorithm: str, tolerance: float | None, output_interval: float | None,
+              bound: BoundScenario):
     """The AdaptiveStep of ``tolerance`` (None: a fixed step), after checking it can run."""
     if tolerance is None:
         return None
     from .engines.fmpy_master import AdaptiveStep
 
-    if not (isinstance(tolerance, (int, float)) and math.isfinite(tolerance) and tolerance > 0):
-        raise RockisoError(f"--tolerance {tolerance!r}: must be a positive number (the coupling "
-                           f"error allowed, in each connection's unit)")
+    check_tolerance(tolerance)
     if eng.name != "fmpy" or algorithm != "jacobi":
         raise RockisoError(f"--step auto runs on our master's Jacobi algorithm only (--engine fmpy "
                            f"--jacobi), not {eng.name} {algorithm}")
     if output_interval is not None:
         raise RockisoError("--step auto: the output grid is the scenario's step (or --output-interval "
                            "given to rockiso run): no further output interval")
-    return AdaptiveStep(float(tolerance))
+    return AdaptiveStep(float(tolerance), max_steps_per_interval=adaptive_step_limit(bound))
+
+
+def adaptive_step_limit(bound: BoundScenario) -> int:
+    """The most communication steps ``--step auto`` takes in one interval of ``bound``'s grid:
+    MAX_STEPS_PER_INTERVAL, or fewer on a long grid, so that the whole run, rejected intervals
+    included (each redone with at least twice the steps, so at most twice the steps it keeps), never
+    takes more than the MAX_STEPS a fixed-step run may; RockisoError up front when even 1 an interval
+    would."""
+    from .engines.fmpy_master import MAX_STEPS_PER_INTERVAL
+    from .scenario.model import MAX_STEPS
+
+    n = max(1, bound.scenario.n_steps)
+    limit = min(MAX_STEPS_PER_INTERVAL, MAX_STEPS // (2 * n))
+    if limit < 1:
+        raise RockisoError(f"--step auto: {n} intervals of {bound.scenario.step_size:g} s could take "
+                           f"{2 * n:.3g} steps with their rejections, more than the limit of {MAX_STEPS:.0e} "
+                           f"steps a run: lengthen the output interval or shorten the run")
+    return limit
 
 
 def adaptive_summary(adaptive, bound: BoundScenario) -> dict:
@@ -245,7 +263,11 @@ def adaptive_summary(adaptive, bound: BoundScenario) -> dict:
     m = adaptive.accepted or [1]
     return {"tolerance": adaptive.tolerance, "steps": adaptive.steps, "rejected": adaptive.rejected,
             "steps_taken": adaptive.work,
-            "smallest_step": h / max(m), "largest_step": h / min(m), "output_interval": h}
+            "smallest_step": h / max(m), "largest_step": h / min(m), "output_interval": h,
+            "max_steps_per_interval": adaptive.max_steps_per_interval,
+            "tolerance_met": adaptive.over_tolerance == 0, "intervals_over_tolerance": adaptive.over_tolerance,
+            "intervals": len(adaptive.accepted or ()),
+            "largest_estimate_over_tolerance": adaptive.largest_ratio if adaptive.over_tolerance else None}
 
 
 def _monitored(bound: BoundScenario, sink: RowSink, algorithm: str, every: int,
@@ -270,7 +292,7 @@ def run_bound(bound: BoundScenario, engine: str = DEFAULT_ENGINE, algorithm: str
     of the scenario's step, which is then the output grid (rockiso.engines.fmpy_master.AdaptiveStep)."""
     eng, progress = _engine_and_progress(bound, engine, algorithm, progress)
     every = output_every(bound, output_interval)
-    adaptive = _adaptive(eng, algorithm, tolerance, output_interval)
+    adaptive = _adaptive(eng, algorithm, tolerance, output_interval, bound)
     if sink is not None:
         if adaptive is not None:
             eng.run(bound, algorithm, progress, MonitoredSink(sink), adaptive=adaptive)
@@ -308,7 +330,7 @@ def run_to_folder(bound: BoundScenario, out: str | os.PathLike, engine: str = DE
     eng, progress = _engine_and_progress(bound, engine, algorithm, progress)
     every = output_every(bound, output_interval,
                          "--output-interval" if option.startswith("--") else "output_interval")
-    adaptive = _adaptive(eng, algorithm, tolerance, output_interval)
+    adaptive = _adaptive(eng, algorithm, tolerance, output_interval, bound)
     target = check_result_folder(out, f"{option} {out}")
     check_disk(bound, target, option)
     scn = bound.scenario
@@ -394,18 +416,32 @@ def run_scenario(spec: str | os.PathLike | Scenario = DEFAULT_SCENARIO, *, engin
 
 #: The coupling error allowed by ``--step auto`` when neither --tolerance nor the scenario says.
 DEFAULT_TOLERANCE = 1e-5
+#: The smallest tolerance ``--step auto`` takes: below it the coupling-error estimate is the roundoff
+#: of the values it bounds (one ulp of pi rad is 4.4e-16; on paper-T3-A3 the estimates of most
+#: intervals at 4096 steps lie between 1e-300 and 1e-16), so no number of steps meets it.
+MIN_TOLERANCE = 1e-15
+
+
+def check_tolerance(tolerance, what: str = "--tolerance") -> float:
+    """``tolerance`` if ``--step auto`` can take it (MIN_TOLERANCE to 1), else RockisoError naming
+    ``what`` (the option, or the scenario's annotation), before any work."""
+    if not (isinstance(tolerance, (int, float)) and not isinstance(tolerance, bool) and math.isfinite(tolerance)
+            and MIN_TOLERANCE <= tolerance <= 1):
+        raise RockisoError(f"{what} {tolerance!r}: valid is {MIN_TOLERANCE:g} <= tolerance <= 1 (the coupling "
+                           f"error allowed, absolute in each connection's unit; below {MIN_TOLERANCE:g} it is "
+                           f"the roundoff of the values themselves, which no number of steps meets)")
+    return float(tolerance)
 
 
 def auto_tolerance(bound: BoundScenario, tolerance: float | None) -> float:
     """--tolerance if given, else the scenario's (its DefaultExperiment's rockisostep:AdaptiveStep
-    annotation), else :data:`DEFAULT_TOLERANCE`."""
+    annotation), else :data:`DEFAULT_TOLERANCE`; checked (:func:`check_tolerance`)."""
     if tolerance is not None:
-        if not 0 < tolerance <= 1:
-            raise RockisoError(f"--tolerance {tolerance!r}: must be a positive number, at most 1 (the coupling "
-                               f"error allowed, absolute in each connection's unit)")
-        return tolerance
+        return check_tolerance(tolerance)
     given = bound.scenario.step_tolerance
-    return DEFAULT_TOLERANCE if given is None else float(given)
+    if given is None:
+        return DEFAULT_TOLERANCE
+    return check_tolerance(given, f"{bound.scenario.name}: <rockisostep:AdaptiveStep tolerance=...>")
 
 
 def wants_auto_step(scenario: Scenario, step) -> bool:

@@ -79,7 +79,7 @@ def test_auto_streams_to_a_sink_and_to_a_folder(tmp_path):
 
 
 @pytest.mark.parametrize("kw,message", [
-    (dict(tolerance=-1.0), "--tolerance -1.0: must be a positive number"),
+    (dict(tolerance=-1.0), "--tolerance -1.0: valid is 1e-15 <= tolerance <= 1"),
     (dict(tolerance=1e-5, engine="libcosim"), "--step auto runs on our master's Jacobi algorithm only"),
     (dict(tolerance=1e-5, algorithm="gauss-seidel"), "--step auto runs on our master's Jacobi"),
 ])
@@ -123,3 +123,63 @@ def test_a_scenario_asks_for_an_adaptive_step_in_its_default_experiment(tmp_path
     (tmp_path / "bad" / "SystemStructure.ssd").write_text(bad)
     with pytest.raises(RockisoError, match="AdaptiveStep tolerance=...> must be a number > 0"):
         read_scenario(tmp_path / "bad")
+
+
+# ----------------------------------------------------------------------------- bounded and said
+@pytest.mark.parametrize("tolerance", ["1e-300", "1e-16", "0", "2"])
+def test_an_unreachable_tolerance_is_refused_before_any_work(tolerance, tmp_path, capsys, monkeypatch):
+    """1e-300 ran at the limit of 4096 steps every interval (600 s of it: 2.5e8 steps, past the 1e8
+    a run may take) and said nothing; below 1e-15 the estimate is the values' own roundoff."""
+    import rockiso.run
+    from rockiso.cli import main
+
+    monkeypatch.setattr(rockiso.run, "prepare", lambda *a, **k: pytest.fail("bound before refusing"))
+    code = main(["run", "sea-state-5", "--step", "auto", "--tolerance", tolerance, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert f"--tolerance {float(tolerance)!r}: valid is 1e-15 <= tolerance <= 1" in err[0], err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_scenarios_unreachable_tolerance_is_refused_naming_its_annotation():
+    from dataclasses import replace
+
+    base = prepare("paper-T3-A3", stop_time=1.0, step=GRID)
+    bound = replace(base, scenario=replace(base.scenario, step_tolerance=1e-300))
+    from rockiso.run import auto_tolerance
+
+    with pytest.raises(RockisoError, match=r"paper-T3-A3: <rockisostep:AdaptiveStep tolerance=...> 1e-300: valid"):
+        auto_tolerance(bound, None)
+
+
+def test_a_tolerance_not_met_at_the_step_limit_is_said_in_the_summary_and_a_warning():
+    from rockiso.results import adaptive_warning, format_summary
+
+    res = run_scenario("paper-T3-A3", stop_time=1.0, step="auto", tolerance=1e-14, output_interval=0.01)
+    s = res.summary()
+    a = s["adaptive_step"]
+    assert a["max_steps_per_interval"] == 4096 and a["intervals"] == 100
+    assert a["tolerance_met"] is False and a["intervals_over_tolerance"] >= 1
+    assert a["largest_estimate_over_tolerance"] > 1
+    line = adaptive_warning(s)
+    assert line.startswith("warning: --step auto did not meet --tolerance 1e-14 in ") and line in format_summary(s)
+    met = run_scenario("paper-T3-A3", stop_time=1.0, step="auto", tolerance=1e-5, output_interval=0.01).summary()
+    assert met["adaptive_step"]["tolerance_met"] is True and adaptive_warning(met) is None
+
+
+def test_the_steps_an_interval_are_bounded_so_that_a_run_stays_within_the_step_limit(monkeypatch):
+    import rockiso.scenario.model
+    from rockiso.run import adaptive_step_limit
+
+    assert adaptive_step_limit(prepare("sea-state-5")) == 10 ** 8 // (2 * 60000)  # 600 s on 10 ms: 833
+    assert adaptive_step_limit(prepare("sea-state-5", stop_time=200.0, step=0.5)) == 4096
+    # the bound is what the run takes: with a limit of 2000 steps a run (100 intervals), 10 an interval
+    monkeypatch.setattr(rockiso.scenario.model, "MAX_STEPS", 2000)
+    bound = prepare("paper-T3-A3", stop_time=1.0, step=0.01)
+    control = AdaptiveStep(1e-15, max_steps_per_interval=adaptive_step_limit(bound))
+    assert control.max_steps_per_interval == 10
+    get_engine("fmpy").run(bound, "jacobi", sink=ArraySink(), adaptive=control)
+    assert max(control.accepted) == 10 and control.work <= 2000 and control.over_tolerance >= 1
+    monkeypatch.setattr(rockiso.scenario.model, "MAX_STEPS", 150)
+    with pytest.raises(RockisoError, match=r"--step auto: 100 intervals of 0.01 s could take 200 steps"):
+        run_bound(bound, tolerance=1e-5)

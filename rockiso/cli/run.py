@@ -74,9 +74,11 @@ def run(args) -> int:
     from ..run import prepare, run_to_folder
     from ..scenario.archive import safe_file_name
 
-    from ..run import auto_tolerance, load, wants_auto_step
+    from ..run import auto_tolerance, check_tolerance, load, wants_auto_step
 
     get_engine(args.engine).check(args.algorithm)
+    if args.tolerance is not None:  # before the scenario is bound (and its FMUs built)
+        check_tolerance(args.tolerance)
     scenario = load(args.scenario)
     auto = wants_auto_step(scenario, args.step)
     if args.tolerance is not None and not auto:

@@ -413,6 +413,10 @@ def run_gauss_seidel(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progre
 ALGORITHMS = {"jacobi": run_jacobi, "gauss-seidel": run_gauss_seidel}
 
 
+#: the most communication steps an error-controlled run takes in one interval of its output grid
+MAX_STEPS_PER_INTERVAL = 4096
+
+
 @dataclass
 class AdaptiveStep:
     """An error-controlled communication step (Jacobi): every interval of the output grid
@@ -425,17 +429,23 @@ class AdaptiveStep:
     starts from the m the error model (e ~ H^order) gives, at most halving. ``replay``: the m_k to
     take instead (no control): a run replayed with an adaptive run's ``accepted`` gives its rows.
 
+    ``max_steps_per_interval`` bounds m_k; an interval taken at that bound whose estimate still
+    exceeds the tolerance is kept and counted (``over_tolerance``, ``largest_ratio``: the largest
+    estimate / tolerance of those), so a tolerance that was not met is said, not hidden.
+
     After the run: ``accepted`` (m_k per interval), ``rejected`` (intervals redone), ``steps``
     (communication steps kept), ``work`` (steps taken, rejected ones included), ``monitor`` (the coupling estimates of the accepted steps)."""
 
     tolerance: float
-    max_steps_per_interval: int = 4096
+    max_steps_per_interval: int = MAX_STEPS_PER_INTERVAL
     replay: list[int] | None = None
     accepted: list[int] | None = None
     rejected: int = 0
     steps: int = 0
     work: int = 0
     monitor: object = None
+    over_tolerance: int = 0
+    largest_ratio: float = 0.0
 
 
 def _sub_times(t0: float, t1: float, m: int) -> list[float]:
@@ -451,7 +461,8 @@ def run_adaptive(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress, 
     data = rows.data
     monitor = CouplingMonitor(specs)
     control.monitor, control.accepted = monitor, []
-    control.rejected = control.steps = control.work = 0
+    control.rejected = control.steps = control.work = control.over_tolerance = 0
+    control.largest_ratio = 0.0
     values = [s for s in specs if s.derivative == 0]
     tol = float(control.tolerance)
     insts = [p.inst for p in ports]
@@ -483,7 +494,11 @@ def run_adaptive(plan: RunPlan, ports: list[_Ports], rows: RowBuffer, progress, 
                 if saved is None:
                     break
                 worst = monitor.worst(taken, values, tol)  # (max |e| / tol, order) of the interval
-                if worst[0] <= 1.0 or m >= control.max_steps_per_interval:
+                if worst[0] <= 1.0:
+                    break
+                if m >= control.max_steps_per_interval:  # kept, and said: the tolerance was not met here
+                    control.over_tolerance += 1
+                    control.largest_ratio = max(control.largest_ratio, float(worst[0]))
                     break
                 control.rejected += 1
                 for inst, st in zip(insts, saved):
