@@ -360,7 +360,8 @@ def target_sweep(quick: bool, repeat: int) -> dict:
     start not timed, its workers cold as the local pool's are)."""
     from distributed import LocalCluster
 
-    from rockiso.sweep import parse_axis, run_sweep
+    from rockiso.run import prepare
+    from rockiso.sweep import BatchOptions, parse_axis, run_sweep
 
     n_cases, t_end = (2, 0.2) if quick else (16, 120.0)
     axis = parse_axis(f"isolator.k=150:450:{n_cases}")
@@ -370,7 +371,7 @@ def target_sweep(quick: bool, repeat: int) -> dict:
 
     def timed(**kw) -> float:
         t0 = time.perf_counter()  # in memory (no --out): nothing to resume, every case runs
-        res = run_sweep("sea-state-5", [axis], stop_time=t_end, **kw)
+        res = run_sweep(prepare("sea-state-5", stop_time=t_end), [axis], options=BatchOptions(**kw))
         dt = time.perf_counter() - t0
         if res.failed:
             raise RuntimeError(f"sweep cases failed: {res.failed[:1]}")
@@ -577,13 +578,14 @@ def target_assessment(tmp: Path, quick: bool) -> dict:
     """``rockiso assess sea-state-5`` on its defaults (3 h, 10 seeds, the sensitivity twin of the
     first, 2 local workers) as the command runs it, into a fresh folder (a reused one would resume:
     nothing would run), its figures and files included."""
-    from rockiso.analysis.assess import assess
+    from rockiso.analysis.assess import Ensemble, assess
+    from rockiso.sweep import BatchOptions
 
     stop, seeds = (60.0, 2) if quick else (3 * 3600.0, 10)
     out_dir = tmp / "assess"
     c0, w0 = time.process_time(), time.perf_counter()
     children0 = os.times()
-    res = assess("sea-state-5", duration=stop, seeds=seeds, workers=2, out=out_dir)
+    res = assess("sea-state-5", ensemble=Ensemble(stop, seeds), options=BatchOptions(workers=2, out=out_dir))
     wall = time.perf_counter() - w0
     children = os.times()
     cpu_children = (children.children_user + children.children_system) - \

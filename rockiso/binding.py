@@ -21,7 +21,7 @@ import copy
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from fmpy.model_description import ModelDescription, ScalarVariable, read_model_description
@@ -62,11 +62,49 @@ BASE_ANGLE_INPUT = "theta"
 
 @dataclass
 class BoundScenario:
+    """A scenario checked against its FMUs (:func:`bind`). :meth:`with_sets` and
+    :meth:`with_experiment` give changed copies without binding again: the FMUs are not resolved
+    and no modelDescription is read a second time (a sweep binds its scenario once per process)."""
+
     scenario: Scenario
     components: list[BoundComponent] = field(default_factory=list)
+    #: the ``component.parameter=value`` texts applied over the scenario's own parameters, in order
+    sets: tuple[str, ...] = ()
+    #: where a component's build with its data files goes (None: rockiso.paths.scenario_fmu_dir())
+    fmu_dir: Path | None = None
 
     def component(self, name: str) -> BoundComponent:
         return next(c for c in self.components if c.name == name)
+
+    def _on(self, scn: Scenario) -> "BoundScenario":
+        return BoundScenario(scn, [replace(c, component=scn.component(c.name)) for c in self.components],
+                             self.sets, self.fmu_dir)
+
+    def copy(self) -> "BoundScenario":
+        """A copy whose parameters can be changed without changing this one."""
+        return self._on(self.scenario.copy())
+
+    def with_experiment(self, stop_time: float | None = None, step: float | None = None) -> "BoundScenario":
+        """This scenario with another stop time or communication step (None: unchanged)."""
+        return self._on(self.scenario.with_experiment(stop_time, step))
+
+    def with_sets(self, sets: list[str] | tuple[str, ...]) -> "BoundScenario":
+        """A copy with ``component.parameter=value`` texts applied, checked as :func:`bind` checks
+        them (the same messages)."""
+        sets = tuple(sets)
+        for text in sets:  # syntax first, as bind
+            parse_set(text)
+        new = self.copy()
+        try:
+            for text in sets:
+                _apply_set(new, text)
+            _pack_data_files(new, self.fmu_dir, only=_string_sets(new, sets))
+        except RockisoError as exc:
+            if not new.scenario.is_archive:
+                raise
+            raise RockisoError(new.scenario.in_origin(str(exc))) from None
+        new.sets = self.sets + sets
+        return new
 
     def output_units(self) -> dict[str, str]:
         """``component.output`` -> unit, for every output that declares one."""
@@ -409,14 +447,27 @@ def _apply_set(bound: BoundScenario, text: str) -> None:
         comp.parameter_file = comp.ssv_path
 
 
-def _pack_data_files(bound: BoundScenario, fmu_dir: str | os.PathLike | None) -> None:
-    """Rebind each project-FMU component that names scenario data files to a build carrying them."""
+def _string_sets(bound: BoundScenario, sets) -> set[str]:
+    """The components whose String parameters ``sets`` set: only those can name other data files."""
+    out = set()
+    for text in sets:
+        cname, pname, _ = parse_set(text)
+        if bound.component(cname).variables[pname].type == "String":
+            out.add(cname)
+    return out
+
+
+def _pack_data_files(bound: BoundScenario, fmu_dir: str | os.PathLike | None, only: set[str] | None = None) -> None:
+    """Rebind each project-FMU component (of ``only``, if given) that names scenario data files to a
+    build carrying them."""
     from .build import build_fmu, content_hash, fmu_names
     from .errors import BuildError
 
     scn = bound.scenario
     project = set(fmu_names())
     for i, bc in enumerate(bound.components):
+        if only is not None and bc.name not in only:
+            continue
         model = bc.md.coSimulation.modelIdentifier
         data = data_files(scn, bc.component) if model in project else {}
         if not data:
@@ -451,4 +502,6 @@ def bind(scn: Scenario, sets: list[str] | tuple[str, ...] = (), fmus: Mapping[st
         if not scn.is_archive:
             raise
         raise RockisoError(scn.in_origin(str(exc))) from None
+    bound.sets = tuple(sets)
+    bound.fmu_dir = Path(fmu_dir) if fmu_dir else None
     return bound

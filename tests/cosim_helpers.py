@@ -231,3 +231,13 @@ def with_probe(tmp_path, connected: bool):
               'startElement="probe" startConnector="y" endElement="sensor"')
     return folder
 
+
+def sweep(scenario, axes, *, mode="grid", metric=None, stop_time=None, step=None, sets=(), fmu_dir=None,
+          on_event=None, **batch):
+    """rockiso.sweep.run_sweep of ``scenario`` prepared with the experiment, the sets and the FMUs
+    given; the other keywords are its BatchOptions (``on_event``: the events callback)."""
+    from rockiso.run import prepare
+    from rockiso.sweep import BatchOptions, run_sweep
+
+    bound = prepare(scenario, stop_time=stop_time, step=step, sets=list(sets), fmu_dir=fmu_dir)
+    return run_sweep(bound, axes, mode=mode, metric=metric, options=BatchOptions(events=on_event, **batch))

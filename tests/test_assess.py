@@ -12,13 +12,15 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from rockiso.analysis.assess import CURVE_POINTS, EV_BLOCKS, PERTURBATION, assess, assess_case, prepare_assessment
+from rockiso.analysis.assess import (CURVE_POINTS, EV_BLOCKS, PERTURBATION, Ensemble, assess, assess_case,
+                                     prepare_assessment)
 from rockiso.analysis.design import critical_height, design
 from rockiso.cli import main
 from rockiso.models.qzs_dynamics import FullMechanism, simulate
 from rockiso.models.qzs_params import IsolatorParameters
 from rockiso.models.sea_wave import IrregularSea
 from rockiso.run import prepare, run_bound
+from rockiso.sweep import BatchOptions
 
 DURATION = 60.0  # s: a short sea state (the ramp is 30 s)
 STEP = 0.05
@@ -32,7 +34,8 @@ def fmu_dir(built_fmus):
 @pytest.fixture(scope="module")
 def pooled(fmu_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("assess") / "a"
-    return assess("sea-state-5", duration=DURATION, seeds=2, step=STEP, workers=2, fmu_dir=fmu_dir, out=out), out
+    return assess(prepare("sea-state-5", fmu_dir=fmu_dir), ensemble=Ensemble(DURATION, 2, STEP),
+                  options=BatchOptions(workers=2, out=out)), out
 
 
 def _figures(row: dict) -> dict:
@@ -43,10 +46,11 @@ def _figures(row: dict) -> dict:
 def test_serial_pool_and_dask_give_the_same_numbers(pooled, fmu_dir):
     a, _ = pooled
     assert not a.failed and a.seeds == [5, 6]  # the scenario's own seed, then the next
-    bound, lay, seeds = prepare_assessment("sea-state-5", DURATION, 2, (), STEP, fmu_dir)
-    serial = [assess_case(bound.scenario, [f"wave.seed={s}", f"isolator.phi0={PERTURBATION if i == 0 else 0.0!r}"])
+    bound, lay, seeds, _ = prepare_assessment(prepare("sea-state-5", fmu_dir=fmu_dir), Ensemble(DURATION, 2, STEP))
+    serial = [assess_case(bound, [f"wave.seed={s}", f"isolator.phi0={PERTURBATION if i == 0 else 0.0!r}"])
               for i, s in enumerate(seeds)]
-    dask = assess("sea-state-5", duration=DURATION, seeds=2, step=STEP, executor="dask", workers=2, fmu_dir=fmu_dir)
+    dask = assess(prepare("sea-state-5", fmu_dir=fmu_dir), ensemble=Ensemble(DURATION, 2, STEP),
+                  options=BatchOptions(executor="dask", workers=2))
     for r_pool, r_serial, r_dask in zip(a.rows, serial, dask.rows):
         assert _figures(r_pool) == _figures(r_serial) == _figures(r_dask)
     assert a.summary() == {**dask.summary(), "executor": "local"}
@@ -103,7 +107,8 @@ def test_resuming_gives_the_same_table(pooled, fmu_dir):
     sweep = out / "sweep.csv"
     lines = sweep.read_text().splitlines(keepends=True)
     sweep.write_text("".join(lines[:-1]))  # the last seed lost, as when interrupted
-    again = assess("sea-state-5", duration=DURATION, seeds=2, step=STEP, workers=1, fmu_dir=fmu_dir, out=out)
+    again = assess(prepare("sea-state-5", fmu_dir=fmu_dir), ensemble=Ensemble(DURATION, 2, STEP),
+                   options=BatchOptions(workers=1, out=out))
     assert again.info["resumed"] == 1
     assert (out / "assess.csv").read_bytes() == table
 
@@ -114,8 +119,8 @@ def test_resuming_a_finished_assessment_runs_nothing(pooled, fmu_dir):
     a, out = pooled
     table = (out / "assess.csv").read_bytes()
     events = []
-    again = assess("sea-state-5", duration=DURATION, seeds=2, step=STEP, workers=1, fmu_dir=fmu_dir, out=out,
-                   on_event=events.append)
+    again = assess(prepare("sea-state-5", fmu_dir=fmu_dir), ensemble=Ensemble(DURATION, 2, STEP),
+                   options=BatchOptions(workers=1, out=out, events=events.append))
     assert again.info["resumed"] == 2
     assert not [e for e in events if getattr(e, "kind", "") == "started"]
     assert (out / "assess.csv").read_bytes() == table
@@ -137,8 +142,8 @@ def _pure_reduction(c_t: float, duration: float) -> float:
 def test_design_brackets_the_edge_of_the_pure_model_and_its_scenario_runs(fmu_dir, tmp_path, capsys):
     dur, grid = 120.0, [0.01, 0.1, 0.2, 0.4]
     out = tmp_path / "d"
-    d = design("sea-state-5-bare", ["isolator.c_t=" + ",".join(map(str, grid))], duration=dur, seeds=1, step=STEP,
-               threshold=0.5, workers=2, fmu_dir=fmu_dir, out=out)
+    d = design(prepare("sea-state-5-bare", fmu_dir=fmu_dir), ["isolator.c_t=" + ",".join(map(str, grid))],
+               ensemble=Ensemble(dur, 1, STEP), threshold=0.5, options=BatchOptions(workers=2, out=out))
     reds = [p["reduction_min"] for p in d.points]
     for c_t, red in zip(grid, reds):  # each point against the pure model
         assert red == pytest.approx(_pure_reduction(c_t, dur), abs=2e-3)
@@ -189,3 +194,44 @@ def test_bad_input_is_one_line_and_no_files(case, tmp_path, capsys, fmu_dir):
     for text in expected:
         assert text in err
     assert not out.exists()
+
+
+def test_the_scenario_is_bound_once_per_process_its_sets_applied_once(fmu_dir, monkeypatch):
+    """An assessment of N seeds binds its scenario once in the host and once in each worker process
+    (it was 3N + 2 binds for N seeds: every case bound in the host, twice in its worker), applies the
+    user's --set once in the host (it was N + 2 times) and reads --duration once."""
+    import rockiso.analysis.assess as assess_module
+    import rockiso.binding as binding
+    import rockiso.run as run_module
+    from rockiso.export import ssp_bytes
+    from rockiso.sweep.worker import run_case
+
+    counts = {"bind": 0, "set": 0, "duration": 0}
+
+    def counted(name, real):
+        def call(*args, **kwargs):
+            if name != "set" or args[1] == "isolator.c_t=0.01":
+                counts[name] += 1
+            return real(*args, **kwargs)
+        return call
+
+    monkeypatch.setattr(run_module, "bind", counted("bind", binding.bind))  # what prepare calls
+    monkeypatch.setattr(binding, "_apply_set", counted("set", binding._apply_set))
+    monkeypatch.setattr(assess_module, "parse_duration", counted("duration", assess_module.parse_duration))
+    ensemble = Ensemble(20.0, 3, 0.1)
+    a = assess(prepare("sea-state-5", fmu_dir=fmu_dir), ensemble=ensemble, sets=["isolator.c_t=0.01"],
+               options=BatchOptions(workers=1))
+    assert not a.failed and len(a.rows) == 3
+    assert counts == {"bind": 1, "set": 1, "duration": 1}
+    # a worker process: its cases apply their own sets to the scenario it bound once
+    bound, _, seeds, _ = prepare_assessment(prepare("sea-state-5", fmu_dir=fmu_dir), ensemble)
+    counts["bind"] = 0
+    archive = ssp_bytes(bound)
+    rows = [run_case({"index": i, "case": {}, "sets": [f"wave.seed={s}", "isolator.phi0=0.0"],
+                      "digest": f"test-bind-once-{id(archive)}", "origin": "sea-state-5", "function": assess_case},
+                     archive) for i, s in enumerate(seeds)]
+    assert [r["error"] for r in rows] == ["", "", ""] and counts["bind"] == 1
+    # and each case is what a run bound on its own gives (the sets of the case applied to a copy)
+    run = run_bound(prepare("sea-state-5", stop_time=20.0, step=0.1, sets=[f"wave.seed={seeds[1]}"], fmu_dir=fmu_dir))
+    assert rows[1]["isolator.phi:reduction"] == pytest.approx(run.summary()["outputs"]["isolator.phi"]["rms_reduction"],
+                                                              abs=1e-12)

@@ -12,7 +12,9 @@ from rockiso.errors import RockisoError
 from rockiso.models.excitation import Harmonic
 from rockiso.models.qzs_dynamics import FullMechanism, half_peak_to_peak, simulate
 from rockiso.models.qzs_params import IsolatorParameters
-from rockiso.sweep import make_cases, parse_axis, run_sweep
+from cosim_helpers import sweep
+from rockiso.run import prepare
+from rockiso.sweep import BatchOptions, make_cases, parse_axis, run_sweep
 
 STOP = 72.0  # 3 ramp periods + 3 periods of the paper-fig12 scenario (T = 12 s, 8 deg)
 KS = ("100", "400")
@@ -25,8 +27,8 @@ def fmu_dir(built_fmus):
 
 @pytest.fixture(scope="module")
 def local_sweep(fmu_dir):
-    return run_sweep("paper-fig12", [parse_axis("isolator.k=" + ",".join(KS))], stop_time=STOP,
-                     workers=2, fmu_dir=fmu_dir)
+    return run_sweep(prepare("paper-fig12", stop_time=STOP, fmu_dir=fmu_dir), [parse_axis("isolator.k=" + ",".join(KS))],
+                     options=BatchOptions(workers=2))
 
 
 def _physics(rows):
@@ -49,8 +51,8 @@ def test_sweep_matches_the_monolithic_reference(local_sweep):
 
 
 def test_dask_local_cluster_gives_the_same_table(local_sweep, fmu_dir):
-    res = run_sweep("paper-fig12", [parse_axis("isolator.k=" + ",".join(KS))], stop_time=STOP,
-                    executor="dask", workers=2, fmu_dir=fmu_dir)
+    res = sweep("paper-fig12", [parse_axis("isolator.k=" + ",".join(KS))], stop_time=STOP,
+                executor="dask", workers=2, fmu_dir=fmu_dir)
     assert res.executor == "dask"
     assert _physics(res.rows) == _physics(local_sweep.rows)
 
@@ -62,8 +64,8 @@ def test_dask_scheduler_address(local_sweep, fmu_dir):
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=":0") as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
-        res = run_sweep("paper-fig12", [parse_axis("isolator.k=" + ",".join(KS))], stop_time=STOP,
-                        executor="dask", scheduler=cluster.scheduler_address, fmu_dir=fmu_dir)
+        res = sweep("paper-fig12", [parse_axis("isolator.k=" + ",".join(KS))], stop_time=STOP,
+                    executor="dask", scheduler=cluster.scheduler_address, fmu_dir=fmu_dir)
     assert _physics(res.rows) == _physics(local_sweep.rows)
 
 
@@ -102,22 +104,22 @@ def test_bad_axes(text, message):
 
 def test_bad_sweeps_fail_before_running(fmu_dir):
     with pytest.raises(RockisoError, match="unknown component 'isolatr'"):
-        run_sweep("paper-fig12", [parse_axis("isolatr.k=1,2")], fmu_dir=fmu_dir)
+        sweep("paper-fig12", [parse_axis("isolatr.k=1,2")], fmu_dir=fmu_dir)
     with pytest.raises(RockisoError, match="has no parameter 'kk'"):
-        run_sweep("paper-fig12", [parse_axis("isolator.kk=1,2")], fmu_dir=fmu_dir)
+        sweep("paper-fig12", [parse_axis("isolator.kk=1,2")], fmu_dir=fmu_dir)
     with pytest.raises(RockisoError, match=r"k = -5.0 N/m is out of range: valid is 0 N/m <= k <= 1e\+08 N/m"):
-        run_sweep("paper-fig12", [parse_axis("isolator.k=100,-5")], fmu_dir=fmu_dir)
+        sweep("paper-fig12", [parse_axis("isolator.k=100,-5")], fmu_dir=fmu_dir)
     with pytest.raises(RockisoError, match="'stiff' is"):
-        run_sweep("paper-fig12", [parse_axis("isolator.k=100,stiff")], fmu_dir=fmu_dir)
+        sweep("paper-fig12", [parse_axis("isolator.k=100,stiff")], fmu_dir=fmu_dir)
     with pytest.raises(RockisoError, match="--zip needs axes of equal length"):
-        run_sweep("paper-fig12", [parse_axis("isolator.k=1,2"), parse_axis("isolator.c=1")], mode="zip",
-                  fmu_dir=fmu_dir)
+        sweep("paper-fig12", [parse_axis("isolator.k=1,2"), parse_axis("isolator.c=1")], mode="zip",
+              fmu_dir=fmu_dir)
 
 
 def test_a_failing_case_is_recorded_and_the_others_run(fmu_dir, tmp_path):
     # Iz4 = 0 passes the modelDescription's min (0), so only the FMU (Iz4 > 0) rejects it, in the worker
-    res = run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0")], stop_time=2.0, workers=2,
-                    fmu_dir=fmu_dir)
+    res = sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0")], stop_time=2.0, workers=2,
+                fmu_dir=fmu_dir)
     ok, bad = res.rows
     assert ok["error"] == "" and "isolator.phi:steady_amplitude" in ok
     assert "Iz4 = 0.0" in bad["error"] and "out of range" in bad["error"]

@@ -7,8 +7,8 @@ import math
 
 import pytest
 
-from cosim_helpers import fmu_env, scenario_fmus  # noqa: F401
-from rockiso.sweep import parse_axis, run_sweep
+from cosim_helpers import fmu_env, scenario_fmus, sweep  # noqa: F401
+from rockiso.sweep import parse_axis
 from rockiso.errors import RockisoError
 
 STOP = 2.0
@@ -22,9 +22,9 @@ def fmu_dir(built_fmus):
 @pytest.fixture(scope="module")
 def boolean_sweep(fmu_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("sweeps") / "bool"
-    res = run_sweep("paper-T3-A3", [parse_axis("isolator.use_rate_inputs=true,false"),
-                                    parse_axis("isolator.integrator=1,2")],
-                    stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out)
+    res = sweep("paper-T3-A3", [parse_axis("isolator.use_rate_inputs=true,false"),
+                                parse_axis("isolator.integrator=1,2")],
+                stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out)
     return res, out
 
 
@@ -46,10 +46,10 @@ def test_a_boolean_and_an_integer_axis_sweep_and_are_written(boolean_sweep):
 def test_a_boolean_sweep_resumes_with_nothing_to_run(boolean_sweep, fmu_dir):
     res, out = boolean_sweep
     ran = []
-    again = run_sweep("paper-T3-A3", [parse_axis("isolator.use_rate_inputs=true,false"),
-                                      parse_axis("isolator.integrator=1,2")],
-                      stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out,
-                      on_event=lambda e: ran.append(e))
+    again = sweep("paper-T3-A3", [parse_axis("isolator.use_rate_inputs=true,false"),
+                                  parse_axis("isolator.integrator=1,2")],
+                  stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out,
+                  on_event=lambda e: ran.append(e))
     assert [r["case"] for r in again.rows] == [0, 1, 2, 3]
     assert not any(getattr(e, "kind", "") == "started" for e in ran)
 
@@ -73,9 +73,9 @@ def _damaged(out, change):
 def test_a_resumed_row_counts_as_done_only_when_complete_and_finite(fmu_dir, tmp_path, change):
     axes = [parse_axis("isolator.k=150,200")]
     out = tmp_path / "s"
-    run_sweep("paper-T3-A3", axes, stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out)
+    sweep("paper-T3-A3", axes, stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out)
     _damaged(out, change)  # row of case 1, the file's last line
-    res = run_sweep("paper-T3-A3", axes, stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out)
+    res = sweep("paper-T3-A3", axes, stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out)
     row = next(r for r in res.rows if r["case"] == 1)
     assert math.isfinite(row["isolator.phi:steady_amplitude"]) and not row["error"]
     with (out / "sweep.csv").open(newline="") as f:
@@ -84,8 +84,8 @@ def test_a_resumed_row_counts_as_done_only_when_complete_and_finite(fmu_dir, tmp
 
 
 def test_an_integer_outside_32_bits_in_a_sweep_is_refused_before_any_case_runs(scenario_fmus, fmu_env):
-    from rockiso.sweep import parse_axis, run_sweep
+    from rockiso.sweep import parse_axis
 
     with pytest.raises(RockisoError, match=r"sensor\.seed=4294967297.*-2147483648\.\.2147483647"):
-        run_sweep("sea-state-5", [parse_axis("sensor.seed=1,4294967297")], stop_time=0.1,
-                  fmu_dir=fmu_env)
+        sweep("sea-state-5", [parse_axis("sensor.seed=1,4294967297")], stop_time=0.1,
+              fmu_dir=fmu_env)

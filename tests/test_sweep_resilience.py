@@ -20,11 +20,11 @@ from pathlib import Path
 import psutil
 import pytest
 
-from cosim_helpers import scenario_fmus  # noqa: F401
+from cosim_helpers import scenario_fmus, sweep  # noqa: F401
 from rockiso.errors import RockisoError
 from rockiso.run import run_scenario
 from rockiso.scenario import scenarios_dir
-from rockiso.sweep import METRICS, parse_axis, run_sweep
+from rockiso.sweep import METRICS, parse_axis
 
 STOP = 72.0  # s: 7200 steps of paper-fig12, about half a second a case
 
@@ -97,7 +97,7 @@ def test_bad_out_and_metric_are_refused_before_any_case_runs(fmu_dir, tmp_path):
     for case, (kw, message) in bad.items():
         kw = {"out": tmp_path / f"out-{case}", **kw}
         with pytest.raises(RockisoError) as exc:
-            run_sweep("paper-fig12", axes, stop_time=1.0, fmu_dir=fmu_dir, on_event=events.append, **kw)
+            sweep("paper-fig12", axes, stop_time=1.0, fmu_dir=fmu_dir, on_event=events.append, **kw)
         assert message in str(exc.value), (case, str(exc.value))
         assert "\n" not in str(exc.value)
     assert events == []  # no worker took a case
@@ -136,8 +136,8 @@ def test_no_worker_alive_stops_the_sweep_and_keeps_what_it_has(fmu_dir, tmp_path
     out = tmp_path / "out"
     with LocalCluster(n_workers=0, host="127.0.0.1", dashboard_address=":0") as cluster:
         with pytest.raises(RockisoError) as exc:
-            run_sweep("paper-fig12", [parse_axis("isolator.k=100,400")], stop_time=1.0, executor="dask",
-                      scheduler=cluster.scheduler_address, fmu_dir=fmu_dir, out=out, worker_timeout=2)
+            sweep("paper-fig12", [parse_axis("isolator.k=100,400")], stop_time=1.0, executor="dask",
+                  scheduler=cluster.scheduler_address, fmu_dir=fmu_dir, out=out, worker_timeout=2)
     assert str(exc.value) == (f"no Dask worker alive for 2 s: stopped with 0 of 2 cases done "
                               f"({out / 'sweep.csv'}; run the same command again to resume)")
     assert (out / "sweep.csv").read_text() == "case,isolator.k,figures,error\n"
@@ -158,8 +158,8 @@ def test_a_killed_pool_worker_loses_only_its_case(fmu_dir, scenario_fmus):
             os.kill(event.pid, signal.SIGKILL)
 
     events = []
-    res = run_sweep("paper-fig12", [parse_axis("isolator.k=100,400")], stop_time=STOP, workers=2,
-                    fmu_dir=fmu_dir, on_event=lambda e: (events.append(e), kill_on_start(e)))
+    res = sweep("paper-fig12", [parse_axis("isolator.k=100,400")], stop_time=STOP, workers=2,
+                fmu_dir=fmu_dir, on_event=lambda e: (events.append(e), kill_on_start(e)))
     assert kills == {0: 1, 1: 2}
     assert sorted(res.info["retried"]) == [0, 1]
     ok, lost = res.rows
@@ -223,37 +223,37 @@ def test_resume_runs_only_missing_or_failed_cases_and_refuses_another_sweep(fmu_
     out = tmp_path / "out"
     kw = dict(stop_time=1.0, workers=1, fmu_dir=fmu_dir, out=out)
     # Iz4 = 0 passes the modelDescription's min (Iz4 > 0 is open), so only the FMU rejects it, in the worker
-    first = run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0")], **kw)
+    first = sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0")], **kw)
     assert [bool(r["error"]) for r in first.rows] == [False, True]
     events = []
-    again = run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0")], on_event=events.append, **kw)
+    again = sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0")], on_event=events.append, **kw)
     assert [e.case for e in events if e.kind == "started"] == [1]  # the failed case only
     assert [e.message for e in events if e.kind == "resumed"] == [
         f"resuming: 1 of 2 cases are done in {out / 'sweep.csv'}; running the other 1"]
     assert again.rows[0] == first.rows[0]
     # another definition in the same folder is refused, not mixed
     with pytest.raises(RockisoError) as exc:
-        run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], **kw)
+        sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], **kw)
     assert str(exc.value) == (f"--out {out}: its sweep.csv is of another sweep (its axes are isolator.Iz4=0.0196,0, "
                               f"this sweep's isolator.Iz4=0.0196,0.03): use --restart to replace it, or another --out")
     with pytest.raises(RockisoError, match=r"its scenario differs \(content, parameters, --set, --stop-time"):
-        run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0")], **{**kw, "stop_time": 2.0})
+        sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0")], **{**kw, "stop_time": 2.0})
     # --restart replaces it
-    new = run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], restart=True, **kw)
+    new = sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], restart=True, **kw)
     assert not new.failed and [r["isolator.Iz4"] for r in _csv_rows(out / "sweep.csv")] == ["0.0196", "0.03"]
     # two sweeps never write into one folder at once; a killed sweep's temporary files are cleaned up
     from rockiso.sweep.store import lock_out as _lock_out
     held = _lock_out(out)
     with pytest.raises(RockisoError, match=f"--out {out}: another sweep is writing there"):
-        run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], **kw)
+        sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], **kw)
     held.close()
     (out / ".sweep.csv.0123456789ab.part").write_text("case,")
-    run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], **kw)
+    sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], **kw)
     assert not list(out.glob("*.part")) and not list(out.glob(".*.part"))
     # a sweep.csv without its sweep.json cannot be told apart: refused
     (out / "sweep.json").unlink()
     with pytest.raises(RockisoError, match="not a sweep's folder: it holds sweep.csv, sweep.png but no sweep.json of a sweep"):
-        run_sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], **kw)
+        sweep("paper-fig12", [parse_axis("isolator.Iz4=0.0196,0.03")], **kw)
 
 
 def test_a_dask_worker_killed_mid_sweep(fmu_dir, scenario_fmus, tmp_path):

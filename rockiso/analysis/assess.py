@@ -26,22 +26,33 @@ results.csv, memory independent of the duration).
 """
 from __future__ import annotations
 
+import csv
+import io
 import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
+from ..binding import BoundScenario
 from ..errors import RockisoError
+from ..files import atomic_write_files, json_bytes
 from ..models.ensemble_stats import band_edge, drift_fraction, gumbel_mpm, percentiles, welch_psd
 from ..models.xsd_numbers import parse_double
+from ..plots import assess_figure, png
+from ..quantities import is_platform_angle
+from ..run import prepare, run_bound
+from ..scenario import parse_value
+from ..scenario.model import MAX_STEPS
+from ..sweep.cases import SweepAxis
+from ..sweep.options import BatchOptions
+from ..sweep.runner import run_sweep
 from . import short_term_figures
 
 __all__ = ["AssessSink", "Assessment", "assess", "assess_case", "verdict", "parse_duration",
            "DEFAULT_DURATION", "DEFAULT_SEEDS", "DEFAULT_STEP", "SHORT_DURATION", "PERTURBATION",
-           "CASE_FUNCTION", "EV_BLOCKS", "CURVE_POINTS", "SPECTRUM_BANDS", "DRIFT_LIMIT",
+           "Ensemble", "prepare_assessment", "EV_BLOCKS", "CURVE_POINTS", "SPECTRUM_BANDS", "DRIFT_LIMIT",
            "DEFAULT_TRAVEL_LIMIT_DEG"]
 
 #: s: one short-term sea state, as offshore practice takes it (DNV-RP-C205: 3 h).
@@ -76,7 +87,6 @@ DEGRADE_POINTS = 0.05
 DEFAULT_TRAVEL_LIMIT_DEG = 45.0
 #: Hz: the rate the slow figures (spectra, the sensitivity pair) are kept at, as 0.5 s means.
 SLOW_RATE = 2.0
-CASE_FUNCTION = "rockiso.analysis.assess:assess_case"
 VERDICT_RULES = (f"drifts: the median drift fraction >= {DRIFT_LIMIT:g}; degrades: else, the full-duration "
                  f"median reduction more than {100 * DEGRADE_POINTS:g} points below the 10-minute one, or its "
                  f"P10 below 0; holds: otherwise")
@@ -244,8 +254,6 @@ class _Layout:
 
 def layout(bound) -> _Layout:
     """The columns of ``bound`` an assessment needs, or RockisoError saying what is missing."""
-    from ..quantities import is_platform_angle
-
     ref = bound.base_angle_output()
     name = bound.scenario.name
     if ref is None:
@@ -270,8 +278,6 @@ def layout(bound) -> _Layout:
 
 
 def _run_figures(bound) -> AssessSink:
-    from ..run import run_bound
-
     lay = layout(bound)
     scn = bound.scenario
     t_end = scn.start_time + scn.n_steps * scn.step_size
@@ -289,21 +295,18 @@ def parameter_value(bound, component: str, name: str):
     if p is not None:
         return p.value
     v = bc.variables[name]
-    from ..scenario import parse_value
-
     return parse_value(v.type, v.start) if v.start is not None else None
 
 
-def assess_case(scn, sets: list[str]) -> dict[str, float]:
-    """One case of an assessment (in a worker): the figures of one seed's run. A case whose sets give
-    the isolator a ``phi0`` :data:`PERTURBATION` away from the scenario's is the sensitivity pair: it
-    runs the seed unperturbed (its figures are the seed's) and perturbed, and adds ``agree_time``
-    (s: how long the two phi agree) and ``pair_max_difference`` (rad)."""
-    from ..run import prepare
-
-    bound = prepare(scn, sets=sets)
+def assess_case(scenario: BoundScenario, sets: list[str]) -> dict[str, float]:
+    """One case of an assessment (in a worker; the sweep's case function): the figures of one seed's
+    run of ``scenario`` (bound once per worker process) with the case's ``sets``. A case whose sets
+    give the isolator a ``phi0`` :data:`PERTURBATION` away from the scenario's is the sensitivity
+    pair: it runs the seed unperturbed (its figures are the seed's) and perturbed, and adds
+    ``agree_time`` (s: how long the two phi agree) and ``pair_max_difference`` (rad)."""
+    bound = scenario.with_sets(sets)
     lay = layout(bound)
-    base = prepare(scn, sets=[s for s in sets if not s.startswith(f"{lay.isolator}.phi0=")])
+    base = scenario.with_sets([s for s in sets if not s.startswith(f"{lay.isolator}.phi0=")])
     phi0 = float(parameter_value(base, lay.isolator, "phi0") or 0.0)
     perturbed = float(parameter_value(bound, lay.isolator, "phi0") or 0.0) != phi0
     main = _run_figures(base)
@@ -436,9 +439,6 @@ class Assessment:
 
     # ----------------------------------------------------------------------------- the files
     def csv_bytes(self) -> bytes:
-        import csv
-        import io
-
         deg = 180.0 / math.pi
         cols = ["seed"]
         for name in self.platform:
@@ -520,40 +520,47 @@ class Assessment:
     spectrum_bands = SPECTRUM_BANDS
 
     def plot(self):
-        from ..plots import assess_figure
-
         return assess_figure(self)
 
     def write(self, out) -> dict[str, Path]:
-        from ..files import atomic_write_files, json_bytes
-        from ..plots import png
-
         payload = {"assess.json": json_bytes(self.summary()), "assess.csv": self.csv_bytes(),
                    "assess.md": self.markdown().encode(), "assess.png": png(self.plot())}
         return atomic_write_files(out, payload)
 
 
-def _check_ints(seeds) -> int:
-    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        raise RockisoError(f"--seeds {seeds!r}: valid is a whole number >= 1 (independent sea realisations)")
-    return seeds
+@dataclass(frozen=True)
+class Ensemble:
+    """The runs of an assessment: ``seeds`` independent sea realisations of ``duration`` each (s, or
+    a text with a unit: ``3h``), at a communication ``step`` (s; None: the scenario's)."""
+
+    duration: float | str = DEFAULT_DURATION
+    seeds: int = DEFAULT_SEEDS
+    step: float | None = DEFAULT_STEP
+
+    def checked(self) -> "Ensemble":
+        """The ensemble with its duration in seconds, or RockisoError naming the option out of range."""
+        seeds, step = self.seeds, self.step
+        if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+            raise RockisoError(f"--seeds {seeds!r}: valid is a whole number >= 1 (independent sea realisations)")
+        duration = parse_duration(self.duration)
+        if step is not None and not (math.isfinite(step) and step > 0):
+            raise RockisoError(f"--step {step!r}: valid is a positive number of seconds")
+        if step is not None and not duration / step <= MAX_STEPS:
+            raise RockisoError(f"--duration {duration:g} s in steps of {step:g} s (--step) is {duration / step:.4g} "
+                               f"steps, more than the limit of {MAX_STEPS:.0e} steps a run")
+        return Ensemble(duration, seeds, step)
 
 
-def prepare_assessment(scenario, duration: float, seeds: int, sets=(), step: float | None = DEFAULT_STEP,
-                       fmu_dir=None):
-    """Every check of an assessment, before anything runs: (bound scenario, layout, seed values)."""
-    from ..run import prepare
-
-    seeds = _check_ints(seeds)
-    duration = parse_duration(duration)
-    if step is not None and not (math.isfinite(step) and step > 0):
-        raise RockisoError(f"--step {step!r}: valid is a positive number of seconds")
-    from ..scenario.model import MAX_STEPS
-
-    if step is not None and not duration / step <= MAX_STEPS:
-        raise RockisoError(f"--duration {duration:g} s in steps of {step:g} s (--step) is {duration / step:.4g} "
-                           f"steps, more than the limit of {MAX_STEPS:.0e} steps a run")
-    bound = prepare(scenario, stop_time=duration, step=step, sets=list(sets), fmu_dir=fmu_dir)
+def prepare_assessment(scenario, ensemble: Ensemble, sets=()):
+    """Every check of an assessment, before anything runs: (bound scenario, layout, seed values,
+    the checked ensemble). ``scenario`` is a BoundScenario (``rockiso.run.prepare``: bound once, its
+    experiment and ``sets`` applied here without binding again) or what ``prepare`` takes."""
+    ens = ensemble.checked()
+    duration = ens.duration
+    if isinstance(scenario, BoundScenario):
+        bound = scenario.with_experiment(duration, ens.step).with_sets(sets)
+    else:
+        bound = prepare(scenario, stop_time=duration, step=ens.step, sets=list(sets))
     lay = layout(bound)
     mode = parameter_value(bound, lay.wave, "mode") if "mode" in bound.component(lay.wave).variables else 3
     if mode != 3:
@@ -566,37 +573,30 @@ def prepare_assessment(scenario, duration: float, seeds: int, sets=(), step: flo
     if duration < bound.scenario.step_size * 16:
         raise RockisoError(f"--duration {duration:g} s: valid is at least 16 steps of {bound.scenario.step_size:g} s")
     seed0 = int(parameter_value(bound, lay.wave, "seed") or 0)
-    return bound, lay, [seed0 + i for i in range(seeds)]
+    return bound, lay, [seed0 + i for i in range(ens.seeds)], ens
 
 
-def assess(scenario, *, duration: float | str = DEFAULT_DURATION, seeds: int = DEFAULT_SEEDS,
-           sets=(), step: float | None = DEFAULT_STEP, executor: str = "local", workers: int | None = None,
-           scheduler: str | None = None, fmu_dir=None, out=None, restart: bool = False,
-           progress: Callable[[int, int], None] | None = None, on_event=None,
-           sensitivity: bool = True, worker_timeout: float | None = None,
-           travel_limit_deg: float = DEFAULT_TRAVEL_LIMIT_DEG) -> Assessment:
-    """Assess ``scenario`` over ``seeds`` sea realisations of ``duration`` s each (module docstring).
-    With ``out``, the sweep's table is kept there seed by seed (``sweep.csv``; run again, it resumes)
-    and ``assess.json``, ``assess.csv``, ``assess.md``, ``assess.png`` are written at the end."""
-    from .. import sweep as _sweep
-
-    duration = parse_duration(duration)
+def assess(scenario, *, ensemble: Ensemble | None = None, sets=(), sensitivity: bool = True,
+           travel_limit_deg: float = DEFAULT_TRAVEL_LIMIT_DEG, options: BatchOptions | None = None) -> Assessment:
+    """Assess ``scenario`` over the ``ensemble``'s sea realisations (default: :class:`Ensemble`, 10
+    seeds of 3 h; module docstring), ``sets`` applied over the scenario's parameters. ``options``
+    (:class:`~rockiso.sweep.BatchOptions`) say where the seeds run; with its ``out``, the sweep's
+    table is kept there seed by seed (``sweep.csv``; run again, it resumes) and ``assess.json``,
+    ``assess.csv``, ``assess.md``, ``assess.png`` are written at the end."""
+    options = options or BatchOptions()
     check_travel_limit(travel_limit_deg)
-    bound, lay, seed_values = prepare_assessment(scenario, duration, seeds, sets, step, fmu_dir)
+    bound, lay, seed_values, ens = prepare_assessment(scenario, ensemble or Ensemble(), sets)
     phi0 = float(parameter_value(bound, lay.isolator, "phi0") or 0.0)
     phis = [repr(phi0 + PERTURBATION if (i == 0 and sensitivity) else phi0) for i in range(len(seed_values))]
-    axes = [_sweep.SweepAxis(f"{lay.wave}.seed", tuple(str(s) for s in seed_values)),
-            _sweep.SweepAxis(f"{lay.isolator}.phi0", tuple(phis))]
+    axes = [SweepAxis(f"{lay.wave}.seed", tuple(str(s) for s in seed_values)),
+            SweepAxis(f"{lay.isolator}.phi0", tuple(phis))]
+    out = options.out_path
     if out is not None:
-        _check_out(Path(out))
-    res = _sweep.run_sweep(bound.scenario, axes, mode="zip", sets=list(sets), executor=executor,
-                           workers=workers, scheduler=scheduler, fmu_dir=fmu_dir, progress=progress,
-                           out=out, restart=restart, on_event=on_event, case_function=CASE_FUNCTION,
-                           own_files=ASSESS_FILES,
-                           **({} if worker_timeout is None else {"worker_timeout": worker_timeout}))
+        _check_out(out)
+    res = run_sweep(bound, axes, mode="zip", case_function=assess_case, own_files=ASSESS_FILES, options=options)
     rows = sorted(res.rows, key=lambda r: r["case"])
-    a = Assessment(bound.scenario.name, duration, bound.scenario.step_size, seed_values, list(sets), rows,
-                   lay.platform, lay.phi, {"executor": executor, "workers": res.info.get("workers"),
+    a = Assessment(bound.scenario.name, ens.duration, bound.scenario.step_size, seed_values, list(sets), rows,
+                   lay.platform, lay.phi, {"executor": options.executor, "workers": res.info.get("workers"),
                                            "resumed": res.info.get("resumed", 0)},
                    travel_limit_deg=float(travel_limit_deg))
     if out is not None:

@@ -17,15 +17,18 @@ import itertools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
+from ..binding import BoundScenario
 from ..errors import RockisoError
 from ..models.xsd_numbers import parse_double
 from .assess import DEFAULT_TRAVEL_LIMIT_DEG as _DEFAULT_TRAVEL_LIMIT_DEG
-from .assess import (CASE_FUNCTION, DEFAULT_DURATION, DEFAULT_STEP, SHORT_DURATION, parameter_value,
-                     parse_duration, prepare_assessment)
+from ..run import load
+from ..sweep.cases import SweepAxis, parse_axis
+from ..sweep.options import BatchOptions
+from ..sweep.runner import run_sweep
+from .assess import SHORT_DURATION, Ensemble, assess_case, parameter_value, prepare_assessment
 
 __all__ = ["Design", "design", "DEFAULT_THRESHOLD", "DEFAULT_TRAVEL_LIMIT_DEG", "DEFAULT_DESIGN_SEEDS",
            "critical_height"]
@@ -74,7 +77,6 @@ def _isolator_values(bound, iso: str) -> dict:
 
 def _axes(bound, lay, vary: list[str]) -> tuple[list[_Axis], float]:
     from ..models.qzs_params import DERIVED_SOURCES
-    from ..sweep.cases import parse_axis
 
     iso = lay.isolator
     bc = bound.component(iso)
@@ -281,34 +283,31 @@ def _margins(axes, grid_inside: np.ndarray, best: tuple) -> dict:
 DESIGN_FILES = ("design.json", "design.csv", "design.md", "design.png", "recommended.ssv", "scenario")
 
 
-def design(scenario, vary: list[str], *, duration: float | str = DEFAULT_DURATION, seeds: int = 3,
-           sets=(), step: float | None = DEFAULT_STEP, threshold: float = DEFAULT_THRESHOLD,
-           travel_limit_deg: float = DEFAULT_TRAVEL_LIMIT_DEG, executor: str = "local", workers: int | None = None,
-           scheduler: str | None = None, fmu_dir=None, out=None, restart: bool = False,
-           progress: Callable[[int, int], None] | None = None, on_event=None,
-           worker_timeout: float | None = None) -> Design:
-    """Search the grid ``vary`` for the region where the assessment holds (module docstring)."""
-    from ..run import load
-    from .. import sweep as _sweep
-
+def design(scenario, vary: list[str], *, ensemble: Ensemble | None = None, sets=(),
+           threshold: float = DEFAULT_THRESHOLD, travel_limit_deg: float = DEFAULT_TRAVEL_LIMIT_DEG,
+           options: BatchOptions | None = None) -> Design:
+    """Search the grid ``vary`` for the region where the assessment holds (module docstring), each
+    design point run over the ``ensemble`` (default: :data:`DEFAULT_DESIGN_SEEDS` seeds of 3 h);
+    ``scenario`` and ``options`` as for :func:`rockiso.analysis.assess.assess`."""
+    options = options or BatchOptions()
     if not (isinstance(threshold, (int, float)) and math.isfinite(threshold) and -1 < threshold < 1):
         raise RockisoError(f"--threshold {threshold!r}: valid is a reduction between -1 and 1 (a fraction, e.g. 0.5)")
     if not (isinstance(travel_limit_deg, (int, float)) and math.isfinite(travel_limit_deg)
             and 0 < travel_limit_deg <= 180):
         raise RockisoError(f"--travel-limit {travel_limit_deg!r}: valid is 0 < limit <= 180 deg (the largest |psi|)")
-    duration = parse_duration(duration)
-    bound, lay, seed_values = prepare_assessment(scenario, duration, seeds, sets, step, fmu_dir)
+    bound, lay, seed_values, ens = prepare_assessment(scenario, ensemble or Ensemble(seeds=DEFAULT_DESIGN_SEEDS),
+                                                      sets)
+    duration = ens.duration
     axes, h_c = _axes(bound, lay, list(vary))
-    sweep_axes = [_sweep.SweepAxis(f"{lay.isolator}.{'h' if a.par == DH else a.par}", tuple(a.fmu_values))
-                  for a in axes] + [_sweep.SweepAxis(f"{lay.wave}.seed", tuple(str(s) for s in seed_values))]
+    sweep_axes = [SweepAxis(f"{lay.isolator}.{'h' if a.par == DH else a.par}", tuple(a.fmu_values))
+                  for a in axes] + [SweepAxis(f"{lay.wave}.seed", tuple(str(s) for s in seed_values))]
+    out = options.out_path
     if out is not None:
         for name in DESIGN_FILES[:-1]:
-            if (Path(out) / name).is_dir():
-                raise RockisoError(f"--out {out}: {Path(out) / name} is a folder")
-    res = _sweep.run_sweep(bound.scenario, sweep_axes, mode="grid", sets=list(sets), executor=executor,
-                           workers=workers, scheduler=scheduler, fmu_dir=fmu_dir, progress=progress, out=out,
-                           restart=restart, on_event=on_event, case_function=CASE_FUNCTION, own_files=DESIGN_FILES,
-                           **({} if worker_timeout is None else {"worker_timeout": worker_timeout}))
+            if (out / name).is_dir():
+                raise RockisoError(f"--out {out}: {out / name} is a folder")
+    res = run_sweep(bound, sweep_axes, mode="grid", case_function=assess_case, own_files=DESIGN_FILES,
+                    options=options)
     rows = sorted(res.rows, key=lambda r: r["case"])
     deg = 180.0 / math.pi
     shape = tuple(len(a.values) for a in axes)
@@ -351,10 +350,11 @@ def design(scenario, vary: list[str], *, duration: float | str = DEFAULT_DURATIO
         margins = _margins(axes, inside, best)
     d = Design(bound.scenario.name, axes, h_c, duration, bound.scenario.step_size, seed_values, float(threshold),
                float(travel_limit_deg), points, recommended, margins, list(sets), lay.isolator,
-               {"executor": executor, "workers": res.info.get("workers"), "resumed": res.info.get("resumed", 0)})
+               {"executor": options.executor, "workers": res.info.get("workers"), "resumed": res.info.get("resumed", 0)})
     if out is not None:
         try:
-            d.paths = {**res.paths, **d.write(out, load(scenario))}
+            base = scenario.scenario if isinstance(scenario, BoundScenario) else load(scenario)
+            d.paths = {**res.paths, **d.write(out, base)}
         except OSError as exc:
             raise RockisoError(f"--out {out}: cannot write the design: {exc.strerror or exc}") from None
     return d

@@ -4,14 +4,14 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .batch import add_batch_options, batch_options
 from .params import finite_float, folder, whole_number
 from ..errors import RockisoError
 
 
 def add_ensemble_options(p, seeds_default: int, what: str) -> None:
-    """The options ``assess`` and ``design`` share: duration, seeds, step, sets, executor, output."""
+    """The options ``assess`` and ``design`` share: duration, seeds, step, sets, the batch's options."""
     from ..analysis.assess import DEFAULT_STEP
-    from ..sweep.options import DEFAULT_WORKER_TIMEOUT
 
     p.add_argument("--duration", default="3h", metavar="T",
                    help="length of each run: seconds, or with a unit (10800, 180min, 3h; default 3h, one "
@@ -25,14 +25,7 @@ def add_ensemble_options(p, seeds_default: int, what: str) -> None:
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a parameter, e.g. --set isolator.c_t=0.01 (repeatable)")
     p.add_argument("--fmu-dir", type=folder, metavar="DIR", help="folder the FMUs are built into (see rockiso run)")
-    p.add_argument("--executor", choices=("local", "dask"), default="local",
-                   help="local worker processes (default) or a Dask cluster")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (default: a local cluster)")
-    p.add_argument("--workers", type=whole_number, metavar="N", help="worker processes (default: the cores)")
-    p.add_argument("--restart", action="store_true",
-                   help="run every case again instead of resuming the sweep.csv in DIR")
-    p.add_argument("--worker-timeout", type=finite_float, metavar="S", default=DEFAULT_WORKER_TIMEOUT,
-                   help=f"stop when no worker has been alive for S seconds (default {DEFAULT_WORKER_TIMEOUT:g})")
+    add_batch_options(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
 
 
@@ -62,29 +55,28 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def ensemble_kwargs(args) -> dict:
-    from .sweep import _case_progress, _log
+def ensemble(args):
+    """The Ensemble of ``--duration``, ``--seeds`` and ``--step``."""
+    from ..analysis.assess import Ensemble
 
-    if args.executor != "dask" and args.scheduler:
-        raise RockisoError("--scheduler needs --executor dask")
-    return dict(duration=args.duration, seeds=args.seeds, sets=args.set, step=args.step, executor=args.executor,
-                workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir, restart=args.restart,
-                progress=_case_progress(), on_event=_log, worker_timeout=args.worker_timeout)
+    return Ensemble(args.duration, args.seeds, args.step)
 
 
 def scenario_and_out(args, command: str):
-    """The scenario ``assess`` or ``design`` runs and its checked output folder (default
-    results/<command>-<scenario>): a folder, or nothing yet, whose nearest ancestor is writable."""
+    """The scenario ``assess`` or ``design`` runs, bound to its FMUs (``--fmu-dir``), its checked
+    output folder (default results/<command>-<scenario>: a folder, or nothing yet, whose nearest
+    ancestor is writable) and the batch's options."""
     from ..files import check_writable_folder
-    from ..run import load
+    from ..run import load, prepare
     from ..scenario.archive import safe_file_name
 
     scn = load(args.scenario)
     out = Path(args.out) if args.out else Path("results") / f"{command}-{safe_file_name(scn.name)}"
+    options = batch_options(args, out)
     if out.exists() and not out.is_dir():
         raise RockisoError(f"--out {out}: exists and is not a folder")
     check_writable_folder(out, f"--out {out}")
-    return scn, out
+    return prepare(scn, fmu_dir=args.fmu_dir), out, options
 
 
 def run(args) -> int:
@@ -93,10 +85,10 @@ def run(args) -> int:
     from ..files import json_bytes
     from . import INTERRUPTED
 
-    kw = ensemble_kwargs(args)
-    scn, out = scenario_and_out(args, "assess")
+    bound, out, options = scenario_and_out(args, "assess")
     try:
-        a = assess(scn, out=out, travel_limit_deg=args.travel_limit, **kw)
+        a = assess(bound, ensemble=ensemble(args), sets=args.set, travel_limit_deg=args.travel_limit,
+                   options=options)
     except SweepInterrupted as exc:
         print(f"rockiso assess: {exc.message}", file=sys.stderr)
         return INTERRUPTED

@@ -43,12 +43,12 @@ def run(args) -> int:
     from ..sweep.options import SweepInterrupted
     from ..files import json_bytes
     from . import INTERRUPTED
-    from .assess import ensemble_kwargs, scenario_and_out
+    from .assess import ensemble, scenario_and_out
 
-    kw = ensemble_kwargs(args)
-    scn, out = scenario_and_out(args, "design")
+    bound, out, options = scenario_and_out(args, "design")
     try:
-        d = design(scn, args.vary, threshold=args.threshold, travel_limit_deg=args.travel_limit, out=out, **kw)
+        d = design(bound, args.vary, ensemble=ensemble(args), sets=args.set, threshold=args.threshold,
+                   travel_limit_deg=args.travel_limit, options=options)
     except SweepInterrupted as exc:
         print(f"rockiso design: {exc.message}", file=sys.stderr)
         return INTERRUPTED

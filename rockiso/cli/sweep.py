@@ -4,12 +4,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .batch import add_batch_options, batch_options
+from .params import folder
 from .run import add_scenario_options
-from .params import folder, finite_float, whole_number
-from ..errors import RockisoError
-from ..progress import progress_bar
 from ..quantities import display, is_angle
-from ..sweep.options import DEFAULT_WORKER_TIMEOUT
 
 
 def register(subparsers) -> None:
@@ -29,61 +27,35 @@ def register(subparsers) -> None:
                    help="a swept parameter, e.g. --param isolator.k=100,200,300,400 (repeatable)")
     p.add_argument("--zip", action="store_true", help="pair the axes' values instead of the full grid")
     add_scenario_options(p)
-    p.add_argument("--executor", choices=("local", "dask"), default="local",
-                   help="local process pool (default) or a Dask cluster")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 (default: a local cluster)")
-    p.add_argument("--workers", type=whole_number, metavar="N", help="worker processes (default: the cores)")
+    add_batch_options(p)
     p.add_argument("--metric", metavar="OUTPUT:FIGURE",
                    help="what sweep.png shows, e.g. isolator.phi:steady_amplitude "
                         "(default: isolator.phi:reduction)")
     p.add_argument("--out", type=folder, metavar="DIR", help="output folder (default: results/sweep-<scenario>)")
-    p.add_argument("--restart", action="store_true",
-                   help="start over: run every case, replacing an earlier sweep.csv in DIR (default: resume it)")
-    p.add_argument("--worker-timeout", type=finite_float, metavar="S", default=DEFAULT_WORKER_TIMEOUT,
-                   help=f"stop (keeping the finished cases) when no worker has been alive for S seconds "
-                        f"(default: {DEFAULT_WORKER_TIMEOUT:g})")
     p.set_defaults(func=run)
 
 
-def _case_progress():
-    """progress(done, total) for run_sweep, drawing rockiso's progress bar (on a terminal only)."""
-    bar = {}
-
-    def show(done: int, total: int) -> None:
-        if "f" not in bar:
-            bar["f"] = progress_bar(total, "cases")
-        if bar["f"] is not None:
-            bar["f"](done)
-    return show
-
-
-def _log(event) -> None:
-    """What the user should hear while a sweep runs (the table comes at the end)."""
-    if event.kind in ("retry", "resumed") or (event.kind == "failed" and "WorkerLost" in event.message):
-        print(f"rockiso sweep: {event.message}", file=sys.stderr, flush=True)
-
-
 def run(args) -> int:
+    # the API is imported here, not at the top: every command module is imported at start-up
     from . import INTERRUPTED
     from .. import signals
-    from ..run import load
+    from ..run import load, prepare
     from ..scenario.archive import safe_file_name
-    from ..sweep.cases import parse_axis
+    from ..sweep.cases import make_cases, parse_axis
     from ..sweep.options import SweepInterrupted
     from ..sweep.runner import run_sweep
+    from ..sweep.store import check_out
 
     axes = [parse_axis(t) for t in args.param]
-    if args.executor != "dask" and args.scheduler:
-        raise RockisoError("--scheduler needs --executor dask")
+    mode = "zip" if args.zip else "grid"
     scn = load(args.scenario)
     out = Path(args.out) if args.out else Path("results") / f"sweep-{safe_file_name(scn.name)}"
+    options = batch_options(args, out)
+    check_out(out)  # what can be checked before the FMUs are built, first
+    make_cases(axes, mode)
+    bound = prepare(scn, stop_time=args.stop_time, step=args.step, sets=args.set, fmu_dir=args.fmu_dir)
     try:
-        res = run_sweep(scn, axes, mode="zip" if args.zip else "grid", sets=args.set,
-                        stop_time=args.stop_time, step=args.step, executor=args.executor,
-                        workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
-                        progress=_case_progress(), out=out, restart=args.restart, metric=args.metric,
-                        worker_timeout=args.worker_timeout, on_event=_log)
+        res = run_sweep(bound, axes, mode=mode, metric=args.metric, options=options)
     except SweepInterrupted as exc:
         print(f"rockiso sweep: {exc.message}", file=sys.stderr)
         return signals.EXIT_CODES.get(signals.received(), INTERRUPTED)  # 143 after SIGTERM

@@ -9,11 +9,11 @@ the resume), ``result`` (:class:`SweepResult`), ``options`` (the events a caller
 (:func:`run_sweep`, which ties them together).
 """
 from .cases import MAX_CASES, SweepAxis, make_cases, parse_axis
-from .options import DEFAULT_WORKER_TIMEOUT, SweepEvent, SweepInterrupted
+from .options import DEFAULT_WORKER_TIMEOUT, BatchOptions, SweepEvent, SweepInterrupted
 from .result import SweepResult
 from .runner import MAX_ATTEMPTS, run_sweep, valid_metrics
-from .worker import METRICS, run_case
+from .worker import METRICS, CaseFunction, run_case
 
-__all__ = ["SweepAxis", "SweepResult", "SweepEvent", "SweepInterrupted", "parse_axis", "make_cases",
+__all__ = ["BatchOptions", "CaseFunction", "SweepAxis", "SweepResult", "SweepEvent", "SweepInterrupted", "parse_axis", "make_cases",
            "run_sweep", "run_case", "valid_metrics", "METRICS", "DEFAULT_WORKER_TIMEOUT", "MAX_ATTEMPTS",
            "MAX_CASES"]

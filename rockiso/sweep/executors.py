@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 from ..errors import RockisoError
 from ..workers import WorkerPool
-from .options import SweepEvent
+from .options import SweepEvent, check_scheduler_address
 from .worker import TEMP_PREFIXES, keep_archive, pool_case, run_case
 
-__all__ = ["Outcome", "LocalPool", "DaskCluster", "check_scheduler_address"]
+__all__ = ["Outcome", "LocalPool", "DaskCluster"]
 
 
 @dataclass
@@ -67,29 +67,8 @@ class LocalPool:
         self.pool.close(kill)
 
 
-def check_scheduler_address(address: str) -> None:
-    """Refuse, before anything starts, a Dask scheduler address that no Dask client could use: an
-    unknown protocol (``garbage://x``) or no host. (Dask itself would try for its connect timeout, say
-    so, and then print a TimeoutError traceback from its half-made Client's __del__.)"""
-    try:  # Dask is an optional extra (rockiso[dask]): imported only when a sweep asks for it
-        from distributed.comm.addressing import parse_address
-        from distributed.comm.registry import backends
-    except ImportError:
-        raise RockisoError("executor 'dask' needs dask.distributed: pip install 'rockiso[dask]'") from None
-    try:
-        scheme, loc = parse_address(address, strict=False)
-    except (ValueError, TypeError) as exc:
-        raise RockisoError(f"--scheduler {address!r}: not a Dask address ({exc}): valid is e.g. "
-                           f"tcp://10.0.0.5:8786") from None
-    if scheme not in backends:
-        raise RockisoError(f"--scheduler {address!r}: unknown protocol {scheme!r}: valid are "
-                           f"{', '.join(sorted(backends))}, e.g. tcp://10.0.0.5:8786")
-    if scheme != "inproc" and not loc.rsplit(":", 1)[0].strip("[]"):
-        raise RockisoError(f"--scheduler {address!r}: no host: valid is e.g. tcp://10.0.0.5:8786")
-
-
 def _dask_connect_timeout() -> float:
-    import dask  # the optional extra, as above
+    import dask  # the optional extra: only a sweep on Dask gets here
     from dask.utils import parse_timedelta
 
     return float(parse_timedelta(dask.config.get("distributed.comm.timeouts.connect"), default="s"))

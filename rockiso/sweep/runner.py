@@ -3,12 +3,14 @@
 A sweep varies scenario parameters (``component.parameter``) over lists of values, as a full grid
 (default) or zipped, runs every case with the fmpy engine, and collects each case's summary figures
 into one table. Cases run in worker processes: a local pool by default, or a Dask cluster
-(``executor="dask"``: a scheduler address, or a local cluster on loopback when none is given).
+(``BatchOptions(executor="dask")``: a scheduler address, or a local cluster on loopback when none is
+given). The analyses (assess, design) hand it a case function of their own.
 
 What a sweep guarantees (docs/sweeps.md):
 
 - **Checked first.** Everything checkable fails before the first case, in one line: the scenario,
-  every case's parameters (each case is bound in this process), the output folder, the metric, and a
+  every case's parameters (applied to the scenario bound once in this process), the output folder,
+  the metric, and a
   Dask scheduler's reachability (within Dask's ``distributed.comm.timeouts.connect``).
 - **The scenario travels as data.** Workers get one self-contained ``.ssp`` (the bound scenario with
   the experiment and the fixed ``sets`` applied, FMUs inside) and unpack it once per process: they
@@ -17,7 +19,7 @@ What a sweep guarantees (docs/sweeps.md):
   case (rockiso.files), so an interrupted or killed sweep leaves a valid CSV of the finished cases;
   ``sweep.json`` holds the sweep's definition from the start.
 - **Resumed.** Run again with the same definition (scenario content, FMUs, experiment, sets, axes,
-  mode), a sweep runs only the cases missing from ``sweep.csv`` or failed there; ``restart=True``
+  mode, case function), a sweep runs only the cases missing from ``sweep.csv`` or failed there; ``restart``
   starts over; a ``sweep.csv`` of another definition is refused, never mixed.
 - **Lost workers.** A case whose worker process died (killed, crashed; Dask's KilledWorker) is run
   once more on another worker, then recorded as failed with the reason; a failing case never stops
@@ -26,8 +28,10 @@ What a sweep guarantees (docs/sweeps.md):
 
 Example::
 
-    from rockiso.sweep import parse_axis, run_sweep
-    res = run_sweep("paper-fig12", [parse_axis("isolator.k=100,200,300,400")], out="results/k")
+    from rockiso.run import prepare
+    from rockiso.sweep import BatchOptions, parse_axis, run_sweep
+    res = run_sweep(prepare("paper-fig12", stop_time=72), [parse_axis("isolator.k=100,200,300,400")],
+                    options=BatchOptions(workers=2, out="results/k"))
     res.table["isolator.phi:steady_amplitude"]
 """
 from __future__ import annotations
@@ -37,23 +41,22 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
-from ..binding import bind, built_fmus
+from .. import files
+from ..binding import BoundScenario
 from ..errors import RockisoError
 from ..export import ssp_bytes, ssp_members
-from .. import files
 from ..files import check_writable_folder
 from ..quantities import is_platform_angle
-from ..run import check_isolator_cost, load
+from ..run import check_isolator_cost, prepare
 from .cases import SweepAxis, case_sets, describe_case, make_cases
-from .executors import DaskCluster, LocalPool, check_scheduler_address
-from .options import DEFAULT_WORKER_TIMEOUT, MAX_WORKER_TIMEOUT, MAX_WORKERS, SweepEvent, SweepInterrupted
+from .executors import DaskCluster, LocalPool
+from .options import BatchOptions, SweepEvent, SweepInterrupted
 from .result import SweepResult
 from .store import check_out, fingerprint, lock_out, resume_rows, sweep_bytes
-from .worker import METRICS
+from .worker import METRICS, CaseFunction, function_name
 
-__all__ = ["run_sweep", "valid_metrics", "MAX_ATTEMPTS"]
+__all__ = ["run_sweep", "valid_metrics", "check_metric", "MAX_ATTEMPTS"]
 
 #: Figures that exist only for the platform angles, and only when the scenario has a base angle.
 REDUCTIONS = ("reduction", "rms_reduction")
@@ -76,7 +79,7 @@ def valid_metrics(bound) -> list[str]:
     return out
 
 
-def _check_metric(metric: str | None, bound) -> None:
+def check_metric(metric: str | None, bound) -> None:
     if metric is None:
         return
     valid = valid_metrics(bound)
@@ -95,75 +98,58 @@ def _check_metric(metric: str | None, bound) -> None:
 
 # ---------------------------------------------------------------------------------- the sweep
 
-def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", sets=(),
-              stop_time: float | None = None, step: float | None = None, executor: str = "local",
-              workers: int | None = None, scheduler: str | None = None, fmu_dir=None,
-              progress: Callable[[int, int], None] | None = None, out=None, restart: bool = False,
-              metric: str | None = None, worker_timeout: float = DEFAULT_WORKER_TIMEOUT,
-              on_event: Callable[[SweepEvent], None] | None = None,
-              case_function: str | None = None, own_files: tuple[str, ...] = ()) -> SweepResult:
+def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", metric: str | None = None,
+              case_function: CaseFunction | None = None, own_files: tuple[str, ...] = (),
+              options: BatchOptions | None = None) -> SweepResult:
     """Run every case of a sweep; see the module docstring.
 
     ============== =================================================================================
-    scenario       name under scenarios/, a folder, an .ssd, an .ssp, or a Scenario
+    scenario       a BoundScenario (``rockiso.run.prepare(spec, stop_time=..., step=..., sets=[...],
+                   fmu_dir=...)``: the experiment and the fixed sets every case shares), or what
+                   ``prepare`` takes (a name under scenarios/, a folder, an .ssd, an .ssp, a
+                   Scenario), prepared on its own defaults
     axes           SweepAxis list (parse_axis("isolator.k=100,200"))
     mode           "grid" (every combination, default) or "zip"
-    sets           fixed ["component.parameter=value", ...] applied to every case
-    executor       "local" (worker processes, default) or "dask"
-    workers        worker processes (default: the machine's cores, at most one per case)
-    scheduler      Dask scheduler address (default: a local cluster on loopback)
-    fmu_dir        where the FMUs are built in this process (workers get them inside the archive)
-    progress       callback f(done, total)
-    out            folder for sweep.csv (kept case by case), sweep.json, sweep.png; resumes from it
-    restart        with out: start over instead of resuming
     metric         what sweep.png shows (checked before the first case)
-    worker_timeout s: stop when no worker has been alive this long (default 300)
-    on_event       callback f(SweepEvent)
-    case_function  "package.module:function" run in the worker instead of a run's summary:
-                   function(scenario, sets) -> {figure: float} (rockiso.analysis.assess); part of
-                   the definition a resumed sweep must match
+    case_function  run in the worker instead of a run's summary: ``f(bound, sets) -> {figure:
+                   float}``, with ``bound`` the sweep's scenario bound once in that worker process
+                   and ``sets`` the case's own (``bound.with_sets(sets)`` applies them;
+                   rockiso.analysis.assess.assess_case); a module-level function, which the workers
+                   import by its name; that name is part of the definition a resumed sweep matches
+    own_files      the files of the command that runs the sweep (assess, design), allowed in ``out``
+    options        BatchOptions: executor, workers, scheduler, worker timeout, restart, out,
+                   progress, events
     ============== =================================================================================
 
     Raises RockisoError before any case runs for anything checkable; SweepInterrupted on Ctrl-C.
     """
-    if executor not in ("local", "dask"):
-        raise RockisoError(f"executor {executor!r}: valid is 'local' or 'dask'")
-    if workers is not None and not 1 <= workers <= MAX_WORKERS:
-        raise RockisoError(f"--workers = {workers} is invalid: valid is a whole number 1 <= N <= {MAX_WORKERS}")
-    if not (isinstance(worker_timeout, (int, float)) and 0 < worker_timeout <= MAX_WORKER_TIMEOUT):
-        raise RockisoError(f"--worker-timeout {worker_timeout!r}: valid is a number of seconds, 0 < S <= "
-                           f"{MAX_WORKER_TIMEOUT:g} (a day)")
-    if executor == "dask" and scheduler:
-        check_scheduler_address(scheduler)
-    out = Path(out) if out is not None else None
+    options = options or BatchOptions()
+    options.check()
+    out = options.out_path
     if out is not None:  # first: a folder that is not the sweep's is refused before any work
         check_out(out, own_files)
     cases = make_cases(axes, mode)
-    scn = load(scenario).with_experiment(stop_time, step)
-    fmus = None if scn.is_archive else {k: str(v) for k, v in built_fmus(fmu_dir).items()}
-    base = bind(scn, list(sets), fmus=fmus)
-    for case in cases:  # every case bound here: all scenario and --param errors before any run
-        bound_case = bind(scn, case_sets(case, sets), fmus=fmus)
+    base = scenario if isinstance(scenario, BoundScenario) else prepare(scenario)
+    for case in cases:  # every case's sets applied here: all --param errors before any run
+        bound_case = base.with_sets(case_sets(case))
         try:  # and a damper too stiff to run
             check_isolator_cost(bound_case)
         except RockisoError as exc:
-            raise RockisoError(f"the case {', '.join(case_sets(case, []))}: {exc}") from None
-    _check_metric(metric, base)
+            raise RockisoError(f"the case {', '.join(case_sets(case))}: {exc}") from None
+    check_metric(metric, base)
     if out is not None:  # the room its files take, now that the cases and the outputs are known
         check_writable_folder(out, f"--out {out}", sweep_bytes(len(cases), base),
                               f"sweep.csv, sweep.json and the plots of {len(cases)} case{'' if len(cases) == 1 else 's'}")
 
-    members = ssp_members(base)
-    digest = fingerprint(members)
+    scn = base.scenario
+    digest = fingerprint(ssp_members(base))
     definition = {"scenario": scn.name, "origin": str(scn.origin), "fingerprint": digest, "mode": mode,
-                  "axes": {a.name: list(a.values) for a in axes}, "sets": list(sets),
-                  "stop_time": stop_time, "step": step}
-    if case_function:
-        definition["case_function"] = case_function
-    run = _SweepRun(scn=scn, base=base, cases=cases, axes=list(axes), definition=definition, digest=digest,
-                    executor=executor, workers=workers, scheduler=scheduler, out=out, restart=restart,
-                    metric=metric, worker_timeout=worker_timeout, progress=progress,
-                    emit=on_event or (lambda event: None))
+                  "axes": {a.name: list(a.values) for a in axes}, "sets": list(base.sets),
+                  "stop_time": float(scn.stop_time), "step": float(scn.step_size)}
+    if case_function is not None:
+        definition["case_function"] = function_name(case_function)
+    run = _SweepRun(base=base, cases=cases, axes=list(axes), definition=definition, digest=digest,
+                    options=options, out=out, metric=metric, case_function=case_function)
     try:
         return run.run()
     finally:
@@ -175,21 +161,15 @@ class _SweepRun:
     """One sweep, checked and about to run (what :func:`run_sweep` made of its arguments): which cases
     are still to run, where they run, where their rows go, and the lock on ``out``."""
 
-    scn: object  # the Scenario, with the experiment applied
-    base: object  # the BoundScenario of the fixed sets
+    base: BoundScenario  # the experiment and the fixed sets applied
     cases: list[dict[str, str]]
     axes: list[SweepAxis]
     definition: dict  # what resuming compares
     digest: str  # the archive's fingerprint
-    executor: str
-    workers: int | None
-    scheduler: str | None
+    options: BatchOptions
     out: Path | None
-    restart: bool
     metric: str | None
-    worker_timeout: float
-    progress: Callable[[int, int], None] | None
-    emit: Callable[[SweepEvent], None]
+    case_function: CaseFunction | None
     lock: object = None  # the open out/.sweep.lock while this sweep holds the folder
     made_out: bool = False  # this sweep made the folder out
     done: dict = field(default_factory=dict)  # case index -> row
@@ -223,27 +203,27 @@ class _SweepRun:
                 raise RockisoError(f"--out {self.out}: cannot write sweep.csv: {exc.strerror or exc}") from None
 
     def run(self) -> SweepResult:
-        out, cases = self.out, self.cases
-        rows: dict[int, dict] = {} if (out is None or self.restart) else \
+        out, cases, opts = self.out, self.cases, self.options
+        rows: dict[int, dict] = {} if (out is None or opts.restart) else \
             resume_rows(out, self.definition, cases, self.axes)
         kept = {i: r for i, r in rows.items() if not r["error"]}
         todo = [i for i in range(len(cases)) if i not in kept]
         if kept:
-            self.emit(SweepEvent("resumed", -1, f"resuming: {len(kept)} of {len(cases)} cases are done in "
+            opts.emit(SweepEvent("resumed", -1, f"resuming: {len(kept)} of {len(cases)} cases are done in "
                                                 f"{out / 'sweep.csv'}; running the other {len(todo)}" if todo else
                                  f"nothing to run: all {len(cases)} cases are done in {out / 'sweep.csv'} "
                                  f"(--restart runs them again)"))
-        workers = self.workers or max(1, min(len(todo), os.cpu_count() or 1))
+        workers = opts.workers or max(1, min(len(todo), os.cpu_count() or 1))
         d = self.definition
-        self.result = SweepResult(self.scn.name, list(self.axes), [], self.executor,
+        self.result = SweepResult(self.base.scenario.name, list(self.axes), [], opts.executor,
                                   {"mode": d["mode"], "sets": d["sets"], "stop_time": d["stop_time"],
                                    "step": d["step"], "workers": workers, "resumed": len(kept), "retried": []},
                                   self.base.output_units(), d, complete=not todo)
         self.done = dict(rows) if not todo else dict(kept)  # failed rows are run again
         if todo:
             archive = ssp_bytes(self.base)
-            ex = (LocalPool(workers, archive, self.emit) if self.executor == "local"
-                  else DaskCluster(self.scheduler, workers, archive, self.digest, self.emit))
+            ex = (LocalPool(workers, archive, opts.emit) if opts.executor == "local"
+                  else DaskCluster(opts.scheduler, workers, archive, self.digest, opts.emit))
             try:
                 if out is not None:  # the definition first: a sweep.csv is never without it
                     self._write_definition()
@@ -274,19 +254,19 @@ class _SweepRun:
             self.lock = lock_out(out)
         try:
             files.atomic_write_bytes(out / "sweep.json", self.result.summary_bytes())
-            if self.restart:
+            if self.options.restart:
                 (out / "sweep.png").unlink(missing_ok=True)
         except OSError as exc:
             raise RockisoError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
 
     def _run_cases(self, ex, todo: list[int]) -> None:
         """Submit the cases, collect their rows (saving each), retry lost ones once, watch the workers."""
-        cases, done, emit, progress = self.cases, self.done, self.emit, self.progress
-        origin = str(self.scn.origin or self.scn.name)
+        cases, done, emit, progress = self.cases, self.done, self.options.emit, self.options.progress
+        origin = str(self.base.scenario.origin or self.base.scenario.name)
         total = len(cases)
         for i in todo:
             ex.submit({"index": i, "case": cases[i], "sets": case_sets(cases[i]), "digest": self.digest,
-                       "origin": origin, "attempt": 1, "function": self.definition.get("case_function")})
+                       "origin": origin, "attempt": 1, "function": self.case_function})
         if progress:
             progress(len(done), total)
         pending = set(todo)
@@ -315,8 +295,8 @@ class _SweepRun:
             now = time.monotonic()
             if ex.alive() > 0:
                 seen_alive = now
-            elif now - seen_alive > self.worker_timeout:
+            elif now - seen_alive > self.options.worker_timeout:
                 where = f" ({self.out / 'sweep.csv'}; run the same command again to resume)" \
                     if self.out is not None else ""
-                raise RockisoError(f"no {ex.kind} worker alive for {self.worker_timeout:g} s: stopped with "
+                raise RockisoError(f"no {ex.kind} worker alive for {self.options.worker_timeout:g} s: stopped with "
                                    f"{len(done)} of {total} cases done{where}")

@@ -1,55 +1,81 @@
 """The worker side of a sweep: one case run in a worker process (:func:`run_case`), on the sweep's
-scenario unpacked from its archive once per process."""
+scenario unpacked from its archive and bound once per process; each case only applies its own sets
+(``BoundScenario.with_sets``)."""
 from __future__ import annotations
 
-import importlib
 from pathlib import Path
+from typing import Callable
 
+from ..binding import BoundScenario
 from ..files import temp_folder
-from ..run import run_scenario
+from ..run import auto_tolerance, prepare, run_bound, wants_auto_step
 from ..scenario import read_scenario
 
-__all__ = ["METRICS", "TEMP_PREFIXES", "run_case", "keep_archive", "pool_case"]
+__all__ = ["METRICS", "TEMP_PREFIXES", "CaseFunction", "function_name", "run_case", "keep_archive", "pool_case"]
 
 #: The per-output figures a sweep tabulates (from Results.summary()).
 METRICS = ("steady_amplitude", "steady_rms", "rms", "peak", "reduction", "rms_reduction")
 
-#: digest -> the scenario unpacked from that archive, in a worker process (one at a time).
-_WORKER_SCENARIOS: dict = {}
+#: What a case computes instead of a run's summary: ``f(bound, sets) -> {figure: float}``, ``bound``
+#: the sweep's scenario bound in this worker process, ``sets`` the case's own.
+CaseFunction = Callable[[BoundScenario, list], dict]
+
+
+def function_name(function: CaseFunction) -> str:
+    """``module:qualname`` of a case function: what a sweep's definition records of it."""
+    return f"{function.__module__}:{function.__qualname__}"
+
+
+class _Prepared:
+    """The sweep's scenario in this worker process: unpacked, bound, and its step's tolerance."""
+
+    def __init__(self, archive: bytes, origin: str):
+        with temp_folder("rockiso-sweep-") as tmp:
+            path = tmp / "scenario.ssp"
+            path.write_bytes(archive)
+            scn = read_scenario(path)  # unpacks into a folder of its own, alive as long as scn
+        scn.origin = Path(origin)  # messages name the scenario the user gave
+        self.scenario = scn
+        self.bound = prepare(scn)
+        # an error-controlled step, as run_scenario would run it (the scenario's annotation)
+        self.tolerance = auto_tolerance(self.bound, None) if wants_auto_step(scn, None) else None
+
+    def close(self) -> None:
+        self.scenario.unpacked.cleanup()
+
+
+#: digest -> the sweep's scenario prepared in this worker process (one at a time).
+_WORKER_SCENARIOS: dict[str, _Prepared] = {}
 
 
 #: The $TMPDIR prefixes of what a sweep's worker unpacks: the archive, its scenario, the run's FMUs.
 TEMP_PREFIXES = ("rockiso-sweep-", "rockiso-ssp-", "rockiso-run-", "rockiso-libcosim-")
 
 
-def _worker_scenario(digest: str, archive: bytes, origin: str):
-    """The sweep's scenario in this worker process, unpacked from ``archive`` once."""
-    scn = _WORKER_SCENARIOS.get(digest)
-    if scn is None:
+def _worker_scenario(digest: str, archive: bytes, origin: str) -> _Prepared:
+    """The sweep's scenario in this worker process, unpacked from ``archive`` and bound once."""
+    prepared = _WORKER_SCENARIOS.get(digest)
+    if prepared is None:
         for old in _WORKER_SCENARIOS.values():  # a worker that served another sweep: free its copy
-            old.unpacked.cleanup()
+            old.close()
         _WORKER_SCENARIOS.clear()
-        with temp_folder("rockiso-sweep-") as tmp:
-            path = tmp / "scenario.ssp"
-            path.write_bytes(archive)
-            scn = read_scenario(path)  # unpacks into a folder of its own, alive as long as scn
-        scn.origin = Path(origin)  # messages name the scenario the user gave
-        _WORKER_SCENARIOS[digest] = scn
-    return scn
+        prepared = _WORKER_SCENARIOS[digest] = _Prepared(archive, origin)
+    return prepared
 
 
 def run_case(job: dict, archive: bytes) -> dict:
     """Run one case (in a worker process): its summary figures, or the error it raised.
 
-    ``job`` holds ``index``, ``case`` (axis -> value text), ``sets`` (the case's own), ``digest`` and
-    ``origin``; ``archive`` is the sweep's self-contained .ssp (see rockiso.sweep.runner)."""
+    ``job`` holds ``index``, ``case`` (axis -> value text), ``sets`` (the case's own), ``digest``,
+    ``origin`` and ``function`` (a :data:`CaseFunction`, or None for the run's summary figures);
+    ``archive`` is the sweep's self-contained .ssp (see rockiso.sweep.runner)."""
     row = {"case": job["index"], **job["case"], "error": ""}
     try:
-        scn = _worker_scenario(job["digest"], archive, job["origin"])
-        if job.get("function"):  # a caller's own per-case figures (rockiso.sweep.run_sweep's case_function)
-            row.update(_case_function(job["function"])(scn, job["sets"]))
+        prepared = _worker_scenario(job["digest"], archive, job["origin"])
+        if job.get("function") is not None:  # the caller's own per-case figures
+            row.update(job["function"](prepared.bound, list(job["sets"])))
             return row
-        summary = run_scenario(scn, sets=job["sets"]).summary()
+        summary = run_bound(prepared.bound.with_sets(job["sets"]), tolerance=prepared.tolerance).summary()
         for out, figures in summary["outputs"].items():
             for m in METRICS:
                 if figures.get(m) is not None:
@@ -58,12 +84,6 @@ def run_case(job: dict, archive: bytes) -> dict:
     except Exception as exc:  # recorded per case: one bad case does not lose the others
         row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
     return row
-
-
-def _case_function(name: str):
-    """``"package.module:function"`` imported: ``function(scenario, sets) -> {figure: float}``."""
-    module, _, attr = name.partition(":")
-    return getattr(importlib.import_module(module), attr)
 
 
 _ARCHIVE: list = [b""]  # the sweep's archive, in a local worker process (sent once, at its start)
