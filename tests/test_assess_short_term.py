@@ -11,11 +11,12 @@ import math
 import numpy as np
 import pytest
 
-from rockiso.analysis.assess import assess, layout
+from rockiso.analysis.assess import Ensemble, assess, layout
 from rockiso.analysis.short_term_figures import SIGNALS, ShortTermFigures, csv_columns, signal_columns, stats_of_row
 from rockiso.models.sea_wave import make_excitation
 from rockiso.models.short_term import ShortTerm, count_upcrossings, pooled
 from rockiso.run import prepare, run_bound
+from rockiso.sweep import BatchOptions
 
 DURATION = 300.0  # s
 STEP = 0.05
@@ -30,7 +31,8 @@ def fmu_dir(built_fmus):
 @pytest.fixture(scope="module")
 def assessed(fmu_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("assess_st") / "a"
-    return assess("sea-state-5", duration=DURATION, seeds=2, step=STEP, workers=2, fmu_dir=fmu_dir, out=out), out
+    return assess(prepare("sea-state-5", fmu_dir=fmu_dir), ensemble=Ensemble(DURATION, 2, STEP),
+                  options=BatchOptions(workers=2, out=out)), out
 
 
 def test_the_deck_of_the_sea_model_against_rice_over_3_hours():
