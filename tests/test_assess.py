@@ -151,9 +151,11 @@ def test_design_brackets_the_edge_of_the_pure_model_and_its_scenario_runs(fmu_di
     inside = [p["isolator.c_t"] for p in d.points if p["inside"]]
     outside = [p["isolator.c_t"] for p in d.points if not p["inside"]]
     assert inside and outside and max(inside) < edge < min(outside)
-    m = d.margins["isolator.c_t"]["up"]  # the recommended design is the farthest from the edge
-    assert d.recommended["isolator.c_t"] == grid[0] and (m["inside"], m["outside"]) == (max(inside), min(outside))
-    assert grid[0] + m["at_least"] < edge < grid[0] + m["at_most"]
+    m = d.margins["isolator.c_t"]["up"]  # the recommended design is inside, its margin brackets the edge
+    rec = d.recommended["isolator.c_t"]
+    assert rec in inside and (m["inside"], m["outside"]) == (max(inside), min(outside))
+    assert rec + m["at_least"] < edge < rec + m["at_most"]
+    assert d.extend == ({"isolator.c_t": "down"} if rec == grid[0] else {})
     assert (out / "recommended.ssv").is_file() and (out / "design.png").is_file()
     scn = out / "scenario"
     assert main(["run", str(scn), "--stop-time", "5", "--step", "0.05", "--out", str(tmp_path / "r")]) == 0

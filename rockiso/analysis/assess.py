@@ -277,7 +277,8 @@ def layout(bound) -> _Layout:
     return _Layout(ref, f"{iso}.phi", f"{iso}.psi", platform, wave, iso)
 
 
-def _run_figures(bound) -> AssessSink:
+def run_figures(bound) -> AssessSink:
+    """Run ``bound`` (one seed) into an :class:`AssessSink`: the figures of one assessment run."""
     lay = layout(bound)
     scn = bound.scenario
     t_end = scn.start_time + scn.n_steps * scn.step_size
@@ -309,11 +310,11 @@ def assess_case(scenario: BoundScenario, sets: list[str]) -> dict[str, float]:
     base = scenario.with_sets([s for s in sets if not s.startswith(f"{lay.isolator}.phi0=")])
     phi0 = float(parameter_value(base, lay.isolator, "phi0") or 0.0)
     perturbed = float(parameter_value(bound, lay.isolator, "phi0") or 0.0) != phi0
-    main = _run_figures(base)
+    main = run_figures(base)
     row = main.figures()
     row["pair"] = 0.0
     if perturbed:
-        other = _run_figures(bound)
+        other = run_figures(bound)
         t, _, a = main.slow()
         _, _, b = other.slow()
         diff = np.abs(a - b)

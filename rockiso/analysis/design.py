@@ -24,14 +24,16 @@ from ..binding import BoundScenario
 from ..errors import RockisoError
 from ..models.xsd_numbers import parse_double
 from .assess import DEFAULT_TRAVEL_LIMIT_DEG as _DEFAULT_TRAVEL_LIMIT_DEG
-from ..run import load
+from ..run import prepare
 from ..sweep.cases import SweepAxis, parse_axis
 from ..sweep.options import BatchOptions
 from ..sweep.runner import run_sweep
-from .assess import SHORT_DURATION, Ensemble, assess_case, parameter_value, prepare_assessment
+from ..scenario import parse_set
+from .assess import SHORT_DURATION, Ensemble, parameter_value, prepare_assessment, run_figures
 
-__all__ = ["Design", "design", "DEFAULT_THRESHOLD", "DEFAULT_TRAVEL_LIMIT_DEG", "DEFAULT_DESIGN_SEEDS",
-           "critical_height"]
+__all__ = ["Design", "design", "design_case", "recommend", "Recommendation", "DEFAULT_THRESHOLD",
+           "DEFAULT_TRAVEL_LIMIT_DEG", "DEFAULT_DESIGN_SEEDS", "critical_height",
+           "scenario_data"]
 
 #: The reduction both the 10-minute and the full-duration figures must reach (worst seed).
 DEFAULT_THRESHOLD = 0.5
@@ -41,6 +43,13 @@ DEFAULT_TRAVEL_LIMIT_DEG = _DEFAULT_TRAVEL_LIMIT_DEG  # the assessment's (rockis
 #: Seeds per design point: a grid multiplies the cost; the recommendation is then checked by assess.
 DEFAULT_DESIGN_SEEDS = 3
 DH = "dh"
+def design_case(scenario: BoundScenario, sets: list[str]) -> dict[str, float]:
+    """One case of a design (in a worker; the sweep's case function): one seed of one design point,
+    the assessment's figures of the run of ``scenario`` (bound once per worker process) with every one
+    of the case's ``sets`` applied."""
+    row = run_figures(scenario.with_sets(sets)).figures()
+    row["pair"] = 0.0
+    return row
 
 
 def critical_height(values: dict) -> float:
@@ -75,8 +84,23 @@ def _isolator_values(bound, iso: str) -> dict:
     return out
 
 
+def _check_sets(axes: list[_Axis], iso: str, sets) -> None:
+    """A --set of a parameter the grid gives would be overridden by every design point: refused."""
+    given = {}
+    for text in sets:
+        comp, par, _ = parse_set(text)
+        if comp == iso:
+            given[par] = text
+    for a in axes:
+        sets_it = {a.par} | ({"h", DH} if a.par in (DH, "h") else set())
+        for par in sorted(sets_it & set(given)):
+            raise RockisoError(f"--set {given[par]} and --vary {a.name}: the grid gives {iso}.{'h' if a.par == DH else a.par} "
+                               f"at every design point, so the --set would be ignored; drop one of them")
+
+
 def _axes(bound, lay, vary: list[str]) -> tuple[list[_Axis], float]:
     from ..models.qzs_params import DERIVED_SOURCES
+    from ..sweep import parse_axis
 
     iso = lay.isolator
     bc = bound.component(iso)
@@ -142,6 +166,8 @@ class Design:
     isolator: str
     info: dict = field(default_factory=dict)
     paths: dict[str, Path] = field(default_factory=dict)
+    extend: dict = field(default_factory=dict)  # axis name -> "down"/"up": the best point is on the grid's edge
+    no_edge: bool = False  # no design point outside the region: the region's edge is beyond the grid
 
     def summary(self) -> dict:
         return {"scenario": self.scenario, "duration": self.duration, "step": self.step, "seeds": self.seeds,
@@ -150,7 +176,8 @@ class Design:
                 "rule": (f"inside: for every seed, the rms reduction over the first {SHORT_DURATION:g} s and over "
                          f"{self.duration:g} s >= {self.threshold:g} and max |psi| <= {self.travel_limit_deg:g} deg"),
                 "n_points": len(self.points), "n_inside": sum(bool(p["inside"]) for p in self.points),
-                "recommended": self.recommended, "margins": self.margins, "points": self.points, **self.info}
+                "recommended": self.recommended, "margins": self.margins, "extend": self.extend,
+                "no_edge": self.no_edge, "points": self.points, **self.info}
 
     def csv_bytes(self) -> bytes:
         import csv
@@ -196,14 +223,28 @@ class Design:
             lines.append("**Recommended:** " + ", ".join(f"{a.name} = {self._fmt(a, r[a.name])}" for a in self.axes)
                          + f" (worst-seed reductions {pct(r['reduction_short_min'])} / {pct(r['reduction_min'])}, "
                          f"max psi {r['max_psi_deg_max']:.1f} deg); files recommended.ssv and scenario/.")
+            if self.extend:
+                lines += ["", "**The recommended point lies on the grid's edge** (" + ", ".join(
+                    f"{name} at its {'lowest' if side == 'down' else 'highest'} value" for name, side in self.extend.items())
+                    + "): the region may go on beyond the grid, and a point farther inside it may exist. "
+                    + "; ".join(f"extend the grid {'below' if side == 'down' else 'above'} "
+                                f"{self._fmt(next(a for a in self.axes if a.name == name), r[name])} in {name}"
+                                for name, side in self.extend.items()) + "."]
+            if self.no_edge:
+                lines += ["", "Every design point is inside the region: its edge lies beyond the grid, so every "
+                              "margin below is a lower bound (widen the grid to find the edge)."]
             lines += ["", "Margin to the region's edge (other parameters held):"]
             for a in self.axes:
                 m = self.margins[a.name]
                 for side in ("down", "up"):
                     e = m[side]
-                    if e["outside"] is None:
-                        lines.append(f"- {a.name} {side}: no edge inside the grid (at least "
-                                     f"{self._fmt_delta(a, e['at_least'])} to the grid's end)")
+                    if e["outside"] is None and len(a.values) == 1:
+                        lines.append(f"- {a.name} {side}: one value only (not varied)")
+                    elif e["outside"] is None:
+                        far = "below" if side == "down" else "above"
+                        lines.append(f"- {a.name} {side}: no edge found up to the grid's end at "
+                                     f"{self._fmt(a, e['inside'])} (inside): the edge is {far} it; extend the grid "
+                                     f"{far} {self._fmt(a, e['inside'])} to find it")
                     else:
                         lines.append(f"- {a.name} {side}: the edge lies between {self._fmt(a, e['inside'])} (inside) "
                                      f"and {self._fmt(a, e['outside'])} (outside): a margin of "
@@ -221,9 +262,12 @@ class Design:
         return design_figure(self)
 
     def recommended_ssv(self, base_scenario) -> bytes:
-        from ..scenario.writer import _ssv_tree, _xml_bytes
+        """The isolator's parameter file of the recommended design (``base_scenario``: the scenario
+        with the design's --set applied)."""
+        from ..scenario.writer import portable, scenario_files
 
-        return _xml_bytes(_ssv_tree(self._designed(base_scenario).component(self.isolator)))
+        designed = portable(self._designed(base_scenario))
+        return scenario_files(designed)[designed.component(self.isolator).ssv_path]
 
     def _designed(self, base_scenario):
         from ..scenario import Connector, Parameter
@@ -238,10 +282,15 @@ class Design:
                                                           f"(rockiso design)" if a.par == DH else "rockiso design"))
             if comp.connector(par) is None:
                 comp.connectors.append(Connector(par, "parameter", "Real"))
+            if comp.parameter_file is None:
+                comp.parameter_file = comp.ssv_path
         scn.name = f"{base_scenario.name}-designed"
         return scn
 
     def write(self, out, base_scenario) -> dict[str, Path]:
+        """design.json/.csv/.md/.png, and with a recommendation recommended.ssv and scenario/: the
+        scenario as designed (``base_scenario``: the scenario with the design's --set applied), with
+        every data file its components name (a ship's RAO table), so that it runs as written."""
         from ..files import atomic_write_files, json_bytes
         from ..plots import png
         from ..scenario.writer import scenario_files
@@ -249,14 +298,105 @@ class Design:
         payload = {"design.json": json_bytes(self.summary()), "design.csv": self.csv_bytes(),
                    "design.md": self.markdown().encode(), "design.png": png(self.plot())}
         if self.recommended is not None:
+            designed = self._designed(base_scenario)
             payload["recommended.ssv"] = self.recommended_ssv(base_scenario)
-            for rel, data in scenario_files(self._designed(base_scenario)).items():
+            files = dict(scenario_files(designed))
+            files.update({f"resources/{name}": data for name, data in scenario_data(designed).items()})
+            for rel, data in files.items():
                 payload[f"scenario/{rel}"] = data
                 (Path(out) / "scenario" / rel).parent.mkdir(parents=True, exist_ok=True)
         return atomic_write_files(out, payload)
 
 
+@dataclass(frozen=True)
+class Recommendation:
+    """The design point :func:`recommend` picks: its grid index, its distance to the region's edge in
+    grid steps, the axes along which it lies on the grid's edge (axis -> "down"/"up": extend the grid
+    that way, the region's extent beyond is not known), and whether the grid holds no point outside
+    the region at all (then every margin is a lower bound)."""
+
+    index: tuple
+    steps_to_edge: int
+    extend: dict
+    no_edge: bool
+
+
+def _line_steps(inside: np.ndarray, idx: tuple, k: int) -> int:
+    """Grid steps from ``idx`` along axis ``k`` to the nearest point outside the region or beyond the grid."""
+    n = inside.shape[k]
+    best = n + 1
+    for step in (-1, 1):
+        j, d = idx[k], 0
+        while True:
+            j += step
+            d += 1
+            if not 0 <= j < n:
+                break
+            probe = list(idx)
+            probe[k] = j
+            if not inside[tuple(probe)]:
+                break
+        best = min(best, d)
+    return best
+
+
+def recommend(inside: np.ndarray, score: np.ndarray) -> Recommendation | None:
+    """The design point farthest from the region's edge, where the grid's end counts as an edge (what
+    lies beyond it is not known, so a point there is no better known than one beside a point
+    outside): the largest Chebyshev distance in grid steps to the nearest point outside the region
+    or just beyond the grid, over the axes of more than one value; ties: the higher ``score`` (the
+    median reduction), then the larger mean distance along each axis alone. None when no point is
+    inside."""
+    inside = np.asarray(inside, dtype=bool)
+    if not inside.any():
+        return None
+    shape = inside.shape
+    active = [k for k, n in enumerate(shape) if n > 1]
+    outside = np.argwhere(~inside)
+    best, best_key = None, None
+    for idx in itertools.product(*(range(n) for n in shape)):
+        if not inside[idx]:
+            continue
+        here = np.array(idx)
+        d_out = (int(np.min(np.max(np.abs(outside[:, active] - here[active]), axis=1)))
+                 if len(outside) and active else 10 ** 9)
+        d_end = min((min(idx[k] + 1, shape[k] - idx[k]) for k in active), default=10 ** 9)
+        along = float(np.mean([_line_steps(inside, idx, k) for k in active])) if active else 0.0
+        sc = float(score[idx]) if math.isfinite(float(score[idx])) else -math.inf
+        key = (min(d_out, d_end), sc, along)
+        if best_key is None or key > best_key:
+            best, best_key = idx, key
+    extend = {}
+    for k in active:
+        if best[k] == 0:
+            extend[k] = "down"
+        elif best[k] == shape[k] - 1:
+            extend[k] = "up"
+    return Recommendation(tuple(int(i) for i in best), int(min(best_key[0], 10 ** 9)), extend, not len(outside))
+
+
+def scenario_data(scn) -> dict[str, bytes]:
+    """name -> bytes of the data files (in the scenario's resources/) that String parameters of
+    ``scn``'s components name by a plain file name, from a folder or an unpacked .ssp alike: what a
+    copy of the scenario must carry to run (a ship's roll RAO table)."""
+    from ..scenario.writer import data_files
+
+    out: dict[str, bytes] = {}
+    for comp in scn.components:
+        if scn.is_archive:  # its files are in the folder it was unpacked into
+            for p in comp.parameters.values():
+                name = str(p.value) if p.type == "String" else ""
+                path = Path(scn.root) / "resources" / name
+                if name and "/" not in name and "\\" not in name and name not in (".", "..") and path.is_file():
+                    out[name] = path.read_bytes()
+        else:
+            out.update({name: path.read_bytes() for name, path in data_files(scn, comp).items()})
+    return out
+
+
 def _margins(axes, grid_inside: np.ndarray, best: tuple) -> dict:
+    """Per axis and side, how far the recommended point may move before the first point outside
+    (``outside`` None: the region reaches the grid's end on that side, ``end`` the last value)."""
     out = {}
     for k, a in enumerate(axes):
         x = a.values[best[k]]
@@ -272,9 +412,10 @@ def _margins(axes, grid_inside: np.ndarray, best: tuple) -> dict:
             nxt = j + step
             if 0 <= nxt < len(a.values):
                 m[side] = {"inside": a.values[j], "outside": a.values[nxt], "at_least": abs(a.values[j] - x),
-                           "at_most": abs(a.values[nxt] - x)}
+                           "at_most": abs(a.values[nxt] - x), "grid_end": False}
             else:
-                m[side] = {"inside": a.values[j], "outside": None, "at_least": abs(a.values[j] - x), "at_most": None}
+                m[side] = {"inside": a.values[j], "outside": None, "at_least": abs(a.values[j] - x), "at_most": None,
+                           "grid_end": True}
         out[a.name] = m
     return out
 
@@ -299,6 +440,7 @@ def design(scenario, vary: list[str], *, ensemble: Ensemble | None = None, sets=
                                                       sets)
     duration = ens.duration
     axes, h_c = _axes(bound, lay, list(vary))
+    _check_sets(axes, lay.isolator, sets)
     sweep_axes = [SweepAxis(f"{lay.isolator}.{'h' if a.par == DH else a.par}", tuple(a.fmu_values))
                   for a in axes] + [SweepAxis(f"{lay.wave}.seed", tuple(str(s) for s in seed_values))]
     out = options.out_path
@@ -306,7 +448,7 @@ def design(scenario, vary: list[str], *, ensemble: Ensemble | None = None, sets=
         for name in DESIGN_FILES[:-1]:
             if (out / name).is_dir():
                 raise RockisoError(f"--out {out}: {out / name} is a folder")
-    res = run_sweep(bound, sweep_axes, mode="grid", case_function=assess_case, own_files=DESIGN_FILES,
+    res = run_sweep(bound, sweep_axes, mode="grid", case_function=design_case, own_files=DESIGN_FILES,
                     options=options)
     rows = sorted(res.rows, key=lambda r: r["case"])
     deg = 180.0 / math.pi
@@ -334,26 +476,24 @@ def design(scenario, vary: list[str], *, ensemble: Ensemble | None = None, sets=
         pt.update(inside=bool(good), n_seeds=len(ok), error=errors)
         inside[idx] = bool(good)
         points.append(pt)
-    recommended, margins = None, {}
-    if inside.any():
-        outside = np.argwhere(~inside)
-        best, best_key = None, None
-        for p_i, idx in enumerate(itertools.product(*(range(n) for n in shape))):
-            if not inside[idx]:
-                continue
-            dist = float(np.min(np.max(np.abs(outside - np.array(idx)), axis=1))) if len(outside) else math.inf
-            key = (dist, points[p_i]["reduction_median"])
-            if best_key is None or key > best_key:
-                best, best_key = idx, key
-        recommended = dict(points[int(np.ravel_multi_index(best, shape))])
-        recommended["grid_steps_to_edge"] = best_key[0] if math.isfinite(best_key[0]) else None
-        margins = _margins(axes, inside, best)
+    recommended, margins, extend, no_edge = None, {}, {}, False
+    score = np.array([p.get("reduction_median", float("nan")) for p in points], dtype=float).reshape(shape)
+    rec = recommend(inside, score)
+    if rec is not None:
+        recommended = dict(points[int(np.ravel_multi_index(rec.index, shape))])
+        recommended["grid_steps_to_edge"] = rec.steps_to_edge
+        recommended["on_grid_edge"] = bool(rec.extend)
+        extend = {axes[k].name: side for k, side in rec.extend.items()}
+        no_edge = rec.no_edge
+        margins = _margins(axes, inside, rec.index)
     d = Design(bound.scenario.name, axes, h_c, duration, bound.scenario.step_size, seed_values, float(threshold),
                float(travel_limit_deg), points, recommended, margins, list(sets), lay.isolator,
-               {"executor": options.executor, "workers": res.info.get("workers"), "resumed": res.info.get("resumed", 0)})
+               {"executor": options.executor, "workers": res.info.get("workers"), "resumed": res.info.get("resumed", 0)},
+               extend=extend, no_edge=no_edge)
     if out is not None:
         try:
-            base = scenario.scenario if isinstance(scenario, BoundScenario) else load(scenario)
+            # the scenario as given with the design's --set, on its own experiment (not the assessment's)
+            base = (scenario if isinstance(scenario, BoundScenario) else prepare(scenario)).with_sets(sets).scenario
             d.paths = {**res.paths, **d.write(out, base)}
         except OSError as exc:
             raise RockisoError(f"--out {out}: cannot write the design: {exc.strerror or exc}") from None
