@@ -36,7 +36,7 @@ import os
 import re
 import subprocess
 import sys
-from importlib.metadata import version as _dist_version
+from importlib.metadata import version as distribution_version
 from pathlib import Path
 
 from . import native_loader
@@ -332,14 +332,14 @@ def _content_hash(model_identifier: str, data=None, fmi: int = 2) -> tuple[str, 
 @functools.lru_cache(maxsize=None)
 def _pythonfmu3_version() -> str:
     try:
-        return _dist_version("pythonfmu3")
+        return distribution_version("pythonfmu3")
     except Exception:
         raise BuildError("FMI 3.0 builds need pythonfmu3 (pip install pythonfmu3==0.3.4)") from None
 
 
 @functools.lru_cache(maxsize=None)
 def _pythonfmu_version() -> str:
-    return _dist_version("pythonfmu")  # reads the installed metadata: once per process
+    return distribution_version("pythonfmu")  # reads the installed metadata: once per process
 
 
 def _stage(model_identifier: str, digest: str, stage: Path, data=None,

@@ -24,13 +24,13 @@ from typing import Callable
 
 import numpy as np
 
-from . import progress as _progress
 from .binding import BoundScenario, bind
 from .engines import DEFAULT_ENGINE, get_engine
 from .engines.common import CHUNK_ROWS, RowSink, time_slice
 from .engines.coupling import DEFAULT_THRESHOLD, MonitoredSink, coupling_specs
 from .errors import RockisoError
 from .files import release_temp, staging_folder, swap_in
+from .progress import progress_bar
 from .results import Results, ResultsFile, ResultStream, check_result_folder, fill_staging
 from .scenario import DEFAULT_SCENARIO, Scenario, find_scenario, read_scenario
 
@@ -194,7 +194,7 @@ def _engine_and_progress(bound: BoundScenario, engine: str, algorithm: str, prog
     eng.check(algorithm)
     check_isolator_cost(bound)  # every run starts here: refused before any FMU is instantiated
     if progress is True:
-        progress = _progress.progress_bar(bound.scenario.n_steps)
+        progress = progress_bar(bound.scenario.n_steps)
     return eng, progress or None
 
 

@@ -23,13 +23,12 @@ import numpy as np
 from ..binding import BoundScenario
 from ..errors import RockisoError
 from ..models.xsd_numbers import parse_double
-from .assess import DEFAULT_TRAVEL_LIMIT_DEG as _DEFAULT_TRAVEL_LIMIT_DEG
 from ..run import prepare
 from ..sweep.cases import SweepAxis, parse_axis
 from ..sweep.options import BatchOptions
 from ..sweep.runner import run_sweep
 from ..scenario import parse_set
-from .assess import SHORT_DURATION, Ensemble, parameter_value, prepare_assessment, run_figures
+from .assess import DEFAULT_TRAVEL_LIMIT_DEG, SHORT_DURATION, Ensemble, parameter_value, prepare_assessment, run_figures
 
 __all__ = ["Design", "design", "design_case", "recommend", "Recommendation", "DEFAULT_THRESHOLD",
            "DEFAULT_TRAVEL_LIMIT_DEG", "DEFAULT_DESIGN_SEEDS", "critical_height",
@@ -37,9 +36,8 @@ __all__ = ["Design", "design", "design_case", "recommend", "Recommendation", "DE
 
 #: The reduction both the 10-minute and the full-duration figures must reach (worst seed).
 DEFAULT_THRESHOLD = 0.5
-#: deg: the largest |psi| allowed (isolation itself needs |psi| of about 1.36 |theta|: up to 39 deg at
-#: sea state 5, issue 16; the bare design reached 64 deg).
-DEFAULT_TRAVEL_LIMIT_DEG = _DEFAULT_TRAVEL_LIMIT_DEG  # the assessment's (rockiso.analysis.assess)
+# DEFAULT_TRAVEL_LIMIT_DEG, the largest |psi| allowed, is the assessment's (isolation itself needs |psi|
+# of about 1.36 |theta|: up to 39 deg at sea state 5; the bare design reached 64 deg).
 #: Seeds per design point: a grid multiplies the cost; the recommendation is then checked by assess.
 DEFAULT_DESIGN_SEEDS = 3
 DH = "dh"

@@ -10,7 +10,7 @@ they are computed. :class:`FmpySession` gives exactly that, on the master's own 
 * the instances come from the fmpy engine's reuse (:mod:`.reuse`: the FMUs unpacked once into the
   cache, instances of a completed session reset and kept for the next run; ``ROCKISO_REUSE_FMUS=0``:
   fresh ones in a ``rockiso-run-`` temporary folder, deleted after it);
-* values move through the master's :class:`~.fmpy_master.RunPlan` columns and ports (one column per
+* values move through the master's :class:`~.fmpy_core.RunPlan` columns and ports (one column per
   Real output, connections and their LinearTransformations as in a run), the initialization is the
   master's (N rounds of propagation, then row 0), and every step is the master's Jacobi step
   (module docstring of :mod:`.fmpy_master`, point 3): every FMU steps from t_k with the inputs of
@@ -45,8 +45,8 @@ from ..files import clean_stale_temp_folders, temp_folder
 from ..scenario.archive import safe_file_name
 from .common import CHUNK_ROWS, check_finite
 from .fmpy_instance import FmpyInstance, FmuLog
-from .fmpy_master import (_compilable, _initialize, _Ports, _temp_error, _unpack, _unpacked, compiled_failure,
-                          jacobi_step, plan_run, port_table)
+from .fmpy_core import (Ports, compilable, compiled_failure, initialize, jacobi_step, plan_run, port_table, temp_error,
+                        unpack_fmu, unpacked_fmu)
 from .reuse import POOL, reuse_enabled
 
 __all__ = ["FmpySession"]
@@ -82,7 +82,7 @@ class FmpySession:
         except BaseException:
             self.close()
             raise
-        self.ports = [_Ports(inst, cp, self.data) for inst, cp in zip(self.instances, self.plan.components)]
+        self.ports = [Ports(inst, cp, self.data) for inst, cp in zip(self.instances, self.plan.components)]
         self._index = {c.name: i for i, c in enumerate(bound.components)}
 
     def _open(self) -> None:
@@ -90,11 +90,11 @@ class FmpySession:
             try:
                 self._tmp = self._stack.enter_context(temp_folder("rockiso-run-"))
             except OSError as exc:  # a full or unwritable $TMPDIR
-                raise _temp_error(exc) from None
+                raise temp_error(exc) from None
         else:  # a killed run's folder goes at the next run anyway
             clean_stale_temp_folders("rockiso-run-")
         for i, c in enumerate(self.bound.components):
-            self._folders.append(_unpacked(c) if self._reuse else _unpack(c, self._tmp / f"{i}_{safe_file_name(c.name, 'component')}"))
+            self._folders.append(unpacked_fmu(c) if self._reuse else unpack_fmu(c, self._tmp / f"{i}_{safe_file_name(c.name, 'component')}"))
         for c, folder in zip(self.bound.components, self._folders):
             if self._reuse:
                 self.instances.append(POOL.acquire(c, folder, self.log))
@@ -126,7 +126,7 @@ class FmpySession:
         for inst in self.instances:
             inst.setup(float(t0), None if stop_time is None else float(stop_time))
         self.data[0, 0] = t0
-        _initialize(self.ports, float(t0))
+        initialize(self.ports, float(t0))
         check_finite(self.data[:1], self.columns)
         return self.data[0]
 
@@ -172,7 +172,7 @@ class FmpySession:
 
             loop = step_loop.library()
             self._loop = (loop, port_table(self.ports)) \
-                if loop is not None and all(_compilable(p) for p in self.ports) else False
+                if loop is not None and all(compilable(p) for p in self.ports) else False
         return self._loop or None
 
     def _block(self, times, first: int, k: int) -> None:

@@ -18,7 +18,7 @@ from .ssp_format import (FMU_TYPE, NAMES_ANNOTATION, NS, OMS_ANNOTATION, OSP_ANN
                          SSD_NAME, STEP_ANNOTATION, identifier, is_identifier)
 from .values import format_value
 
-__all__ = ["portable", "scenario_files", "write_scenario", "for_tools", "data_files"]
+__all__ = ["portable", "scenario_files", "write_scenario", "for_tools", "data_files", "ssv_bytes"]
 
 
 def _q(prefix: str, tag: str) -> str:
@@ -119,6 +119,11 @@ def _xml_bytes(root) -> bytes:
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
+def ssv_bytes(comp: Component) -> bytes:
+    """The .ssv file of one component's parameters, as a scenario folder holds it."""
+    return _xml_bytes(_ssv_tree(comp))
+
+
 def portable(scn: Scenario) -> Scenario:
     """A copy of ``scn`` whose parameter files have plain, distinct member names inside the scenario
     (compared ignoring case, as Windows and macOS do): names that already are keep them, the others
@@ -184,7 +189,7 @@ def scenario_files(scn: Scenario, for_other_tools: bool = False) -> dict[str, by
     files = {SSD_NAME: _xml_bytes(_ssd_tree(scn, own_names))}
     for comp in scn.components:
         if comp.parameters:
-            files[comp.ssv_path] = _xml_bytes(_ssv_tree(comp))
+            files[comp.ssv_path] = ssv_bytes(comp)
     return files
 
 
