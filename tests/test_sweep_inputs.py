@@ -89,3 +89,45 @@ def test_an_integer_outside_32_bits_in_a_sweep_is_refused_before_any_case_runs(s
     with pytest.raises(RockisoError, match=r"sensor\.seed=4294967297.*-2147483648\.\.2147483647"):
         sweep("sea-state-5", [parse_axis("sensor.seed=1,4294967297")], stop_time=0.1,
               fmu_dir=fmu_env)
+
+
+# ----------------------------------------------------------------------------- a resumed row is checked
+def test_a_finite_value_edited_into_sweep_csv_is_run_again_not_trusted(fmu_dir, tmp_path):
+    """Each row carries a check of its cells and the sweep's fingerprint: a plausible number edited
+    in (which the completeness checks above cannot see) makes the row run again, and says so."""
+    axes = [parse_axis("isolator.k=150,200")]
+    out = tmp_path / "s"
+    first = sweep("paper-T3-A3", axes, stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out)
+    good = next(r for r in first.rows if r["case"] == 1)["isolator.phi:steady_amplitude"]
+    _damaged(out, lambda line, col: ",".join(v if i != col else "0.5" for i, v in
+                                             enumerate(next(csv.reader([line])))) + "\n")
+    events = []
+    res = sweep("paper-T3-A3", axes, stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out,
+                on_event=events.append)
+    said = [e.message for e in events if e.kind == "resumed"]
+    assert any("1 row of" in m and "(case 1) do not match their check" in m for m in said), said
+    assert [e.case for e in events if e.kind == "started"] == [1]  # only the edited row ran again
+    row = next(r for r in res.rows if r["case"] == 1)
+    assert row["isolator.phi:steady_amplitude"] == good
+    # a row copied in from another sweep (another fingerprint) is no more trusted than an edited one
+    from rockiso.sweep.store import row_check
+
+    assert row_check("a", ["1", "2"]) != row_check("b", ["1", "2"]) != row_check("a", ["1", "3"])
+
+
+def test_a_sweep_csv_field_over_128_kib_is_one_line(fmu_dir, tmp_path):
+    axes = [parse_axis("isolator.k=150,200")]
+    out = tmp_path / "s"
+    sweep("paper-T3-A3", axes, stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out)
+    _damaged(out, lambda line, col: line.rstrip("\n") + '"' + "x" * 200_000 + '"\n')
+    with pytest.raises(RockisoError, match=r"cannot resume from its sweep.csv \(line \d+: field larger than field "
+                                           r"limit .*use --restart"):
+        sweep("paper-T3-A3", axes, stop_time=STOP, workers=2, fmu_dir=fmu_dir, out=out)
+
+
+def test_an_error_text_is_kept_as_one_bounded_line():
+    from rockiso.sweep.store import MAX_ERROR_CHARS, error_cell
+
+    cell = error_cell("RockisoError: " + "y" * 300_000 + "\nsecond line")
+    assert len(cell) <= MAX_ERROR_CHARS and "\n" not in cell and cell.endswith("chars)")
+    assert error_cell("short") == "short"

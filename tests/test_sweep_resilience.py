@@ -140,7 +140,7 @@ def test_no_worker_alive_stops_the_sweep_and_keeps_what_it_has(fmu_dir, tmp_path
                   scheduler=cluster.scheduler_address, fmu_dir=fmu_dir, out=out, worker_timeout=2)
     assert str(exc.value) == (f"no Dask worker alive for 2 s: stopped with 0 of 2 cases done "
                               f"({out / 'sweep.csv'}; run the same command again to resume)")
-    assert (out / "sweep.csv").read_text() == "case,isolator.k,figures,error\n"
+    assert (out / "sweep.csv").read_text() == "case,isolator.k,figures,check,error\n"
     assert json.loads((out / "sweep.json").read_text())["definition"]["axes"] == {"isolator.k": ["100", "400"]}
 
 
@@ -214,8 +214,9 @@ def test_an_interrupted_sweep_resumes_to_the_same_csv(fmu_dir, tmp_path):
     assert f"resuming: {len(second)} of 6 cases are done in {csv_path}; running the other {6 - len(second)}" in r.stderr
     a, b = _csv_rows(whole / "sweep.csv"), _csv_rows(csv_path)
     assert list(a[0]) == list(b[0])  # the same columns
-    assert [{k: v for k, v in r.items() if k != "us_per_step"} for r in a] == \
-           [{k: v for k, v in r.items() if k != "us_per_step"} for r in b]
+    timing = ("us_per_step", "check")  # the check covers the row's cells, its timing too
+    assert [{k: v for k, v in r.items() if k not in timing} for r in a] == \
+           [{k: v for k, v in r.items() if k not in timing} for r in b]
     assert json.loads((out / "sweep.json").read_text())["complete"] is True
 
 

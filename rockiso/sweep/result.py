@@ -12,7 +12,7 @@ from ..files import atomic_write_files, json_bytes
 from ..plots import png, sweep_figure
 from ..scenario.values import value_as_number
 from .cases import SweepAxis
-from .store import FIGURES_COLUMN, axis_text, csv_line, figure_count
+from .store import CHECK_COLUMN, FIGURES_COLUMN, axis_text, csv_line, error_cell, figure_count, row_check
 
 __all__ = ["SweepResult"]
 
@@ -60,19 +60,25 @@ class SweepResult:
         # FIGURES_COLUMN (before error): how many figures the row holds. Cases need not have the same
         # figures (assess's sensitivity pair has cells the other seeds lack), so a resumed row is judged
         # by its own count, not by every column of the table: an emptied cell is still found.
-        cols = cols[:-1] + [FIGURES_COLUMN, cols[-1]]
+        # CHECK_COLUMN: the row's check (store.row_check), over its other cells as written.
+        cols = cols[:-1] + [FIGURES_COLUMN, CHECK_COLUMN, cols[-1]]
         if cache is not None and cache.get(None) != cols:
             cache.clear()
             cache[None] = cols
         lines = [csv_line(cols)]
         axes = {a.name for a in self.axes}
+        key = self.definition.get("fingerprint", "")
         for r in self.rows:
             hit = cache.get(r["case"]) if cache is not None else None
             if hit is None or hit[0] is not r:
-                hit = (r, csv_line([r["case"] if c == "case" else r.get(c, "") if c == "error"
-                                     else axis_text(r[c]) if c in axes
-                                     else figure_count(r, axes) if c == FIGURES_COLUMN
-                                     else repr(float(r[c])) if c in r else "" for c in cols]))
+                cells = [str(r["case"]) if c == "case" else error_cell(r.get(c, "")) if c == "error"
+                         else axis_text(r[c]) if c in axes
+                         else str(figure_count(r, axes)) if c == FIGURES_COLUMN
+                         else "" if c == CHECK_COLUMN
+                         else repr(float(r[c])) if c in r else "" for c in cols]
+                at = cols.index(CHECK_COLUMN)
+                cells[at] = row_check(key, cells[:at] + cells[at + 1:])
+                hit = (r, csv_line(cells))
                 if cache is not None:
                     cache[r["case"]] = hit
             lines.append(hit[1])

@@ -204,10 +204,16 @@ class _SweepRun:
 
     def run(self) -> SweepResult:
         out, cases, opts = self.out, self.cases, self.options
+        untrusted: list[str] = []
         rows: dict[int, dict] = {} if (out is None or opts.restart) else \
-            resume_rows(out, self.definition, cases, self.axes)
+            resume_rows(out, self.definition, cases, self.axes, untrusted)
         kept = {i: r for i, r in rows.items() if not r["error"]}
         todo = [i for i in range(len(cases)) if i not in kept]
+        if untrusted:
+            shown = ", ".join(untrusted[:5]) + (", ..." if len(untrusted) > 5 else "")
+            opts.emit(SweepEvent("resumed", -1, f"{len(untrusted)} row{'s' if len(untrusted) > 1 else ''} of "
+                                                f"{out / 'sweep.csv'} (case {shown}) do not match their check "
+                                                f"(changed since they were written): run again"))
         if kept:
             opts.emit(SweepEvent("resumed", -1, f"resuming: {len(kept)} of {len(cases)} cases are done in "
                                                 f"{out / 'sweep.csv'}; running the other {len(todo)}" if todo else

@@ -20,8 +20,9 @@ try:
 except ImportError:  # pragma: no cover - not on Windows: no lock there
     fcntl = None
 
-__all__ = ["SWEEP_FILES", "FIGURES_COLUMN", "sweep_bytes", "check_out", "resume_rows", "lock_out", "fingerprint",
-           "axis_text", "csv_line", "figure_count"]
+__all__ = ["SWEEP_FILES", "FIGURES_COLUMN", "CHECK_COLUMN", "MAX_ERROR_CHARS", "sweep_bytes", "check_out",
+           "resume_rows", "lock_out", "fingerprint", "axis_text", "csv_line", "figure_count", "row_check",
+           "error_cell"]
 
 
 def axis_text(value: str) -> str:
@@ -44,12 +45,12 @@ def same_value(a: str | None, b: str) -> bool:
 
 
 def finite(text: str | None) -> float | None:
-    """A figure of sweep.csv as a finite float, None when it is missing or not finite."""
+    """A figure of sweep.csv as a finite float (an xs:double, as every number rockiso reads), None
+    when it is missing, not a number or not finite."""
     try:
-        v = float(text) if text not in ("", None) else math.nan
+        return parse_double(text)
     except (TypeError, ValueError):
         return None
-    return v if math.isfinite(v) else None
 
 
 
@@ -57,8 +58,32 @@ def finite(text: str | None) -> float | None:
 FIGURES_COLUMN = "figures"
 
 
+#: sweep.csv's column (after FIGURES_COLUMN, before ``error``) that holds each row's check: a digest
+#: of the row's other cells and the sweep's fingerprint, so that a row edited or damaged since it was
+#: written (or copied from another sweep's file) is run again, not trusted.
+CHECK_COLUMN = "check"
+#: the longest error text a row keeps (a case's message is one line; the csv module reads no field
+#: over 128 KiB, so a longer one would make the sweep's own file unreadable)
+MAX_ERROR_CHARS = 2000
+
+
 def figure_count(row: dict, axes) -> int:
-    return sum(1 for k in row if k not in ("case", "error", FIGURES_COLUMN) and k not in axes)
+    return sum(1 for k in row if k not in ("case", "error", FIGURES_COLUMN, CHECK_COLUMN) and k not in axes)
+
+
+def row_check(fingerprint: str, cells) -> str:
+    """The check of one row of sweep.csv: the first 32 hex digits of the SHA-256 of the sweep's
+    fingerprint and the row's other cells (as written, in column order)."""
+    h = hashlib.sha256(fingerprint.encode())
+    for cell in cells:
+        h.update(b"\0" + str(cell).encode())
+    return h.hexdigest()[:32]
+
+
+def error_cell(text: str) -> str:
+    """A row's error as sweep.csv keeps it: one line of at most MAX_ERROR_CHARS characters."""
+    text = " ".join(str(text).split("\n"))
+    return text if len(text) <= MAX_ERROR_CHARS else text[:MAX_ERROR_CHARS - 20] + f"... ({len(text)} chars)"
 
 
 def csv_line(fields) -> str:
@@ -142,8 +167,11 @@ def _differences(old: dict, new: dict) -> list[str]:
     return why
 
 
-def resume_rows(out: Path, definition: dict, cases: list[dict], axes: list[SweepAxis]) -> dict[int, dict]:
-    """The finished rows of an earlier run of this sweep in ``out`` (index -> row), or {}."""
+def resume_rows(out: Path, definition: dict, cases: list[dict], axes: list[SweepAxis],
+                untrusted: list | None = None) -> dict[int, dict]:
+    """The finished rows of an earlier run of this sweep in ``out`` (index -> row), or {}. A row whose
+    check (CHECK_COLUMN) does not match its cells is left out, to be run again, and its case appended
+    to ``untrusted``; so is every row of a file without checks."""
     csv_path, json_path = out / "sweep.csv", out / "sweep.json"
     if not csv_path.is_file():
         return {}
@@ -166,9 +194,15 @@ def resume_rows(out: Path, definition: dict, cases: list[dict], axes: list[Sweep
             head = reader.fieldnames or []
             if head[:1 + len(names)] != ["case", *names] or head[-1:] != ["error"]:
                 raise ValueError(f"its columns are {', '.join(head)}")
+            checked = CHECK_COLUMN in head
             for rec in reader:
                 if None in rec.values() or None in rec:  # a line cut short (or too long): run it again
                     continue
+                if not checked or rec[CHECK_COLUMN] != row_check(definition["fingerprint"],
+                                                                 [rec[c] for c in head if c != CHECK_COLUMN]):
+                    if untrusted is not None:
+                        untrusted.append(rec["case"])
+                    continue  # edited or damaged since it was written: run again, never trusted
                 i = int(rec["case"])
                 if not 0 <= i < len(cases) or any(not same_value(rec[n], cases[i][n]) for n in names):
                     raise ValueError(f"case {rec['case']} does not match this sweep's case")
@@ -177,7 +211,7 @@ def resume_rows(out: Path, definition: dict, cases: list[dict], axes: list[Sweep
                 # the row's own figure count (files without it: every column is the row's)
                 declared = rec.get(FIGURES_COLUMN)
                 for k, v in rec.items():
-                    if k in ("case", "error", FIGURES_COLUMN, *names) or (declared is not None and v == ""):
+                    if k in ("case", "error", FIGURES_COLUMN, CHECK_COLUMN, *names) or (declared is not None and v == ""):
                         continue  # an empty cell is a figure this case does not have, when the row says how many
                     number = finite(v)
                     if number is None:
@@ -188,8 +222,9 @@ def resume_rows(out: Path, definition: dict, cases: list[dict], axes: list[Sweep
                     complete = False  # a cell emptied (or a count edited): run it again
                 if complete or row["error"]:
                     rows[i] = row
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise RockisoError(f"--out {out}: cannot resume from its sweep.csv ({exc}): {hint}") from None
+    except (OSError, ValueError, KeyError, TypeError, csv.Error) as exc:  # csv.Error: a field over 128 KiB
+        where = f"line {reader.line_num}: " if isinstance(exc, csv.Error) else ""
+        raise RockisoError(f"--out {out}: cannot resume from its sweep.csv ({where}{exc}): {hint}") from None
     return rows
 
 
