@@ -450,7 +450,7 @@ def fmu_cost(fmu: Path, params: dict, inputs, outputs, motion, seconds: float, r
 
 
 def target_fmus_alone(quick: bool, repeat: int) -> list[dict]:
-    from rockiso.binding import built_fmus
+    from rockiso.build import built_fmus
     from rockiso.models.excitation import Harmonic
     from rockiso.models.qzs_dynamics import FullMechanism
     from rockiso.models.qzs_stepper import IsolatorStepper

@@ -5,8 +5,9 @@ FMUs are known only through their modelDescription here (the architecture flows 
 scenario -> engine, never back). A component's ``source="resources/<Model>.fmu"`` resolves to:
 
 1. the file inside the scenario, for an ``.ssp`` archive (self-contained by definition);
-2. else the freshly built FMU with modelIdentifier ``<Model>`` (``rockiso.build.build_all``, which
-   rebuilds only when the sources changed), in ``fmu_dir`` / ``$ROCKISO_FMU_DIR`` / the user cache;
+2. else the built FMU with modelIdentifier ``<Model>`` that the caller hands in (``fmus``:
+   rockiso.run.prepare builds the project's FMUs first, ``rockiso.build.built_fmus``); binding
+   itself never builds;
 3. else a file ``resources/<Model>.fmu`` inside the scenario folder (third-party FMUs).
 
 Data files. A String parameter of a project FMU (one rockiso builds) whose value is a plain file
@@ -28,13 +29,12 @@ from fmpy.model_description import ModelDescription, ScalarVariable, read_model_
 
 from .errors import RockisoError
 from .memo import FileMemo
-from .paths import scenario_fmu_dir
-from .scenario import (BASE_UNITS, Component, Connector, Parameter, Scenario, data_files, parse_set,
+from .scenario import (BASE_UNITS, Component, Connector, Parameter, Scenario, parse_set,
                        parse_value)
 from .scenario.archive import check_fmu_archive, resolve_source
 from .scenario.values import int32_problem
 
-__all__ = ["BoundComponent", "BoundScenario", "BASE_ANGLE_INPUT", "bind", "resolve_fmus", "built_fmus"]
+__all__ = ["BoundComponent", "BoundScenario", "BASE_ANGLE_INPUT", "bind", "resolve_fmus", "fmi_version"]
 
 _KIND_CAUSALITY = {"input": ("input",), "output": ("output",), "parameter": ("parameter",),
                    "calculatedParameter": ("calculatedParameter",), "inout": ("input", "output")}
@@ -70,11 +70,17 @@ class BoundScenario:
     components: list[BoundComponent] = field(default_factory=list)
     #: the ``component.parameter=value`` texts applied over the scenario's own parameters, in order
     sets: tuple[str, ...] = ()
-    #: where a component's build with its data files goes (None: rockiso.paths.scenario_fmu_dir())
+    #: where a component's build with its data files goes (rockiso.run.prepare; None: the default)
     fmu_dir: Path | None = None
 
     def component(self, name: str) -> BoundComponent:
         return next(c for c in self.components if c.name == name)
+
+    def use_fmu(self, name: str, fmu: Path) -> None:
+        """Bind the component ``name`` to another build of its FMU (one carrying its data files),
+        checked as :func:`bind` checks it."""
+        i = next(k for k, c in enumerate(self.components) if c.name == name)
+        self.components[i] = _check_component(self.scenario, self.components[i].component, fmu)
 
     def _on(self, scn: Scenario) -> "BoundScenario":
         return BoundScenario(scn, [replace(c, component=scn.component(c.name)) for c in self.components],
@@ -98,7 +104,6 @@ class BoundScenario:
         try:
             for text in sets:
                 _apply_set(new, text)
-            _pack_data_files(new, self.fmu_dir, only=_string_sets(new, sets))
         except RockisoError as exc:
             if not new.scenario.is_archive:
                 raise
@@ -125,33 +130,10 @@ class BoundScenario:
         return None
 
 
-def built_fmus(fmu_dir: str | os.PathLike | None = None, fmi: int = 2, names=None) -> dict[str, Path]:
-    """modelIdentifier -> .fmu of the project's FMUs (or of those in ``names``), built (or found up
-    to date) in ``fmu_dir`` (``fmi=3``: the FMI 3.0 builds, in its subfolder ``fmi3/``)."""
-    from .build import build_all
-
-    out = Path(fmu_dir) if fmu_dir else scenario_fmu_dir()
-    if fmi == 3:
-        out = out / "fmi3"
-    try:
-        return {k: Path(v) for k, v in build_all(out, fmi=fmi, names=names).items()}
-    except RockisoError:
-        raise
-    except Exception as exc:
-        raise RockisoError(f"building the FMUs into {out} failed: {type(exc).__name__}: {exc}") from exc
-
-
-def _project_fmus() -> list[str]:
-    from .build import fmu_names
-
-    return fmu_names()
-
-
-def resolve_fmus(scn: Scenario, fmus: Mapping[str, os.PathLike] | None = None,
-                 fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
+def resolve_fmus(scn: Scenario, fmus: Mapping[str, os.PathLike] | None = None) -> dict[str, Path]:
     """component name -> FMU path (see the module docstring for the order)."""
     archive = scn.is_archive
-    built: dict[str, Path] | None = {k: Path(v) for k, v in fmus.items()} if fmus is not None else None
+    built = {k: Path(v) for k, v in (fmus or {}).items()}
     result = {}
     for comp in scn.components:
         local = _local_source(scn, comp)
@@ -161,14 +143,12 @@ def resolve_fmus(scn: Scenario, fmus: Mapping[str, os.PathLike] | None = None,
                                    f"{comp.source} (missing FMU)")
             result[comp.name] = local
             continue
-        if built is None:  # the project's FMUs this scenario names (a run checks those only)
-            built = built_fmus(fmu_dir, names={c.model_identifier for c in scn.components})
         if comp.model_identifier in built and Path(built[comp.model_identifier]).is_file():
             result[comp.name] = Path(built[comp.model_identifier])
         elif local is not None and local.is_file():
             result[comp.name] = local
         else:
-            have = ", ".join(sorted(built) if fmus is not None else _project_fmus()) or "none"
+            have = ", ".join(sorted(built)) or "none"
             raise RockisoError(f"{scn.ssd_path}: <ssd:Component name=\"{comp.name}\" source=\"{comp.source}\">: "
                                f"missing FMU: no built FMU with modelIdentifier '{comp.model_identifier}' "
                                f"(built: {have}) and no file {local}")
@@ -447,44 +427,11 @@ def _apply_set(bound: BoundScenario, text: str) -> None:
         comp.parameter_file = comp.ssv_path
 
 
-def _string_sets(bound: BoundScenario, sets) -> set[str]:
-    """The components whose String parameters ``sets`` set: only those can name other data files."""
-    out = set()
-    for text in sets:
-        cname, pname, _ = parse_set(text)
-        if bound.component(cname).variables[pname].type == "String":
-            out.add(cname)
-    return out
-
-
-def _pack_data_files(bound: BoundScenario, fmu_dir: str | os.PathLike | None, only: set[str] | None = None) -> None:
-    """Rebind each project-FMU component (of ``only``, if given) that names scenario data files to a
-    build carrying them."""
-    from .build import build_fmu, content_hash, fmu_names
-    from .errors import BuildError
-
-    scn = bound.scenario
-    project = set(fmu_names())
-    for i, bc in enumerate(bound.components):
-        if only is not None and bc.name not in only:
-            continue
-        model = bc.md.coSimulation.modelIdentifier
-        data = data_files(scn, bc.component) if model in project else {}
-        if not data:
-            continue
-        base = Path(fmu_dir) if fmu_dir else scenario_fmu_dir()
-        try:
-            fmi = fmi_version(bc.md)  # an FMI 3.0 component gets an FMI 3.0 build with its data
-            folder = base / f"{model}-{'fmi3-' if fmi == 3 else ''}data-{content_hash(model, data, fmi)[:16]}"
-            fmu = build_fmu(model, folder, data=data, fmi=fmi)
-        except BuildError as exc:
-            raise RockisoError(f"component '{bc.name}': {exc}") from None
-        bound.components[i] = _check_component(scn, bc.component, fmu)
-
-
-def bind(scn: Scenario, sets: list[str] | tuple[str, ...] = (), fmus: Mapping[str, os.PathLike] | None = None,
-         fmu_dir: str | os.PathLike | None = None) -> BoundScenario:
-    """Resolve the FMUs, check the scenario against them and apply ``component.parameter=value`` sets.
+def bind(scn: Scenario, sets: list[str] | tuple[str, ...] = (),
+         fmus: Mapping[str, os.PathLike] | None = None) -> BoundScenario:
+    """Resolve the FMUs (``fmus``: modelIdentifier -> built FMU, as rockiso.run.prepare builds them),
+    check the scenario against them and apply ``component.parameter=value`` sets. Nothing is built
+    here: the data files a component names are packed into its FMU by rockiso.run.prepare.
 
     The scenario is copied: the caller's object is not modified.
     """
@@ -492,16 +439,14 @@ def bind(scn: Scenario, sets: list[str] | tuple[str, ...] = (), fmus: Mapping[st
         parse_set(text)
     scn = scn.copy()
     try:
-        paths = resolve_fmus(scn, fmus, fmu_dir)
+        paths = resolve_fmus(scn, fmus)
         bound = BoundScenario(scn, [_check_component(scn, c, paths[c.name]) for c in scn.components])
         _check_connection_units(bound)
         for text in sets:
             _apply_set(bound, text)
-        _pack_data_files(bound, fmu_dir)
     except RockisoError as exc:
         if not scn.is_archive:
             raise
         raise RockisoError(scn.in_origin(str(exc))) from None
     bound.sets = tuple(sets)
-    bound.fmu_dir = Path(fmu_dir) if fmu_dir else None
     return bound

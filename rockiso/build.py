@@ -40,13 +40,14 @@ from importlib.metadata import version as distribution_version
 from pathlib import Path
 
 from . import native_loader
-from .errors import BuildError
+from .errors import BuildError, RockisoError
 from .files import atomic_copy, temp_folder
 from . import memo
 from .memo import FileMemo
-from .paths import fmu_build_cache, package_folder
+from .paths import fmu_build_cache, package_folder, scenario_fmu_dir
+from .scenario.writer import data_files
 
-__all__ = ["build_all", "build_fmu", "check_build_target", "fmu_names", "is_cached", "content_hash", "fmu_src_dir", "models_dir", "slave_file", "BuildError"]
+__all__ = ["build_all", "build_fmu", "built_fmus", "pack_data_files", "check_build_target", "fmu_names", "is_cached", "content_hash", "fmu_src_dir", "models_dir", "slave_file", "BuildError"]
 
 BUILDER_VERSION = "1"
 SLAVE_PATTERN = "rockiso_*.py"
@@ -540,3 +541,41 @@ def _machine_tag() -> str:
     # the binaries also depend on the machine (a C compiler or not, the recorded interpreter);
     # looked up once per process (it searches PATH for a compiler)
     return hashlib.sha256(native_loader.variant().encode()).hexdigest()[:8]
+
+
+def built_fmus(fmu_dir: str | os.PathLike | None = None, fmi: int = 2, names=None) -> dict[str, Path]:
+    """modelIdentifier -> .fmu of the project's FMUs (or of those in ``names``), built (or found up
+    to date) in ``fmu_dir`` (``fmi=3``: the FMI 3.0 builds, in its subfolder ``fmi3/``)."""
+    out = Path(fmu_dir) if fmu_dir else scenario_fmu_dir()
+    if fmi == 3:
+        out = out / "fmi3"
+    try:
+        return {k: Path(v) for k, v in build_all(out, fmi=fmi, names=names).items()}
+    except RockisoError:
+        raise
+    except Exception as exc:
+        raise RockisoError(f"building the FMUs into {out} failed: {type(exc).__name__}: {exc}") from exc
+
+
+def pack_data_files(bound, fmu_dir: str | os.PathLike | None = None, only: set[str] | None = None) -> None:
+    """Give each project-FMU component of the bound scenario ``bound`` (of ``only``, if given) that
+    names scenario data files (``rockiso.scenario.data_files``: a String parameter naming a file of
+    the scenario's resources/) a build of its FMU carrying them, in ``fmu_dir`` (cached by content;
+    an FMI 3.0 component gets an FMI 3.0 build), rebinding it (``bound.use_fmu``)."""
+    scn = bound.scenario
+    project = set(fmu_names())
+    base = Path(fmu_dir) if fmu_dir else scenario_fmu_dir()
+    for bc in list(bound.components):
+        if only is not None and bc.name not in only:
+            continue
+        model = bc.md.coSimulation.modelIdentifier
+        data = data_files(scn, bc.component) if model in project else {}
+        if not data:
+            continue
+        try:
+            fmi = 3 if str(bc.md.fmiVersion).startswith("3") else 2
+            folder = base / f"{model}-{'fmi3-' if fmi == 3 else ''}data-{content_hash(model, data, fmi)[:16]}"
+            fmu = build_fmu(model, folder, data=data, fmi=fmi)
+        except BuildError as exc:
+            raise RockisoError(f"component '{bc.name}': {exc}") from None
+        bound.use_fmu(bc.name, fmu)

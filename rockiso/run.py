@@ -25,16 +25,18 @@ from typing import Callable
 import numpy as np
 
 from .binding import BoundScenario, bind
+from .build import built_fmus, pack_data_files
 from .engines import DEFAULT_ENGINE, get_engine
 from .engines.common import CHUNK_ROWS, RowSink, time_slice
 from .engines.coupling import DEFAULT_THRESHOLD, MonitoredSink, coupling_specs
 from .errors import RockisoError
 from .files import release_temp, staging_folder, swap_in
+from .fmu_src.traits import StepCost, traits
 from .progress import progress_bar
 from .results import Results, ResultsFile, ResultStream, check_result_folder, fill_staging
-from .scenario import DEFAULT_SCENARIO, Scenario, find_scenario, read_scenario
+from .scenario import DEFAULT_SCENARIO, Scenario, find_scenario, parse_set, read_scenario
 
-__all__ = ["DEFAULT_SCENARIO", "load", "prepare", "run_bound", "run_to_folder", "run_scenario",
+__all__ = ["DEFAULT_SCENARIO", "load", "prepare", "apply_sets", "run_bound", "run_to_folder", "run_scenario",
            "check_memory", "check_disk", "result_bytes", "csv_bytes_bound", "output_every",
            "auto_tolerance", "wants_auto_step", "DEFAULT_TOLERANCE", "MIN_TOLERANCE", "check_tolerance",
            "adaptive_step_limit"]
@@ -51,9 +53,29 @@ def prepare(spec: str | os.PathLike | Scenario, *, stop_time: float | None = Non
             step: float | None = None, sets: list[str] | tuple[str, ...] = (),
             fmus: Mapping[str, os.PathLike] | None = None,
             fmu_dir: str | os.PathLike | None = None) -> BoundScenario:
-    """Load, apply the experiment and the sets, bind to the FMUs; every check happens here."""
+    """Load, apply the experiment and the sets, build the project's FMUs it names (in ``fmu_dir``;
+    none when ``fmus`` are given or it is an .ssp) and bind to them, with the data files its
+    components name packed into their FMUs; every check happens here."""
     scn = load(spec).with_experiment(stop_time, step)
-    return bind(scn, sets, fmus=fmus, fmu_dir=fmu_dir)
+    for text in sets:  # syntax first: no FMU needs to be built to reject a malformed --set
+        parse_set(text)
+    if fmus is None and not scn.is_archive:
+        fmus = built_fmus(fmu_dir, names={c.model_identifier for c in scn.components})
+    bound = bind(scn, sets, fmus=fmus)
+    bound.fmu_dir = Path(fmu_dir) if fmu_dir else None
+    pack_data_files(bound, fmu_dir)
+    return bound
+
+
+def apply_sets(bound: BoundScenario, sets: list[str] | tuple[str, ...]) -> BoundScenario:
+    """``bound`` with more ``component.parameter=value`` sets, without binding again
+    (``BoundScenario.with_sets``); a String parameter that now names a data file gets the build of its
+    FMU that carries it, as :func:`prepare` gives it."""
+    new = bound.with_sets(sets)
+    named = {c for c, p, _ in map(parse_set, sets) if new.component(c).variables[p].type == "String"}
+    if named:
+        pack_data_files(new, new.fmu_dir, only=named)
+    return new
 
 
 def _n_columns(bound: BoundScenario) -> int:
@@ -124,46 +146,26 @@ def check_disk(bound: BoundScenario, folder: Path, option: str = "--out") -> Non
                            f"there: shorten --stop-time or lengthen --step")
 
 
-#: Evaluations of the equations of motion the isolator FMU's explicit integrator may take over a
-#: run because of a stiff damper: about two minutes at the 2 us an evaluation measured here (issue
-#: 20). Measured in the FMU's own stepper (models.qzs_stepper, 10 ms steps): 0.044 x the damping rate
-#: |d phi''/d phi'| evaluations a step once the damper limits the step (the correct-then-predict
-#: integrates each step twice), i.e. 6,566 a step (13 ms) at c_t = 1e5 N m s/rad and 68,618 (131 ms)
-#: at c_t = 1e6: 27 minutes for the 120 s of paper-T3-A3.
+#: Evaluations of a component's equations its FMU's explicit integrator may take over a run because
+#: of stiff parameters (a stiff damper): about two minutes at the 2 us an evaluation of the isolator
+#: measured. Each FMU declares its cost model (rockiso.fmu_src.traits; the isolator's, with its
+#: measurements, in fmu_src/QzsIsolator/traits.py).
 MAX_ISOLATOR_EVALUATIONS = 60_000_000
-#: evaluations per second of simulated time per unit of damping rate (measured, above)
-STIFF_EVALUATIONS_PER_RATE = 4.4
-US_PER_EVALUATION = 2.0  # measured: 1.9-3.2 us
 
 
-def isolator_cost(bound: BoundScenario, duration: float | None = None) -> list[tuple[str, float, float]]:
-    """(component, damping rate [1/s], estimated evaluations over the run) of every QzsIsolator of
-    ``bound`` integrated by its error-controlled DOPRI5 (integrator 1), from its parameters through
-    the pure model (qzs_dynamics.damping_rate): the part of the cost a stiff damper adds, over
-    ``duration`` seconds of simulated time (default: the scenario's run)."""
-    from .models.qzs_dynamics import damping_rate, model_for
-    from .models.qzs_params import IsolatorParameters
-    from .models.validation import ParameterError, parameter_names
-
-    names = set(parameter_names(IsolatorParameters))
+def isolator_cost(bound: BoundScenario, duration: float | None = None) -> list[tuple[str, StepCost, float]]:
+    """(component, its StepCost, estimated evaluations over the run) of every component of ``bound``
+    whose FMU declares a cost for its parameters (the isolator's error-controlled DOPRI5 with a stiff
+    damper): the part of the cost stiff parameters add, over ``duration`` seconds of simulated time
+    (default: the scenario's run)."""
     if duration is None:
         duration = float(bound.scenario.stop_time - bound.scenario.start_time)
     found = []
     for comp in bound.components:
-        if comp.md.coSimulation.modelIdentifier != "QzsIsolator":
-            continue
         values = {n: p.value for n, p in comp.component.parameters.items()}
-        if int(values.get("integrator", 1)) != 1:
-            continue
-        try:
-            # model_for keeps the last parameter sets' models: building one took 1 ms of every run
-            fields = tuple(sorted((n, float(v) if n != "stop_law" else int(v))
-                                  for n, v in values.items() if n in names))
-            model = model_for("reduced" if int(values.get("model", 1)) == 2 else "full", fields)
-            rate = damping_rate(model, lambda t: (0.0, 0.0, 0.0))
-        except (ParameterError, ArithmeticError, ValueError, TypeError):
-            continue  # the FMU itself says what is wrong with its parameters
-        found.append((comp.name, rate, STIFF_EVALUATIONS_PER_RATE * rate * duration))
+        cost = traits(comp.md.coSimulation.modelIdentifier if comp.md.coSimulation else "").cost(values)
+        if cost is not None:
+            found.append((comp.name, cost, cost.evaluations_per_second * duration))
     return found
 
 
@@ -172,14 +174,15 @@ def check_isolator_cost(bound: BoundScenario, duration: float | None = None, wha
     """Refuse, before it starts, a run whose isolator's damper would make its explicit integrator
     take more than :data:`MAX_ISOLATOR_EVALUATIONS` evaluations over ``duration`` seconds of
     simulated time (default: the scenario's run), with the figures."""
-    for name, rate, evaluations in isolator_cost(bound, duration):
+    for name, cost, evaluations in isolator_cost(bound, duration):
         if evaluations <= MAX_ISOLATOR_EVALUATIONS:
             continue
+        rate = cost.rate
         scn = bound.scenario
         if duration is None:
             duration = float(scn.stop_time - scn.start_time)
-        longest = MAX_ISOLATOR_EVALUATIONS / (STIFF_EVALUATIONS_PER_RATE * rate)
-        minutes = evaluations * US_PER_EVALUATION * 1e-6 / 60.0
+        longest = MAX_ISOLATOR_EVALUATIONS / cost.evaluations_per_second
+        minutes = evaluations * cost.seconds_per_evaluation / 60.0
         raise RockisoError(
             f"component '{name}': its damping makes the equations of motion stiff (damping rate "
             f"|d phi''/d phi'| = {rate:.3g} /s): its explicit integrator needs about {evaluations:.2g} "

@@ -99,7 +99,7 @@ def test_the_cost_estimate_matches_the_fmus_stepper():
     from types import SimpleNamespace
 
     from rockiso.models.qzs_stepper import IsolatorStepper
-    from rockiso.run import STIFF_EVALUATIONS_PER_RATE
+    from rockiso.fmu_src.traits import traits
 
     rocking = Harmonic(math.radians(3.0), 3.0)
     for c_t in (1e4, 1e5):
@@ -110,7 +110,7 @@ def test_the_cost_estimate_matches_the_fmus_stepper():
         for i in range(n):
             assert stepper.step(i * H, H, rocking(i * H)[0]), stepper.failure
         counted = stepper.nfev / (n * H)  # per second of run
-        predicted = STIFF_EVALUATIONS_PER_RATE * damping_rate(model, lambda t: (0.0, 0.0, 0.0))
+        predicted = traits("QzsIsolator").cost({"c_t": c_t}).evaluations_per_second
         assert 0.5 * predicted < counted < 2.0 * predicted, (c_t, counted, predicted)  # measured 0.94, 1.05
 
 

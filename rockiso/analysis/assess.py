@@ -42,7 +42,7 @@ from ..models.ensemble_stats import band_edge, drift_fraction, gumbel_mpm, perce
 from ..models.xsd_numbers import parse_double
 from ..plots import assess_figure, png
 from ..quantities import is_platform_angle
-from ..run import prepare, run_bound
+from ..run import apply_sets, prepare, run_bound
 from ..scenario import parse_value
 from ..scenario.model import MAX_STEPS
 from ..sweep.cases import SweepAxis
@@ -559,7 +559,7 @@ def prepare_assessment(scenario, ensemble: Ensemble, sets=()):
     ens = ensemble.checked()
     duration = ens.duration
     if isinstance(scenario, BoundScenario):
-        bound = scenario.with_experiment(duration, ens.step).with_sets(sets)
+        bound = apply_sets(scenario.with_experiment(duration, ens.step), sets)
     else:
         bound = prepare(scenario, stop_time=duration, step=ens.step, sets=list(sets))
     lay = layout(bound)

@@ -37,9 +37,9 @@ def frf_scenario(model: str):
 
 def bind_frf(model: str, sets, fmus=None, fmu_dir=None):
     """The frf scenario of ``model`` bound to its FMUs with the isolator's ``sets``."""
-    from ..binding import bind
+    from ..run import prepare
 
-    return bind(frf_scenario(model), list(sets), fmus=fmus, fmu_dir=fmu_dir)
+    return prepare(frf_scenario(model), sets=list(sets), fmus=fmus, fmu_dir=fmu_dir)
 
 
 def frequencies(f_min: float, f_max: float, points: int, spacing: str = "log") -> np.ndarray:

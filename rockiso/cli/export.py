@@ -49,7 +49,7 @@ def run(args) -> int:
     check_writable_folder(out.parent, f"--out {out}")
     fmus = None
     if args.fmi == 3:
-        from ..binding import built_fmus
+        from ..build import built_fmus
 
         fmus = built_fmus(args.fmu_dir, fmi=3)
     bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,

@@ -91,7 +91,7 @@ def run(args) -> int:
         if scenario.is_archive:
             raise RockisoError(f"--fmi 3: {args.scenario} is an .ssp, which runs the FMUs it holds; "
                                f"export it with 'rockiso export --fmi 3' for FMI 3.0 ones")
-        from ..binding import built_fmus
+        from ..build import built_fmus
 
         fmus = built_fmus(args.fmu_dir, fmi=3, names={c.model_identifier for c in scenario.components})
     bound = prepare(scenario, stop_time=args.stop_time,

@@ -10,11 +10,12 @@ chunk by chunk, the last rows carried over), the same way for both: identical fi
 rows. The rows must be at the communication points (Jacobi: the inputs of step n are the outputs at
 t_n); for Gauss-Seidel the inputs of step n are the outputs at t_{n+1} and no estimate is made.
 
-How an input is extrapolated is the receiving FMU's business (:data:`EXTRAPOLATIONS`, from the FMUs'
-readmes): the project's ``QzsIsolator`` fits a quintic (Hermite through theta, theta', theta'' at
-t_{n-1} and t_n with ``use_rate_inputs``, else Newton through the last 6 theta samples),
-``TiltSensor`` takes the quadratic Taylor polynomial of (phi, phi', phi'') at t_n; any other FMU is
-taken to hold its inputs constant over the step (FMI 2.0's default without input derivatives).
+How an input is extrapolated is the receiving FMU's business, which it declares
+(rockiso.fmu_src.traits, by modelIdentifier): the project's isolator fits a quintic (Hermite through
+theta, theta', theta'' at t_{n-1} and t_n with ``use_rate_inputs``, else Newton through the last 6
+theta samples), its sensor takes the quadratic Taylor polynomial of (phi, phi', phi'') at t_n; any
+FMU that declares nothing is taken to hold its inputs constant over the step (FMI 2.0's default
+without input derivatives).
 
 The error is reported per connection (max |e|, its time, rms) beside the source signal's rms; a
 connection carrying a value (not one of its rates: their extrapolation is a lower order by
@@ -29,9 +30,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..fmu_src.traits import traits
 from .common import RowSink
 
-__all__ = ["CouplingSpec", "CouplingMonitor", "coupling_specs", "EXTRAPOLATIONS", "DEFAULT_THRESHOLD",
+__all__ = ["CouplingSpec", "CouplingMonitor", "coupling_specs", "DEFAULT_THRESHOLD",
            "HISTORY", "predict", "suggested_step", "nice_step_below", "MonitoredSink"]
 
 #: A connection is flagged when its largest coupling error exceeds this fraction of the rms of the
@@ -43,21 +45,6 @@ HISTORY = {"hold": 1, "taylor2": 1, "hermite5": 2, "newton5": 6}
 #: Order of the extrapolation error in H of the value (e ~ H^order); a rate loses one order per
 #: derivative.
 ERROR_ORDER = {"hold": 1, "taylor2": 3, "hermite5": 6, "newton5": 6}
-
-
-def _isolator(bc) -> tuple[str, tuple[str, ...]]:
-    use_rates = _parameter(bc, "use_rate_inputs")
-    if use_rates in (True, 1, "true", "1"):
-        return "hermite5", ("theta", "theta_dot", "theta_ddot")
-    return "newton5", ("theta",)
-
-
-def _sensor(bc) -> tuple[str, tuple[str, ...]]:
-    return "taylor2", ("phi", "phi_dot", "phi_ddot")
-
-
-#: modelIdentifier -> f(bound component) -> (kind, the inputs as (value, rate, second rate) or (value,)).
-EXTRAPOLATIONS = {"QzsIsolator": _isolator, "TiltSensor": _sensor}
 
 
 def _parameter(bc, name: str):
@@ -91,8 +78,8 @@ def coupling_specs(bound, columns: list[str]) -> list[CouplingSpec]:
     specs = []
     by_end = {(c.end_element, c.end_connector): c for c in bound.scenario.connections}
     for bc in bound.components:
-        rule = EXTRAPOLATIONS.get(bc.md.coSimulation.modelIdentifier if bc.md.coSimulation else "")
-        kind, group = rule(bc) if rule else ("hold", ())
+        declared = traits(bc.md.coSimulation.modelIdentifier if bc.md.coSimulation else "")
+        kind, group = declared.extrapolation(lambda name: _parameter(bc, name))
         group_conns = [by_end.get((bc.name, g)) for g in group]
         group_cols = tuple(col.get(f"{c.start_element}.{c.start_connector}", -1) if c else -1
                            for c in group_conns)
