@@ -22,7 +22,8 @@ from ..models.ensemble_stats import percentiles
 from ..models.short_term import ShortTerm, ShortTermStats, pooled
 
 __all__ = ["SIGNALS", "ShortTermFigures", "short_term_columns", "stats_of_row", "summary",
-           "markdown_lines", "csv_columns", "signal_columns", "csv_values", "PREFIX", "METHOD"]
+           "markdown_lines", "csv_columns", "signal_columns",
+           "stop_column", "csv_values", "PREFIX", "METHOD"]
 
 #: what is measured: the deck, the payload on the isolator, the relative angle, the payload's
 #: acceleration on the isolator and rigidly mounted (the deck's)
@@ -42,7 +43,7 @@ METHOD = ("over the second half of each run: rms about zero; sigma about the mea
 
 def short_term_columns() -> list[str]:
     """The row columns :meth:`ShortTermFigures.figures` writes, in order."""
-    return [f"{PREFIX}window"] + [f"{PREFIX}{s}_{f}" for s in SIGNALS for f in RAW]
+    return [f"{PREFIX}window"] + [f"{PREFIX}{s}_{f}" for s in SIGNALS for f in RAW] + [f"{PREFIX}stop_time"]
 
 
 class _SecondDifference:
@@ -69,7 +70,8 @@ class ShortTermFigures:
     ``figures()``: the row's ``st_*`` columns). ``columns`` maps each of :data:`SIGNALS` to its
     results column, or None: then it is the second time derivative of ``derive_from[signal]``."""
 
-    def __init__(self, t0: float, t_end: float, columns: dict, derive_from: dict | None = None):
+    def __init__(self, t0: float, t_end: float, columns: dict, derive_from: dict | None = None,
+                 stop_time: str | None = None):
         self.t0, self.t_end = float(t0), float(t_end)
         self.start = self.t0 + 0.5 * (self.t_end - self.t0)
         self.columns = dict(columns)
@@ -77,14 +79,21 @@ class ShortTermFigures:
         self.acc = {s: ShortTerm() for s in SIGNALS}
         self.diff = {s: _SecondDifference() for s in SIGNALS if self.columns.get(s) is None}
         self.index: dict = {}
+        self.stop_column = stop_time  # the isolator's time at its end stops (s, cumulative), if it has one
+        self.stop_index: int | None = None
+        self.stop_time = 0.0
 
     def begin(self, columns: list[str]) -> None:
         for s in SIGNALS:
             name = self.columns.get(s) or self.derive_from[s]
             self.index[s] = columns.index(name)
+        if self.stop_column is not None:
+            self.stop_index = columns.index(self.stop_column)
 
     def write(self, rows: np.ndarray) -> None:
         t = rows[:, 0]
+        if self.stop_index is not None and len(rows):
+            self.stop_time = max(self.stop_time, float(np.max(rows[:, self.stop_index])))
         steady = t >= self.start - 1e-9
         for s in SIGNALS:
             x = rows[:, self.index[s]]
@@ -108,6 +117,7 @@ class ShortTermFigures:
             row.update({f"{PREFIX}{s}_mean": _finite(r.mean), f"{PREFIX}{s}_rms": _finite(r.rms),
                         f"{PREFIX}{s}_up": float(r.upcrossings), f"{PREFIX}{s}_max": _finite(r.max_abs),
                         f"{PREFIX}{s}_sigc": _finite(r.significant_counted), f"{PREFIX}{s}_cycles": float(cycles)})
+        row[f"{PREFIX}stop_time"] = _finite(self.stop_time)
         return row
 
 
@@ -126,6 +136,12 @@ def signal_columns(bound, lay) -> tuple[dict, dict]:
                "phi_ddot": phi_ddot if phi_ddot in outputs else None,
                "theta_ddot": theta_ddot if theta_ddot in outputs else None}
     return columns, {"phi_ddot": lay.phi, "theta_ddot": lay.theta}
+
+
+def stop_column(bound, lay) -> str | None:
+    """The isolator's ``stop_time`` output (s spent at its end stops), if it has one."""
+    name = f"{lay.isolator}.stop_time"
+    return name if name in {f"{c.name}.{v.name}" for c in bound.components for v in c.outputs()} else None
 
 
 def _finite(v: float) -> float:
