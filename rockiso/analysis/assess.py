@@ -284,7 +284,8 @@ def run_figures(bound) -> AssessSink:
     t_end = scn.start_time + scn.n_steps * scn.step_size
     columns, derive_from = short_term_figures.signal_columns(bound, lay)
     sink = AssessSink(scn.start_time, t_end, lay.theta, lay.phi, lay.psi, lay.platform,
-                      short_term_figures.ShortTermFigures(scn.start_time, t_end, columns, derive_from))
+                      short_term_figures.ShortTermFigures(scn.start_time, t_end, columns, derive_from,
+                                                          short_term_figures.stop_column(bound, lay)))
     run_bound(bound, sink=sink)
     return sink
 
