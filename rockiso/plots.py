@@ -21,7 +21,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["png", "run_figure", "sweep_figure", "statics_figure", "frequency_response_figure",
            "damping_figure", "experiments_figure", "frf_figure", "linear_time_figure",
-           "linear_transfer_figure", "calibration_figure", "assess_figure", "design_figure"]
+           "linear_transfer_figure", "calibration_figure", "assess_figure", "design_figure",
+           "operability_figure", "operability_mark", "OPERABILITY_MARKS"]
 
 
 def _figure(**kw) -> "Figure":
@@ -552,3 +553,60 @@ def _rectangle(*args, **kw):
     from matplotlib.patches import Rectangle
 
     return Rectangle(*args, **kw)
+
+
+# ------------------------------------------------------------------------------ operability
+
+#: how operability.png marks a cell: (text, colour) per verdict
+OPERABILITY_MARKS = {"both": ("I+R", "#1a9641"), "isolated": ("I", "#2b83ba"), "rigid": ("R", "#fdae61"),
+                     "neither": ("x", "#d7191c"), "failed": ("?", "#7b3294"), "beyond_rao": ("L", "#7b3294"),
+                     "beyond_mechanism": ("M", "#7b3294")}
+
+
+def operability_mark(cell) -> str:
+    """The key of :data:`OPERABILITY_MARKS` for one cell of an operability study."""
+    if cell.status in ("failed", "beyond_rao"):
+        return cell.status
+    if cell.isolated and cell.rigid:
+        return "both"
+    if cell.isolated:
+        return "isolated"
+    if cell.rigid:
+        return "rigid"
+    return "beyond_mechanism" if cell.status == "beyond_mechanism" else "neither"
+
+
+def operability_figure(op):
+    """operability.png: the scatter diagram as a heatmap of occurrence (log scale), one panel per heading,
+    each cell that occurs marked: operable with the isolator and rigidly mounted (I+R), with the isolator
+    only (I), rigidly mounted only (R), neither (x), not simulated (?), beyond the RAO's linear range
+    (L), the mechanism folded (M)."""
+    sd = op.scatter
+    n = len(op.headings)
+    fig = _figure(figsize=(min(6 + 5 * n, 24), 6.5))
+    axes = fig.subplots(1, n, squeeze=False)[0]
+    occ = np.where(sd.occurrences > 0, sd.occurrences, np.nan)
+    shares = op.shares()
+    for ax, h in zip(axes, op.headings):
+        logs = np.log10(occ)
+        im = ax.imshow(logs, origin="lower", cmap="Greys", aspect="auto", alpha=0.55,
+                       vmin=np.nanmin(logs) - 0.5, vmax=np.nanmax(logs))
+        for c in (c for c in op.cells if c.heading == h):
+            text, colour = OPERABILITY_MARKS[operability_mark(c)]
+            ax.text(c.cell.col, c.cell.row + 0.12, text, ha="center", va="center", fontsize=9, color=colour,
+                    fontweight="bold")
+            ax.text(c.cell.col, c.cell.row - 0.25, f"{100 * c.cell.probability:.2g}%", ha="center", va="center",
+                    fontsize=5.5, color="0.25")
+        ax.set_xticks(range(len(sd.periods)), [f"{p:g}" for p in sd.periods], fontsize=7)
+        ax.set_yticks(range(len(sd.hs)), [f"{v:g}" for v in sd.hs], fontsize=7)
+        ax.set_xlabel(f"{sd.kind} [s]")
+        ax.set_ylabel("Hs [m]")
+        s = shares[str(h)]
+        where = "" if h is None else f"heading {h:g} deg: "
+        ax.set_title(f"{where}operable {100 * s['isolated']:.1f} % isolated, {100 * s['rigid']:.1f} % rigid",
+                     fontsize=9)
+        ax.grid(False)
+    fig.colorbar(im, ax=list(axes), label="log10 occurrences", shrink=0.8)
+    legend = "; ".join(f"{t}: {k.replace('_', ' ')}" for k, (t, _) in OPERABILITY_MARKS.items())
+    fig.suptitle(f"{op.scenario} over {sd.name} ({len(op.seeds)} seeds a cell). {legend}", fontsize=8)
+    return fig

@@ -28,6 +28,7 @@ BASE = {
     "sweep": ["paper-T3-A3", "--param", "isolator.k=100,200", "--stop-time", "0.1", "--out", "{out}"],
     "assess": ["--duration", "20", "--seeds", "1", "--out", "{out}"],
     "design": ["--vary", "isolator.dh=0,1e-4", "--duration", "20", "--seeds", "1", "--out", "{out}"],
+    "operability": ["--limit", "phi_mpm_deg=5", "--duration", "20", "--seeds", "1", "--out", "{out}"],
     "frf": ["--amplitude", "3", "--points", "2", "--out", "{out}"],
     "linear": ["paper-T3-A3", "--stop-time", "60", "--out", "{out}"],
     "calibrate": ["--periods", "8", "--out", "{out}"],
@@ -36,7 +37,8 @@ BASE = {
 }
 
 #: options that take a number although argparse reads them as text
-TEXT_NUMBERS = {("assess", "--duration"), ("design", "--duration")}
+TEXT_NUMBERS = {("assess", "--duration"), ("design", "--duration"), ("operability", "--duration"),
+                ("operability", "--run-duration")}
 
 NONSENSE_REALS = ["nan", "inf", "-inf", "1e300", "-1e300"]
 NONSENSE_WHOLE = ["nan", "1e300", "-1e300", "1000000000000"]

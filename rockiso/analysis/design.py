@@ -98,7 +98,6 @@ def _check_sets(axes: list[_Axis], iso: str, sets) -> None:
 
 def _axes(bound, lay, vary: list[str]) -> tuple[list[_Axis], float]:
     from ..models.qzs_params import DERIVED_SOURCES
-    from ..sweep import parse_axis
 
     iso = lay.isolator
     bc = bound.component(iso)

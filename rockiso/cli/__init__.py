@@ -29,6 +29,7 @@ COMMAND_MODULES = (
     "rockiso.cli.sweep",
     "rockiso.cli.assess",
     "rockiso.cli.design",
+    "rockiso.cli.operability",
     "rockiso.cli.frf",
     "rockiso.cli.linear",
     "rockiso.cli.calibrate",
