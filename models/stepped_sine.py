@@ -7,13 +7,18 @@ branches and can be compared point by point):
 * the base motion is theta = A sin(2 pi f t + phase) with a whole number ``steps_per_period`` of
   equal samples per period; the first frequency starts at rest with a C2 ramp over
   ``ramp_periods`` periods (:class:`~.excitation.Harmonic`);
-* each frequency is held for whole periods until the first harmonic of phi over the last
-  ``measure_periods`` periods differs from that over the ``measure_periods`` before by less than
-  ``tolerance`` (relative): the measurement no longer changes. That window is the measurement (at
-  least ``min_periods``, at most ``max_periods``; a frequency that never settles is flagged and
-  measured over its last window). A decaying transient fails the test until it is small; a free
-  oscillation that never decays (an undamped neutral platform) at another frequency averages out of
-  the window and need not fail it;
+* each frequency is held for whole periods until it has *settled*: the first harmonic of phi over the
+  last ``measure_periods`` periods differs by at most ``tolerance`` (relative) from that over each of
+  the ``settle_windows - 1`` windows of ``measure_periods`` before it (:meth:`SweepProtocol.criterion`).
+  That window is the measurement (held at least ``min_periods``, at most ``max_periods``; a frequency
+  that never settles is flagged and measured over its last window, and the jump detection leaves it
+  out). Three windows rather than two: a decaying transient beating against the drive can make two
+  windows agree by chance at one beat; measured on the isolator's sweeps (direct integration, 15 deg,
+  both models), two windows agreeing to 1e-3 left errors of up to 2.7e-3 against the value after 300
+  periods, three windows 1.1e-3. A free oscillation that never decays (an undamped neutral platform)
+  keeps the windows apart, and such a point stays flagged: it has no steady state to measure. (One
+  that decays slowly leaves in every window a bias of about its amplitude over W |f_n - f|/f, which
+  consecutive windows share while it lasts: the test bounds the change, not that bias);
 * every frequency starts at a peak of theta (phase pi/2) and lasts whole periods, so the next one
   starts at a peak too: theta and theta' are continuous through each frequency change (only theta''
   jumps, by A (w_new^2 - w_old^2)), and the plant's state carries on.
@@ -51,18 +56,33 @@ class SweepProtocol:
     max_periods: int = spec(300, "1", "periods held at most before a frequency is given up as "
                             "not settled (and measured over its last measure_periods)", 1, 1000000,
                             kind="integer")
-    tolerance: float = spec(1e-4, "1", "largest relative difference between the first harmonics "
-                            "of phi over two consecutive measure_periods windows", 0.0, 1.0,
-                            lo_open=True)
+    tolerance: float = spec(1e-3, "1", "largest relative difference between the first harmonic of "
+                            "phi over the last measure_periods window and each of the settle_windows - 1 "
+                            "windows before it (1e-3: 0.009 dB)", 0.0, 1.0, lo_open=True)
     measure_periods: int = spec(10, "1", "whole periods of a measurement window", 1, 100000,
                                 kind="integer")
+    settle_windows: int = spec(3, "1", "consecutive measure_periods windows that must agree within "
+                               "tolerance", 2, 100, kind="integer")
 
     def __post_init__(self) -> None:
         validate_dataclass(self)
-        least = max(self.min_periods, 2 * self.measure_periods)
-        if self.max_periods < least:
+        if self.max_periods < self.least_periods:
             raise ParameterError("max_periods", self.max_periods,
-                                 f"max_periods >= {least} (min_periods and two measure_periods windows)")
+                                 f"max_periods >= {self.least_periods} (min_periods and "
+                                 f"{self.settle_windows} measure_periods windows)")
+
+    @property
+    def least_periods(self) -> int:
+        """The fewest periods a frequency is held (the settling test needs its windows)."""
+        return max(self.min_periods, self.settle_windows * self.measure_periods)
+
+    def criterion(self) -> str:
+        """The settling criterion in words."""
+        W, k = self.measure_periods, self.settle_windows
+        return (f"a frequency has settled when the first harmonic of phi over its last {W} periods is within "
+                f"{self.tolerance:g} (relative) of that over each of the {k - 1} windows of {W} periods "
+                f"before it; held {self.least_periods} to {self.max_periods} periods, a point that does "
+                f"not settle is flagged and left out of the jump detection")
 
 
 class Plant(Protocol):
@@ -159,9 +179,11 @@ def stepped_sine(plant: Plant, frequencies_hz, amplitude: float, protocol: Sweep
             del ph_tail[:-W]
             P.append(first_harmonic(ph, N))
             Q.append(first_harmonic(th, N))
-            if j >= max(2 * W, proto.min_periods):
-                a, b = np.mean(P[-W:]), np.mean(P[-2 * W:-W])
-                if abs(a - b) <= proto.tolerance * max(abs(a), scale):
+            if j >= proto.least_periods:
+                a = np.mean(P[-W:])
+                limit = proto.tolerance * max(abs(a), scale)
+                if all(abs(a - np.mean(P[-(q + 1) * W:-q * W])) <= limit
+                       for q in range(1, proto.settle_windows)):
                     ok = True
                     break
         W = min(W, len(P))
@@ -182,24 +204,30 @@ def find_jumps(frequency_hz, up_response, down_response, tolerance: float = 0.05
 
     The two sweeps *part* at a frequency where their complex responses differ by more than
     ``tolerance`` relative to the larger, both having settled there (``settled``: a boolean mask,
-    default all; a point that did not settle may differ for want of a steady state). Returns ``(up_sweep_jump_hz, down_sweep_jump_hz, parted)``:
-    the first frequency above the parted band, where the up sweep has jumped back onto the down
-    sweep's branch, and the first frequency below it, where the down sweep has jumped onto the up
-    sweep's; None where the band reaches the end of the grid (that sweep never jumps) or when the
-    sweeps never part. The fold itself lies within one frequency step before the returned frequency.
+    default all; a point that did not settle may differ for want of a steady state, and it takes no
+    part: neither as a parted point nor as the point a jump lands on). Returns
+    ``(up_sweep_jump_hz, down_sweep_jump_hz, parted)``: the first settled frequency above the parted
+    band where the sweeps agree again (the up sweep has jumped back onto the down sweep's branch),
+    and the last settled one below it (where the down sweep has jumped onto the up sweep's); None
+    where there is no such frequency in the grid (that sweep never jumps within it) or when the
+    sweeps never part. The fold itself lies between the returned frequency and its neighbour in the
+    band.
     """
     f = np.asarray(frequency_hz, dtype=float)
     u, d = np.asarray(up_response), np.asarray(down_response)
+    ok = np.ones(f.size, dtype=bool) if settled is None else np.asarray(settled, dtype=bool)
     big = np.maximum(np.abs(u), np.abs(d))
-    parted = np.abs(u - d) > tolerance * np.where(big > 0, big, 1.0)
-    if settled is not None:
-        parted &= np.asarray(settled, dtype=bool)
+    with np.errstate(invalid="ignore"):
+        apart = np.abs(u - d) > tolerance * np.where(big > 0, big, 1.0)
+    parted = apart & ok
     idx = np.flatnonzero(parted)
     if idx.size == 0:
         return None, None, parted
     hi, lo = idx[-1], idx[0]
-    up_jump = float(f[hi + 1]) if hi + 1 < f.size else None
-    down_jump = float(f[lo - 1]) if lo > 0 else None
+    above = [i for i in range(hi + 1, f.size) if ok[i] and not apart[i]]
+    below = [i for i in range(lo - 1, -1, -1) if ok[i] and not apart[i]]
+    up_jump = float(f[above[0]]) if above else None
+    down_jump = float(f[below[0]]) if below else None
     return up_jump, down_jump, parted
 
 

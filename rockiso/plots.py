@@ -218,14 +218,15 @@ def _sets_caption(sets) -> str:
     return "\n" + "\n".join(textwrap.wrap(", ".join(parts), 110))
 
 
-def _frf_magnitude(ax: "Axes", frf, fd: np.ndarray, lin: np.ndarray, curve) -> None:
-    import math
-
+def _frf_magnitude(ax: "Axes", frf, fd: np.ndarray, lin, iso, curve) -> None:
     f = frf.frequency_hz
-    with np.errstate(divide="ignore"):
-        ax.plot(fd, 20 * np.log10(np.abs(lin)), color="k", lw=1.0,
-                label="linearised model (python-control Bode)" if np.any(lin != 0) else
-                "linearised model: G(s) = 0 (no linear stiffness or damping)")
+    if lin is not None:
+        g = np.abs(lin)
+        ax.plot(fd, 20 * np.log10(np.where(g > 0, g, np.nan)), color="k", lw=1.0,
+                label="linearised model (python-control Bode)")
+    ref = frf.linear_isolator()
+    ax.plot(fd, 20 * np.log10(np.abs(iso)), color="C2", lw=1.3, ls="--",
+            label=f"linear isolator: {ref.label}, matched at the base amplitude")
     if curve is not None:
         W = curve.Omega / (2 * math.pi)
         note = frf.averaging_note()
@@ -244,14 +245,14 @@ def _frf_magnitude(ax: "Axes", frf, fd: np.ndarray, lin: np.ndarray, curve) -> N
         ax.plot(f[s.settled], T[s.settled], mk, color=col, ms=6, label=f"co-simulation, {name}")
         if (~s.settled).any():
             ax.plot(f[~s.settled], T[~s.settled], mk, mfc="none", color=col, ms=8,
-                    label=f"{name}: not settled")
+                    label=f"{name}: not settled (no part in the jumps)")
     for v, name, col, y in ((frf.up_sweep_jump_hz, "up-sweep jump", "C0", 0.10),
                             (frf.down_sweep_jump_hz, "down-sweep jump", "C3", 0.02)):
         if v is not None:
             ax.axvline(v, color=col, ls=":", lw=1.2)
             ax.annotate(f"{name} {v:.4g} Hz", (v, y), xycoords=("data", "axes fraction"), color=col,
                         fontsize=8, ha="center", va="bottom", bbox=dict(fc="white", ec="none", alpha=0.8))
-    T_all = np.concatenate([frf.up.transmissibility, frf.down.transmissibility])
+    T_all = np.concatenate([frf.up.transmissibility, frf.down.transmissibility, np.abs(iso)])
     T_all = T_all[np.isfinite(T_all) & (T_all > 0)]
     if T_all.size:
         lo, hi = 20 * np.log10(T_all.min()), 20 * np.log10(T_all.max())
@@ -259,26 +260,33 @@ def _frf_magnitude(ax: "Axes", frf, fd: np.ndarray, lin: np.ndarray, curve) -> N
     ax.set_xscale("log")
     ax.set_xlim(f[0] / 1.08, f[-1] * 1.08)
     ax.set_ylabel("transmissibility |phi_1|/|theta_1| [dB]")
+    note = frf.linearised_note()
     ax.set_title(f"QzsIsolator ({frf.model} model), stepped sine, theta amplitude "
                  f"{math.degrees(frf.amplitude):.4g} deg"
-                 + (f"\n{frf.label}" if frf.label else _sets_caption(frf.sets)), fontsize=10)
+                 + (f"\n{frf.label}" if frf.label else _sets_caption(frf.sets))
+                 + (f"\n{note}" if note else ""), fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="best")
 
 
-def _frf_phase(ax: "Axes", frf, fd: np.ndarray, lin: np.ndarray, curve) -> None:
-    import math
-
+def _frf_phase(ax: "Axes", frf, fd: np.ndarray, lin, iso, curve) -> None:
     f = frf.frequency_hz
-    # phases drawn continuous: the Bode unwrapped along frequency, every other phase within 180 deg
-    # of it at the same frequency (the JSON keeps (-180, 180])
-    ref_deg = np.degrees(np.unwrap(np.angle(lin)))
+    # every phase drawn continuous: the linear isolator's unwrapped along frequency, each sweep
+    # unwrapped along its points (FrfResult.unwrapped_phase_deg), the others within 180 deg of the
+    # linear isolator at the same frequency (the JSON keeps (-180, 180] beside the unwrapped phases)
+    ref_deg = np.degrees(np.unwrap(np.angle(iso)))
 
     def near_ref(x, deg):
         ref = np.interp(np.log(np.clip(x, fd[0], fd[-1])), np.log(fd), ref_deg)
         return ref + (np.asarray(deg) - ref + 180.0) % 360.0 - 180.0
 
-    ax.plot(fd, ref_deg, color="k", lw=1.0)
+    ax.plot(fd, ref_deg, color="C2", lw=1.3, ls="--")
+    phases = [ref_deg]
+    if lin is not None:
+        ok = np.isfinite(lin)
+        ph = near_ref(fd[ok], np.degrees(np.unwrap(np.angle(lin[ok]))))
+        ax.plot(fd[ok], ph, color="k", lw=1.0)
+        phases.append(ph)
     if curve is not None:
         W = curve.Omega / (2 * math.pi)
         for col in range(2):
@@ -287,11 +295,10 @@ def _frf_phase(ax: "Axes", frf, fd: np.ndarray, lin: np.ndarray, curve) -> None:
                 x = np.where(m, W[:, col], np.nan)
                 ax.plot(x, near_ref(np.nan_to_num(x, nan=fd[0]), np.degrees(curve.phase[:, col]))
                         + np.where(np.isfinite(x), 0.0, np.nan), ls, color="0.55", lw=1.6, zorder=1)
-    phases = [ref_deg]
     for s, mk, col in ((frf.up, "^", "C0"), (frf.down, "v", "C3")):
         if s.info.get("not_run"):
             continue
-        ph = near_ref(f, s.phase_deg)
+        ph = frf.unwrapped_phase_deg(s)
         ax.plot(f, ph, mk + "-", color=col, ms=5, lw=0.8)
         phases.append(ph)
     for v, col in ((frf.up_sweep_jump_hz, "C0"), (frf.down_sweep_jump_hz, "C3")):
@@ -312,20 +319,22 @@ def _frf_phase(ax: "Axes", frf, fd: np.ndarray, lin: np.ndarray, curve) -> None:
 
 
 def frf_figure(frf, ax: "Axes | None" = None) -> "Figure":
-    """A co-simulated frequency response (rockiso.analysis.frf.FrfResult): both sweeps, the python-control
-    Bode of the linearised model and, for the reduced model, the averaging branches (stable solid,
-    unstable dashed); magnitude [dB] over phase [deg], or only the magnitude into ``ax``."""
+    """A co-simulated frequency response (rockiso.analysis.frf.FrfResult): both sweeps, the linear
+    isolator and the python-control Bode of the linearised model (where it is not zero) and, for the
+    reduced model, the averaging branches (stable solid, unstable dashed); magnitude [dB] over phase
+    [deg] (unwrapped), or only the magnitude into ``ax``."""
     f = frf.frequency_hz
     fd = np.geomspace(f[0] / 1.08, f[-1] * 1.08, 400)
     lin = frf.linearised_response(fd)
+    iso = frf.linear_isolator_response(fd)
     curve = frf.averaging()
     if ax is not None:
-        _frf_magnitude(ax, frf, fd, lin, curve)
+        _frf_magnitude(ax, frf, fd, lin, iso, curve)
         return ax.figure
     fig = _figure(figsize=(10, 8), layout="constrained")
     a1, a2 = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 2]})
-    _frf_magnitude(a1, frf, fd, lin, curve)
-    _frf_phase(a2, frf, fd, lin, curve)
+    _frf_magnitude(a1, frf, fd, lin, iso, curve)
+    _frf_phase(a2, frf, fd, lin, iso, curve)
     return fig
 
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from rockiso.cli import main
-from rockiso.analysis.frf import eq18_sets, run_frf
+from rockiso.analysis.frf import eq18_sets, frequencies, run_frf
 from rockiso.models.qzs_dynamics import ReducedModel
-from rockiso.models.stepped_sine import DirectPlant, find_jumps, stepped_sine
+from rockiso.models.stepped_sine import DirectPlant, SweepProtocol, find_jumps, stepped_sine
 
 sys.path.insert(0, str(Path(__file__).parent))
 from cosim_helpers import fmu_env, scenario_fmus  # noqa: E402,F401
@@ -132,3 +132,107 @@ def test_ctrl_c_stops_both_workers_and_releases_them(fmus):
                 sets=eq18_sets(0.3), fmus=fmus, progress=progress)
     assert len(calls) == 1 and calls[0][1] == 1  # after the first frequency of one direction
     assert multiprocessing.active_children() == []
+
+
+# ------------------------------------------------------------------ one set of limits, the outputs
+
+@pytest.mark.parametrize("call, args, message", [
+    (lambda: frequencies(0.01, 50.0, 3), ["--f-min", "0.01", "--f-max", "50", "--points", "3"],
+     "--f-max = 50 Hz is out of range: valid is 0.0001 Hz <= f <= 10 Hz"),
+    (lambda: frequencies(1e-5, 1.0, 3), ["--f-min", "1e-5", "--f-max", "1"], "--f-min = 1e-05 Hz is out of range"),
+    (lambda: frequencies(0.1, 1.0, 1), ["--points", "1"], "--points = 1 is out of range"),
+    (lambda: frequencies(0.1, 1.0, 5000), ["--points", "5000"], "--points = 5000 is out of range"),
+    (lambda: eq18_sets(-1.0), ["--model", "reduced", "--eq18", "-1"], "--eq18 = -1 is out of range"),
+    (lambda: eq18_sets(11.0), ["--model", "reduced", "--eq18", "11"], "--eq18 = 11 is out of range"),
+    (lambda: run_frf(math.radians(100.0)), ["--amplitude", "100"], "--amplitude = 100 deg is out of range"),
+    (lambda: run_frf(0.1, points=2000, protocol=SweepProtocol(max_periods=1000)),
+     ["--points", "2000", "--max-periods", "1000"], "more than the limit of 1e+08 steps a run"),
+])
+def test_the_api_and_the_command_line_refuse_the_same_values(call, args, message, tmp_path, capsys):
+    from rockiso.errors import RockisoError
+
+    with pytest.raises(RockisoError) as api:
+        call()
+    assert message in str(api.value)
+    cli = ["frf"] + (["--amplitude", "5"] if "--amplitude" not in args else []) + args
+    assert main(cli + ["--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    # the same words: the command line adds only its prefix
+    assert str(api.value) in err
+
+
+def _result(params, model, freqs, label=""):
+    from rockiso.analysis.frf_result import FrfResult, not_run
+
+    f = np.asarray(freqs, dtype=float)
+    return FrfResult(model, 0.26, f, not_run(f), not_run(f), None, None, np.zeros(f.size, dtype=bool),
+                     params, label=label)
+
+
+def test_a_linearised_model_that_is_zero_is_left_out_not_minus_infinity():
+    from rockiso.models.qzs_params import IsolatorParameters
+
+    # the reduced model without c_t or friction: G(s) = 0 s/(I s^2) = 0
+    r = _result(IsolatorParameters(c_t=0.0, mu=0.0), "reduced", np.geomspace(0.05, 0.5, 5))
+    assert r.linearised_response(r.frequency_hz) is None and "G(s) = 0" in r.linearised_note()
+    text = r.text()
+    assert "inf" not in text and "G(s) = 0" in text
+    data = _strict_json(r.json_bytes().decode())
+    assert data["linearised"] is None and data["linearised_note"]
+    rows = r.csv_bytes().decode().splitlines()
+    assert rows[0].endswith("linear_isolator_transmissibility,linear_isolator_phase_deg")
+    assert all(",,," in row for row in rows[1:])  # empty linearised cells, not "-inf"
+    # the linear isolator is there, finite: Eq. (17) has no coupling, so it is the spring-damper
+    assert data["linear_isolator"]["name"] == "spring_damper"
+    assert all(math.isfinite(x) for x in data["linear_isolator"]["transmissibility"])
+    assert r.plot_png()[:4] == b"\x89PNG"
+    # with damping it is back, finite
+    r2 = _result(IsolatorParameters(c_t=0.01), "reduced", r.frequency_hz)
+    assert np.all(np.isfinite(r2.linearised_response(r2.frequency_hz)))
+
+
+def test_averaging_jumps_are_reported_only_inside_the_swept_range():
+    # Eq. (18) at Theta 0.26, zeta 0.17: folds at 0.649 and 0.776 Hz (docs/derivation.md section 6)
+    r = _result(eq18_params(0.17), "reduced", np.linspace(0.60, 0.90, 5))
+    av = r.averaging_summary()
+    assert av["down_sweep_jump_hz"] == pytest.approx(0.649, abs=2e-3)
+    assert av["up_sweep_jump_hz"] == pytest.approx(0.776, abs=2e-3)
+    inside = _result(eq18_params(0.17), "reduced", np.linspace(0.70, 0.90, 5)).averaging_summary()
+    assert inside["down_sweep_jump_hz"] is None and inside["up_sweep_jump_hz"] == pytest.approx(0.776, abs=2e-3)
+    assert "down-sweep fold at 0.6488 Hz lies outside the swept 0.7-0.9 Hz" in inside["note"]
+    outside = _result(eq18_params(0.17), "reduced", np.linspace(1.0, 2.0, 5)).averaging_summary()
+    assert outside["down_sweep_jump_hz"] is None and outside["up_sweep_jump_hz"] is None
+
+
+def _wrap_free(phases_deg):
+    """No step between adjacent points larger than a jump between branches could make."""
+    d = np.abs(np.diff(np.asarray([p for p in phases_deg if p is not None])))
+    return d.max() < 90.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", ["full", "reduced"])
+def test_frf_on_its_defaults_settles_at_every_point(model, fmu_env, capsys):
+    # the design the FMU's defaults are to become (h = h_c + 0.1 mm, c_t = 0.003 N m s/rad), given
+    # explicitly until they are: the paper's bare isolator has no viscous damping, and its free
+    # oscillations never decay (flagged, not settled)
+    from rockiso.models.qzs_params import IsolatorParameters
+
+    design = ["--set", f"isolator.h={IsolatorParameters().h + 1e-4!r}", "--set", "isolator.c_t=0.003"]
+    assert main(["frf", "--amplitude", "15", "--model", model, "--json"] + design) == 0
+    data = _strict_json(capsys.readouterr().out)
+    n = len(data["frequency_hz"])
+    assert n == 20
+    for d in ("up", "down"):
+        assert all(data[d]["settled"]), (d, data[d]["settled"])
+        assert _wrap_free(data[d]["phase_unwrapped_deg"])
+    assert data["jump_detection_points"] == n
+    lo, hi = data["frequency_hz"][0], data["frequency_hz"][-1]
+    for key in ("up_sweep_jump_hz", "down_sweep_jump_hz"):
+        assert data[key] is None or lo <= data[key] <= hi
+        if data["averaging"] is not None:
+            v = data["averaging"][key]
+            assert v is None or lo <= v <= hi
+    assert data["linearised"] is None or all(x is not None for x in data["linearised"]["transmissibility"])
+    assert data["linear_isolator"]["keeps"] and data["settle_criterion"].startswith("a frequency has settled")

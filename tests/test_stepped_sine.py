@@ -51,7 +51,7 @@ def test_linear_plant_sweep_matches_the_closed_form():
     G = p.c_t / (p.I_phi * 2j * math.pi * f + p.c_t)
     assert res.settled.all()
     np.testing.assert_allclose(res.response, G, rtol=1e-6)
-    assert np.all(res.periods >= 2 * SweepProtocol().measure_periods)
+    assert np.all(res.periods >= SweepProtocol().least_periods)
 
 
 def test_find_jumps_reports_the_first_frequency_back_on_the_other_branch():
@@ -139,3 +139,62 @@ def test_describing_function_model_reproduces_the_averaging_transmissibility(The
         G = linear_models(p, "reduced", rho=b.rho)["equivalent_linear"]
         T = abs(complex(G.tf(1j * Omega * w0)))
         assert T == pytest.approx(b.transmissibility, rel=1e-9)
+
+
+class _ToyPlant:
+    """A constructed plant with a known answer: phi = Re(H theta) plus a free oscillation of
+    amplitude B at f_n that decays at the rate ``decay`` [1/s] (0: never)."""
+
+    def __init__(self, H, B, f_n, decay):
+        self.H, self.B, self.f_n, self.decay = H, B, f_n, decay
+        self.t_start = None
+
+    def start(self, excitation, t0, step):
+        self.e, self.t0, self.step, self.i = excitation, t0, step, 0
+        if self.t_start is None:
+            self.t_start = t0
+
+    def run(self, n):
+        t = self.t0 + (self.i + np.arange(1, n + 1)) * self.step
+        self.i += n
+        th = np.array([self.e(x)[0] for x in t])
+        w = 2 * math.pi / self.e.period
+        drive = self.e.amplitude * np.imag(self.H * np.exp(1j * (w * t + self.e.phase)))
+        free = self.B * np.exp(-self.decay * (t - self.t_start)) * np.sin(2 * math.pi * self.f_n * t)
+        return th, drive + free
+
+
+@pytest.mark.parametrize("f_n, decay", [(0.113, 0.01), (0.13, 0.003)])
+def test_a_settled_point_is_within_its_tolerance_of_the_true_response(f_n, decay):
+    # a transient five times the response beating against the drive: the settled value is the known
+    # H to twice the tolerance (two windows agreeing would take the second case 2.8e-3 from it)
+    H = 0.37 * np.exp(-3.0j)
+    proto = SweepProtocol(ramp_periods=0)
+    res = stepped_sine(_ToyPlant(H, 0.2, f_n, decay), [0.1], 0.1, proto)
+    assert res.settled.all()
+    assert abs(res.response[0] - H) <= 2 * proto.tolerance * abs(H)
+    two = stepped_sine(_ToyPlant(H, 0.2, f_n, decay), [0.1], 0.1, SweepProtocol(ramp_periods=0, settle_windows=2))
+    assert abs(two.response[0] - H) >= abs(res.response[0] - H) or f_n == 0.113
+
+
+def test_a_free_oscillation_that_never_decays_is_not_settled():
+    proto = SweepProtocol(ramp_periods=0, max_periods=200)
+    res = stepped_sine(_ToyPlant(0.37, 0.05, 0.1237, 0.0), [0.1], 0.1, proto)
+    assert not res.settled.any() and res.periods[0] == 200
+
+
+def test_the_settling_criterion_is_three_windows():
+    p = SweepProtocol()
+    assert (p.tolerance, p.measure_periods, p.settle_windows, p.least_periods) == (1e-3, 10, 3, 30)
+    assert "within 0.001 (relative) of that over each of the 2 windows of 10 periods" in p.criterion()
+    with pytest.raises(ParameterError, match="max_periods"):
+        SweepProtocol(max_periods=25)
+
+
+def test_points_that_did_not_settle_take_no_part_in_the_jumps():
+    f = np.arange(10.0)
+    up = np.array([1, 1, 1, 5, 5, 5, 1, 1, 1, 1], dtype=complex)
+    down = np.ones(10, dtype=complex)
+    settled = np.ones(10, dtype=bool)
+    settled[[2, 6]] = False  # the points a jump would land on
+    assert find_jumps(f, up, down, settled=settled)[:2] == (7.0, 1.0)

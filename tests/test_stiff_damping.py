@@ -158,7 +158,7 @@ def test_a_short_heavily_damped_run_runs(tmp_path, fmu_env):
 
 def test_frf_refuses_a_damper_too_stiff_for_its_sweep_before_it_starts(capsys, fmu_env, monkeypatch):
     # frf steps the FMU through a session of its own, not a run: its least simulated time is known
-    # from the frequencies (two measurement windows of 10 periods each)
+    # from the frequencies (the settling test's three measurement windows of 10 periods each)
     import rockiso.analysis.frf as frf
     from rockiso.cli import main
 
@@ -169,6 +169,6 @@ def test_frf_refuses_a_damper_too_stiff_for_its_sweep_before_it_starts(capsys, f
         code = exc.code
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1, err
-    # 20 periods at each of 0.05, 0.108, 0.232, 0.5 Hz (4 log-spaced, the defaults 0.05-0.5 Hz): 711.8 s
-    assert "about 4.9e+08 evaluations for the 711.8 s that a direction of the sweep simulates at least" in err[0]
+    # 30 periods at each of 0.05, 0.108, 0.232, 0.5 Hz (4 log-spaced, the defaults 0.05-0.5 Hz): 1068 s
+    assert "about 7.3e+08 evaluations for the 1068 s that a direction of the sweep simulates at least" in err[0]
     assert "so that a direction simulates at most 87.4 s" in err[0], err[0]

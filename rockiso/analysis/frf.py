@@ -29,7 +29,6 @@ Example::
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import asdict
 from typing import Callable
@@ -38,7 +37,7 @@ import numpy as np
 
 from ..errors import RockisoError
 from ..models.stepped_sine import SweepProtocol, find_jumps, stepped_sine
-from .frf_plan import MODELS, bind_frf, check_sets, eq18_sets, frequencies
+from .frf_plan import MODELS, bind_frf, check_amplitude, check_sets, check_sweep_size, eq18_sets, frequencies
 from .frf_plant import EnginePlant
 from .frf_result import FrfResult, not_run, sweep_from_job
 
@@ -137,21 +136,20 @@ def run_frf(amplitude: float, *, model: str = "full", f_min: float = 0.05, f_max
 
     if model not in MODELS:
         raise RockisoError(f"--model = {model!r}: valid is 'full' or 'reduced'")
-    if not (math.isfinite(amplitude) and amplitude > 0):
-        raise RockisoError(f"--amplitude = {math.degrees(amplitude)!r} deg is out of range: valid is "
-                           f"amplitude > 0 deg")
+    check_amplitude(amplitude)
     if not set(directions) <= {"up", "down"} or not directions:
         raise RockisoError(f"directions = {directions!r}: valid is 'up', 'down' or both")
     freqs = frequencies(f_min, f_max, points, spacing)
     proto = protocol or SweepProtocol()
+    check_sweep_size(len(freqs), proto)
     sets = list(sets)
     check_sets(sets)
     bound = bind_frf(model, sets, fmus, fmu_dir)
-    # the least a direction simulates: every frequency held for two measurement windows (the steady
-    # test) or min_periods; a damper too stiff for the FMU's integrator over that is refused now
+    # the least a direction simulates: every frequency held for the settling test's windows or
+    # min_periods; a damper too stiff for the FMU's integrator over that is refused now
     from ..run import check_isolator_cost
 
-    least = float(sum(max(proto.min_periods, 2 * proto.measure_periods) / f for f in freqs))
+    least = float(sum(proto.least_periods / f for f in freqs))
     check_isolator_cost(bound, least, "that a direction of the sweep simulates at least",
                         "choose fewer or higher frequencies so that a direction simulates at most")
     iso = bound.component("isolator")
