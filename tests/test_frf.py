@@ -236,3 +236,24 @@ def test_frf_on_its_defaults_settles_at_every_point(model, fmu_env, capsys):
             assert v is None or lo <= v <= hi
     assert data["linearised"] is None or all(x is not None for x in data["linearised"]["transmissibility"])
     assert data["linear_isolator"]["keeps"] and data["settle_criterion"].startswith("a frequency has settled")
+
+
+def test_phase_is_unwrapped_along_frequency():
+    # a response whose phase passes -180 deg: (-180, 180] in phase_deg, continuous in the unwrapped
+    from rockiso.analysis.frf_result import FrfResult, not_run
+    from rockiso.models.qzs_params import IsolatorParameters
+    from rockiso.models.stepped_sine import SteppedSine
+
+    f = np.geomspace(0.1, 0.5, 6)
+    deg = np.array([-170.0, -176.0, -179.5, 179.0, 175.0, 170.0])
+    resp = 0.3 * np.exp(1j * np.radians(deg))
+    up = SteppedSine(f, resp, np.ones(6, dtype=bool), np.full(6, 30), np.zeros(6))
+    r = FrfResult("full", 0.26, f, up, not_run(f), None, None, np.zeros(6, dtype=bool),
+                  IsolatorParameters(h=IsolatorParameters().h + 1e-4, c_t=0.003))
+    data = _strict_json(r.json_bytes().decode())
+    assert max(np.abs(np.diff(data["up"]["phase_deg"]))) > 300  # the wrap
+    unwrapped = np.array(data["up"]["phase_unwrapped_deg"])
+    np.testing.assert_allclose(np.diff(unwrapped), np.diff(np.unwrap(np.radians(deg))) * 180 / np.pi, atol=1e-9)
+    assert _wrap_free(unwrapped)
+    # placed by whole turns near the linear isolator (about -180 deg here, anti-phase)
+    assert abs(unwrapped[0] + 170.0) < 1e-9 or abs(unwrapped[0] - 190.0) < 1e-9
