@@ -33,15 +33,16 @@ import io
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
 from .engines.common import CHUNK_ROWS, RowSink
 from .engines.coupling import CouplingSpec, CouplingMonitor
-from .files import atomic_write_bytes, json_bytes, release_temp, staging_folder, swap_in
+from .files import atomic_write_bytes, atomic_write_files, json_bytes, release_temp, staging_folder, swap_in
 from .quantities import display, is_angle, is_platform_angle
 
-__all__ = ["Results", "ResultsFile", "RunFigures", "ResultStream", "FiguresSink", "PlotData", "write_outputs",
+__all__ = ["Results", "ResultsFile", "RunFigures", "CsvSink", "CommandResult", "FiguresSink", "PlotData", "write_outputs",
            "check_result_folder", "fill_staging", "RESULT_FILES",
            "format_summary", "coupling_warning", "adaptive_warning", "plot_columns", "csv_header", "csv_rows", "MAX_PLOT_POINTS",
            "SPECTRUM_SEGMENT"]
@@ -389,8 +390,30 @@ class _RunInfo:
     adaptive: dict | None = None  # an error-controlled step: tolerance, steps, rejected, ...
 
 
+class CommandResult(Protocol):
+    """What the result of every command offers (``run``'s Results and ResultsFile, ``sweep``'s
+    SweepResult, ``assess``'s Assessment, ``design``'s Design, ``frf``'s FrfResult, ``linear``'s
+    LinearComparison, ``calibrate``'s Calibration, ``paper``'s PaperReproduction):
+
+    - ``summary()``: a dict of plain values, what ``--json`` prints (strict JSON through
+      :func:`rockiso.files.json_bytes`) and the result set's JSON file holds;
+    - ``markdown()``: the report a person reads, what the command prints;
+    - ``plot()``: its figure (a matplotlib Figure);
+    - ``write(out)``: the whole result set written into the folder ``out`` (atomically), -> the paths.
+    """
+
+    def summary(self) -> dict: ...
+
+    def markdown(self) -> str: ...
+
+    def plot(self): ...
+
+    def write(self, out) -> dict[str, Path]: ...
+
+
 class _Figures:
-    """summary() and plot() from :meth:`figures` (a RunFigures), shared by both kinds of results."""
+    """summary(), markdown(), plot() and write() from :meth:`figures` (a RunFigures), shared by both
+    kinds of results."""
 
     def figures(self) -> RunFigures:  # pragma: no cover - the interface
         raise NotImplementedError
@@ -428,6 +451,15 @@ class _Figures:
             "outputs": outputs,
             "coupling": self.coupling if self.coupling is not None else fig.coupling_report(),
         }
+
+    def markdown(self) -> str:
+        """The run's summary as ``rockiso run`` prints it: a table of every output's figures."""
+        return format_summary(self.summary())
+
+    def write(self, out) -> dict[str, Path]:
+        """results.csv, summary.json and plot.png, written atomically together into ``out``."""
+        return atomic_write_files(out, {"results.csv": self.csv_bytes(), "summary.json": self.summary_json(),
+                                        "plot.png": self.plot_png()})
 
     def summary_json(self) -> bytes:
         """summary() as strict JSON (a non-finite figure would be null, never NaN or Infinity)."""
@@ -544,13 +576,16 @@ class ResultsFile(_RunInfo, _Figures):
     def __getitem__(self, name: str) -> np.ndarray:
         return self.array[name]
 
+    def csv_bytes(self) -> bytes:
+        return self.path.read_bytes()
+
     def in_memory(self) -> Results:
         return Results(self.array, self.scenario, self.engine, self.algorithm, self.step_size,
                        self.units, self.reference, self.us_per_step, self.coupling,
                        self.output_interval, self.adaptive)
 
 
-class ResultStream(RowSink):
+class CsvSink(RowSink):
     """A :class:`~rockiso.engines.common.RowSink` that writes the rows into a CSV file as they come
     and accumulates the run's :class:`RunFigures`: memory bounded whatever the run's length."""
 

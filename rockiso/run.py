@@ -33,7 +33,7 @@ from .errors import RockisoError
 from .files import release_temp, staging_folder, swap_in
 from .fmu_src.traits import StepCost, traits
 from .progress import progress_bar
-from .results import Results, ResultsFile, ResultStream, check_result_folder, fill_staging
+from .results import Results, ResultsFile, CsvSink, check_result_folder, fill_staging
 from .scenario import DEFAULT_SCENARIO, Scenario, find_scenario, parse_set, read_scenario
 
 __all__ = ["DEFAULT_SCENARIO", "load", "prepare", "apply_sets", "run_bound", "run_to_folder", "run_scenario",
@@ -343,7 +343,7 @@ def run_to_folder(bound: BoundScenario, out: str | os.PathLike, engine: str = DE
         staging = staging_folder(target)
     except OSError as exc:
         raise RockisoError(f"{option} {out}: cannot create a folder beside it: {exc.strerror or exc}") from None
-    stream = ResultStream(staging / "results.csv", t_first, t_last, bound.base_angle_output())
+    stream = CsvSink(staging / "results.csv", t_first, t_last, bound.base_angle_output())
     try:
         try:
             if adaptive is not None:

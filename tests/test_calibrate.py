@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from rockiso.analysis.calibrate import CASES, Fit, amplitudes, calibrate, write_fits
+from rockiso.analysis.calibrate import CASES, Calibration, Fit, amplitudes, calibrate
 from rockiso.cli import main
 from rockiso.models.qzs_params import IsolatorParameters
 
@@ -34,7 +34,7 @@ def test_calibration_recovers_known_parameters_from_synthetic_targets(synthetic_
     assert fit.values["c"] == pytest.approx(true.c, rel=1e-4)
     assert all(abs(r) < 1e-5 for r in fit.residuals)
     assert fit.physical and fit.at_bound == []
-    j = fit.to_json()
+    j = fit.summary()
     assert [c["target_deg"] for c in j["cases"]] == pytest.approx(list(targets.values()))
     assert j["fitted"]["h"]["bounds"][0] == pytest.approx(IsolatorParameters().h)  # h from h_c up
 
@@ -44,8 +44,8 @@ def test_a_fit_at_a_bound_is_flagged_not_physical():
               {"h": -0.03, "mu": 0.0}, {"h": (-0.0369, 0.063), "mu": (0.0, 0.01)}, {}, [1.0] * 4, [1.0] * 4,
               True, "", 1, PERIODS)
     assert fit.at_bound == ["mu"] and not fit.physical
-    assert "NOT PHYSICAL: mu = 0 at its lower bound" in fit.text()
-    assert fit.to_json()["physical"] is False
+    assert "NOT PHYSICAL: mu = 0 at its lower bound" in fit.markdown()
+    assert fit.summary()["physical"] is False
 
 
 @pytest.mark.slow
@@ -56,7 +56,7 @@ def test_written_fit_is_a_parameter_set_the_scenarios_use(synthetic_fit, scenari
     from rockiso.scenario import read_scenario
 
     _, _, fit = synthetic_fit
-    write_fits({"synthetic": fit}, tmp_path)
+    Calibration({"synthetic": fit}).write(tmp_path)
     root = etree.parse(str(tmp_path / "synthetic.ssv")).getroot()
     assert etree.QName(root).localname == "ParameterSet"
     assert root.get("version") == "1.0" and root.get("name") == "rockiso"

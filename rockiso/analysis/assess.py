@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..binding import BoundScenario
+from ..engines.common import RowSink
 from ..errors import RockisoError
 from ..files import atomic_write_files, json_bytes
 from ..models.ensemble_stats import band_edge, drift_fraction, gumbel_mpm, percentiles, welch_psd
@@ -112,7 +113,7 @@ def parse_duration(text: str | float, option: str = "--duration") -> float:
 
 # ------------------------------------------------------------------------------- the per-run sink
 
-class AssessSink:
+class AssessSink(RowSink):
     """The figures of one run, accumulated from its rows as they stream by (a RowSink: ``begin``,
     ``write``, ``end``): sums of squares per 10 s block and for the steady windows, the maxima per
     extreme-value block, and 0.5 s means of theta and phi (for the spectra and the sensitivity)."""

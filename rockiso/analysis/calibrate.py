@@ -22,6 +22,7 @@ import json
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -31,7 +32,7 @@ from ..models.qzs_params import IsolatorParameters
 from ..models.validation import ParameterError
 
 __all__ = ["DEFAULT_BOUNDS", "CASES", "paper_targets", "amplitudes", "Fit", "SearchSpace", "multistart", "calibrate",
-           "calibrate_paper", "write_fits"]
+           "calibrate_paper", "Calibration"]
 
 #: The paper's four experiments: (period [s], base amplitude [deg]).
 CASES = ((12.0, 15.0), (12.0, 3.0), (3.0, 15.0), (3.0, 3.0))
@@ -133,7 +134,7 @@ class Fit:
         """The FMU parameter values of the fit (what the .ssv holds), fixed values included."""
         return {"use_rate_inputs": True, **self.fixed, **self.values}
 
-    def to_json(self) -> dict:
+    def summary(self) -> dict:
         bound_text = []
         for n in self.at_bound:
             lo, hi = self.bounds[n]
@@ -155,8 +156,8 @@ class Fit:
             "search": self.info,
         }
 
-    def text(self) -> str:
-        j = self.to_json()
+    def markdown(self) -> str:
+        j = self.summary()
         fitted = ", ".join(show_fitted(n, v["value"]) for n, v in j["fitted"].items())
         lines = [f"fit to the paper's {self.name} amplitudes: {fitted} ({self.nfev} evaluations, "
                  f"rms log error {self.rms_log_error:.3f}, i.e. x{math.exp(self.rms_log_error):.3f})"]
@@ -379,9 +380,9 @@ def calibrate(targets: dict, names=("h", "c", "mu"), *, bounds: dict | None = No
                info={"samples": search["samples"], "local_searches": search["local_searches"]})
 
 
-def calibrate_paper(names=("h", "c", "mu"), which=("experiment", "theory"), **kw) -> dict[str, Fit]:
+def calibrate_paper(names=("h", "c", "mu"), which=("experiment", "theory"), **kw) -> "Calibration":
     """One fit per set of the paper's numbers, each from the same start."""
-    return {w: calibrate(paper_targets(w), names, name=w, **kw) for w in which}
+    return Calibration({w: calibrate(paper_targets(w), names, name=w, **kw) for w in which})
 
 
 # ------------------------------------------------------------------------------------ files
@@ -407,34 +408,50 @@ def _scenario_for(fit: Fit):
     return scn
 
 
-def fit_files(fits: dict[str, Fit]) -> dict[str, bytes]:
-    """{relative path: bytes}: <target>.ssv and calibrated-<target>/ per fit, calibration.json,
-    calibration.md and calibration.png."""
-    from ..scenario import scenario_files
+@dataclass
+class Calibration:
+    """The result of ``rockiso calibrate``: a :class:`Fit` per target (the protocol of
+    rockiso.results.CommandResult)."""
 
-    files: dict[str, bytes] = {}
-    for name, fit in fits.items():
-        scn_files = scenario_files(_scenario_for(fit))
-        files[f"{name}.ssv"] = scn_files["resources/isolator.ssv"]
-        for rel, data in scn_files.items():
-            files[f"calibrated-{name}/{rel}"] = data
-    report = {name: {**fit.to_json(), "ssv": f"{name}.ssv", "scenario": f"calibrated-{name}"}
-              for name, fit in fits.items()}
-    files["calibration.json"] = (json.dumps(report, indent=2, allow_nan=False) + "\n").encode()
-    files["calibration.md"] = ("# Calibration to the paper's experiments\n\n" + "\n\n".join(
-        "```\n" + fit.text() + "\n```" for fit in fits.values()) + "\n").encode()
-    files["calibration.png"] = plot_png(fits)
-    return files
+    fits: dict[str, Fit]
+
+    def summary(self) -> dict:
+        return {name: fit.summary() for name, fit in self.fits.items()}
+
+    def markdown(self) -> str:
+        return "\n".join(fit.markdown() + "\n  as --set: " + " ".join(f"--set isolator.{n}={v!r}"
+                                                                     for n, v in fit.values.items())
+                         for fit in self.fits.values())
+
+    def plot(self):
+        from ..plots import calibration_figure
+
+        return calibration_figure(self.fits)
+
+    def files(self) -> dict[str, bytes]:
+        """{relative path: bytes}: <target>.ssv and calibrated-<target>/ per fit, calibration.json,
+        calibration.md and calibration.png."""
+        from ..plots import png
+        from ..scenario import scenario_files
+
+        files: dict[str, bytes] = {}
+        for name, fit in self.fits.items():
+            scn_files = scenario_files(_scenario_for(fit))
+            files[f"{name}.ssv"] = scn_files["resources/isolator.ssv"]
+            for rel, data in scn_files.items():
+                files[f"calibrated-{name}/{rel}"] = data
+        report = {name: {**fit.summary(), "ssv": f"{name}.ssv", "scenario": f"calibrated-{name}"}
+                  for name, fit in self.fits.items()}
+        files["calibration.json"] = (json.dumps(report, indent=2, allow_nan=False) + "\n").encode()
+        files["calibration.md"] = ("# Calibration to the paper's experiments\n\n" + "\n\n".join(
+            "```\n" + fit.markdown() + "\n```" for fit in self.fits.values()) + "\n").encode()
+        files["calibration.png"] = png(self.plot())
+        return files
+
+    def write(self, out) -> dict[str, Path]:
+        """:meth:`files` into ``out``, all files together (atomically)."""
+        from ..files import atomic_write_files
+
+        return atomic_write_files(out, self.files())
 
 
-def write_fits(fits: dict[str, Fit], out_dir):
-    """Write :func:`fit_files` into ``out_dir``, all files together (atomically)."""
-    from ..files import atomic_write_files
-
-    return atomic_write_files(out_dir, fit_files(fits))
-
-
-def plot_png(fits: dict[str, Fit]) -> bytes:
-    from ..plots import calibration_figure, png
-
-    return png(calibration_figure(fits))

@@ -163,7 +163,7 @@ class FrfResult:
         return {**jumps, "isolation_branch": iso, "resonant_branch": res,
                 "note": "; ".join(notes) or None}
 
-    def to_json(self) -> dict:
+    def summary(self) -> dict:
         """The result as a JSON-ready dict (the contract keys first; no NaN: null)."""
         lin = self.linearised_response(self.frequency_hz)
         iso = self.linear_isolator()
@@ -201,7 +201,7 @@ class FrfResult:
         }
 
     def json_bytes(self) -> bytes:
-        return (json.dumps(self.to_json(), indent=2, allow_nan=False) + "\n").encode()
+        return (json.dumps(self.summary(), indent=2, allow_nan=False) + "\n").encode()
 
     def csv_bytes(self) -> bytes:
         """frf.csv: a row a frequency; a cell without a value (the linearised model left out, a point
@@ -223,7 +223,7 @@ class FrfResult:
                                    num(abs(G_iso[i])), num(iso_deg[i])]))
         return ("\n".join(lines) + "\n").encode()
 
-    def text(self) -> str:
+    def markdown(self) -> str:
         """The table ``rockiso frf`` prints."""
         lin = self.linearised_response(self.frequency_hz)
         G_iso = self.linear_isolator_response(self.frequency_hz)

@@ -373,7 +373,7 @@ class LinearComparison:
             return [[self.tone.frequency_hz, self.tone.frequency_hz]]
         return self.estimate.valid_bands()
 
-    def to_json(self) -> dict:
+    def summary(self) -> dict:
         ss = steady(self.t)
         cos = self.statistics(self.phi)
         tol = self.verdict_tolerance
@@ -425,7 +425,7 @@ class LinearComparison:
                 f"ends a band.")
 
     def verdict(self) -> str:
-        j = self.to_json()
+        j = self.summary()
         c = j["cosim"]
         lines = [f"# Linear references against the co-simulation: {self.scenario}", "",
                  f"QzsIsolator model {self.model}; steady state t = {j['steady_state_from_s']:g}.."
@@ -461,8 +461,8 @@ class LinearComparison:
             lines += ["", note]
         return "\n".join(lines) + "\n"
 
-    def text(self) -> str:
-        j = self.to_json()
+    def markdown(self) -> str:
+        j = self.summary()
         c = j["cosim"]
         head = (f"rockiso linear: {self.scenario} (QzsIsolator model {self.model}), steady state "
                 f"t = {j['steady_state_from_s']:g}..{j['stop_time_s']:g} s, relative amplitude "
@@ -500,8 +500,14 @@ class LinearComparison:
 
         return png(linear_transfer_figure(self))
 
+    def plot(self):
+        """The time series against the linear references (time_series.png)."""
+        from ..plots import linear_time_figure
+
+        return linear_time_figure(self)
+
     def json_text(self) -> str:
-        return json.dumps(_json_safe(self.to_json()), indent=2, allow_nan=False) + "\n"
+        return json.dumps(_json_safe(self.summary()), indent=2, allow_nan=False) + "\n"
 
     def write(self, out_dir) -> dict[str, Path]:
         """linear.json, time_series.png, transfer.png and verdict.md, written together."""

@@ -17,10 +17,12 @@ Everything is computed here from ``rockiso.models``; nothing is fitted to the pa
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from ..files import json_bytes
+from ..files import atomic_write_files, json_bytes
 from ..models import qzs_mechanism as mech
 from ..models.harmonic_experiment import harmonic_response
 from ..models.qzs_dynamics import make_model
@@ -160,8 +162,36 @@ def report_markdown(r: dict) -> str:
     return "\n".join(lines)
 
 
-def reproduce(params: IsolatorParameters | None = None, zeta: float = 0.17, periods: int = 40) -> tuple[dict, dict]:
-    """(report dict, {file name: bytes})."""
+@dataclass
+class PaperReproduction:
+    """The result of ``rockiso paper`` (the protocol of rockiso.results.CommandResult): the report
+    (``summary()``, report.json) and its figures."""
+
+    report: dict
+    figures: dict  # file name -> matplotlib Figure
+
+    def summary(self) -> dict:
+        return self.report
+
+    def markdown(self) -> str:
+        return report_markdown(self.report)
+
+    def plot(self):
+        """The four experiments and Fig. 12 (experiments.png)."""
+        return self.figures["experiments.png"]
+
+    def files(self) -> dict[str, bytes]:
+        from .. import plots
+
+        return {**{name: plots.png(fig) for name, fig in self.figures.items()},
+                "report.md": self.markdown().encode(), "report.json": json_bytes(self.report)}  # NaN -> null
+
+    def write(self, out) -> dict[str, Path]:
+        return atomic_write_files(out, self.files())
+
+
+def reproduce(params: IsolatorParameters | None = None, zeta: float = 0.17, periods: int = 40) -> PaperReproduction:
+    """The paper's figures and numbers, recomputed for ``params`` (default: the paper's)."""
     from .. import plots
 
     p = params if params is not None else IsolatorParameters()
@@ -182,11 +212,9 @@ def reproduce(params: IsolatorParameters | None = None, zeta: float = 0.17, peri
                               for (T, A), v in PAPER_EXPERIMENTS.items()},
     }
     cases, series = experiments_series(exp)
-    files = {"statics.png": plots.png(plots.statics_figure(phi, curves)),
-             "frequency_response.png": plots.png(plots.frequency_response_figure(W, responses, linear_T, zeta)),
-             "damping.png": plots.png(plots.damping_figure(zetas, damp_T, damp_linear)),
-             "experiments.png": plots.png(plots.experiments_figure(
-                 cases, series, {float(k.split("=")[1]): v for k, v in k_sweep.items()})),
-             "report.md": report_markdown(report).encode(),
-             "report.json": json_bytes(report)}  # strict JSON: NaN -> null
-    return report, files
+    figures = {"statics.png": plots.statics_figure(phi, curves),
+               "frequency_response.png": plots.frequency_response_figure(W, responses, linear_T, zeta),
+               "damping.png": plots.damping_figure(zetas, damp_T, damp_linear),
+               "experiments.png": plots.experiments_figure(
+                   cases, series, {float(k.split("=")[1]): v for k, v in k_sweep.items()})}
+    return PaperReproduction(report, figures)

@@ -92,7 +92,7 @@ CALIBRATE_BYTES = 2 << 20
 
 
 def run(args) -> int:
-    from ..analysis.calibrate import calibrate, paper_targets, write_fits
+    from ..analysis.calibrate import Calibration, calibrate, paper_targets
 
     names = [n.strip() for n in args.params.split(",") if n.strip()]
     bounds, fixed = _bounds(args.bounds), _fixed(args.set)
@@ -113,15 +113,13 @@ def run(args) -> int:
             progress.close()
     if out is not None:
         try:
-            paths = write_fits(fits, out)
+            paths = Calibration(fits).write(out)
         except OSError as exc:
             raise RockisoError(f"--out {out}: cannot write the results: {exc.strerror or exc}") from None
     if args.json:
-        sys.stdout.write(json.dumps({w: f.to_json() for w, f in fits.items()}, indent=2, allow_nan=False) + "\n")
+        sys.stdout.write(json.dumps(Calibration(fits).summary(), indent=2, allow_nan=False) + "\n")
     else:
-        for f in fits.values():
-            print(f.text())
-            print("  as --set: " + " ".join(f"--set isolator.{n}={v!r}" for n, v in f.values.items()))
+        print(Calibration(fits).markdown())
         if out is not None:
             print(f"wrote {len(paths)} files into {out}: "
                   + ", ".join(sorted({p.relative_to(out).parts[0] for p in paths.values()})))

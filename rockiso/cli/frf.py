@@ -134,7 +134,7 @@ def run(args) -> int:
     if args.json:
         sys.stdout.write(res.json_bytes().decode())
     else:
-        print(res.text())
+        print(res.markdown())
         if out is not None:
             print("wrote " + ", ".join(str(p) for p in paths.values()))
     sys.stdout.flush()

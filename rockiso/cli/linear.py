@@ -53,7 +53,7 @@ def run(args) -> int:
     if args.json:
         sys.stdout.write(cmp.json_text())
     else:
-        print(cmp.text())
+        print(cmp.markdown())
         if out is not None:
             print("wrote " + ", ".join(str(p) for p in paths.values()))
     sys.stdout.flush()

@@ -28,8 +28,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from ..analysis.paper import report_markdown, reproduce
-    from ..files import atomic_write_files
+    from ..analysis.paper import reproduce
 
     if not 0 < args.zeta <= MAX_ZETA:
         raise RockisoError(f"--zeta = {args.zeta:g} is out of range: valid is 0 < zeta <= {MAX_ZETA:g} (a damping "
@@ -37,11 +36,11 @@ def run(args) -> int:
     check_periods(args.periods)
     out = Path(args.out)
     check_out_folder(out, need=PAPER_BYTES, what="the figures and the report")
-    report, files = reproduce(zeta=args.zeta, periods=args.periods)
+    result = reproduce(zeta=args.zeta, periods=args.periods)
     try:
-        paths = atomic_write_files(out, files)
+        paths = result.write(out)
     except OSError as exc:
         raise RockisoError(f"--out {out}: cannot write the results: {exc.strerror or exc}") from None
-    print(report_markdown(report))
+    print(result.markdown())
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return 0

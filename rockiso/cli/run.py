@@ -70,7 +70,6 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from ..engines import get_engine
-    from ..results import format_summary
     from ..run import prepare, run_to_folder
     from ..scenario.archive import safe_file_name
 
@@ -106,7 +105,7 @@ def run(args) -> int:
     check_writable_folder(out.resolve().parent, f"--out {out}")
     results = run_to_folder(bound, out, engine=args.engine, algorithm=args.algorithm, progress=True,
                             output_interval=output_interval, tolerance=tolerance)
-    print(format_summary(results.summary()))
+    print(results.markdown())
     print("wrote " + ", ".join(str(out / name) for name in ("results.csv", "summary.json", "plot.png")))
     sys.stdout.flush()
     return 0

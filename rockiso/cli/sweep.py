@@ -7,7 +7,6 @@ from pathlib import Path
 from .batch import add_batch_options, batch_options
 from .params import folder
 from .run import add_scenario_options
-from ..quantities import display, is_angle
 
 
 def register(subparsers) -> None:
@@ -59,22 +58,7 @@ def run(args) -> int:
     except SweepInterrupted as exc:
         print(f"rockiso sweep: {exc.message}", file=sys.stderr)
         return signals.EXIT_CODES.get(signals.received(), INTERRUPTED)  # 143 after SIGTERM
-    metric = args.metric or res.default_metric()
-    names = [a.name for a in axes]
-    print(f"sweep of {res.scenario}: {len(res.rows)} cases, {res.executor} executor")
-    print("  ".join(f"{n:>16s}" for n in names) + f"  {metric:>30s}")
-    for r in res.rows:
-        v = r.get(metric)
-        if r["error"]:
-            shown = "failed: " + r["error"]
-        elif v is None:
-            shown = "-"
-        elif "reduction" in metric:
-            shown = f"{100 * v:.2f} %"
-        else:
-            value, unit = display(v, res.metric_unit(metric))
-            shown = f"{value:.4f} {unit}" if is_angle(res.metric_unit(metric)) else f"{value:.6g} {unit}".rstrip()
-        print("  ".join(f"{r[n]:>16s}" for n in names) + f"  {shown:>30s}")
+    print(res.markdown())
     print("wrote " + ", ".join(str(p) for p in res.paths.values()))
     if res.failed:
         print(f"rockiso sweep: error: {len(res.failed)} of {len(res.rows)} cases failed (see the "

@@ -54,7 +54,14 @@ class RowSink:
     ``begin(columns, n_rows)`` once, then ``write(rows)`` with consecutive blocks of rows (float64,
     shape (k, len(columns)), every value finite: the engine checks them first; the array is the
     engine's buffer, valid only during the call), then ``end()`` after the last row of a complete
-    run (not after a failed one)."""
+    run (not after a failed one).
+
+    The row sink is the one idea behind every observer of a run's rows (as libcosim's observers are
+    of its variables), each a subclass named ``...Sink``: :class:`ArraySink` (every row in memory),
+    rockiso.engines.coupling.MonitoredSink (the coupling-error estimate and the output decimation, in
+    front of another sink), rockiso.results.FiguresSink (the summary's figures only),
+    rockiso.results.CsvSink (results.csv streamed, with the figures) and
+    rockiso.analysis.assess.AssessSink (an assessment's figures of one seed)."""
 
     def begin(self, columns: list[str], n_rows: int) -> None:
         pass

@@ -10,6 +10,7 @@ import numpy as np
 from ..errors import RockisoError
 from ..files import atomic_write_files, json_bytes
 from ..plots import png, sweep_figure
+from ..quantities import display, is_angle
 from ..scenario.values import value_as_number
 from .cases import SweepAxis
 from .store import CHECK_COLUMN, FIGURES_COLUMN, axis_text, csv_line, error_cell, figure_count, row_check
@@ -30,6 +31,7 @@ class SweepResult:
     definition: dict = field(default_factory=dict)  # what resuming compares (see run_sweep)
     complete: bool = True
     paths: dict[str, Path] = field(default_factory=dict)  # the files written, when out was given
+    metric: str | None = None  # what markdown() and sweep.png show (default: default_metric())
 
     @property
     def columns(self) -> list[str]:
@@ -104,9 +106,30 @@ class SweepResult:
         output, _, figure = metric.partition(":")
         return "1" if "reduction" in figure else self.units.get(output, "")
 
+    def markdown(self, metric: str | None = None) -> str:
+        """The table ``rockiso sweep`` prints: each case's swept values and its ``metric``."""
+        metric = metric or self.metric or self.default_metric()
+        names = [a.name for a in self.axes]
+        lines = [f"sweep of {self.scenario}: {len(self.rows)} cases, {self.executor} executor",
+                 "  ".join(f"{n:>16s}" for n in names) + f"  {metric:>30s}"]
+        unit = self.metric_unit(metric)
+        for r in self.rows:
+            v = r.get(metric)
+            if r["error"]:
+                shown = "failed: " + r["error"]
+            elif v is None:
+                shown = "-"
+            elif "reduction" in metric:
+                shown = f"{100 * v:.2f} %"
+            else:
+                value, shown_unit = display(v, unit)
+                shown = f"{value:.4f} {shown_unit}" if is_angle(unit) else f"{value:.6g} {shown_unit}".rstrip()
+            lines.append("  ".join(f"{r[n]:>16s}" for n in names) + f"  {shown:>30s}")
+        return "\n".join(lines)
+
     def plot(self, metric: str | None = None, ax=None):
         """A matplotlib Figure: the metric against the first axis (into ``ax`` if given)."""
-        return sweep_figure(self, metric or self.default_metric(), ax)
+        return sweep_figure(self, metric or self.metric or self.default_metric(), ax)
 
     def plot_png(self, metric: str | None = None) -> bytes:
         return png(self.plot(metric))

@@ -224,7 +224,7 @@ class _SweepRun:
         self.result = SweepResult(self.base.scenario.name, list(self.axes), [], opts.executor,
                                   {"mode": d["mode"], "sets": d["sets"], "stop_time": d["stop_time"],
                                    "step": d["step"], "workers": workers, "resumed": len(kept), "retried": []},
-                                  self.base.output_units(), d, complete=not todo)
+                                  self.base.output_units(), d, complete=not todo, metric=self.metric)
         self.done = dict(rows) if not todo else dict(kept)  # failed rows are run again
         if todo:
             archive = ssp_bytes(self.base)
