@@ -176,7 +176,7 @@ def test_a_linearised_model_that_is_zero_is_left_out_not_minus_infinity():
     # the reduced model without c_t or friction: G(s) = 0 s/(I s^2) = 0
     r = _result(IsolatorParameters(c_t=0.0, mu=0.0), "reduced", np.geomspace(0.05, 0.5, 5))
     assert r.linearised_response(r.frequency_hz) is None and "G(s) = 0" in r.linearised_note()
-    text = r.text()
+    text = r.markdown()
     assert "inf" not in text and "G(s) = 0" in text
     data = _strict_json(r.json_bytes().decode())
     assert data["linearised"] is None and data["linearised_note"]
