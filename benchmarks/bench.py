@@ -1,4 +1,4 @@
-"""The speed targets of issue 10, each printed beside its baseline measured in the same run.
+"""The speed targets, each printed beside its baseline measured in the same run.
 
     python benchmarks/bench.py [--quick] [--repeat R] [--out FILE] [--json]
 
@@ -8,13 +8,13 @@ writes FILE (default ``benchmarks/README.md``) with the figures, the machine and
    DOP853 at rtol 1e-13 of the same model and base motion): the cheapest co-simulation (communication
    step H and rtol of the isolator) through ``rockiso.run_scenario``, setup included, in a process that
    has run it before, over the cheapest ``solve_ivp(method="DOP853")`` script (rtol searched, atol =
-   rtol / 100, outputs every 0.1 s). Target <= 1.0 at 1e-5 rad (issue 17). Also: the same at 1e-7 rad, with the sensor (the
+   rtol / 100, outputs every 0.1 s). Target <= 1.0 at 1e-5 rad. Also: the same at 1e-7 rad, with the sensor (the
    three-FMU scenario), and 600 s of sea-state-5 against the isolator driven by the same sea.
 2. **Our fmpy master against libcosim**, whole runs of the exported sea-state-5 (600 s, 10 ms) with
-   ``run_scenario``, with the compiled step loop and with the Python one: target <= 0.8 (issue 17).
+   ``run_scenario``, with the compiled step loop and with the Python one: target <= 0.8.
 3. **Sweep throughput**: ``rockiso.sweep.run_sweep`` (what ``rockiso sweep`` runs) on 16 cases with 1
    and 2 local workers and on a Dask cluster of 2 local workers: parallel efficiency T1 / (2 T2),
-   target >= 95 % (issue 17).
+   target >= 95 %.
 4. **Cost per simulated second of each FMU alone** (10 ms steps through fmpy's raw FMI calls, as the
    master makes them) against the pure model of ``rockiso.models`` doing the same work, and SeaWave's
    against ``n_components``.
@@ -606,7 +606,7 @@ def markdown(result: dict, command: str) -> str:
     if "equal_accuracy" not in result:
         return markdown_ensemble(result, command)
     lines = [
-        "# Benchmarks (issue 10): speed at equal accuracy",
+        "# Benchmarks: speed at equal accuracy",
         "",
         f"Written by `{command}` on {m['date']}: {m['cpu']}, {m['cores']} cores, "
         f"Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']}, fmpy {m['fmpy']} "
@@ -623,7 +623,7 @@ def markdown(result: dict, command: str) -> str:
             + ": " + ", ".join(result["measured_before"]) + "."
             if result.get("measured_before") else ""),
         "",
-        "## 1. Equal accuracy: co-simulation against a monolithic solve_ivp (target <= 1.0 at 1e-5 rad, issue 17; 1.5 in issue 10)",
+        "## 1. Equal accuracy: co-simulation against a monolithic solve_ivp (target <= 1.0 at 1e-5 rad; 1.5 before)",
         "",
         "Max |phi error| against DOP853 at rtol 1e-13 of the same model and base motion. Co-simulation: "
         "`rockiso.run_scenario` of the scenario (setup included, the process has run it before), the "
@@ -688,14 +688,14 @@ def markdown(result: dict, command: str) -> str:
     for r in result["fmus_alone"]:
         lines.append(f"| {r['fmu']} | {r['case']} | {r['fmu_s_per_s'] * 1e3:.2f} | "
                      f"{r['model_s_per_s'] * 1e3:.2f} | {r['fmu_s_per_s'] / r['model_s_per_s']:.1f} |")
-    lines += ["", "The ensemble targets (issue 17: a 3-hour run, the cost of one assessment) are in "
+    lines += ["", "The ensemble targets (a 3-hour run, the cost of one assessment) are in "
               "[ensemble.md](ensemble.md), written by `python benchmarks/bench.py --ensemble`.", ""]
     return "\n".join(lines)
 
 
 def markdown_ensemble(result: dict, command: str) -> str:
     m = result["machine"]
-    lines = ["# Benchmarks (issue 17): ensembles", "",
+    lines = ["# Benchmarks: ensembles", "",
              f"Written by `{command}` on {m['date']}: {m['cpu']}, {m['cores']} cores, "
              f"Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']}, fmpy {m['fmpy']} "
              f"({m['platform']}). The load average was {result['load'][0]:.1f} before and "

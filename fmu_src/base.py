@@ -744,7 +744,7 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         state = fmu_state.encode(self.modelName, self._guid(), values)
         # A state this instance wrote holds values it held, so restoring the very same bytes needs
         # neither decoding nor checking (a kept instance's reset is such a restore: rockiso.engines.
-        # fmpy_instance, issue 17). The last few are kept; any other bytes are decoded and checked.
+        # fmpy_instance). The last few are kept; any other bytes are decoded and checked.
         own = self._own_states
         own[state] = values
         while len(own) > OWN_STATES_KEPT:

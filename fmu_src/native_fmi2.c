@@ -32,7 +32,7 @@
  *    serialization buffer of the wrong size, state bytes that are not a state of this FMU (header
  *    checked in native_state.c, payload in fmu_src/fmu_state.py), a wrong fmuType or GUID, and
  *    resources that are not this FMU's own (resources/rockiso_guid.txt names another model or GUID).
- * 6. Memory (issue 20): fmi2FreeInstance keeps pythonfmu's instance as a spare (up to MAX_SPARES,
+ * 6. Memory: fmi2FreeInstance keeps pythonfmu's instance as a spare (up to MAX_SPARES,
  *    the oldest freed first) and an fmi2Instantiate with the same name, resources and visible flag
  *    takes it back through pythonfmu's fmi2Reset, which makes a new Python slave: pythonfmu's
  *    re-run of the slave's module, its class search (which leaks three bytes objects each time)

@@ -48,7 +48,7 @@ In the FMU's Python code (this module, used by :mod:`.base`):
     costs nothing more. The bytes copies (three a cycle, 0.2 MB per 1000) are what is left of
     findClass's leaks; under the native loader (Linux) findClass runs once per instance name and
     folder, as the loader reuses pythonfmu's instances (its "spares", 17).
-16. **Instantiate/free grew the process's memory** (issue 20: 1.7 to 4.0 MB of RSS per 1000
+16. **Instantiate/free grew the process's memory** (1.7 to 4.0 MB of RSS per 1000
     cycles, ``tests/test_leaks.py``), though nothing was lost for good:
 
     - *Dead slaves waited for the garbage collector.* pythonfmu's getter of every variable closes

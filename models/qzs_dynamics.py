@@ -346,7 +346,7 @@ def make_rhs(model, excitation: Excitation):
 MAX_EVALUATIONS = 2_000_000
 
 #: Evaluations of the explicit DOP853 per unit of (damping rate x simulated time) once the damping
-#: limits its step (measured for issue 20: 396,053 evaluations for c_t = 1e3 N m s/rad, a rate of
+#: limits its step (measured: 396,053 evaluations for c_t = 1e3 N m s/rad, a rate of
 #: 1,563 /s, over 48 s: 5.28), and the most :func:`choose_method` lets it take before it picks the
 #: implicit Radau instead (about 1.5 s of DOP853 here).
 EXPLICIT_EVALUATIONS_PER_RATE_SECOND = 5.3
@@ -374,7 +374,7 @@ def choose_method(model, excitation: Excitation, t_end: float, phi0: float = 0.0
     """The solve_ivp method for a run, and the damping rate it was chosen by: DOP853 (the reference of
     every accuracy test) unless the damping would hold its step below what the accuracy needs for
     more than :data:`EXPLICIT_BUDGET` evaluations; then Radau (implicit, L-stable: its cost does not
-    grow with the damping). Measured for issue 20 on the paper's T = 12 s, 3 deg rocking over 480 s:
+    grow with the damping). Measured on the paper's T = 12 s, 3 deg rocking over 480 s:
     Radau takes 135,000 evaluations (9-11 s) for c_t = 1e5 and 1e6 alike, within 2e-12 rad of DOP853
     at c_t = 1e3, where DOP853 needs 396,000 evaluations for 48 s and reaches MAX_EVALUATIONS at
     c_t = 1e4 within 60 s."""

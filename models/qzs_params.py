@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from .validation import ParameterError, derive, describe_values, spec, validate_dataclass
 
 POSITIVE = dict(lo=0.0, lo_open=True)
-# Every field has a physical range, both ends (issue 20): a value a field can never take in a
+# Every field has a physical range, both ends: a value a field can never take in a
 # rocking isolator on a ship is refused where it enters (IsolatorParameters, the FMU's fmi2SetReal and
 # its modelDescription's min/max, --set, sweeps' --param), not after it overflowed a derivation or
 # stalled an integration (g = 1e300, r_b = 1e300 were taken). The ranges are generous: they only
@@ -64,7 +64,7 @@ MIN_GRAVITY, MAX_GRAVITY = 0.1, 100.0  # m/s2
 #: stiffest spring (MAX_STIFFNESS); 1e9 N.m bounds them with the longest links too.
 MAX_TORQUE_COEFFICIENT = 1e9  # N.m
 #: The stiffest spring accepted: springs of this size are below 1e6 N/m, and 1e8 N/m leaves room
-#: (measured for issue 11: up to 1e8 N/m the fixed 10 ms RK4 stayed within 3e-7 rad of a 1 ms one
+#: (measured: up to 1e8 N/m the fixed 10 ms RK4 stayed within 3e-7 rad of a 1 ms one
 #: over a sea-state-5 minute, and the error-controlled default runs it), while k = 1e308 ran to
 #: phi = 4e303 rad with every status OK.
 MAX_STIFFNESS = 1e8  # N/m
@@ -168,7 +168,7 @@ class IsolatorParameters:
                            lo=-MAX_TORQUE_COEFFICIENT, hi=MAX_TORQUE_COEFFICIENT)
     lambda3: float = spec(None, "N.m", "reduced-model torque coefficient of psi^7 (default: Taylor)",
                            lo=-MAX_TORQUE_COEFFICIENT, hi=MAX_TORQUE_COEFFICIENT)
-    # end stop: a travel limit on psi (issue 16), off by default (stop_law = 0); see docs/physics.md
+    # end stop: a travel limit on psi, off by default (stop_law = 0); see docs/physics.md
     # "End stops". "Off" is its own switch, not a special psi_limit (0 or infinity): a limit of 0 is
     # an error, and every limit stays a finite number that modelDescriptions, .ssv files and sweeps
     # carry as it is.

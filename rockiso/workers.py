@@ -1,7 +1,7 @@
 """rockiso's one process pool: the worker processes of a sweep's cases, a frequency response's two
 directions and a calibration's cases.
 
-What it guarantees (issue 20, "Processes"):
+What it guarantees:
 
 * **Spawned, not forked** (a forked child would inherit the parent's threads and loaded libraries).
 * **No worker outlives its parent**, however the parent dies: on Linux the kernel sends the worker

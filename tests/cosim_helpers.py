@@ -115,7 +115,7 @@ def rockiso_run(scenario: str, out: Path, algorithm: str, stop: float,
 
 
 # ------------------------------------------------------------------ scenarios edited to be wrong
-# (issue 11, "no silent garbage": the binding, scenario, engine and run tests share them)
+# (the binding, scenario, engine and run tests share them)
 
 def edit_text(path, old, new):
     """Replace the first ``old`` in the file ``path`` by ``new`` (which must be there)."""

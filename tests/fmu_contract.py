@@ -50,7 +50,7 @@ CASES = {c.model: c for c in (
     ContractCase("QzsIsolator", inputs=("theta",), motion=lambda t: isolator_excitation()(t)[:1],
                  state_params=dict(k=250.0, c_t=0.05), steps_before=1500,
                  dimensionless=frozenset({"rtol", "mu", "stop_contacts"}),
-                 unbounded=frozenset()),  # issue 20: every parameter has a range
+                 unbounded=frozenset()),  # every parameter has a range
     # (from test_fmu_seawave: a random sea with its own seed, 20 ms)
     ContractCase("SeaWave", state_params=dict(seed=8, random_amplitudes=True), step=0.02,
                  steps_before=500, steps_after=300,

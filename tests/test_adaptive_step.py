@@ -1,5 +1,5 @@
-"""The error-controlled communication step (``--step auto``, rockiso.engines.fmpy_master.AdaptiveStep,
-issue 17): it meets its tolerance against a fine fixed-step reference on three scenarios and takes
+"""The error-controlled communication step (``--step auto``, rockiso.engines.fmpy_master.AdaptiveStep):
+it meets its tolerance against a fine fixed-step reference on three scenarios and takes
 fewer steps than the fixed step whose coupling error meets the same tolerance; a rerun gives the
 same rows; a rejected-and-redone interval leaves no trace (the rows equal a replay of the accepted
 steps, which rejects nothing)."""

@@ -185,12 +185,12 @@ def test_built_fmu_has_the_usual_file_mode(built_fmus):
         assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask, path
 
 
-# ------------------------------------------------------------------ a build stopped half-way (issue 20)
+# ------------------------------------------------------------------ a build stopped half-way
 
 @pytest.mark.slow
 @pytest.mark.parametrize("how", ["SIGKILL", "SIGTERM", "SIGINT"])
 def test_a_build_stopped_while_it_compiles_leaves_nothing_behind(how, tmp_path):
-    """issue 20: ``rockiso build --force`` killed left rockiso_build_<Model>_* and rockiso_loader_*
+    """``rockiso build --force`` killed left rockiso_build_<Model>_* and rockiso_loader_*
     in TMPDIR, and SIGTERM during a build the compiler's temporary file. Now a signal removes them on
     the way out (130, 143, no traceback); after SIGKILL the next build does."""
     import os

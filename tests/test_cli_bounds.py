@@ -1,4 +1,4 @@
-"""issue 20, class 1: every command's numeric options are bounded, and a bad one is one line.
+"""Every command's numeric options are bounded, and a bad one is one line.
 
 The systematic part walks every numeric option of every command (found in the parser itself, so a
 new option is walked too) with values no physical quantity, count or time of this project can take

@@ -1,4 +1,4 @@
-"""Coupling-error estimates (rockiso.engines.coupling, issue 17): known answers first (an input its
+"""Coupling-error estimates (rockiso.engines.coupling): known answers first (an input its
 extrapolation reproduces exactly gives zero; a sine gives the closed-form error of the polynomial
 used), then real runs: both engines report the same figures, and the c_t = 10 sea state at a long
 step is flagged with a step that, taken, brings phi within 1e-3 rad of a 10 ms reference."""
@@ -170,7 +170,7 @@ def test_gauss_seidel_makes_no_estimate():
 
 @pytest.mark.slow
 def test_the_stiff_damper_case_is_flagged_and_its_suggested_step_is_accurate():
-    """Issue 17's silent coupling error: sea state 5 with c_t = 10 at H = 1 s. The run says so, and
+    """A silent coupling error: sea state 5 with c_t = 10 at H = 1 s. The run says so, and
     at the step it suggests phi is within 1e-3 rad of a 10 ms reference."""
     sets = ["isolator.c_t=10"]
     ref = run_bound(prepare("sea-state-5", stop_time=300.0, step=0.01, sets=sets))

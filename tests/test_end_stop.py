@@ -1,4 +1,4 @@
-"""The end stop on psi (issue 16): an optional travel limit with a linear spring-dashpot or a
+"""The end stop on psi: an optional travel limit with a linear spring-dashpot or a
 Hunt-Crossley contact, checked against independent formulations.
 
 (a) an elastic stop conserves the mechanism's energy (kinetic + spring + the stop's potential) over

@@ -196,7 +196,7 @@ def test_every_fmu_is_freed_on_success_and_on_error(scenario_fmus, monkeypatch, 
 
 def test_step_failure_names_the_component_and_time(scenario_fmus, tmp_path):
     # a torsional damper far too stiff for the sub-step makes the isolator's fixed-step RK4 diverge:
-    # it discards the step (issue 3); the error-controlled default integrator would shorten its steps
+    # it discards the step; the error-controlled default integrator would shorten its steps
     with pytest.raises(RockisoError) as exc:
         run_scenario("paper-T3-A15", stop_time=5.0, sets=["isolator.c_t=1e4", "isolator.integrator=2",
                                                           "isolator.max_substep=0.01"],
@@ -318,7 +318,7 @@ def test_a_declared_conversion_runs_as_the_same_motion_in_radians(engine, tmp_pa
 @pytest.mark.parametrize("connected", [False, True])
 def test_a_run_whose_output_becomes_nan_stops_naming_the_component_variable_and_time(
         engine, connected, tmp_path, scenario_fmus, probe_fmu):
-    # issue 11: an output that became NaN ran on (or was blamed on the FMU it was fed to:
+    # An output that became NaN ran on (or was blamed on the FMU it was fed to:
     # wave.Tp=1e-300 was reported as the sensor's "cannot convert float NaN to integer")
     from rockiso.run import prepare, run_bound
 
@@ -388,7 +388,7 @@ def test_a_failed_step_in_a_session_names_the_component_and_time(scenario_fmus, 
 
 
 def test_a_parameter_the_fmu_refuses_is_named_though_the_parameters_are_set_in_one_call(scenario_fmus):
-    # issue 17: the parameters go in one fmi2SetReal per type; when the FMU refuses that call, they
+    # The parameters go in one fmi2SetReal per type; when the FMU refuses that call, they
     # are set again one by one, so the message names the one refused (here past the binding's
     # range check, as a value a scenario's FMU could refuse for its own reasons)
     from dataclasses import replace

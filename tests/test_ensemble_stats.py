@@ -1,7 +1,7 @@
 """The ensemble statistics of rockiso assess (models/ensemble_stats.py) against independent references:
 the most probable maximum of synthetic Rayleigh peaks against the exact mode of their maximum, and
 the drift indicator on the pure model (no FMU): a harmonic input does not drift over 3 h, two tones
-of the same rms beating at 63 s do (issue 16)."""
+of the same rms beating at 63 s do."""
 from __future__ import annotations
 
 import math
@@ -126,8 +126,8 @@ def test_drift_indicator_separates_a_harmonic_from_a_beat(pure_runs):
     assert h < 0.01  # measured 1e-6
     assert b > 0.5   # measured 0.87
     red = lambda r: 1 - np.sqrt(np.mean(r.phi[r.t >= r.t[-1] / 2] ** 2) / np.mean(r.theta[r.t >= r.t[-1] / 2] ** 2))  # noqa: E731
-    assert red(pure_runs["harmonic"]) == pytest.approx(0.64, abs=0.01)  # holds for 3 h (issue 16: 64 %)
-    assert red(pure_runs["beat"]) < 0.3                                 # the beat falls (issue 16: 4-30 %)
+    assert red(pure_runs["harmonic"]) == pytest.approx(0.64, abs=0.01)  # holds for 3 h (64 %)
+    assert red(pure_runs["beat"]) < 0.3                                 # the beat falls (4-30 %)
 
 
 @pytest.mark.parametrize("case, flagged", [("harmonic", False), ("beat", True)])

@@ -1,4 +1,4 @@
-"""Issue 18: the FMI 3.0 variants of the three FMUs, built by pythonfmu3 from the same slaves and
+"""The FMI 3.0 variants of the three FMUs, built by pythonfmu3 from the same slaves and
 parameter specs (fmu_src/fmi_layer.py), against their FMI 2.0 twins in fmpy.
 
 References: fmpy's validation and the FMI 3.0 XSD that fmpy ships; the FMI 2.0 build of the same

@@ -179,7 +179,7 @@ def test_fixed_parameter_and_output_cannot_be_set_after_initialization(built_fmu
     early.free()
 
 
-# What issue 9 asks: with debug logging off, each rejection is fmi2Error with its message in the
+# With debug logging off, each rejection is fmi2Error with its message in the
 # host's log, and the same instance then initializes and steps.
 REJECTIONS = [
     ("QzsIsolator", "k", -5.0, "k = -5.0 N/m is out of range: valid is 0 N/m <= k <= 1e+08 N/m"),

@@ -1,4 +1,4 @@
-"""issue 20, the FMU level: every value that enters an FMU is checked before it is used.
+"""Every value that enters an FMU is checked before it is used.
 
 Through the real FMUs in fmpy: negative and fractional start times in every FMU (against the models'
 own closed forms and a time-shifted run), state bytes with a valid CRC-32 whose entries are set, one
@@ -219,7 +219,7 @@ def test_a_state_taken_before_initialization_is_checked_too(built_fmus, name):
 
 
 def test_the_reported_cases(built_fmus):
-    """issue 20's cases, one by one: a NaN output read back with OK, a NaN next_time (doStep from
+    """The cases, one by one: a NaN output read back with OK, a NaN next_time (doStep from
     t = 777 accepted), model = 99, phi = 1e300, the sensor's low-pass state inf, its counter 2**62."""
     cases = {"QzsIsolator": [("var.phi", math.nan), ("fmi.next_time", math.nan), ("fmi.next_time", math.inf),
                              ("var.model", 99)],

@@ -1,4 +1,4 @@
-"""QzsIsolator.fmu (issue 3): the real FMU, built by pythonfmu, run by fmpy and libcosim.
+"""QzsIsolator.fmu: the real FMU, built by pythonfmu, run by fmpy and libcosim.
 
 Accuracy is measured against an independent monolithic reference: scipy's DOP853 on the same model
 with the exact base motion (rockiso.models.qzs_dynamics.simulate), at a tolerance far below the
@@ -25,7 +25,7 @@ from fmu_harness import FmuInstance, is_finite, run_isolator  # noqa: E402
 
 FOLDER = Path(__file__).resolve().parents[1] / "fmu_src" / "QzsIsolator"
 REFERENCE_CSV = FOLDER / "QzsIsolator_out.csv"
-# The accuracy case of issue 3: 15 deg, 12 s period, smooth 3-period ramp, 120 s, full mechanism
+# The accuracy case: 15 deg, 12 s period, smooth 3-period ramp, 120 s, full mechanism
 # (the case of the reference result fmu_src/make_reference.py writes)
 CASE = isolator_excitation()
 T_END = ISOLATOR_CASE["t_end"]
@@ -64,7 +64,7 @@ def max_phi_error(fmu_path, reference, step, rate_inputs, **params) -> float:
 # ----------------------------------------------------------------------------- modelDescription
 
 
-# The contract (issue 3): name -> (causality, unit). Units as written in the modelDescription.
+# The contract: name -> (causality, unit). Units as written in the modelDescription.
 CONTRACT = {
     "theta": ("input", "rad"), "theta_dot": ("input", "rad/s"), "theta_ddot": ("input", "rad/s2"),
     "phi": ("output", "rad"), "phi_dot": ("output", "rad/s"), "phi_ddot": ("output", "rad/s2"),
@@ -73,8 +73,8 @@ CONTRACT = {
     "phi_dot0": ("parameter", "rad/s"), "I_phi": ("parameter", "kg.m2"),
     "lambda1": ("parameter", "N.m"), "lambda2": ("parameter", "N.m"),
     "lambda3": ("parameter", "N.m"), "max_substep": ("parameter", "s"), "mu": ("parameter", None),
-    "rtol": ("parameter", None), "atol": ("parameter", "rad"),  # issue 10
-    # issue 16: the end stop
+    "rtol": ("parameter", None), "atol": ("parameter", "rad"),
+    # The end stop
     "psi_limit": ("parameter", "rad"), "stop_stiffness": ("parameter", "N.m/rad"),
     "stop_damping": ("parameter", "N.m.s/rad"), "stop_alpha": ("parameter", "s/rad"),
     "stop_time": ("output", "s"), "stop_contacts": ("output", None),  # a whole number
@@ -119,7 +119,7 @@ def test_defaults_and_ranges(variables):
     assert float(v["h"].start) == IsolatorParameters().h  # the critical height, round-tripped exactly
     assert abs(float(v["h"].start) + 0.036870) < 1e-6
     assert float(v["k"].min) == 0.0
-    # (issue 10: up to 10 s, so that one error-controlled step can cover a long window)
+    # (up to 10 s, so that one error-controlled step can cover a long window)
     assert (float(v["max_substep"].min), float(v["max_substep"].max)) == (1e-6, 10.0)
 
 

@@ -1,5 +1,5 @@
 """FMU state without pickle (fmu_src/fmu_state.py, the base slave, the native loader's envelope
-check) and the bounds on fmi2DoStep: what issue 9 asks, through the real FMUs in fmpy."""
+check) and the bounds on fmi2DoStep, through the real FMUs in fmpy."""
 from __future__ import annotations
 
 import pickle
@@ -203,10 +203,10 @@ def _bundled_state_module(fmu) -> object:
 @pytest.mark.parametrize("name", NAMES)
 def test_a_state_the_instance_wrote_is_restored_without_decoding_others_are_checked(
         built_fmus, name, monkeypatch):
-    # issue 17: a kept instance is reset by restoring its state after fmi2Instantiate; the bytes an
+    # A kept instance is reset by restoring its state after fmi2Instantiate; the bytes an
     # instance wrote itself hold values it held, so the base slave restores them without decoding
     # and checking them again. Any other bytes (a state with a valid CRC-32 but an altered value)
-    # still go through fmu_state.decode and the checks of issue 20.
+    # still go through fmu_state.decode and its checks.
     fmu = _stepped(built_fmus[name], "own")
     module = _bundled_state_module(fmu)
     decoded = []

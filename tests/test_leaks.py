@@ -1,17 +1,17 @@
-"""issues 11 and 20: memory and sys.path per FMU instantiate/free cycle, measured in a child process.
+"""Memory and sys.path per FMU instantiate/free cycle, measured in a child process.
 
 The cycle: fmi2Instantiate, fmi2SetupExperiment, fmi2EnterInitializationMode, one refused fmi2SetReal
 (fmi2Error, so a logged message), fmi2ExitInitializationMode, fmi2DoStep, fmi2Terminate,
 fmi2FreeInstance, through fmpy's FMU2Slave with a null logger (the FMI 3.0 build: the same calls
 through FMU3Slave, fmi3EnterInitializationMode taking the start time). After 20 warm-up cycles (the
 first instantiation imports the FMU's package, the next ones fill Python's and malloc's free lists),
-the RSS growth over 1000 cycles is measured. Issue 20's bound: < 1 MB per 1000 cycles for every FMU.
+the RSS growth over 1000 cycles is measured. The bound: < 1 MB per 1000 cycles for every FMU.
 
-Issue 11: pythonfmu 0.7 re-executes the slave's module at every fmi2Instantiate and kept every new
+pythonfmu 0.7 re-executes the slave's module at every fmi2Instantiate and kept every new
 class alive (rockiso.fmu_src.pythonfmu_compat, 14), and inserts the resources folder into sys.path
-each time (12): 40 kB and one sys.path entry per cycle (main after issue 9, 1000 cycles: 39.4 MB).
+each time (12): 40 kB and one sys.path entry per cycle (1000 cycles: 39.4 MB).
 
-Issue 20 (pythonfmu_compat, 15 to 17), measured on 17 December with this child script, glibc's
+The fixes (pythonfmu_compat, 15 to 17), measured on 17 December with this child script, glibc's
 mallinfo2, Python's allocator statistics and a census of the interned strings, 1000 cycles after the
 20 warm-up ones, RSS before -> after the fix: QzsIsolator 1.7 -> 0.06 MB, SeaWave 3.5 -> 0.45 MB,
 TiltSensor 4.0 -> 0.42 MB (FMI 3.0: 0.16, 0.48, 0.39 MB). What it was:
@@ -142,11 +142,11 @@ def _check(model: str, r: dict, n: int, fmi: int) -> None:
     # what is left: the slave of the one pythonfmu instance the FMI 2.0 loader keeps for reuse
     # (fmu_src/native_fmi2.c, "spares"; made anew by fmi2Reset when it is taken back)
     assert r["alive"] == (1 if fmi == 2 else 0)
-    # issue 20: < 1 MB per 1000 cycles, from the start (after 20 warm-up cycles). Before the fix
+    # < 1 MB per 1000 cycles, from the start (after 20 warm-up cycles). Before the fix
     # 1.7 to 4.0 MB (QzsIsolator, SeaWave, TiltSensor); after 0.3 to 0.6 MB
     assert r["growth"] < 1.0 * 2**20 * n / 1000
     # what pythonfmu's findClass and log buffer keep of Python objects (pythonfmu_compat, 15):
-    # 6.9 kB a cycle for QzsIsolator before issue 20's first pass, about 0.3 kB after
+    # 6.9 kB a cycle for QzsIsolator before the first fix, about 0.3 kB after
     assert r["blocks"] < 0.6 * 2**20 * n / 1000
 
 

@@ -1,4 +1,4 @@
-"""issue 11, "long runs in bounded memory": a run's rows are streamed to results.csv in chunks and
+"""A run's rows are streamed to results.csv in chunks and
 its summary and plot figures accumulated on the way (rockiso.results.RunFigures), so that the
 memory of a run does not grow with its number of rows."""
 from __future__ import annotations
@@ -29,7 +29,7 @@ def _peak_mb(*argv) -> float:
 
 @pytest.mark.slow
 def test_a_3_h_sea_state_peaks_within_50_mb_of_a_10_min_one(tmp_path, fmu_env):
-    # issue 11: the memory grew with the run (10 min at 10 ms: 114 MB; 3 h at 10 ms: 569 MB, ~420 bytes
+    # The memory grew with the run (10 min at 10 ms: 114 MB; 3 h at 10 ms: 569 MB, ~420 bytes
     # a row, the CSV text and copies at the end) and the pre-run check budgeted a seventh of it.
     # The cost: the 3 h run at 50 ms (216,001 rows, 3.6 times the 10 min run's 60,001 at 10 ms; the
     # memory depends on the rows, not the simulated time: 3 h at 10 ms is 1.08 M rows and, measured
@@ -81,7 +81,7 @@ print(json.dumps(out))
 
 @pytest.mark.slow
 def test_the_in_memory_check_budgets_what_an_in_memory_run_takes(fmu_env):
-    # issue 11: the check before a run budgeted about 1/7 of the real peak (1.46 GB for 216 MB of
+    # The check before a run budgeted about 1/7 of the real peak (1.46 GB for 216 MB of
     # data). An in-memory run now holds its result array and bounded buffers only: the peak grows by
     # the array, which is what check_memory compares with the available memory.
     proc = subprocess.run([sys.executable, "-c", MEMORY_CHILD], capture_output=True, text=True, timeout=900)

@@ -278,7 +278,7 @@ def test_fmus_instantiated_at_once_from_threads_start_python_once(threads_host, 
             np.testing.assert_array_equal(got, alone[name])
 
 
-# ---------------------------------------------------------------- the loader's own defects (issues 15, 20)
+# ---------------------------------------------------------------- the loader's own defects
 def test_free_instance_from_two_threads_frees_once(threads_host, unpacked, tmp_path):
     """Two threads calling fmi2FreeInstance on one instance at the same moment (a host bug): the
     registry's find and unlink are one locked step, so exactly one call frees it and the other is

@@ -1,4 +1,4 @@
-"""issue 20: numbers are read as XML Schema says (xs:double, xs:int), in .ssv files, ``--set``,
+"""Numbers are read as XML Schema says (xs:double, xs:int), in .ssv files, ``--set``,
 sweep ``--param`` values and every numeric option alike.
 
 Python's float() and int() take ``1_000``, Arabic-Indic digits (``٢٠٠``), full-width digits and

@@ -1,4 +1,4 @@
-"""issue 20, classes 2 and 3: where commands write.
+"""Where commands write.
 
 Sweeps (and assess, design, which run on them) write only into a new folder or one of their own
 earlier runs, and leave nothing (no .sweep.lock) when they cannot write at all. Every command that

@@ -1,4 +1,4 @@
-"""issue 20: every isolator parameter has a physical range, enforced in one place (its spec in
+"""Every isolator parameter has a physical range, enforced in one place (its spec in
 ``IsolatorParameters``) that the pure model, the FMU (its modelDescription's min/max and its
 fmi2SetReal) and ``rockiso run --set`` (and so sweeps' ``--param``, which bind the same way) all use.
 

@@ -135,7 +135,7 @@ def test_nondimensional_model_scaling():
 
 
 def test_output_times_lie_in_the_span_for_every_two_decimal_period():
-    # issue 11: `rockiso simulate --period 1.1` failed with "Values in t_eval are not within t_span":
+    # `rockiso simulate --period 1.1` failed with "Values in t_eval are not within t_span":
     # arange(n + 1) * (T/200) overshot 40 T by an ulp for 238 of the 1900 periods 1.00..19.99 s.
     from rockiso.models.harmonic_experiment import DEFAULT_PERIODS, SAMPLES_PER_PERIOD
     from rockiso.models.qzs_dynamics import output_times

@@ -101,7 +101,7 @@ def test_the_accumulated_summary_equals_the_figures_computed_at_once(n):
 
 
 def test_the_rms_cannot_overflow_for_finite_values():
-    # issue 11: --set isolator.k=1e308 ran to phi = 4e303 rad and the rms (x * x) wrote Infinity
+    # --set isolator.k=1e308 ran to phi = 4e303 rad and the rms (x * x) wrote Infinity
     t = np.arange(100) * 0.1
     res = Results.from_columns(["time", "isolator.phi"], np.column_stack([t, np.full(100, 4e303)]))
     s = res.summary()

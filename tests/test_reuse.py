@@ -1,4 +1,4 @@
-"""What runs share (issue 10): FMUs unpacked once per content, instances reused through fmi2Reset,
+"""What runs share: FMUs unpacked once per content, instances reused through fmi2Reset,
 sources and modelDescriptions read once per process while unchanged. The reference for every
 result is the same run without any reuse (ROCKISO_REUSE_FMUS=0): fresh folders, fresh instances.
 """
@@ -193,7 +193,7 @@ def test_an_up_to_date_fmu_is_not_copied_again(tmp_path):
 
 
 def test_the_frequency_response_steps_the_engines_reused_instances(scenario_fmus, private_cache, monkeypatch):
-    # issue 15: frf used to unpack and instantiate its FMUs itself beside the engine; now its sweeps
+    # frf used to unpack and instantiate its FMUs itself beside the engine; now its sweeps
     # run on the fmpy engine's session, whose instances come from (and go back to) the reuse pool.
     # The reference is the same sweep on fresh instances in a fresh folder (ROCKISO_REUSE_FMUS=0).
     import math
@@ -222,7 +222,7 @@ def test_the_frequency_response_steps_the_engines_reused_instances(scenario_fmus
 
 def test_a_kept_instance_is_reset_by_restoring_its_state_after_instantiation(
         scenario_fmus, private_cache, monkeypatch):
-    # issue 17: fmi2Reset made pythonfmu read, compile and run the slave's module again and make a
+    # fmi2Reset made pythonfmu read, compile and run the slave's module again and make a
     # new instance (about 1.8 ms a FMU, a third of a short run's cost); the pool's instances of
     # rockiso's FMUs are reset by fmi2SetFMUstate to the state taken right after fmi2Instantiate.
     # Each run changes what the next does not set (the sensor's seed and noise, the isolator's
@@ -263,7 +263,7 @@ def test_only_rockiso_s_own_fmus_are_reset_through_a_state(scenario_fmus, privat
 
 
 def test_a_scenario_folder_is_read_again_only_when_a_file_it_read_changed(tmp_path, monkeypatch):
-    # issue 17: every run read its scenario's XML again (0.8 of a reusing run's 5 ms of CPU)
+    # Every run read its scenario's XML again (0.8 of a reusing run's 5 ms of CPU)
     import shutil
 
     from rockiso.scenario import find_scenario, read_scenario

@@ -1,4 +1,4 @@
-"""issue 11, "all-or-nothing results": a run's result set replaces --out whole or not at all; its
+"""A run's result set replaces --out whole or not at all; its
 temporary folders go on SIGINT and SIGTERM, stale ones of killed runs are removed by the next run
 (never one a live run holds); a full disk is one line; a second Ctrl-C does not end in a traceback."""
 from __future__ import annotations
@@ -38,7 +38,7 @@ def old_set(tmp_path, scenario_fmus):
 
 @pytest.mark.parametrize("exchange", [True, False])
 def test_a_failing_rename_leaves_the_complete_old_set(exchange, old_set, scenario_fmus, monkeypatch):
-    # issue 11: when the last rename failed, results.csv was the new run's while summary.json and
+    # When the last rename failed, results.csv was the new run's while summary.json and
     # plot.png were the old one's. Every rename of the swap is made to fail in turn.
     out, before = old_set
     new_bound = prepare("paper-T3-A3", stop_time=2.0, fmus=scenario_fmus)
@@ -130,7 +130,7 @@ def _run_child(tmp_path, signals_plan: str, *argv, tmpdir: Path | None = None, r
 @pytest.mark.parametrize("reuse", [False, True])
 @pytest.mark.parametrize("sig, code, word", [("SIGINT", 130, "interrupted"), ("SIGTERM", 143, "terminated")])
 def test_sigterm_cleans_up_as_sigint_does(sig, code, word, reuse, tmp_path, fmu_env):
-    # issue 11: SIGTERM left rockiso-run-* (2-5 MB) in $TMPDIR and .part files beside --out
+    # SIGTERM left rockiso-run-* (2-5 MB) in $TMPDIR and .part files beside --out
     out = tmp_path / "out"
     proc, tmpdir = _run_child(tmp_path, f"0.2:{sig}", "run", "sea-state-5", "--out", str(out), reuse=reuse)
     assert proc.returncode == code, proc.stderr
@@ -141,7 +141,7 @@ def test_sigterm_cleans_up_as_sigint_does(sig, code, word, reuse, tmp_path, fmu_
 
 @pytest.mark.parametrize("engine", sorted(ENGINES))  # every engine in the registry
 def test_a_second_and_third_ctrl_c_during_cleanup_do_not_end_in_a_traceback(engine, tmp_path, fmu_env):
-    # issue 11: a double Ctrl-C was clean in 7 of 16 runs (measured for issue 11: 10 of 16 with
+    # A double Ctrl-C was clean in 7 of 16 runs (measured: 10 of 16 with
     # libcosim, where the second one landed inside FMU code); later signals are now ignored
     out = tmp_path / "out"
     proc, tmpdir = _run_child(tmp_path, "0.2:SIGINT,0.21:SIGINT,0.25:SIGINT,0.3:SIGTERM", "run", "sea-state-5",
@@ -189,7 +189,7 @@ def small_disk(tmp_path):
     ("libcosim", "TMPDIR", "set TMPDIR"),          # the scenario's .ssp, and libcosim's own unpacking
 ])
 def test_a_full_tmpdir_is_one_line(engine, full, advice, small_disk, tmp_path, fmu_env):
-    # issue 11: a full $TMPDIR was a traceback (the FMUs are unpacked there: about 2 MB)
+    # A full $TMPDIR was a traceback (the FMUs are unpacked there: about 2 MB)
     env = dict(os.environ, ROCKISO_REUSE_FMUS="0" if full == "TMPDIR" else "1")
     env[full] = str(small_disk)
     proc = subprocess.run([sys.executable, "-m", "rockiso", "run", "paper-T3-A3", "--stop-time", "1",

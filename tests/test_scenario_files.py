@@ -1,5 +1,5 @@
 """The files a scenario names and the archives it is made of: nothing a scenario says reaches outside
-it (issue 11). The hostile archives are crafted here with zipfile from a real export."""
+it. The hostile archives are crafted here with zipfile from a real export."""
 from __future__ import annotations
 
 import os

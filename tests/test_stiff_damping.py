@@ -1,4 +1,4 @@
-"""issue 20: a heavily damped isolator (c_t, c_paper up to their 1e6 limit) is simulated, in bounded
+"""A heavily damped isolator (c_t, c_paper up to their 1e6 limit) is simulated, in bounded
 time, not stopped by the evaluation limit after two minutes.
 
 The monolithic reference (``qzs_dynamics.simulate``) chooses its method from the damping rate

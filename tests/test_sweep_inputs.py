@@ -1,4 +1,4 @@
-"""issue 20: sweep inputs. Every parameter type sweeps, writes and resumes (a Boolean axis failed in
+"""Sweep inputs. Every parameter type sweeps, writes and resumes (a Boolean axis failed in
 csv_bytes); a resumed row counts as done only when it is complete and finite."""
 from __future__ import annotations
 

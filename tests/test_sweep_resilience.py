@@ -1,4 +1,4 @@
-"""Sweeps that keep their work (issue 11): checks before the first case, sweep.csv kept case by case,
+"""Sweeps that keep their work: checks before the first case, sweep.csv kept case by case,
 resume, retries of cases whose worker died (a local pool worker and a Dask worker killed with SIGKILL),
 an unreachable scheduler, no worker at all. Real processes only: the sweep as a subprocess, a Dask
 scheduler and two workers on 127.0.0.1, kills decided by what the sweep and the scheduler report, with

@@ -232,7 +232,7 @@ def test_bad_parameters_are_rejected_with_name_value_and_range(kwargs, text):
 
 @pytest.mark.parametrize("lever_arm", [0.0, 0.8])
 def test_a_step_of_many_samples_equals_one_sample_at_a_time(lever_arm):
-    # advance_to runs the samples of a step in one loop (issue 10); the reference is _sample, the
+    # advance_to runs the samples of a step in one loop; the reference is _sample, the
     # per-sample formula, called for each sample with the same Taylor-placed motion
     p = TiltSensorParameters(lever_arm=lever_arm, bias=0.001, bias_instability=2e-4, bias_tau=5.0,
                              random_walk=1e-4, resolution=math.radians(0.0055), seed=11,
@@ -256,7 +256,7 @@ def test_a_step_of_many_samples_equals_one_sample_at_a_time(lever_arm):
 
 
 def test_when_the_samples_do_not_depend_on_the_step_and_by_how_much_they_do_otherwise():
-    """issue 11: at a 0.25 s step the default sensor under 5 deg at 8 s differs from the 1 ms run by
+    """At a 0.25 s step the default sensor under 5 deg at 8 s differs from the 1 ms run by
     one quantisation step in about half of the samples (135 of 241 over 60 s), although the readme
     promised the same output for steps of 1 ms, 10 ms or 0.25 s. The cause: a sample at t_k inside a
     step t -> t + H sees the inputs of t extrapolated by d = t_k - t (the FMU knows the motion only at

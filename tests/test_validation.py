@@ -1,7 +1,7 @@
 """The models' parameter ranges (rockiso.models.validation and the parameter dataclasses), fuzzed:
 every parameter of every model at 0, tiny, huge, negative and its range's edges is either valid
 (finite results) or refused by a ParameterError naming it, never an internal error text such as
-"Singular matrix" or "math domain error" (issue 11, "no silent garbage")."""
+"Singular matrix" or "math domain error"."""
 from __future__ import annotations
 
 import dataclasses
@@ -55,7 +55,7 @@ def _fuzz(cls, evaluate):
 
 
 def test_isolator_parameters_at_their_edges_are_valid_or_refused_by_name():
-    # 12 in-range values ended in "Singular matrix", "math domain error", ... (issue 11); 23 more in
+    # 12 in-range values ended in "Singular matrix", "math domain error", ...; 23 more in
     # "joint statics: singular configuration", which named no parameter
     from rockiso.models.qzs_dynamics import FullMechanism
     from rockiso.models.qzs_params import IsolatorParameters

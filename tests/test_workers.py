@@ -1,4 +1,4 @@
-"""The worker processes of ``sweep``, ``frf`` and ``calibrate`` (rockiso.workers, issue 20 "Processes"):
+"""The worker processes of ``sweep``, ``frf`` and ``calibrate`` (rockiso.workers):
 no worker outlives its parent however the parent dies, no traceback at any moment of Ctrl-C or
 SIGTERM, exit codes 130 and 143, and every temporary item removed on the way out (or by the next run
 when the parent was killed with SIGKILL).
@@ -215,7 +215,7 @@ _SELF_SIGNAL = textwrap.dedent("""
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("where, command", [("parser", "run"), ("spawn", "sweep"), ("spawn", "frf")])
 def test_a_signal_at_a_precise_point_of_the_start_up(where, command, sig, fmu_dir, tmp_path):
-    """issue 20: Ctrl-C in the first second of ``run`` (the parser) gave a KeyboardInterrupt
+    """Ctrl-C in the first second of ``run`` (the parser) gave a KeyboardInterrupt
     traceback; SIGTERM to ``sweep`` as a worker started gave an UnpicklingError traceback from it."""
     tmpdir = tmp_path / "tmp"
     tmpdir.mkdir()

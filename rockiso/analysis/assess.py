@@ -66,7 +66,7 @@ DEFAULT_DURATION = 3 * 3600.0
 DEFAULT_SEEDS = 10
 #: s: the communication step of an assessment, ten times the scenarios' 10 ms. Measured on the designed
 #: sea-state-5 (seed 5, 30 min): the reduction at 0.1 s is 61.31510 %, at 0.05 s 61.31516 %, max |psi|
-#: 33.8853 deg at both; over 3 h (issue 17, docs/performance.md) phi at 0.1 s is within 3.9e-7 rad of
+#: 33.8853 deg at both; over 3 h (docs/performance.md) phi at 0.1 s is within 3.9e-7 rad of
 #: a 10 ms run. Ten 3-hour seeds then take minutes on two cores (benchmarks/README.md).
 DEFAULT_STEP = 0.1
 #: s: the duration of the "10-minute" figure (the sea-state scenarios' own stop time).

@@ -144,7 +144,7 @@ class FmuLog:
 # message) keeps ONE Python logger for the whole process, the one it was given last: every FMU
 # instance's messages went to the logger of the instance created most recently, so an instance kept
 # for reuse logged into another run's log (its error message was missing from its own run's error
-# after an FMI 3.0 run, found in issue 17). So the proxy is always given the same dispatcher, and
+# after an FMI 3.0 run). So the proxy is always given the same dispatcher, and
 # each instance's callbacks carry their own componentEnvironment (FMI 2.0 passes it back as the
 # logger's first argument), by which the dispatcher finds the instance's log.
 _LOGS: dict[int, Callable] = {}
