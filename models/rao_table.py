@@ -9,9 +9,18 @@ phase. The file format (CSV, UTF-8, ``#`` comment lines allowed anywhere)::
     0.12,90,0.0146,-0.4
     ...
 
-one row per (heading, frequency), in blocks of one heading each, headings strictly ascending from
-block to block and frequencies strictly ascending inside a block, every block on the same
-frequencies (a full grid). The phase is that of roll relative to the wave elevation at the ship's
+one row per (heading, frequency), in blocks of one heading each (the blocks in any order, each heading
+once), every block on the same frequencies (a full grid). The header declares the units, one column
+of each group in any order (:data:`FREQUENCY_COLUMNS` and the others):
+
+- the frequency: ``omega_rad_s`` (rad/s), ``frequency_hz`` (Hz) or ``period_s`` (s); inside a block
+  strictly ascending or strictly descending (a table by period ascends in period);
+- ``heading_deg``;
+- the amplitude per metre of wave amplitude: ``roll_amplitude_rad_per_m`` or ``roll_amplitude_deg_per_m``;
+- the phase: ``roll_phase_deg`` or ``roll_phase_rad``.
+
+Read into SI (rad/s, rad/m, rad): a table in deg/m declared as such is the same table as in rad/m.
+The phase is that of roll relative to the wave elevation at the ship's
 origin: for a wave zeta = cos(omega t) the roll is A cos(omega t + phase) (the convention of
 :func:`rockiso.models.sea_wave.roll_rao`). Heading in degrees, 90 = beam seas, 180 = head seas
 (Capytaine's ``wave_direction`` 0 is a wave travelling along +x, i.e. from astern; the table's
@@ -30,8 +39,11 @@ Outside the table's frequencies the RAO is taken as zero: :func:`check_band` has
 sea has no more than :data:`ENERGY_OUTSIDE` of its energy there.
 
 Hostile tables are refused in one line naming the file, the line and what is valid: not the
-columns above, a field that is not a number, a non-finite value, a negative amplitude, frequencies
-or headings not strictly ascending, an incomplete grid, a file larger than :data:`MAX_TABLE_BYTES`.
+columns above, a field that is not a number, a non-finite value, a negative amplitude, a phase
+beyond :data:`MAX_PHASE_DEG`, frequencies out of order, a heading given twice, an incomplete grid, a
+file larger than :data:`MAX_TABLE_BYTES`. So is a table no hull can have, which is a table declared
+in the wrong units (:func:`check_plausible`): a roll per unit of wave slope beyond
+:data:`MAX_ROLL_PER_SLOPE`, a roll resonance outside :data:`ROLL_PERIOD_RANGE`.
 """
 from __future__ import annotations
 
@@ -47,9 +59,10 @@ import numpy as np
 
 from .validation import ParameterError
 
-__all__ = ["COLUMNS", "MAX_TABLE_BYTES", "ENERGY_OUTSIDE", "MAX_GAP", "RaoTable", "RaoTableError",
-           "read_rao_csv", "format_rao_csv", "resolve_table_path", "load_rao", "energy_band",
-           "check_band"]
+__all__ = ["COLUMNS", "FREQUENCY_COLUMNS", "HEADING_COLUMN", "AMPLITUDE_COLUMNS", "PHASE_COLUMNS",
+           "MAX_TABLE_BYTES", "ENERGY_OUTSIDE", "MAX_GAP", "MAX_ROLL_PER_SLOPE", "ROLL_PERIOD_RANGE",
+           "RaoTable", "RaoTableError", "RaoBandError", "read_rao_csv", "format_rao_csv",
+           "check_plausible", "resolve_table_path", "load_rao", "energy_band", "check_band"]
 
 COLUMNS = ("omega_rad_s", "heading_deg", "roll_amplitude_rad_per_m", "roll_phase_deg")
 #: The largest table file read: 16 MiB holds 1000 frequencies x 180 headings (about 60 bytes a row);
@@ -136,16 +149,76 @@ def format_rao_csv(table: RaoTable, comments: list[str] = (), digits: int = 10) 
     return out.getvalue()
 
 
+#: The columns a table may have, one of each group, in any order: the frequency as omega (rad/s), as
+#: frequency (Hz) or as period (s); the heading (deg); the amplitude per metre of wave amplitude in
+#: rad/m or deg/m; the phase in deg or rad. Each maps the column's value onto SI (rad/s, rad/m, rad).
+FREQUENCY_COLUMNS = {"omega_rad_s": "rad/s", "frequency_hz": "Hz", "period_s": "s"}
+HEADING_COLUMN = "heading_deg"
+AMPLITUDE_COLUMNS = {"roll_amplitude_rad_per_m": 1.0,
+                     "roll_amplitude_deg_per_m": math.pi / 180.0}
+PHASE_COLUMNS = {"roll_phase_deg": math.pi / 180.0, "roll_phase_rad": 1.0}
+_GROUPS = (("frequency", tuple(FREQUENCY_COLUMNS)), ("heading", (HEADING_COLUMN,)),
+           ("amplitude", tuple(AMPLITUDE_COLUMNS)), ("phase", tuple(PHASE_COLUMNS)))
+VALID_HEADER = ("one column of each group, in any order: " +
+                "; ".join(" or ".join(names) for _, names in _GROUPS) +
+                f" (e.g. {','.join(COLUMNS)!r})")
+#: The largest |phase| read, in degrees (a phase unwrapped over many turns stays far below it; 1e300
+#: is no phase).
+MAX_PHASE_DEG = 1e6
+#: Standard gravity for the wave number of deep water, k = omega^2 / g (as rockiso.models.sea_wave).
+G = 9.80665
+#: The largest roll per unit of wave slope |RAO| / (omega^2 / g) a hull can have: at a resonance it
+#: is the dynamic magnification, 1 / (2 zeta) for a damping ratio zeta, and no hull rolls with less
+#: than 1 % of critical damping (ships and barges are 3 % to 15 %, docs/physics.md). Tables read in
+#: the wrong units go far beyond: the reference barge in deg/m read as rad/m reaches about 300.
+MAX_ROLL_PER_SLOPE = 50.0
+#: s: the periods between which a hull's roll resonance lies (a small workboat rolls at 2-4 s, a
+#: ship at 6-25 s, a semi-submersible at up to a minute). A table whose resonance falls outside is
+#: read in the wrong frequency unit: a rad/s column read as Hz puts an 8 s roll at 1.3 s.
+ROLL_PERIOD_RANGE = (2.0, 60.0)
+#: A heading whose largest roll per unit slope is below this share of the table's largest has no
+#: resonance to check (head seas on a symmetric hull: numerically zero roll).
+_MIN_RESONANT = 1e-3
+
+
+def _to_omega(column: str, x: np.ndarray) -> np.ndarray:
+    unit = FREQUENCY_COLUMNS[column]
+    if unit == "rad/s":
+        return np.asarray(x, dtype=float)
+    if unit == "Hz":
+        return 2.0 * math.pi * np.asarray(x, dtype=float)
+    return 2.0 * math.pi / np.asarray(x, dtype=float)
+
+
+def _header(fields: list[str]) -> dict[str, tuple[int, str]] | str:
+    """group -> (column index, column name) of a header line, or why it is not a valid header."""
+    found: dict[str, tuple[int, str]] = {}
+    known = {name: group for group, names in _GROUPS for name in names}
+    for i, f in enumerate(fields):
+        group = known.get(f)
+        if group is None:
+            return f"column {f!r} is not one rockiso reads"
+        if group in found:
+            return f"columns {found[group][1]!r} and {f!r} both give the {group}"
+        found[group] = (i, f)
+    missing = [g for g, _ in _GROUPS if g not in found]
+    if missing:
+        return f"it has no {' and no '.join(missing)} column"
+    return found
+
+
 def read_rao_csv(path: str | os.PathLike, name: str = "rao_file", shown: str | None = None) -> RaoTable:
-    """Read and check a roll RAO table (the module docstring's format). ``name`` and ``shown`` (the
-    value the user gave, default the path) go into the error messages."""
+    """Read and check a roll RAO table (the module docstring's format, in the units its header
+    declares: see :data:`FREQUENCY_COLUMNS`, :data:`AMPLITUDE_COLUMNS`, :data:`PHASE_COLUMNS`) into
+    SI units, then :func:`check_plausible`. ``name`` and ``shown`` (the value the user gave, default
+    the path) go into the error messages."""
     path = Path(path)
     shown = str(path) if shown is None else shown
     try:
         size = path.stat().st_size
     except OSError as exc:
         raise RaoTableError(name, shown, f"cannot be read ({exc.strerror or exc}); valid is a roll RAO "
-                            f"table file (CSV with columns {','.join(COLUMNS)})") from None
+                            f"table file (CSV with {VALID_HEADER})") from None
     if size > MAX_TABLE_BYTES:
         raise RaoTableError(name, shown, f"the file is {size / 2 ** 20:.1f} MiB; a roll RAO table may be "
                             f"at most {MAX_TABLE_BYTES // 2 ** 20} MiB")
@@ -159,7 +232,7 @@ def read_rao_csv(path: str | os.PathLike, name: str = "rao_file", shown: str | N
     def bad(line: int, why: str) -> RaoTableError:
         return RaoTableError(name, shown, f"line {line}: {why}")
 
-    header_seen = False
+    header: dict[str, tuple[int, str]] | None = None
     rows: list[tuple[int, float, float, float, float]] = []
     reader = csv.reader(io.StringIO(text))
     while True:
@@ -173,15 +246,19 @@ def read_rao_csv(path: str | os.PathLike, name: str = "rao_file", shown: str | N
         if not fields or not "".join(fields).strip() or fields[0].lstrip().startswith("#"):
             continue
         fields = [f.strip() for f in fields]
-        if not header_seen:
-            if tuple(fields) != COLUMNS:
-                raise bad(line_no, f"the header is {','.join(fields)!r}; valid is {','.join(COLUMNS)!r}")
-            header_seen = True
+        if header is None:
+            found = _header(fields)
+            if isinstance(found, str):
+                raise bad(line_no, f"the header is {','.join(fields)!r}: {found}; valid is {VALID_HEADER}")
+            header = found
+            order = [header[g] for g, _ in _GROUPS]  # (index, column) of frequency, heading, amplitude, phase
             continue
-        if len(fields) != len(COLUMNS):
-            raise bad(line_no, f"{len(fields)} fields; valid is {len(COLUMNS)} ({','.join(COLUMNS)})")
+        if len(fields) != len(header):
+            raise bad(line_no, f"{len(fields)} fields; valid is {len(header)} "
+                      f"({','.join(c for _, c in sorted(header.values()))})")
         values = []
-        for col, f in zip(COLUMNS, fields):
+        for i, col in order:
+            f = fields[i]
             try:
                 v = float(f)
             except ValueError:
@@ -189,15 +266,19 @@ def read_rao_csv(path: str | os.PathLike, name: str = "rao_file", shown: str | N
             if not math.isfinite(v):
                 raise bad(line_no, f"{col} = {f} is not finite; valid is a finite number")
             values.append(v)
-        w, hd, amp, ph = values
-        if w <= 0.0:
-            raise bad(line_no, f"omega_rad_s = {w:g}; valid is omega_rad_s > 0")
+        x, hd, amp, ph = values
+        if x <= 0.0:
+            raise bad(line_no, f"{order[0][1]} = {x:g}; valid is {order[0][1]} > 0")
         if amp < 0.0:
-            raise bad(line_no, f"roll_amplitude_rad_per_m = {amp:g}; valid is an amplitude >= 0")
-        rows.append((line_no, w, hd, amp, ph))
-    if not header_seen:
-        raise RaoTableError(name, shown, f"has no header line; valid is a CSV file starting "
-                            f"{','.join(COLUMNS)}")
+            raise bad(line_no, f"{order[2][1]} = {amp:g}; valid is an amplitude >= 0")
+        phase_deg = ph if order[3][1] == "roll_phase_deg" else math.degrees(ph)
+        if not abs(phase_deg) <= MAX_PHASE_DEG:
+            raise bad(line_no, f"{order[3][1]} = {ph:g}; valid is a phase within +-{MAX_PHASE_DEG:g} deg")
+        rows.append((line_no, x, hd, amp, ph))
+    if header is None:
+        raise RaoTableError(name, shown, f"has no header line; valid is a CSV file whose first line "
+                            f"names its columns, {VALID_HEADER}")
+    freq_col, amp_col, phase_col = order[0][1], order[2][1], order[3][1]
     # blocks of one heading each, in file order
     blocks: list[list[tuple]] = []
     for row in rows:
@@ -207,29 +288,89 @@ def read_rao_csv(path: str | os.PathLike, name: str = "rao_file", shown: str | N
             blocks.append([row])
     if not blocks:
         raise RaoTableError(name, shown, "has no rows; valid is at least 2 frequencies per heading")
-    for b, prev in zip(blocks[1:], blocks):
-        if not b[0][2] > prev[0][2]:
-            raise bad(b[0][0], f"heading_deg = {b[0][2]:g} after {prev[0][2]:g}: the headings are "
-                      f"not strictly ascending from block to block (valid: one block of rows per "
-                      f"heading, headings ascending)")
+    first_line: dict[float, int] = {}
     for b in blocks:
-        for row, prev in zip(b[1:], b):
-            if not row[1] > prev[1]:
-                raise bad(row[0], f"omega_rad_s = {row[1]:g} after {prev[1]:g} (heading {row[2]:g} "
-                          f"deg): the frequencies are not strictly ascending")
+        hd = b[0][2]
+        if hd in first_line:
+            raise bad(b[0][0], f"heading_deg = {hd:g} again (its block began on line {first_line[hd]}): "
+                      f"valid is one block of rows per heading")
+        first_line[hd] = b[0][0]
+    for b in blocks:
         if len(b) < 2:
             raise bad(b[0][0], f"heading {b[0][2]:g} deg has 1 frequency; valid is at least 2")
-    omega = np.array([r[1] for r in blocks[0]])
-    for b in blocks[1:]:
-        w = np.array([r[1] for r in b])
+        ascending = b[1][1] > b[0][1]
+        for row, prev in zip(b[1:], b):
+            if not (row[1] > prev[1] if ascending else row[1] < prev[1]):
+                raise bad(row[0], f"{freq_col} = {row[1]:g} after {prev[1]:g} (heading {row[2]:g} "
+                          f"deg): the {freq_col} values are not strictly "
+                          f"{'ascending' if ascending else 'descending'} (valid: each heading's rows "
+                          f"in one order, ascending or descending)")
+    blocks.sort(key=lambda b: b[0][2])
+    grids = []
+    for b in blocks:
+        x = np.array([r[1] for r in b])
+        order_i = np.argsort(_to_omega(freq_col, x))
+        grids.append((b, order_i, _to_omega(freq_col, x)[order_i]))
+    omega = grids[0][2]
+    for b, _, w in grids[1:]:
         if len(w) != len(omega) or not np.array_equal(w, omega):
             raise bad(b[0][0], f"heading {b[0][2]:g} deg has other frequencies than heading "
-                      f"{blocks[0][0][2]:g} deg; valid is a full grid (every heading on the same "
+                      f"{grids[0][0][0][2]:g} deg; valid is a full grid (every heading on the same "
                       f"frequencies)")
-    amplitude = np.array([[r[3] for r in b] for b in blocks])
-    phase = np.unwrap(np.radians(np.array([[r[4] for r in b] for b in blocks])), axis=1)
-    heading = np.array([b[0][2] for b in blocks])
-    return RaoTable(omega, heading, amplitude, phase, shown, name)
+    amplitude = np.array([np.array([r[3] for r in b])[o] for b, o, _ in grids]) * AMPLITUDE_COLUMNS[amp_col]
+    phase = np.unwrap(np.array([np.array([r[4] for r in b])[o] for b, o, _ in grids])
+                      * PHASE_COLUMNS[phase_col], axis=1)
+    heading = np.array([b[0][2] for b, _, _ in grids])
+    table = RaoTable(omega, heading, amplitude, phase, shown, name)
+    check_plausible(table, freq_col, amp_col, np.array([r[1] for r in grids[0][0]])[grids[0][1]])
+    return table
+
+
+def _unit_hint(freq_col: str, amp_col: str, too: str) -> str:
+    """What a table in the wrong units would be called instead (for the plausibility messages)."""
+    hints = []
+    if too == "large" and amp_col == "roll_amplitude_rad_per_m":
+        hints.append("the amplitudes in deg/m (name the column roll_amplitude_deg_per_m)")
+    if freq_col != "frequency_hz":
+        hints.append("the frequencies in Hz (frequency_hz)")
+    if freq_col != "omega_rad_s":
+        hints.append("in rad/s (omega_rad_s)")
+    if freq_col != "period_s":
+        hints.append("periods in s (period_s)")
+    return "are " + " or ".join(hints) + "?" if hints else ""
+
+
+def check_plausible(table: RaoTable, frequency_column: str = "omega_rad_s",
+                    amplitude_column: str = "roll_amplitude_rad_per_m", raw=None) -> None:
+    """Refuse a table no hull can have, which is a table read in the wrong units: a roll per unit of
+    wave slope beyond :data:`MAX_ROLL_PER_SLOPE`, or a roll resonance (the peak of that ratio inside
+    the table) at a period outside :data:`ROLL_PERIOD_RANGE`. ``raw``: the frequency column's values
+    in the file's unit, ascending in omega (for the message: what another unit would make of them)."""
+    k = table.omega ** 2 / G
+    lo, hi = ROLL_PERIOD_RANGE
+    largest = float(np.max(table.amplitude / k))
+    for j, hd in enumerate(table.heading):
+        ratio = table.amplitude[j] / k
+        i = int(np.argmax(ratio))
+        peak, w = float(ratio[i]), float(table.omega[i])
+        if peak > MAX_ROLL_PER_SLOPE:
+            raise RaoTableError(table.name, table.source, (
+                f"heading {hd:g} deg: the roll per unit of wave slope |RAO|/(omega^2/g) reaches {peak:.3g} "
+                f"at {w:.4g} rad/s, beyond any hull's (at most {MAX_ROLL_PER_SLOPE:g}: a resonance with "
+                f"{0.5 / MAX_ROLL_PER_SLOPE:.0%} of critical damping; a potential-flow RAO needs the hull's "
+                f"viscous roll damping added); {_unit_hint(frequency_column, amplitude_column, 'large')}"))
+        if not peak > _MIN_RESONANT * largest or i in (0, len(ratio) - 1):
+            continue  # no roll to speak of, or no peak inside the table
+        period = 2.0 * math.pi / w
+        if not lo <= period <= hi:
+            x = None if raw is None else float(np.asarray(raw)[i])
+            other = "" if x is None else "; read as " + ", as ".join(
+                f"{col} it would be at {2 * math.pi / _to_omega(col, np.array([x]))[0]:.3g} s"
+                for col in FREQUENCY_COLUMNS if col != frequency_column)
+            raise RaoTableError(table.name, table.source, (
+                f"heading {hd:g} deg: its roll resonance (the peak of the roll per unit of wave slope, "
+                f"{peak:.3g}) is at a period of {period:.3g} s with the frequencies read as "
+                f"{frequency_column}: a hull's roll resonance lies between {lo:g} and {hi:g} s{other}"))
 
 
 def resolve_table_path(value: str, folder: str | os.PathLike | None, name: str = "rao_file") -> Path:
@@ -295,10 +436,32 @@ def energy_band(spectrum_fn, omega_p: float, outside: float = ENERGY_OUTSIDE) ->
     return lo, hi
 
 
+class RaoBandError(RaoTableError):
+    """A table that does not cover the sea's band; ``omega_min`` / ``omega_max``: the sea's limits
+    that would fit the table (None where that side is covered), ``dropped``: the share of the sea's
+    energy they leave out."""
+
+    def __init__(self, name: str, value: Any, why: str, omega_min: float | None = None,
+                 omega_max: float | None = None, dropped: float = 0.0):
+        super().__init__(name, value, why)
+        self.omega_min, self.omega_max, self.dropped = omega_min, omega_max, dropped
+
+
+def _energy_share(spectrum_fn, lo: float, hi: float, omega_p: float) -> float:
+    """The share of the spectrum's energy (on 0.05 wp .. 40 wp, as :func:`energy_band`) outside [lo, hi]."""
+    w = np.linspace(0.05 * omega_p, 40.0 * omega_p, 40001)
+    s = spectrum_fn(w)
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (s[1:] + s[:-1]) * np.diff(w))])
+    total = cum[-1]
+    kept = float(np.interp(min(hi, w[-1]), w, cum) - np.interp(max(lo, w[0]), w, cum))
+    return max(0.0, 1.0 - kept / total) if total > 0 else 0.0
+
+
 def check_band(table: RaoTable, spectrum_fn, omega_p: float, omega_min: float,
                omega_max: float) -> tuple[float, float]:
     """Refuse a table that does not cover the sea's band (see :data:`ENERGY_OUTSIDE`, :data:`MAX_GAP`);
-    return the band checked."""
+    return the band checked. A table too narrow is refused with the omega_min / omega_max that would
+    fit it (:class:`RaoBandError`) and the share of the sea's energy those would leave out."""
     lo, hi = energy_band(spectrum_fn, omega_p)
     lo, hi = max(lo, omega_min), min(hi, omega_max)
     what = (f"the band {lo:.4g} to {hi:.4g} rad/s where the sea holds all but {ENERGY_OUTSIDE:g} "
@@ -307,8 +470,17 @@ def check_band(table: RaoTable, spectrum_fn, omega_p: float, omega_min: float,
         return lo, hi  # the components lie outside the sea's band: nothing to cover
     w = table.omega
     if w[0] > lo or w[-1] < hi:
-        raise RaoTableError(table.name, table.source, f"its frequencies {w[0]:.4g} to {w[-1]:.4g} rad/s "
-                            f"do not cover {what}")
+        # the sea's limits that fit: rounded inwards, so that they lie inside the table
+        fit_min = math.ceil(w[0] * 1e4) / 1e4 if w[0] > lo else None
+        fit_max = math.floor(w[-1] * 1e4) / 1e4 if w[-1] < hi else None
+        dropped = _energy_share(spectrum_fn, max(omega_min, fit_min or 0.0),
+                                min(omega_max, fit_max or math.inf), omega_p)
+        fits = " and ".join(f"{n} = {v:g} rad/s" for n, v in (("omega_min", fit_min), ("omega_max", fit_max))
+                            if v is not None)
+        raise RaoBandError(table.name, table.source, (
+            f"its frequencies {w[0]:.4g} to {w[-1]:.4g} rad/s do not cover {what}; {fits} would fit the "
+            f"table, leaving out {dropped:.2%} of the sea's energy (or extend the table)"),
+            fit_min, fit_max, dropped)
     inside = (w[1:] > lo) & (w[:-1] < hi)
     gaps = np.diff(w)
     limit = MAX_GAP * omega_p

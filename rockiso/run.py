@@ -26,6 +26,7 @@ import numpy as np
 
 from .binding import BoundScenario, bind
 from .build import built_fmus, pack_data_files
+from .case import case_name, check_tables
 from .engines import DEFAULT_ENGINE, get_engine
 from .engines.common import CHUNK_ROWS, RowSink, time_slice
 from .engines.coupling import DEFAULT_THRESHOLD, MonitoredSink, coupling_specs
@@ -43,10 +44,17 @@ __all__ = ["DEFAULT_SCENARIO", "load", "prepare", "apply_sets", "run_bound", "ru
 
 
 def load(spec: str | os.PathLike | Scenario) -> Scenario:
-    """A Scenario from a name under scenarios/, a folder, an .ssd or an .ssp (or a Scenario)."""
+    """A Scenario from a name under scenarios/, a folder, an .ssd or an .ssp (or a Scenario). A copy
+    of a bundled scenario is named by its own folder (rockiso.case.case_name): results, titles and
+    default output folders name the case, not the template."""
     if isinstance(spec, Scenario):
         return spec
-    return read_scenario(find_scenario(str(spec)))
+    scn = read_scenario(find_scenario(str(spec)))
+    name = case_name(scn)
+    if name != scn.name:
+        scn = scn.copy()
+        scn.ssd_name, scn.name = scn.name, name
+    return scn
 
 
 def prepare(spec: str | os.PathLike | Scenario, *, stop_time: float | None = None,
@@ -55,7 +63,8 @@ def prepare(spec: str | os.PathLike | Scenario, *, stop_time: float | None = Non
             fmu_dir: str | os.PathLike | None = None) -> BoundScenario:
     """Load, apply the experiment and the sets, build the project's FMUs it names (in ``fmu_dir``;
     none when ``fmus`` are given or it is an .ssp) and bind to them, with the data files its
-    components name packed into their FMUs; every check happens here."""
+    components name packed into their FMUs; every check happens here (the seas' RAO tables too, on
+    the host: rockiso.case.check_tables)."""
     scn = load(spec).with_experiment(stop_time, step)
     for text in sets:  # syntax first: no FMU needs to be built to reject a malformed --set
         parse_set(text)
@@ -64,6 +73,7 @@ def prepare(spec: str | os.PathLike | Scenario, *, stop_time: float | None = Non
     bound = bind(scn, sets, fmus=fmus)
     bound.fmu_dir = Path(fmu_dir) if fmu_dir else None
     pack_data_files(bound, fmu_dir)
+    check_tables(bound)
     return bound
 
 

@@ -97,8 +97,11 @@ def test_csv_round_trip(tmp_path):
 HEADER = "omega_rad_s,heading_deg,roll_amplitude_rad_per_m,roll_phase_deg\n"
 
 
-def _rows(w, headings=(90.0,), amp=0.1, phase=-10.0):
-    return "".join(f"{x:g},{hd:g},{amp:g},{phase:g}\n" for hd in headings for x in w)
+def _rows(w, headings=(90.0,), amp=None, phase=-10.0):
+    """Rows of a table; amplitudes (None) of the 8 s roll filter, a plausible hull's."""
+    def a(x):
+        return abs(roll_rao(x, 8.0, 0.1)) if amp is None else amp
+    return "".join(f"{x:g},{hd:g},{a(x):.10g},{phase:g}\n" for hd in headings for x in w)
 
 
 GRID = np.round(np.arange(0.1, 3.5001, 0.05), 6)

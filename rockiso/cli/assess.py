@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 
 from .batch import add_batch_options, batch_options
-from .params import finite_float, folder, whole_number
+from .params import add_rao_option, case_scenario, finite_float, folder, warn_travel_limit, whole_number
 from ..errors import RockisoError
 
 
@@ -24,6 +24,7 @@ def add_ensemble_options(p, seeds_default: int, what: str) -> None:
                         f"scenarios' 10 ms, the reduction within 1e-3 points of 0.05 s)")
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a parameter, e.g. --set isolator.c_t=0.01 (repeatable)")
+    add_rao_option(p)
     p.add_argument("--fmu-dir", type=folder, metavar="DIR", help="folder the FMUs are built into (see rockiso run)")
     add_batch_options(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
@@ -67,10 +68,10 @@ def scenario_and_out(args, command: str):
     output folder (default results/<command>-<scenario>: a folder, or nothing yet, whose nearest
     ancestor is writable) and the batch's options."""
     from ..files import check_writable_folder
-    from ..run import load, prepare
+    from ..run import prepare
     from ..scenario.archive import safe_file_name
 
-    scn = load(args.scenario)
+    scn = case_scenario(args.scenario, args.rao)
     out = Path(args.out) if args.out else Path("results") / f"{command}-{safe_file_name(scn.name)}"
     options = batch_options(args, out)
     if out.exists() and not out.is_dir():
@@ -85,6 +86,7 @@ def run(args) -> int:
     from ..files import json_bytes
     from . import INTERRUPTED
 
+    warn_travel_limit(args.travel_limit)
     bound, out, options = scenario_and_out(args, "assess")
     try:
         a = assess(bound, ensemble=ensemble(args), sets=args.set, travel_limit_deg=args.travel_limit,

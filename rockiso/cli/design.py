@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import sys
 
-from .params import finite_float, folder
+from .params import finite_float, folder, warn_travel_limit
 
 
 def register(subparsers) -> None:
@@ -45,6 +45,7 @@ def run(args) -> int:
     from . import INTERRUPTED
     from .assess import ensemble, scenario_and_out
 
+    warn_travel_limit(args.travel_limit)
     bound, out, options = scenario_and_out(args, "design")
     try:
         d = design(bound, args.vary, ensemble=ensemble(args), sets=args.set, threshold=args.threshold,

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .params import folder, whole_number
+from .params import case_scenario, folder, whole_number
 from ..errors import RockisoError
 
 
@@ -52,8 +52,8 @@ def run(args) -> int:
         from ..build import built_fmus
 
         fmus = built_fmus(args.fmu_dir, fmi=3)
-    bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,
-                    fmus=fmus, fmu_dir=args.fmu_dir)
+    bound = prepare(case_scenario(args.scenario, args.rao), stop_time=args.stop_time, step=args.step,
+                    sets=args.set, fmus=fmus, fmu_dir=args.fmu_dir)
     check_writable_folder(out.parent, f"--out {out}", exported_bytes(bound), "the archive and its FMUs")
     try:
         write_ssp(bound, out)
@@ -72,8 +72,8 @@ def _run_osp(args, out: Path) -> int:
         raise RockisoError(f"--out {out}: --format osp writes a folder, not an .ssp file")
     check_osp_folder(out)
     check_writable_folder(out.parent, f"--out {out}")
-    bound = prepare(args.scenario, stop_time=args.stop_time, step=args.step, sets=args.set,
-                    fmu_dir=args.fmu_dir)
+    bound = prepare(case_scenario(args.scenario, args.rao), stop_time=args.stop_time, step=args.step,
+                    sets=args.set, fmu_dir=args.fmu_dir)
     check_writable_folder(out.parent, f"--out {out}", exported_bytes(bound), "the folder and its FMUs")
     try:
         write_osp_folder(bound, out)

@@ -106,3 +106,46 @@ def check_count(value: int | None, option: str, lo: int, hi: int, what: str = ""
     if value is not None and not lo <= value <= hi:
         raise RockisoError(f"{option} = {value} is out of range: valid is a whole number {lo} <= N <= {hi}"
                            + (f" ({what})" if what else ""))
+
+
+def duration(text: str) -> float:
+    """A time option in seconds, or with a unit as ``assess --duration`` takes it (600, 600s, 10min, 3h)."""
+    from ..analysis.assess import parse_duration
+
+    try:
+        return parse_duration(text)
+    except RockisoError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a time: valid is a positive number of seconds, "
+                                         f"or with a unit (600, 600s, 10min, 3h)") from None
+
+
+def add_rao_option(parser: argparse.ArgumentParser) -> None:
+    """``--rao FILE``: the ship's roll RAO from any folder (rockiso.case.with_rao)."""
+    parser.add_argument("--rao", type=folder, metavar="FILE",
+                        help="the ship's roll RAO for the scenario's sea, from any folder: a CSV table "
+                             "whose header declares its units (omega_rad_s, frequency_hz or period_s; "
+                             "heading_deg; roll_amplitude_rad_per_m or _deg_per_m; roll_phase_deg or "
+                             "_rad) or a Capytaine NetCDF dataset (.nc, with the rao extra); sets the "
+                             "sea's roll_model = 2 and carries the file into its FMU")
+
+
+def case_scenario(spec, rao=None):
+    """The scenario ``spec`` names (rockiso.run.load), with the ship's RAO of ``--rao`` if given."""
+    from ..case import with_rao
+    from ..run import load
+
+    scn = load(spec)
+    return with_rao(scn, rao) if rao else scn
+
+
+def warn_travel_limit(value: float, option: str = "--travel-limit") -> None:
+    """A travel limit below 1 deg is almost surely a value in radians: say so (the run goes on)."""
+    import math
+    import warnings
+
+    from ..errors import RockisoWarning
+
+    if isinstance(value, (int, float)) and math.isfinite(value) and 0 < value < 1.0:
+        warnings.warn(RockisoWarning(f"{option} {value:g}: the limit is in degrees, and {value:g} deg is a "
+                                     f"travel no isolator has (did you mean {math.degrees(value):.3g} deg, "
+                                     f"{value:g} rad?)"), stacklevel=2)

@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .params import folder, finite_float, whole_number
+from .params import add_rao_option, case_scenario, duration, folder, finite_float, whole_number
 from ..errors import RockisoError
 from ..files import check_writable_folder
 
@@ -21,7 +21,8 @@ def _step(text: str):
 
 def add_scenario_options(p: argparse.ArgumentParser, auto_step: bool = False) -> None:
     """The options ``run`` and ``export`` share: experiment and parameter overrides."""
-    p.add_argument("--stop-time", type=finite_float, metavar="S", help="stop time [s] (default: the scenario's)")
+    p.add_argument("--stop-time", type=duration, metavar="T",
+                   help="stop time: seconds, or with a unit (600, 10min, 3h; default: the scenario's)")
     if auto_step:
         p.add_argument("--step", type=_step, metavar="H|auto",
                        help="communication step [s] (default: the scenario's), or auto: an "
@@ -31,6 +32,7 @@ def add_scenario_options(p: argparse.ArgumentParser, auto_step: bool = False) ->
         p.add_argument("--step", type=finite_float, metavar="H", help="communication step [s] (default: the scenario's)")
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a parameter, e.g. --set isolator.k=150 (repeatable)")
+    add_rao_option(p)
     p.add_argument("--fmu-dir", type=folder, metavar="DIR",
                    help="folder the FMUs are built into, from the build cache (default: $ROCKISO_FMU_DIR, else "
                         "$ROCKISO_CACHE/scenario-fmus or ~/.cache/rockiso/scenario-fmus)")
@@ -73,12 +75,12 @@ def run(args) -> int:
     from ..run import prepare, run_to_folder
     from ..scenario.archive import safe_file_name
 
-    from ..run import auto_tolerance, check_tolerance, load, wants_auto_step
+    from ..run import auto_tolerance, check_tolerance, wants_auto_step
 
     get_engine(args.engine).check(args.algorithm)
     if args.tolerance is not None:  # before the scenario is bound (and its FMUs built)
         check_tolerance(args.tolerance)
-    scenario = load(args.scenario)
+    scenario = case_scenario(args.scenario, args.rao)
     auto = wants_auto_step(scenario, args.step)
     if args.tolerance is not None and not auto:
         raise RockisoError(f"--tolerance {args.tolerance!r}: only with --step auto")

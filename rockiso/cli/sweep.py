@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 
 from .batch import add_batch_options, batch_options
-from .params import folder
+from .params import case_scenario, folder
 from .run import add_scenario_options
 
 
@@ -38,7 +38,7 @@ def run(args) -> int:
     # the API is imported here, not at the top: every command module is imported at start-up
     from . import INTERRUPTED
     from .. import signals
-    from ..run import load, prepare
+    from ..run import prepare
     from ..scenario.archive import safe_file_name
     from ..sweep.cases import make_cases, parse_axis
     from ..sweep.options import SweepInterrupted
@@ -47,7 +47,7 @@ def run(args) -> int:
 
     axes = [parse_axis(t) for t in args.param]
     mode = "zip" if args.zip else "grid"
-    scn = load(args.scenario)
+    scn = case_scenario(args.scenario, args.rao)
     out = Path(args.out) if args.out else Path("results") / f"sweep-{safe_file_name(scn.name)}"
     options = batch_options(args, out)
     check_out(out)  # what can be checked before the FMUs are built, first

@@ -15,7 +15,8 @@ This package knows nothing of FMUs' contents; :mod:`rockiso.binding` checks a sc
 modelDescriptions of the FMUs it uses.
 """
 from .lookup import DEFAULT_SCENARIO, find_scenario, list_scenarios, scenarios_dir
-from .model import BASE_UNITS, Component, Connection, Connector, Parameter, Scenario, Unit, in_archive, steps_for
+from .model import (BASE_UNITS, Component, Connection, Connector, DataFile, Parameter, Scenario, Unit,
+                    in_archive, steps_for)
 from .reader import read_parameter_set, read_scenario
 from .ssp_format import (FMU_TYPE, KINDS, NS, OSP_ANNOTATION, PARAMETER_SET_NAME, SSD_NAME,
                          TYPES)
@@ -24,7 +25,7 @@ from .writer import data_files, portable, scenario_files, write_scenario
 
 __all__ = [
     "DEFAULT_SCENARIO", "find_scenario", "list_scenarios", "scenarios_dir",
-    "BASE_UNITS", "Component", "Connection", "Connector", "Parameter", "Scenario", "Unit", "in_archive",
+    "BASE_UNITS", "Component", "Connection", "Connector", "DataFile", "Parameter", "Scenario", "Unit", "in_archive",
     "steps_for",
     "read_parameter_set", "read_scenario",
     "FMU_TYPE", "KINDS", "NS", "OSP_ANNOTATION", "PARAMETER_SET_NAME", "SSD_NAME", "TYPES",

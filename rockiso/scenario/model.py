@@ -11,8 +11,8 @@ from pathlib import Path
 from ..errors import RockisoError
 from .ssp_format import SSD_NAME
 
-__all__ = ["Parameter", "Connector", "Component", "Connection", "Unit", "Scenario", "steps_for",
-           "in_archive", "BASE_UNITS"]
+__all__ = ["Parameter", "Connector", "Component", "Connection", "Unit", "Scenario", "DataFile",
+           "steps_for", "in_archive", "BASE_UNITS"]
 
 #: The exponents of an SSP/FMI ``<BaseUnit>``, in this order.
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
@@ -46,6 +46,15 @@ class Unit:
     exponents: tuple[int, ...]
     factor: float = 1.0
     offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class DataFile:
+    """A data file a scenario carries from outside its folder (``rockiso run --rao FILE``): ``path``
+    is what is read, ``shown`` what the user named (in messages)."""
+
+    path: Path
+    shown: str
 
 
 @dataclass
@@ -110,6 +119,12 @@ class Scenario:
     #: the DefaultExperiment's rockisostep:AdaptiveStep tolerance: run with an error-controlled step
     #: (``--step auto``) unless a step is given; None: the fixed baseStepSize
     step_tolerance: float | None = None
+    #: data files from outside the scenario folder, by the plain name its String parameters use
+    #: (e.g. SeaWave's ``rao_file``); they take the place of a file of that name in ``resources/``
+    data: dict[str, DataFile] = field(default_factory=dict)
+    #: the name its SystemStructure.ssd gives, where ``name`` is the case's own (a copied template,
+    #: named by its folder: rockiso.case.case_name); None where they are the same
+    ssd_name: str | None = None
 
     def component(self, name: str) -> Component | None:
         return next((c for c in self.components if c.name == name), None)

@@ -194,16 +194,21 @@ def scenario_files(scn: Scenario, for_other_tools: bool = False) -> dict[str, by
 
 
 def data_files(scn: Scenario, comp: Component) -> dict[str, Path]:
-    """name -> file of the scenario folder's ``resources/`` files that String parameters of ``comp``
-    name by a plain file name (e.g. SeaWave's ``rao_file = "roll_rao.csv"``), inside the scenario
-    (after links); nothing for an archive or a scenario built in code."""
-    if scn.is_archive or scn.root is None:
-        return {}
-    top = os.path.realpath(scn.root)
+    """name -> file of the data files that String parameters of ``comp`` name by a plain file name
+    (e.g. SeaWave's ``rao_file = "roll_rao.csv"``): a file the scenario carries from outside its
+    folder (``Scenario.data``, e.g. ``--rao``), else one of the scenario folder's ``resources/``
+    (inside the scenario, after links); nothing else for an archive or a scenario built in code."""
     out = {}
     for p in comp.parameters.values():
         name = str(p.value) if p.type == "String" else ""
-        if not name or name in (".", "..") or "/" in name or "\\" in name:
+        if name in scn.data:
+            out[name] = Path(scn.data[name].path)
+    if scn.is_archive or scn.root is None:
+        return out
+    top = os.path.realpath(scn.root)
+    for p in comp.parameters.values():
+        name = str(p.value) if p.type == "String" else ""
+        if not name or name in out or name in (".", "..") or "/" in name or "\\" in name:
             continue
         path = Path(scn.root) / "resources" / name
         if path.is_file() and os.path.commonpath([os.path.realpath(path), top]) == top:
