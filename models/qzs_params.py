@@ -9,7 +9,11 @@ the corrections of ``docs/derivation.md`` (sections 1.3 and 2):
   Given explicitly, another l5 pre-loads the spring and adds a linear torsional stiffness
   k sqrt(2) l4 d3 (l5 - l_s(0))/l_s(0).
 * ``h`` (load centre of mass below the platform's rotation centre o2; h > 0 means below) defaults to
-  the critical height h_c = -36.870 mm at which gravity's torque vanishes identically.
+  the critical height h_c = -36.870 mm at which gravity's torque vanishes identically, plus ``dh``.
+* ``dh`` (the load height's offset from the critical height of the payload carried, h = h_c + dh)
+  is how a design states the load height: changing the payload (m0, Iz0) keeps the design, where a
+  fixed h would topple a heavier payload (h_c moves with the masses). Given h, dh is h - h_c; given
+  neither, dh = 0 (the paper's h = h_c).
 
 Sign conventions: theta (base) and phi (platform) are absolute angles, counter-clockwise positive;
 psi = phi - theta is the relative angle through which every joint of the linkage turns.
@@ -20,8 +24,10 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass
+from collections.abc import Iterable, Mapping
+from typing import Any
 
-from .validation import ParameterError, derive, describe_values, spec, validate_dataclass
+from .validation import ParameterError, derive, describe_values, parameter_names, spec, validate_dataclass
 
 POSITIVE = dict(lo=0.0, lo_open=True)
 # Every field has a physical range, both ends: a value a field can never take in a
@@ -81,9 +87,22 @@ STOP_LAWS = {STOP_NONE: "none", STOP_LINEAR: "linear spring-dashpot",
 #: qzs_dynamics.choose_method); a co-simulation, whose FMU integrates explicitly, is refused up front
 #: past rockiso.run.MAX_ISOLATOR_EVALUATIONS.
 MAX_DAMPING = 1e6
+#: m: the largest |dh| = |h - h_c|: twice the range of h itself (|h| <= 0.5 m), so that every h within
+#: its range is some h_c + dh; h's own range is checked after the derivation.
+MAX_DH = 1.0
+#: m: how closely h and dh given together must agree (h = h_c + dh) to be taken as one statement.
+DH_AGREEMENT = 1e-12
 MAX_STOP_STIFFNESS = 1e6  # N.m/rad
 MAX_STOP_DAMPING = 1e6  # N.m.s/rad
 MAX_STOP_ALPHA = 1e3  # s/rad
+
+
+class ConflictError(ParameterError):
+    """Two parameters that say the same thing differently (h and dh): the message says both."""
+
+    def __init__(self, name: str, value: Any, why: str, unit: str = ""):
+        self.name, self.value, self.valid, self.unit = name, value, why, unit
+        ValueError.__init__(self, why)
 
 
 def _length(default_mm: float, what: str):
@@ -141,8 +160,10 @@ class IsolatorParameters:
     Iz6: float = _inertia(0.0196, "T-frame B2B3C2")
     Iz7: float = _inertia(0.0038, "rod B3B4")
     # load placement, spring, damping, friction
-    h: float = spec(None, "m", "load centre of mass below o2 (h > 0: below; default: critical height)",
-                    lo=-0.5, hi=0.5)
+    h: float = spec(None, "m", "load centre of mass below o2 (h > 0: below; default: h_c + dh, the "
+                    "critical height of the payload carried plus dh)", lo=-0.5, hi=0.5)
+    dh: float = spec(None, "m", "load height's offset from the critical height of the payload carried: "
+                     "h = h_c + dh (default: 0, or h - h_c when h is given)", lo=-MAX_DH, hi=MAX_DH)
     k: float = spec(200.0, "N/m", "spring stiffness", lo=0.0, hi=MAX_STIFFNESS)
     c: float = spec(10.0, "N.s/m", "viscous damper along the spring axis", lo=0.0, hi=MAX_DAMPING)
     c_t: float = spec(0.0, "N.m.s/rad", "torsional viscous damping on the relative rate psi'", lo=0.0,
@@ -192,7 +213,7 @@ class IsolatorParameters:
                                             compare=False)
 
     def __post_init__(self) -> None:
-        derived = frozenset(n for n in DERIVED if getattr(self, n) is None)
+        derived = frozenset(n for n in DERIVED + PLACEMENT if getattr(self, n) is None)
         validate_dataclass(self, skip=derived)
         object.__setattr__(self, "_derived", derived)
         # Order matters: I_phi depends on h; the lambdas on the geometry and k only. A numerical
@@ -203,8 +224,16 @@ class IsolatorParameters:
         def derive_field(name, fn):
             return derive(name, DERIVED_FROM[name], self, DERIVED_SOURCES[name], fn)
 
+        # h = h_c + dh: the one of the two not given follows from the other (dh = 0 given neither)
+        h_c = derive_field("h", lambda: mech.critical_height(self))
         if "h" in derived:
-            object.__setattr__(self, "h", derive_field("h", lambda: mech.critical_height(self)))
+            object.__setattr__(self, "h", h_c + (0.0 if "dh" in derived else self.dh))
+        if "dh" in derived:
+            object.__setattr__(self, "dh", 0.0 if "h" in derived else self.h - h_c)
+        elif "h" not in derived and abs(self.h - (h_c + self.dh)) > DH_AGREEMENT:
+            raise ConflictError("dh", self.dh, f"dh = {self.dh!r} m and h = {self.h!r} m both place the load, "
+                                f"at different heights (h_c = {h_c!r} m for these masses, so h = h_c + dh "
+                                f"would be {h_c + self.dh!r} m): give one of them", "m")
         if "l5" in derived:
             object.__setattr__(self, "l5", derive_field("l5", self.spring_free_length_unstressed))
         if "joint_load" in derived:
@@ -220,7 +249,8 @@ class IsolatorParameters:
                 if name in derived:
                     object.__setattr__(self, name, lam[name])
         try:
-            validate_dataclass(self)
+            # a dh derived from a given h is a report of where h lies, not a design: not range-checked
+            validate_dataclass(self, skip=derived & set(PLACEMENT))
         except ParameterError as exc:
             if exc.name not in derived:
                 raise
@@ -257,15 +287,78 @@ def default_parameters() -> IsolatorParameters:
 
 #: Fields that may be given as None and are then derived from the others.
 DERIVED = ("l5", "h", "joint_load", "I_phi", "lambda1", "lambda2", "lambda3")
+#: The load height's offset from the critical height: None is derived too (0, or h - h_c given h), but
+#: it is a design's own statement, not a derivation of others (see :func:`resolve`).
+PLACEMENT = ("dh",)
 GEOMETRY = ("l1", "l2", "l3", "l4", "R", "L", "H", "d1", "d2", "d3")
 MASSES = tuple(f"m{i}" for i in range(8))
 INERTIAS = tuple(f"Iz{i}" for i in range(8))
 #: The parameters each derived field is computed from (named in its errors when they were given).
-DERIVED_SOURCES = {"l5": ("l4", "d3"), "h": MASSES + GEOMETRY,
+DERIVED_SOURCES = {"l5": ("l4", "d3"), "h": MASSES + GEOMETRY + ("dh",), "dh": MASSES + GEOMETRY + ("h",),
                    "joint_load": MASSES + GEOMETRY + ("l5", "h", "k", "g"),
                    "I_phi": INERTIAS + MASSES + GEOMETRY + ("h",),
                    **{f"lambda{i}": ("k", "l5") + GEOMETRY for i in (1, 2, 3)}}
-DERIVED_FROM = {"l5": "l4 and d3", "h": "the masses m0..m7 and the geometry (critical height)",
+DERIVED_FROM = {"l5": "l4 and d3", "h": "the masses m0..m7, the geometry (the critical height h_c) and dh",
+                "dh": "h and the critical height of the masses m0..m7",
                 "joint_load": "the masses and the geometry (statics)",
                 "I_phi": "the inertias, masses and h (Eq. 17's I1 - I3)",
                 **{f"lambda{i}": "k and the geometry (Taylor series)" for i in (1, 2, 3)}}
+
+
+class StartValueError(ParameterError):
+    """A derived parameter set to exactly its start value while the parameters given derive another
+    value for it: whether it was meant (honour it) or written back by an importer (derive it) cannot
+    be told, so neither is done silently."""
+
+    def __init__(self, name: str, value: float, derived: float, given: str, unit: str = ""):
+        self.name, self.value, self.unit, self.derived = name, value, unit, derived
+        u = f" {unit}" if unit and unit != "1" else ""
+        instead = " or set dh (h = h_c + dh, kept as the payload changes)" if name == "h" else ""
+        self.valid = (f"{name} = {value!r}{u} is its start value, derived from {DERIVED_FROM[name]} at the "
+                      f"defaults, but with the parameters given ({given or 'none'}) it derives as {derived!r}{u}: "
+                      f"leave {name} unset to derive it{instead}, or give it another value to fix it")
+        ValueError.__init__(self, self.valid)
+
+
+def resolve(values: Mapping[str, Any], given: Iterable[str], starts: Mapping[str, Any]) -> IsolatorParameters:
+    """The isolator a host's settings make, as the QzsIsolator FMU builds it at initialization.
+
+    ``values``: every field's current value (names that are no field are ignored); ``given``: the
+    fields the host set; ``starts``: their declared start values. A derived field (:data:`DERIVED`)
+    that was not set is derived from the others. Set to another value than its start, it is
+    honoured. Set to exactly its start value (an importer may write every start value back, or a user
+    may mean it), it is honoured when the derivation gives that value too, and refused in one line
+    (:class:`StartValueError`) when it gives another: it is never silently replaced. The load
+    height: h = h_c + dh with the host's dh, unless h is given (then dh = h - h_c); h and dh both set
+    to other values than their starts must agree (:class:`ConflictError`)."""
+    fields = set(parameter_names(IsolatorParameters))
+    given = set(given) & fields
+    explicit = {n for n in given if n not in DERIVED + PLACEMENT or values[n] != starts[n]}
+    kw = {n: values[n] for n in fields if n not in DERIVED or n in explicit}
+    if "h" in explicit and "dh" not in explicit:
+        kw["dh"] = None  # h is given: dh is where it lies, h - h_c
+    return _resolved(tuple(sorted(kw.items())), frozenset((given - explicit) & set(DERIVED)),
+                     tuple(sorted((n, starts[n]) for n in DERIVED if n in given)))
+
+
+@functools.lru_cache(maxsize=64)
+def _resolved(kw: tuple, start_valued: frozenset, starts: tuple) -> IsolatorParameters:
+    # an FMU initializes several times per run, and a sweep's runs repeat the same settings: the
+    # derivations (about 1 ms) once per settings (frozen parameters: sharing them is safe)
+    params = IsolatorParameters(**dict(kw))
+    start = dict(starts)
+    for name in (n for n in DERIVED if n in start_valued):  # h before what derives from it
+        derived = getattr(params, name)
+        if derived != start[name]:
+            spec_unit = next(f.metadata["unit"] for f in dataclasses.fields(IsolatorParameters) if f.name == name)
+            raise StartValueError(name, start[name], derived, describe_values(params, DERIVED_SOURCES[name]),
+                                  spec_unit)
+    return params
+
+
+def resolve_settings(settings: Mapping[str, Any], defaults: IsolatorParameters | None = None) -> IsolatorParameters:
+    """:func:`resolve` of the fields ``settings`` sets over ``defaults`` (default :func:`default_parameters`):
+    what an FMU with those defaults builds from a host that set ``settings`` (a scenario's parameters)."""
+    d = default_parameters() if defaults is None else defaults
+    starts = {n: getattr(d, n) for n in parameter_names(IsolatorParameters)}
+    return resolve({**starts, **settings}, settings.keys(), starts)

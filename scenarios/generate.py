@@ -81,10 +81,13 @@ PAPER_TEXT = f"k = {PAPER['k']:g} N/m, c = {PAPER['c']:g} N s/m"
 # the torsional damping that `rockiso design sea-state-5 --vary isolator.dh=0,3e-5,1e-4,3e-4,1e-3
 # --vary isolator.c_t=0,0.003,0.03,0.3 --duration 1h --seeds 2` recommends (the point of its region
 # farthest from the edge; docs/physics.md gives its output and margins).
+# The design is written as dh, the load height's offset from the critical height of the payload
+# carried (h = h_c + dh): a copy of the scenario with another payload (--set isolator.m0=...) keeps
+# the design instead of toppling the payload at a height fixed for 30 kg.
 DESIGN_DH = 1e-4   # m: h - h_c
 DESIGN_C_T = 0.003  # N m s/rad
-DESIGN = dict(PAPER, h=_DEFAULTS.h + DESIGN_DH, c_t=DESIGN_C_T)
-DESIGN_TEXT = (f"{PAPER_TEXT}, h = h_c + {DESIGN_DH * 1e3:g} mm, c_t = {DESIGN_C_T:g} N m s/rad "
+DESIGN = dict(PAPER, dh=DESIGN_DH, c_t=DESIGN_C_T)
+DESIGN_TEXT = (f"{PAPER_TEXT}, dh = {DESIGN_DH * 1e3:g} mm (h = h_c + dh), c_t = {DESIGN_C_T:g} N m s/rad "
                f"(rockiso design; the paper's bare design: sea-state-5-bare)")
 
 

@@ -181,8 +181,9 @@ BAD = {
                             ["--travel-limit 200.0", "0 < limit <= 180 deg"]),
     "travel limit 0": (["design", "--vary", "isolator.c_t=0,0.01", "--travel-limit", "0", "--duration", "60",
                         "--seeds", "1"], ["--travel-limit 0", "0 < limit <= 180 deg"]),
-    "dh with a mass": (["design", "--vary", "isolator.dh=0,1e-5", "--vary", "isolator.m0=30,31", "--duration", "60",
-                        "--seeds", "1"], ["critical height", "isolator.h instead"]),
+    "dh with a fixed h": (["design", "--vary", "isolator.dh=0,1e-5", "--set", "isolator.h=-0.0368", "--duration",
+                           "60", "--seeds", "1"], ["--set isolator.h=-0.0368 fixes isolator.h = -0.0368 m",
+                                                   "state the load height as isolator.dh"]),
 }
 
 

@@ -201,21 +201,51 @@ def test_a_parameter_that_is_set_is_not_derived(fmu_path):
     assert np.max(np.abs(out[:, 0] - ref.phi)) < 1e-9
 
 
-def test_writing_back_the_start_values_keeps_the_defaults_derived(fmu_path):
-    # an importer that writes every start value: h, lambda1 and joint_load at their declared starts,
-    # with m0 = 40 and k = 1000 changed, are derived for the new masses and spring
+def test_a_derived_parameter_set_to_its_start_value_is_never_replaced_silently(fmu_path):
+    """h (and every derived parameter) set to exactly its declared start value: honoured where the
+    parameters given derive the same value, refused in one line where they derive another; an
+    importer that writes every start value back with m0 changed is told which, not given a
+    re-derived h it never asked for (nor a frozen one it did not mean)."""
     from fmpy import read_model_description
 
     starts = {v.name: float(v.start) for v in read_model_description(str(fmu_path)).modelVariables
               if v.name in ("h", "lambda1", "joint_load", "l5", "I_phi")}
-    fmu = new(fmu_path, "writes-starts", m0=40.0, k=1000.0, **starts)
+    fmu = new(fmu_path, "same", h=starts["h"])  # the default payload: h is h_c + dh either way
     try:
-        h, lam1, load = fmu.get("h", "lambda1", "joint_load")
+        assert fmu.get("h")[0] == starts["h"]
     finally:
         fmu.free()
+    fmu = FmuInstance(fmu_path, "writes-starts")
+    with pytest.raises(FMICallException):
+        fmu.initialize(m0=40.0, k=1000.0, **starts)
+    text = " ".join(m for _, m in fmu.messages)
     params = IsolatorParameters(m0=40.0, k=1000.0)
-    assert (h, lam1, load) == (params.h, params.lambda1, params.joint_load)
-    assert h != starts["h"] and lam1 != starts["lambda1"]
+    assert f"h = {starts['h']!r} m is its start value" in text
+    assert f"it derives as {params.h!r} m" in text and "m0 = 40.0 kg" in text
+    assert "leave h unset to derive it" in text and "set dh" in text
+    # the instance goes on: given other values than their starts, it initializes with them
+    fmu.set(h=params.h, lambda1=params.lambda1, joint_load=params.joint_load, I_phi=params.I_phi)
+    fmu.slave.exitInitializationMode()
+    assert fmu.get("h", "lambda1") == [params.h, params.lambda1]
+    fmu.free()
+    # set to its start value one ulp away: an explicit h, honoured (and dh reports where it lies)
+    h = math.nextafter(starts["h"], 0.0)
+    fmu = new(fmu_path, "explicit", m0=40.0, h=h)
+    try:
+        assert fmu.get("h")[0] == h
+        assert fmu.get("dh")[0] == pytest.approx(h - IsolatorParameters(m0=40.0).h, abs=1e-15)
+    finally:
+        fmu.free()
+
+
+def test_dh_keeps_the_design_when_the_payload_changes(fmu_path):
+    fmu = new(fmu_path, "payload", m0=200.0, Iz0=2.1, dh=1e-4)
+    try:
+        h, dh = fmu.get("h", "dh")
+    finally:
+        fmu.free()
+    params = IsolatorParameters(m0=200.0, Iz0=2.1)
+    assert dh == 1e-4 and h == params.h + 1e-4 and abs(params.h - (-5.53e-3)) < 1e-4
 
 
 @pytest.mark.parametrize("rate_inputs", [True, False])

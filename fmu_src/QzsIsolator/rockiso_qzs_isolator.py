@@ -21,6 +21,7 @@ from rockiso.models import qzs_stepper as _stepper
 from rockiso.models import validation as _validation
 
 DERIVED = _params.DERIVED
+REPORTED = _params.DERIVED + _params.PLACEMENT  # what initialization writes back: the values used
 
 STEPPER_NAMES = _validation.parameter_names(_stepper.StepperSettings)
 ISOLATOR_NAMES = _validation.parameter_names(_params.IsolatorParameters)
@@ -54,35 +55,33 @@ class QzsIsolator(_base.RockisoSlave):
         self.declare_parameter("model", 1, "", "1 = full mechanism, 2 = reduced model Eq. (17)",
                                1, 2, kind="integer")
         self.declare_parameters(_stepper.StepperSettings)
-        self.declare_parameters(_params.IsolatorParameters, defaults={n: getattr(defaults, n) for n in DERIVED})
+        self.declare_parameters(_params.IsolatorParameters, defaults={n: getattr(defaults, n) for n in REPORTED})
         # the initial state within the motion limits every angle and rate of the FMU keeps (a state
         # restored, an input): half a turn, 1e4 rad/s
         self.declare_parameter("phi0", 0.0, "rad", "initial platform angle", -_validation.MAX_ANGLE_ABS,
                                _validation.MAX_ANGLE_ABS)
         self.declare_parameter("phi_dot0", 0.0, "rad/s", "initial platform rate", -_validation.MAX_RATE_ABS,
                                _validation.MAX_RATE_ABS)
+        # The derived parameters this instance was given (any value, its start value too):
+        # qzs_params.resolve honours each, derives the others, and refuses one set to exactly its
+        # start value that the parameters given would derive otherwise (an importer that writes
+        # every start value back, or a user who meant it: never replaced silently).
         self.given: set[str] = set()
-        # Importers that write every parameter's start value (some do) would freeze the derived
-        # defaults: a derived parameter set to its declared start value counts as not given.
-        self._derived_start = {n: getattr(defaults, n) for n in DERIVED}
         self.stepper: _stepper.IsolatorStepper | None = None
 
     def _set_parameter(self, info, value):
         super()._set_parameter(info, value)
-        if info.name in self._derived_start and value == self._derived_start[info.name]:
-            self.given.discard(info.name)
-        else:
+        if info.name in DERIVED:
             self.given.add(info.name)
 
     # ------------------------------------------------------------------ initialization
     def _build_stepper(self) -> _stepper.IsolatorStepper:
-        values = self.parameter_values(ISOLATOR_NAMES)
-        for name in DERIVED:
-            if name not in self.given:
-                values[name] = None
-        model = _dynamics.model_for("full" if self.model == 1 else "reduced", tuple(values.items()))
-        for name in DERIVED:  # report what was derived
-            setattr(self, name, getattr(model.params, name))
+        params = _params.resolve(self.parameter_values(ISOLATOR_NAMES), self.given,
+                                 {n: self._start[n] for n in ISOLATOR_NAMES})
+        model = _dynamics.model_for("full" if self.model == 1 else "reduced",
+                                    tuple((n, getattr(params, n)) for n in ISOLATOR_NAMES))
+        for name in REPORTED:  # report the values used (derived ones, and dh = h - h_c given h)
+            setattr(self, name, getattr(params, name))
         return _stepper.IsolatorStepper(model, _stepper.StepperSettings(**self.parameter_values(STEPPER_NAMES)))
 
     def initialize(self) -> None:

@@ -67,7 +67,7 @@ class _Axis:
     name: str                 # as given: isolator.dh, isolator.c_t
     par: str                  # dh or the FMU parameter
     values: list[float]       # as given (dh: the offset)
-    fmu_values: list[str]     # what the FMU gets (dh: h_c + dh)
+    fmu_values: list[str]     # what the FMU gets (dh is the FMU's own: h = h_c + dh of its payload)
     unit: str
 
 
@@ -92,12 +92,11 @@ def _check_sets(axes: list[_Axis], iso: str, sets) -> None:
     for a in axes:
         sets_it = {a.par} | ({"h", DH} if a.par in (DH, "h") else set())
         for par in sorted(sets_it & set(given)):
-            raise RockisoError(f"--set {given[par]} and --vary {a.name}: the grid gives {iso}.{'h' if a.par == DH else a.par} "
+            raise RockisoError(f"--set {given[par]} and --vary {a.name}: the grid gives {iso}.{a.par} "
                                f"at every design point, so the --set would be ignored; drop one of them")
 
 
 def _axes(bound, lay, vary: list[str]) -> tuple[list[_Axis], float]:
-    from ..models.qzs_params import DERIVED_SOURCES
 
     iso = lay.isolator
     bc = bound.component(iso)
@@ -131,16 +130,12 @@ def _axes(bound, lay, vary: list[str]) -> tuple[list[_Axis], float]:
     if len(set(pars)) != len(pars):
         raise RockisoError(f"--vary: a parameter is varied twice ({', '.join(a.name for a in axes)})")
     h_c = critical_height(_isolator_values(bound, iso))
-    if DH in pars:
-        if "h" in pars:
-            raise RockisoError(f"--vary: {iso}.dh and {iso}.h both set the load height; vary one of them")
-        clash = [a.name for a in axes if a.par in DERIVED_SOURCES["h"]]
-        if clash:
-            raise RockisoError(f"--vary: {', '.join(clash)} change the critical height h_c that {iso}.dh is "
-                               f"measured from; vary {iso}.h instead")
-        for a in axes:
-            if a.par == DH:
-                a.fmu_values = [repr(h_c + v) for v in a.values]
+    if DH in pars and "h" in pars:
+        raise RockisoError(f"--vary: {iso}.dh and {iso}.h both set the load height; vary one of them")
+    fixed = bc.component.parameters.get("h")
+    if DH in pars and fixed is not None:
+        raise RockisoError(f"--vary {iso}.dh: {fixed.origin or 'the scenario'} fixes {iso}.h = {fixed.value!r} m, "
+                           f"which dh would contradict: vary {iso}.h, or state the load height as {iso}.dh")
     return axes, h_c
 
 
@@ -272,11 +267,11 @@ class Design:
         scn = base_scenario.copy()
         comp = scn.component(self.isolator)
         for a in self.axes:
-            par = "h" if a.par == DH else a.par
-            value = self.h_c + self.recommended[a.name] if a.par == DH else self.recommended[a.name]
+            par = a.par
+            value = self.recommended[a.name]
             comp.parameters[par] = Parameter(par, "Real", float(value),
-                                             description=(f"h_c {self.h_c * 1e3:+.4f} mm + dh {self.recommended[a.name] * 1e6:+.1f} um "
-                                                          f"(rockiso design)" if a.par == DH else "rockiso design"))
+                                             description=(f"h = h_c + dh (h_c {self.h_c * 1e3:+.4f} mm for this payload; "
+                                                          f"rockiso design)" if a.par == DH else "rockiso design"))
             if comp.connector(par) is None:
                 comp.connectors.append(Connector(par, "parameter", "Real"))
             if comp.parameter_file is None:
@@ -438,7 +433,7 @@ def design(scenario, vary: list[str], *, ensemble: Ensemble | None = None, sets=
     duration = ens.duration
     axes, h_c = _axes(bound, lay, list(vary))
     _check_sets(axes, lay.isolator, sets)
-    sweep_axes = [SweepAxis(f"{lay.isolator}.{'h' if a.par == DH else a.par}", tuple(a.fmu_values))
+    sweep_axes = [SweepAxis(f"{lay.isolator}.{a.par}", tuple(a.fmu_values))
                   for a in axes] + [SweepAxis(f"{lay.wave}.seed", tuple(str(s) for s in seed_values))]
     out = options.out_path
     if out is not None:

@@ -8,8 +8,9 @@ from ..errors import RockisoError
 from ..models.qzs_params import DERIVED, IsolatorParameters
 from ..models.validation import ParameterError
 
-#: The parameters the physics commands (statics, simulate) take as options.
-STATIC_OPTIONS = ("h", "k")
+#: The parameters the physics commands (statics, simulate) take as options: the load height (h, or
+#: dh from the critical height of the payload), the spring, and the payload itself.
+STATIC_OPTIONS = ("h", "dh", "k", "m0", "Iz0")
 DAMPING_OPTIONS = ("c", "c_t", "c_paper", "mu")
 
 
@@ -46,7 +47,7 @@ def parameter_help(name: str) -> str:
     field = next(f for f in dataclasses.fields(IsolatorParameters) if f.name == name)
     m = field.metadata
     unit = f" [{m['unit'].replace('.', ' ')}]" if m["unit"] not in ("", "1") else ""
-    if name in DERIVED:
+    if name in DERIVED or field.default is None:
         default = f"derived: {getattr(IsolatorParameters(), name):.6g}"
     else:
         default = f"{field.default:g}"

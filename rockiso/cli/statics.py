@@ -11,7 +11,9 @@ from ..models import qzs_mechanism as mech
 
 def register(sub) -> None:
     p = sub.add_parser("statics", help="static torque, stiffness, h_c, inertia and Taylor coefficients",
-                       description="Static characteristics of the isolator at theta = 0 (SI units).")
+                       description="Static characteristics of the isolator at theta = 0 (SI units), for "
+                                   "the payload given (--m0, --Iz0): its critical height h_c, and the load "
+                                   "height h = h_c + dh (--dh) or h itself (--h).")
     add_isolator_arguments(p, damping=False)
     p.add_argument("--phi", type=finite_float, default=math.pi / 12, metavar="PHI",
                    help="platform angle [rad] for torque and stiffness (default pi/12)")
@@ -23,7 +25,10 @@ def statics(params, phi: float) -> dict:
     """The numbers ``rockiso statics`` prints, as a dict (SI units)."""
     lam = mech.taylor_coefficients(params)
     return {
+        "m0": params.m0,
+        "Iz0": params.Iz0,
         "h": params.h,
+        "dh": params.dh,
         "k": params.k,
         "phi": phi,
         "h_crit": mech.critical_height(params),
@@ -43,11 +48,12 @@ def statics(params, phi: float) -> dict:
     }
 
 
-UNITS = {"h": "m", "k": "N/m", "phi": "rad", "h_crit": "m", "torque": "N m", "stiffness": "N m/rad",
+UNITS = {"m0": "kg", "Iz0": "kg m2", "h": "m", "dh": "m", "k": "N/m", "phi": "rad", "h_crit": "m", "torque": "N m", "stiffness": "N m/rad",
          "stiffness_0": "N m/rad", "first_moment": "kg m", "I_eff": "kg m2", "C0": "kg m2",
          "coupling_floor": "-", "I_phi": "kg m2", "lambda0": "N m", "lambda1": "N m",
          "lambda2": "N m", "lambda3": "N m", "l5": "m"}
-LABELS = {"h": "load height h", "k": "spring k", "phi": "angle phi", "h_crit": "critical height h_c",
+LABELS = {"m0": "payload mass m0", "Iz0": "payload inertia Iz0", "h": "load height h",
+          "dh": "offset dh = h - h_c", "k": "spring k", "phi": "angle phi", "h_crit": "critical height h_c",
           "torque": "torque M_t(phi)", "stiffness": "stiffness K_t(phi)",
           "stiffness_0": "stiffness K_t(0)", "first_moment": "first moment S(h)",
           "I_eff": "effective inertia I_eff", "C0": "coupling C(0)",
