@@ -388,6 +388,7 @@ class _RunInfo:
     coupling: dict | None = None   # the run's coupling-error estimates (CouplingMonitor.report)
     output_interval: float | None = None  # s between rows when coarser than the step
     adaptive: dict | None = None  # an error-controlled step: tolerance, steps, rejected, ...
+    provenance: dict | None = None  # what produced the run (rockiso.provenance), set by rockiso.run
 
 
 class CommandResult(Protocol):
@@ -450,6 +451,7 @@ class _Figures:
             "reference": ref,
             "outputs": outputs,
             "coupling": self.coupling if self.coupling is not None else fig.coupling_report(),
+            **({"provenance": self.provenance} if self.provenance is not None else {}),
         }
 
     def markdown(self) -> str:
@@ -580,9 +582,11 @@ class ResultsFile(_RunInfo, _Figures):
         return self.path.read_bytes()
 
     def in_memory(self) -> Results:
-        return Results(self.array, self.scenario, self.engine, self.algorithm, self.step_size,
-                       self.units, self.reference, self.us_per_step, self.coupling,
-                       self.output_interval, self.adaptive)
+        res = Results(self.array, self.scenario, self.engine, self.algorithm, self.step_size,
+                      self.units, self.reference, self.us_per_step, self.coupling,
+                      self.output_interval, self.adaptive)
+        res.provenance = self.provenance
+        return res
 
 
 class CsvSink(RowSink):

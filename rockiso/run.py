@@ -27,6 +27,7 @@ import numpy as np
 from .binding import BoundScenario, bind
 from .build import built_fmus, pack_data_files
 from .case import case_name, check_tables
+from .provenance import provenance
 from .engines import DEFAULT_ENGINE, get_engine
 from .engines.common import CHUNK_ROWS, RowSink, time_slice
 from .engines.coupling import DEFAULT_THRESHOLD, MonitoredSink, coupling_specs
@@ -317,7 +318,9 @@ def run_bound(bound: BoundScenario, engine: str = DEFAULT_ENGINE, algorithm: str
         out = eng.run(bound, algorithm, progress, adaptive=adaptive)
         info = _info(bound, eng, algorithm, out.stats.us_per_step, out.coupling)
         info["adaptive"] = adaptive_summary(adaptive, bound)
-        return Results.from_columns(out.columns, out.data, **info)
+        res = Results.from_columns(out.columns, out.data, **info)
+        res.provenance = provenance(bound)
+        return res
     out = eng.run(bound, algorithm, progress)
     # the rows in memory go through the coupling monitor (every row) as a stream would, and are
     # decimated in place (a view: no second copy of the run)
@@ -328,7 +331,9 @@ def run_bound(bound: BoundScenario, engine: str = DEFAULT_ENGINE, algorithm: str
     info = _info(bound, eng, algorithm, out.stats.us_per_step, monitored.report())
     info["output_interval"] = output_interval if every > 1 else None
     data = out.data if every == 1 else np.ascontiguousarray(out.data[::every])
-    return Results.from_columns(out.columns, data, **info)
+    res = Results.from_columns(out.columns, data, **info)
+    res.provenance = provenance(bound)
+    return res
 
 
 def run_to_folder(bound: BoundScenario, out: str | os.PathLike, engine: str = DEFAULT_ENGINE,
@@ -370,6 +375,7 @@ def run_to_folder(bound: BoundScenario, out: str | os.PathLike, engine: str = DE
         if adaptive is not None:
             info["adaptive"] = adaptive_summary(adaptive, bound)
         results = ResultsFile(target / "results.csv", stream.figures, **info)
+        results.provenance = provenance(bound)
         fill_staging(results, staging)
         swap_in(staging, target)
     except OSError as exc:

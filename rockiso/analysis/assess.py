@@ -39,6 +39,7 @@ from ..binding import BoundScenario
 from ..engines.common import RowSink
 from ..errors import RockisoError
 from ..files import atomic_write_files, json_bytes
+from ..provenance import provenance
 from ..models.ensemble_stats import band_edge, drift_fraction, gumbel_mpm, percentiles, welch_psd
 from ..models.xsd_numbers import parse_double
 from ..plots import assess_figure, png
@@ -600,7 +601,8 @@ def assess(scenario, *, ensemble: Ensemble | None = None, sets=(), sensitivity: 
     rows = sorted(res.rows, key=lambda r: r["case"])
     a = Assessment(bound.scenario.name, ens.duration, bound.scenario.step_size, seed_values, list(sets), rows,
                    lay.platform, lay.phi, {"executor": options.executor, "workers": res.info.get("workers"),
-                                           "resumed": res.info.get("resumed", 0)},
+                                           "resumed": res.info.get("resumed", 0),
+                                           "provenance": provenance(bound, seeds=seed_values)},
                    travel_limit_deg=float(travel_limit_deg))
     if out is not None:
         try:

@@ -23,6 +23,7 @@ import numpy as np
 from ..binding import BoundScenario
 from ..errors import RockisoError
 from ..models.xsd_numbers import parse_double
+from ..provenance import provenance
 from ..run import prepare
 from ..sweep.cases import SweepAxis, parse_axis
 from ..sweep.options import BatchOptions
@@ -480,7 +481,8 @@ def design(scenario, vary: list[str], *, ensemble: Ensemble | None = None, sets=
         margins = _margins(axes, inside, rec.index)
     d = Design(bound.scenario.name, axes, h_c, duration, bound.scenario.step_size, seed_values, float(threshold),
                float(travel_limit_deg), points, recommended, margins, list(sets), lay.isolator,
-               {"executor": options.executor, "workers": res.info.get("workers"), "resumed": res.info.get("resumed", 0)},
+               {"executor": options.executor, "workers": res.info.get("workers"), "resumed": res.info.get("resumed", 0),
+                "provenance": provenance(bound, seeds=seed_values)},
                extend=extend, no_edge=no_edge)
     if out is not None:
         try:

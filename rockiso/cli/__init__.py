@@ -66,6 +66,9 @@ def main(argv: list[str] | None = None, *, keep_signal_handlers: bool = False) -
     previous signal handlers are back on return, unless ``keep_signal_handlers`` (the console
     command, which exits right after: a late Ctrl-C must not interrupt its exit)."""
     restore = signals.install()  # first: a Ctrl-C while the command modules load is handled too
+    from ..provenance import record_command_line
+
+    record_command_line(["rockiso", *(sys.argv[1:] if argv is None else argv)])
     try:
         try:
             args = build_parser().parse_args(argv)

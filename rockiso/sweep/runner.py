@@ -47,6 +47,7 @@ from ..binding import BoundScenario
 from ..errors import RockisoError
 from ..export import ssp_bytes, ssp_members
 from ..files import check_writable_folder
+from ..provenance import provenance
 from ..quantities import is_platform_angle
 from ..run import check_isolator_cost, prepare
 from .cases import SweepAxis, case_sets, describe_case, make_cases
@@ -223,7 +224,8 @@ class _SweepRun:
         d = self.definition
         self.result = SweepResult(self.base.scenario.name, list(self.axes), [], opts.executor,
                                   {"mode": d["mode"], "sets": d["sets"], "stop_time": d["stop_time"],
-                                   "step": d["step"], "workers": workers, "resumed": len(kept), "retried": []},
+                                   "step": d["step"], "workers": workers, "resumed": len(kept), "retried": [],
+                                   "provenance": provenance(self.base)},
                                   self.base.output_units(), d, complete=not todo, metric=self.metric)
         self.done = dict(rows) if not todo else dict(kept)  # failed rows are run again
         if todo:
