@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 
 from .validation import ParameterError
+from .xsd_numbers import parse_double
 
 __all__ = ["COLUMNS", "FREQUENCY_COLUMNS", "HEADING_COLUMN", "AMPLITUDE_COLUMNS", "PHASE_COLUMNS",
            "MAX_TABLE_BYTES", "ENERGY_OUTSIDE", "MAX_GAP", "MAX_ROLL_PER_SLOPE", "ROLL_PERIOD_RANGE",
@@ -259,12 +260,12 @@ def read_rao_csv(path: str | os.PathLike, name: str = "rao_file", shown: str | N
         values = []
         for i, col in order:
             f = fields[i]
-            try:
-                v = float(f)
-            except ValueError:
-                raise bad(line_no, f"{col} = {f!r} is not a number") from None
-            if not math.isfinite(v):
+            if f.lower().lstrip("+-") in ("nan", "inf", "infinity"):
                 raise bad(line_no, f"{col} = {f} is not finite; valid is a finite number")
+            try:
+                v = parse_double(f)  # the one xs:double reader: no 9_0, no non-ASCII digits
+            except ValueError as exc:
+                raise bad(line_no, f"{col} = {f!r} is {exc}") from None
             values.append(v)
         x, hd, amp, ph = values
         if x <= 0.0:

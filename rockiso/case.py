@@ -31,13 +31,15 @@ import numpy as np
 from .errors import RockisoError
 from .models.rao_table import (RaoBandError, RaoTable, RaoTableError, check_plausible, format_rao_csv,
                                read_rao_csv)
+from .models.qzs_params import IsolatorParameters, resolve
 from .models.validation import ParameterError, parameter_names
 from .paths import cache_root
 from .scenario import Connector, DataFile, Parameter, Scenario, list_scenarios, parse_value
 from .scenario.archive import safe_file_name
 
-__all__ = ["RAO_OPTION", "NETCDF_SUFFIXES", "SEA_MODEL", "read_rao", "read_capytaine_rao", "with_rao",
-           "sea_components", "check_tables", "rao_table", "case_name"]
+__all__ = ["RAO_OPTION", "NETCDF_SUFFIXES", "SEA_MODEL", "ISOLATOR_MODEL", "read_rao", "read_capytaine_rao",
+           "with_rao", "sea_components", "check_tables", "rao_table", "isolator_parameters",
+           "check_isolators", "case_name"]
 
 #: The command-line option (named in messages about the file it gives).
 RAO_OPTION = "--rao"
@@ -45,6 +47,8 @@ RAO_OPTION = "--rao"
 NETCDF_SUFFIXES = (".nc", ".nc4", ".netcdf")
 #: The model identifier of the project's sea, the FMU whose ``rao_file`` reads a table.
 SEA_MODEL = "SeaWave"
+#: The model identifier of the project's isolator.
+ISOLATOR_MODEL = "QzsIsolator"
 #: The degree of freedom of a Capytaine dataset that is the ship's roll.
 CAPYTAINE_ROLL = "Roll"
 
@@ -293,6 +297,37 @@ def check_tables(bound) -> None:
         except ParameterError as exc:
             hint = f" (--set {bc.name}.heading=...)" if exc.name == "heading" else ""
             raise RockisoError(f"component '{bc.name}': {exc}{hint}") from None
+
+
+def isolator_parameters(bc) -> IsolatorParameters:
+    """The IsolatorParameters a bound QzsIsolator component initializes with: its parameters after
+    ``--set`` over the FMU's start values, resolved by the FMU's own rule
+    (rockiso.models.qzs_params.resolve: h = h_c + dh of its payload, derived values, explicit ones
+    honoured). ParameterError where the FMU would refuse them."""
+    names = parameter_names(IsolatorParameters)
+    starts = {n: _value_start(bc, n) for n in names}
+    values = {n: _value(bc, n) for n in names}
+    return resolve(values, bc.component.parameters.keys(), starts)
+
+
+def _value_start(bc, name: str):
+    v = bc.variables[name]
+    return parse_value(v.type, str(v.start)) if v.start is not None else None
+
+
+def check_isolators(bound) -> None:
+    """Refuse, before any FMU runs, an isolator whose parameters its FMU would refuse at
+    initialization (h and dh that disagree, a derived parameter at its start value that the
+    parameters given derive otherwise, a derived value out of range), in one line naming it."""
+    for bc in bound.components:
+        if bc.md.coSimulation.modelIdentifier != ISOLATOR_MODEL:
+            continue
+        if not all(n in bc.variables for n in parameter_names(IsolatorParameters)):
+            continue  # another build of it: its own FMU says what it refuses
+        try:
+            isolator_parameters(bc)
+        except ParameterError as exc:
+            raise RockisoError(f"component '{bc.name}': {exc}") from None
 
 
 def case_name(scn: Scenario) -> str:

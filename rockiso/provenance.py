@@ -27,10 +27,11 @@ import sys
 from pathlib import Path
 
 from . import __version__
+from .case import isolator_parameters
 from .memo import FileMemo
 from .models import qzs_mechanism
-from .models.qzs_params import DERIVED, PLACEMENT, IsolatorParameters, resolve
-from .models.validation import ParameterError, parameter_names
+from .models.qzs_params import DERIVED, PLACEMENT
+from .models.validation import ParameterError
 from .scenario import data_files, parse_value
 
 __all__ = ["provenance", "record_command_line", "command_line", "file_sha256"]
@@ -95,21 +96,14 @@ def _value(bc, name: str):
     return parse_value(v.type, str(v.start)) if v.start is not None else None
 
 
-def _isolator_derived(bc, values: dict) -> dict | None:
-    """What a QzsIsolator derives at initialization from these values (rockiso.models.qzs_params.resolve,
-    the FMU's own rule), or None where it cannot (the FMU says why when it runs)."""
-    names = parameter_names(IsolatorParameters)
-    if not all(n in values for n in names):
-        return None
-    starts = {}
-    for n in names:
-        v = bc.variables[n]
-        starts[n] = parse_value(v.type, str(v.start)) if v.start is not None else None
+def _isolator_derived(bc) -> dict:
+    """What a QzsIsolator derives at initialization (rockiso.case.isolator_parameters, the FMU's own
+    rule), or why it cannot (the FMU refuses the run then)."""
     try:
-        params = resolve({n: values[n] for n in names}, bc.component.parameters.keys(), starts)
+        params = isolator_parameters(bc)
         out = {n: getattr(params, n) for n in DERIVED + PLACEMENT}
         out["h_c"] = float(qzs_mechanism.critical_height(params))
-    except (ParameterError, ArithmeticError, ValueError, TypeError) as exc:
+    except (ParameterError, ArithmeticError, ValueError, TypeError, KeyError) as exc:
         return {"error": str(exc)}
     return out
 
@@ -141,7 +135,7 @@ def provenance(bound, seeds=None, argv: list[str] | None = None) -> dict:
                  "generation_tool": getattr(md, "generationTool", None),
                  "parameters": values, "set_by": origins}
         if md.coSimulation.modelIdentifier == "QzsIsolator":
-            entry["derived"] = _isolator_derived(bc, values)
+            entry["derived"] = _isolator_derived(bc)
         components[bc.name] = entry
     data = {name: {"file": d.shown, "path": str(d.path), "sha256": file_sha256(d.path)}
             for name, d in sorted(scn.data.items())}

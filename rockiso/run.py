@@ -26,7 +26,7 @@ import numpy as np
 
 from .binding import BoundScenario, bind
 from .build import built_fmus, pack_data_files
-from .case import case_name, check_tables
+from .case import case_name, check_isolators, check_tables
 from .provenance import provenance
 from .engines import DEFAULT_ENGINE, get_engine
 from .engines.common import CHUNK_ROWS, RowSink, time_slice
@@ -64,8 +64,8 @@ def prepare(spec: str | os.PathLike | Scenario, *, stop_time: float | None = Non
             fmu_dir: str | os.PathLike | None = None) -> BoundScenario:
     """Load, apply the experiment and the sets, build the project's FMUs it names (in ``fmu_dir``;
     none when ``fmus`` are given or it is an .ssp) and bind to them, with the data files its
-    components name packed into their FMUs; every check happens here (the seas' RAO tables too, on
-    the host: rockiso.case.check_tables)."""
+    components name packed into their FMUs; every check happens here (the seas' RAO tables and the
+    isolators' load heights too, on the host: rockiso.case.check_tables and check_isolators)."""
     scn = load(spec).with_experiment(stop_time, step)
     for text in sets:  # syntax first: no FMU needs to be built to reject a malformed --set
         parse_set(text)
@@ -75,6 +75,7 @@ def prepare(spec: str | os.PathLike | Scenario, *, stop_time: float | None = Non
     bound.fmu_dir = Path(fmu_dir) if fmu_dir else None
     pack_data_files(bound, fmu_dir)
     check_tables(bound)
+    check_isolators(bound)
     return bound
 
 

@@ -93,6 +93,20 @@ def test_a_header_that_does_not_declare_its_units_is_refused(tmp_path, header, f
     assert "roll_amplitude_deg_per_m" in text  # what is valid
 
 
+@pytest.mark.parametrize("field, why", [("9_0", "no underscores"), ("\u0669\u0660", "digits 0-9"),
+                                        ("\uff19\uff10", "digits 0-9"), ("1e300", None)])
+def test_table_numbers_are_xs_doubles_and_phases_bounded(tmp_path, field, why):
+    path = tmp_path / "t.csv"
+    path.write_text("omega_rad_s,heading_deg,roll_amplitude_rad_per_m,roll_phase_deg\n"
+                    f"0.5,{field},0.01,0\n0.6,90,0.01,0\n" if why else
+                    "omega_rad_s,heading_deg,roll_amplitude_rad_per_m,roll_phase_deg\n"
+                    f"0.5,90,0.01,{field}\n0.6,90,0.01,0\n", encoding="utf-8")
+    with pytest.raises(RaoTableError) as info:
+        read_rao_csv(path)
+    text = str(info.value)
+    assert "line 2" in text and (why in text if why else "valid is a phase within +-1e+06 deg" in text)
+
+
 def test_a_heading_given_twice_is_refused(tmp_path):
     path = tmp_path / "t.csv"
     path.write_text("omega_rad_s,heading_deg,roll_amplitude_rad_per_m,roll_phase_deg\n"
@@ -311,3 +325,58 @@ def test_a_travel_limit_below_one_degree_warns(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2
     assert "warning: --travel-limit 0.5: the limit is in degrees" in err[0] and "28.6 deg" in err[0]
+
+
+# ------------------------------------------------------------------ the payload: dh
+def test_another_payload_keeps_the_design(tmp_path, fmu_env):
+    """sea-state-5 states its design as dh: a payload of 200 kg (h_c -5.53 mm where 30 kg's is
+    -36.87 mm) keeps it, where the fixed h it had toppled the platform at 3.1 s."""
+    out = tmp_path / "m200"
+    assert main(["run", "sea-state-5", "--set", "isolator.m0=200", "--set", "isolator.Iz0=2.1",
+                 "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    red = summary["outputs"]["isolator.phi"]["rms_reduction"]
+    print(f"m0 = 200 kg, Iz0 = 2.1 kg m2: rms reduction {red:.1%}")
+    assert red > 0.5
+    derived = summary["provenance"]["components"]["isolator"]["derived"]
+    from rockiso.models.qzs_params import IsolatorParameters
+
+    assert derived["h"] == IsolatorParameters(m0=200.0, Iz0=2.1, dh=1e-4).h
+    assert derived["h_c"] == pytest.approx(-5.53e-3, abs=5e-6)
+
+
+def test_statics_takes_the_payload(capsys):
+    from rockiso.models.qzs_params import IsolatorParameters
+
+    assert main(["statics", "--m0", "200", "--Iz0", "2.1", "--dh", "1e-4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ref = IsolatorParameters(m0=200.0, Iz0=2.1)
+    assert out["h_crit"] == ref.h and out["h"] == pytest.approx(ref.h + 1e-4, abs=1e-15)
+    assert out["m0"] == 200.0 and out["dh"] == 1e-4
+    assert main(["statics", "--m0", "200", "--h", "-0.03677", "--dh", "1e-4"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "both place the load" in err[0]
+
+
+def test_an_explicit_h_is_honoured_or_refused_through_set(tmp_path, capsys, fmu_env):
+    from fmpy import read_model_description
+
+    from rockiso.binding import built_fmus
+
+    md = read_model_description(str(built_fmus(names={"QzsIsolator"})["QzsIsolator"]))
+    start = float(next(v.start for v in md.modelVariables if v.name == "h"))
+    # sea-state-5 states dh = 0.1 mm: h at its start (h_c for dh = 0) contradicts it -> one line
+    assert main(["run", "sea-state-5", "--stop-time", "1", "--set", f"isolator.h={start!r}",
+                 "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    print(err)
+    assert len(err) == 1 and "component 'isolator': h = " in err[0] and "is its start value" in err[0]
+    assert "with the parameters given (dh = 0.0001 m)" in err[0] and "fmi2" not in err[0]  # up front
+    # the bare design (no dh): h at its start value is h_c either way, and runs
+    assert main(["run", "sea-state-5-bare", "--stop-time", "1", "--set", f"isolator.h={start!r}",
+                 "--out", str(tmp_path / "b")]) == 0
+    # with another payload, h at its start value is refused, naming what it would derive
+    assert main(["run", "sea-state-5-bare", "--stop-time", "1", "--set", "isolator.m0=200",
+                 "--set", f"isolator.h={start!r}", "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err
+    assert "is its start value" in err and "set dh" in err
