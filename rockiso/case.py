@@ -31,7 +31,7 @@ import numpy as np
 from .errors import RockisoError
 from .models.rao_table import (RaoBandError, RaoTable, RaoTableError, check_plausible, format_rao_csv,
                                read_rao_csv)
-from .models.qzs_params import IsolatorParameters, resolve
+from .models.qzs_params import ConflictError, IsolatorParameters, StartValueError, resolve
 from .models.validation import ParameterError, parameter_names
 from .paths import cache_root
 from .scenario import Connector, DataFile, Parameter, Scenario, list_scenarios, parse_value
@@ -316,9 +316,10 @@ def _value_start(bc, name: str):
 
 
 def check_isolators(bound) -> None:
-    """Refuse, before any FMU runs, an isolator whose parameters its FMU would refuse at
-    initialization (h and dh that disagree, a derived parameter at its start value that the
-    parameters given derive otherwise, a derived value out of range), in one line naming it."""
+    """Refuse, before any FMU runs, an isolator whose load height its FMU would refuse at
+    initialization, in one line naming it: h and dh that disagree (ConflictError), a derived
+    parameter set to its start value that the parameters given derive otherwise (StartValueError).
+    A value out of its range is the FMU's to refuse, as in any host (it names the --set it came from)."""
     for bc in bound.components:
         if bc.md.coSimulation.modelIdentifier != ISOLATOR_MODEL:
             continue
@@ -326,8 +327,10 @@ def check_isolators(bound) -> None:
             continue  # another build of it: its own FMU says what it refuses
         try:
             isolator_parameters(bc)
-        except ParameterError as exc:
+        except (ConflictError, StartValueError) as exc:
             raise RockisoError(f"component '{bc.name}': {exc}") from None
+        except ParameterError:
+            pass  # the FMU says it, naming where the value came from
 
 
 def case_name(scn: Scenario) -> str:

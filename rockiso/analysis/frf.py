@@ -132,7 +132,7 @@ def run_frf(amplitude: float, *, model: str = "full", f_min: float = 0.05, f_max
                  then a copy and no jumps are reported)
     ============ =====================================================================================
     """
-    from .linear_compare import component_values, isolator_params
+    from .linear_compare import component_parameters
 
     if model not in MODELS:
         raise RockisoError(f"--model = {model!r}: valid is 'full' or 'reduced'")
@@ -153,8 +153,7 @@ def run_frf(amplitude: float, *, model: str = "full", f_min: float = 0.05, f_max
     check_isolator_cost(bound, least, "that a direction of the sweep simulates at least",
                         "choose fewer or higher frequencies so that a direction simulates at most")
     iso = bound.component("isolator")
-    values, origin = component_values(iso)
-    params = isolator_params(values, origin)
+    params = component_parameters(iso)
     paths = {c.component.model_identifier: str(c.fmu) for c in bound.components}
     jobs = []
     for d in directions:

@@ -51,6 +51,7 @@ from ..errors import RockisoError
 from ..models import qzs_mechanism as mech
 from ..models.qzs_harmonic import (equivalent_polynomial_stiffness, equivalent_spring_stiffness,
                                    relative_damping)
+from ..case import isolator_parameters
 from ..models.qzs_params import DERIVED, IsolatorParameters
 from ..models.validation import ParameterError, parameter_names
 from .linear import (coupled_spring_damper, linear_damping, linearised_full_mechanism,
@@ -60,7 +61,7 @@ from .linear_plan import (MIN_STEADY_PERIODS, MIN_TONE_PERIODS, check_run_length
 from .linear_spectra import (TransferEstimate, WelchSettings, bands, steady, tone_frequency, tone_response,
                              transfer_estimate)
 
-__all__ = ["isolator_params", "component_values", "LinearModel", "linear_models", "RecordedRun", "LinearComparison", "compare",
+__all__ = ["isolator_params", "component_parameters", "component_values", "LinearModel", "linear_models", "RecordedRun", "LinearComparison", "compare",
            "run_linear", "VERDICT_TOLERANCE", "transfer_estimate", "check_steady_periods",
            "most_steady_periods", "check_run_length", "MIN_STEADY_PERIODS", "MIN_TONE_PERIODS"]
 
@@ -91,6 +92,22 @@ def isolator_params(values: dict, origin: dict | None = None) -> IsolatorParamet
             raise RockisoError(f"{where}: {exc}") from None
         # a derived parameter out of range: say which given values it came from
         given = [origin[n] for n in kw if origin.get(n)]
+        raise RockisoError(f"{exc}" + (f" (given: {', '.join(given)})" if given else "")) from None
+
+
+def component_parameters(component) -> IsolatorParameters:
+    """The IsolatorParameters a bound QzsIsolator component's FMU initializes with, by the FMU's own
+    rule (rockiso.case.isolator_parameters: the scenario's values over the FMU's start values, h =
+    h_c + dh of its payload unless h is given, derived values). A refused value names where it came
+    from."""
+    origin = {n: p.origin for n, p in component.component.parameters.items()}
+    try:
+        return isolator_parameters(component)
+    except ParameterError as exc:
+        where = origin.get(exc.name)
+        if where:
+            raise RockisoError(f"{where}: {exc}") from None
+        given = [o for o in origin.values() if o]
         raise RockisoError(f"{exc}" + (f" (given: {', '.join(given)})" if given else "")) from None
 
 
@@ -591,7 +608,7 @@ def run_linear(scenario, *, stop_time: float | None = None, sets=(), fmus=None, 
         raise RockisoError(f"{scn.ssd_path}: the input theta of component '{iso.name}' is not connected: "
                            f"nothing to feed the linear models")
     values, origin = component_values(iso)
-    params = isolator_params(values, origin)
+    params = component_parameters(iso)
     model = "reduced" if int(values.get("model", 1)) == 2 else "full"
     given = stop_time is not None
     # before the run: a stop time too short costs nothing
