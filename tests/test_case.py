@@ -361,7 +361,7 @@ def test_statics_takes_the_payload(capsys):
 def test_an_explicit_h_is_honoured_or_refused_through_set(tmp_path, capsys, fmu_env):
     from fmpy import read_model_description
 
-    from rockiso.binding import built_fmus
+    from rockiso.build import built_fmus
 
     md = read_model_description(str(built_fmus(names={"QzsIsolator"})["QzsIsolator"]))
     start = float(next(v.start for v in md.modelVariables if v.name == "h"))
