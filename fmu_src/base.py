@@ -44,12 +44,13 @@ from .fmi_layer import Status as Fmi2Status  # Fmi3Status in an FMI 3.0 build
 
 from ..models.validation import (MAX_START_TIME_ABS, MOTION_LIMITS, DerivedValueError, ParameterError, check_motion,
                                  check_value, numerical_reason)
-from . import fmu_state, model_description
+from . import compiled, fmu_state, model_description
 from .fmi_states import FmiState, FmiStateMachine, UsageError
 from .fmu_state import StateFormatError, StateValue
 from .pythonfmu_compat import (SlaveLogQueue, keep_alive_after_exception, native_loader_present,
                                reference_module_globals, release_mro_lists, release_path_entry,
                                report)
+from .thin_path import FAST_INPUT, FAST_READ, RealStore, ThinPath, install_slot
 from .units import DIMENSIONLESS
 from .variables import CAST, VarInfo, fmi_variable, spec_variables
 
@@ -220,6 +221,8 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
     license = "MIT"
 
     def __init__(self, **kwargs: Any) -> None:
+        # the Real variables' values, by value reference, in memory the native loader reads (thin_path)
+        self._reals = RealStore()
         super().__init__(**kwargs)
         if fmi_layer.FMI_VERSION == 3:
             # pythonfmu3's __init__ sets these instance attributes to None, hiding the slave's class
@@ -245,11 +248,14 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         self._input_limits: tuple[tuple[str, float], ...] = ()
         self._output_limits: tuple[tuple[str, float], ...] = ()
         self._start: dict[str, Any] = {}  # the parameters' start values (to name those changed)
+        self._value_references: dict[str, int] = {}
         self._fmi = FmiStateMachine()
         self.start_time = 0.0  # fmi2SetupExperiment's startTime
-        self.next_time = math.nan  # where the next fmi2DoStep must start (after initialization)
         self._own_states: dict[bytes, dict[str, StateValue]] = {}  # see _encode_state
-        self._loader = native_loader_present(self)
+        self.binary = compiled.own_binary(self)  # the FMU's native binary, loaded (None: none)
+        self._loader = native_loader_present(self.binary)
+        self._thin = ThinPath(self.binary if self._loader else None, self._reals, _TIME_TOLERANCE)
+        self.next_time = math.nan  # where the next fmi2DoStep must start (after initialization)
         if fmi_layer.FMI_VERSION == 3:
             # FMI 3.0 requires one independent variable (fmpy's validation refuses an FMU without
             # it); value reference 0, as in the FMI 3.0 reference FMUs
@@ -301,6 +307,21 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         raise UsageError(f"time cannot be set to {value!r} s: it is the independent variable")
 
     @property
+    def next_time(self) -> float:
+        """Where the next fmi2DoStep must start (NaN before initialization); the native loader's
+        thin path reads and advances the same number."""
+        return self._thin.block.next_time
+
+    @next_time.setter
+    def next_time(self, value: float) -> None:
+        self._thin.block.next_time = value
+
+    def _sync_thin_path(self) -> None:
+        """Tell the native loader what it may serve without Python now (thin_path): after every call
+        that can change the FMI state or the slave's compiled step."""
+        self._thin.sync(self._fmi.state is FmiState.STEP_COMPLETE, self.thin_step())
+
+    @property
     def initialized(self) -> bool:
         """Past fmi2ExitInitializationMode."""
         return self._fmi.initialized
@@ -311,6 +332,11 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         name = info.name
         if name in self.info:
             raise ValueError(f"variable {name!r} declared twice")
+        if info.kind == "real":  # stored in self._reals by value reference (the next pythonfmu gives)
+            vr = len(self.vars)
+            install_slot(type(self), name, vr)
+            self._reals.declare(vr, FAST_INPUT if info.causality == "input" else FAST_READ,
+                                _magnitude(info) if info.causality != "parameter" else math.inf)
         setattr(self, name, CAST[info.kind](value))
         self.info[name] = info
         if info.causality == "parameter":
@@ -329,6 +355,7 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
                 self._output_limits += ((name, _magnitude(info)),)
         var = fmi_variable(info, setter)
         self.register_variable(var, nested=False)
+        self._value_references[name] = var.value_reference
         if info.kind == "real":
             self._real_names[var.value_reference] = name
             if info.causality == "input":
@@ -360,6 +387,10 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         self.declare(VarInfo(name, kind, "output", unit, description,
                              limit=limit if limit is not None else MOTION_LIMITS.get(unit)), value)
 
+    def vrs(self, names: Iterable[str]) -> list[int]:
+        """The value references of the declared variables ``names``."""
+        return [self._value_references[n] for n in names]
+
     def parameter_values(self, names: Iterable[str] | None = None) -> dict[str, Any]:
         """Current values of the declared parameters (all, or the given names)."""
         if names is None:
@@ -374,6 +405,18 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         also whenever an importer reads an output during initialization mode (so that its
         initialization propagation sees outputs consistent with the inputs it has just set): it must
         be idempotent."""
+
+    def thin_step(self):
+        """The slave's compiled step for the native loader's thin path, as ``(address of an int
+        step(void *kernel, double *values, const double *limits, double t, double h), address of
+        its kernel, the object that keeps the kernel alive)``, or None (fmi2DoStep then enters
+        Python). Its contract: native_loader.h, FastBlock."""
+        return None
+
+    def step_runs(self) -> str:
+        """How the communication step runs, for the log at fmi2ExitInitializationMode: "compiled
+        (...)" where the FMU's binary carries it, else "in Python (why)"."""
+        return "in Python"
 
     def parameters_changed(self) -> None:
         """Called when a tunable parameter is set after initialization."""
@@ -451,6 +494,7 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         setattr(self, info.name, CAST[info.kind](value))
         if self.initialized:
             self.parameters_changed()
+            self._sync_thin_path()
 
     def _set_input(self, info: VarInfo, value: Any) -> None:
         # Inputs are checked when they are used (do_step): a non-finite value there is a discarded
@@ -481,12 +525,15 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
             self._checked_initialize()
             self.next_time = self.start_time
             self._fmi.done("fmi2ExitInitializationMode")
+            self._sync_thin_path()
+            self.log(f"{self.modelName} {self.instance_name!r}: the communication step runs {self.step_runs()}")
         self._guarded(run)
 
     def terminate(self):
         def run():
             self._require("fmi2Terminate")
             self._fmi.done("fmi2Terminate")
+            self._sync_thin_path()
         return self._guarded(run)
 
     # pythonfmu's own set_xxx/get_xxx stop at the first bad value reference with an exception (a
@@ -752,7 +799,10 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         return state
 
     def _set_fmu_state(self, state: bytes) -> None:
-        self._guarded(self._restore, state)
+        try:
+            self._guarded(self._restore, state)
+        finally:  # restored or not, the state and the compiled step may have changed
+            self._sync_thin_path()
 
     def _restore(self, state: bytes) -> None:
         """Set the instance to the state ``state``: its bytes decoded, every entry checked (a state

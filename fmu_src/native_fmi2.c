@@ -156,6 +156,7 @@ EXPORT const char *fmi2GetVersion(void) { return fmi2Version; }
 EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                                      fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                                      fmi2Boolean visible, fmi2Boolean loggingOn) {
+    forwarding(NULL); /* no slave attaches its thin path while pythonfmu makes it */
     Instance *in = new_instance(instanceName, functions, loggingOn);
     if (!in) return NULL;
     char resources[PATH_MAX], literal[PATH_MAX], given[PATH_MAX];
@@ -219,6 +220,7 @@ fail:
 }
 
 EXPORT void fmi2FreeInstance(fmi2Component c) {
+    forwarding(NULL);
     Instance *in = take_instance(c); /* of two calls at once, one gets it */
     if (!in) {
         if (c) fprintf(stderr, "fmi2FreeInstance (%s): %p is not a live instance of this FMU\n", MODEL, c);
@@ -264,6 +266,7 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c) {
     ENTER("fmi2Reset");
     in->stepped = 0;
     in->last_time = NAN;
+    in->fast = NULL; /* pythonfmu's fmi2Reset makes a new slave: the block goes with the old one */
     return leave(in, inner.Reset(in->inner));
 }
 
@@ -274,11 +277,24 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c) {
         if (nvr == 0) return fmi2OK;                                                              \
         return leave(in, inner.name(in->inner, vr, nvr, value));                                  \
     }
-GETSET(GetReal, fmi2Real)
+/* fmi2GetReal and fmi2SetReal: the thin path first (native_fast.c) */
+EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    ENTER("fmi2GetReal");
+    CHECK_ARRAYS("fmi2GetReal", nvr, vr, value);
+    if (nvr == 0 || fast_get(in, vr, nvr, value)) return fmi2OK;
+    return leave(in, inner.GetReal(in->inner, vr, nvr, value));
+}
+
+EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
+    ENTER("fmi2SetReal");
+    CHECK_ARRAYS("fmi2SetReal", nvr, vr, value);
+    if (nvr == 0 || fast_set(in, vr, nvr, value)) return fmi2OK;
+    return leave(in, inner.SetReal(in->inner, vr, nvr, value));
+}
+
 GETSET(GetInteger, fmi2Integer)
 GETSET(GetBoolean, fmi2Boolean)
 GETSET(GetString, fmi2String)
-GETSET(SetReal, const fmi2Real)
 GETSET(SetInteger, const fmi2Integer)
 GETSET(SetBoolean, const fmi2Boolean)
 
@@ -294,6 +310,7 @@ EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], 
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                              fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     ENTER("fmi2DoStep");
+    if (fast_step(in, currentCommunicationPoint, communicationStepSize)) return fmi2OK;
     fmi2Status s = leave(in, inner.DoStep(in->inner, currentCommunicationPoint, communicationStepSize,
                                           noSetFMUStatePriorToCurrentPoint));
     if (s <= fmi2Warning) {

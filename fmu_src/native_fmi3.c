@@ -99,6 +99,7 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3Str
                                                 fmi3LogMessageCallback logMessage,
                                                 fmi3IntermediateUpdateCallback intermediateUpdate) {
     (void)earlyReturnAllowed; (void)requiredIntermediateVariables; (void)intermediateUpdate;
+    forwarding(NULL); /* no slave attaches its thin path while pythonfmu3 makes it */
     Instance *in = new_instance(instanceName, NULL, loggingOn ? fmi2True : fmi2False);
     if (!in) return NULL;
     in->log3 = (void (*)(void *, int, const char *, const char *))logMessage;
@@ -171,6 +172,7 @@ EXPORT fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, f
 }
 
 EXPORT void fmi3FreeInstance(fmi3Instance c) {
+    forwarding(NULL);
     Instance *in = take_instance(c);
     if (!in) {
         if (c) fprintf(stderr, "fmi3FreeInstance (%s): %p is not a live instance of this FMU\n", MODEL, c);
@@ -212,6 +214,7 @@ EXPORT fmi3Status fmi3Reset(fmi3Instance c) {
     ENTER("fmi3Reset");
     in->stepped = 0;
     in->last_time = NAN;
+    in->fast = NULL; /* pythonfmu3's fmi3Reset makes a new slave: the block goes with the old one */
     LEAVE(inner.Reset(in->inner));
 }
 
@@ -232,7 +235,14 @@ EXPORT fmi3Status fmi3Reset(fmi3Instance c) {
         if (nvr == 0) return fmi3OK;                                                              \
         LEAVE(inner.name(in->inner, vr, nvr, value, nValues));                                    \
     }
-GET(GetFloat64, fmi3Float64)
+EXPORT fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 value[],
+                                 size_t nValues) {
+    ENTER("fmi3GetFloat64");
+    CHECK_ARRAYS("fmi3GetFloat64", nvr, vr, value);
+    CHECK_VALUES("fmi3GetFloat64", nvr, nValues);
+    if (nvr == 0 || fast_get(in, vr, nvr, value)) return fmi3OK; /* the thin path (native_fast.c) */
+    LEAVE(inner.GetFloat64(in->inner, vr, nvr, value, nValues));
+}
 GET(GetInt32, fmi3Int32)
 GET(GetInt64, fmi3Int64)
 GET(GetUInt64, fmi3UInt64)
@@ -258,7 +268,15 @@ GET(GetString, fmi3String)
         if (nvr == 0) return fmi3OK;                                                              \
         LEAVE(inner.name(in->inner, vr, nvr, value, nValues));                                    \
     }
-SET(SetFloat64, fmi3Float64)
+EXPORT fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 value[],
+                                 size_t nValues) {
+    ENTER("fmi3SetFloat64");
+    CHECK_ARRAYS("fmi3SetFloat64", nvr, vr, value);
+    CHECK_VALUES("fmi3SetFloat64", nvr, nValues);
+    REFUSE_TIME("fmi3SetFloat64", nvr, vr);
+    if (nvr == 0 || fast_set(in, vr, nvr, value)) return fmi3OK; /* the thin path (native_fast.c) */
+    LEAVE(inner.SetFloat64(in->inner, vr, nvr, value, nValues));
+}
 SET(SetInt32, fmi3Int32)
 SET(SetInt64, fmi3Int64)
 SET(SetUInt64, fmi3UInt64)
@@ -330,6 +348,10 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoi
     *eventHandlingNeeded = fmi3False;
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;
+    if (fast_step(in, currentCommunicationPoint, communicationStepSize)) { /* the thin path (native_fast.c) */
+        *lastSuccessfulTime = in->last_time;
+        return fmi3OK;
+    }
     fmi3Boolean terminate = fmi3False, event = fmi3False, early = fmi3False;
     fmi3Float64 end = currentCommunicationPoint;
     fmi3Status s = (fmi3Status)leave(in, (fmi2Status)inner.DoStep(in->inner, currentCommunicationPoint,

@@ -164,12 +164,17 @@ Instance *enter(fmi2Component c, const char *call, fmi2Status *refusal) {
         *refusal = fmi2Fatal;
         return NULL;
     }
+    forwarding(in); /* until leave(): the slave may attach its thin path to this instance */
     return in;
 }
 
 /* The status of a call: pythonfmu's, or fmi2Error if an error was logged during it. */
 fmi2Status leave(Instance *in, fmi2Status status) {
-    if (status == fmi2Fatal) in->lost = 1;
+    forwarding(NULL);
+    if (status == fmi2Fatal) {
+        in->lost = 1;
+        in->fast = NULL; /* pythonfmu has released the slave and the memory the block is in */
+    }
     fmi2Status logged = in->worst > fmi2Error ? fmi2Error : in->worst;
     return status > logged ? status : logged;
 }

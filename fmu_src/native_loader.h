@@ -10,6 +10,8 @@
  *   native_text.c       growing text buffers, file URIs, paths, the path for a "%20" folder
  *   native_state.c      the envelope of rockiso's FMU state bytes
  *   native_inner.h      the table of pythonfmu's functions and their loading, included by both
+ *   native_fast.c       the thin path: a step's Real inputs, fmi2DoStep and Real outputs served
+ *                       here, without Python, while the slave allows it (its FastBlock)
  *   native_forward.c    what the two versions' forwarding shares: the handshake with the base
  *                       slave, loading pythonfmu's binary, starting Python for an instance, and
  *                       the FMU-state calls (on a StateCalls table of each version's functions)
@@ -103,6 +105,32 @@ typedef struct StateBox {
     struct StateBox *next;
 } StateBox;
 
+/* ---------------------------------------------------------------- native_fast.c: the thin path */
+/* What the base slave hands this layer (fmu_src/thin_path.py mirrors it; Python owns its memory):
+ * its Real variables by value reference and how a step may be taken without it. */
+#define FAST_MAGIC 0x524b4650u /* "RKFP" */
+#define FAST_VERSION 1
+#define FAST_INPUT 2 /* kinds[vr]: a Real input (set and read here) */
+#define FAST_READ 1  /* kinds[vr]: another Real variable (read here); 0: not served here */
+typedef struct FastBlock {
+    uint32_t magic, version;
+    int32_t active; /* the slave allows the thin path now (stepComplete) */
+    uint32_t n;     /* value references 0 .. n-1 are described */
+    double *values; /* [n] the Real variables' values (the slave's own storage of them) */
+    const double *limits; /* [n] the largest magnitude of an input at a step, of an output after it */
+    const uint8_t *kinds; /* [n] FAST_INPUT, FAST_READ or 0 */
+    const uint32_t *inputs; /* the Real inputs' value references */
+    uint32_t n_inputs, reserved;
+    double next_time;      /* where the next step must start (the slave's own, shared) */
+    double time_tolerance; /* relative to max(1 s, |next_time|): the same point */
+    /* the slave's compiled step, or NULL: 1 and the outputs written into values, or 0 and nothing
+     * changed (then the call is forwarded) */
+    int (*step)(void *kernel, double *values, const double *limits, double t, double h);
+    void *kernel;
+    uint64_t steps;     /* steps taken here */
+    uint64_t forwarded; /* steps the compiled step left to Python */
+} FastBlock;
+
 typedef struct Instance {
     uint32_t magic;
     struct Instance *next; /* registry of live instances */
@@ -125,6 +153,7 @@ typedef struct Instance {
     double last_time; /* end of the last successful step (fmi2LastSuccessfulTime) */
     StateBox *states;
     void *spare; /* FMI 2.0: the reusable part of pythonfmu's instance (native_fmi2.c), or NULL */
+    FastBlock *fast; /* the slave's thin path (native_fast.c), or NULL */
 } Instance;
 
 extern pthread_mutex_t global_lock; /* this copy's statics */
@@ -146,6 +175,12 @@ fmi2Status set_debug_logging(Instance *in, const char *call, int logging_on, siz
 StateBox *find_box(Instance *in, fmi2FMUstate state);
 fmi2FMUstate add_box(Instance *in, fmi2FMUstate inner_state); /* NULL: out of memory */
 StateBox *unlink_box(Instance *in, fmi2FMUstate state);
+
+/* the thin path (native_fast.c): 1 when served, 0 to forward the call */
+void forwarding(Instance *in); /* the instance a call is forwarded for (NULL: none) */
+int fast_get(Instance *in, const fmi2ValueReference vr[], size_t nvr, double value[]);
+int fast_set(Instance *in, const fmi2ValueReference vr[], size_t nvr, const double value[]);
+int fast_step(Instance *in, double t, double h);
 
 /* --------------------------------------- native_forward.c: what both FMI versions' forwarding shares */
 extern int kept_instances; /* pythonfmu instances kept past their FreeInstance (guarded by global_lock) */

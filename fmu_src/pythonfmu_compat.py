@@ -60,10 +60,10 @@ In the FMU's Python code (this module, used by :mod:`.base`):
       the slave is freed there and then.
     - *Python's table of interned strings doubled once* (0.5 MB, at about the 800th cycle): three
       interned strings were made and freed at every instantiation (the parts of the FMU's path that
-      pathlib interns in :func:`native_loader_present`, and the names of the slave module's dotted
+      pathlib interns in finding the FMU's binary, and the names of the slave module's dotted
       imports that the parser interns when findClass recompiles it); a dict that gains and loses
       keys runs out of free slots and is rebuilt at three times its live keys, which had crossed
-      2**15 / 3. :func:`native_loader_present` uses ``os.path``, and ``base.finding_class`` keeps
+      2**15 / 3. :func:`.compiled.own_binary` uses ``os.path``, and ``base.finding_class`` keeps
       the names of the module's first run alive.
     - *A bounded cache:* a tuple built from a generator is grown by resizing and, freed, joins
       Python's free list of its size (at most 2000 per size). The parameter tuples of
@@ -97,15 +97,14 @@ In the host (rockiso.engines):
 """
 from __future__ import annotations
 
-import _ctypes
 import ctypes
 import gc
-import os
 import sys
 import traceback
 import weakref
 from typing import Any
 
+from .compiled import has_symbol
 from .fmi_layer import Status as Fmi2Status  # Fmi3Status in an FMI 3.0 build (fmi_layer)
 
 
@@ -187,31 +186,11 @@ class SlaveLogQueue(list):
         owner.__dict__.clear()
 
 
-def native_loader_present(slave: Any) -> bool:
-    """Whether this FMU instance runs under rockiso's native loader (2): its own
-    ``binaries/linux64/<model>.so`` is loaded in this process and exports ``rockiso_loader_abi``.
-    False on other platforms and for an instance made outside an FMU (no resources folder)."""
-    resources = getattr(slave, "resources", None)
-    if not resources or not sys.platform.startswith("linux"):
-        return False
-    from .fmi_layer import FMI_VERSION
-
-    platform = "x86_64-linux" if FMI_VERSION == 3 else "linux64"  # FMI 3.0's name of the folder
-    # os.path and _ctypes, not pathlib and ctypes.CDLL: pathlib interns every part of the path and
-    # CDLL makes a class per library, both new objects at every instantiation (16)
-    path = os.path.join(os.path.dirname(os.path.normpath(resources)), "binaries", platform, slave.modelName + ".so")
-    try:  # RTLD_NOLOAD: the library already loaded (glibc matches it by file), never a new load
-        handle = _ctypes.dlopen(path, os.RTLD_NOLOAD)
-    except OSError:
-        return False
-    # the handle is never closed, as ctypes.CDLL never closed it: each instance holds one reference
-    # to the loaded library, and fmpy's FMU2Slave, whose freeInstance unloads the library it
-    # loaded once, can instantiate again only thanks to these references
-    try:
-        _ctypes.dlsym(handle, "rockiso_loader_abi")
-    except OSError:
-        return False
-    return True
+def native_loader_present(binary: int | None) -> bool:
+    """Whether an FMU instance runs under rockiso's native loader (2): ``binary``, the handle of its
+    own ``binaries/linux64/<model>.so`` loaded in this process (:func:`.compiled.own_binary`; None
+    on other platforms and for an instance made outside an FMU), exports ``rockiso_loader_abi``."""
+    return binary is not None and has_symbol(binary, "rockiso_loader_abi")
 
 
 def report(slave: Any, exc: BaseException, status: Fmi2Status = Fmi2Status.error,

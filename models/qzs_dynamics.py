@@ -114,6 +114,15 @@ class FullMechanism:
         dC = -self.Ca * s + self.Cb * co
         return (dC * theta_dot * theta_dot - C * theta_ddot - Q) * self._inv_I
 
+    def acceleration_numbers(self) -> dict:
+        """The numbers :meth:`acceleration` reads, by name (``kind`` "full"): what a compiled copy
+        of the equation takes from the model (rockiso.fmu_src.compiled_isolator), so that the
+        parameters keep their one definition here."""
+        return {"kind": "full", "inv_I": self._inv_I, "Ca": self.Ca, "Cb": self.Cb, "gS": self.gS,
+                "gSx": self.gSx, "len2_const": self._len2_const, "len2_cos": self._len2_cos, "arm": self._arm,
+                "k_arm": self._k_arm, "l5": self._l5, "c": self._c, "c_t": self._c_t, "c_p": self._c_p,
+                "c_p_l4sq": self._c_p_l4sq, "T_f": self.T_f, "inv_rate": self._inv_rate}
+
     def energy(self, phi: float, phi_dot: float, theta: float = 0.0, theta_dot: float = 0.0) -> float:
         """Kinetic plus potential energy [J] (closed form; exact conservation only for a fixed base)."""
         p = self.params
@@ -174,6 +183,14 @@ class ReducedModel:
             Q += self.T_f * math.tanh(psi_dot * self._inv_rate)
         return -Q * self._inv_I
 
+    def acceleration_numbers(self) -> dict:
+        """The numbers :meth:`acceleration` reads, by name (``kind`` "reduced"; see
+        :meth:`FullMechanism.acceleration_numbers`)."""
+        return {"kind": "reduced", "exact_torque": self._exact, "inv_I": self._inv_I, "lambda1": self._l1,
+                "lambda2": self._l2, "lambda3": self._l3, "len2_const": self._len2_const,
+                "len2_cos": self._len2_cos, "arm": self._arm, "k_arm": self._k_arm, "l5": self._l5, "c": self._c,
+                "c_t": self._c_t, "T_f": self.T_f, "inv_rate": self._inv_rate}
+
     def energy(self, phi: float, phi_dot: float, theta: float = 0.0, theta_dot: float = 0.0) -> float:
         """Relative kinetic plus potential energy [J] of Eq. (17) (conserved for a fixed base)."""
         psi = phi - theta
@@ -201,7 +218,7 @@ class EndStop:
         self.k = float(p.stop_stiffness)
         self.c = float(p.stop_damping)
         self.alpha = float(p.stop_alpha)
-        self._lam = 1.5 * self.alpha * self.k  # Hunt-Crossley's lambda = 3/2 alpha k_s
+        self.hunt_crossley_lambda = 1.5 * self.alpha * self.k  # lambda = 3/2 alpha k_s
 
     def mode(self, psi: float) -> int:
         L = self.limit
@@ -212,7 +229,7 @@ class EndStop:
             return 0.0
         d = psi - mode * self.limit
         if self.law == STOP_HUNT_CROSSLEY:
-            T = self.k * d + self._lam * d * (mode * psi_dot)
+            T = self.k * d + self.hunt_crossley_lambda * d * (mode * psi_dot)
             return T if T * mode > 0.0 else 0.0  # the stop pushes, it never pulls
         return self.k * d + self.c * psi_dot
 
@@ -240,6 +257,14 @@ class _StopMixin:
             return acc
 
         self._in_mode = {m: in_mode(m) for m in (0, 1, -1)}
+
+    def acceleration_numbers(self) -> dict:
+        """The model's numbers and the stop's (``stop_law``; ``limit``, ``k_s``, ``c_s``, ``lam``
+        as :meth:`EndStop.torque` reads them)."""
+        numbers = super().acceleration_numbers()
+        stop = self.stop
+        numbers.update(stop_law=stop.law, limit=stop.limit, k_s=stop.k, c_s=stop.c, lam=stop.hunt_crossley_lambda)
+        return numbers
 
     def acceleration_in(self, mode: int):
         """phi''(phi, phi', theta, theta', theta'') of contact mode ``mode`` (0, +1, -1)."""

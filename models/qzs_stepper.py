@@ -301,7 +301,7 @@ _PT = tuple(zip(*_P))  # by power of x: the coefficients of k1, k3..k7
 _SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 10.0
 #: A graze (psi touches the limit and neither mode holds past it) is stepped over in steps this
 #: short [s]; the error it leaves is of the order of the stop's torque over it
-_GRAZE_STEP = 1e-9
+GRAZE_STEP = 1e-9
 
 
 def _rms2(a: float, b: float) -> float:
@@ -433,7 +433,7 @@ def dopri5(acc: Acceleration, base: Base, s0: float, s1: float, phi: float, phi_
                                 nfev += 1
                                 continue
                             # neither mode holds past s: a graze at the limit itself
-                            if hs > _GRAZE_STEP:
+                            if hs > GRAZE_STEP:
                                 h_try = 0.5 * hs
                                 continue
                             switch = True  # leave the mode at the end of this short step

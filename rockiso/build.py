@@ -196,17 +196,18 @@ def _closure(names: set[str], folder: Path) -> tuple[list[str], set[str]]:
     return sorted(done), models
 
 
-def _slave_imports(path: Path) -> tuple[set[str], bool]:
-    """models/ modules the slave imports, and whether it uses the base slave. Rejects other rockiso imports."""
+def _slave_imports(path: Path) -> tuple[set[str], bool, set[str]]:
+    """models/ modules the slave imports, whether it uses the base slave, and the fmu_src/ modules
+    it imports. Rejects other rockiso imports."""
     result = _analysed("slave", path, lambda tree: _slave_imports_of(tree, path))
     if isinstance(result, BuildError):
         raise result
-    models, uses_base = result
-    return set(models), uses_base
+    models, uses_base, fmu_src = result
+    return set(models), uses_base, set(fmu_src)
 
 
 def _slave_imports_of(tree: ast.AST, path: Path):
-    models, uses_base = set(), False
+    models, uses_base, fmu_src = set(), False, set()
     for node in ast.walk(tree):
         names = []
         if isinstance(node, ast.Import):
@@ -222,9 +223,11 @@ def _slave_imports_of(tree: ast.AST, path: Path):
                                   f"and rockiso.fmu_src (they are bundled), not the rest of rockiso")
             if parts[1] == "fmu_src":
                 uses_base = True
+                if len(parts) > 2:
+                    fmu_src.add(parts[2])
             elif len(parts) > 2:
                 models.add(parts[2])
-    return frozenset(models), uses_base
+    return frozenset(models), uses_base, frozenset(fmu_src)
 
 
 def _data_files(data) -> dict[str, Path]:
@@ -262,10 +265,10 @@ def _source_files(model_identifier: str) -> tuple[Path, dict[str, Path]]:
         raise BuildError(f"unknown FMU {model_identifier!r}: no folder {folder} "
                          f"(known: {', '.join(fmu_names()) or 'none'})")
     slave = slave_file(folder)
-    model_names, uses_base = _slave_imports(slave)
+    model_names, uses_base, fmu_src_names = _slave_imports(slave)
     files: dict[str, Path] = {}
     if uses_base:
-        fmu_src_modules, from_models = _closure({"base"}, fmu_src_dir())
+        fmu_src_modules, from_models = _closure({"base"} | fmu_src_names, fmu_src_dir())
         model_names |= from_models
         files.update({f"fmu_src/{n}.py": fmu_src_dir() / f"{n}.py" for n in fmu_src_modules})
     files.update({f"models/{n}.py": models_dir() / f"{n}.py"
@@ -274,6 +277,8 @@ def _source_files(model_identifier: str) -> tuple[Path, dict[str, Path]]:
     for name in ("requirements.txt", "readme.md"):
         if (folder / name).is_file():
             files[name] = folder / name
+    for path in native_loader.step_sources(model_identifier):  # hashed; compiled, not staged
+        files[f"native/{path.name}"] = path
     return slave, files
 
 

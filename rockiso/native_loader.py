@@ -20,6 +20,7 @@ DLL imports python3.dll, which Windows' loader resolves by itself.
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import shlex
 import shutil
@@ -30,8 +31,8 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree
 
-from .errors import RockisoWarning
-from .paths import package_folder
+from .errors import BuildError, RockisoWarning
+from .paths import cache_root, package_folder
 
 PLATFORM = "binaries/linux64"
 #: FMI 3.0's name of the same platform folder (an FMI 3.0 build's loader is native_fmi3.c)
@@ -45,8 +46,8 @@ class NoCompilerWarning(RockisoWarning):
 
 # The loader's parts in fmu_src/ (native_loader.h names what each holds); all of them, header
 # included, are part of the FMU's content hash.
-PARTS = ("native_loader.h", "native_inner.h", "native_fmi2.c", "native_forward.c", "native_instances.c",
-         "native_python.c", "native_text.c", "native_state.c")
+PARTS = ("native_loader.h", "native_inner.h", "native_fmi2.c", "native_forward.c", "native_fast.c",
+         "native_instances.c", "native_python.c", "native_text.c", "native_state.c")
 #: An FMI 3.0 build's: the same with native_fmi3.c for native_fmi2.c.
 PARTS_FMI3 = tuple("native_fmi3.c" if p == "native_fmi2.c" else p for p in PARTS)
 
@@ -54,6 +55,44 @@ PARTS_FMI3 = tuple("native_fmi3.c" if p == "native_fmi2.c" else p for p in PARTS
 def sources(fmi: int = 2) -> tuple[Path, ...]:
     """The loader's C sources and header (:data:`PARTS`, or :data:`PARTS_FMI3` for ``fmi=3``)."""
     return tuple(package_folder("rockiso.fmu_src") / name for name in (PARTS_FMI3 if fmi == 3 else PARTS))
+
+
+def step_sources(model_identifier: str) -> tuple[Path, ...]:
+    """The C files of the FMU's own folder (``fmu_src/<model>/*.c``: its communication step
+    compiled, which the slave finds in its binary, rockiso.fmu_src.compiled), compiled into its
+    loader; part of its content hash."""
+    return tuple(sorted((package_folder("rockiso.fmu_src") / model_identifier).glob("*.c")))
+
+
+#: How the loader and the FMUs' compiled steps are compiled: no fused multiply-add (the compiled
+#: steps round every operation as the Python steps do, to compare them bit for bit), hidden symbols
+#: but the FMI functions and what the slave looks up.
+CFLAGS = ("-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off", "-Wall", "-Wextra")
+
+
+def step_library(model_identifier: str) -> Path | None:
+    """The FMU's compiled step alone (:func:`step_sources`), compiled once per content into the
+    cache (``<cache>/compiled-steps/``): what tests and benchmarks compare against the Python step
+    without building an FMU. None without a C compiler or without such sources."""
+    sources = step_sources(model_identifier)
+    compiler = find_compiler()
+    if not sources or compiler is None:
+        return None
+    h = hashlib.sha256(" ".join(CFLAGS).encode())
+    for path in sources:
+        h.update(path.name.encode() + b"\0" + path.read_bytes())
+    target = cache_root() / "compiled-steps" / f"{model_identifier}_{h.hexdigest()[:16]}.so"
+    if target.is_file():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    proc = subprocess.run([*compiler, *CFLAGS, "-o", str(tmp), *map(str, sources), "-lm"], capture_output=True,
+                          text=True, env=dict(os.environ, TMPDIR=str(target.parent)))
+    if proc.returncode != 0:
+        tmp.unlink(missing_ok=True)
+        raise BuildError(f"compiling the step of {model_identifier} failed ({' '.join(compiler)}):\n{proc.stderr.strip()}")
+    os.replace(tmp, target)
+    return target
 
 
 def platform_folder(fmi: int = 2) -> str:
@@ -111,15 +150,15 @@ def _include_dir() -> Path:
 
 def compile_loader(model_identifier: str, guid: str, out: Path, compiler: list[str], fmi: int = 2) -> None:
     """Compile the loader for one FMU into ``out`` (a shared library) with the command
-    ``compiler`` (:func:`find_compiler`)."""
-    from .errors import BuildError
+    ``compiler`` (:func:`find_compiler`), the FMU's own compiled step (:func:`step_sources`) with it."""
 
-    common = [*compiler, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra"]
+    common = [*compiler, *CFLAGS]
     for cmd in ([*common, "-Wno-unused-parameter", "-Wno-format-truncation", f"-I{_include_dir()}",
                  f'-DROCKISO_MODEL_IDENTIFIER="{model_identifier}"', f'-DROCKISO_GUID="{guid}"',
                  *([f'-DROCKISO_PLATFORM_DIR="{PLATFORM_FMI3.rpartition("/")[2]}"',
                     '-DROCKISO_DEPLOY_TOOL="pythonfmu3"', "-DPY_MIN_MINOR=9"] if fmi == 3 else []),
-                 "-o", str(out), *(str(p) for p in sources(fmi) if p.suffix == ".c"), "-ldl", "-lpthread"],
+                 "-o", str(out), *(str(p) for p in sources(fmi) if p.suffix == ".c"),
+                 *map(str, step_sources(model_identifier)), "-ldl", "-lpthread", "-lm"],
                 [*common, "-o", str(lock_path(out)), str(lock_source()), "-lpthread"]):
         # the compiler's own temporary files beside ``out`` (a locked rockiso folder): a build
         # stopped by a signal kills the compiler, and they go with the folder

@@ -2,7 +2,10 @@
 
 The physics is rockiso.models (FullMechanism, ReducedModel), and so is the communication step
 (rockiso.models.qzs_stepper: the base-motion polynomial, correct-then-predict, the integrators).
-This file only maps the FMU variables onto them; see readme.md.
+This file only maps the FMU variables onto them; see readme.md. Where the FMU's binary carries the
+step compiled (qzs_step.c beside this file, rockiso.fmu_src.compiled_isolator), the same step runs
+in C, to the same numbers; else the Python step runs (the log at fmi2ExitInitializationMode says
+which).
 """
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ import math
 # finds here (rockiso.fmu_src.pythonfmu_compat, 14).
 
 from rockiso.fmu_src import base as _base
+from rockiso.fmu_src import compiled_isolator as _compiled_isolator
 from rockiso.fmu_src import fmi_layer as _fmi
 from rockiso.fmu_src import fmu_state as _fmu_state
 from rockiso.models import qzs_dynamics as _dynamics
@@ -67,7 +71,9 @@ class QzsIsolator(_base.RockisoSlave):
         # start value that the parameters given would derive otherwise (an importer that writes
         # every start value back, or a user who meant it: never replaced silently).
         self.given: set[str] = set()
-        self.stepper: _stepper.IsolatorStepper | None = None
+        self.stepper: _stepper.IsolatorStepper | _compiled_isolator.CompiledStepper | None = None
+        # None when the binary carries the compiled step, else why the Python step runs
+        self.why_python_step = _compiled_isolator.available(self.binary)
 
     def _set_parameter(self, info, value):
         super()._set_parameter(info, value)
@@ -82,7 +88,22 @@ class QzsIsolator(_base.RockisoSlave):
                                     tuple((n, getattr(params, n)) for n in ISOLATOR_NAMES))
         for name in REPORTED:  # report the values used (derived ones, and dh = h - h_c given h)
             setattr(self, name, getattr(params, name))
-        return _stepper.IsolatorStepper(model, _stepper.StepperSettings(**self.parameter_values(STEPPER_NAMES)))
+        settings = _stepper.StepperSettings(**self.parameter_values(STEPPER_NAMES))
+        if self.why_python_step is None:
+            return _compiled_isolator.CompiledStepper(self.binary, model, settings)
+        return _stepper.IsolatorStepper(model, settings)
+
+    def thin_step(self):
+        s = self.stepper
+        if not isinstance(s, _compiled_isolator.CompiledStepper):
+            return None
+        return s.thin_step(self.vrs(("theta", "theta_dot", "theta_ddot")),
+                           self.vrs(("phi", "phi_dot", "phi_ddot", "psi", "stop_time", "stop_contacts")))
+
+    def step_runs(self) -> str:
+        if self.why_python_step is None:
+            return "compiled (qzs_step.c in the FMU's binary)"
+        return f"in Python ({self.why_python_step})"
 
     def initialize(self) -> None:
         self.stepper = self._build_stepper()
