@@ -764,9 +764,10 @@ def test_a_call_of_a_type_the_fmu_lacks_is_fmi3error_and_the_instance_goes_on(bu
     proc = subprocess.run([sys.executable, str(script), str(built_fmus_fmi3[name]), call, target],
                           capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    status, *log = proc.stdout.strip().splitlines()
+    status, *lines = proc.stdout.strip().splitlines()
     assert status == "3", proc.stdout  # fmi3Error, never fmi3Fatal
-    assert log and all(line.startswith("3 ") for line in log), log
+    log = [line for line in lines if not line.startswith("0 ")]  # (OK: what the FMU says it runs)
+    assert log and all(line.startswith("3 ") for line in log), lines
     assert f"fmi3{call[0].upper()}{call[1:]}" in log[0] and "fmi2" not in " ".join(log), log
     if target == "unknown":
         assert "no variable has value reference 99999" in log[0], log
