@@ -170,6 +170,7 @@ def test_every_bundled_scenario_runs_on_its_defaults(name, fmu_env, capsys):
         assert any("inertial coupling" in d for d in refs["spring_damper"]["drops"])
     est = data["transfer_estimate"]
     assert est["coherence_threshold"] == 0.9 and est["window"] == "hann" and est["averages"] >= 2
+    assert est["used_for_verdict"] is (data["excitation"]["kind"] == "broadband")
     if data["excitation"]["kind"] == "tone":
         f = data["excitation"]["frequency_hz"]
         assert data["excited_band_hz"] == [[f, f]]

@@ -419,7 +419,8 @@ class LinearComparison:
                 "relative_rate_amplitude_deg_s": math.degrees(self.rate_amplitude),
                 "steady_state_from_s": float(self.t[ss][0]), "stop_time_s": float(self.t[-1]),
                 "excited_band_hz": self.excited_band(),
-                "transfer_estimate": self.estimate.describe(),
+                # a tone's Welch bins hold its leakage: drawn with the coherence, judged by nothing
+                "transfer_estimate": {**self.estimate.describe(), "used_for_verdict": self.tone is None},
                 "verdict_tolerance": tol,
                 "notes": list(self.notes),
                 "units": {"rms": "rad", "amplitude": "rad", "rms_error": "rad", "reduction": "1",
