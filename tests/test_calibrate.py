@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from rockiso.analysis.calibrate import CASES, Calibration, Fit, amplitudes, calibrate
+from rockiso.analysis.calibrate import CASES, Calibration, Fit, SearchOptions, amplitudes, calibrate, paper_targets
 from rockiso.cli import main
 from rockiso.models.qzs_params import IsolatorParameters
 
@@ -21,7 +21,7 @@ PERIODS = 12  # shorter than the CLI's 40: the targets come from the same protoc
 def synthetic_fit():
     true = IsolatorParameters(h=-0.030, c=20.0)  # 6.9 mm above h_c: T = 3 s near resonance
     targets = dict(zip(CASES, amplitudes(true, periods=PERIODS)))
-    fit = calibrate(targets, ("h", "c"), periods=PERIODS, name="synthetic", samples=8, starts=1)
+    fit = calibrate(targets, ("h", "c"), name="synthetic", options=SearchOptions(samples=8, starts=1, periods=PERIODS))
     return true, targets, fit
 
 
@@ -99,3 +99,53 @@ def test_cli_calibrate_errors_are_one_line(tmp_path, capsys, args, message):
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
     assert not (tmp_path / "x").exists()
+
+
+def test_the_search_is_deterministic_under_its_seed_and_reports_its_spread():
+    true = IsolatorParameters(c=30.0)
+    targets = dict(zip(CASES, amplitudes(true, periods=8)))
+    o = SearchOptions(samples=4, starts=2, periods=8, seed=7)
+    a = calibrate(targets, ("c",), name="a", options=o)
+    b = calibrate(targets, ("c",), name="b", options=o)
+    assert a.values == b.values and a.nfev == b.nfev
+    assert a.info["local_searches"] == b.info["local_searches"]
+    other = calibrate(targets, ("c",), name="c", options=SearchOptions(samples=4, starts=2, periods=8, seed=8))
+    assert other.info["local_searches"][0]["start"] != a.info["local_searches"][0]["start"]
+    sp = a.info["spread"]
+    assert a.info["seed"] == 7 and a.info["samples"] == 5 and sp["starts"] == a.info["starts"] == 2
+    assert sp["rms_log_error"]["best"] == pytest.approx(a.rms_log_error, rel=1e-9)
+    assert sp["rms_log_error"]["all"] == sorted(sp["rms_log_error"]["all"])
+    lo, hi = sp["values"]["c"]
+    assert lo <= a.values["c"] <= hi and 1 <= sp["distinct_optima"] <= 2
+    assert a.values["c"] == pytest.approx(30.0, rel=1e-3)
+    assert "2 local fits" in a.markdown() and "seed 7" in a.markdown()
+
+
+@pytest.mark.slow
+def test_calibration_to_the_experiments_finds_the_better_optimum():
+    # h, c, mu against the paper's four experiments on the defaults: one local search from the best
+    # of 33 Sobol points ended at 0.687; a Sobol start elsewhere reaches 0.647
+    fit = calibrate(paper_targets("experiment"), ("h", "c", "mu"), name="experiment",
+                    options=SearchOptions(workers=2))
+    assert fit.rms_log_error <= 0.647, fit.markdown()
+    sp = fit.info["spread"]
+    assert sp["starts"] == SearchOptions().starts and sp["rms_log_error"]["best"] == pytest.approx(fit.rms_log_error)
+
+
+@pytest.mark.parametrize("option, value, message", [
+    ("periods", 3, "--periods = 3 is out of range: valid is 8 <= periods <= 2000"),
+    ("periods", 10 ** 6, "--periods = 1000000 is out of range"),
+    ("workers", 0, "--workers = 0 is out of range: valid is a whole number 1 <= N <= 64"),
+    ("workers", 100000, "--workers = 100000 is out of range"),
+    ("samples", 0, "--samples = 0 is out of range"),
+    ("starts", 0, "--starts = 0 is out of range"),
+    ("seed", -1, "--seed = -1 is out of range"),
+])
+def test_the_api_and_the_command_line_refuse_the_same_search(option, value, message, tmp_path, capsys):
+    from rockiso.errors import RockisoError
+
+    with pytest.raises(RockisoError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        calibrate(paper_targets("experiment"), ("h",), options=SearchOptions(**{option: value}))
+    assert main(["calibrate", "--params", "h", f"--{option}", str(value), "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1

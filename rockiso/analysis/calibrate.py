@@ -31,8 +31,8 @@ from ..quantities import show_fitted
 from ..models.qzs_params import IsolatorParameters
 from ..models.validation import ParameterError
 
-__all__ = ["DEFAULT_BOUNDS", "CASES", "paper_targets", "amplitudes", "Fit", "SearchSpace", "multistart", "calibrate",
-           "calibrate_paper", "Calibration"]
+__all__ = ["DEFAULT_BOUNDS", "CASES", "paper_targets", "amplitudes", "Fit", "SearchSpace", "SearchOptions",
+           "multistart", "calibrate", "calibrate_paper", "Calibration"]
 
 #: The paper's four experiments: (period [s], base amplitude [deg]).
 CASES = ((12.0, 15.0), (12.0, 3.0), (3.0, 15.0), (3.0, 3.0))
@@ -46,7 +46,10 @@ DEFAULT_BOUNDS = {
     "k": (0.0, 5000.0),      # N/m
     "m0": (1.0, 100.0),      # kg
 }
-AT_BOUND = 1e-3  # a value within this fraction of its range from a bound is "at the bound"
+#: a value within this fraction of its search range from a bound is "at the bound", measured where the
+#: search runs (u in [0, 1] of :class:`SearchSpace`: 1e-3 of u is 5 um of h above h_c and 5e-7 of mu,
+#: where a linear measure, 0.1 % of the bounds, took 0.1 mm of h and 1e-5 of mu for the bound)
+AT_BOUND = 1e-3
 #: The search runs on u = asinh((x - ref)/scale): evenly over decades of |x - ref| beyond ``scale``,
 #: linear within it. For h the reference is the critical height h_c, where the natural frequency
 #: sqrt(g m0 (h - h_c)/I_eff) changes fastest (T = 12 s and 3 s resonances lie 0.6 and 9.5 mm above
@@ -105,13 +108,9 @@ class Fit:
 
     @property
     def at_bound(self) -> list[str]:
-        out = []
-        for n in self.names:
-            lo, hi = self.bounds[n]
-            tol = AT_BOUND * (hi - lo)
-            if self.values[n] <= lo + tol or self.values[n] >= hi - tol:
-                out.append(n)
-        return out
+        """The fitted parameters within :data:`AT_BOUND` of a bound on the search's [0, 1] scale."""
+        u = SearchSpace.of(self.names, self.bounds, self.fixed).to_unit(self.values)
+        return [n for n, x in zip(self.names, u) if x <= AT_BOUND or x >= 1.0 - AT_BOUND]
 
     @property
     def physical(self) -> bool:
@@ -168,6 +167,15 @@ class Fit:
                          f"{100 * (math.exp(c['log_residual']) - 1):+9.1f} % {c['start_model_deg']:12.3f}")
         lines.append("  " + ("physical: no parameter at a bound" if self.physical else
                              "NOT PHYSICAL: " + "; ".join(j["not_physical_because"])))
+        sp = self.info.get("spread")
+        if sp:
+            ranges = ", ".join(f"{show_fitted(n, lo)} .. {show_fitted(n, hi).split(' = ', 1)[1]}"
+                               for n, (lo, hi) in sp["values"].items())
+            lines.append(f"  search: {self.info['samples']} points (scrambled Sobol, seed {self.info['seed']}), then "
+                         f"{sp['starts']} local fits: rms log errors "
+                         + ", ".join(f"{e:.3f}" for e in sp["rms_log_error"]["all"])
+                         + f" ({sp['distinct_optima']} distinct optim{'um' if sp['distinct_optima'] == 1 else 'a'}; "
+                           f"{ranges})")
         return "\n".join(lines)
 
 
@@ -280,10 +288,12 @@ class SearchSpace:
 
 class _Residuals:
     """ln(model/target) of the cases as a function of u (see :class:`SearchSpace`), counting its
-    evaluations (``count``) and reporting each to ``progress(count, rms)``."""
+    evaluations (``count``) and reporting each to ``progress(count, rms, stage)``, ``stage`` what the
+    search is at ("sample 12 of 65", "local fit 2 of 4"; set by :func:`multistart`)."""
 
     def __init__(self, space: SearchSpace, targets: dict, fixed: dict, periods: int, pool, progress):
         self.space, self.fixed, self.periods, self.pool, self.progress = space, fixed, periods, pool, progress
+        self.stage = ""
         self.cases = list(targets)
         self.y = np.array([float(targets[c]) for c in self.cases])
         self.count = 0
@@ -302,69 +312,162 @@ class _Residuals:
         if not np.all(np.isfinite(r)):
             r = np.where(np.isfinite(r), r, 10.0)  # a failed or non-physical point: far off
         if self.progress is not None:
-            self.progress(self.count, float(np.sqrt(np.mean(r * r))))
+            self.progress(self.count, float(np.sqrt(np.mean(r * r))), self.stage)
         return r
 
 
-def multistart(residual, space: SearchSpace, u0, samples: int | None = None, starts: int = 2) -> dict:
-    """Least squares of ``residual(u)`` over [0, 1]^k from several starts: ``u0`` and a scrambled Sobol
-    sample of the box (``samples`` points, default 2^m >= 8 per parameter) are evaluated, then trust-
-    region least squares (scipy) runs from the ``starts`` best. The amplitudes are far from monotonic in
-    the parameters (a resonance crosses the 3-12 s band as h leaves h_c), so a local search from one
-    point stalls. Returns ``solution`` (the best scipy OptimizeResult), ``samples`` (how many points
-    were sampled, u0 included) and ``local_searches`` (start, values, nfev, rms log error of each)."""
+@dataclass(frozen=True)
+class SearchOptions:
+    """How the calibration searches: a global stage, then local fits (see :func:`multistart`)."""
+
+    #: points of the scrambled Sobol sample of the box (None: 2^m >= 16 per fitted parameter)
+    samples: int | None = None
+    #: local least-squares fits, from the best sampled points that lie apart (the start values first
+    #: among the candidates)
+    starts: int = 4
+    #: the Sobol sample's scrambling seed: the same seed, the same search and the same fit
+    seed: int = 12345
+    #: periods simulated per experiment (the last 5 measured)
+    periods: int = 40
+    #: processes for the cases of an evaluation (1: here)
+    workers: int = 1
+
+    def __post_init__(self) -> None:
+        from ..models.harmonic_experiment import MAX_RUN_PERIODS
+
+        if self.samples is not None and not (isinstance(self.samples, int) and 1 <= self.samples <= MAX_SAMPLES):
+            raise RockisoError(f"--samples = {self.samples!r} is out of range: valid is a whole number 1 <= N <= "
+                               f"{MAX_SAMPLES}")
+        if not (isinstance(self.starts, int) and 1 <= self.starts <= MAX_STARTS):
+            raise RockisoError(f"--starts = {self.starts!r} is out of range: valid is a whole number 1 <= N <= "
+                               f"{MAX_STARTS}")
+        if isinstance(self.seed, bool) or not (isinstance(self.seed, int) and 0 <= self.seed <= 2 ** 32 - 1):
+            raise RockisoError(f"--seed = {self.seed!r} is out of range: valid is a whole number 0 <= N <= "
+                               f"{2 ** 32 - 1}")
+        if isinstance(self.periods, bool) or not (isinstance(self.periods, int) and 8 <= self.periods <= MAX_RUN_PERIODS):
+            raise RockisoError(f"--periods = {self.periods!r} is out of range: valid is 8 <= periods <= "
+                               f"{MAX_RUN_PERIODS} (3 ramp periods, then the last 5 measured; at most the "
+                               f"monolithic run's limit)")
+        if isinstance(self.workers, bool) or not (isinstance(self.workers, int) and 1 <= self.workers <= MAX_WORKERS):
+            raise RockisoError(f"--workers = {self.workers!r} is out of range: valid is a whole number 1 <= N <= "
+                               f"{MAX_WORKERS} (processes for the four experiments)")
+
+    def sample_size(self, dimension: int) -> int:
+        return self.samples or 2 ** max(4, math.ceil(math.log2(16 * dimension)))
+
+
+#: the most Sobol points, local fits and worker processes a calibration takes
+MAX_SAMPLES, MAX_STARTS, MAX_WORKERS = 4096, 64, 64
+#: sampled points closer than this (the largest coordinate difference on [0, 1]^k) count as one start
+START_SEPARATION = 0.1
+#: local optima closer than this (on [0, 1]^k) count as one optimum
+SAME_OPTIMUM = 1e-3
+
+
+def _distinct(points: np.ndarray, order, count: int, separation: float) -> list[int]:
+    """The first ``count`` indices of ``order`` whose points lie ``separation`` apart (max norm)."""
+    chosen: list[int] = []
+    for i in order:
+        if all(np.max(np.abs(points[i] - points[j])) >= separation for j in chosen):
+            chosen.append(int(i))
+            if len(chosen) == count:
+                break
+    return chosen
+
+
+def _set_stage(residual, text: str) -> None:
+    if hasattr(residual, "stage"):
+        residual.stage = text
+
+
+def multistart(residual, space: SearchSpace, u0, options: SearchOptions | None = None) -> dict:
+    """Least squares of ``residual(u)`` over [0, 1]^k in two stages. Global: ``u0`` and a scrambled
+    Sobol sample of the box (``options.samples`` points, seeded) are evaluated. Local: trust-region
+    least squares (scipy) from the ``options.starts`` best of them that lie :data:`START_SEPARATION`
+    apart (so that the fits start in different basins, not twice in one). The amplitudes are far from
+    monotonic in the parameters (a resonance crosses the 3-12 s band as h leaves h_c), so a local
+    search from one point stalls. Returns ``solution`` (the best scipy OptimizeResult), ``samples``
+    (points evaluated, u0 included), ``local_searches`` (start, values, nfev, rms log error of each,
+    best first) and ``spread`` (of the local optima: their rms log errors, each parameter's range, how
+    many distinct optima)."""
     from scipy.optimize import least_squares
     from scipy.stats import qmc
 
+    o = options or SearchOptions()
     k = space.dimension
-    n = samples or 2 ** max(3, math.ceil(math.log2(8 * k)))
-    pts = np.vstack([u0, qmc.Sobol(k, scramble=True, seed=12345).random(n)])
-    costs = [float(np.sum(r * r)) for r in map(residual, pts)]
+    n = o.sample_size(k)
+    pts = np.vstack([u0, qmc.Sobol(k, scramble=True, seed=o.seed).random(n)])
+    costs = []
+    for j, u in enumerate(pts):
+        _set_stage(residual, f"sample {j + 1} of {len(pts)}")
+        r = residual(u)
+        costs.append(float(np.sum(r * r)))
+    costs = np.array(costs)
+    order = np.argsort(costs, kind="stable")
     best, local = None, []
-    for i in np.argsort(costs)[:starts]:
+    chosen = _distinct(pts, order, o.starts, START_SEPARATION)
+    for j, i in enumerate(chosen):
+        _set_stage(residual, f"local fit {j + 1} of {len(chosen)}")
         sol = least_squares(residual, pts[i], bounds=(np.zeros(k), np.ones(k)), method="trf",
                             diff_step=1e-3, x_scale=1.0, xtol=1e-8, ftol=1e-10, gtol=1e-10, max_nfev=100)
-        local.append({"start": space.to_values(pts[i]), "nfev": int(sol.nfev),
-                      "values": space.to_values(sol.x),
+        local.append({"start": space.to_values(pts[i]), "start_rms_log_error": float(np.sqrt(costs[i] / len(sol.fun))),
+                      "nfev": int(sol.nfev), "values": space.to_values(sol.x), "u": sol.x.tolist(),
                       "rms_log_error": float(np.sqrt(2.0 * sol.cost / len(sol.fun)))})
         if best is None or sol.cost < best.cost:
             best = sol
-    return {"solution": best, "samples": len(pts), "local_searches": local}
+    local.sort(key=lambda d: d["rms_log_error"])
+    return {"solution": best, "samples": len(pts), "local_searches": local, "spread": _spread(local, space)}
+
+
+def _spread(local: list[dict], space: SearchSpace) -> dict:
+    """How far the local optima lie apart: their rms log errors, each parameter's range over them and
+    the number of distinct optima (closer than :data:`SAME_OPTIMUM` on [0, 1]^k count as one)."""
+    errs = [d["rms_log_error"] for d in local]
+    distinct: list[np.ndarray] = []
+    for d in local:
+        u = np.asarray(d["u"])
+        if all(np.max(np.abs(u - v)) >= SAME_OPTIMUM for v in distinct):
+            distinct.append(u)
+    return {"starts": len(local), "distinct_optima": len(distinct),
+            "rms_log_error": {"best": min(errs), "worst": max(errs), "all": errs},
+            "values": {n: [min(d["values"][n] for d in local), max(d["values"][n] for d in local)]
+                       for n in space.names}}
 
 
 def calibrate(targets: dict, names=("h", "c", "mu"), *, bounds: dict | None = None,
-              start: dict | None = None, fixed: dict | None = None, periods: int = 40, name: str = "",
-              workers: int = 1, samples: int | None = None, starts: int = 2, progress=None) -> Fit:
+              start: dict | None = None, fixed: dict | None = None, name: str = "",
+              options: SearchOptions | None = None, progress=None) -> Fit:
     """Least squares of ln(model/target) over ``targets`` {(T [s], A [deg]): amplitude [deg]}.
 
     ``names``: IsolatorParameters fields to fit, inside ``bounds`` {name: (lo, hi)} (default
     ``DEFAULT_BOUNDS``), from ``start`` (default: the parameters' defaults); ``fixed`` other
-    IsolatorParameters values; ``workers`` > 1 runs the cases of an evaluation in parallel processes
-    (rockiso.workers). The search: :func:`multistart` over the :class:`SearchSpace`.
-    ``progress(n_evaluations, rms_log_error)`` after each evaluation."""
+    IsolatorParameters values; ``options`` the search (:class:`SearchOptions`: the Sobol sample and
+    its seed, the local fits, the periods per experiment, the worker processes: ``workers`` > 1 runs
+    the cases of an evaluation in parallel processes, rockiso.workers). The search: :func:`multistart`
+    over the :class:`SearchSpace`. ``progress(n_evaluations, rms_log_error, stage)`` after each
+    evaluation (``stage``: "sample 12 of 65", "local fit 2 of 4")."""
+    o = options or SearchOptions()
     fixed = dict(fixed or {})
     try:
         IsolatorParameters(**fixed)
     except ParameterError as exc:
         raise RockisoError(f"--set isolator.{exc.name}: {exc}") from None
     names, b, s = _check(names, bounds, start, fixed)
-    if not (isinstance(periods, int) and periods >= 8):
-        raise RockisoError(f"--periods = {periods!r}: valid is a whole number >= 8 (3 ramp + 5 measured)")
     y = [float(targets[c]) for c in targets]
     if not all(math.isfinite(v) and v > 0 for v in y):
         raise RockisoError(f"target amplitudes {y}: valid are positive numbers of degrees")
     space = SearchSpace.of(names, b, fixed)
     t0 = time.perf_counter()
     pool = None
-    if workers > 1:
+    if o.workers > 1:
         from ..workers import WorkerPool
 
-        pool = WorkerPool(workers, name="rockiso-calibrate-worker")
+        pool = WorkerPool(o.workers, name="rockiso-calibrate-worker")
     try:
-        residual = _Residuals(space, targets, fixed, periods, pool, progress)
+        residual = _Residuals(space, targets, fixed, o.periods, pool, progress)
         u0 = space.to_unit(s)
         model_start = residual.model_at(u0)
-        search = multistart(residual, space, u0, samples, starts)
+        search = multistart(residual, space, u0, o)
         sol = search["solution"]
         model = residual.model_at(sol.x)
     except BaseException:
@@ -376,8 +479,12 @@ def calibrate(targets: dict, names=("h", "c", "mu"), *, bounds: dict | None = No
     return Fit(name=name, names=names, targets=dict(zip(residual.cases, y)), start=s,
                values=space.to_values(sol.x), bounds=b, fixed=fixed, model_start=model_start.tolist(),
                model=model.tolist(), success=bool(sol.success), message=str(sol.message), nfev=residual.count,
-               periods=periods, wall_time=time.perf_counter() - t0,
-               info={"samples": search["samples"], "local_searches": search["local_searches"]})
+               periods=o.periods, wall_time=time.perf_counter() - t0,
+               info={"method": "scrambled Sobol sample, then trust-region least squares from its best "
+                               "points that lie apart", "seed": o.seed, "samples": search["samples"],
+                     "starts": len(search["local_searches"]), "spread": search["spread"],
+                     "local_searches": [{k: v for k, v in d.items() if k != "u"}
+                                        for d in search["local_searches"]]})
 
 
 def calibrate_paper(names=("h", "c", "mu"), which=("experiment", "theory"), **kw) -> "Calibration":

@@ -6,18 +6,21 @@ import os
 import sys
 from pathlib import Path
 
-from .params import check_count, check_out_folder, check_periods, folder, whole_number
+from .params import check_out_folder, folder, whole_number
 from ..errors import RockisoError
 
 
 def register(sub) -> None:
+    from ..analysis.calibrate import SearchOptions
+
     p = sub.add_parser(
         "calibrate", help="fit isolator parameters to the paper's four experiments (monolithic model)",
         description="Fit named parameters of the full mechanism by least squares on ln(model/target) "
         "to the paper's four amplitudes (T = 12 s and 3 s, 15 and 3 deg) on the monolithic model "
         "(rockiso simulate's protocol): to its experimental amplitudes and, separately, to its "
-        "theoretical ones. The search covers the bounds with a Sobol sample, then refines the best "
-        "points. Prints what was fitted, to which numbers, the residual of every target, and flags a "
+        "theoretical ones. The search covers the bounds with a scrambled Sobol sample (seeded: "
+        "deterministic), then runs local least-squares fits from its best points that lie apart, and "
+        "reports how many and how far their optima spread. Prints what was fitted, to which numbers, the residual of every target, and flags a "
         "fit with a parameter at a bound as not physical. --out DIR writes <target>.ssv (an SSP "
         "parameter set for the isolator), a ready scenario calibrated-<target>/ (the T = 12 s, 15 deg "
         "experiment bound to it), calibration.json, calibration.md and calibration.png.")
@@ -30,10 +33,19 @@ def register(sub) -> None:
                         "c 0:1000 N s/m, mu 0:0.01, c_t 0:10, c_paper 0:100, k 0:5000, m0 1:100)")
     p.add_argument("--set", action="append", default=[], metavar="isolator.PARAM=VALUE",
                    help="a fixed isolator parameter, e.g. --set isolator.k=300 (repeatable)")
-    p.add_argument("--periods", type=whole_number, default=40, metavar="N",
-                   help="periods simulated per experiment, the last 5 measured (default 40)")
+    d = SearchOptions()
+    p.add_argument("--periods", type=whole_number, default=d.periods, metavar="N",
+                   help=f"periods simulated per experiment, the last 5 measured (default {d.periods})")
     p.add_argument("--workers", type=whole_number, default=None, metavar="N",
                    help="processes for the four experiments of an evaluation (default: min(4, cores))")
+    g = p.add_argument_group("search")
+    g.add_argument("--samples", type=whole_number, default=None, metavar="N",
+                   help="points of the global stage's scrambled Sobol sample (default 2^m >= 16 per fitted "
+                        "parameter: 64 for three)")
+    g.add_argument("--starts", type=whole_number, default=d.starts, metavar="N",
+                   help=f"local least-squares fits from the best sampled points that lie apart (default {d.starts})")
+    g.add_argument("--seed", type=whole_number, default=d.seed, metavar="N",
+                   help=f"the Sobol sample's seed: the same seed gives the same fit (default {d.seed})")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", type=folder, metavar="DIR", help="write the parameter sets, scenarios and report into DIR")
     p.set_defaults(func=run)
@@ -75,9 +87,10 @@ class _Progress:
     def __init__(self, name: str):
         self.name, self.on = name, sys.stderr.isatty()
 
-    def __call__(self, n: int, err: float) -> None:
+    def __call__(self, n: int, err: float, stage: str = "") -> None:
         if self.on:
-            sys.stderr.write(f"\rcalibrate ({self.name}): evaluation {n}, rms log error {err:.4f}    ")
+            sys.stderr.write(f"\rcalibrate ({self.name}): {stage + ', ' if stage else ''}evaluation {n}, "
+                             f"rms log error {err:.4f}    ")
             sys.stderr.flush()
 
     def close(self) -> None:
@@ -92,13 +105,13 @@ CALIBRATE_BYTES = 2 << 20
 
 
 def run(args) -> int:
-    from ..analysis.calibrate import Calibration, calibrate, paper_targets
+    from ..analysis.calibrate import Calibration, SearchOptions, calibrate, paper_targets
 
     names = [n.strip() for n in args.params.split(",") if n.strip()]
     bounds, fixed = _bounds(args.bounds), _fixed(args.set)
-    check_count(args.workers, "--workers", 1, 64, "processes for the four experiments")
-    check_periods(args.periods)
-    workers = args.workers or min(4, os.cpu_count() or 1)
+    # the limits are SearchOptions' own: the same numbers refused here and by calibrate()
+    options = SearchOptions(samples=args.samples, starts=args.starts, seed=args.seed, periods=args.periods,
+                            workers=args.workers if args.workers is not None else min(4, os.cpu_count() or 1))
     out = Path(args.out) if args.out else None
     if out is not None:
         check_out_folder(out, need=CALIBRATE_BYTES, what="the calibration's files and scenarios")
@@ -107,8 +120,8 @@ def run(args) -> int:
     for w in which:
         progress = _Progress(w)
         try:
-            fits[w] = calibrate(paper_targets(w), names, bounds=bounds, fixed=fixed, periods=args.periods,
-                                name=w, workers=workers, progress=progress)
+            fits[w] = calibrate(paper_targets(w), names, bounds=bounds, fixed=fixed, name=w, options=options,
+                                progress=progress)
         finally:
             progress.close()
     if out is not None:
