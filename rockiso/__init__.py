@@ -17,7 +17,7 @@ __all__ = ["__version__", *_RUN_API]
 
 def __getattr__(name: str):
     if name in _RUN_API:
-        from . import run
+        from . import run  # on first use: ``import rockiso`` (and rockiso.models) stays light
 
         return getattr(run, name)
     raise AttributeError(f"module 'rockiso' has no attribute {name!r}")

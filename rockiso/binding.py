@@ -33,6 +33,7 @@ from .scenario import (BASE_UNITS, Component, Connector, Parameter, Scenario, pa
                        parse_value)
 from .scenario.archive import check_fmu_archive, resolve_source
 from .scenario.values import int32_problem
+from .fmu_src.units import parse_unit
 
 __all__ = ["BoundComponent", "BoundScenario", "BASE_ANGLE_INPUT", "bind", "resolve_fmus", "fmi_version"]
 
@@ -310,7 +311,6 @@ def _unit_definition(name: str, scn: Scenario, md: ModelDescription) -> tuple[tu
             b = u.baseUnit
             return (tuple(int(getattr(b, k) or 0) for k in BASE_UNITS), float(b.factor or 1.0),
                     float(b.offset or 0.0))
-    from .fmu_src.units import parse_unit  # the one unit algebra of the project
 
     try:
         exps, factor = parse_unit(name)

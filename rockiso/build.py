@@ -38,14 +38,17 @@ import subprocess
 import sys
 from importlib.metadata import version as distribution_version
 from pathlib import Path
+from fmpy import read_model_description
+from xml.etree import ElementTree
+import zipfile
 
-from . import native_loader
+from . import memo, native_loader, terminals
 from .errors import BuildError, RockisoError
 from .files import atomic_copy, temp_folder
-from . import memo
 from .memo import FileMemo
 from .paths import fmu_build_cache, package_folder, scenario_fmu_dir
 from .scenario.writer import data_files
+from .fmu_src.model_description import guid
 
 __all__ = ["build_all", "build_fmu", "built_fmus", "pack_data_files", "check_build_target", "fmu_names", "is_cached", "content_hash", "fmu_src_dir", "models_dir", "slave_file", "BuildError"]
 
@@ -375,7 +378,6 @@ def _stage(model_identifier: str, digest: str, stage: Path, data=None,
     requirements.write_bytes(files["requirements.txt"])
     # whose resources these are: the native loader refuses another FMU's (fmu_src/native_loader.c)
     owner = stage / "rockiso_guid.txt"
-    from .fmu_src.model_description import guid  # the GUID the modelDescription gets
 
     owner.write_text(f"{model_identifier} {guid(model_identifier, digest)}\n")
     extra = []
@@ -445,12 +447,6 @@ def _build_uncached(model_identifier: str, digest: str, target: Path, data=None,
 
 def _add_terminals(fmu: Path) -> None:
     """FMI 3.0: the FMU's rocking-motion terminals (rockiso.terminals), when it has any."""
-    import zipfile
-
-    from fmpy import read_model_description
-
-    from . import terminals
-
     md = read_model_description(str(fmu), validate=False)
     if terminals.motion_terminals(md):
         with zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as z:
@@ -458,9 +454,6 @@ def _add_terminals(fmu: Path) -> None:
 
 
 def _check_identifier(fmu: Path, model_identifier: str) -> None:
-    import zipfile
-    from xml.etree import ElementTree
-
     with zipfile.ZipFile(fmu) as z:
         root = ElementTree.fromstring(z.read("modelDescription.xml"))
     found = root.find("CoSimulation").get("modelIdentifier")
@@ -495,8 +488,6 @@ def check_build_target(target: str | os.PathLike) -> Path:
     """``target`` if a build may be written there: nothing yet, or an FMU rockiso built (it holds
     ``resources/rockiso_guid.txt``), which is replaced; BuildError otherwise, so that a folder given
     to build into never loses an FMU of the user's (or another tool's) of the same name."""
-    import zipfile
-
     target = Path(target)
     if not (target.exists() or target.is_symlink()):
         return target

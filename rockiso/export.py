@@ -16,6 +16,7 @@ from .binding import BoundScenario
 from .files import atomic_write_bytes
 from .scenario import scenario_files
 from .scenario.archive import safe_file_name
+from .errors import RockisoError
 
 __all__ = ["SSP_MARK", "write_ssp", "ssp_bytes", "ssp_members", "is_own_export", "check_ssp_target"]
 
@@ -64,8 +65,6 @@ def is_own_export(path: str | os.PathLike) -> bool:
 def check_ssp_target(out: str | os.PathLike) -> Path:
     """``out`` if an export may be written there: nothing yet, or an .ssp rockiso exported (which is
     replaced); RockisoError naming ``--out`` otherwise."""
-    from .errors import RockisoError
-
     out = Path(out)
     if out.is_dir():
         raise RockisoError(f"--out {out}: is a folder")

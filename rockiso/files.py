@@ -22,7 +22,6 @@ lock, or an older rockiso) only when it is older than :data:`STALE_AGE`.
 """
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import errno
 import fcntl

@@ -30,9 +30,11 @@ import warnings
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree
+import fmpy
 
 from .errors import BuildError, RockisoWarning
 from .paths import cache_root, package_folder
+from .files import temp_folder
 
 PLATFORM = "binaries/linux64"
 #: FMI 3.0's name of the same platform folder (an FMI 3.0 build's loader is native_fmi3.c)
@@ -143,8 +145,6 @@ def variant() -> str:
 
 
 def _include_dir() -> Path:
-    import fmpy  # its FMI 2.0 headers: the loader is compiled against the standard's prototypes
-
     return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
@@ -184,7 +184,6 @@ def install(fmu: Path, model_identifier: str, fmi: int = 2) -> bool:
     with zipfile.ZipFile(fmu) as z:
         root = ElementTree.fromstring(z.read("modelDescription.xml"))
         entries = [(info, z.read(info)) for info in z.infolist()]
-    from .files import temp_folder
 
     with temp_folder("rockiso_loader_") as tmp:  # locked: a killed build's goes at the next build
         loader = Path(tmp) / f"{model_identifier}.so"

@@ -10,10 +10,12 @@ from __future__ import annotations
 import io
 import math
 from typing import TYPE_CHECKING
+import textwrap
 
 import numpy as np
 
-from .quantities import display_scale, is_angle
+from .quantities import display_scale, is_angle, show_fitted
+from .scenario.values import value_as_number
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -26,6 +28,8 @@ __all__ = ["png", "run_figure", "sweep_figure", "statics_figure", "frequency_res
 
 
 def _figure(**kw) -> "Figure":
+    # matplotlib (about 0.3 s) only when a figure is drawn: importing rockiso, its results or a
+    # command's module does not pay for it
     from matplotlib.figure import Figure
 
     return Figure(**kw)
@@ -97,7 +101,6 @@ def sweep_figure(sweep, metric: str, ax: "Axes | None" = None) -> "Figure":
     if ax is None:
         fig = _figure(figsize=(8, 5), layout="constrained")
         ax = fig.subplots()
-    from .scenario.values import value_as_number
 
     x_axis, others = sweep.axes[0], sweep.axes[1:]
     groups: dict[tuple, list[dict]] = {}
@@ -203,8 +206,6 @@ def experiments_figure(cases: list[str], series: dict[str, list[float]], k_sweep
 
 def _sets_caption(sets) -> str:
     """The --set values for a plot title: short numbers, wrapped."""
-    import textwrap
-
     if not sets:
         return ""
     parts = []
@@ -451,8 +452,6 @@ def linear_transfer_figure(cmp) -> "Figure":
 def calibration_figure(fits: dict) -> "Figure":
     """rockiso calibrate: per fit, the paper's amplitudes, the model at the start values and the
     fitted model at the four experiments (a fit with a parameter at a bound in red)."""
-    from .quantities import show_fitted
-
     fig = _figure(figsize=(6 * len(fits), 4.8), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(fits)))
     for ax, (name, fit) in zip(axes, fits.items()):
@@ -559,7 +558,7 @@ def design_figure(d):
 
 
 def _rectangle(*args, **kw):
-    from matplotlib.patches import Rectangle
+    from matplotlib.patches import Rectangle  # only when a figure is drawn, as in _figure
 
     return Rectangle(*args, **kw)
 

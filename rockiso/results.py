@@ -31,16 +31,22 @@ from __future__ import annotations
 import csv
 import io
 import os
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
+from fmpy.util import read_csv
+from scipy.fft import next_fast_len, rfft
 
 from .engines.common import CHUNK_ROWS, RowSink
 from .engines.coupling import CouplingSpec, CouplingMonitor
 from .files import atomic_write_bytes, atomic_write_files, json_bytes, release_temp, staging_folder, swap_in
 from .quantities import display, is_angle, is_platform_angle
+from .errors import RockisoError
+from .models.ensemble_stats import drift_fraction
+from .plots import png, run_figure
 
 __all__ = ["Results", "ResultsFile", "RunFigures", "CsvSink", "CommandResult", "FiguresSink", "PlotData", "write_outputs",
            "check_result_folder", "fill_staging", "RESULT_FILES",
@@ -235,7 +241,6 @@ class Spectrum:
         three columns of a run that may be hours long)."""
         if self.segments:
             return np.sqrt(self.power[:, i] / self.segments), self.segment
-        from scipy.fft import next_fast_len, rfft
 
         x = self.buffer[:self.filled, i] - self.buffer[:self.filled, i].mean()  # the one copy
         w = np.hanning(len(x))
@@ -472,13 +477,9 @@ class _Figures:
 
     def plot(self, ax=None):
         """A matplotlib Figure of the run (time series and spectra; into ``ax`` if given: time series)."""
-        from .plots import run_figure
-
         return run_figure(self, ax)
 
     def plot_png(self) -> bytes:
-        from .plots import png
-
         return png(self.plot())
 
 
@@ -566,8 +567,6 @@ class ResultsFile(_RunInfo, _Figures):
     @property
     def array(self) -> np.ndarray:
         if self._array is None:
-            from fmpy.util import read_csv
-
             self._array = read_csv(str(self.path))
         return self._array
 
@@ -630,8 +629,6 @@ def _drift_fractions(fig: "RunFigures", ref: str, outputs: dict) -> None:
     """Each platform angle's ``drift_fraction``: the share of its steady-state variance below the
     band of the base angle ``ref`` (rockiso.models.ensemble_stats.drift_fraction, on the run's
     steady-state spectra); None when the run is too short for a spectrum."""
-    from .models.ensemble_stats import drift_fraction
-
     angles = [n for n in outputs if is_platform_angle(n)]
     f, spectra = fig.spectra_of([ref, *angles]) if angles else (None, {})
     for name, o in outputs.items():
@@ -715,8 +712,6 @@ def check_result_folder(out_dir: str | os.PathLike, option: str = "") -> Path:
     """The folder a result set replaces, resolved (a symlink's target), after checking that it is
     a folder holding nothing but a result set (it is replaced whole, so nothing else may be lost).
     RockisoError otherwise, naming ``option`` (e.g. "--out DIR")."""
-    from .errors import RockisoError
-
     out_dir = Path(out_dir)
     what = option or str(out_dir)
     resolved = out_dir.resolve()
@@ -743,16 +738,12 @@ def write_outputs(results: Results | ResultsFile, out_dir: str | os.PathLike) ->
     staging = staging_folder(out_dir)
     try:
         if isinstance(results, ResultsFile):
-            import shutil
-
             shutil.copyfile(results.path, staging / "results.csv")
         else:
             results._write_csv_into(staging / "results.csv")
         fill_staging(results, staging)
         swap_in(staging, out_dir)
     except BaseException:
-        import shutil
-
         shutil.rmtree(staging, ignore_errors=True)
         release_temp(staging)
         raise

@@ -37,6 +37,8 @@ from .fmu_src.traits import StepCost, traits
 from .progress import progress_bar
 from .results import Results, ResultsFile, CsvSink, check_result_folder, fill_staging
 from .scenario import DEFAULT_SCENARIO, Scenario, find_scenario, parse_set, read_scenario
+from .engines.fmpy_master import AdaptiveStep, MAX_STEPS_PER_INTERVAL
+from .scenario.model import MAX_STEPS
 
 __all__ = ["DEFAULT_SCENARIO", "load", "prepare", "apply_sets", "run_bound", "run_to_folder", "run_scenario",
            "check_memory", "check_disk", "result_bytes", "csv_bytes_bound", "output_every",
@@ -242,7 +244,6 @@ def _adaptive(eng, algorithm: str, tolerance: float | None, output_interval: flo
     """The AdaptiveStep of ``tolerance`` (None: a fixed step), after checking it can run."""
     if tolerance is None:
         return None
-    from .engines.fmpy_master import AdaptiveStep
 
     check_tolerance(tolerance)
     if eng.name != "fmpy" or algorithm != "jacobi":
@@ -260,9 +261,6 @@ def adaptive_step_limit(bound: BoundScenario) -> int:
     included (each redone with at least twice the steps, so at most twice the steps it keeps), never
     takes more than the MAX_STEPS a fixed-step run may; RockisoError up front when even 1 an interval
     would."""
-    from .engines.fmpy_master import MAX_STEPS_PER_INTERVAL
-    from .scenario.model import MAX_STEPS
-
     n = max(1, bound.scenario.n_steps)
     limit = min(MAX_STEPS_PER_INTERVAL, MAX_STEPS // (2 * n))
     if limit < 1:

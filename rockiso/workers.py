@@ -42,9 +42,14 @@ import threading
 from collections import deque
 from dataclasses import dataclass
 from typing import Callable
+from multiprocessing import resource_tracker
+from multiprocessing.connection import wait
+import multiprocessing
+import pickle
 
 from . import signals
 from .errors import RockisoError
+from .files import clean_stale_temp_folders, remove_live_temporaries
 
 __all__ = ["WorkerPool", "Outcome", "report", "GRACE", "exit_reason"]
 
@@ -69,8 +74,6 @@ def report(*message) -> None:
 def _leave(code: int) -> None:
     """End the worker: its temporary folders removed, its output flushed, no interpreter teardown
     (pythonfmu's objects torn down at exit have crashed processes: rockiso.cli.console)."""
-    from .files import remove_live_temporaries
-
     try:
         remove_live_temporaries()
         sys.stdout.flush()
@@ -88,15 +91,12 @@ def _die_with_parent(parent_pid: int) -> None:
             pass
     if os.getppid() != parent_pid:  # the parent ended before the line above
         _leave(1)
-    import multiprocessing
 
     parent = multiprocessing.parent_process()
     if parent is None:  # pragma: no cover - not started by multiprocessing
         return
 
     def watch() -> None:
-        from multiprocessing.connection import wait
-
         wait([parent.sentinel])
         os.kill(os.getpid(), signal.SIGTERM)  # stop as the parent would stop us
         threading.Event().wait(GRACE)
@@ -105,8 +105,6 @@ def _die_with_parent(parent_pid: int) -> None:
 
 
 def _picklable(exc: BaseException) -> BaseException:
-    import pickle
-
     try:
         pickle.loads(pickle.dumps(exc))
         return exc
@@ -219,8 +217,6 @@ class WorkerPool:
     def __init__(self, workers: int, *, setup: Callable | None = None, setup_args: tuple = (),
                  name: str = "rockiso-worker", on_start: Callable | None = None,
                  on_message: Callable | None = None, temp_prefixes=()):
-        import multiprocessing
-
         if not (isinstance(workers, int) and workers >= 1):
             raise RockisoError(f"workers = {workers!r}: valid is a whole number >= 1")
         self.ctx = multiprocessing.get_context("spawn")
@@ -245,8 +241,6 @@ class WorkerPool:
         """Start a worker in slot ``index`` (None: a new slot). Its start-up data is kept small (the
         setup goes through the pipe once it is ready): multiprocessing writes it while holding the
         pipe's read end too, so a worker dying before it has read a large one would block us."""
-        from multiprocessing import resource_tracker
-
         resource_tracker.ensure_running()  # not inside signals.held(): it unblocks the signals itself
         parent, child = self.ctx.Pipe()
         p = self.ctx.Process(target=_worker_main, args=(child, os.getpid()), daemon=True, name=self.name)
@@ -309,8 +303,6 @@ class WorkerPool:
 
     def outcomes(self, timeout: float) -> list[Outcome]:
         """The jobs that ended within ``timeout`` s (waiting at most that long for one)."""
-        from multiprocessing.connection import wait
-
         self._dispatch()
         out: list[Outcome] = []
         ready = wait([s.conn for s in self.slots] + [s.process.sentinel for s in self.slots], timeout)
@@ -378,8 +370,6 @@ class WorkerPool:
                 s.process.join(GRACE)
             s.conn.close()
         if self.temp_prefixes:
-            from .files import clean_stale_temp_folders
-
             for prefix in self.temp_prefixes:
                 clean_stale_temp_folders(prefix)
 

@@ -25,11 +25,24 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.optimize import least_squares
+from scipy.stats import qmc
 
 from ..errors import RockisoError
 from ..quantities import show_fitted
 from ..models.qzs_params import IsolatorParameters
 from ..models.validation import ParameterError
+from ..files import atomic_write_files
+from ..models.harmonic_experiment import MAX_RUN_PERIODS
+from ..models.harmonic_experiment import harmonic_response
+from ..models.qzs_dynamics import FullMechanism
+from ..models.validation import parameter_fields
+from ..plots import calibration_figure
+from ..plots import png
+from ..run import load
+from ..scenario import Connector, Parameter
+from ..scenario import scenario_files
+from .paper import PAPER_EXPERIMENTS
 
 __all__ = ["DEFAULT_BOUNDS", "CASES", "paper_targets", "amplitudes", "Fit", "SearchSpace", "SearchOptions",
            "multistart", "calibrate", "calibrate_paper", "Calibration"]
@@ -60,8 +73,6 @@ SEARCH_SCALE = {"h": ("h_c", 1e-3), "c": (0.0, 1.0), "mu": (0.0, 1e-4), "c_t": (
 
 def paper_targets(which: str) -> dict[tuple[float, float], float]:
     """{(T, A): amplitude [deg]} of the paper: which = "experiment" or "theory"."""
-    from .paper import PAPER_EXPERIMENTS
-
     if which not in ("experiment", "theory"):
         raise RockisoError(f"--target {which!r}: valid is 'experiment', 'theory' or 'both'")
     i = 1 if which == "experiment" else 0
@@ -73,9 +84,6 @@ def _case_key(case) -> str:
 
 
 def _one(job) -> float:
-    from ..models.harmonic_experiment import harmonic_response
-    from ..models.qzs_dynamics import FullMechanism
-
     params, (T, A), periods = job
     return math.degrees(harmonic_response(FullMechanism(params), math.radians(A), T, periods=periods).amplitude)
 
@@ -180,8 +188,6 @@ class Fit:
 
 
 def _check(names, bounds, start, fixed) -> tuple[tuple[str, ...], dict, dict]:
-    from ..models.validation import parameter_fields
-
     specs = {f.name: f for f in parameter_fields(IsolatorParameters)}
     names = tuple(names)
     if not names:
@@ -333,8 +339,6 @@ class SearchOptions:
     workers: int = 1
 
     def __post_init__(self) -> None:
-        from ..models.harmonic_experiment import MAX_RUN_PERIODS
-
         if self.samples is not None and not (isinstance(self.samples, int) and 1 <= self.samples <= MAX_SAMPLES):
             raise RockisoError(f"--samples = {self.samples!r} is out of range: valid is a whole number 1 <= N <= "
                                f"{MAX_SAMPLES}")
@@ -390,9 +394,6 @@ def multistart(residual, space: SearchSpace, u0, options: SearchOptions | None =
     (points evaluated, u0 included), ``local_searches`` (start, values, nfev, rms log error of each,
     best first) and ``spread`` (of the local optima: their rms log errors, each parameter's range, how
     many distinct optima)."""
-    from scipy.optimize import least_squares
-    from scipy.stats import qmc
-
     o = options or SearchOptions()
     k = space.dimension
     n = o.sample_size(k)
@@ -496,9 +497,6 @@ def calibrate_paper(names=("h", "c", "mu"), which=("experiment", "theory"), **kw
 
 def _scenario_for(fit: Fit):
     """The paper's T = 12 s, 15 deg scenario with the fit bound to its isolator."""
-    from ..run import load
-    from ..scenario import Connector, Parameter
-
     scn = load("paper-T12-A15").copy()
     scn.name = f"calibrated-{fit.name}"
     fitted = ", ".join(f"{n} = {fit.values[n]:.6g}" for n in fit.names)
@@ -531,16 +529,11 @@ class Calibration:
                          for fit in self.fits.values())
 
     def plot(self):
-        from ..plots import calibration_figure
-
         return calibration_figure(self.fits)
 
     def files(self) -> dict[str, bytes]:
         """{relative path: bytes}: <target>.ssv and calibrated-<target>/ per fit, calibration.json,
         calibration.md and calibration.png."""
-        from ..plots import png
-        from ..scenario import scenario_files
-
         files: dict[str, bytes] = {}
         for name, fit in self.fits.items():
             scn_files = scenario_files(_scenario_for(fit))
@@ -557,8 +550,6 @@ class Calibration:
 
     def write(self, out) -> dict[str, Path]:
         """:meth:`files` into ``out``, all files together (atomically)."""
-        from ..files import atomic_write_files
-
         return atomic_write_files(out, self.files())
 
 

@@ -40,6 +40,12 @@ from ..models.stepped_sine import SweepProtocol, find_jumps, stepped_sine
 from .frf_plan import MODELS, bind_frf, check_amplitude, check_sets, check_sweep_size, eq18_sets, frequencies
 from .frf_plant import EnginePlant
 from .frf_result import FrfResult, not_run, sweep_from_job
+from ..engines.common import DeferredInterrupt
+from ..engines.session import FmpySession
+from ..run import check_isolator_cost
+from ..workers import WorkerPool
+from ..workers import report as to_parent
+from .linear_compare import component_parameters
 
 __all__ = ["FrfResult", "run_frf", "eq18_sets", "frequencies", "MODELS", "EnginePlant"]
 
@@ -56,10 +62,6 @@ def _sweep_job(job: dict, report: Callable | None = None) -> dict:
     sweep at the next period (a KeyboardInterrupt inside FMU code would crash the process:
     rockiso.engines.common.DeferredInterrupt), the FMUs freed on the way out (the session's instances
     are kept for reuse only when the sweep completed)."""
-    from ..engines.common import DeferredInterrupt
-    from ..engines.session import FmpySession
-    from ..workers import report as to_parent
-
     report = report or to_parent
     direction = job["direction"]
     n = len(job["frequencies"])
@@ -89,7 +91,6 @@ def _run_jobs(jobs: list[dict], parallel: bool, progress) -> list[dict]:
     ends), or one after the other here."""
     if not parallel:
         return _run_here(jobs, progress)
-    from ..workers import WorkerPool
 
     def on_message(tag, message) -> None:
         if progress:
@@ -132,8 +133,6 @@ def run_frf(amplitude: float, *, model: str = "full", f_min: float = 0.05, f_max
                  then a copy and no jumps are reported)
     ============ =====================================================================================
     """
-    from .linear_compare import component_parameters
-
     if model not in MODELS:
         raise RockisoError(f"--model = {model!r}: valid is 'full' or 'reduced'")
     check_amplitude(amplitude)
@@ -147,7 +146,6 @@ def run_frf(amplitude: float, *, model: str = "full", f_min: float = 0.05, f_max
     bound = bind_frf(model, sets, fmus, fmu_dir)
     # the least a direction simulates: every frequency held for the settling test's windows or
     # min_periods; a damper too stiff for the FMU's integrator over that is refused now
-    from ..run import check_isolator_cost
 
     least = float(sum(proto.least_periods / f for f in freqs))
     check_isolator_cost(bound, least, "that a direction of the sweep simulates at least",

@@ -16,6 +16,9 @@ import numpy as np
 from ..errors import RockisoError
 from ..models.excitation import MAX_ANGLE, MAX_FREQUENCY
 from ..models.harmonic_experiment import MAX_PERIOD
+from ..run import prepare
+from ..scenario import Component, Connection, Connector, Parameter, parse_set, Scenario
+from ..scenario.model import MAX_STEPS
 
 __all__ = ["MODELS", "WAVE_OUT", "frf_scenario", "bind_frf", "frequencies", "eq18_sets", "check_sets",
            "check_amplitude", "check_sweep_size", "F_MIN", "F_MAX", "MAX_POINTS", "MAX_EQ18_ZETA"]
@@ -34,8 +37,6 @@ MAX_EQ18_ZETA = 10.0
 
 def frf_scenario(model: str):
     """SeaWave -> QzsIsolator as a scenario, so that --set is checked exactly as for ``rockiso run``."""
-    from ..scenario import Component, Connection, Connector, Parameter, Scenario
-
     wave = Component("wave", "resources/SeaWave.fmu",
                      [Connector(n, "output", "Real") for n in WAVE_OUT])
     iso = Component("isolator", "resources/QzsIsolator.fmu",
@@ -51,8 +52,6 @@ def frf_scenario(model: str):
 
 def bind_frf(model: str, sets, fmus=None, fmu_dir=None):
     """The frf scenario of ``model`` bound to its FMUs with the isolator's ``sets``."""
-    from ..run import prepare
-
     return prepare(frf_scenario(model), sets=list(sets), fmus=fmus, fmu_dir=fmu_dir)
 
 
@@ -103,8 +102,6 @@ def eq18_sets(zeta: float, w0_hz: float = 1.0, I_phi: float = 0.358, lb=(2.2, -0
 
 def check_sets(sets) -> None:
     """Only isolator parameters, and not its model (that is --model)."""
-    from ..scenario import parse_set
-
     for text in sets:
         comp, name, _ = parse_set(text)
         if comp != "isolator":
@@ -125,8 +122,6 @@ def check_amplitude(amplitude: float) -> None:
 def check_sweep_size(points: int, protocol) -> None:
     """At most a run's step limit in one direction of the sweep: points x max_periods x
     steps_per_period (the most a direction can take when no frequency settles)."""
-    from ..scenario.model import MAX_STEPS
-
     most = points * protocol.max_periods * protocol.steps_per_period
     if most > MAX_STEPS:
         raise RockisoError(f"--points {points} x --max-periods {protocol.max_periods} x --steps-per-period "

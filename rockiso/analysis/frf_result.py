@@ -27,6 +27,11 @@ from pathlib import Path
 import numpy as np
 
 from ..models.stepped_sine import SteppedSine, SweepProtocol
+from ..files import atomic_write_files
+from ..models.qzs_harmonic import curve_jumps, equivalent_axial_damping, fixed_points_on_curve, response_curve
+from ..plots import frf_figure, png
+from .linear import linearised_full_mechanism, linearised_reduced_model
+from .linear_compare import linear_models
 
 __all__ = ["FrfResult", "not_run", "sweep_from_job"]
 
@@ -66,8 +71,6 @@ class FrfResult:
     label: str = ""  # what the sets mean, for titles (e.g. "Eq. (18), zeta = 0.17")
 
     def linearised_model(self):
-        from .linear import linearised_full_mechanism, linearised_reduced_model
-
         return (linearised_full_mechanism if self.model == "full" else linearised_reduced_model)(self.params)
 
     def linearised_note(self) -> str:
@@ -91,8 +94,6 @@ class FrfResult:
     def linear_isolator(self):
         """The linear isolator of the module docstring as a ``rockiso linear`` LinearModel (matched at
         rho = the base amplitude; a friction's rate amplitude at the grid's geometric centre)."""
-        from .linear_compare import linear_models
-
         f_mid = math.sqrt(float(self.frequency_hz[0]) * float(self.frequency_hz[-1]))
         refs = linear_models(self.params, self.model, rho=self.amplitude,
                              rate_amplitude=self.amplitude * 2 * math.pi * f_mid)
@@ -124,7 +125,6 @@ class FrfResult:
         joint friction is left out of it (``averaging_note``)."""
         if self.model != "reduced":
             return None
-        from ..models.qzs_harmonic import equivalent_axial_damping, response_curve
 
         p = self.params
         lb = (p.lambda1 / p.I_phi, p.lambda2 / p.I_phi, p.lambda3 / p.I_phi)
@@ -143,7 +143,6 @@ class FrfResult:
         curve = self.averaging()
         if curve is None:
             return None
-        from ..models.qzs_harmonic import curve_jumps, fixed_points_on_curve
 
         wu, wd = curve_jumps(curve)
         iso, res = [], []
@@ -273,19 +272,13 @@ class FrfResult:
     def plot(self, ax=None):
         """Both sweeps, the linearised Bode and the averaging branches: a matplotlib Figure with
         magnitude and phase, or the magnitude panel drawn into ``ax`` (rockiso.plots.frf_figure)."""
-        from ..plots import frf_figure
-
         return frf_figure(self, ax)
 
     def plot_png(self) -> bytes:
-        from ..plots import png
-
         return png(self.plot())
 
     def write(self, out_dir) -> dict[str, Path]:
         """frf.json, frf.csv and frf.png in ``out_dir``, written together (atomically)."""
-        from ..files import atomic_write_files
-
         return atomic_write_files(out_dir, {"frf.json": self.json_bytes(), "frf.csv": self.csv_bytes(),
                                             "frf.png": self.plot_png()})
 

@@ -60,6 +60,11 @@ from .linear_plan import (MIN_STEADY_PERIODS, MIN_TONE_PERIODS, check_run_length
                           most_steady_periods)
 from .linear_spectra import (TransferEstimate, WelchSettings, bands, steady, tone_frequency, tone_response,
                              transfer_estimate)
+from ..files import atomic_write_files
+from ..plots import linear_time_figure, linear_transfer_figure, png
+from ..run import prepare, run_bound
+from ..scenario.values import parse_value
+from .linear_plan import base_motion
 
 __all__ = ["isolator_params", "component_parameters", "component_values", "LinearModel", "linear_models", "RecordedRun", "LinearComparison", "compare",
            "run_linear", "VERDICT_TOLERANCE", "transfer_estimate", "check_steady_periods",
@@ -117,8 +122,6 @@ def component_values(component) -> tuple[dict, dict]:
     references follow the FMU's own defaults whatever they are. A derived parameter (h, l5, ...) is
     taken from the scenario only: its start value is derived from the FMU's defaults, and the FMU
     derives it again from what the scenario changes."""
-    from ..scenario.values import parse_value
-
     values = {}
     for v in component.md.modelVariables:
         if v.causality != "parameter" or v.name in DERIVED or v.start is None:
@@ -509,19 +512,13 @@ class LinearComparison:
         return "\n".join(lines)
 
     def time_png(self) -> bytes:
-        from ..plots import linear_time_figure, png
-
         return png(linear_time_figure(self))
 
     def transfer_png(self) -> bytes:
-        from ..plots import linear_transfer_figure, png
-
         return png(linear_transfer_figure(self))
 
     def plot(self):
         """The time series against the linear references (time_series.png)."""
-        from ..plots import linear_time_figure
-
         return linear_time_figure(self)
 
     def json_text(self) -> str:
@@ -529,8 +526,6 @@ class LinearComparison:
 
     def write(self, out_dir) -> dict[str, Path]:
         """linear.json, time_series.png, transfer.png and verdict.md, written together."""
-        from ..files import atomic_write_files
-
         return atomic_write_files(out_dir, {
             "linear.json": self.json_text().encode(),
             "time_series.png": self.time_png(), "transfer.png": self.transfer_png(),
@@ -593,9 +588,6 @@ def compare(run: RecordedRun, params: IsolatorParameters, model: str = "full", *
 def run_linear(scenario, *, stop_time: float | None = None, sets=(), fmus=None, fmu_dir=None,
                progress=None, welch: WelchSettings | None = None) -> LinearComparison:
     """Run ``scenario`` (fmpy engine) and compare its QzsIsolator's phi with the linear references."""
-    from ..run import prepare, run_bound
-    from .linear_plan import base_motion
-
     bound = prepare(scenario, stop_time=stop_time, sets=list(sets), fmus=fmus, fmu_dir=fmu_dir)
     scn = bound.scenario
     isos = [c for c in bound.components if c.md.coSimulation.modelIdentifier == "QzsIsolator"]

@@ -25,6 +25,8 @@ import numpy as np
 
 from ..errors import RockisoError
 from .linear_spectra import steady, whole_periods
+from ..models.excitation import Chirp
+from ..models.sea_wave import CHIRP, HARMONIC, SeaWaveParameters
 
 __all__ = ["MIN_STEADY_PERIODS", "MIN_TONE_PERIODS", "BaseMotion", "base_motion", "most_steady_periods",
            "check_run_length", "check_steady_periods"]
@@ -84,9 +86,6 @@ class BaseMotion:
 def base_motion(bound, source: str) -> BaseMotion | None:
     """The base motion of output ``source`` (``component.output``) of ``bound`` if a SeaWave gives it,
     else None (then only the count after the run applies)."""
-    from ..models.excitation import Chirp
-    from ..models.sea_wave import CHIRP, HARMONIC, SeaWaveParameters
-
     name = source.split(".", 1)[0]
     comp = next((c for c in bound.components if c.name == name), None)
     if comp is None or comp.md.coSimulation.modelIdentifier != "SeaWave":

@@ -28,6 +28,7 @@ from ..models.harmonic_experiment import harmonic_response
 from ..models.qzs_dynamics import make_model
 from ..models.qzs_frequency import fixed_points, frequency_response, linear_transmissibility
 from ..models.qzs_params import IsolatorParameters
+from .. import plots
 
 # The paper's reported figures (section 4-5, Table 2 and the abstract): reduction or amplitude [deg]
 PAPER_EXPERIMENTS = {
@@ -181,8 +182,6 @@ class PaperReproduction:
         return self.figures["experiments.png"]
 
     def files(self) -> dict[str, bytes]:
-        from .. import plots
-
         return {**{name: plots.png(fig) for name, fig in self.figures.items()},
                 "report.md": self.markdown().encode(), "report.json": json_bytes(self.report)}  # NaN -> null
 
@@ -192,8 +191,6 @@ class PaperReproduction:
 
 def reproduce(params: IsolatorParameters | None = None, zeta: float = 0.17, periods: int = 40) -> PaperReproduction:
     """The paper's figures and numbers, recomputed for ``params`` (default: the paper's)."""
-    from .. import plots
-
     p = params if params is not None else IsolatorParameters()
     fit = mech.fit_polynomial(p)
     lam = mech.taylor_coefficients(p)

@@ -50,6 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="rockiso",
         description="QZS rocking isolator: physics, FMUs, SSP scenarios and co-simulation.",
     )
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from .. import __version__
 
     parser.add_argument("--version", action="version", version=f"rockiso {__version__}")

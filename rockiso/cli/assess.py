@@ -11,6 +11,7 @@ from ..errors import RockisoError
 
 def add_ensemble_options(p, seeds_default: int, what: str) -> None:
     """The options ``assess`` and ``design`` share: duration, seeds, step, sets, the batch's options."""
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..analysis.assess import DEFAULT_STEP
 
     p.add_argument("--duration", default="3h", metavar="T",
@@ -31,6 +32,7 @@ def add_ensemble_options(p, seeds_default: int, what: str) -> None:
 
 
 def register(subparsers) -> None:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..analysis.assess import DEFAULT_SEEDS
     from ..scenario import DEFAULT_SCENARIO
 
@@ -58,6 +60,7 @@ def register(subparsers) -> None:
 
 def ensemble(args):
     """The Ensemble of ``--duration``, ``--seeds`` and ``--step``."""
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..analysis.assess import Ensemble
 
     return Ensemble(args.duration, args.seeds, args.step)
@@ -67,6 +70,7 @@ def scenario_and_out(args, command: str):
     """The scenario ``assess`` or ``design`` runs, bound to its FMUs (``--fmu-dir``), its checked
     output folder (default results/<command>-<scenario>: a folder, or nothing yet, whose nearest
     ancestor is writable) and the batch's options."""
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..files import check_writable_folder
     from ..run import prepare
     from ..scenario.archive import safe_file_name
@@ -81,6 +85,7 @@ def scenario_and_out(args, command: str):
 
 
 def run(args) -> int:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..analysis.assess import assess
     from ..sweep.options import SweepInterrupted
     from ..files import json_bytes

@@ -31,6 +31,7 @@ FMU_BYTES = 2 << 20
 
 
 def run(args: argparse.Namespace) -> int:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from fmpy import read_model_description
 
     from ..build import build_fmu, check_build_target, fmu_names, is_cached

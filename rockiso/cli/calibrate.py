@@ -11,6 +11,7 @@ from ..errors import RockisoError
 
 
 def register(sub) -> None:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..analysis.calibrate import SearchOptions
 
     p = sub.add_parser(
@@ -52,6 +53,7 @@ def register(sub) -> None:
 
 
 def _bounds(items) -> dict:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..scenario.values import parse_double
 
     out = {}
@@ -69,6 +71,7 @@ def _bounds(items) -> dict:
 
 
 def _fixed(items) -> dict:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..scenario import parse_set, parse_value
 
     out = {}
@@ -105,6 +108,7 @@ CALIBRATE_BYTES = 2 << 20
 
 
 def run(args) -> int:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..analysis.calibrate import Calibration, SearchOptions, calibrate, paper_targets
 
     names = [n.strip() for n in args.params.split(",") if n.strip()]

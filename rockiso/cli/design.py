@@ -7,6 +7,7 @@ from .params import finite_float, folder, warn_travel_limit
 
 
 def register(subparsers) -> None:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..analysis.design import DEFAULT_DESIGN_SEEDS, DEFAULT_THRESHOLD, DEFAULT_TRAVEL_LIMIT_DEG
     from ..scenario import DEFAULT_SCENARIO
     from .assess import add_ensemble_options
@@ -39,6 +40,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..analysis.design import design
     from ..sweep.options import SweepInterrupted
     from ..files import json_bytes

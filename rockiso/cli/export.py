@@ -8,6 +8,7 @@ from ..errors import RockisoError
 
 
 def register(subparsers) -> None:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from .run import add_scenario_options
     p = subparsers.add_parser(
         "export", help="export a scenario as a self-contained .ssp with the FMUs inside",
@@ -33,6 +34,7 @@ def exported_bytes(bound) -> int:
 
 
 def run(args) -> int:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..files import check_writable_folder
     from ..run import prepare
     from ..export import check_ssp_target, write_ssp
@@ -64,6 +66,7 @@ def run(args) -> int:
 
 
 def _run_osp(args, out: Path) -> int:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..files import check_writable_folder
     from ..osp import check_osp_folder, write_osp_folder
     from ..run import prepare

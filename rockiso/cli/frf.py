@@ -10,6 +10,7 @@ from ..errors import RockisoError
 
 
 def register(sub) -> None:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..models.stepped_sine import SweepProtocol
 
     p = sub.add_parser(
@@ -90,6 +91,7 @@ FRF_BYTES, FRF_POINT_BYTES = 1 << 20, 4096
 
 
 def run(args) -> int:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..analysis.frf import run_frf
     from ..analysis.frf_plan import check_amplitude, check_sweep_size, eq18_sets, frequencies
     from ..models.stepped_sine import SweepProtocol

@@ -38,6 +38,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..analysis.linear_compare import run_linear
 
     out = Path(args.out) if args.out else None

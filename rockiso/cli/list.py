@@ -9,6 +9,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     import sys
 
     from ..errors import RockisoError

@@ -11,6 +11,7 @@ from .params import finite_float, folder, whole_number
 
 
 def register(subparsers) -> None:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..analysis.operability import (COARSE, DEFAULT_MAX_DECK_ROLL_DEG, DEFAULT_SEEDS, DEFAULT_TRAVEL_PROBABILITY,
                                         LIMITS)
     from ..analysis.assess import DEFAULT_STEP, DEFAULT_TRAVEL_LIMIT_DEG
@@ -74,6 +75,7 @@ def register(subparsers) -> None:
 
 
 def _headings(text):
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..scenario.values import parse_double
 
     if text is None:
@@ -94,6 +96,7 @@ def _headings(text):
 
 
 def _gamma(text):
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..scenario.values import parse_double
 
     if text in ("scenario", "dnv"):
@@ -133,6 +136,7 @@ def _clock(s: float) -> str:
 
 
 def run(args) -> int:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from pathlib import Path
 
     from ..analysis.assess import parse_duration

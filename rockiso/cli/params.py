@@ -16,6 +16,7 @@ DAMPING_OPTIONS = ("c", "c_t", "c_paper", "mu")
 
 def finite_float(text: str) -> float:
     """An option's number, read as .ssv values are (a finite xs:double: no "1_000", no "٢٠٠")."""
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..scenario.values import parse_double
 
     try:
@@ -33,6 +34,7 @@ _NON_FINITE = ("nan", "inf", "infinity")
 
 def whole_number(text: str) -> int:
     """An option's whole number (an xs:int)."""
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..scenario.values import parse_int
 
     try:
@@ -82,6 +84,7 @@ def check_out_folder(out, option: str = "--out", need: int | None = None, what: 
     """Refuse, before any work, an output folder that is a file or cannot be created or written (its
     nearest existing ancestor is not writable, or its disk is full, or has less than ``need`` bytes
     free for ``what``)."""
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from pathlib import Path
 
     from ..files import PROBE_BYTES, check_writable_folder
@@ -95,6 +98,7 @@ def check_out_folder(out, option: str = "--out", need: int | None = None, what: 
 def check_periods(periods: int, option: str = "--periods") -> None:
     """A number of periods of the paper's harmonic protocol: 8 (3 ramp periods, the last 5 measured)
     to the monolithic run's limit."""
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..models.harmonic_experiment import MAX_RUN_PERIODS
 
     if not 8 <= periods <= MAX_RUN_PERIODS:

@@ -39,6 +39,7 @@ def add_scenario_options(p: argparse.ArgumentParser, auto_step: bool = False) ->
 
 
 def register(subparsers) -> None:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..engines import DEFAULT_ENGINE, ENGINES
     from ..scenario import DEFAULT_SCENARIO
     p = subparsers.add_parser(
@@ -71,6 +72,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..engines import get_engine
     from ..run import prepare, run_to_folder
     from ..scenario.archive import safe_file_name

@@ -64,6 +64,7 @@ LABELS = {"m0": "payload mass m0", "Iz0": "payload inertia Iz0", "h": "load heig
 
 
 def run(args) -> int:
+    # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..models.validation import MAX_ANGLE_ABS
 
     if not abs(args.phi) <= MAX_ANGLE_ABS:

@@ -21,6 +21,7 @@ from ..paths import unpacked_fmu_cache
 from .common import time_slice
 from .fmpy_instance import FmpyInstance
 from .reuse import unpacked
+from .step_loop import Port
 
 __all__ = ["ComponentPlan", "RunPlan", "dependency_order", "plan_run", "Ports", "call_name", "step_failed",
            "initialize", "jacobi_step", "compilable", "compiled_failure", "port_table", "temp_error",
@@ -250,8 +251,6 @@ def compiled_failure(ports: list[Ports], tn, failed: int, which: int, what: int)
 def port_table(ports: list[Ports]):
     """The ports as step_loop.c's ``rk_port`` array (every port :func:`compilable`); it refers to the
     ports' value-reference arrays, which must outlive it."""
-    from .step_loop import Port
-
     def address(fn) -> int:
         return ctypes.cast(fn, ctypes.c_void_p).value
 

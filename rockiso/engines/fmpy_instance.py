@@ -26,6 +26,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback, fmi3LogMessageCallback
+from fmpy.fmi2 import calloc, free
 
 from ..binding import BoundComponent, fmi_version
 from ..errors import RockisoError
@@ -169,7 +170,6 @@ def _forget(environment: int) -> None:
 def make_callbacks(log) -> fmi2CallbackFunctions:
     """FMI callbacks logging into ``log`` (keep the returned object alive while FMUs use it; ``log``
     gets the messages of the instances made with them, and only theirs)."""
-    from fmpy.fmi2 import calloc, free
     cb = fmi2CallbackFunctions()
     environment = next(_next_environment)
     with _LOGS_LOCK:
@@ -180,7 +180,9 @@ def make_callbacks(log) -> fmi2CallbackFunctions:
     cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
     try:
-        from fmpy.logging import addLoggerProxy  # formats the variadic message in C
+        # formats the variadic message in C; fmpy builds without its C logger lack it (kept lazy so
+        # that its absence costs only the formatting, below)
+        from fmpy.logging import addLoggerProxy
         addLoggerProxy(ctypes.byref(cb))  # its one logger: always _DISPATCH
     except Exception:  # pragma: no cover
         pass

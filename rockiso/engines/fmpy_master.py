@@ -53,6 +53,9 @@ from .fmpy_core import (ComponentPlan, Ports, RunPlan, compilable, compiled_fail
                         unpacked_fmu)
 from .fmpy_instance import FmpyInstance, FmuLog
 from .reuse import POOL, reuse_enabled
+from . import step_loop
+from .coupling import CouplingMonitor, coupling_specs
+from .step_loop import SLICE_STEPS
 
 __all__ = ["FmpyEngine", "AdaptiveStep", "RunPlan", "ComponentPlan", "RowBuffer", "plan_run", "dependency_order"]
 
@@ -116,8 +119,6 @@ def run_jacobi(plan: RunPlan, ports: list[Ports], rows: RowBuffer, progress, int
     """Every FMU steps from t_n with the inputs of t_n; then all outputs are read and transferred.
     In compiled code (rockiso.engines.step_loop) when it is at hand and every FMU's inputs come
     from adjacent columns; else in Python, with the same calls and results."""
-    from . import step_loop
-
     loop = step_loop.library()
     if loop is not None and all(compilable(p) for p in ports):
         return _run_jacobi_compiled(loop, plan, ports, rows, progress, interrupted)
@@ -130,8 +131,6 @@ def _run_jacobi_compiled(loop, plan: RunPlan, ports: list[Ports], rows: RowBuffe
                          interrupted) -> None:
     """:func:`run_jacobi` with the step loop in C: slices of step_loop.SLICE_STEPS steps, with
     Ctrl-C, progress and the chunk flushes between them, as the Python loop has them between steps."""
-    from .step_loop import SLICE_STEPS
-
     table = port_table(ports)
     data, width = rows.data, rows.data.shape[1]
     which, what = ctypes.c_int(), ctypes.c_int()
@@ -217,8 +216,6 @@ def _sub_times(t0: float, t1: float, m: int) -> list[float]:
 
 def run_adaptive(plan: RunPlan, ports: list[Ports], rows: RowBuffer, progress, interrupted,
                  control: AdaptiveStep, specs) -> None:
-    from .coupling import CouplingMonitor
-
     data = rows.data
     monitor = CouplingMonitor(specs)
     control.monitor, control.accepted = monitor, []
@@ -361,8 +358,6 @@ class FmpyEngine(Engine):
             start = time.perf_counter()
             try:
                 if adaptive is not None:
-                    from .coupling import coupling_specs
-
                     run_adaptive(plan, ports, rows, progress, interrupt.flag, adaptive,
                                  coupling_specs(bound, plan.columns))
                 else:

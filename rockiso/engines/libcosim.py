@@ -23,6 +23,8 @@ from ..files import temp_folder
 from ..native_loader import has_loader
 from .common import (CHUNK_ROWS, NS_PER_S, ArraySink, DeferredInterrupt, RowSink, RunOutput, RunStats,
                      check_finite, time_slice)
+from ..export import write_ssp
+from ..scenario.writer import for_tools
 
 __all__ = ["LibcosimEngine"]
 
@@ -33,7 +35,7 @@ class LibcosimEngine(Engine):
     algorithms = ("jacobi",)
 
     def available(self) -> str | None:
-        try:
+        try:  # libcosimpy is an optional extra (rockiso[cosim]): imported where this engine runs
             import libcosimpy  # noqa: F401
         except Exception as exc:
             return f"it needs libcosimpy (pip install 'rockiso[cosim]'): {exc}"
@@ -41,10 +43,9 @@ class LibcosimEngine(Engine):
 
     def run(self, bound: BoundScenario, algorithm: str = "jacobi",
             progress: Callable[[int], None] | None = None, sink: RowSink | None = None) -> RunOutput:
+        # the optional extra (rockiso[cosim]), imported when this engine runs
         from libcosimpy.CosimExecution import CosimExecution
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-
-        from ..export import write_ssp
 
         scn = bound.scenario
         n_steps = scn.n_steps
@@ -116,10 +117,9 @@ class _ObserverRows:
     rows after ``done`` steps. The observer keeps the last ``chunk`` + 16 samples of each series."""
 
     def __init__(self, execution, bound: BoundScenario, step_size: float, chunk: int):
-        from libcosimpy.CosimEnums import CosimVariableType
+        from libcosimpy.CosimEnums import CosimVariableType  # the optional extra, as in run
         from libcosimpy.CosimObserver import CosimObserver
 
-        from ..scenario.writer import for_tools
 
         self.step_size = step_size
         self.observer = CosimObserver.create_time_series(buffer_size=chunk + 16)
@@ -186,7 +186,7 @@ def _check_temp_folder(bound) -> None:
 
 def _last_error() -> str:
     try:
-        from libcosimpy._internal import get_last_error_message
+        from libcosimpy._internal import get_last_error_message  # the optional extra, as in run
         msg = get_last_error_message()
     except Exception:
         return ""

@@ -48,6 +48,7 @@ from .fmpy_instance import FmpyInstance, FmuLog
 from .fmpy_core import (Ports, compilable, compiled_failure, initialize, jacobi_step, plan_run, port_table, temp_error,
                         unpack_fmu, unpacked_fmu)
 from .reuse import POOL, reuse_enabled
+from . import step_loop
 
 __all__ = ["FmpySession"]
 
@@ -168,8 +169,6 @@ class FmpySession:
         """(the compiled Jacobi loop, the ports' table) when every port can take it, else None
         (rockiso.engines.step_loop: the same calls in C, bit-identical rows)."""
         if self._loop is None:
-            from . import step_loop
-
             loop = step_loop.library()
             self._loop = (loop, port_table(self.ports)) \
                 if loop is not None and all(compilable(p) for p in self.ports) else False

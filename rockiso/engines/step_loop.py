@@ -22,6 +22,8 @@ import os
 import subprocess
 import threading
 from pathlib import Path
+from ..native_loader import find_compiler
+from ..paths import step_loop_cache
 
 __all__ = ["library", "why_not", "Port", "SLICE_STEPS"]
 
@@ -47,8 +49,6 @@ _state: dict = {}
 def _compile(target: Path) -> str | None:
     """Compile step_loop.c into ``target`` (atomically: a temporary file beside it, renamed);
     None, or the reason it could not."""
-    from ..native_loader import find_compiler
-
     compiler = find_compiler()
     if compiler is None:
         return "no C compiler (cc, gcc, clang or $CC) was found"
@@ -77,7 +77,6 @@ def _compile(target: Path) -> str | None:
 def _load():
     if os.environ.get("ROCKISO_STEP_LOOP", "").strip().lower() == "python":
         return None, "ROCKISO_STEP_LOOP=python"
-    from ..paths import step_loop_cache
 
     digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:16]
     target = step_loop_cache() / f"rockiso_step_loop_{digest}.so"

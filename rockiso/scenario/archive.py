@@ -28,6 +28,7 @@ import re
 import stat
 import zipfile
 from pathlib import Path
+from fmpy import platform, platform_tuple, sharedLibraryExtension
 
 from ..errors import RockisoError
 
@@ -200,8 +201,6 @@ def check_fmu_archive(fmu: str | os.PathLike, limit: int | None = None) -> None:
 def _platforms() -> tuple[tuple[str, ...], str]:
     """This machine's platform folders under binaries/ (FMI 2's ``linux64``, FMI 3's ``x86_64-linux``)
     and its shared-library suffix, as fmpy loads them."""
-    from fmpy import platform, platform_tuple, sharedLibraryExtension
-
     return (platform, platform_tuple), sharedLibraryExtension
 
 
