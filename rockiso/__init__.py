@@ -9,7 +9,7 @@ The public entry points, importable from here::
 first use, so that ``import rockiso`` (and the physics in ``rockiso.models``) stays light.
 """
 
-__version__ = "0.1.0"
+from .version import __version__
 
 _RUN_API = ("run_scenario", "prepare", "run_bound", "load")
 __all__ = ["__version__", *_RUN_API]

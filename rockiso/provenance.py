@@ -26,7 +26,7 @@ import platform
 import sys
 from pathlib import Path
 
-from . import __version__
+from .version import __version__
 from .case import isolator_parameters
 from .memo import FileMemo
 from .models import qzs_mechanism

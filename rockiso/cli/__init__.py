@@ -51,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="QZS rocking isolator: physics, FMUs, SSP scenarios and co-simulation.",
     )
     # imported here, not at the top: start-up time (the command line imports every command's module)
-    from .. import __version__
+    from ..version import __version__
 
     parser.add_argument("--version", action="version", version=f"rockiso {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineErrorParser)
