@@ -558,7 +558,7 @@ def design_figure(d):
 
 
 def _rectangle(*args, **kw):
-    from matplotlib.patches import Rectangle  # only when a figure is drawn, as in _figure
+    from matplotlib.patches import Rectangle  # only when a figure is drawn (see the Figure import above)
 
     return Rectangle(*args, **kw)
 
