@@ -88,3 +88,23 @@ def check_layout(handle: int, symbol: str, structure: type, fields: tuple[str, .
     mine = (ctypes.sizeof(structure), *(getattr(structure, f).offset for f in fields))
     if tuple(out) != mine:
         raise RuntimeError(f"{symbol}: the compiled layout {tuple(out)} is not the Python mirror's {mine}")
+
+
+_checked: set = set()
+
+
+def why_python(handle: int | None, step: str, layout: str, structure: type, fields: tuple[str, ...]) -> str | None:
+    """None when the library ``handle`` carries the compiled step ``step`` (its C layout checked
+    against ``structure`` once, :func:`check_layout`), else why the Python step runs instead."""
+    if handle is None:
+        return "the FMU's binary is not loaded (not on Linux, or an instance made outside an FMU)"
+    if forced_python():
+        return f"{STEP_ENV}=python"
+    if not has_symbol(handle, "rockiso_loader_abi"):
+        return "the FMU's binary is pythonfmu's own: it was built without a C compiler"
+    if not has_symbol(handle, step):
+        return f"its binary has no {step}"
+    if (handle, step) not in _checked:
+        check_layout(handle, layout, structure, fields)
+        _checked.add((handle, step))
+    return None

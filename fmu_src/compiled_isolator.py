@@ -57,22 +57,9 @@ class QzsKernel(ctypes.Structure):
 STEP = "rockiso_qzs_step"
 FAST_STEP = "rockiso_qzs_fast_step"
 LAYOUT = "rockiso_qzs_layout"
-_checked: set = set()
-
-
 def available(handle: int | None) -> str | None:
-    """None when the library ``handle`` carries the compiled step (its layout checked once), else
-    why the Python step runs."""
-    if handle is None:
-        return "the FMU's binary is not loaded (no native loader: built without a C compiler, or not on Linux)"
-    if compiled.forced_python():
-        return f"{compiled.STEP_ENV}=python"
-    if not compiled.has_symbol(handle, STEP):
-        return f"its binary has no {STEP}"
-    if handle not in _checked:
-        compiled.check_layout(handle, LAYOUT, QzsKernel, ("state", "vr_in", "nfev"))
-        _checked.add(handle)
-    return None
+    """None when the library ``handle`` carries the compiled step, else why the Python step runs."""
+    return compiled.why_python(handle, STEP, LAYOUT, QzsKernel, ("state", "vr_in", "nfev"))
 
 
 class CompiledStepper:

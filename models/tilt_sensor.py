@@ -41,7 +41,7 @@ BLOCK = 1024  # samples per random block (10 s at 100 Hz)
 QUANTUM_LIMIT = 2.0 ** 52
 
 __all__ = ["G", "BLOCK", "TiltSensorParameters", "TiltSensorState", "TiltSensorStepper",
-           "measure_samples", "noise_block"]
+           "measure_samples", "noise_block", "samples_until"]
 
 
 @dataclass(frozen=True)
@@ -150,6 +150,15 @@ def _last_sample_index(t: float, odr: float) -> int:
     return math.floor(x + 1e-6 + 1e-9 * abs(x))
 
 
+def samples_until(k_next: int, t: float, odr: float) -> int:
+    """How many samples from index ``k_next`` have k/odr <= t (the largest int for a t past the
+    floats' range)."""
+    x = t * odr
+    if not math.isfinite(x):
+        return sys.maxsize
+    return max(0, _last_sample_index(t, odr) - k_next + 1)
+
+
 def _reach(max_step: float) -> float:
     """The largest angle an input within MOTION_LIMITS extrapolates to over ``max_step`` s (what
     the low-pass filter of a sensor without lever arm can hold)."""
@@ -243,10 +252,13 @@ class TiltSensorStepper:
 
     def samples_until(self, t: float) -> int:
         """How many samples :meth:`advance_to` ``(t)`` would produce (a bound for a step's cost)."""
-        x = t * self._c.odr
-        if not math.isfinite(x):
-            return sys.maxsize
-        return max(0, _last_sample_index(t, self._c.odr) - self._k + 1)
+        return samples_until(self._k, t, self._c.odr)
+
+    @property
+    def coefficients(self) -> "_Coefficients":
+        """The per-sample constants derived from the parameters (what a compiled copy of the loop
+        takes from the model: rockiso.fmu_src.compiled_sensor)."""
+        return self._c
 
     @property
     def time(self) -> float:

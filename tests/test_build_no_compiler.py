@@ -36,14 +36,16 @@ def linux_binaries(fmu: Path) -> dict[str, bytes]:
 def fmpy_outputs(fmu: Path) -> np.ndarray:
     """simulate_fmu in a process of its own, as a user would run it."""
     script = ("import sys, numpy as np; from fmpy import simulate_fmu\n"
-              "r = simulate_fmu(sys.argv[1], stop_time=2.0, output_interval=0.01, "
+              "def log(env, name, status, category, message):\n"
+              "    if b'communication step runs' in message: print(message.decode())\n"
+              "r = simulate_fmu(sys.argv[1], stop_time=2.0, output_interval=0.01, debug_logging=True, logger=log, "
               "start_values={'mode': 1, 'amplitude': 0.2}, output=['theta', 'theta_dot'])\n"
               "np.save(sys.argv[2], np.column_stack([r['time'], r['theta'], r['theta_dot']]))\n")
     out = fmu.with_suffix(".npy")
     proc = subprocess.run([sys.executable, "-c", script, str(fmu), str(out)], capture_output=True,
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    return np.load(out)
+    return np.load(out), proc.stdout
 
 
 def test_build_without_a_compiler_warns_falls_back_and_keeps_its_own_cache_entry(tmp_path):
@@ -85,6 +87,10 @@ def test_build_without_a_compiler_warns_falls_back_and_keeps_its_own_cache_entry
     assert len(list((cache / "fmu").glob(f"{MODEL}-*.fmu"))) == 2
 
     # the plain FMU runs in fmpy (a Python host) and gives the loader FMU's outputs
-    got, ref = fmpy_outputs(tmp_path / "plain" / f"{MODEL}.fmu"), fmpy_outputs(tmp_path / "loader" / f"{MODEL}.fmu")
+    # and says that its step runs in Python (the loader FMU's runs compiled, to the same numbers)
+    (got, said), (ref, said_ref) = fmpy_outputs(tmp_path / "plain" / f"{MODEL}.fmu"), \
+        fmpy_outputs(tmp_path / "loader" / f"{MODEL}.fmu")
     assert got.shape == ref.shape == (201, 3) and np.ptp(got[:, 1]) > 1e-3
     np.testing.assert_array_equal(got, ref)
+    assert "the communication step runs in Python (the FMU's binary is pythonfmu's own: it was built without a C compiler)" in said, said
+    assert "the communication step runs compiled (sea_step.c in the FMU's binary)" in said_ref, said_ref

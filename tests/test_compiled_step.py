@@ -20,7 +20,7 @@ import random
 import pytest
 
 from rockiso import native_loader
-from rockiso.fmu_src import compiled_isolator
+from rockiso.fmu_src import compiled, compiled_isolator
 from rockiso.models import qzs_dynamics, qzs_params, qzs_stepper
 
 pytestmark = pytest.mark.skipif(native_loader.find_compiler() is None, reason="needs a C compiler")
@@ -151,8 +151,10 @@ def test_stops_are_reached_and_counted_alike(handle):
     assert cc.nfev == py.nfev
 
 
-def test_the_compiled_layout_is_checked(handle):
-    assert compiled_isolator.available(handle) is None
+def test_the_compiled_layout_is_the_python_mirrors(handle):
+    compiled.check_layout(handle, compiled_isolator.LAYOUT, compiled_isolator.QzsKernel, ("state", "vr_in", "nfev"))
+    with pytest.raises(RuntimeError, match="is not the Python mirror's"):
+        compiled.check_layout(handle, compiled_isolator.LAYOUT, compiled_isolator.QzsKernel, ("state", "nfev", "vr_in"))
 
 
 def test_a_python_step_error_is_the_python_one(handle):

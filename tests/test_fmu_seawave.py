@@ -15,6 +15,8 @@ import pytest
 from fmpy import read_model_description
 
 from fmu_harness import FmuInstance, rejected_messages
+from rockiso import native_loader
+from rockiso.fmu_src import compiled_sea
 from rockiso.fmu_src.make_reference import SEA_WAVE_CASE, sea_wave_reference
 from rockiso.models.sea_wave import make_excitation
 
@@ -68,11 +70,19 @@ def test_variables_are_the_contract(fmu):
     dict(mode=3, Hs=4.0, Tp=10.0, spectrum=1, roll_period=10.0, roll_damping=0.05, n_components=80,
          omega_min=0.3, omega_max=2.5, random_amplitudes=True, seed=42, ramp_time=0.0),
 ], ids=["harmonic", "chirp", "irregular"])
-def test_outputs_equal_the_pure_model(fmu, params):
+@pytest.mark.parametrize("step", ["compiled", "python"])
+def test_outputs_equal_the_pure_model(fmu, params, step, monkeypatch):
+    """The same floats (the same expression of t), but for the compiled irregular sea, a phasor
+    recurrence on the step grid, which stays within its stated bound (compiled_sea.bound)."""
+    monkeypatch.setenv("ROCKISO_FMU_STEP", step if step == "python" else "")
     out = run(fmu, 0.01, 30.0, **params)
     e = make_excitation(**params)
     ref = np.array([e(float(t)) for t in out[:, 0]])
-    np.testing.assert_array_equal(out[:, 1:], ref)  # same expression of t, same floats
+    if step == "compiled" and params["mode"] == 3 and native_loader.has_loader(fmu):
+        bound = np.array([compiled_sea.bound(e, float(t)) for t in out[:, 0]])
+        assert np.all(np.abs(out[:, 1:] - ref) <= bound)
+    else:
+        np.testing.assert_array_equal(out[:, 1:], ref)
 
 
 def test_start_time_other_than_zero(fmu):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import sys
 
+import numpy as np
 import pytest
 
 from fmpy.fmi1 import FMICallException
@@ -174,3 +175,71 @@ def test_fmi3_steps_without_python_to_the_same_numbers(built_fmus_fmi3, monkeypa
     got, counts = run(False)
     assert got == expected
     assert counts == dict.fromkeys(CALLBACKS, 0), counts
+
+
+def _wave(path, monkeypatch, python: bool, **params):
+    monkeypatch.setenv("ROCKISO_FMU_STEP", "python" if python else "")
+    fmu = FmuInstance(path, "wave")
+    fmu.initialize(**params)
+    return fmu
+
+
+@pytest.mark.parametrize("params", [{"mode": 1, "period": 7.3, "ramp_time": 3.0}, {"mode": 2},
+                                    {"mode": 3, "n_components": 300, "random_amplitudes": True}])
+def test_the_sea_steps_without_python(built_fmus, monkeypatch, params):
+    """SeaWave: the harmonic and the chirp to the bit of the Python signal, the irregular sea within
+    its stated bound (compiled_sea.bound), and no step entered Python."""
+    from rockiso.fmu_src import compiled_sea
+    from rockiso.models import sea_wave
+
+    path = built_fmus["SeaWave"]
+    names = ("theta", "theta_dot", "theta_ddot")
+
+    def run(fmu):
+        rows, t = [], 0.0
+        for i in range(2000):
+            fmu.slave.doStep(t, 0.1)
+            rows.append(tuple(fmu.get(*names)))
+            t = (i + 1) * 0.1
+        return rows
+
+    python = _wave(path, monkeypatch, True, **params)
+    expected = run(python)
+    python.free()
+    fmu = _wave(path, monkeypatch, False, **params)
+    assert any("runs compiled" in m for _, m in fmu.messages), fmu.messages
+    entries = Entries(monkeypatch)
+    got = run(fmu)
+    assert entries.counts == dict.fromkeys(CALLBACKS, 0), entries.counts
+    fmu.free()
+    if params["mode"] != 3:
+        assert got == expected
+    else:
+        sea = sea_wave.SeaWaveParameters(**params).excitation()
+        b = np.array(compiled_sea.bound(sea, 200.0))
+        err = np.max(np.abs(np.array(got) - np.array(expected)), axis=0)
+        assert np.all(err <= b) and np.any(err > 0), (err, b)
+
+
+def test_the_sensor_enters_python_about_once_per_two_noise_blocks(built_fmus, monkeypatch):
+    path = built_fmus["TiltSensor"]
+    names = ("phi", "phi_dot", "phi_ddot")
+
+    def run(python: bool):
+        monkeypatch.setenv("ROCKISO_FMU_STEP", "python" if python else "")
+        fmu = FmuInstance(path, "sensor").initialize(0.0, lever_arm=0.3, bias_instability=1e-4)
+        entries = Entries(monkeypatch)
+        rows, t = [], 0.0
+        for i in range(3000):  # 300 s at 100 Hz: 30,000 samples, 30 noise blocks
+            fmu.set(**dict(zip(names, _motion(t))))
+            fmu.slave.doStep(t, 0.1)
+            rows.append(fmu.get("phi_measured")[0])
+            t = (i + 1) * 0.1
+        fmu.free()
+        return rows, entries.counts
+
+    expected, _ = run(True)
+    got, counts = run(False)
+    assert got == expected
+    assert counts["get_real"] == counts["set_real"] == 0, counts
+    assert 10 <= counts["do_step"] <= 20, counts  # the steps that needed a noise block drawn

@@ -14,6 +14,7 @@ import dataclasses
 # finds here (rockiso.fmu_src.pythonfmu_compat, 14).
 
 from rockiso.fmu_src import base as _base
+from rockiso.fmu_src import compiled_sensor as _compiled_sensor
 from rockiso.fmu_src import fmi_layer as _fmi
 from rockiso.fmu_src import fmu_state as _fmu_state
 from rockiso.models import tilt_sensor as _tilt_sensor
@@ -41,9 +42,24 @@ class TiltSensor(_base.RockisoSlave):
         self.declare_output("phi_measured", "rad", "sensor output, held between samples")
         self.declare_parameters(_tilt_sensor.TiltSensorParameters)
         self.sensor = None
+        # None when the binary carries the compiled sample loop, else why the Python loop runs
+        self.why_python_step = _compiled_sensor.available(self.binary)
 
-    def _stepper(self) -> _tilt_sensor.TiltSensorStepper:
-        return _tilt_sensor.TiltSensorStepper(_tilt_sensor.TiltSensorParameters(**self.parameter_values(PARAMETER_NAMES)))
+    def _stepper(self):
+        params = _tilt_sensor.TiltSensorParameters(**self.parameter_values(PARAMETER_NAMES))
+        if self.why_python_step is None:
+            return _compiled_sensor.CompiledSensor(self.binary, params, MAX_SAMPLES_PER_STEP)
+        return _tilt_sensor.TiltSensorStepper(params)
+
+    def thin_step(self):
+        if not isinstance(self.sensor, _compiled_sensor.CompiledSensor):
+            return None
+        return self.sensor.thin_step(self.vrs(("phi", "phi_dot", "phi_ddot")), self.vrs(("phi_measured",))[0])
+
+    def step_runs(self) -> str:
+        if self.why_python_step is None:
+            return "compiled (sensor_step.c in the FMU's binary)"
+        return f"in Python ({self.why_python_step})"
 
     def initialize(self) -> None:
         self.sensor = self._stepper()
