@@ -219,24 +219,23 @@ def test_reduced_model_has_no_coupled_reference_and_says_why(fmu_env, capsys):
 
 def test_references_follow_the_fmus_own_defaults(scenario_fmus):
     # the FMU's start values under the scenario's values: an FMU whose default c_t differs gives
-    # references with its c_t, and a derived parameter's start value is not taken as given
+    # references with its c_t, and h is derived again from its payload as the FMU derives it
     import copy
     from types import SimpleNamespace
 
-    from rockiso.analysis.linear_compare import component_values
+    from rockiso.analysis.linear_compare import component_model, component_parameters
     from rockiso.run import prepare
 
     iso = prepare("paper-T3-A3", fmus=scenario_fmus, sets=["isolator.k=150"]).component("isolator")
-    variables = copy.deepcopy(list(iso.md.modelVariables))
-    for v in variables:
-        if v.name == "c_t":
-            v.start = "0.05"
-        if v.name == "m0":
-            v.start = "32.0"
-    fake = SimpleNamespace(md=SimpleNamespace(modelVariables=variables), component=iso.component)
-    values, origin = component_values(fake)
-    p = isolator_params(values, origin)
-    assert p.c_t == 0.05 and p.k == 150.0 and origin["k"].startswith("--set")
-    # h is derived again from the FMU's m0, as the FMU derives it (its start value is h_c of m0 = 30)
-    assert p.h == pytest.approx(IsolatorParameters(m0=32.0).h, rel=1e-12)
-    assert p.h != pytest.approx(IsolatorParameters().h)
+    variables = {v.name: copy.copy(v) for v in iso.md.modelVariables}
+    variables["c_t"].start = "0.05"
+    variables["m0"].start = "32.0"
+    scenario_values = copy.copy(iso.component)
+    scenario_values.parameters = {n: p for n, p in iso.component.parameters.items() if n not in ("c_t", "m0")}
+    fake = SimpleNamespace(name="isolator", md=iso.md, variables=variables, component=scenario_values)
+    p = component_parameters(fake)
+    assert p.c_t == 0.05 and p.k == 150.0 and p.m0 == 32.0
+    assert p.h == pytest.approx(IsolatorParameters(m0=32.0, dh=p.dh).h, rel=1e-12)
+    assert component_model(fake) == "full"
+    variables["model"].start = "2"
+    assert component_model(fake) == "reduced"

@@ -56,17 +56,15 @@ from ..models.qzs_params import DERIVED, IsolatorParameters
 from ..models.validation import ParameterError, parameter_names
 from .linear import (coupled_spring_damper, linear_damping, linearised_full_mechanism,
                      linearised_reduced_model, spring_damper)
-from .linear_plan import (MIN_STEADY_PERIODS, MIN_TONE_PERIODS, check_run_length, check_steady_periods,
-                          most_steady_periods)
+from .linear_plan import (MIN_STEADY_PERIODS, MIN_TONE_PERIODS, base_motion, check_run_length,
+                          check_steady_periods, most_steady_periods)
 from .linear_spectra import (TransferEstimate, WelchSettings, bands, steady, tone_frequency, tone_response,
                              transfer_estimate)
 from ..files import atomic_write_files
 from ..plots import linear_time_figure, linear_transfer_figure, png
 from ..run import prepare, run_bound
-from ..scenario.values import parse_value
-from .linear_plan import base_motion
 
-__all__ = ["isolator_params", "component_parameters", "component_values", "LinearModel", "linear_models", "RecordedRun", "LinearComparison", "compare",
+__all__ = ["isolator_params", "component_parameters", "component_model", "LinearModel", "linear_models", "RecordedRun", "LinearComparison", "compare",
            "run_linear", "VERDICT_TOLERANCE", "transfer_estimate", "check_steady_periods",
            "most_steady_periods", "check_run_length", "MIN_STEADY_PERIODS", "MIN_TONE_PERIODS"]
 
@@ -116,23 +114,16 @@ def component_parameters(component) -> IsolatorParameters:
         raise RockisoError(f"{exc}" + (f" (given: {', '.join(given)})" if given else "")) from None
 
 
-def component_values(component) -> tuple[dict, dict]:
-    """({name: value}, {name: origin}) of a bound QzsIsolator component's parameters as its FMU starts:
-    the scenario's values (.ssv, --set) over the modelDescription's start values, so that the
-    references follow the FMU's own defaults whatever they are. A derived parameter (h, l5, ...) is
-    taken from the scenario only: its start value is derived from the FMU's defaults, and the FMU
-    derives it again from what the scenario changes."""
-    values = {}
-    for v in component.md.modelVariables:
-        if v.causality != "parameter" or v.name in DERIVED or v.start is None:
-            continue
-        try:
-            values[v.name] = parse_value(str(v.type), str(v.start))
-        except ValueError:
-            continue  # a String parameter or a start value the binding reports itself
-    given = component.component.parameters
-    values.update({n: p.value for n, p in given.items()})
-    return values, {n: p.origin for n, p in given.items()}
+def component_model(component) -> str:
+    """"full" or "reduced": a bound QzsIsolator component's ``model`` parameter (the scenario's, else
+    its FMU's start value)."""
+    p = component.component.parameters.get("model")
+    if p is not None:
+        value = p.value
+    else:
+        v = component.variables.get("model")
+        value = v.start if v is not None and v.start is not None else 1
+    return "reduced" if int(value) == 2 else "full"
 
 
 # --------------------------------------------------------------------------------- references
@@ -600,9 +591,8 @@ def run_linear(scenario, *, stop_time: float | None = None, sets=(), fmus=None, 
     if "theta" not in feed:
         raise RockisoError(f"{scn.ssd_path}: the input theta of component '{iso.name}' is not connected: "
                            f"nothing to feed the linear models")
-    values, origin = component_values(iso)
     params = component_parameters(iso)
-    model = "reduced" if int(values.get("model", 1)) == 2 else "full"
+    model = component_model(iso)
     given = stop_time is not None
     # before the run: a stop time too short costs nothing
     check_run_length(bound, feed["theta"], feed["theta"], stop_time_given=given)
