@@ -13,12 +13,16 @@ specs of ``rockiso.models``: :meth:`RockisoSlave.declare_parameters`) and implem
 - :mod:`.model_description` -- units, ranges, InitialUnknowns and a content GUID in the
   modelDescription;
 - :mod:`.pythonfmu_compat` -- the workarounds of pythonfmu's behaviour (statuses, exception texts,
-  its double release after an exception, plumbing attributes);
-- :mod:`.fmu_state` -- the byte format of an FMU state (no pickle);
-- here: the FMI callbacks, their statuses, and the step's checks (a non-finite input or step is
-  discarded with fmi2Discard; a communication point that does not follow the previous step is
-  refused; a step that fails numerically or leaves an output non-finite is discarded with the last
-  finite outputs kept, so an FMU never returns a non-finite output with fmi2OK).
+  its double release after an exception, plumbing attributes; the slaves' metaclass and log queue);
+- :mod:`.slave_step` -- the step's checks (a non-finite input or step is discarded with
+  fmi2Discard; a communication point that does not follow the previous step is refused; a step
+  that fails numerically or leaves an output non-finite is discarded with the last finite outputs
+  kept, so an FMU never returns a non-finite output with fmi2OK);
+- :mod:`.slave_state` -- what an FMU state holds and how one given back is checked; :mod:`.fmu_state`
+  its byte format (no pickle);
+- :mod:`.thin_path` and :mod:`.compiled` -- the Real variables in memory the native loader reads,
+  and the compiled step the FMU's binary carries;
+- here: declaring the variables, the FMI callbacks and their statuses, the getters and setters.
 
 Statuses. A rejected call (:data:`REFUSALS`: a value out of range or of the wrong type, an unknown
 value reference, a call in the wrong state, state bytes that are not this FMU's) is logged with
@@ -33,8 +37,7 @@ from __future__ import annotations
 
 import math
 import sys
-import weakref
-from abc import ABCMeta, abstractmethod
+from abc import abstractmethod
 from typing import Any, Callable, Iterable, Mapping
 
 from . import fmi_layer
@@ -42,29 +45,23 @@ from .fmi_layer import Boolean, Integer, Real, String
 from .fmi_layer import Slave as Fmi2Slave  # Fmi3Slave in an FMI 3.0 build (fmi_layer)
 from .fmi_layer import Status as Fmi2Status  # Fmi3Status in an FMI 3.0 build
 
-from ..models.validation import (MAX_START_TIME_ABS, MOTION_LIMITS, DerivedValueError, ParameterError, check_motion,
-                                 check_value, numerical_reason)
-from . import compiled, fmu_state, model_description
-from .fmi_states import FmiState, FmiStateMachine, UsageError
-from .fmu_state import StateFormatError, StateValue
-from .pythonfmu_compat import (SlaveLogQueue, keep_alive_after_exception, native_loader_present,
-                               reference_module_globals, release_mro_lists, release_path_entry,
-                               report)
+from ..models.validation import MAX_START_TIME_ABS, MOTION_LIMITS, check_value
+from . import compiled, model_description
+from .fmi_states import TIME_TOLERANCE, FmiState, FmiStateMachine, UsageError
+from .fmu_state import StateValue
+# finding_class: what each slave's module calls last, as base.finding_class (pythonfmu_compat, 15)
+from .pythonfmu_compat import (DefinedOnce, LogQueueOwner, finding_class, found_class,  # noqa: F401
+                               keep_alive_after_exception, native_loader_present, reference_module_globals,
+                               release_path_entry, report)
+from .slave_state import FmuStateSlave
+from .slave_step import REFUSALS, SteppingSlave
 from .thin_path import FAST_INPUT, FAST_READ, RealStore, ThinPath, install_slot
 from .units import DIMENSIONLESS
 from .variables import CAST, VarInfo, fmi_variable, spec_variables
 
-# pythonfmu3 0.3.4's fmi3EnterInitializationMode drops its startTime argument (it never reaches Python)
-_FMI3_START_TIME = ("; an FMI 3.0 build of rockiso starts at 0 s: pythonfmu3's fmi3EnterInitializationMode "
-                    "does not pass its startTime on to the FMU")
-#: Exceptions that reject one call (fmi2Error; see the module docstring), reported without traceback.
-REFUSALS = (ParameterError, UsageError, StateFormatError)
-_STATES = list(FmiState)
 # the value a refused getter reports, by FMI type
 _MISSING = {Real: math.nan, Integer: 0, Boolean: False, String: "", fmi_layer.Int64: 0,
             fmi_layer.UInt64: fmi_layer.uint64_value(0)}
-# two communication points closer than this (relative to max(1 s, |t|)) are the same point
-_TIME_TOLERANCE = 1e-9
 
 
 _CATEGORIES: dict = {}
@@ -85,136 +82,9 @@ def _magnitude(info: VarInfo) -> float:
     return min(info.limit, sys.float_info.max) if info.limit is not None else sys.float_info.max
 
 
-def _build_hash() -> str | None:
-    """The content hash the builder wrote into the bundled package (None when run from source)."""
-    top = sys.modules.get(__name__.partition(".")[0])
-    return getattr(top, "BUILD_HASH", None)
 
 
-class _DefinedOnce(ABCMeta):
-    """The metaclass of the slaves: a class statement run again with the same body returns the
-    class it made the first time (pythonfmu_compat, 14: pythonfmu 0.7 re-executes the slave's module
-    at every fmi2Instantiate and keeps each new class alive, about 30 kB an instance)."""
-
-    _made: dict = {}
-
-    def __new__(mcls, name, bases, namespace, **kwargs):
-        key = (namespace.get("__module__"), namespace.get("__qualname__", name))
-        body = _body(namespace)
-        made = mcls._made.get(key)
-        if made is not None and made[1] == body and made[0].__bases__ == bases:
-            cell = namespace.get("__classcell__")
-            if cell is not None:  # the methods' __class__ (for super()) is the class returned
-                cell.cell_contents = made[0]
-            return made[0]
-        cls = super().__new__(mcls, name, bases, namespace, **kwargs)
-        mcls._made[key] = (cls, body)
-        cls._rockiso_repr = f"<class '{cls.__module__}.{cls.__qualname__}'>"
-        return cls
-
-    def __repr__(cls) -> str:
-        # one string per class, not a new one at every call: pythonfmu's findClass keeps every
-        # repr it makes of the slave's MRO (pythonfmu_compat, 15)
-        return cls.__dict__.get("_rockiso_repr") or super().__repr__()
-
-    # What pythonfmu's findClass reads of the slave it finds (pythonfmu_compat, 15), between the
-    # end of the slave module's run (finding_class) and the instance's __init__ (found_class):
-    # the class and a stand-in for Fmi2Slave with one repr string, so that what findClass keeps
-    # is two short bytes objects and a list of two (which found_class frees). At any other time,
-    # and for any other class, the true MRO.
-    _finding: set = set()
-
-    @property
-    def __mro__(cls):  # noqa: PLW3201 (the attribute findClass reads)
-        if cls in _DefinedOnce._finding:
-            return (cls, _FMI2SLAVE_FOR_FIND_CLASS)
-        return type.__dict__["__mro__"].__get__(cls)
-
-
-class _Fmi2SlaveForFindClass:
-    """Stands for Fmi2Slave in the MRO findClass reads: its repr is the one findClass matches
-    ("<class '....Fmi2Slave'>"), the same string object at every call."""
-
-    __slots__ = ()
-    TEXT = f"<class '{Fmi2Slave.__module__}.{Fmi2Slave.__qualname__}'>"
-
-    def __repr__(self) -> str:
-        return self.TEXT
-
-    # pythonfmu's builder imports the slave's module too, then asks ``Fmi2Slave in getmro(cls)``
-    def __eq__(self, other) -> bool:
-        return other is self or other is Fmi2Slave
-
-    def __hash__(self) -> int:
-        return hash(Fmi2Slave)
-
-
-_FMI2SLAVE_FOR_FIND_CLASS = _Fmi2SlaveForFindClass()
-
-
-# By slave module name: the code of its first run and the parts of the dotted names in it, interned
-# (pythonfmu_compat, 16).
-_MODULE_CODE: dict = {}
-
-
-def finding_class(cls: type) -> None:
-    """Called last in a slave's module: pythonfmu's findClass reads the slave's MRO next.
-
-    Also keeps the code of the module's first run (the import) alive: pythonfmu compiles the
-    module's text again at every fmi2Instantiate, and the names its parser interns (an import's
-    dotted module name, and each part of it) would otherwise be new interned strings each time,
-    freed again after the run; that churn makes Python's table of interned strings double once
-    (pythonfmu_compat, 16)."""
-    _DefinedOnce._finding.add(cls)
-    if cls.__module__ not in _MODULE_CODE:
-        code = sys._getframe(1).f_code
-        _MODULE_CODE[cls.__module__] = (code, {sys.intern(p) for n in code.co_names for p in n.split(".")})
-
-
-# Instantiations between two searches for the MRO lists findClass leaked (pythonfmu_compat, 15).
-# The search (gc.get_referrers) scans every object the collector tracks: 20-70 ms in a host that
-# has numpy, scipy and matplotlib loaded, at every fmi2Instantiate and fmi2Reset, which was most
-# of a short run's cost. The lists are small (one pointer per class of the MRO): leaving up to 64 of
-# them between searches costs a few kB, and every search frees all of those found.
-RELEASE_MRO_EVERY = 64
-#: States an instance wrote (fmi2GetFMUstate) that it restores without decoding them (_restore).
-OWN_STATES_KEPT = 8
-_found_count: dict = {}
-
-
-def _found_class(cls: type) -> None:
-    """In the instance's __init__: findClass is done; free the lists of the MRO it read, every
-    :data:`RELEASE_MRO_EVERY` instantiations of the class (the first included)."""
-    if cls in _DefinedOnce._finding:
-        _DefinedOnce._finding.discard(cls)
-    n = _found_count.get(cls, 0)
-    _found_count[cls] = n + 1
-    if n % RELEASE_MRO_EVERY == 0:
-        release_mro_lists(cls, [cls, _FMI2SLAVE_FOR_FIND_CLASS])
-        release_mro_lists(cls)  # a class found without finding_class (its whole MRO read)
-
-
-def _body(namespace) -> tuple:
-    """What a class body defined, comparable between two runs of the same source (whose code
-    objects differ in their file name: pythonfmu compiles the module's text under its name)."""
-    return tuple(sorted((k, _fingerprint(v)) for k, v in namespace.items()
-                        if k not in ("__classcell__", "__module__", "__qualname__")))
-
-
-def _fingerprint(value) -> Any:
-    code = getattr(value, "__code__", None) or getattr(getattr(value, "__func__", None), "__code__", None)
-    if code is None and isinstance(value, type(_fingerprint.__code__)):
-        code = value
-    if code is None:
-        if hasattr(value, "__dict__") and not isinstance(value, type):  # not its address-bearing repr
-            return (type(value).__qualname__, tuple(sorted((k, _fingerprint(v))
-                                                           for k, v in vars(value).items())))
-        return repr(value)
-    return (code.co_code, code.co_names, code.co_varnames,
-            tuple(_fingerprint(c) if hasattr(c, "co_code") else repr(c) for c in code.co_consts))
-
-
-class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
+class RockisoSlave(SteppingSlave, FmuStateSlave, LogQueueOwner, Fmi2Slave, metaclass=DefinedOnce):
     """Base slave: subclasses declare variables, then implement ``initialize`` and ``step``."""
 
     author = "rockiso contributors"
@@ -233,7 +103,7 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
                     setattr(self, attr, value)
         if fmi_layer.FMI_VERSION == 2:  # pythonfmu 0.7's findClass (pythonfmu3 imports the module once)
             reference_module_globals(self)  # pythonfmu_compat, 14
-            _found_class(type(self))  # pythonfmu_compat, 15
+            found_class(type(self))  # pythonfmu_compat, 15
         # pythonfmu inserts the resources folder into sys.path at every fmi2Instantiate and never
         # takes it out (pythonfmu_compat, 12): keep one entry per folder
         release_path_entry(kwargs.get("resources"))
@@ -254,7 +124,7 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         self._own_states: dict[bytes, dict[str, StateValue]] = {}  # see _encode_state
         self.binary = compiled.own_binary(self)  # the FMU's native binary, loaded (None: none)
         self._loader = native_loader_present(self.binary)
-        self._thin = ThinPath(self.binary if self._loader else None, self._reals, _TIME_TOLERANCE)
+        self._thin = ThinPath(self.binary if self._loader else None, self._reals, TIME_TOLERANCE)
         self.next_time = math.nan  # where the next fmi2DoStep must start (after initialization)
         if fmi_layer.FMI_VERSION == 3:
             # FMI 3.0 requires one independent variable (fmpy's validation refuses an FMU without
@@ -263,35 +133,6 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
                                         variability=fmi_layer.Variability.continuous,
                                         description="simulation time", unit="s",
                                         getter=self._time, setter=self._set_time), nested=False)
-
-    # pythonfmu_compat, 16: the log queue pythonfmu's C++ holds is what frees the slave
-    @property
-    def log_queue(self) -> list:
-        """pythonfmu's queue of messages for the importer (its ``log`` appends to it)."""
-        d = self.__dict__
-        queue = d.get("_log_queue")
-        if queue is None:
-            ref = d.get("_log_queue_ref")
-            queue = ref() if ref is not None else None
-        if queue is None:  # not set yet (or released with the instance)
-            self.log_queue = []
-            queue = d["_log_queue"]
-        return queue
-
-    @log_queue.setter
-    def log_queue(self, value: list) -> None:  # pythonfmu's __init__: self.log_queue = []
-        queue = SlaveLogQueue(value)
-        queue.owner = weakref.ref(self)
-        self.__dict__["_log_queue"] = queue
-        self.__dict__.pop("_log_queue_ref", None)
-
-    def _get_log_queue(self) -> list:
-        """What pythonfmu's C++ calls once, right after ``__init__``, and holds until it lets the
-        instance go: from then on the slave refers to the queue only weakly (pythonfmu_compat, 16)."""
-        queue = self.log_queue
-        self.__dict__["_log_queue_ref"] = weakref.ref(queue)
-        self.__dict__.pop("_log_queue", None)
-        return queue
 
     def _time(self) -> float:
         """The independent variable of an FMI 3.0 build: the current communication point."""
@@ -640,237 +481,6 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         except Exception:
             pass
 
-    def do_step(self, current_time: float, step_size: float):
-        if fmi_layer.FMI_VERSION == 3 and not self._loader:
-            # pythonfmu3 takes a do_step result with a status: a refused step is fmi3Error and the
-            # instance stays usable, without the native loader (FMI 3.0, 2.2.3)
-            try:
-                return bool(self._do_step(current_time, step_size))
-            except REFUSALS as exc:
-                self.report(exc)
-                return fmi_layer.StepResult(status=Fmi2Status.error)
-            except BaseException as exc:
-                self.report(exc)
-                keep_alive_after_exception(self)
-                raise
-        return bool(self._guarded(self._do_step, current_time, step_size, refused=False))
-
-    def _do_step(self, current_time: float, step_size: float) -> bool:
-        if not self._fmi.stepping:  # (the common case without a table lookup)
-            self._require("fmi2DoStep")
-        for name, limit in self._input_limits:
-            value = getattr(self, name)
-            if not -limit <= value <= limit:  # NaN and inf too
-                self.report(self._value_error(name, value), Fmi2Status.discard)
-                return False
-        if not math.isfinite(current_time):
-            self.report(ParameterError("currentCommunicationPoint", current_time, "a finite value",
-                                       "s"), Fmi2Status.discard)
-            return False
-        if not (math.isfinite(step_size) and step_size > 0.0 and
-                math.isfinite(current_time + step_size)):
-            self.report(ParameterError("step_size", step_size, "0 < step_size < inf", "s"),
-                        Fmi2Status.discard)
-            return False
-        expected = self.next_time
-        if abs(current_time - expected) > _TIME_TOLERANCE * max(1.0, abs(expected)):
-            # A master may only go on from where the last step ended; going back (or repeating a
-            # step) needs fmi2SetFMUstate or fmi2Reset. Skipping time would leave the state behind.
-            raise UsageError(
-                f"fmi2DoStep from currentCommunicationPoint = {current_time!r} s: the last step "
-                f"ended at {expected!r} s, and a step must start there (to go back, restore a state "
-                f"with fmi2SetFMUstate or call fmi2Reset)" + _FMI3_START_TIME * (
-                    fmi_layer.FMI_VERSION == 3 and not self._loader and expected == self.start_time))
-        if not self._checked_step(current_time, step_size):
-            return False
-        self.next_time = current_time + step_size
-        return True
-
-    # ----------------------------------------------------------------- no non-finite output with OK
-    def _checked_initialize(self) -> None:
-        """initialize(), with a numerical exception (a singular matrix, an overflow, a math domain
-        error) or a non-finite output refused in words naming the parameters set, not in a library's
-        internal text."""
-        try:
-            self.initialize()
-        except (ArithmeticError, ValueError) as exc:
-            if isinstance(exc, ParameterError):
-                raise
-            raise DerivedValueError("the start values", "the parameters", numerical_reason(exc),
-                                    self._changed_parameters()) from None
-        bad = self._non_finite_output()
-        if bad:
-            raise DerivedValueError(bad, "the parameters", f"it is {getattr(self, bad)!r} at the start "
-                                    f"time, {self._value_error(bad, getattr(self, bad)).why}",
-                                    self._changed_parameters())
-
-    def _checked_step(self, current_time: float, step_size: float) -> bool:
-        """step(), made safe: a numerical exception inside it, or a non-finite output after it,
-        discards the step (fmi2Discard; the outputs keep their last finite values) with a message
-        naming the variable, the time and the parameters set away from their defaults."""
-        before = [getattr(self, n) for n in self._outputs]
-        try:
-            if not self.step(current_time, step_size):
-                self._name_parameters_in_last_discard()
-                return False
-        except (ArithmeticError, ValueError) as exc:
-            if isinstance(exc, ParameterError):
-                raise
-            why = f"failed: {numerical_reason(exc)}"
-        else:
-            bad = self._non_finite_output()
-            if bad is None:
-                return True
-            why = (f"gave {bad} = {getattr(self, bad)!r}{self._unit(bad)}, "
-                   f"{self._value_error(bad, getattr(self, bad)).why}")
-        for n, v in zip(self._outputs, before):
-            setattr(self, n, v)
-        changed = self._changed_parameters()
-        return self.discard(f"the step from t = {current_time!r} s (h = {step_size!r} s) {why}; the step "
-                            f"is discarded{'; parameters set away from their defaults: ' + changed if changed else ''}")
-
-    def _name_parameters_in_last_discard(self) -> None:
-        """Add the parameters set away from their defaults to the message a slave logged when it
-        discarded a step (still queued: pythonfmu passes it on when the call returns)."""
-        changed = self._changed_parameters()
-        for m in reversed(self.log_queue):
-            if int(m.status) == int(Fmi2Status.discard):
-                if changed and "parameters set away from" not in m.msg:
-                    m.msg = sys.intern(f"{m.msg}; parameters set away from their defaults: {changed}")
-                return
-
-    def _non_finite_output(self) -> str | None:
-        """The first Real output that is not finite or beyond its limit, None when all are valid."""
-        for n, limit in self._output_limits:
-            if not -limit <= getattr(self, n) <= limit:
-                return n
-        return None
-
-    def _value_error(self, name: str, value: float) -> ParameterError:
-        """The ParameterError of a Real input or output value that is not finite or beyond its
-        limit; its ``why`` says which ("not a finite value", "beyond its limit +-3.14159 rad")."""
-        info = self.info[name]
-        try:
-            check_motion(name, value, info.unit, info.limit)
-        except ParameterError as exc:
-            exc.why = ("not a finite value" if not math.isfinite(value) else  # type: ignore[attr-defined]
-                       f"beyond its limit +-{info.limit:g}{self._unit(name)}")
-            return exc
-        raise AssertionError(f"{name} = {value!r} is valid")
-
-    def _unit(self, name: str) -> str:
-        u = self.info[name].unit
-        return f" {u}" if u not in DIMENSIONLESS else ""
-
-    def _changed_parameters(self) -> str:
-        """"c = 1e+30 N.s/m, ..." for the parameters whose values differ from their start values (what
-        a numerical failure most likely came from), "" when none does."""
-        return ", ".join(f"{n} = {getattr(self, n)!r}{self._unit(n)}" for n, v in self._start.items()
-                         if getattr(self, n) != v)
-
-    # ----------------------------------------------------------------- FMU state
-    def _guid(self) -> str:
-        return model_description.guid(self.modelName, _build_hash() or f"source:{type(self).__module__}")
-
-    def _state_values(self) -> dict[str, StateValue]:
-        values: dict[str, StateValue] = {f"var.{n}": CAST[i.kind](getattr(self, n))
-                                         for n, i in self.info.items()}
-        values["fmi.state"] = _STATES.index(self._fmi.state)
-        values["fmi.start_time"] = float(self.start_time)
-        values["fmi.next_time"] = float(self.next_time)
-        for name, value in self.dynamic_state().items():
-            values[f"slave.{name}"] = tuple(value) if isinstance(value, list) else value
-        return values
-
-    def _get_fmu_state(self) -> bytes:
-        # the state is its own serialization: bytes, immutable, restorable any number of times
-        return self._guarded(self._encode_state)
-
-    def _encode_state(self) -> bytes:
-        values = self._state_values()
-        state = fmu_state.encode(self.modelName, self._guid(), values)
-        # A state this instance wrote holds values it held, so restoring the very same bytes needs
-        # neither decoding nor checking (a kept instance's reset is such a restore: rockiso.engines.
-        # fmpy_instance). The last few are kept; any other bytes are decoded and checked.
-        own = self._own_states
-        own[state] = values
-        while len(own) > OWN_STATES_KEPT:
-            del own[next(iter(own))]
-        return state
-
-    def _set_fmu_state(self, state: bytes) -> None:
-        try:
-            self._guarded(self._restore, state)
-        finally:  # restored or not, the state and the compiled step may have changed
-            self._sync_thin_path()
-
-    def _restore(self, state: bytes) -> None:
-        """Set the instance to the state ``state``: its bytes decoded, every entry checked (a state
-        is an input like any other: anyone can recompute its CRC-32), then applied as a whole; a
-        state refused half-way leaves the instance as it was."""
-        saved = self._state_values()
-        values = self._own_states.get(state)
-        if values is None:
-            values = fmu_state.decode(state, self.modelName, self._guid(), like=saved)
-            self._check_state(values)
-        try:
-            self._apply_state(values)
-        except BaseException as exc:
-            self._apply_state(saved)
-            if isinstance(exc, StateFormatError):
-                raise
-            if isinstance(exc, (ArithmeticError, ValueError)):  # ParameterError too
-                why = str(exc) if isinstance(exc, ParameterError) else numerical_reason(exc)
-                raise StateFormatError(f"the state cannot be restored: {why}") from None
-            raise
-
-    def _check_state(self, values: Mapping[str, StateValue]) -> None:
-        """Refuse (StateFormatError) a state whose declared variables, FMI state or times are not
-        values this instance could hold: parameters inside their ranges, Real inputs and outputs
-        finite and within their limits, a start time, and a next communication point that is NaN
-        before initialization and finite, not before the start time, after it."""
-        index = values["fmi.state"]
-        if not 0 <= index < len(_STATES):
-            raise StateFormatError(f"the state's FMI state {index} is not one of 0 to {len(_STATES) - 1}")
-        try:
-            for name, info in self.info.items():
-                value = values[f"var.{name}"]
-                if info.causality == "parameter":
-                    info.check(value)
-                elif info.kind == "real":
-                    check_motion(name, value, info.unit, info.limit)
-            check_value("fmi.start_time", values["fmi.start_time"], -MAX_START_TIME_ABS,
-                        MAX_START_TIME_ABS, unit="s")
-        except ParameterError as exc:
-            raise StateFormatError(f"the state's {exc}") from None
-        start, next_time = values["fmi.start_time"], values["fmi.next_time"]
-        if _STATES[index] in (FmiState.STEP_COMPLETE, FmiState.TERMINATED):
-            if not (math.isfinite(next_time) and
-                    next_time >= start - _TIME_TOLERANCE * max(1.0, abs(start))):
-                raise StateFormatError(f"the state's next communication point {next_time!r} s is not a "
-                                       f"finite time at or after its start time {start!r} s")
-        elif not math.isnan(next_time):
-            raise StateFormatError(f"the state is of an instance before initialization, whose next "
-                                   f"communication point is undefined (NaN), not {next_time!r} s")
-
-    def _apply_state(self, values: Mapping[str, StateValue]) -> None:
-        for name, info in self.info.items():
-            setattr(self, name, CAST[info.kind](values[f"var.{name}"]))
-        self._fmi.state = _STATES[values["fmi.state"]]
-        self.start_time = values["fmi.start_time"]
-        self.next_time = values["fmi.next_time"]
-        self.restore_dynamic_state({k[6:]: v for k, v in values.items() if k.startswith("slave.")})
-
-    @staticmethod
-    def _fmu_state_to_bytes(state: bytes) -> bytes:
-        return state
-
-    @staticmethod
-    def _fmu_state_from_bytes(state: bytes) -> bytes:
-        # checked when set (_restore), in the instance that can report it; the native loader has
-        # checked the envelope already
-        return bytes(state)
-
     # ----------------------------------------------------------------- modelDescription
     def to_xml(self, model_options: dict[str, str] = dict()):  # noqa: B006 (pythonfmu's signature)
         """pythonfmu's modelDescription completed by :mod:`.model_description` (build time only)."""
@@ -878,12 +488,12 @@ class RockisoSlave(Fmi2Slave, metaclass=_DefinedOnce):
         if fmi_layer.FMI_VERSION == 3:
             return model_description.complete_fmi3(
                 root, self.info, {n: getattr(self, n) for n in self.info}, self.modelName,
-                _build_hash() or f"source:{type(self).__module__}")
+                model_description.build_hash() or f"source:{type(self).__module__}")
         outputs = [i + 1 for i, name in enumerate(v.name for v in self.vars.values())
                    if self.info[name].causality == "output"]
         return model_description.complete(
             root, self.info, {n: getattr(self, n) for n in self.info}, outputs, self.modelName,
-            _build_hash() or f"source:{type(self).__module__}")
+            model_description.build_hash() or f"source:{type(self).__module__}")
 
 
 #: The name pythonfmu3 looks for in the slave's class line (``class X(...Fmi3Slave...):``, a regular

@@ -21,6 +21,10 @@ from __future__ import annotations
 import enum
 
 
+#: Two communication points closer than this (relative to max(1 s, |t|)) are the same point.
+TIME_TOLERANCE = 1e-9
+
+
 class UsageError(RuntimeError):
     """An FMI call the FMU does not allow in its current state (reported without a traceback)."""
 

@@ -13,12 +13,19 @@ schema:
 """
 from __future__ import annotations
 
+import sys
 import uuid
 from typing import Any, Mapping
 from xml.etree.ElementTree import Element, SubElement
 
 from .units import DIMENSIONLESS, base_unit_attributes
 from .variables import VarInfo
+
+
+def build_hash() -> str | None:
+    """The content hash the builder wrote into the bundled package (None when run from source)."""
+    top = sys.modules.get(__name__.partition(".")[0])
+    return getattr(top, "BUILD_HASH", None)
 
 
 def guid(model_name: str, build: str) -> str:

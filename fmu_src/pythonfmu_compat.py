@@ -29,7 +29,7 @@ In the FMU's Python code (this module, used by :mod:`.base`):
 14. **The slave's module runs again at every fmi2Instantiate** (its ``findClass`` executes the
     module's source to find the class) and the list it builds of each new class's MRO is never
     released, so every instantiation kept a new class alive (30 kB; 40 kB per instantiate/free cycle
-    in all, 1000 cycles: 39 MB). The slaves' metaclass (``base._DefinedOnce``) returns the class of
+    in all, 1000 cycles: 39 MB). The slaves' metaclass (:class:`DefinedOnce`, below) returns the class of
     the first run for an identical class body. The same ``findClass`` also releases the module's
     dict once too often (a borrowed reference), which the leaked classes happened to make up for:
     :func:`reference_module_globals` adds that reference back, once per instance.
@@ -40,7 +40,7 @@ In the FMU's Python code (this module, used by :mod:`.base`):
     ``sys.path`` keeps its string too. For QzsIsolator that was 6.9 kB a cycle (eight classes
     imported by name into the slave's module). The slaves' modules import modules, not classes,
     so the slave is the one class found; its metaclass gives it and the base slave one repr
-    string each (``base._DefinedOnce.__repr__``), so only the bytes copies are new; and
+    string each (``DefinedOnce.__repr__``), so only the bytes copies are new; and
     :func:`release_mro_lists` frees the MRO lists (the one leaked object the garbage collector
     can see); :func:`release_path_entry` frees the sys.path string. ``clearLogBuffer`` keeps a
     reference to the text and the category of every message it passes on: the base slave's
@@ -63,7 +63,7 @@ In the FMU's Python code (this module, used by :mod:`.base`):
       pathlib interns in finding the FMU's binary, and the names of the slave module's dotted
       imports that the parser interns when findClass recompiles it); a dict that gains and loses
       keys runs out of free slots and is rebuilt at three times its live keys, which had crossed
-      2**15 / 3. :func:`.compiled.own_binary` uses ``os.path``, and ``base.finding_class`` keeps
+      2**15 / 3. :func:`.compiled.own_binary` uses ``os.path``, and :func:`finding_class` keeps
       the names of the module's first run alive.
     - *A bounded cache:* a tuple built from a generator is grown by resizing and, freed, joins
       Python's free list of its size (at most 2000 per size). The parameter tuples of
@@ -102,9 +102,11 @@ import gc
 import sys
 import traceback
 import weakref
+from abc import ABCMeta
 from typing import Any
 
 from .compiled import has_symbol
+from .fmi_layer import Slave as Fmi2Slave  # Fmi3Slave in an FMI 3.0 build (fmi_layer)
 from .fmi_layer import Status as Fmi2Status  # Fmi3Status in an FMI 3.0 build (fmi_layer)
 
 
@@ -210,3 +212,159 @@ def report(slave: Any, exc: BaseException, status: Fmi2Status = Fmi2Status.error
     if not isinstance(exc, quiet):
         text += "\n" + "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
     slave.log(text, status)
+
+
+# ------------------------------------------------------------------- the slaves' class (14, 15, 16)
+class DefinedOnce(ABCMeta):
+    """The metaclass of the slaves: a class statement run again with the same body returns the
+    class it made the first time (14: pythonfmu 0.7 re-executes the slave's module
+    at every fmi2Instantiate and keeps each new class alive, about 30 kB an instance)."""
+
+    _made: dict = {}
+
+    def __new__(mcls, name, bases, namespace, **kwargs):
+        key = (namespace.get("__module__"), namespace.get("__qualname__", name))
+        body = class_body(namespace)
+        made = mcls._made.get(key)
+        if made is not None and made[1] == body and made[0].__bases__ == bases:
+            cell = namespace.get("__classcell__")
+            if cell is not None:  # the methods' __class__ (for super()) is the class returned
+                cell.cell_contents = made[0]
+            return made[0]
+        cls = super().__new__(mcls, name, bases, namespace, **kwargs)
+        mcls._made[key] = (cls, body)
+        cls._rockiso_repr = f"<class '{cls.__module__}.{cls.__qualname__}'>"
+        return cls
+
+    def __repr__(cls) -> str:
+        # one string per class, not a new one at every call: pythonfmu's findClass keeps every
+        # repr it makes of the slave's MRO (15)
+        return cls.__dict__.get("_rockiso_repr") or super().__repr__()
+
+    # What pythonfmu's findClass reads of the slave it finds (15), between the
+    # end of the slave module's run (finding_class) and the instance's __init__ (found_class):
+    # the class and a stand-in for Fmi2Slave with one repr string, so that what findClass keeps
+    # is two short bytes objects and a list of two (which found_class frees). At any other time,
+    # and for any other class, the true MRO.
+    _finding: set = set()
+
+    @property
+    def __mro__(cls):  # noqa: PLW3201 (the attribute findClass reads)
+        if cls in DefinedOnce._finding:
+            return (cls, FMI2SLAVE_FOR_FIND_CLASS)
+        return type.__dict__["__mro__"].__get__(cls)
+
+
+class Fmi2SlaveForFindClass:
+    """Stands for Fmi2Slave in the MRO findClass reads: its repr is the one findClass matches
+    ("<class '....Fmi2Slave'>"), the same string object at every call."""
+
+    __slots__ = ()
+    TEXT = f"<class '{Fmi2Slave.__module__}.{Fmi2Slave.__qualname__}'>"
+
+    def __repr__(self) -> str:
+        return self.TEXT
+
+    # pythonfmu's builder imports the slave's module too, then asks ``Fmi2Slave in getmro(cls)``
+    def __eq__(self, other) -> bool:
+        return other is self or other is Fmi2Slave
+
+    def __hash__(self) -> int:
+        return hash(Fmi2Slave)
+
+
+FMI2SLAVE_FOR_FIND_CLASS = Fmi2SlaveForFindClass()
+
+
+# By slave module name: the code of its first run and the parts of the dotted names in it, interned
+# (16).
+MODULE_CODE: dict = {}
+
+
+def finding_class(cls: type) -> None:
+    """Called last in a slave's module: pythonfmu's findClass reads the slave's MRO next.
+
+    Also keeps the code of the module's first run (the import) alive: pythonfmu compiles the
+    module's text again at every fmi2Instantiate, and the names its parser interns (an import's
+    dotted module name, and each part of it) would otherwise be new interned strings each time,
+    freed again after the run; that churn makes Python's table of interned strings double once
+    (16)."""
+    DefinedOnce._finding.add(cls)
+    if cls.__module__ not in MODULE_CODE:
+        code = sys._getframe(1).f_code
+        MODULE_CODE[cls.__module__] = (code, {sys.intern(p) for n in code.co_names for p in n.split(".")})
+
+
+# Instantiations between two searches for the MRO lists findClass leaked (15).
+# The search (gc.get_referrers) scans every object the collector tracks: 20-70 ms in a host that
+# has numpy, scipy and matplotlib loaded, at every fmi2Instantiate and fmi2Reset, which was most
+# of a short run's cost. The lists are small (one pointer per class of the MRO): leaving up to 64 of
+# them between searches costs a few kB, and every search frees all of those found.
+RELEASE_MRO_EVERY = 64
+FOUND_COUNT: dict = {}
+
+
+def found_class(cls: type) -> None:
+    """In the instance's __init__: findClass is done; free the lists of the MRO it read, every
+    :data:`RELEASE_MRO_EVERY` instantiations of the class (the first included)."""
+    if cls in DefinedOnce._finding:
+        DefinedOnce._finding.discard(cls)
+    n = FOUND_COUNT.get(cls, 0)
+    FOUND_COUNT[cls] = n + 1
+    if n % RELEASE_MRO_EVERY == 0:
+        release_mro_lists(cls, [cls, FMI2SLAVE_FOR_FIND_CLASS])
+        release_mro_lists(cls)  # a class found without finding_class (its whole MRO read)
+
+
+def class_body(namespace) -> tuple:
+    """What a class body defined, comparable between two runs of the same source (whose code
+    objects differ in their file name: pythonfmu compiles the module's text under its name)."""
+    return tuple(sorted((k, fingerprint(v)) for k, v in namespace.items()
+                        if k not in ("__classcell__", "__module__", "__qualname__")))
+
+
+def fingerprint(value) -> Any:
+    code = getattr(value, "__code__", None) or getattr(getattr(value, "__func__", None), "__code__", None)
+    if code is None and isinstance(value, type(fingerprint.__code__)):
+        code = value
+    if code is None:
+        if hasattr(value, "__dict__") and not isinstance(value, type):  # not its address-bearing repr
+            return (type(value).__qualname__, tuple(sorted((k, fingerprint(v))
+                                                           for k, v in vars(value).items())))
+        return repr(value)
+    return (code.co_code, code.co_names, code.co_varnames,
+            tuple(fingerprint(c) if hasattr(c, "co_code") else repr(c) for c in code.co_consts))
+
+
+
+class LogQueueOwner:
+    """The slaves' log queue as pythonfmu's C++ must hold it (16): a :class:`SlaveLogQueue`, which
+    the slave refers to only weakly once pythonfmu holds it (a base class of the base slave)."""
+
+    @property
+    def log_queue(self) -> list:
+        """pythonfmu's queue of messages for the importer (its ``log`` appends to it)."""
+        d = self.__dict__
+        queue = d.get("_log_queue")
+        if queue is None:
+            ref = d.get("_log_queue_ref")
+            queue = ref() if ref is not None else None
+        if queue is None:  # not set yet (or released with the instance)
+            self.log_queue = []
+            queue = d["_log_queue"]
+        return queue
+
+    @log_queue.setter
+    def log_queue(self, value: list) -> None:  # pythonfmu's __init__: self.log_queue = []
+        queue = SlaveLogQueue(value)
+        queue.owner = weakref.ref(self)
+        self.__dict__["_log_queue"] = queue
+        self.__dict__.pop("_log_queue_ref", None)
+
+    def _get_log_queue(self) -> list:
+        """What pythonfmu's C++ calls once, right after ``__init__``, and holds until it lets the
+        instance go: from then on the slave refers to the queue only weakly (16)."""
+        queue = self.log_queue
+        self.__dict__["_log_queue_ref"] = weakref.ref(queue)
+        self.__dict__.pop("_log_queue", None)
+        return queue
