@@ -142,7 +142,7 @@ def test_every_numeric_option_refuses_nonsense_in_one_line(command, option, whol
     (["sweep", "paper-T3-A3", "--param", "isolator.k=1,2", "--workers", "100000"], "--workers = 100000 is invalid"),
     (["sweep", "paper-T3-A3", "--param", "isolator.k=1,2", "--worker-timeout", "1e9"], "--worker-timeout 1000000000.0"),
     (["assess", "--duration", "1e300", "--out", "{out}"], "--duration 1e+300 s in steps of 0.1 s"),
-    (["run", "paper-T3-A3", "--step", "auto", "--tolerance", "1e300"], "--tolerance 1e+300: must be a positive number, at most 1"),
+    (["run", "paper-T3-A3", "--step", "auto", "--tolerance", "1e300"], "--tolerance 1e+300: valid is 1e-15 <= tolerance <= 1"),
     # a Dask scheduler address no client can use: one line at once (it was 63 s and a traceback)
     (["sweep", "paper-T3-A3", "--param", "isolator.k=1,2", "--executor", "dask", "--scheduler", "garbage://x"],
      "--scheduler 'garbage://x': unknown protocol 'garbage'"),

@@ -115,7 +115,7 @@ ERRORS = {
     "auto-on-libcosim": (["run", "paper-T3-A3", "--step", "auto", "--engine", "libcosim"],
                          ["--step auto runs on our master's Jacobi algorithm only"]),
     "bad-tolerance": (["run", "paper-T3-A3", "--step", "auto", "--tolerance", "0"],
-                      ["--tolerance 0.0: must be a positive number, at most 1"]),
+                      ["--tolerance 0.0: valid is 1e-15 <= tolerance <= 1"]),
     "bad-output-interval": (["run", "paper-T3-A3", "--output-interval", "0.015"],
                             ["--output-interval 0.015: must be a whole number of communication steps"]),
 }
