@@ -43,7 +43,7 @@ from .scenario.model import MAX_STEPS
 __all__ = ["DEFAULT_SCENARIO", "load", "prepare", "apply_sets", "run_bound", "run_to_folder", "run_scenario",
            "check_memory", "check_disk", "result_bytes", "csv_bytes_bound", "output_every",
            "auto_tolerance", "wants_auto_step", "DEFAULT_TOLERANCE", "MIN_TOLERANCE", "check_tolerance",
-           "adaptive_step_limit"]
+           "adaptive_step_limit", "check_isolator_cost"]
 
 
 def load(spec: str | os.PathLike | Scenario) -> Scenario:

@@ -171,7 +171,29 @@ def test_dh_is_an_offset_from_the_critical_height(fmu_dir):
 
 BAD = {
     "duration under Tp": (["assess", "--duration", "5", "--seeds", "1"], ["--duration 5 s", "peak period Tp = 9.7 s"]),
-    "zero seeds": (["assess", "--duration", "60", "--seeds", "0"], ["--seeds 0", "whole number >= 1"]),
+    "zero seeds": (["assess", "--duration", "60", "--seeds", "0"], ["--seeds 0", "whole number 1 <= N <= 100000"]),
+    # the seed list was built in memory (MemoryError traceback under 2 GB), 150000 seeds accepted
+    "2e9 seeds": (["assess", "--duration", "60", "--seeds", "2000000000"], ["--seeds 2000000000", "1 <= N <= 100000"]),
+    "150000 seeds": (["design", "--vary", "isolator.c_t=0,0.01", "--duration", "60", "--seeds", "150000"],
+                     ["--seeds 150000", "1 <= N <= 100000"]),
+    # the seeds past 32 bits: said as --seeds, not as a --set wave.seed=2147483648 the user never gave
+    "seeds past 32 bits": (["assess", "--duration", "60", "--seeds", "100", "--set", "wave.seed=2147483600"],
+                           ["--seeds 100", "wave.seed = 2147483600 to 2147483699", "beyond 2147483647"]),
+    # the messages name what the user gave: --duration (not --stop-time), the --vary value (not a --set
+    # isolator.h the design computed), no case with the phi0 perturbation the user never gave
+    "duration off the grid": (["assess", "--duration", "60", "--step", "0.07", "--seeds", "1"],
+                              ["--duration 60 s is not a whole number of steps of 0.07 s (--step)"]),
+    "stiff assess": (["assess", "--duration", "3h", "--seeds", "1", "--set", "isolator.c_t=1e6"],
+                     ["of each seed's run", "shorten --duration to at most 8.73 s"]),
+    "stiff design point": (["design", "--vary", "isolator.c_t=1e5,1e6", "--duration", "3h", "--seeds", "1"],
+                           ["--vary isolator.c_t=100000.0: component 'isolator'", "shorten --duration to at most"]),
+    "dh out of range": (["design", "--vary", "isolator.dh=0,10", "--duration", "60", "--seeds", "1"],
+                        ["--vary isolator.dh: 10.0 is out of range: valid is ", " <= dh <= "]),
+    "c_t out of range": (["design", "--vary", "isolator.c_t=-1,1", "--duration", "60", "--seeds", "1"],
+                         ["--vary isolator.c_t: -1.0 is out of range: valid is 0 <= c_t <= "]),
+    # a design's grid x seeds, bounded in its own terms (the sweep's message named --param)
+    "design runs": (["design", "--vary", "isolator.dh=0:1e-4:33285", "--duration", "60", "--seeds", "4"],
+                    ["--vary isolator.dh (33285) x --seeds 4 = 133140 runs", "at most 100000"]),
     "bad duration": (["assess", "--duration", "3 weeks"], ["--duration '3 weeks'", "3h"]),
     "unknown parameter": (["design", "--vary", "isolator.nope=1,2", "--duration", "60", "--seeds", "1"],
                           ["'nope' is not a Real parameter of the isolator", "dh"]),
@@ -196,6 +218,8 @@ def test_bad_input_is_one_line_and_no_files(case, tmp_path, capsys, fmu_dir):
     assert code == 2 and len(err.splitlines()) == 1, err
     for text in expected:
         assert text in err
+    for never in ("--param", "--set wave.seed=", "--zip", "--stop-time", "phi0=1e-09", "the case", "--set 'isolator.h"):
+        assert never not in err, err
     assert not out.exists()
 
 
@@ -238,3 +262,102 @@ def test_the_scenario_is_bound_once_per_process_its_sets_applied_once(fmu_dir, m
     run = run_bound(prepare("sea-state-5", stop_time=20.0, step=0.1, sets=[f"wave.seed={seeds[1]}"], fmu_dir=fmu_dir))
     assert rows[1]["isolator.phi:reduction"] == pytest.approx(run.summary()["outputs"]["isolator.phi"]["rms_reduction"],
                                                               abs=1e-12)
+
+
+# ----------------------------------------------------------------------------- nothing to run, nothing left
+def _barge_with_a_bad_table(tmp_path):
+    from cosim_helpers import copy_scenario
+
+    folder = copy_scenario("sea-state-5-barge", tmp_path)
+    table = folder / "resources" / "roll_rao.csv"
+    lines = table.read_text().splitlines(keepends=True)
+    first = next(i for i, line in enumerate(lines) if line[:1].isdigit())
+    cells = lines[first].split(",")
+    cells[2] = "-1"  # a negative roll amplitude: no seed can run
+    lines[first] = ",".join(cells)
+    table.write_text("".join(lines))
+    return folder
+
+
+@pytest.mark.parametrize("command", ["assess", "design"])
+def test_an_ensemble_no_case_of_which_can_run_is_refused_up_front_as_run_refuses_it(command, tmp_path, capsys,
+                                                                                    fmu_dir, monkeypatch):
+    """Every seed failed (a bad RAO table): assess started its workers, printed a table of 'nan %',
+    wrote NaN assess.json/.md/.png with a matplotlib warning, and gave the reason only in assess.csv."""
+    import rockiso.analysis.assess as assess_module
+    import rockiso.analysis.design as design_module
+
+    scenario = _barge_with_a_bad_table(tmp_path)
+    for module in (assess_module, design_module):
+        monkeypatch.setattr(module, "run_sweep", lambda *a, **k: pytest.fail("workers started"))
+    out = tmp_path / "out"
+    extra = ["--vary", "isolator.c_t=0.003,0.01"] if command == "design" else []
+    code = main([command, str(scenario), *extra, "--duration", "60", "--seeds", "2", "--out", str(out),
+                 "--fmu-dir", str(fmu_dir)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert "rao_file = 'roll_rao.csv': line" in err[0] and "valid is an amplitude >= 0" in err[0], err
+    capsys.readouterr()
+    assert main(["run", str(scenario), "--stop-time", "1", "--out", str(tmp_path / "run"),
+                 "--fmu-dir", str(fmu_dir)]) == 2
+    assert capsys.readouterr().err.strip().split(": error: ", 1)[1] == err[0].split(": error: ", 1)[1]
+    assert not out.exists()
+
+
+def test_no_report_is_written_of_an_ensemble_every_case_of_which_failed():
+    from rockiso.analysis.assess import check_some_ran
+    from rockiso.errors import RockisoError
+
+    with pytest.raises(RockisoError, match=r"every one of the 2 seeds failed, the first with: RockisoError: x"):
+        check_some_ran([{"error": "RockisoError: x"}, {"error": "RockisoError: y"}], "seeds")
+    check_some_ran([{"error": "RockisoError: x"}, {"error": ""}], "seeds")  # one ran: reported
+
+
+def test_an_assessment_removes_every_stale_temporary_of_its_folder(fmu_dir, tmp_path, capsys):
+    """Killed runs leave .<file>.<random>.part and its .lock: the assessment's own (assess.json)
+    were never removed, and a stale .sweep.csv.*.part lost only its .part, not its .lock."""
+    out = tmp_path / "a"
+    argv = ["assess", "--duration", "20", "--seeds", "1", "--out", str(out), "--fmu-dir", str(fmu_dir)]
+    assert main(argv) == 0
+    stale = [f".{name}.0123456789ab{suffix}" for name in ("assess.json", "assess.png", "sweep.csv", "sweep.json")
+             for suffix in (".part", ".lock")]
+    for name in stale:
+        (out / name).write_text("left by a killed run")
+    capsys.readouterr()
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "rockiso assess: nothing to run: all 1 cases are done" in err, err  # named after the command given
+    assert "rockiso sweep:" not in err
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == [".sweep.lock"]
+
+
+def test_an_assessment_runs_a_component_with_any_name_a_scenario_may_give_it(fmu_dir, tmp_path, capsys):
+    """A component named w"a,v&<>'$e runs (rockiso run), but assess and sweep refused it as a
+    malformed --set: every case's sets named it."""
+    from xml.sax.saxutils import quoteattr
+
+    from cosim_helpers import copy_scenario
+    from rockiso.scenario import SSD_NAME
+
+    name = "w\"a,v&<>'$e"
+    folder = copy_scenario("sea-state-5", tmp_path)
+    ssd = folder / SSD_NAME
+    text = ssd.read_text()
+    for attribute in ("name", "startElement", "endElement"):
+        text = text.replace(f'{attribute}="wave"', f"{attribute}={quoteattr(name)}")
+    ssd.write_text(text)
+    a = assess(prepare(folder, fmu_dir=fmu_dir), ensemble=Ensemble(20.0, 1, 0.1), sets=[f"{name}.Hs=3.0"],
+               options=BatchOptions(workers=1))
+    assert not a.failed and math.isfinite(a.rows[0]["isolator.phi:reduction"]), a.rows
+
+
+def test_a_large_design_says_at_once_that_it_checks_its_points(fmu_dir, tmp_path, monkeypatch):
+    """A 99,855-case design grid spent minutes checking its cases before its first line."""
+    import rockiso.analysis.design as design_module
+
+    events = []
+    monkeypatch.setattr(design_module, "run_sweep", lambda *a, **k: pytest.fail("checked: enough"))
+    with pytest.raises(BaseException):
+        design(prepare("sea-state-5", fmu_dir=fmu_dir), ["isolator.c_t=0.003:0.03:1200"],
+               ensemble=Ensemble(20.0, 1, 0.1), options=BatchOptions(events=events.append))
+    assert events and events[0].kind == "checking" and "1200 design points" in events[0].message

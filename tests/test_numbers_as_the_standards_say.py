@@ -235,3 +235,14 @@ def test_a_design_axis_value_with_non_standard_digits_is_refused_before_any_work
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "--vary" in err[0] and "xs:double" in err[0], err
     assert not out.exists()
+
+
+def test_a_zipped_sweep_is_bounded_like_a_grid():
+    """--zip had no case limit: two axes of 100,001 listed values each were 100,001 cases."""
+    from rockiso.sweep import MAX_CASES, make_cases, parse_axis
+
+    values = ",".join(str(i) for i in range(MAX_CASES + 1))
+    axes = [parse_axis(f"isolator.k={values}"), parse_axis(f"isolator.c={values}")]
+    with pytest.raises(RockisoError, match=r"--zip: %d cases .*at most %d" % (MAX_CASES + 1, MAX_CASES)):
+        make_cases(axes, "zip")
+    assert len(make_cases([parse_axis("isolator.k=1,2,3"), parse_axis("isolator.c=4,5,6")], "zip")) == 3

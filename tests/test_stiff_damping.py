@@ -172,3 +172,14 @@ def test_frf_refuses_a_damper_too_stiff_for_its_sweep_before_it_starts(capsys, f
     # 30 periods at each of 0.05, 0.108, 0.232, 0.5 Hz (4 log-spaced, the defaults 0.05-0.5 Hz): 1068 s
     assert "about 7.3e+08 evaluations for the 1068 s that a direction of the sweep simulates at least" in err[0]
     assert "so that a direction simulates at most 87.4 s" in err[0], err[0]
+
+
+def test_a_sweep_case_refused_up_front_is_named_as_the_case_given(tmp_path, capsys, fmu_env):
+    """A case's value out of range was said as a --set the user never wrote (--set 'isolator.k=-1')."""
+    from rockiso.cli import main
+
+    code = main(["sweep", "paper-T3-A3", "--param", "isolator.k=-1,1", "--out", str(tmp_path / "s")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert err[0] == ("rockiso sweep: error: the case isolator.k=-1: k = -1.0 N/m is out of range: valid is "
+                      "0 N/m <= k <= 1e+08 N/m (QzsIsolator.fmu, component 'isolator')"), err

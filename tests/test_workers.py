@@ -76,7 +76,12 @@ def _commands(fmu_dir, out: Path) -> dict[str, list[str]]:
            "--f-max", "1.0", "--fmu-dir", str(fmu_dir)]
     cal = ["calibrate", "--params", "c_paper", "--target", "experiment", "--workers", "2"]
     sweep = ["sweep", "paper-fig12", "--stop-time", str(STOP), "--workers", "2", "--fmu-dir", str(fmu_dir)]
+    ens = ["--duration", "60", "--workers", "2", "--fmu-dir", str(fmu_dir)]
     return {
+        "assess": (["assess", *ens, "--seeds", "12", "--out", str(out)],
+                   ["assess", *ens, "--seeds", "1", "--out", str(out) + "-next"]),
+        "design": (["design", *ens, "--vary", "isolator.c_t=0.003:0.03:6", "--seeds", "2", "--out", str(out)],
+                   ["design", *ens, "--vary", "isolator.c_t=0.003,0.01", "--seeds", "1", "--out", str(out) + "-next"]),
         "frf": (frf + ["--points", "60", "--out", str(out)], frf + ["--points", "2", "--out", str(out) + "-next"]),
         "calibrate": (cal + ["--periods", "40", "--out", str(out)],
                       cal + ["--periods", "8", "--out", str(out) + "-next"]),
@@ -111,7 +116,7 @@ def _busy(command: str, tmpdir: Path, out: Path, pid: int):
     """A condition that holds once the command's workers are doing its work (not just starting)."""
     if command == "frf":  # its FMUs come from the engine's reuse (the cache): nothing in TMPDIR
         return lambda: _fmu_loaded(pid)
-    if command == "sweep":
+    if command in ("sweep", "assess", "design"):
         return lambda: (out / "sweep.csv").is_file() and len((out / "sweep.csv").read_text().splitlines()) >= 2
     return None  # calibrate: its workers hold no file; started is all a test can see
 
@@ -160,7 +165,8 @@ _WORDS = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated"}
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("command, moment", [("frf", "starting"), ("frf", "busy"), ("calibrate", "starting"),
-                                             ("sweep", "starting"), ("sweep", "busy")])
+                                             ("sweep", "starting"), ("sweep", "busy"), ("assess", "busy"),
+                                             ("design", "busy")])
 def test_a_signal_at_any_moment_stops_cleanly_with_its_exit_code(command, moment, sig, fmu_dir, tmp_path):
     """SIGINT as a terminal sends it (to the whole process group: the workers get it too), SIGTERM
     to the parent only; "starting": as soon as a worker process exists (still importing), "busy": once
@@ -182,7 +188,10 @@ def test_a_signal_at_any_moment_stops_cleanly_with_its_exit_code(command, moment
     assert "Traceback" not in err and "Error" not in err, err
     assert p.returncode == (130 if sig == signal.SIGINT else 143), err
     assert err.strip().splitlines()[-1].startswith(f"rockiso {command}: "), err
-    if command != "sweep":  # the sweep says where its finished cases are instead
+    if command in ("sweep", "assess", "design") and moment == "busy":  # where the finished cases are
+        assert err.strip().splitlines()[-1].startswith(f"rockiso {command}: {_WORDS[sig]}: "), err
+        assert "run the same command again" in err.strip().splitlines()[-1], err
+    elif command != "sweep":
         assert err.strip().splitlines()[-1] == f"rockiso {command}: {_WORDS[sig]}", err
     assert sorted(p.name for p in tmpdir.iterdir()) == []
 
@@ -245,3 +254,16 @@ def _orphans(tmpdir: Path) -> list[psutil.Process]:
         except psutil.Error:
             pass
     return out
+
+
+def test_a_sweep_on_a_local_dask_cluster_leaves_nothing_in_tmpdir(fmu_dir, tmp_path):
+    """Dask's workers put dask-scratch-space/ into $TMPDIR and never remove it; it goes into a locked
+    temporary folder of the sweep's, removed at its end (and by the next run after a kill)."""
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    r = subprocess.run([sys.executable, "-m", "rockiso", "sweep", "paper-T3-A3", "--param", "isolator.k=150,250",
+                        "--stop-time", "1", "--executor", "dask", "--workers", "1", "--fmu-dir", str(fmu_dir),
+                        "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=600,
+                       env=dict(os.environ, TMPDIR=str(tmpdir)), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in tmpdir.iterdir()) == []

@@ -41,18 +41,19 @@ from ..errors import RockisoError
 from ..files import atomic_write_files, json_bytes
 from ..provenance import provenance
 from ..models.ensemble_stats import band_edge, drift_fraction, gumbel_mpm, percentiles, welch_psd
-from ..models.xsd_numbers import parse_double
+from ..models.xsd_numbers import INT32_MAX, parse_double
 from ..plots import assess_figure, png
 from ..quantities import is_platform_angle
-from ..run import apply_sets, prepare, run_bound
+from ..run import apply_sets, check_isolator_cost, prepare, run_bound
 from ..scenario import parse_value
 from ..scenario.model import MAX_STEPS
-from ..sweep.cases import SweepAxis
+from ..sweep.cases import MAX_CASES, SweepAxis
 from ..sweep.options import BatchOptions
 from ..sweep.runner import run_sweep
 from . import short_term_figures
 
-__all__ = ["AssessSink", "Assessment", "assess", "assess_case", "verdict", "parse_duration",
+__all__ = ["AssessSink", "Assessment", "assess", "assess_case", "verdict", "parse_duration", "check_runs",
+           "check_some_ran",
            "DEFAULT_DURATION", "DEFAULT_SEEDS", "DEFAULT_STEP", "SHORT_DURATION", "PERTURBATION",
            "Ensemble", "prepare_assessment", "EV_BLOCKS", "CURVE_POINTS", "SPECTRUM_BANDS", "DRIFT_LIMIT",
            "DEFAULT_TRAVEL_LIMIT_DEG"]
@@ -544,8 +545,9 @@ class Ensemble:
     def checked(self) -> "Ensemble":
         """The ensemble with its duration in seconds, or RockisoError naming the option out of range."""
         seeds, step = self.seeds, self.step
-        if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-            raise RockisoError(f"--seeds {seeds!r}: valid is a whole number >= 1 (independent sea realisations)")
+        if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_CASES:
+            raise RockisoError(f"--seeds {seeds!r}: valid is a whole number 1 <= N <= {MAX_CASES} (independent sea "
+                               f"realisations, one case each of the sweep that runs them)")
         duration = parse_duration(self.duration)
         if step is not None and not (math.isfinite(step) and step > 0):
             raise RockisoError(f"--step {step!r}: valid is a positive number of seconds")
@@ -561,10 +563,20 @@ def prepare_assessment(scenario, ensemble: Ensemble, sets=()):
     experiment and ``sets`` applied here without binding again) or what ``prepare`` takes."""
     ens = ensemble.checked()
     duration = ens.duration
-    if isinstance(scenario, BoundScenario):
-        bound = apply_sets(scenario.with_experiment(duration, ens.step), sets)
-    else:
-        bound = prepare(scenario, stop_time=duration, step=ens.step, sets=list(sets))
+    if not isinstance(scenario, BoundScenario):
+        scenario = prepare(scenario)
+    start = float(scenario.scenario.start_time)  # each run lasts --duration from the scenario's start
+    step = float(ens.step or scenario.scenario.step_size)
+    n = round(duration / step)
+    if n < 1 or abs(n * step - duration) > 1e-9 * max(1.0, duration):
+        raise RockisoError(f"--duration {duration:g} s is not a whole number of steps of {step:g} s (--step): "
+                           f"valid is a multiple of the step, e.g. {max(n, 1) * step:g} s")
+    try:
+        bound = scenario.with_experiment(start + duration, ens.step)
+    except RockisoError as exc:  # said as --duration, the option an assessment has (not --stop-time)
+        why = str(exc).split(": ", 1)[-1]
+        raise RockisoError(f"--duration {duration:g} s{f' --step {ens.step:g}' if ens.step else ''}: {why}") from None
+    bound = apply_sets(bound, sets)
     lay = layout(bound)
     mode = parameter_value(bound, lay.wave, "mode") if "mode" in bound.component(lay.wave).variables else 3
     if mode != 3:
@@ -576,8 +588,27 @@ def prepare_assessment(scenario, ensemble: Ensemble, sets=()):
                            f"valid is at least one peak period (a sea state is assessed over 3 h)")
     if duration < bound.scenario.step_size * 16:
         raise RockisoError(f"--duration {duration:g} s: valid is at least 16 steps of {bound.scenario.step_size:g} s")
+    check_isolator_cost(bound, duration, "of each seed's run", "shorten --duration to at most")
     seed0 = int(parameter_value(bound, lay.wave, "seed") or 0)
+    if seed0 + ens.seeds - 1 > INT32_MAX:  # said in the user's terms, not as a --set of a seed never given
+        raise RockisoError(f"--seeds {ens.seeds}: the seeds run from {lay.wave}.seed = {seed0} to {seed0 + ens.seeds - 1}, "
+                           f"beyond {INT32_MAX}, the largest FMI Integer: fewer seeds, or a lower {lay.wave}.seed")
     return bound, lay, [seed0 + i for i in range(ens.seeds)], ens
+
+
+def check_runs(bound: BoundScenario) -> None:
+    """Run ``bound``'s first communication step here, as ``rockiso run`` would: what no case could
+    run (a table the FMU refuses, a parameter refused at initialization) is one line, RockisoError,
+    before a worker starts or a report of nothing is written."""
+    scn = bound.scenario
+    run_bound(bound.with_experiment(scn.start_time + scn.step_size, None), progress=False)
+
+
+def check_some_ran(rows: list[dict], what: str) -> None:
+    """RockisoError with the first error when every one of ``rows`` failed: no report of nothing
+    (NaN figures and an empty plot) is written for them."""
+    if rows and all(r.get("error") for r in rows):
+        raise RockisoError(f"every one of the {len(rows)} {what} failed, the first with: {rows[0]['error']}")
 
 
 def assess(scenario, *, ensemble: Ensemble | None = None, sets=(), sensitivity: bool = True,
@@ -597,8 +628,10 @@ def assess(scenario, *, ensemble: Ensemble | None = None, sets=(), sensitivity: 
     out = options.out_path
     if out is not None:
         _check_out(out)
+    check_runs(bound)
     res = run_sweep(bound, axes, mode="zip", case_function=assess_case, own_files=ASSESS_FILES, options=options)
     rows = sorted(res.rows, key=lambda r: r["case"])
+    check_some_ran(rows, "seeds")
     a = Assessment(bound.scenario.name, ens.duration, bound.scenario.step_size, seed_values, list(sets), rows,
                    lay.platform, lay.phi, {"executor": options.executor, "workers": res.info.get("workers"),
                                            "resumed": res.info.get("resumed", 0),

@@ -24,12 +24,13 @@ from ..binding import BoundScenario
 from ..errors import RockisoError
 from ..models.xsd_numbers import parse_double
 from ..provenance import provenance
-from ..run import prepare
-from ..sweep.cases import SweepAxis, parse_axis
-from ..sweep.options import BatchOptions
-from ..sweep.runner import run_sweep
+from ..run import check_isolator_cost, prepare
+from ..sweep.cases import MAX_CASES, SweepAxis, parse_axis
+from ..sweep.options import BatchOptions, SweepEvent
+from ..sweep.runner import MANY_CASES, run_sweep
 from ..scenario import parse_set
-from .assess import DEFAULT_TRAVEL_LIMIT_DEG, SHORT_DURATION, Ensemble, parameter_value, prepare_assessment, run_figures
+from .assess import (DEFAULT_TRAVEL_LIMIT_DEG, SHORT_DURATION, Ensemble, check_runs, check_some_ran, parameter_value,
+                     prepare_assessment, run_figures)
 
 __all__ = ["Design", "design", "design_case", "recommend", "Recommendation", "DEFAULT_THRESHOLD",
            "DEFAULT_TRAVEL_LIMIT_DEG", "DEFAULT_DESIGN_SEEDS", "critical_height",
@@ -137,6 +138,15 @@ def _axes(bound, lay, vary: list[str]) -> tuple[list[_Axis], float]:
     if DH in pars and fixed is not None:
         raise RockisoError(f"--vary {iso}.dh: {fixed.origin or 'the scenario'} fixes {iso}.h = {fixed.value!r} m, "
                            f"which dh would contradict: vary {iso}.h, or state the load height as {iso}.dh")
+    for a in axes:  # every value within its FMU variable's range, said as the --vary the user gave
+        v = bc.variables.get(a.par)
+        lo = None if v is None or v.min is None else float(v.min)
+        hi = None if v is None or v.max is None else float(v.max)
+        for given, fmu in zip(a.values, a.fmu_values):
+            x = float(fmu)
+            if (lo is not None and x < lo) or (hi is not None and x > hi):
+                valid = f"{'' if lo is None else f'{lo:g} <= '}{a.par}{'' if hi is None else f' <= {hi:g}'} {a.unit}"
+                raise RockisoError(f"--vary {a.name}: {given!r} is out of range: valid is {valid.rstrip()}")
     return axes, h_c
 
 
@@ -434,6 +444,11 @@ def design(scenario, vary: list[str], *, ensemble: Ensemble | None = None, sets=
     duration = ens.duration
     axes, h_c = _axes(bound, lay, list(vary))
     _check_sets(axes, lay.isolator, sets)
+    runs = math.prod(len(a.values) for a in axes) * len(seed_values)
+    if runs > MAX_CASES:  # said in design's terms (the sweep would name --param)
+        grid = " x ".join(f"{a.name} ({len(a.values)})" for a in axes)
+        raise RockisoError(f"--vary {grid} x --seeds {len(seed_values)} = {runs} runs; a design runs at most "
+                           f"{MAX_CASES}: fewer values or seeds")
     sweep_axes = [SweepAxis(f"{lay.isolator}.{a.par}", tuple(a.fmu_values))
                   for a in axes] + [SweepAxis(f"{lay.wave}.seed", tuple(str(s) for s in seed_values))]
     out = options.out_path
@@ -441,9 +456,22 @@ def design(scenario, vary: list[str], *, ensemble: Ensemble | None = None, sets=
         for name in DESIGN_FILES[:-1]:
             if (out / name).is_dir():
                 raise RockisoError(f"--out {out}: {out / name} is a folder")
+    points_n = math.prod(len(a.values) for a in axes)
+    if points_n >= MANY_CASES:  # a line at once: this takes up to a few ms a point
+        options.emit(SweepEvent("checking", -1, f"checking the {points_n} design points before any of them runs"))
+    for point in itertools.product(*(zip(a.values, a.fmu_values) for a in axes)):  # a stiff damper, said as --vary
+        point_sets = [f"{lay.isolator}.{a.par}={fmu}" for a, (_, fmu) in zip(axes, point)]
+        try:
+            check_isolator_cost(bound.with_sets(point_sets), duration, "of each seed's run",
+                                "shorten --duration to at most")
+        except RockisoError as exc:
+            given = ", ".join(f"{a.name}={v!r}" for a, (v, _) in zip(axes, point))
+            raise RockisoError(f"--vary {given}: {exc}") from None
+    check_runs(bound)
     res = run_sweep(bound, sweep_axes, mode="grid", case_function=design_case, own_files=DESIGN_FILES,
                     options=options)
     rows = sorted(res.rows, key=lambda r: r["case"])
+    check_some_ran(rows, "runs of the design")
     deg = 180.0 / math.pi
     shape = tuple(len(a.values) for a in axes)
     n_seeds = len(seed_values)

@@ -99,8 +99,8 @@ def _run(args) -> int:
             return _interrupted(args.command)
         print(f"rockiso {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        return _interrupted(args.command)
+    except KeyboardInterrupt as exc:  # a batch's SweepInterrupted says what it kept
+        return _interrupted(args.command, getattr(exc, "message", None))
     except BrokenPipeError:
         # the reader went away (rockiso list | head): not an error of ours; silence the final flush
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -119,9 +119,13 @@ def _command_named(argv) -> str | None:
     return next((a for a in args if a in names), None)
 
 
-def _interrupted(command: str | None) -> int:
+def _interrupted(command: str | None, message: str | None = None) -> int:
+    """The one line and the exit code of a command stopped by SIGINT (130) or SIGTERM (143), for
+    every command alike; ``message`` (a batch's: what it kept) replaces the bare word."""
     sig = signals.received() or signal.SIGINT
     what = "terminated" if sig == signal.SIGTERM else "interrupted"
+    if message:
+        what = message if sig != signal.SIGTERM else message.replace("interrupted:", "terminated:", 1)
     print(f"rockiso {command}: {what}" if command else f"rockiso: {what}", file=sys.stderr)
     return signals.EXIT_CODES.get(sig, INTERRUPTED)
 

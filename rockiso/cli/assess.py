@@ -87,18 +87,13 @@ def scenario_and_out(args, command: str):
 def run(args) -> int:
     # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..analysis.assess import assess
-    from ..sweep.options import SweepInterrupted
     from ..files import json_bytes
-    from . import INTERRUPTED
 
     warn_travel_limit(args.travel_limit)
     bound, out, options = scenario_and_out(args, "assess")
-    try:
-        a = assess(bound, ensemble=ensemble(args), sets=args.set, travel_limit_deg=args.travel_limit,
-                   options=options)
-    except SweepInterrupted as exc:
-        print(f"rockiso assess: {exc.message}", file=sys.stderr)
-        return INTERRUPTED
+    # an interruption (SweepInterrupted) is the command line's: rockiso.cli says what was kept, 130/143
+    a = assess(bound, ensemble=ensemble(args), sets=args.set, travel_limit_deg=args.travel_limit,
+               options=options)
     if args.json:
         sys.stdout.write(json_bytes(a.summary()).decode() + "\n")
     else:

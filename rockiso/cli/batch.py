@@ -32,7 +32,7 @@ def batch_options(args: argparse.Namespace, out) -> BatchOptions:
         raise RockisoError("--scheduler needs --executor dask")
     options = BatchOptions(executor=args.executor, workers=args.workers, scheduler=args.scheduler,
                            worker_timeout=args.worker_timeout, restart=args.restart, out=out,
-                           progress=case_progress(), events=log_event)
+                           progress=case_progress(), events=event_log(getattr(args, "command", None) or "sweep"))
     options.check()
     return options
 
@@ -49,7 +49,14 @@ def case_progress():
     return show
 
 
-def log_event(event: SweepEvent) -> None:
-    """What the user should hear while a batch runs (the table comes at the end)."""
-    if event.kind in ("retry", "resumed") or (event.kind == "failed" and "WorkerLost" in event.message):
-        print(f"rockiso sweep: {event.message}", file=sys.stderr, flush=True)
+def event_log(command: str):
+    """log(event): what the user of ``rockiso COMMAND`` should hear while its batch runs (the table
+    comes at the end), each line named after the command the user gave (assess's resume lines began
+    "rockiso sweep:")."""
+    def log(event: SweepEvent) -> None:
+        if event.kind in ("retry", "resumed", "checking") or (event.kind == "failed" and "WorkerLost" in event.message):
+            print(f"rockiso {command}: {event.message}", file=sys.stderr, flush=True)
+    return log
+
+
+log_event = event_log("sweep")  # (the sweep command's; kept for callers of the old name)

@@ -42,19 +42,14 @@ def register(subparsers) -> None:
 def run(args) -> int:
     # imported here, not at the top: start-up time (the command line imports every command's module)
     from ..analysis.design import design
-    from ..sweep.options import SweepInterrupted
     from ..files import json_bytes
-    from . import INTERRUPTED
     from .assess import ensemble, scenario_and_out
 
     warn_travel_limit(args.travel_limit)
     bound, out, options = scenario_and_out(args, "design")
-    try:
-        d = design(bound, args.vary, ensemble=ensemble(args), sets=args.set, threshold=args.threshold,
-                   travel_limit_deg=args.travel_limit, options=options)
-    except SweepInterrupted as exc:
-        print(f"rockiso design: {exc.message}", file=sys.stderr)
-        return INTERRUPTED
+    # an interruption (SweepInterrupted) is the command line's: rockiso.cli says what was kept, 130/143
+    d = design(bound, args.vary, ensemble=ensemble(args), sets=args.set, threshold=args.threshold,
+               travel_limit_deg=args.travel_limit, options=options)
     if args.json:
         sys.stdout.write(json_bytes(d.summary()).decode() + "\n")
     else:

@@ -36,12 +36,9 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     # the API is imported here, not at the top: every command module is imported at start-up
-    from . import INTERRUPTED
-    from .. import signals
     from ..run import prepare
     from ..scenario.archive import safe_file_name
     from ..sweep.cases import make_cases, parse_axis
-    from ..sweep.options import SweepInterrupted
     from ..sweep.runner import run_sweep
     from ..sweep.store import check_out
 
@@ -53,11 +50,8 @@ def run(args) -> int:
     check_out(out)  # what can be checked before the FMUs are built, first
     make_cases(axes, mode)
     bound = prepare(scn, stop_time=args.stop_time, step=args.step, sets=args.set, fmu_dir=args.fmu_dir)
-    try:
-        res = run_sweep(bound, axes, mode=mode, metric=args.metric, options=options)
-    except SweepInterrupted as exc:
-        print(f"rockiso sweep: {exc.message}", file=sys.stderr)
-        return signals.EXIT_CODES.get(signals.received(), INTERRUPTED)  # 143 after SIGTERM
+    # an interruption (SweepInterrupted) is the command line's: rockiso.cli says what was kept, 130/143
+    res = run_sweep(bound, axes, mode=mode, metric=args.metric, options=options)
     print(res.markdown())
     print("wrote " + ", ".join(str(p) for p in res.paths.values()))
     if res.failed:

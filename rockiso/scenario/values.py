@@ -52,7 +52,9 @@ def format_value(type_: str, value) -> str:
     return str(value)
 
 
-_SET_RE = re.compile(r"^([A-Za-z_][\w-]*)\.([A-Za-z_][\w.\[\]]*)=(.*)$")
+# the component: any name a scenario may give one (anything but a dot: rockiso.scenario.reader), so
+# that every component that runs can be --set (and swept, assessed) by its name
+_SET_RE = re.compile(r"^([^.]+)\.([A-Za-z_][\w.\[\]]*)=(.*)$", re.DOTALL)
 
 
 def parse_set(text: str) -> tuple[str, str, str]:

@@ -92,6 +92,10 @@ def make_cases(axes: list[SweepAxis], mode: str = "grid") -> list[dict[str, str]
         if len(lengths) != 1:
             raise RockisoError("--zip needs axes of equal length; got " +
                                ", ".join(f"{a.name}: {len(a.values)}" for a in axes))
+        count = len(axes[0].values)
+        if count > MAX_CASES:
+            raise RockisoError(f"--zip: {count} cases (one per value of each axis); a sweep runs at most "
+                               f"{MAX_CASES}")
         combos = zip(*(a.values for a in axes))
     else:
         raise RockisoError(f"sweep mode {mode!r}: valid is 'grid' or 'zip'")

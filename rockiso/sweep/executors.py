@@ -10,6 +10,7 @@ import warnings
 from dataclasses import dataclass
 
 from ..errors import RockisoError
+from ..files import TempFolder
 from ..workers import WorkerPool
 from .options import SweepEvent, check_scheduler_address
 from .worker import TEMP_PREFIXES, keep_archive, pool_case, run_case
@@ -85,7 +86,7 @@ class DaskCluster:
             from distributed import Client, LocalCluster, as_completed
         except ImportError:
             raise RockisoError("executor 'dask' needs dask.distributed: pip install 'rockiso[dask]'") from None
-        self.cluster = None
+        self.cluster = self.scratch = self.config = None
         if scheduler:
             check_scheduler_address(scheduler)
             timeout = _dask_connect_timeout()
@@ -98,11 +99,21 @@ class DaskCluster:
                                    f"distributed.comm.timeouts.connect, e.g. "
                                    f"DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT=60s)") from None
         else:
+            import dask  # (the optional extra, as above)
+
             # a local cluster on loopback; one thread per worker: pythonfmu FMUs share their process's
-            # interpreter, so two tasks must not run in one worker process at once
-            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                        host="127.0.0.1", dashboard_address=":0")
-            self.client = Client(self.cluster, set_as_default=False)
+            # interpreter, so two tasks must not run in one worker process at once. Its workers' scratch
+            # space (dask-scratch-space/, which Dask leaves in $TMPDIR for good) goes into a locked
+            # temporary folder of ours: removed at close, or by the next run after a kill.
+            self.scratch = TempFolder("rockiso-dask-")
+            self.config = dask.config.set({"temporary-directory": str(self.scratch.path)})
+            try:
+                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                            host="127.0.0.1", dashboard_address=":0")
+                self.client = Client(self.cluster, set_as_default=False)
+            except BaseException:
+                self._release_scratch()
+                raise
         self.digest = digest
         self.ac = as_completed([], loop=self.client.loop, with_results=False)
         self.jobs: dict[str, dict] = {}
@@ -151,8 +162,19 @@ class DaskCluster:
         try:
             self.client.close()  # releases our futures: the scheduler drops the cases not done
         finally:
-            if self.cluster is not None:
-                self.cluster.close()
+            try:
+                if self.cluster is not None:
+                    self.cluster.close()
+            finally:
+                self._release_scratch()
+
+    def _release_scratch(self) -> None:
+        if self.config is not None:
+            self.config.__exit__(None, None, None)  # Dask's temporary-directory as it was
+            self.config = None
+        if self.scratch is not None:
+            self.scratch.cleanup()
+            self.scratch = None
 
 
 def _identity(x):

@@ -31,7 +31,8 @@ MAX_WORKER_TIMEOUT = 86400.0
 class SweepEvent:
     """What happens to the cases, for a caller's log: ``kind`` is "started" (local pool only: a
     worker process took the case; ``pid`` is that process), "finished", "failed" (recorded with an
-    error), "retry" (its worker died; run once more), or "resumed" (``case`` -1: the message says
+    error), "retry" (its worker died; run once more), "checking" (``case`` -1: many cases are being
+    checked before the first runs), or "resumed" (``case`` -1: the message says
     how many cases an earlier sweep.csv already holds)."""
 
     kind: str

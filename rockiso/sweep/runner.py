@@ -61,6 +61,9 @@ __all__ = ["run_sweep", "valid_metrics", "check_metric", "MAX_ATTEMPTS"]
 
 #: Figures that exist only for the platform angles, and only when the scenario has a base angle.
 REDUCTIONS = ("reduction", "rms_reduction")
+#: From this many cases on, a sweep says that it is checking them before it runs the first (about
+#: 0.2-2 ms a case: the sets applied, the damper's cost estimated once per parameter set).
+MANY_CASES = 1000
 #: A case is run at most this often when its worker dies under it (the first run and one retry).
 MAX_ATTEMPTS = 2
 
@@ -131,12 +134,18 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", metric: st
         check_out(out, own_files)
     cases = make_cases(axes, mode)
     base = scenario if isinstance(scenario, BoundScenario) else prepare(scenario)
+    if len(cases) >= MANY_CASES:  # a line at once: checking 1e5 cases takes a minute or more
+        options.emit(SweepEvent("checking", -1, f"checking the {len(cases)} cases before any of them runs"))
     for case in cases:  # every case's sets applied here: all --param errors before any run
-        bound_case = base.with_sets(case_sets(case))
-        try:  # and a damper too stiff to run
-            check_isolator_cost(bound_case)
+        sets = case_sets(case)
+        try:
+            check_isolator_cost(base.with_sets(sets))  # and a damper too stiff to run
         except RockisoError as exc:
-            raise RockisoError(f"the case {', '.join(case_sets(case))}: {exc}") from None
+            # named as the case the caller gave, not as a --set it never wrote
+            why = str(exc)
+            for text in sets:
+                why = why.replace(f"--set {text!r}: ", "", 1)
+            raise RockisoError(f"the case {', '.join(sets)}: {why}") from None
     check_metric(metric, base)
     if out is not None:  # the room its files take, now that the cases and the outputs are known
         check_writable_folder(out, f"--out {out}", sweep_bytes(len(cases), base),
@@ -150,7 +159,8 @@ def run_sweep(scenario, axes: list[SweepAxis], *, mode: str = "grid", metric: st
     if case_function is not None:
         definition["case_function"] = function_name(case_function)
     run = _SweepRun(base=base, cases=cases, axes=list(axes), definition=definition, digest=digest,
-                    options=options, out=out, metric=metric, case_function=case_function)
+                    options=options, out=out, metric=metric, case_function=case_function,
+                    own_files=tuple(own_files))
     try:
         return run.run()
     finally:
@@ -171,6 +181,7 @@ class _SweepRun:
     out: Path | None
     metric: str | None
     case_function: CaseFunction | None
+    own_files: tuple[str, ...] = ()  # the files of the command around the sweep (their stale temporaries go too)
     lock: object = None  # the open out/.sweep.lock while this sweep holds the folder
     made_out: bool = False  # this sweep made the folder out
     done: dict = field(default_factory=dict)  # case index -> row
@@ -180,7 +191,7 @@ class _SweepRun:
     def __post_init__(self) -> None:
         # the folder is locked while this sweep reads and writes it (made only when the first file is written)
         if self.out is not None and self.out.is_dir():
-            self.lock = lock_out(self.out)
+            self.lock = lock_out(self.out, self.own_files)
 
     def unlock(self) -> None:
         if self.lock is not None:
@@ -259,7 +270,7 @@ class _SweepRun:
         out = self.out
         if self.lock is None:
             self.made_out = not out.exists()
-            self.lock = lock_out(out)
+            self.lock = lock_out(out, self.own_files)
         try:
             files.atomic_write_bytes(out / "sweep.json", self.result.summary_bytes())
             if self.options.restart:

@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 
 from ..errors import RockisoError
-from ..files import LOCK_SUFFIX, TEMP_SUFFIX, check_writable_folder
+from ..files import LOCK_SUFFIX, TEMP_SUFFIX, check_writable_folder, clean_stale_beside, glob_escape
 from ..scenario.values import parse_double, value_as_number
 from .cases import SweepAxis
 
@@ -228,10 +228,11 @@ def resume_rows(out: Path, definition: dict, cases: list[dict], axes: list[Sweep
     return rows
 
 
-def lock_out(out: Path):
+def lock_out(out: Path, own_files: tuple[str, ...] = ()):
     """Hold ``out/.sweep.lock`` (an advisory lock the system drops when the process ends, however it
     ends) so that two sweeps never write into one folder at once; remove the temporary files a killed
-    sweep left there. The open lock file is returned: the lock lasts as long as it is open."""
+    sweep (or the command around it: ``own_files``) left there, with their locks. The open lock file
+    is returned: the lock lasts as long as it is open."""
     if fcntl is None:  # pragma: no cover - not on Windows
         return None
     try:
@@ -245,9 +246,13 @@ def lock_out(out: Path):
         f.close()
         raise RockisoError(f"--out {out}: another sweep is writing there; wait for it, or choose another "
                            f"--out") from None
-    for name in ("sweep.csv", "sweep.json", "sweep.png"):
-        for stale in out.glob(f".{name}.*{TEMP_SUFFIX}"):
-            stale.unlink(missing_ok=True)
+    for name in ("sweep.csv", "sweep.json", "sweep.png", *own_files):
+        clean_stale_beside(out / name)  # .<name>.*.part and its .lock, unless a live process holds it
+        # one without a lock (an older rockiso's, or killed before it took one): whoever writes here
+        # holds a lock on it, so it is a leftover, however recent
+        for stale in out.glob(f".{glob_escape(name)}.*{TEMP_SUFFIX}"):
+            if not Path(str(stale)[:-len(TEMP_SUFFIX)] + LOCK_SUFFIX).exists() and stale.is_file():
+                stale.unlink(missing_ok=True)
     return f
 
 
