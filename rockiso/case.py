@@ -178,8 +178,13 @@ def with_rao(scenario: Scenario, path: str | os.PathLike, component: str | None 
         raise RockisoError(f"{RAO_OPTION} {shown}: component '{component}' is not a {SEA_MODEL}; the "
                            f"seas are {', '.join(seas) or 'none'}")
     file = Path(path).expanduser()
-    if not file.is_file():
-        why = "is a folder" if file.is_dir() else "no such file"
+    try:  # an OS error on the user's name (too long, a NUL) is one line naming the option
+        kind = "file" if file.is_file() else "folder" if file.is_dir() else "other" if file.exists() else None
+    except (OSError, ValueError) as exc:
+        raise RockisoError(f"{RAO_OPTION} {shown if len(shown) <= 80 else shown[:60] + '...'}: cannot be looked up "
+                           f"({getattr(exc, 'strerror', None) or exc}); valid is a roll RAO table file") from None
+    if kind != "file":
+        why = {"folder": "is a folder", "other": "is not a regular file (a device, a pipe?)"}.get(kind, "no such file")
         raise RockisoError(f"{RAO_OPTION} {shown}: {why} (a path relative to the working folder "
                            f"{Path.cwd()}, or absolute)")
     table = read_rao(file, shown)

@@ -380,3 +380,14 @@ def test_an_explicit_h_is_honoured_or_refused_through_set(tmp_path, capsys, fmu_
                  "--set", f"isolator.h={start!r}", "--out", str(tmp_path / "c")]) == 2
     err = capsys.readouterr().err
     assert "is its start value" in err and "set dh" in err
+
+
+@pytest.mark.parametrize("given, words", [("a" * 300 + ".csv", ["--rao aaaa", "...: cannot be looked up (File name too long)"]),
+                                          ("/dev/zero", ["--rao /dev/zero: is not a regular file"])])
+def test_an_rao_path_the_os_refuses_or_that_is_no_file_names_the_option(given, words, tmp_path, capsys, fmu_env):
+    """A 300-character --rao was 'File name too long: <path>' without the option; /dev/zero was 'no such file'."""
+    code = main(["run", "sea-state-5", "--rao", given, "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and len(err[0]) < 300, err
+    for w in words:
+        assert w in err[0], err
