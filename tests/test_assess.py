@@ -265,42 +265,28 @@ def test_the_scenario_is_bound_once_per_process_its_sets_applied_once(fmu_dir, m
 
 
 # ----------------------------------------------------------------------------- nothing to run, nothing left
-def _barge_with_a_bad_table(tmp_path):
-    from cosim_helpers import copy_scenario
-
-    folder = copy_scenario("sea-state-5-barge", tmp_path)
-    table = folder / "resources" / "roll_rao.csv"
-    lines = table.read_text().splitlines(keepends=True)
-    first = next(i for i, line in enumerate(lines) if line[:1].isdigit())
-    cells = lines[first].split(",")
-    cells[2] = "-1"  # a negative roll amplitude: no seed can run
-    lines[first] = ",".join(cells)
-    table.write_text("".join(lines))
-    return folder
-
-
 @pytest.mark.parametrize("command", ["assess", "design"])
 def test_an_ensemble_no_case_of_which_can_run_is_refused_up_front_as_run_refuses_it(command, tmp_path, capsys,
                                                                                     fmu_dir, monkeypatch):
     """Every seed failed (a bad RAO table): assess started its workers, printed a table of 'nan %',
-    wrote NaN assess.json/.md/.png with a matplotlib warning, and gave the reason only in assess.csv."""
+    wrote NaN assess.json/.md/.png with a matplotlib warning, and gave the reason only in assess.csv.
+    A heading outside the barge's table is refused by the FMU itself, at its initialization."""
     import rockiso.analysis.assess as assess_module
     import rockiso.analysis.design as design_module
 
-    scenario = _barge_with_a_bad_table(tmp_path)
     for module in (assess_module, design_module):
         monkeypatch.setattr(module, "run_sweep", lambda *a, **k: pytest.fail("workers started"))
     out = tmp_path / "out"
     extra = ["--vary", "isolator.c_t=0.003,0.01"] if command == "design" else []
-    code = main([command, str(scenario), *extra, "--duration", "60", "--seeds", "2", "--out", str(out),
-                 "--fmu-dir", str(fmu_dir)])
+    code = main([command, "sea-state-5-barge", *extra, "--set", "wave.heading=45", "--duration", "60",
+                 "--seeds", "2", "--out", str(out), "--fmu-dir", str(fmu_dir)])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1, err
-    assert "rao_file = 'roll_rao.csv': line" in err[0] and "valid is an amplitude >= 0" in err[0], err
+    assert "heading = 45.0 deg is out of range: valid is 90 deg <= heading <= 180 deg" in err[0], err
     capsys.readouterr()
-    assert main(["run", str(scenario), "--stop-time", "1", "--out", str(tmp_path / "run"),
-                 "--fmu-dir", str(fmu_dir)]) == 2
-    assert capsys.readouterr().err.strip().split(": error: ", 1)[1] == err[0].split(": error: ", 1)[1]
+    assert main(["run", "sea-state-5-barge", "--set", "wave.heading=45", "--stop-time", "1", "--out",
+                 str(tmp_path / "run"), "--fmu-dir", str(fmu_dir)]) == 2
+    assert "heading = 45.0 deg is out of range: valid is 90 deg <= heading <= 180 deg" in capsys.readouterr().err
     assert not out.exists()
 
 

@@ -188,16 +188,25 @@ BAD = {
     "bad scatter": (["--limit", "phi_mpm_deg=3", "--scatter", "/nonexistent/x.csv"], ["--scatter", "cannot be read"]),
     "bad headings": (["--limit", "phi_mpm_deg=3", "--headings", "90,x"], ["--headings", "'x' is not a number"]),
     "bad gamma": (["--limit", "phi_mpm_deg=3", "--gamma", "9"], ["--gamma", "1 <= gamma <= 7"]),
+    # bounded before the cases are listed, in the study's own options (the sweep's message said --zip)
+    "too many runs": (["--limit", "phi_mpm_deg=3", "--seeds", "2000"],
+                      ["--scatter ndbc-44007 (94 sea states that occur) x --seeds 2000 = 188000 runs", "at most 100000"]),
+    "2e9 seeds": (["--limit", "phi_mpm_deg=3", "--seeds", "2000000000"], ["--seeds 2000000000", "1 <= N <= 100000"]),
+    "huge cell": (["--limit", "phi_mpm_deg=3", "--scatter", "{big}"], ["line 2: not a CSV line (field larger than"]),
 }
 
 
 @pytest.mark.parametrize("case", list(BAD))
 def test_bad_input_is_one_line_and_no_files(case, tmp_path, capsys, fmu_dir):
     argv, words = BAD[case]
+    big = tmp_path / "big.csv"
+    big.write_text("Hs [m] \\ Tz [s],5,6\n1.0,\"" + "x" * 200_000 + "\",1\n")
+    argv = [a.replace("{big}", str(big)) for a in argv]
     out = tmp_path / "out"
     code = main(["operability", "sea-state-5", *argv, "--out", str(out), "--fmu-dir", str(fmu_dir)])
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1, err
     for w in words:
         assert w in err, err
+    assert "--zip" not in err and "Traceback" not in err, err
     assert not out.exists()

@@ -72,3 +72,13 @@ def test_files_that_are_not_tables(tmp_path):
     binary.write_bytes(b"\xff\xfe\x00")
     with pytest.raises(RockisoError, match="not UTF-8"):
         read_scatter(binary)
+
+
+def test_a_cell_over_the_csv_field_limit_and_a_name_the_os_refuses_are_one_line(tmp_path):
+    """A cell over 128 KiB was a _csv.Error traceback out of rockiso operability."""
+    big = tmp_path / "big.csv"
+    big.write_text("Hs [m] \\ Tz [s],5,6\n1.0,\"" + "x" * 200_000 + "\",1\n")
+    with pytest.raises(RockisoError, match=r"--scatter .*big.csv, line 2: not a CSV line \(field larger than field"):
+        read_scatter(big)
+    with pytest.raises(RockisoError, match=r"cannot be read \(File name too long\)"):
+        read_scatter(tmp_path / ("a" * 300 + ".csv"))

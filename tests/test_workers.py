@@ -77,7 +77,11 @@ def _commands(fmu_dir, out: Path) -> dict[str, list[str]]:
     cal = ["calibrate", "--params", "c_paper", "--target", "experiment", "--workers", "2"]
     sweep = ["sweep", "paper-fig12", "--stop-time", str(STOP), "--workers", "2", "--fmu-dir", str(fmu_dir)]
     ens = ["--duration", "60", "--workers", "2", "--fmu-dir", str(fmu_dir)]
+    table = out.parent / "scatter.csv"
+    table.write_text("Hs [m] \\ Tz [s],6,7\n1.5,10,20\n2.5,30,40\n")
+    op = ["operability", "--limit", "phi_mpm_deg=3", "--scatter", str(table), "--run-duration", "60", *ens]
     return {
+        "operability": (op + ["--seeds", "4", "--out", str(out)], op + ["--seeds", "1", "--out", str(out) + "-next"]),
         "assess": (["assess", *ens, "--seeds", "12", "--out", str(out)],
                    ["assess", *ens, "--seeds", "1", "--out", str(out) + "-next"]),
         "design": (["design", *ens, "--vary", "isolator.c_t=0.003:0.03:6", "--seeds", "2", "--out", str(out)],
@@ -116,7 +120,7 @@ def _busy(command: str, tmpdir: Path, out: Path, pid: int):
     """A condition that holds once the command's workers are doing its work (not just starting)."""
     if command == "frf":  # its FMUs come from the engine's reuse (the cache): nothing in TMPDIR
         return lambda: _fmu_loaded(pid)
-    if command in ("sweep", "assess", "design"):
+    if command in ("sweep", "assess", "design", "operability"):
         return lambda: (out / "sweep.csv").is_file() and len((out / "sweep.csv").read_text().splitlines()) >= 2
     return None  # calibrate: its workers hold no file; started is all a test can see
 
@@ -166,7 +170,7 @@ _WORDS = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated"}
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("command, moment", [("frf", "starting"), ("frf", "busy"), ("calibrate", "starting"),
                                              ("sweep", "starting"), ("sweep", "busy"), ("assess", "busy"),
-                                             ("design", "busy")])
+                                             ("design", "busy"), ("operability", "busy")])
 def test_a_signal_at_any_moment_stops_cleanly_with_its_exit_code(command, moment, sig, fmu_dir, tmp_path):
     """SIGINT as a terminal sends it (to the whole process group: the workers get it too), SIGTERM
     to the parent only; "starting": as soon as a worker process exists (still importing), "busy": once
@@ -188,7 +192,7 @@ def test_a_signal_at_any_moment_stops_cleanly_with_its_exit_code(command, moment
     assert "Traceback" not in err and "Error" not in err, err
     assert p.returncode == (130 if sig == signal.SIGINT else 143), err
     assert err.strip().splitlines()[-1].startswith(f"rockiso {command}: "), err
-    if command in ("sweep", "assess", "design") and moment == "busy":  # where the finished cases are
+    if command in ("sweep", "assess", "design", "operability") and moment == "busy":  # where the cases are
         assert err.strip().splitlines()[-1].startswith(f"rockiso {command}: {_WORDS[sig]}: "), err
         assert "run the same command again" in err.strip().splitlines()[-1], err
     elif command != "sweep":

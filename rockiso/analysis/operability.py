@@ -38,13 +38,13 @@ from ..models.sea_periods import tp_from_tz, tz_from_tp
 from ..models.sea_wave import JONSWAP, RAO_TABLE, dnv_gamma, wave_spectrum
 from ..models.short_term import pooled
 from ..models.xsd_numbers import parse_double
-from ..sweep.cases import SweepAxis
+from ..sweep.cases import MAX_CASES, SweepAxis
 from ..sweep.options import BatchOptions
 from ..sweep.runner import run_sweep
 from . import short_term_figures
 from ..scenario.model import MAX_STEPS
-from .assess import (DEFAULT_STEP, DEFAULT_TRAVEL_LIMIT_DEG, EV_BLOCKS, Ensemble, check_travel_limit,
-                     parameter_value, parse_duration, prepare_assessment, run_figures)
+from .assess import (DEFAULT_STEP, DEFAULT_TRAVEL_LIMIT_DEG, EV_BLOCKS, Ensemble, check_runs, check_some_ran,
+                     check_travel_limit, parameter_value, parse_duration, prepare_assessment, run_figures)
 from .scatter import Cell, ScatterDiagram
 
 __all__ = ["Criteria", "Study", "CellResult", "Operability", "operability", "operability_case", "parse_limits",
@@ -534,6 +534,12 @@ def operability(scenario, scatter: ScatterDiagram, criteria: Criteria, *, study:
     headings = list(study.headings) if study.headings else [None]
     gammas = "gamma" in bound.component(wave).variables
     cells = scatter.cells()
+    runs = len(cells) * len(headings) * len(seeds)
+    if runs > MAX_CASES:  # before the cases are listed, and said in operability's own options
+        per = f" x --headings ({len(headings)})" if study.headings else ""
+        raise RockisoError(f"--scatter {scatter.name} ({len(cells)} sea states that occur){per} x --seeds "
+                           f"{len(seeds)} = {runs} runs; a study runs at most {MAX_CASES}: fewer seeds or headings, "
+                           f"or a coarser table")
     seas = [cell_sea(c, scatter.kind, sea, study.gamma) for c in cells]
     names = [f"{wave}.Hs", f"{wave}.Tp", f"{wave}.omega_min", f"{wave}.omega_max"] + \
         ([f"{wave}.gamma"] if gammas and sea["spectrum"] == JONSWAP else []) + \
@@ -559,11 +565,13 @@ def operability(scenario, scatter: ScatterDiagram, criteria: Criteria, *, study:
         for name in OPERABILITY_FILES:
             if (out / name).is_dir():
                 raise RockisoError(f"--out {out}: {out / name} is a folder")
+    check_runs(bound)  # what no cell could run is run's one line, before a worker starts
     t0 = time.monotonic()
     res = run_sweep(bound, axes, mode="zip", case_function=operability_case, own_files=OPERABILITY_FILES,
                     options=options)
     wall = time.monotonic() - t0
     rows = sorted(res.rows, key=lambda r: r["case"])
+    check_some_ran(rows, "runs of the study")
     by: dict = {}
     for key, row in zip(keys, rows):
         by.setdefault(key, []).append(row)

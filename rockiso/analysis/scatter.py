@@ -134,7 +134,11 @@ def parse_scatter(text: str, where: str = "scatter diagram") -> ScatterDiagram:
         in_source = False
         if not stripped:
             continue
-        rows.append((n, next(csv.reader(io.StringIO(line)))))
+        try:
+            rows.append((n, next(csv.reader(io.StringIO(line)))))
+        except csv.Error as exc:  # e.g. a cell over the csv module's 128 KiB limit: one line, no traceback
+            raise RockisoError(f"{where}, line {n}: not a CSV line ({exc}); valid is a CSV scatter diagram "
+                               f"(docs/operability.md)") from None
     if not rows:
         raise RockisoError(f"{where}: no table; valid is a header 'Hs [m] \\ Tz [s],<periods...>' and rows "
                            f"'<Hs>,<occurrences...>' (docs/operability.md)")

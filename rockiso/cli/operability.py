@@ -6,7 +6,7 @@ import sys
 import time
 
 from ..errors import RockisoError
-from .batch import add_batch_options, batch_options, log_event
+from .batch import add_batch_options, batch_options, event_log
 from .params import finite_float, folder, whole_number
 
 
@@ -145,8 +145,6 @@ def run(args) -> int:
     from ..files import check_writable_folder, json_bytes
     from ..run import load, prepare
     from ..scenario.archive import safe_file_name
-    from ..sweep.options import SweepInterrupted
-    from . import INTERRUPTED
 
     limits = parse_limits(args.limit)
     criteria = Criteria(travel_probability=args.travel_probability, travel_limit_deg=args.travel_limit,
@@ -164,7 +162,7 @@ def run(args) -> int:
     out = Path(args.out) if args.out else \
         Path("results") / f"operability-{safe_file_name(scn.name)}-{safe_file_name(scatter.name)}"
     options = batch_options(args, out)
-    options = type(options)(**{**options.__dict__, "progress": eta_progress(), "events": log_event})
+    options = type(options)(**{**options.__dict__, "progress": eta_progress(), "events": event_log("operability")})
     if out.exists() and not out.is_dir():
         raise RockisoError(f"--out {out}: exists and is not a folder")
     check_writable_folder(out, f"--out {out}")
@@ -172,12 +170,9 @@ def run(args) -> int:
     def cost(estimate) -> None:
         print(f"rockiso operability: {estimate.line()}", file=sys.stderr, flush=True)
 
-    try:
-        op = operability(prepare(scn, fmu_dir=args.fmu_dir), scatter, criteria, study=study, sets=args.set,
-                         options=options, cost=cost)
-    except SweepInterrupted as exc:
-        print(f"rockiso operability: {exc.message}", file=sys.stderr)
-        return INTERRUPTED
+    # an interruption (SweepInterrupted) is the command line's: rockiso.cli says what was kept, 130/143
+    op = operability(prepare(scn, fmu_dir=args.fmu_dir), scatter, criteria, study=study, sets=args.set,
+                     options=options, cost=cost)
     if args.json:
         sys.stdout.write(json_bytes(op.summary()).decode() + "\n")
     else:
