@@ -38,7 +38,7 @@ from .progress import progress_bar
 from .results import Results, ResultsFile, CsvSink, check_result_folder, fill_staging
 from .scenario import DEFAULT_SCENARIO, Scenario, find_scenario, parse_set, read_scenario
 from .engines.fmpy_master import AdaptiveStep, MAX_STEPS_PER_INTERVAL
-from .scenario.model import MAX_STEPS
+from .scenario import model as scenario_model
 
 __all__ = ["DEFAULT_SCENARIO", "load", "prepare", "apply_sets", "run_bound", "run_to_folder", "run_scenario",
            "check_memory", "check_disk", "result_bytes", "csv_bytes_bound", "output_every",
@@ -262,10 +262,11 @@ def adaptive_step_limit(bound: BoundScenario) -> int:
     takes more than the MAX_STEPS a fixed-step run may; RockisoError up front when even 1 an interval
     would."""
     n = max(1, bound.scenario.n_steps)
-    limit = min(MAX_STEPS_PER_INTERVAL, MAX_STEPS // (2 * n))
+    most = scenario_model.MAX_STEPS  # read where a fixed-step run's limit is checked, so that both are one
+    limit = min(MAX_STEPS_PER_INTERVAL, most // (2 * n))
     if limit < 1:
         raise RockisoError(f"--step auto: {n} intervals of {bound.scenario.step_size:g} s could take "
-                           f"{2 * n:.3g} steps with their rejections, more than the limit of {MAX_STEPS:.0e} "
+                           f"{2 * n:.3g} steps with their rejections, more than the limit of {most:.0e} "
                            f"steps a run: lengthen the output interval or shorten the run")
     return limit
 
