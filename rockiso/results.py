@@ -32,7 +32,7 @@ import csv
 import io
 import os
 import shutil
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Protocol
 
@@ -48,7 +48,7 @@ from .errors import RockisoError
 from .models.ensemble_stats import drift_fraction
 from .plots import png, run_figure
 
-__all__ = ["Results", "ResultsFile", "RunFigures", "CsvSink", "CommandResult", "FiguresSink", "PlotData", "write_outputs",
+__all__ = ["Results", "ResultsFile", "RunInfo", "RunFigures", "CsvSink", "CommandResult", "FiguresSink", "PlotData", "write_outputs",
            "check_result_folder", "fill_staging", "RESULT_FILES",
            "format_summary", "coupling_warning", "adaptive_warning", "plot_columns", "csv_header", "csv_rows", "MAX_PLOT_POINTS",
            "SPECTRUM_SEGMENT"]
@@ -382,7 +382,10 @@ class FiguresSink(RowSink):
 # ------------------------------------------------------------------------------ the two results
 
 @dataclass
-class _RunInfo:
+class RunInfo:
+    """What produced a run and how it ran, beside its rows: what both kinds of results carry (as
+    their attributes: ``results.scenario``, ``results.units``, ...) and what a summary reports."""
+
     scenario: str = ""
     engine: str = ""
     algorithm: str = ""
@@ -394,6 +397,19 @@ class _RunInfo:
     output_interval: float | None = None  # s between rows when coarser than the step
     adaptive: dict | None = None  # an error-controlled step: tolerance, steps, rejected, ...
     provenance: dict | None = None  # what produced the run (rockiso.provenance), set by rockiso.run
+
+    def run_info(self) -> "RunInfo":
+        """These fields alone, as a RunInfo of their own (``units`` copied)."""
+        info = RunInfo(**{f.name: getattr(self, f.name) for f in fields(RunInfo)})
+        info.units = dict(info.units)
+        return info
+
+    def _take(self, info: "RunInfo | None") -> None:
+        """The fields of ``info`` (None: the defaults) as this result's own (``units`` copied)."""
+        info = info if info is not None else RunInfo()
+        for f in fields(RunInfo):
+            setattr(self, f.name, getattr(info, f.name))
+        self.units = dict(self.units or {})
 
 
 class CommandResult(Protocol):
@@ -483,17 +499,12 @@ class _Figures:
         return png(self.plot())
 
 
-class Results(_RunInfo, _Figures):
+class Results(RunInfo, _Figures):
     """A run's trajectories in memory. ``array`` is structured: ``time`` then ``component.variable``
-    (float64)."""
+    (float64); ``info`` what produced it (its fields become the result's attributes)."""
 
-    def __init__(self, array: np.ndarray, scenario: str = "", engine: str = "", algorithm: str = "",
-                 step_size: float = float("nan"), units: dict | None = None,
-                 reference: str | None = None, us_per_step: float | None = None,
-                 coupling: dict | None = None, output_interval: float | None = None,
-                 adaptive: dict | None = None):
-        _RunInfo.__init__(self, scenario, engine, algorithm, step_size, dict(units or {}), reference,
-                          us_per_step, coupling, output_interval, adaptive)
+    def __init__(self, array: np.ndarray, info: RunInfo | None = None):
+        self._take(info)
         self.array = array
 
     def __repr__(self) -> str:
@@ -501,10 +512,12 @@ class Results(_RunInfo, _Figures):
                 f"{len(self.columns)} columns)")
 
     @classmethod
-    def from_columns(cls, columns: list[str], data: np.ndarray, **kw) -> "Results":
+    def from_columns(cls, columns: list[str], data: np.ndarray, **info) -> "Results":
+        """Results of a plain 2-D ``data`` array whose columns are named ``columns``; ``info``: the
+        :class:`RunInfo` fields (``scenario=``, ``units=``, ``reference=``, ...)."""
         dtype = np.dtype([(c, np.float64) for c in columns])
         arr = np.ascontiguousarray(data, dtype=np.float64).view(dtype).reshape(-1)
-        return cls(arr, **kw)
+        return cls(arr, RunInfo(**info))
 
     @property
     def columns(self) -> list[str]:
@@ -547,12 +560,12 @@ class Results(_RunInfo, _Figures):
                 f.write(csv_rows(m[i:i + CHUNK_ROWS]))
 
 
-class ResultsFile(_RunInfo, _Figures):
+class ResultsFile(RunInfo, _Figures):
     """A run that was streamed into ``path`` (results.csv) as it ran: its summary and plot come from
     the figures accumulated on the way; ``array`` (and ``results[name]``, ``time``) read the file."""
 
-    def __init__(self, path: str | os.PathLike, figures: RunFigures, **info):
-        _RunInfo.__init__(self, **info)
+    def __init__(self, path: str | os.PathLike, figures: RunFigures, info: RunInfo | None = None):
+        self._take(info)
         self.path = Path(path)
         self._figures = figures
         self._array = None
@@ -581,11 +594,7 @@ class ResultsFile(_RunInfo, _Figures):
         return self.path.read_bytes()
 
     def in_memory(self) -> Results:
-        res = Results(self.array, self.scenario, self.engine, self.algorithm, self.step_size,
-                      self.units, self.reference, self.us_per_step, self.coupling,
-                      self.output_interval, self.adaptive)
-        res.provenance = self.provenance
-        return res
+        return Results(self.array, self.run_info())
 
 
 class CsvSink(RowSink):

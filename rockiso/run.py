@@ -35,7 +35,7 @@ from .errors import RockisoError
 from .files import release_temp, staging_folder, swap_in
 from .fmu_src.traits import StepCost, traits
 from .progress import progress_bar
-from .results import Results, ResultsFile, CsvSink, check_result_folder, fill_staging
+from .results import Results, ResultsFile, RunInfo, CsvSink, check_result_folder, fill_staging
 from .scenario import DEFAULT_SCENARIO, Scenario, find_scenario, parse_set, read_scenario
 from .engines.fmpy_master import AdaptiveStep, MAX_STEPS_PER_INTERVAL
 from .scenario import model as scenario_model
@@ -374,7 +374,7 @@ def run_to_folder(bound: BoundScenario, out: str | os.PathLike, engine: str = DE
         info["output_interval"] = output_interval if every > 1 else None
         if adaptive is not None:
             info["adaptive"] = adaptive_summary(adaptive, bound)
-        results = ResultsFile(target / "results.csv", stream.figures, **info)
+        results = ResultsFile(target / "results.csv", stream.figures, RunInfo(**info))
         results.provenance = provenance(bound)
         fill_staging(results, staging)
         swap_in(staging, target)

@@ -13,7 +13,7 @@ import pytest
 from fmpy.util import read_csv
 
 from cosim_helpers import scenario_fmus  # noqa: F401
-from rockiso.results import MAX_PLOT_POINTS, SPECTRUM_SEGMENT, Results, write_outputs
+from rockiso.results import MAX_PLOT_POINTS, SPECTRUM_SEGMENT, Results, RunInfo, write_outputs
 from rockiso.run import run_scenario
 
 
@@ -176,3 +176,12 @@ def test_results_csv_header_is_csv_for_any_component_name(engine, scenario_fmus,
     assert np.allclose(np.array(rows[1:], dtype=float)[:, 0], np.linspace(0.0, 0.1, 11), atol=1e-12)
     summary = json.loads((out / "summary.json").read_text())
     assert set(header[1:]) == set(summary["outputs"])
+
+
+def test_a_streamed_run_in_memory_keeps_what_produced_it(scenario_fmus, tmp_path):
+    streamed = run_scenario("paper-T3-A3", stop_time=0.5, out=tmp_path / "out", fmus=scenario_fmus)
+    info = streamed.run_info()
+    assert isinstance(info, RunInfo) and info.provenance and info.scenario == "paper-T3-A3"
+    memory = streamed.in_memory()
+    assert memory.run_info() == info and memory.units is not streamed.units
+    np.testing.assert_array_equal(memory.matrix(), streamed.in_memory().matrix())
