@@ -5,13 +5,13 @@ The public entry points, importable from here::
     import rockiso
     res = rockiso.run_scenario("sea-state-5", stop_time=60)     # -> rockiso.results.Results
 
-``run_scenario``, ``prepare``, ``run_bound`` and ``load`` are :mod:`rockiso.run`'s; they are loaded on
-first use, so that ``import rockiso`` (and the physics in ``rockiso.models``) stays light.
+``run_scenario`` (with ``RunOptions``), ``prepare``, ``run_bound`` and ``load`` are :mod:`rockiso.run`'s;
+they are loaded on first use, so that ``import rockiso`` (and the physics in ``rockiso.models``) stays light.
 """
 
 from .version import __version__
 
-_RUN_API = ("run_scenario", "prepare", "run_bound", "load")
+_RUN_API = ("run_scenario", "RunOptions", "prepare", "run_bound", "load")
 __all__ = ["__version__", *_RUN_API]
 
 

@@ -15,10 +15,12 @@ run's length; the folder holds the complete old set or the complete new one).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import shutil
 from collections.abc import Mapping
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Callable
 
@@ -40,7 +42,7 @@ from .scenario import DEFAULT_SCENARIO, Scenario, find_scenario, parse_set, read
 from .engines.fmpy_master import AdaptiveStep, MAX_STEPS_PER_INTERVAL
 from .scenario import model as scenario_model
 
-__all__ = ["DEFAULT_SCENARIO", "load", "prepare", "apply_sets", "run_bound", "run_to_folder", "run_scenario",
+__all__ = ["DEFAULT_SCENARIO", "load", "prepare", "apply_sets", "run_bound", "run_to_folder", "run_scenario", "RunOptions",
            "check_memory", "check_disk", "result_bytes", "csv_bytes_bound", "output_every",
            "auto_tolerance", "wants_auto_step", "DEFAULT_TOLERANCE", "MIN_TOLERANCE", "check_tolerance",
            "adaptive_step_limit", "check_isolator_cost"]
@@ -388,48 +390,75 @@ def run_to_folder(bound: BoundScenario, out: str | os.PathLike, engine: str = DE
     return results
 
 
-def run_scenario(spec: str | os.PathLike | Scenario = DEFAULT_SCENARIO, *, engine: str = DEFAULT_ENGINE,
-                 algorithm: str = "jacobi", stop_time: float | None = None, step: float | None = None,
-                 sets: list[str] | tuple[str, ...] = (), fmus: Mapping[str, os.PathLike] | None = None,
-                 fmu_dir: str | os.PathLike | None = None, progress=None,
-                 out: str | os.PathLike | None = None,
-                 output_interval: float | None = None,
-                 tolerance: float | None = None) -> Results | ResultsFile:
+@dataclass(frozen=True)
+class RunOptions:
+    """How :func:`run_scenario` runs a scenario, beside what it runs (the scenario, ``stop_time``,
+    ``step``, ``sets``) and where its results go (``out``). Each field is also a keyword of
+    run_scenario (``run_scenario(name, engine="libcosim")``); an ``options`` object given with such
+    keywords is taken with those fields replaced.
+
+    =============== ==================================================================================
+    engine          "fmpy" (our master, default) or "libcosim" (see rockiso.engines)
+    algorithm       "jacobi" (default, libcosim's) or "gauss-seidel" (fmpy engine only)
+    output_interval s: rows at this interval only (a whole number of steps dividing the run); with
+                    ``step="auto"`` the grid of the error-controlled step's rows (default: the
+                    scenario's step)
+    tolerance       the coupling error allowed with ``step="auto"`` (absolute, in each connection's
+                    unit; default: the scenario's rockisostep:AdaptiveStep annotation, else 1e-5)
+    progress        callback f(steps_done), or True for a progress bar on a terminal
+    fmus            {modelIdentifier: path} of built FMUs (default: built on demand, see rockiso.build)
+    fmu_dir         where to build/find the FMUs (default: rockiso.paths.scenario_fmu_dir())
+    =============== ==================================================================================
+    """
+
+    engine: str = DEFAULT_ENGINE
+    algorithm: str = "jacobi"
+    output_interval: float | None = None
+    tolerance: float | None = None
+    progress: Callable[[int], None] | bool | None = None
+    fmus: Mapping[str, os.PathLike] | None = None
+    fmu_dir: str | os.PathLike | None = None
+
+
+def run_scenario(spec: str | os.PathLike | Scenario = DEFAULT_SCENARIO, *, stop_time: float | None = None,
+                 step: float | str | None = None, sets: list[str] | tuple[str, ...] = (),
+                 out: str | os.PathLike | None = None, options: RunOptions | None = None,
+                 **run_options) -> Results | ResultsFile:
     """Run a scenario and return its :class:`~rockiso.results.Results` (in memory), or, with
     ``out``, its :class:`~rockiso.results.ResultsFile` (streamed into ``out``: :func:`run_to_folder`).
 
     ============ =====================================================================================
     spec         scenario name under scenarios/, a folder, an .ssd, an .ssp, or a Scenario
-    engine       "fmpy" (our master, default) or "libcosim" (see rockiso.engines)
-    algorithm    "jacobi" (default, libcosim's) or "gauss-seidel" (fmpy engine only)
     stop_time    s; default: the scenario's DefaultExperiment stopTime
     step         s; default: the scenario's FixedStepAlgorithm baseStepSize (or "auto" when its
                  DefaultExperiment holds a rockisostep:AdaptiveStep annotation); "auto": an
-                 error-controlled step (our master, Jacobi) with ``tolerance`` (default: the
-                 scenario's rockisostep:AdaptiveStep annotation, else 1e-5), its rows on the grid of
-                 ``output_interval`` (default: the scenario's step)
+                 error-controlled step (our master, Jacobi) within ``tolerance``, its rows on the
+                 grid of ``output_interval``
     sets         ["component.parameter=value", ...] applied over the .ssv parameter sets
-    fmus         {modelIdentifier: path} of built FMUs (default: built on demand, see rockiso.binding)
-    fmu_dir      where to build/find the FMUs (default: rockiso.paths.scenario_fmu_dir())
-    progress     callback f(steps_done), or True for a progress bar on a terminal
     out          a folder: results.csv, summary.json and plot.png streamed there, memory bounded
-    output_interval  s: rows at this interval only (a whole number of steps dividing the run)
-    tolerance    the coupling error allowed with step="auto" (absolute, in each connection's unit)
+    options      a :class:`RunOptions` (engine, algorithm, output_interval, tolerance, progress,
+                 fmus, fmu_dir); its fields may be given as keywords here too
     ============ =====================================================================================
     """
+    unknown = sorted(set(run_options) - {f.name for f in fields(RunOptions)})
+    if unknown:  # as Python says it for a keyword of the signature, with the valid ones
+        raise TypeError(f"run_scenario() got an unexpected keyword argument {unknown[0]!r} (valid: stop_time, "
+                        f"step, sets, out, options and RunOptions' {', '.join(f.name for f in fields(RunOptions))})")
+    opts = dataclasses.replace(options or RunOptions(), **run_options)
     spec = load(spec)
+    output_interval, tolerance = opts.output_interval, opts.tolerance
     if wants_auto_step(spec, step):
-        bound = prepare(spec, stop_time=stop_time, step=output_interval, sets=sets, fmus=fmus,
-                        fmu_dir=fmu_dir)
+        bound = prepare(spec, stop_time=stop_time, step=output_interval, sets=sets, fmus=opts.fmus,
+                        fmu_dir=opts.fmu_dir)
         output_interval, tolerance = None, auto_tolerance(bound, tolerance)
     else:
         if tolerance is not None:
             raise RockisoError(f"tolerance {tolerance!r}: only with step='auto' (--step auto)")
-        bound = prepare(spec, stop_time=stop_time, step=step, sets=sets, fmus=fmus, fmu_dir=fmu_dir)
+        bound = prepare(spec, stop_time=stop_time, step=step, sets=sets, fmus=opts.fmus, fmu_dir=opts.fmu_dir)
     if out is not None:
-        return run_to_folder(bound, out, engine=engine, algorithm=algorithm, progress=progress,
+        return run_to_folder(bound, out, engine=opts.engine, algorithm=opts.algorithm, progress=opts.progress,
                              option="out", output_interval=output_interval, tolerance=tolerance)
-    return run_bound(bound, engine=engine, algorithm=algorithm, progress=progress,
+    return run_bound(bound, engine=opts.engine, algorithm=opts.algorithm, progress=opts.progress,
                      output_interval=output_interval, tolerance=tolerance)
 
 

@@ -14,7 +14,7 @@ from fmpy.util import read_csv
 
 from cosim_helpers import scenario_fmus  # noqa: F401
 from rockiso.results import MAX_PLOT_POINTS, SPECTRUM_SEGMENT, Results, RunInfo, write_outputs
-from rockiso.run import run_scenario
+from rockiso.run import RunOptions, run_scenario
 
 
 def test_summary_of_a_harmonic_run(scenario_fmus):
@@ -176,6 +176,22 @@ def test_results_csv_header_is_csv_for_any_component_name(engine, scenario_fmus,
     assert np.allclose(np.array(rows[1:], dtype=float)[:, 0], np.linspace(0.0, 0.1, 11), atol=1e-12)
     summary = json.loads((out / "summary.json").read_text())
     assert set(header[1:]) == set(summary["outputs"])
+
+
+def test_run_options_as_keywords_or_as_one_object(scenario_fmus, tmp_path):
+    """run_scenario's less common choices are RunOptions' fields, given as keywords (as before) or as
+    one object; keywords given beside an object replace its fields; a misspelt one is refused before
+    anything runs, naming it and the valid ones."""
+    kw = dict(stop_time=0.5, sets=["isolator.k=250"])
+    plain = run_scenario("paper-T3-A3", algorithm="gauss-seidel", output_interval=0.1, fmus=scenario_fmus, **kw)
+    opts = RunOptions(algorithm="gauss-seidel", output_interval=0.1, fmus=scenario_fmus)
+    boxed = run_scenario("paper-T3-A3", options=opts, **kw)
+    assert plain.algorithm == boxed.algorithm == "gauss-seidel" and plain.output_interval == 0.1
+    np.testing.assert_array_equal(plain.matrix(), boxed.matrix())
+    jacobi = run_scenario("paper-T3-A3", options=opts, algorithm="jacobi", **kw)
+    assert jacobi.algorithm == "jacobi" and opts.algorithm == "gauss-seidel"  # the object is not changed
+    with pytest.raises(TypeError, match=r"'tolerence' \(valid: .*\btolerance\b"):
+        run_scenario("no-such-scenario", tolerence=1e-5)
 
 
 def test_a_streamed_run_in_memory_keeps_what_produced_it(scenario_fmus, tmp_path):
