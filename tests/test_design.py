@@ -180,3 +180,36 @@ def test_every_real_isolator_parameter_reaches_the_run(fmu_dir):
         assert row["isolator.phi:reduction"] == pytest.approx(ref, abs=1e-12, nan_ok=True), name
         checked += 1
     assert checked > 10
+
+
+def _rows(mu: float, beta: float, seeds: int, rng, clip: float | None = None, force: float | None = None):
+    """Design rows whose psi block maxima (deg) are Gumbel(mu, beta) draws; reductions that hold."""
+    from rockiso.analysis.assess import EV_BLOCKS
+
+    rows = []
+    for s in range(seeds):
+        b = rng.gumbel(mu, beta, EV_BLOCKS)
+        if clip is not None:
+            b = np.minimum(b, clip)
+        if force is not None and s == 0:
+            b[3] = force
+        rows.append({"isolator.phi:reduction": 0.6, "isolator.phi:reduction_short": 0.6, "drift_fraction": 0.01,
+                     "max_psi": math.radians(b.max()),
+                     **{f"psi_block_max_{i:02d}": math.radians(v) for i, v in enumerate(b)}})
+    return rows
+
+
+def test_travel_is_judged_by_the_fitted_probability_not_the_worst_seed():
+    from rockiso.analysis.design import judge_point
+
+    rng = np.random.default_rng(12)
+    # blocks Gumbel(30, 3): one run of 10 blocks exceeds 45 deg with probability 1 - exp(-10 e^-5) = 6.5 %;
+    # one seed's maximum is made 46 deg: the worst seed is over, the fit says the point holds its travel
+    low = judge_point(_rows(30.0, 3.0, 10, rng, force=46.0), "isolator.phi", 0.5, 45.0, 0.10)
+    assert low["max_psi_deg_max"] >= 46.0 and low["travel_probability"] < 0.10 and low["inside"]
+    # blocks Gumbel(38, 2): 26 % of runs exceed 45 deg; every seed's maximum clipped below it: the worst seed
+    # is within, the fit says the point overtravels in a quarter of the sea states
+    high = judge_point(_rows(38.0, 2.0, 10, rng, clip=44.9), "isolator.phi", 0.5, 45.0, 0.10)
+    assert high["max_psi_deg_max"] < 45.0 and high["travel_probability"] > 0.10 and not high["inside"]
+    # the exact probabilities the fits estimate, within their sampling spread
+    assert low["travel_probability"] == pytest.approx(-math.expm1(-10 * math.exp(-5)), abs=0.06)

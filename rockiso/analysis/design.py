@@ -29,17 +29,23 @@ from ..sweep.cases import MAX_CASES, SweepAxis, parse_axis
 from ..sweep.options import BatchOptions, SweepEvent
 from ..sweep.runner import MANY_CASES, run_sweep
 from ..scenario import parse_set
-from .assess import (DEFAULT_TRAVEL_LIMIT_DEG, SHORT_DURATION, Ensemble, check_runs, check_some_ran, parameter_value,
-                     prepare_assessment, run_figures)
+from ..models.ensemble_stats import gumbel_mpm
+from .assess import (DEFAULT_TRAVEL_LIMIT_DEG, EV_BLOCKS, SHORT_DURATION, Ensemble, check_runs, check_some_ran,
+                     parameter_value, prepare_assessment, run_figures)
 
 __all__ = ["Design", "design", "design_case", "recommend", "Recommendation", "DEFAULT_THRESHOLD",
-           "DEFAULT_TRAVEL_LIMIT_DEG", "DEFAULT_DESIGN_SEEDS", "critical_height",
+           "DEFAULT_TRAVEL_LIMIT_DEG", "DEFAULT_DESIGN_SEEDS", "DEFAULT_TRAVEL_PROBABILITY", "critical_height",
+           "judge_point",
            "scenario_data"]
 
 #: The reduction both the 10-minute and the full-duration figures must reach (worst seed).
 DEFAULT_THRESHOLD = 0.5
 # DEFAULT_TRAVEL_LIMIT_DEG, the largest |psi| allowed, is the assessment's (isolation itself needs |psi|
 # of about 1.36 |theta|: up to 39 deg at sea state 5; the bare design reached 64 deg).
+#: The largest probability that one sea state takes |psi| beyond the travel for a design point to be
+#: inside: the 3 h maximum's 90 % fractile within the travel (the most probable maximum itself is
+#: exceeded in 63 % of sea states; docs/operability.md).
+DEFAULT_TRAVEL_PROBABILITY = 0.10
 #: Seeds per design point: a grid multiplies the cost; the recommendation is then checked by assess.
 DEFAULT_DESIGN_SEEDS = 3
 DH = "dh"
@@ -170,6 +176,7 @@ class Design:
     info: dict = field(default_factory=dict)
     paths: dict[str, Path] = field(default_factory=dict)
     extend: dict = field(default_factory=dict)  # axis name -> "down"/"up": the best point is on the grid's edge
+    travel_probability: float = DEFAULT_TRAVEL_PROBABILITY
     no_edge: bool = False  # no design point outside the region: the region's edge is beyond the grid
 
     def summary(self) -> dict:
@@ -177,7 +184,9 @@ class Design:
                 "threshold": self.threshold, "travel_limit_deg": self.travel_limit_deg,
                 "h_c": self.h_c, "vary": {a.name: a.values for a in self.axes}, "sets": self.sets,
                 "rule": (f"inside: for every seed, the rms reduction over the first {SHORT_DURATION:g} s and over "
-                         f"{self.duration:g} s >= {self.threshold:g} and max |psi| <= {self.travel_limit_deg:g} deg"),
+                         f"{self.duration:g} s >= {self.threshold:g}, and the fitted probability that one sea state "
+                         f"takes |psi| beyond {self.travel_limit_deg:g} deg <= {self.travel_probability:g}"),
+                "travel_probability": self.travel_probability,
                 "n_points": len(self.points), "n_inside": sum(bool(p["inside"]) for p in self.points),
                 "recommended": self.recommended, "margins": self.margins, "extend": self.extend,
                 "no_edge": self.no_edge, "points": self.points, **self.info}
@@ -187,7 +196,8 @@ class Design:
         import io
 
         cols = [a.name for a in self.axes] + ["inside", "reduction_short_min", "reduction_min", "reduction_median",
-                                              "max_psi_deg_max", "drift_fraction_median", "n_seeds", "error"]
+                                              "max_psi_deg_max", "travel_probability", "drift_fraction_median",
+                                              "n_seeds", "error"]
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(cols)
@@ -207,8 +217,8 @@ class Design:
                  f"{self.duration:g} s each at a {self.step:g} s step; h_c = {self.h_c * 1e3:.4f} mm."
                  + (f" Fixed: {', '.join(self.sets)}." if self.sets else ""), "", f"Rule: {s['rule']}.", "",
                  "| " + " | ".join(a.name for a in self.axes) + " | inside | red. 600 s (worst) | red. full (worst) "
-                 "| red. full (median) | max psi (worst) | drift (median) |",
-                 "|" + "---|" * (len(self.axes) + 6)]
+                 "| red. full (median) | max psi (worst) | P(travel) a sea state | drift (median) |",
+                 "|" + "---|" * (len(self.axes) + 7)]
         pct = lambda x: "-" if not isinstance(x, float) or not math.isfinite(x) else f"{100 * x:.1f} %"  # noqa: E731
         for p in self.points:
             vals = [self._fmt(a, p[a.name]) for a in self.axes]
@@ -216,16 +226,17 @@ class Design:
             lines.append("| " + " | ".join(vals) + f" | {'yes' if p['inside'] else 'no'} | {pct(p.get('reduction_short_min'))} "
                          f"| {pct(p.get('reduction_min'))} | {pct(p.get('reduction_median'))} | "
                          f"{'-' if mp is None or not math.isfinite(mp) else f'{mp:.1f} deg'} | "
-                         f"{pct(p.get('drift_fraction_median'))} |")
+                         f"{pct(p.get('travel_probability'))} | {pct(p.get('drift_fraction_median'))} |")
         lines.append("")
         if self.recommended is None:
-            lines.append("**No design point is inside the region**: widen the grid or relax --threshold / "
-                         "--travel-limit.")
+            lines.append("**No design point is inside the region**: widen the grid or relax --threshold, "
+                         "--travel-limit or --travel-probability.")
         else:
             r = self.recommended
             lines.append("**Recommended:** " + ", ".join(f"{a.name} = {self._fmt(a, r[a.name])}" for a in self.axes)
                          + f" (worst-seed reductions {pct(r['reduction_short_min'])} / {pct(r['reduction_min'])}, "
-                         f"max psi {r['max_psi_deg_max']:.1f} deg); files recommended.ssv and scenario/.")
+                         f"max psi {r['max_psi_deg_max']:.1f} deg, travel exceeded in {pct(r['travel_probability'])} "
+                         f"of sea states); files recommended.ssv and scenario/.")
             if self.extend:
                 lines += ["", "**The recommended point lies on the grid's edge** (" + ", ".join(
                     f"{name} at its {'lowest' if side == 'down' else 'highest'} value" for name, side in self.extend.items())
@@ -397,6 +408,30 @@ def scenario_data(scn) -> dict[str, bytes]:
     return out
 
 
+def judge_point(rows: list[dict], phi: str, threshold: float, travel_limit_deg: float,
+                travel_probability: float) -> dict:
+    """The figures of one design point from its seeds' ``rows`` and whether it is inside the region:
+    both reductions of ``phi`` at least ``threshold`` for every seed, and the fitted probability that
+    one sea state takes |psi| beyond ``travel_limit_deg`` (a Gumbel fit to the seeds' pooled block
+    maxima, as the assessment's travel) at most ``travel_probability`` (the worst seed's max |psi| is
+    shown, not judged: ten seeds bound a 3-hour maximum only roughly)."""
+    deg = 180.0 / math.pi
+    red = np.array([r[f"{phi}:reduction"] for r in rows])
+    short = np.array([r[f"{phi}:reduction_short"] for r in rows])
+    psi = np.array([r["max_psi"] for r in rows]) * deg
+    drift = np.array([r["drift_fraction"] for r in rows])
+    maxima = [r[f"psi_block_max_{i:02d}"] * deg for r in rows for i in range(EV_BLOCKS)]
+    p_travel = gumbel_mpm(maxima, EV_BLOCKS).exceedance(travel_limit_deg)
+    out = {"reduction_short_min": float(np.min(short)), "reduction_min": float(np.min(red)),
+           "reduction_median": float(np.median(red)), "max_psi_deg_max": float(np.max(psi)),
+           "travel_probability": float(p_travel),
+           "drift_fraction_median": float(np.nanmedian(drift)) if np.isfinite(drift).any() else float("nan")}
+    out["inside"] = bool(np.all(np.isfinite(red)) and out["reduction_short_min"] >= threshold
+                         and out["reduction_min"] >= threshold and math.isfinite(p_travel)
+                         and p_travel <= travel_probability)
+    return out
+
+
 def _margins(axes, grid_inside: np.ndarray, best: tuple) -> dict:
     """Per axis and side, how far the recommended point may move before the first point outside
     (``outside`` None: the region reaches the grid's end on that side, ``end`` the last value)."""
@@ -429,7 +464,7 @@ DESIGN_FILES = ("design.json", "design.csv", "design.md", "design.png", "recomme
 
 def design(scenario, vary: list[str], *, ensemble: Ensemble | None = None, sets=(),
            threshold: float = DEFAULT_THRESHOLD, travel_limit_deg: float = DEFAULT_TRAVEL_LIMIT_DEG,
-           options: BatchOptions | None = None) -> Design:
+           travel_probability: float = DEFAULT_TRAVEL_PROBABILITY, options: BatchOptions | None = None) -> Design:
     """Search the grid ``vary`` for the region where the assessment holds (module docstring), each
     design point run over the ``ensemble`` (default: :data:`DEFAULT_DESIGN_SEEDS` seeds of 3 h);
     ``scenario`` and ``options`` as for :func:`rockiso.analysis.assess.assess`."""
@@ -439,6 +474,10 @@ def design(scenario, vary: list[str], *, ensemble: Ensemble | None = None, sets=
     if not (isinstance(travel_limit_deg, (int, float)) and math.isfinite(travel_limit_deg)
             and 0 < travel_limit_deg <= 180):
         raise RockisoError(f"--travel-limit {travel_limit_deg!r}: valid is 0 < limit <= 180 deg (the largest |psi|)")
+    if isinstance(travel_probability, bool) or not (isinstance(travel_probability, (int, float))
+                                                    and 0 < travel_probability < 1):
+        raise RockisoError(f"--travel-probability {travel_probability!r}: valid is a probability per sea state, "
+                           f"0 < P < 1 (default {DEFAULT_TRAVEL_PROBABILITY:g})")
     bound, lay, seed_values, ens = prepare_assessment(scenario, ensemble or Ensemble(seeds=DEFAULT_DESIGN_SEEDS),
                                                       sets)
     duration = ens.duration
@@ -472,7 +511,6 @@ def design(scenario, vary: list[str], *, ensemble: Ensemble | None = None, sets=
                     options=options)
     rows = sorted(res.rows, key=lambda r: r["case"])
     check_some_ran(rows, "runs of the design")
-    deg = 180.0 / math.pi
     shape = tuple(len(a.values) for a in axes)
     n_seeds = len(seed_values)
     points = []
@@ -483,15 +521,9 @@ def design(scenario, vary: list[str], *, ensemble: Ensemble | None = None, sets=
         pt = {a.name: a.values[i] for a, i in zip(axes, idx)}
         errors = "; ".join(r["error"] for r in mine if r.get("error"))
         if ok:
-            red = np.array([r[f"{lay.phi}:reduction"] for r in ok])
-            short = np.array([r[f"{lay.phi}:reduction_short"] for r in ok])
-            psi = np.array([r["max_psi"] for r in ok]) * deg
-            drift = np.array([r["drift_fraction"] for r in ok])
-            pt.update(reduction_short_min=float(np.min(short)), reduction_min=float(np.min(red)),
-                      reduction_median=float(np.median(red)), max_psi_deg_max=float(np.max(psi)),
-                      drift_fraction_median=float(np.nanmedian(drift)) if np.isfinite(drift).any() else float("nan"))
-            good = (len(ok) == n_seeds and np.all(np.isfinite(red)) and pt["reduction_short_min"] >= threshold
-                    and pt["reduction_min"] >= threshold and pt["max_psi_deg_max"] <= travel_limit_deg)
+            figures = judge_point(ok, lay.phi, threshold, travel_limit_deg, travel_probability)
+            pt.update({k: v for k, v in figures.items() if k != "inside"})
+            good = len(ok) == n_seeds and figures["inside"]
         else:
             good = False
         pt.update(inside=bool(good), n_seeds=len(ok), error=errors)
@@ -511,7 +543,7 @@ def design(scenario, vary: list[str], *, ensemble: Ensemble | None = None, sets=
                float(travel_limit_deg), points, recommended, margins, list(sets), lay.isolator,
                {"executor": options.executor, "workers": res.info.get("workers"), "resumed": res.info.get("resumed", 0),
                 "provenance": provenance(bound, seeds=seed_values)},
-               extend=extend, no_edge=no_edge)
+               extend=extend, no_edge=no_edge, travel_probability=float(travel_probability))
     if out is not None:
         try:
             # the scenario as given with the design's --set, on its own experiment (not the assessment's)

@@ -45,6 +45,7 @@ from . import short_term_figures
 from ..scenario.model import MAX_STEPS
 from .assess import (DEFAULT_STEP, DEFAULT_TRAVEL_LIMIT_DEG, EV_BLOCKS, Ensemble, check_runs, check_some_ran,
                      check_travel_limit, parameter_value, parse_duration, prepare_assessment, run_figures)
+from .design import DEFAULT_TRAVEL_PROBABILITY
 from .scatter import Cell, ScatterDiagram
 
 __all__ = ["Criteria", "Study", "CellResult", "Operability", "operability", "operability_case", "parse_limits",
@@ -54,10 +55,6 @@ __all__ = ["Criteria", "Study", "CellResult", "Operability", "operability", "ope
 
 #: Seeds per cell: the study's cost is cells x seeds runs of a sea state.
 DEFAULT_SEEDS = 10
-#: The travel's exceedance probability per sea state a cell may have and count as operable: the 3 h
-#: maximum's 90 % fractile within the travel (the most probable maximum itself is exceeded in 63 %
-#: of sea states, so a limit held only at the MPM fails in most of them).
-DEFAULT_TRAVEL_PROBABILITY = 0.10
 #: deg: the deck's most probable roll beyond which a (linear) roll RAO is not a model of the ship:
 #: righting arms leave their linear range near the deck-edge immersion angle, 20-30 deg for most
 #: hulls; the cell is reported ``beyond_rao`` (not counted as operable), with this bound stated.
@@ -222,10 +219,11 @@ def outside_band(spectrum: int, tp: float, gamma: float, band: tuple[float, floa
 
 def operability_case(scenario: BoundScenario, sets: list[str]) -> dict[str, float]:
     """One case (in a worker; the sweep's case function): one seed of one cell, the assessment's
-    figures of the run (its short-term statistics among them) and how long it took."""
-    t0 = time.perf_counter()
+    figures of the run (its short-term statistics among them) and the CPU time it took (the worker
+    process's own: a loaded machine's waiting is not in it)."""
+    t0 = time.process_time()
     row = run_figures(scenario.with_sets(sets)).figures()
-    row["case_seconds"] = time.perf_counter() - t0
+    row["case_seconds"] = time.process_time() - t0
     return row
 
 
@@ -365,16 +363,17 @@ def _duration(s: float) -> str:
 
 
 def estimate_cost(bound: BoundScenario, sets: list[str], run_seconds: float, cases: int, workers: int) -> CostEstimate:
-    """Time two short runs of ``sets`` (a cell) in this process and extrapolate linearly in the simulated
-    time to ``cases`` runs of ``run_seconds`` on ``workers`` workers."""
-    lengths = [min(20.0, run_seconds), min(80.0, run_seconds)]
+    """Time two short runs of ``sets`` (a cell) in this process (its CPU time, which other processes'
+    load leaves alone) and extrapolate linearly in the simulated time to ``cases`` runs of
+    ``run_seconds`` on ``workers`` workers."""
+    lengths = [min(30.0, run_seconds), min(330.0, run_seconds)]
     times = []
     probe = bound.with_sets(sets)
     for length in lengths:
         b = probe.with_experiment(probe.scenario.start_time + length, None)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         run_figures(b)
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
     slope = (times[1] - times[0]) / (lengths[1] - lengths[0]) if lengths[1] > lengths[0] else times[1] / lengths[1]
     slope = max(slope, 0.0)
     fixed = max(times[0] - slope * lengths[0], 0.0)
@@ -582,9 +581,9 @@ def operability(scenario, scatter: ScatterDiagram, criteria: Criteria, *, study:
     info = {"executor": options.executor, "workers": workers, "resumed": res.info.get("resumed", 0),
             "timing": {"wall_s": wall, "cases": len(rows), "case_cpu_s": cpu,
                        "projected_wall_s": {str(n): _projected(rows, n) for n in (workers, 64)},
-                       "method": "case_cpu_s: the cases' own run times in their workers (resumed ones included); "
-                                 "projected_wall_s: the cases dealt to N workers longest first (each worker pays "
-                                 "its fixed costs once: they are in the cases' times only where they fell)"}}
+                       "method": "case_cpu_s: the CPU time of the cases in their workers (resumed ones included); "
+                                 "projected_wall_s: those times dealt to N workers longest first, each on a core "
+                                 "of its own (the workers' start, a few seconds each, is not in it)"}}
     op = Operability(bound.scenario.name, scatter, study, criteria, results, headings, seeds, list(sets), info)
     if out is not None:
         try:

@@ -8,7 +8,8 @@ from .params import finite_float, folder, warn_travel_limit
 
 def register(subparsers) -> None:
     # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..analysis.design import DEFAULT_DESIGN_SEEDS, DEFAULT_THRESHOLD, DEFAULT_TRAVEL_LIMIT_DEG
+    from ..analysis.design import (DEFAULT_DESIGN_SEEDS, DEFAULT_THRESHOLD, DEFAULT_TRAVEL_LIMIT_DEG,
+                                   DEFAULT_TRAVEL_PROBABILITY)
     from ..scenario import DEFAULT_SCENARIO
     from .assess import add_ensemble_options
 
@@ -18,7 +19,9 @@ def register(subparsers) -> None:
                     "isolator.dh is the load height as an offset h - h_c from the critical height, in m; any "
                     "other Real parameter of the isolator by its name) with --seeds sea realisations each. A "
                     "point is inside the region when, for every seed, the rms reduction over the first 600 s "
-                    "and over --duration are at least --threshold and max |psi| is within --travel-limit. "
+                    "and over --duration are at least --threshold, and the fitted probability that one sea state "
+                    "takes |psi| beyond --travel-limit is at most --travel-probability. A recommended point on "
+                    "the grid's edge says which way to extend the grid. "
                     "Writes DIR/design.json, design.csv (one row per design point), design.png (the map), "
                     "design.md (with the margin of the recommended design to the region's edge), "
                     "recommended.ssv (the isolator's parameter set) and scenario/ (the scenario with it), "
@@ -32,7 +35,11 @@ def register(subparsers) -> None:
     p.add_argument("--threshold", type=finite_float, default=DEFAULT_THRESHOLD, metavar="R",
                    help=f"the reduction (a fraction) both figures must reach for every seed (default {DEFAULT_THRESHOLD:g})")
     p.add_argument("--travel-limit", type=finite_float, default=DEFAULT_TRAVEL_LIMIT_DEG, metavar="DEG",
-                   help=f"largest |psi| allowed [deg] (default {DEFAULT_TRAVEL_LIMIT_DEG:g})")
+                   help=f"the mechanism's travel [deg] (default {DEFAULT_TRAVEL_LIMIT_DEG:g})")
+    p.add_argument("--travel-probability", type=finite_float, default=DEFAULT_TRAVEL_PROBABILITY, metavar="P",
+                   help=f"the largest fitted probability that one sea state takes |psi| beyond --travel-limit "
+                        f"(default {DEFAULT_TRAVEL_PROBABILITY:g}: the 3 h maximum's 90 %% fractile within the "
+                        f"travel; docs/operability.md)")
     add_ensemble_options(p, DEFAULT_DESIGN_SEEDS, " per design point: a grid multiplies the cost; check the "
                                                   "recommendation with rockiso assess")
     p.add_argument("--out", type=folder, metavar="DIR", help="output folder (default: results/design-<scenario>)")
@@ -49,7 +56,7 @@ def run(args) -> int:
     bound, out, options = scenario_and_out(args, "design")
     # an interruption (SweepInterrupted) is the command line's: rockiso.cli says what was kept, 130/143
     d = design(bound, args.vary, ensemble=ensemble(args), sets=args.set, threshold=args.threshold,
-               travel_limit_deg=args.travel_limit, options=options)
+               travel_limit_deg=args.travel_limit, travel_probability=args.travel_probability, options=options)
     if args.json:
         sys.stdout.write(json_bytes(d.summary()).decode() + "\n")
     else:
