@@ -584,6 +584,7 @@ def operability(scenario, scatter: ScatterDiagram, criteria: Criteria, *, study:
                        "method": "case_cpu_s: the CPU time of the cases in their workers (resumed ones included); "
                                  "projected_wall_s: those times dealt to N workers longest first, each on a core "
                                  "of its own (the workers' start, a few seconds each, is not in it)"}}
+    info["provenance"] = _provenance(bound, res.definition.get("fingerprint", ""), seeds)
     op = Operability(bound.scenario.name, scatter, study, criteria, results, headings, seeds, list(sets), info)
     if out is not None:
         try:
@@ -591,6 +592,23 @@ def operability(scenario, scatter: ScatterDiagram, criteria: Criteria, *, study:
         except OSError as exc:
             raise RockisoError(f"--out {out}: cannot write the operability study: {exc.strerror or exc}") from None
     return op
+
+
+def _provenance(bound: BoundScenario, fingerprint: str, seeds: list[int]) -> dict:
+    """What produced the study: the command line, rockiso's version, the scenario (name, where it came
+    from, the fingerprint of its archive with the FMUs and every --set), each component's FMU GUID
+    and its parameters as the cases start from them, the seeds."""
+    import sys
+
+    from .. import __version__
+
+    params = {}
+    for c in bound.components:
+        params[c.name] = {n: p.value for n, p in c.component.parameters.items()}
+    return {"command_line": list(sys.argv), "rockiso_version": __version__,
+            "scenario": {"name": bound.scenario.name, "origin": str(bound.scenario.origin or ""),
+                         "fingerprint": fingerprint},
+            "guids": {c.name: c.md.guid for c in bound.components}, "parameters": params, "seeds": list(seeds)}
 
 
 def _default_workers(cases: int) -> int:
