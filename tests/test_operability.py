@@ -210,3 +210,19 @@ def test_bad_input_is_one_line_and_no_files(case, tmp_path, capsys, fmu_dir):
         assert w in err, err
     assert "--zip" not in err and "Traceback" not in err, err
     assert not out.exists()
+
+
+def test_every_heading_of_the_ships_rao_table(fmu_dir):
+    # --headings all: the barge's table has 90, 120, 150, 180 deg; head seas (180) roll a barge least
+    sd = parse_scatter("Hs [m] \\ Tz [s],7.5\n1.25,1\n", "t")
+    sd.name = "one"
+    op = operability(prepare("sea-state-5-barge", fmu_dir=fmu_dir), sd, Criteria(phi_mpm_deg=10.0),
+                     study=Study(duration=3600.0, seeds=1, run_duration=120.0, headings="all"),
+                     options=BatchOptions(workers=2))
+    assert op.headings == [90.0, 120.0, 150.0, 180.0] and len(op.cells) == 4
+    roll = {c.heading: c.figures["rigid_phi_mpm_deg"] for c in op.cells}
+    assert roll[180.0] < roll[90.0]
+    assert set(op.shares()) == {"90.0", "120.0", "150.0", "180.0"}
+    with pytest.raises(RockisoError, match="no roll RAO table"):
+        operability(prepare("sea-state-5", fmu_dir=fmu_dir), sd, Criteria(phi_mpm_deg=10.0),
+                    study=Study(duration=3600.0, seeds=1, run_duration=120.0, headings="all"))

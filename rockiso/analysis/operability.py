@@ -32,12 +32,14 @@ from pathlib import Path
 import numpy as np
 
 from ..binding import BoundScenario
+from ..case import rao_table
 from ..errors import RockisoError
 from ..models.ensemble_stats import gumbel_mpm
 from ..models.sea_periods import tp_from_tz, tz_from_tp
 from ..models.sea_wave import JONSWAP, RAO_TABLE, dnv_gamma, wave_spectrum
 from ..models.short_term import pooled
 from ..models.xsd_numbers import parse_double
+from ..provenance import provenance
 from ..sweep.cases import MAX_CASES, SweepAxis
 from ..sweep.options import BatchOptions
 from ..sweep.runner import run_sweep
@@ -132,14 +134,15 @@ class Study:
     state's ``duration``) at ``step``; the most probable maxima and the travel's probability are
     stated over ``duration`` (a sea state; 3 h). ``gamma``: the JONSWAP peak enhancement of every
     cell: "scenario" (the scenario's), "dnv" (DNV-RP-C205's gamma(Hs, Tp) per cell) or a number.
-    ``headings``: None (the scenario's own), or the wave headings [deg] to run every cell at."""
+    ``headings``: None (the scenario's own), the wave headings [deg] to run every cell at, or "all"
+    (every heading of the scenario's roll RAO table)."""
 
     duration: float = 3 * 3600.0
     seeds: int = DEFAULT_SEEDS
     run_duration: float | None = None
     step: float | None = DEFAULT_STEP
     gamma: str | float = "scenario"
-    headings: tuple[float, ...] | None = None
+    headings: tuple[float, ...] | str | None = None
 
     @property
     def run_length(self) -> float:
@@ -530,7 +533,14 @@ def operability(scenario, scatter: ScatterDiagram, criteria: Criteria, *, study:
     has_heading = "heading" in bound.component(wave).variables
     if study.headings and not has_heading:
         raise RockisoError(f"--headings: component '{wave}' has no parameter 'heading'")
-    headings = list(study.headings) if study.headings else [None]
+    if study.headings == "all":
+        table = rao_table(bound, wave)
+        if table is None:
+            raise RockisoError(f"--headings all: the sea of scenario '{bound.scenario.name}' is no roll RAO table's "
+                               f"(roll_model 2, or --rao FILE): it has no headings to run")
+        headings = [float(h) for h in table.heading]
+    else:
+        headings = list(study.headings) if study.headings else [None]
     gammas = "gamma" in bound.component(wave).variables
     cells = scatter.cells()
     runs = len(cells) * len(headings) * len(seeds)
@@ -584,7 +594,7 @@ def operability(scenario, scatter: ScatterDiagram, criteria: Criteria, *, study:
                        "method": "case_cpu_s: the CPU time of the cases in their workers (resumed ones included); "
                                  "projected_wall_s: those times dealt to N workers longest first, each on a core "
                                  "of its own (the workers' start, a few seconds each, is not in it)"}}
-    info["provenance"] = _provenance(bound, res.definition.get("fingerprint", ""), seeds)
+    info["provenance"] = provenance(bound, seeds=seeds)
     op = Operability(bound.scenario.name, scatter, study, criteria, results, headings, seeds, list(sets), info)
     if out is not None:
         try:
@@ -592,23 +602,6 @@ def operability(scenario, scatter: ScatterDiagram, criteria: Criteria, *, study:
         except OSError as exc:
             raise RockisoError(f"--out {out}: cannot write the operability study: {exc.strerror or exc}") from None
     return op
-
-
-def _provenance(bound: BoundScenario, fingerprint: str, seeds: list[int]) -> dict:
-    """What produced the study: the command line, rockiso's version, the scenario (name, where it came
-    from, the fingerprint of its archive with the FMUs and every --set), each component's FMU GUID
-    and its parameters as the cases start from them, the seeds."""
-    import sys
-
-    from .. import __version__
-
-    params = {}
-    for c in bound.components:
-        params[c.name] = {n: p.value for n, p in c.component.parameters.items()}
-    return {"command_line": list(sys.argv), "rockiso_version": __version__,
-            "scenario": {"name": bound.scenario.name, "origin": str(bound.scenario.origin or ""),
-                         "fingerprint": fingerprint},
-            "guids": {c.name: c.md.guid for c in bound.components}, "parameters": params, "seeds": list(seeds)}
 
 
 def _default_workers(cases: int) -> int:

@@ -7,7 +7,7 @@ import time
 
 from ..errors import RockisoError
 from .batch import add_batch_options, batch_options, event_log
-from .params import finite_float, folder, whole_number
+from .params import add_rao_option, case_scenario, finite_float, folder, warn_travel_limit, whole_number
 
 
 def register(subparsers) -> None:
@@ -59,9 +59,10 @@ def register(subparsers) -> None:
     p.add_argument("--gamma", default="scenario", metavar="G",
                    help="the JONSWAP peak enhancement of every cell: 'scenario' (default), 'dnv' (DNV-RP-C205's "
                         "gamma(Hs, Tp)) or a number; a Tz column is turned into Tp with it")
-    p.add_argument("--headings", metavar="DEG,...",
-                   help="wave headings [deg] to run every cell at (a ship's RAO table's), e.g. 90,135; default: "
-                        "the scenario's own")
+    p.add_argument("--headings", metavar="DEG,...|all",
+                   help="wave headings [deg] to run every cell at, e.g. 90,135, or 'all': every heading of the "
+                        "ship's RAO table; default: the scenario's own")
+    add_rao_option(p)
     p.add_argument("--step", type=finite_float, default=DEFAULT_STEP, metavar="H",
                    help=f"communication step [s] (default {DEFAULT_STEP:g})")
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
@@ -80,6 +81,8 @@ def _headings(text):
 
     if text is None:
         return None
+    if str(text).strip() == "all":
+        return "all"
     out = []
     for part in str(text).split(","):
         try:
@@ -143,7 +146,7 @@ def run(args) -> int:
     from ..analysis.operability import COARSE, Criteria, Study, operability, parse_limits
     from ..analysis.scatter import read_scatter
     from ..files import check_writable_folder, json_bytes
-    from ..run import load, prepare
+    from ..run import prepare
     from ..scenario.archive import safe_file_name
 
     limits = parse_limits(args.limit)
@@ -158,7 +161,8 @@ def run(args) -> int:
     study = Study(duration=parse_duration(args.duration),
                   run_duration=None if run_duration is None else parse_duration(run_duration, "--run-duration"),
                   seeds=seeds, step=args.step, gamma=_gamma(args.gamma), headings=_headings(args.headings)).checked()
-    scn = load(args.scenario)
+    warn_travel_limit(args.travel_limit)
+    scn = case_scenario(args.scenario, args.rao)
     out = Path(args.out) if args.out else \
         Path("results") / f"operability-{safe_file_name(scn.name)}-{safe_file_name(scatter.name)}"
     options = batch_options(args, out)
