@@ -213,3 +213,26 @@ def test_travel_is_judged_by_the_fitted_probability_not_the_worst_seed():
     assert high["max_psi_deg_max"] < 45.0 and high["travel_probability"] > 0.10 and not high["inside"]
     # the exact probabilities the fits estimate, within their sampling spread
     assert low["travel_probability"] == pytest.approx(-math.expm1(-10 * math.exp(-5)), abs=0.06)
+
+
+def test_design_with_a_users_rao_from_any_folder_writes_a_scenario_that_runs(fmu_dir, tmp_path, monkeypatch, capsys):
+    barge = load("sea-state-5-barge")
+    mine = tmp_path / "ship data" / "my roll rao.csv"
+    mine.parent.mkdir()
+    mine.write_bytes((barge.root / "resources" / "roll_rao.csv").read_bytes())
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    code = main(["design", "sea-state-5", "--rao", str(mine), "--set", "wave.Hs=2.5", "--vary", "isolator.c_t=0.05,0.1",
+                 "--duration", "60", "--seeds", "1", "--step", "0.1", "--threshold", "-0.9", "--travel-limit", "180",
+                 "--out", "d", "--fmu-dir", str(fmu_dir)])
+    capsys.readouterr()
+    assert code == 0
+    scn = load(work / "d" / "scenario")
+    wave = scn.component("wave").parameters
+    assert wave["Hs"].value == 2.5 and wave["roll_model"].value == 2
+    assert (work / "d" / "scenario" / "resources" / wave["rao_file"].value).read_bytes() == mine.read_bytes()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert main(["run", str(work / "d" / "scenario"), "--stop-time", "5", "--out", "r", "--fmu-dir", str(fmu_dir)]) == 0
