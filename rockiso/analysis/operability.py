@@ -342,7 +342,7 @@ def travel_probability(block_maxima, limit: float, blocks: float) -> float:
 
 @dataclass(frozen=True)
 class CostEstimate:
-    """What a study will cost, from two probe runs of its first cell in this process."""
+    """What a study will cost, from probe runs of a few of its cells in this process."""
 
     cases: int
     run_seconds: float        # simulated seconds per case
@@ -353,8 +353,9 @@ class CostEstimate:
 
     def line(self) -> str:
         return (f"{self.cases} cases of {self.run_seconds:g} s of sea: about {_duration(self.per_case_s)} of CPU each "
-                f"(probe runs of the first cell here), so about {_duration(self.cases * self.per_case_s)} of CPU, "
-                f"{_duration(self.wall_s)} on {self.workers} worker{'s' if self.workers != 1 else ''}")
+                f"(probe runs of the cells of the lowest, middle and highest Hs here), so about "
+                f"{_duration(self.cases * self.per_case_s)} of CPU, {_duration(self.wall_s)} on {self.workers} "
+                f"worker{'s' if self.workers != 1 else ''} (and their start)")
 
 
 def _duration(s: float) -> str:
@@ -365,23 +366,30 @@ def _duration(s: float) -> str:
     return f"{s / 3600:.1f} h"
 
 
-def estimate_cost(bound: BoundScenario, sets: list[str], run_seconds: float, cases: int, workers: int) -> CostEstimate:
-    """Time two short runs of ``sets`` (a cell) in this process (its CPU time, which other processes'
-    load leaves alone) and extrapolate linearly in the simulated time to ``cases`` runs of
-    ``run_seconds`` on ``workers`` workers."""
+def estimate_cost(bound: BoundScenario, probes: list[list[str]], run_seconds: float, cases: int,
+                  workers: int) -> CostEstimate:
+    """Time two short runs of each cell in ``probes`` (its sets) in this process (its CPU time, which
+    other processes' load leaves alone), extrapolate each linearly in the simulated time to a run of
+    ``run_seconds``, and take their mean for ``cases`` runs on ``workers`` workers. A cell's cost
+    grows with its sea (the isolator's error-controlled step takes more sub-steps for larger
+    motions: on the bundled table the first, calmest cell cost a third of the mean), hence cells
+    across the range of Hs."""
     lengths = [min(30.0, run_seconds), min(330.0, run_seconds)]
-    times = []
-    probe = bound.with_sets(sets)
-    for length in lengths:
-        b = probe.with_experiment(probe.scenario.start_time + length, None)
-        t0 = time.process_time()
-        run_figures(b)
-        times.append(time.process_time() - t0)
-    slope = (times[1] - times[0]) / (lengths[1] - lengths[0]) if lengths[1] > lengths[0] else times[1] / lengths[1]
-    slope = max(slope, 0.0)
-    fixed = max(times[0] - slope * lengths[0], 0.0)
-    per_case = fixed + slope * run_seconds
-    return CostEstimate(cases, run_seconds, per_case, fixed, workers, cases * per_case / max(workers, 1))
+    per_case, fixed = [], []
+    for sets in probes:
+        probe = bound.with_sets(sets)
+        times = []
+        for length in lengths:
+            b = probe.with_experiment(probe.scenario.start_time + length, None)
+            t0 = time.process_time()
+            run_figures(b)
+            times.append(time.process_time() - t0)
+        slope = (times[1] - times[0]) / (lengths[1] - lengths[0]) if lengths[1] > lengths[0] else times[1] / lengths[1]
+        slope = max(slope, 0.0)
+        fixed.append(max(times[0] - slope * lengths[0], 0.0))
+        per_case.append(fixed[-1] + slope * run_seconds)
+    mean = float(np.mean(per_case))
+    return CostEstimate(cases, run_seconds, mean, float(np.mean(fixed)), workers, cases * mean / max(workers, 1))
 
 
 # ------------------------------------------------------------------------------ the study
@@ -566,9 +574,12 @@ def operability(scenario, scatter: ScatterDiagram, criteria: Criteria, *, study:
                 keys.append((ci, h))
     axes = [SweepAxis(n, tuple(v)) for n, v in values.items()]
     if cost is not None:
-        first = [f"{n}={values[n][0]}" for n in names]
+        order = sorted(range(len(cells)), key=lambda i: cells[i].hs)
+        picks = sorted({order[0], order[len(order) // 2], order[-1]})
+        per_cell = len(headings) * len(seeds)  # the cases of a cell follow each other
+        probes = [[f"{n}={values[n][i * per_cell]}" for n in names] for i in picks]
         workers = options.workers or _default_workers(len(keys))
-        cost(estimate_cost(bound, first, study.run_length, len(keys), workers))
+        cost(estimate_cost(bound, probes, study.run_length, len(keys), workers))
     out = options.out_path
     if out is not None:
         for name in OPERABILITY_FILES:
