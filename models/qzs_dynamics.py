@@ -509,6 +509,7 @@ def simulate(model, excitation: Excitation, t_end: float, *, phi0: float = 0.0,
     Outputs at ``t_eval`` (default: every ``dt_out`` from 0 to t_end) through the solver's dense
     output. Raises RuntimeError if the integration fails.
     """
+    # not at the top: the QzsIsolator FMU imports this module and never needs scipy (0.25 s CPU a process)
     from scipy.integrate import solve_ivp
 
     if not t_end > 0:
@@ -547,7 +548,7 @@ def _simulate_with_stop(model, excitation: Excitation, t_end: float, phi0: float
     a terminal event where psi reaches the limit (located by scipy on its dense output), the next
     started there in the other mode. ``info`` adds ``stop_mode``, ``stop_contacts`` and
     ``stop_time`` at the output times and the totals ``contacts`` and ``time_at_stop``."""
-    from scipy.integrate import solve_ivp
+    from scipy.integrate import solve_ivp  # (not at the top: the FMU, as in simulate)
 
     stop = model.stop
     L = stop.limit

@@ -38,7 +38,7 @@ from .validation import (MAX_ACCELERATION_ABS, MAX_ANGLE_ABS, MAX_RATE_ABS, Para
 def numpy_nextafter(x: float, toward: float) -> float:
     """The float after ``x`` towards ``toward``: numpy's IEEE 754 nextafter, for Python 3.8, whose
     ``math`` has none (``math.nextafter`` is 3.9+; the two agree bit for bit: tests/test_qzs_stepper.py)."""
-    import numpy
+    import numpy  # only where math.nextafter is missing (Python 3.8); the stepper computes in plain floats
 
     with numpy.errstate(over="ignore"):  # the float after the largest is inf, silently, as in math
         return float(numpy.nextafter(x, toward))

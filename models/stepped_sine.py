@@ -35,8 +35,10 @@ from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
 import numpy as np
+from scipy.integrate import odeint, solve_ivp
 
 from .excitation import Harmonic
+from .qzs_dynamics import make_rhs
 from .validation import ParameterError, check_value, spec, validate_dataclass
 
 __all__ = ["SweepProtocol", "SteppedSine", "Plant", "DirectPlant", "first_harmonic",
@@ -251,23 +253,17 @@ class DirectPlant:
         self.excitation, self.t0, self.step, self.i = excitation, t0, step, 0
 
     def run(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        from .qzs_dynamics import make_rhs
-
         if self.excitation is None:
             raise RuntimeError("DirectPlant.run before start")
         ts = self.t0 + (self.i + np.arange(0, n + 1)) * self.step  # ts[0]: the current state
         rhs = make_rhs(self.model, self.excitation)
         if self.method == "odeint":
-            from scipy.integrate import odeint
-
             y, info = odeint(rhs, self.y, ts, rtol=self.rtol, atol=self.atol, tfirst=True,
                              full_output=True)
             if info["message"] != "Integration successful.":
                 raise RuntimeError(f"odeint failed at t = {ts[0]:g} s: {info['message']}")
             phi, self.y = y[1:, 0], y[-1].copy()
         else:
-            from scipy.integrate import solve_ivp
-
             sol = solve_ivp(rhs, (float(ts[0]), float(ts[-1])), self.y, method=self.method,
                             t_eval=ts[1:], rtol=self.rtol, atol=self.atol)
             if not sol.success:

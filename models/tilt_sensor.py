@@ -32,7 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from .validation import MAX_ANGLE_ABS, ParameterError, check_motion, derive, spec, validate_dataclass
+from .validation import (MAX_ACCELERATION_ABS, MAX_ANGLE_ABS, MAX_RATE_ABS, ParameterError, check_motion, derive, spec,
+                         validate_dataclass)
 
 G = 9.80665  # m/s^2, standard gravity
 BLOCK = 1024  # samples per random block (10 s at 100 Hz)
@@ -162,8 +163,6 @@ def samples_until(k_next: int, t: float, odr: float) -> int:
 def _reach(max_step: float) -> float:
     """The largest angle an input within MOTION_LIMITS extrapolates to over ``max_step`` s (what
     the low-pass filter of a sensor without lever arm can hold)."""
-    from .validation import MAX_ACCELERATION_ABS, MAX_RATE_ABS
-
     return (MAX_ANGLE_ABS + MAX_RATE_ABS * max_step + 0.5 * MAX_ACCELERATION_ABS * max_step * max_step) * (1 + 1e-12)
 
 
@@ -369,7 +368,7 @@ def measure_samples(params: TiltSensorParameters, n_samples: int, phi: Any = 0.0
     arrays of length n_samples). The same samples as a :class:`TiltSensorStepper` started at
     first_sample/ODR and fed the same motion (equal up to round-off in the lever-arm term).
     """
-    from scipy.signal import lfilter
+    from scipy.signal import lfilter  # not at the top: the TiltSensor FMU imports this module (0.6 s CPU)
 
     c = _Coefficients(params)
     n = int(n_samples)

@@ -10,6 +10,8 @@ import dataclasses
 import math
 from typing import Any
 
+import numpy as np
+
 
 class ParameterError(ValueError):
     """A model parameter or input outside its physical range."""
@@ -85,8 +87,6 @@ def derive(name: str, sources: str, obj: Any, source_names: Any, fn, *args):
     """``fn(*args)``, with a numerical failure (or a non-finite result) turned into a
     :class:`DerivedValueError` naming ``name``, its ``sources`` and the values given among
     ``source_names`` of ``obj``."""
-    import numpy as np
-
     try:
         with np.errstate(all="ignore"):  # the failure is reported below, not as a RuntimeWarning
             value = fn(*args)
@@ -101,8 +101,6 @@ def derive(name: str, sources: str, obj: Any, source_names: Any, fn, *args):
 
 def _all_finite(value: Any) -> bool:
     try:
-        import numpy as np
-
         return bool(np.all(np.isfinite(np.asarray(value, dtype=float))))
     except (TypeError, ValueError):
         return True  # not numbers (e.g. a dict of them is checked by the caller)

@@ -31,7 +31,9 @@ import numpy as np
 from .errors import RockisoError
 from .models.rao_table import (RaoBandError, RaoTable, RaoTableError, check_plausible, format_rao_csv,
                                read_rao_csv)
+from .files import atomic_write_bytes
 from .models.qzs_params import ConflictError, IsolatorParameters, StartValueError, resolve
+from .models.sea_wave import IrregularSea, SeaWaveParameters
 from .models.validation import ParameterError, parameter_names
 from .paths import cache_root
 from .scenario import Connector, DataFile, Parameter, Scenario, list_scenarios, parse_value
@@ -144,8 +146,6 @@ def _converted(table: RaoTable, source: Path, name: str) -> Path:
     folder = cache_root() / "rao" / hashlib.sha256(text.encode()).hexdigest()[:16]
     out = folder / name
     if not out.is_file():
-        from .files import atomic_write_bytes
-
         folder.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(out, text.encode())
     return out
@@ -244,8 +244,6 @@ def _table_file(scn: Scenario, comp: str, value: str) -> tuple[Path, str] | None
 
 
 def _sea_values(bc) -> dict:
-    from .models.sea_wave import SeaWaveParameters
-
     out = {}
     for n in parameter_names(SeaWaveParameters):
         v = _value(bc, n)
@@ -276,8 +274,6 @@ def check_tables(bound) -> None:
     parameters (after ``--set``): absent, unreadable, implausible, not covering the sea's band (the
     message gives the ``--set`` that would fit), or without its heading; one line naming the file as
     the user knows it."""
-    from .models.sea_wave import IrregularSea, SeaWaveParameters
-
     scn = bound.scenario
     for bc in bound.components:
         if bc.md.coSimulation.modelIdentifier != SEA_MODEL or "rao_file" not in bc.variables:

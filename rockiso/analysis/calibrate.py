@@ -36,12 +36,14 @@ from ..files import atomic_write_files
 from ..models.harmonic_experiment import MAX_RUN_PERIODS
 from ..models.harmonic_experiment import harmonic_response
 from ..models.qzs_dynamics import FullMechanism
+from ..models.qzs_mechanism import critical_height
 from ..models.validation import parameter_fields
 from ..plots import calibration_figure
 from ..plots import png
 from ..run import load
 from ..scenario import Connector, Parameter
 from ..scenario import scenario_files
+from ..workers import WorkerPool
 from .paper import PAPER_EXPERIMENTS
 
 __all__ = ["DEFAULT_BOUNDS", "CASES", "paper_targets", "amplitudes", "Fit", "SearchSpace", "SearchOptions",
@@ -206,8 +208,6 @@ def _check(names, bounds, start, fixed) -> tuple[tuple[str, ...], dict, dict]:
         elif n in DEFAULT_BOUNDS:
             lo, hi = DEFAULT_BOUNDS[n]
             if lo == "h_c":
-                from ..models.qzs_mechanism import critical_height
-
                 lo = critical_height(IsolatorParameters(**fixed))
                 hi = lo + hi
         else:
@@ -252,8 +252,6 @@ class SearchSpace:
         for n in names:
             ref, scale = SEARCH_SCALE.get(n, (None, None))
             if ref == "h_c":
-                from ..models.qzs_mechanism import critical_height
-
                 ref = critical_height(IsolatorParameters(**fixed))
             if ref is None:  # no known scale: linear over the bounds
                 ref, scale = 0.5 * (bounds[n][0] + bounds[n][1]), 0.0
@@ -461,8 +459,6 @@ def calibrate(targets: dict, names=("h", "c", "mu"), *, bounds: dict | None = No
     t0 = time.perf_counter()
     pool = None
     if o.workers > 1:
-        from ..workers import WorkerPool
-
         pool = WorkerPool(o.workers, name="rockiso-calibrate-worker")
     try:
         residual = _Residuals(space, targets, fixed, o.periods, pool, progress)
