@@ -130,10 +130,12 @@ def test_a_scenario_asks_for_an_adaptive_step_in_its_default_experiment(tmp_path
 def test_an_unreachable_tolerance_is_refused_before_any_work(tolerance, tmp_path, capsys, monkeypatch):
     """1e-300 ran at the limit of 4096 steps every interval (600 s of it: 2.5e8 steps, past the 1e8
     a run may take) and said nothing; below 1e-15 the estimate is the values' own roundoff."""
+    import rockiso.cli.run
     import rockiso.run
     from rockiso.cli import main
 
-    monkeypatch.setattr(rockiso.run, "prepare", lambda *a, **k: pytest.fail("bound before refusing"))
+    for module in (rockiso.run, rockiso.cli.run):  # wherever the command finds it
+        monkeypatch.setattr(module, "prepare", lambda *a, **k: pytest.fail("bound before refusing"))
     code = main(["run", "sea-state-5", "--step", "auto", "--tolerance", tolerance, "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1, err

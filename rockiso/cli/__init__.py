@@ -16,6 +16,8 @@ import warnings
 from .. import signals
 from ..errors import RockisoError, RockisoWarning
 from ..models.validation import ParameterError
+from ..files import check_temp_dir, remove_live_temporaries
+from ..version import __version__
 
 INTERRUPTED = 130  # the exit code after Ctrl-C (128 + SIGINT)
 
@@ -50,9 +52,6 @@ def build_parser() -> argparse.ArgumentParser:
         prog="rockiso",
         description="QZS rocking isolator: physics, FMUs, SSP scenarios and co-simulation.",
     )
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..version import __version__
-
     parser.add_argument("--version", action="version", version=f"rockiso {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineErrorParser)
     sub.required = True
@@ -67,6 +66,8 @@ def main(argv: list[str] | None = None, *, keep_signal_handlers: bool = False) -
     previous signal handlers are back on return, unless ``keep_signal_handlers`` (the console
     command, which exits right after: a late Ctrl-C must not interrupt its exit)."""
     restore = signals.install()  # first: a Ctrl-C while the command modules load is handled too
+    # imported after that, not at the top: it loads most of rockiso (0.3 s), and this module is
+    # what the console command imports before main() runs
     from ..provenance import record_command_line
 
     record_command_line(["rockiso", *(sys.argv[1:] if argv is None else argv)])
@@ -88,8 +89,6 @@ WRITES_NOTHING = ("statics", "simulate", "list")
 def _run(args) -> int:
     try:
         if args.command not in WRITES_NOTHING:
-            from ..files import check_temp_dir
-
             check_temp_dir()
         with warnings.catch_warnings():
             warnings.showwarning = _one_line_warnings(args.command, warnings.showwarning)
@@ -152,8 +151,6 @@ def console() -> None:
     """
     code = main(keep_signal_handlers=True)
     if code in signals.EXIT_CODES.values():
-        from ..files import remove_live_temporaries
-
         remove_live_temporaries()
         sys.stdout.flush()
         sys.stderr.flush()

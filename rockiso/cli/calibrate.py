@@ -8,12 +8,12 @@ from pathlib import Path
 
 from .params import check_out_folder, folder, whole_number
 from ..errors import RockisoError
+from ..analysis.calibrate import Calibration, SearchOptions, calibrate, paper_targets
+from ..scenario.values import parse_double
+from ..scenario import parse_set, parse_value
 
 
 def register(sub) -> None:
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..analysis.calibrate import SearchOptions
-
     p = sub.add_parser(
         "calibrate", help="fit isolator parameters to the paper's four experiments (monolithic model)",
         description="Fit named parameters of the full mechanism by least squares on ln(model/target) "
@@ -53,9 +53,6 @@ def register(sub) -> None:
 
 
 def _bounds(items) -> dict:
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..scenario.values import parse_double
-
     out = {}
     for text in items:
         name, sep, rng = text.partition("=")
@@ -71,9 +68,6 @@ def _bounds(items) -> dict:
 
 
 def _fixed(items) -> dict:
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..scenario import parse_set, parse_value
-
     out = {}
     for text in items:
         comp, name, value = parse_set(text)
@@ -108,9 +102,6 @@ CALIBRATE_BYTES = 2 << 20
 
 
 def run(args) -> int:
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..analysis.calibrate import Calibration, SearchOptions, calibrate, paper_targets
-
     names = [n.strip() for n in args.params.split(",") if n.strip()]
     bounds, fixed = _bounds(args.bounds), _fixed(args.set)
     # the limits are SearchOptions' own: the same numbers refused here and by calibrate()

@@ -4,15 +4,14 @@ from __future__ import annotations
 import sys
 
 from .params import finite_float, folder, warn_travel_limit
+from ..analysis.design import (DEFAULT_DESIGN_SEEDS, DEFAULT_THRESHOLD, DEFAULT_TRAVEL_LIMIT_DEG,
+                               DEFAULT_TRAVEL_PROBABILITY, design)
+from ..scenario import DEFAULT_SCENARIO
+from .assess import add_ensemble_options, ensemble, scenario_and_out
+from ..files import json_bytes
 
 
 def register(subparsers) -> None:
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..analysis.design import (DEFAULT_DESIGN_SEEDS, DEFAULT_THRESHOLD, DEFAULT_TRAVEL_LIMIT_DEG,
-                                   DEFAULT_TRAVEL_PROBABILITY)
-    from ..scenario import DEFAULT_SCENARIO
-    from .assess import add_ensemble_options
-
     p = subparsers.add_parser(
         "design", help="search isolator parameters for which a whole sea state's assessment holds",
         description="Assess SCENARIO at every point of a grid of isolator parameters (--vary, repeatable: "
@@ -47,11 +46,6 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..analysis.design import design
-    from ..files import json_bytes
-    from .assess import ensemble, scenario_and_out
-
     warn_travel_limit(args.travel_limit)
     bound, out, options = scenario_and_out(args, "design")
     # an interruption (SweepInterrupted) is the command line's: rockiso.cli says what was kept, 130/143

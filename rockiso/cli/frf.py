@@ -7,12 +7,12 @@ from pathlib import Path
 
 from .params import check_out_folder, folder, finite_float, whole_number
 from ..errors import RockisoError
+from ..analysis.frf_plan import check_amplitude, check_sweep_size, eq18_sets, frequencies
+from ..models.stepped_sine import SweepProtocol
+from ..models.validation import ParameterError
 
 
 def register(sub) -> None:
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..models.stepped_sine import SweepProtocol
-
     p = sub.add_parser(
         "frf", help="frequency response of the isolator FMU: stepped-sine sweeps up and down",
         description="Sweep the QzsIsolator FMU, driven by SeaWave, through frequency with stepped "
@@ -91,11 +91,10 @@ FRF_BYTES, FRF_POINT_BYTES = 1 << 20, 4096
 
 
 def run(args) -> int:
-    # imported here, not at the top: start-up time (the command line imports every command's module)
+    # imported here, not at the top: python-control, and matplotlib with it, for the linearised
+    # reference (0.4 s of CPU) only when this command runs (every command's module is imported at
+    # start-up)
     from ..analysis.frf import run_frf
-    from ..analysis.frf_plan import check_amplitude, check_sweep_size, eq18_sets, frequencies
-    from ..models.stepped_sine import SweepProtocol
-    from ..models.validation import ParameterError
 
     # every limit is the API's own check (frf_plan): the same numbers refused here and in run_frf
     amplitude = math.radians(args.amplitude)

@@ -38,7 +38,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    # imported here, not at the top: start-up time (the command line imports every command's module)
+    # imported here, not at the top: python-control and matplotlib with it (0.4 s of CPU) only when
+    # this command runs (the command line imports every command's module at start-up)
     from ..analysis.linear_compare import run_linear
 
     out = Path(args.out) if args.out else None

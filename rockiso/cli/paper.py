@@ -5,6 +5,7 @@ from pathlib import Path
 
 from .params import check_out_folder, check_periods, finite_float, folder, whole_number
 from ..errors import RockisoError
+from ..analysis.paper import reproduce
 
 #: the largest damping ratio of the frequency-response figure: far overdamped (the curve is flat by 10)
 MAX_ZETA = 10.0
@@ -28,9 +29,6 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..analysis.paper import reproduce
-
     if not 0 < args.zeta <= MAX_ZETA:
         raise RockisoError(f"--zeta = {args.zeta:g} is out of range: valid is 0 < zeta <= {MAX_ZETA:g} (a damping "
                            f"ratio; the paper's figures take 0.02-0.4)")

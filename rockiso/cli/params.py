@@ -3,10 +3,19 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
+import warnings
+from pathlib import Path
 
-from ..errors import RockisoError
+from ..errors import RockisoError, RockisoWarning
 from ..models.qzs_params import DERIVED, IsolatorParameters
 from ..models.validation import ParameterError
+from ..scenario.values import parse_double, parse_int
+from ..files import PROBE_BYTES, check_writable_folder
+from ..models.harmonic_experiment import MAX_RUN_PERIODS
+from ..analysis.assess import parse_duration
+from ..case import with_rao
+from ..run import load
 
 #: The parameters the physics commands (statics, simulate) take as options: the load height (h, or
 #: dh from the critical height of the payload), the spring, and the payload itself.
@@ -16,9 +25,6 @@ DAMPING_OPTIONS = ("c", "c_t", "c_paper", "mu")
 
 def finite_float(text: str) -> float:
     """An option's number, read as .ssv values are (a finite xs:double: no "1_000", no "٢٠٠")."""
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..scenario.values import parse_double
-
     try:
         return parse_double(text)
     except ValueError as exc:
@@ -34,9 +40,6 @@ _NON_FINITE = ("nan", "inf", "infinity")
 
 def whole_number(text: str) -> int:
     """An option's whole number (an xs:int)."""
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..scenario.values import parse_int
-
     try:
         return parse_int(text)
     except ValueError as exc:
@@ -84,11 +87,6 @@ def check_out_folder(out, option: str = "--out", need: int | None = None, what: 
     """Refuse, before any work, an output folder that is a file or cannot be created or written (its
     nearest existing ancestor is not writable, or its disk is full, or has less than ``need`` bytes
     free for ``what``)."""
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from pathlib import Path
-
-    from ..files import PROBE_BYTES, check_writable_folder
-
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RockisoError(f"{option} {out}: exists and is not a folder")
@@ -98,9 +96,6 @@ def check_out_folder(out, option: str = "--out", need: int | None = None, what: 
 def check_periods(periods: int, option: str = "--periods") -> None:
     """A number of periods of the paper's harmonic protocol: 8 (3 ramp periods, the last 5 measured)
     to the monolithic run's limit."""
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..models.harmonic_experiment import MAX_RUN_PERIODS
-
     if not 8 <= periods <= MAX_RUN_PERIODS:
         raise RockisoError(f"{option} = {periods} is out of range: valid is 8 <= periods <= {MAX_RUN_PERIODS} "
                            f"(3 ramp periods, then the last 5 measured; at most the monolithic run's limit)")
@@ -115,8 +110,6 @@ def check_count(value: int | None, option: str, lo: int, hi: int, what: str = ""
 
 def duration(text: str) -> float:
     """A time option in seconds, or with a unit as ``assess --duration`` takes it (600, 600s, 10min, 3h)."""
-    from ..analysis.assess import parse_duration
-
     try:
         return parse_duration(text)
     except RockisoError:
@@ -136,20 +129,12 @@ def add_rao_option(parser: argparse.ArgumentParser) -> None:
 
 def case_scenario(spec, rao=None):
     """The scenario ``spec`` names (rockiso.run.load), with the ship's RAO of ``--rao`` if given."""
-    from ..case import with_rao
-    from ..run import load
-
     scn = load(spec)
     return with_rao(scn, rao) if rao else scn
 
 
 def warn_travel_limit(value: float, option: str = "--travel-limit") -> None:
     """A travel limit below 1 deg is almost surely a value in radians: say so (the run goes on)."""
-    import math
-    import warnings
-
-    from ..errors import RockisoWarning
-
     if isinstance(value, (int, float)) and math.isfinite(value) and 0 < value < 1.0:
         warnings.warn(RockisoWarning(f"{option} {value:g}: the limit is in degrees, and {value:g} deg is a "
                                      f"travel no isolator has (did you mean {math.degrees(value):.3g} deg, "

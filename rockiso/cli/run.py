@@ -8,6 +8,11 @@ from pathlib import Path
 from .params import add_rao_option, case_scenario, duration, folder, finite_float, whole_number
 from ..errors import RockisoError
 from ..files import check_writable_folder
+from ..engines import DEFAULT_ENGINE, ENGINES, get_engine
+from ..scenario import DEFAULT_SCENARIO
+from ..run import auto_tolerance, check_tolerance, prepare, run_to_folder, wants_auto_step
+from ..scenario.archive import safe_file_name
+from ..build import built_fmus
 
 
 def _step(text: str):
@@ -39,9 +44,6 @@ def add_scenario_options(p: argparse.ArgumentParser, auto_step: bool = False) ->
 
 
 def register(subparsers) -> None:
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..engines import DEFAULT_ENGINE, ENGINES
-    from ..scenario import DEFAULT_SCENARIO
     p = subparsers.add_parser(
         "run", help="run a scenario (default: %s) and write results, summary and plot" % DEFAULT_SCENARIO,
         description="Co-simulate a scenario: SCENARIO is a name from 'rockiso list', a scenario folder "
@@ -72,13 +74,6 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..engines import get_engine
-    from ..run import prepare, run_to_folder
-    from ..scenario.archive import safe_file_name
-
-    from ..run import auto_tolerance, check_tolerance, wants_auto_step
-
     get_engine(args.engine).check(args.algorithm)
     if args.tolerance is not None:  # before the scenario is bound (and its FMUs built)
         check_tolerance(args.tolerance)
@@ -94,7 +89,6 @@ def run(args) -> int:
         if scenario.is_archive:
             raise RockisoError(f"--fmi 3: {args.scenario} is an .ssp, which runs the FMUs it holds; "
                                f"export it with 'rockiso export --fmi 3' for FMI 3.0 ones")
-        from ..build import built_fmus
 
         fmus = built_fmus(args.fmu_dir, fmi=3, names={c.model_identifier for c in scenario.components})
     bound = prepare(scenario, stop_time=args.stop_time,

@@ -7,6 +7,7 @@ import math
 from .params import add_isolator_arguments, finite_float, isolator_params
 from ..errors import RockisoError
 from ..models import qzs_mechanism as mech
+from ..models.validation import MAX_ANGLE_ABS
 
 
 def register(sub) -> None:
@@ -64,9 +65,6 @@ LABELS = {"m0": "payload mass m0", "Iz0": "payload inertia Iz0", "h": "load heig
 
 
 def run(args) -> int:
-    # imported here, not at the top: start-up time (the command line imports every command's module)
-    from ..models.validation import MAX_ANGLE_ABS
-
     if not abs(args.phi) <= MAX_ANGLE_ABS:
         raise RockisoError(f"--phi = {args.phi:g} rad is out of range: valid is -pi rad <= phi <= pi rad "
                            f"(an angle of the platform, as the FMUs take it)")

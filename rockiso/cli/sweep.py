@@ -7,6 +7,11 @@ from pathlib import Path
 from .batch import add_batch_options, batch_options
 from .params import case_scenario, folder
 from .run import add_scenario_options
+from ..run import prepare
+from ..scenario.archive import safe_file_name
+from ..sweep.cases import make_cases, parse_axis
+from ..sweep.runner import run_sweep
+from ..sweep.store import check_out
 
 
 def register(subparsers) -> None:
@@ -35,13 +40,6 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    # the API is imported here, not at the top: every command module is imported at start-up
-    from ..run import prepare
-    from ..scenario.archive import safe_file_name
-    from ..sweep.cases import make_cases, parse_axis
-    from ..sweep.runner import run_sweep
-    from ..sweep.store import check_out
-
     axes = [parse_axis(t) for t in args.param]
     mode = "zip" if args.zip else "grid"
     scn = case_scenario(args.scenario, args.rao)
